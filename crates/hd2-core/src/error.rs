@@ -1,0 +1,68 @@
+//! The one error type of `hd2-core`.
+
+/// Everything in `hd2-core` that can fail on user input returns this error.
+///
+/// Variants carry structured fields so that callers (the CLI, the Python bindings) can build
+/// their own messages; `Display` already names the offending quantity and the violated
+/// condition.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// An input holds NaN or an infinity.
+    #[error("{what} contains a non-finite value (NaN or infinity)")]
+    NotFinite {
+        /// What was being read, e.g. `"rotation matrix"`.
+        what: &'static str,
+    },
+    /// A rotation matrix is not orthonormal within the tolerance.
+    #[error(
+        "{what} is not orthonormal: max |RᵀR − I| = {deviation:.3e} exceeds the tolerance {tolerance:.1e}"
+    )]
+    NotOrthonormal {
+        /// What was being read.
+        what: &'static str,
+        /// Largest absolute entry of `RᵀR − I`.
+        deviation: f64,
+        /// The tolerance that was applied.
+        tolerance: f64,
+    },
+    /// An orthonormal matrix with determinant −1 (a reflection) was given as a rotation.
+    #[error("{what} is a reflection, not a rotation: det = {det:.6}")]
+    NotProperRotation {
+        /// What was being read.
+        what: &'static str,
+        /// Its determinant.
+        det: f64,
+    },
+    /// A 4×4 matrix does not have the last row of its kind.
+    #[error("{what} has last row {row:?}, expected {expected:?}")]
+    BadLastRow {
+        /// What was being read, e.g. `"homogeneous transform"` or `"se(3) matrix"`.
+        what: &'static str,
+        /// The row found.
+        row: [f64; 4],
+        /// The row required: `[0, 0, 0, 1]` for SE(3), `[0, 0, 0, 0]` for se(3).
+        expected: [f64; 4],
+    },
+    /// A 3×3 block that must be skew-symmetric is not.
+    #[error(
+        "{what} is not skew-symmetric: max |W + Wᵀ| = {deviation:.3e} exceeds the tolerance {tolerance:.1e}"
+    )]
+    NotSkewSymmetric {
+        /// What was being read.
+        what: &'static str,
+        /// Largest absolute entry of `W + Wᵀ`.
+        deviation: f64,
+        /// The tolerance that was applied.
+        tolerance: f64,
+    },
+    /// A direction vector has zero length, so it defines no axis.
+    #[error("{what} has zero length and defines no direction")]
+    ZeroVector {
+        /// What was being read, e.g. `"rotation axis"`.
+        what: &'static str,
+    },
+}
+
+/// Shorthand for `Result<T, hd2_core::Error>`.
+pub type Result<T> = core::result::Result<T, Error>;

@@ -1,0 +1,31 @@
+//! `hd2-core`: the kinematics of in-parallel haptic devices, after Lee, Narayanan, Mendel,
+//! Krovi and Karam, "Kinematics Analysis of In-Parallel 5 DOF Haptic Device" (the Quanser HD²).
+//!
+//! This crate holds the math only: no I/O, no Python, no command line. Layers, as in
+//! Pinocchio: [`lie`] holds the value types (SO(3), SE(3), twists, wrenches); later modules
+//! hold immutable models, their preallocated data and the algorithms over both.
+//!
+//! # Conventions
+//! Twists are `[ω; v]`, wrenches `[m; f]`; see [`lie`'s conventions](lie#conventions).
+//!
+//! # Paper symbols
+//!
+//! | Paper | Meaning | Code | Eq. |
+//! |---|---|---|---|
+//! | `ω̂`, `[ω]×` | skew-symmetric matrix of a vector | [`lie::skew`] | 2 |
+//! | unskew | its inverse | [`lie::unskew`], [`lie::try_unskew`] | 3 |
+//! | `$`, `ξ = [ω; v]` | twist | [`lie::Twist`] | 2–3 |
+//! | `ξ̂` | 4×4 twist matrix | [`lie::Twist::hat`], [`lie::Twist::vee`] | 2–3 |
+//! | `e^{θ ξ̂}` | exponential of a twist | [`lie::Se3::exp`], [`lie::So3::exp`] | 1 |
+//! | `A`, `ⁱA_j` | homogeneous transform | [`lie::Se3`] | 1 |
+//! | `A ξ̂ A⁻¹` | similarity transform of a twist | [`lie::Se3::adjoint`], [`lie::Se3::act_twist`] | 5 |
+//! | `[m; f]` | wrench | [`lie::Wrench`] | — |
+//! | `Ad*` | co-adjoint (wrench transport) | [`lie::Se3::coadjoint`], [`lie::Se3::act_wrench`] | — |
+//! | `ad(ξ)` | Lie bracket matrix | [`lie::Twist::ad`], [`lie::Twist::bracket`] | — |
+//! | `J_l`, `J_r` | Jacobians of exp | [`lie::Se3::left_jacobian`], [`lie::Se3::right_jacobian`] | — |
+#![deny(missing_docs)]
+
+pub mod error;
+pub mod lie;
+
+pub use error::{Error, Result};

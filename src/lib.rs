@@ -1,0 +1,7 @@
+//! `hd2`: kinematics of in-parallel haptic devices.
+//!
+//! This facade re-exports [`hd2_core`], so that downstream code and the workspace's top-level
+//! `tests/` and `benches/` can write `use hd2::lie::Se3;`. See the README for the layout.
+#![deny(missing_docs)]
+
+pub use hd2_core::*;

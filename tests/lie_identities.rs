@@ -1,0 +1,388 @@
+//! One identity suite for every Lie group (SO(3), SE(3)), run on proptest samples and on the
+//! curated edge cases (identity, 1e-8 rad, the series switch points, π − 1e-9, exactly π,
+//! large translations). Targets from issue 2: `exp(log T) = T` to 1e-12 for every rotation
+//! including exactly π; `log(exp ξ) = ξ` to 1e-10 for `|ω| ≤ π − 1e-6`.
+
+mod common;
+
+use std::f64::consts::PI;
+
+use common::group::Group;
+use common::max_abs_diff;
+use common::strategies as gen_;
+use hd2::lie::{Se3, So3, Twist, Wrench};
+use nalgebra::{DMatrix, DVector, Matrix4, Vector3, Vector6};
+use proptest::prelude::*;
+
+type Check = Result<(), String>;
+
+fn ensure(ok: bool, msg: impl FnOnce() -> String) -> Check {
+    if ok { Ok(()) } else { Err(msg()) }
+}
+
+fn scale(x: &DVector<f64>) -> f64 {
+    x.amax().max(1.0)
+}
+
+fn rot_norm<G: Group>(x: &DVector<f64>) -> f64 {
+    x.rows(G::ROT.start, G::ROT.len()).norm()
+}
+
+// ---------------------------------------------------------------------------------------------
+// The identities, each written once.
+
+fn exp_of_log<G: Group>(t: &G) -> Check {
+    let m = t.matrix();
+    let back = G::exp(&t.log()).matrix();
+    let err = max_abs_diff(&m, &back);
+    let tol = 1e-12 * m.amax().max(1.0);
+    ensure(err <= tol, || {
+        format!(
+            "{}: |exp(log T) − T| = {err:e} > {tol:e} for T = {m}",
+            G::NAME
+        )
+    })
+}
+
+fn log_of_exp<G: Group>(x: &DVector<f64>) -> Check {
+    assert!(rot_norm::<G>(x) <= PI - 1e-6 + 1e-15);
+    let back = G::exp(x).log();
+    let err = (&back - x).amax();
+    let tol = 1e-13 * scale(x); // issue target 1e-10; we hold 1e-13
+    ensure(err <= tol, || {
+        format!(
+            "{}: |log(exp ξ) − ξ| = {err:e} > {tol:e} for ξ = {x}",
+            G::NAME
+        )
+    })
+}
+
+fn vee_of_hat<G: Group>(x: &DVector<f64>) -> Check {
+    let back = G::vee(&G::hat(x));
+    ensure(&back == x, || {
+        format!("{}: vee(hat ξ) ≠ ξ for {x}", G::NAME)
+    })
+}
+
+fn adjoint_is_similarity<G: Group>(a: &G, x: &DVector<f64>) -> Check {
+    let lhs = a.adjoint() * x;
+    let rhs = G::vee(&(a.matrix() * G::hat(x) * a.inverse().matrix()));
+    let err = (&lhs - &rhs).amax();
+    let tol = 1e-12 * scale(x) * a.matrix().amax().max(1.0).powi(2);
+    ensure(err <= tol, || {
+        format!("{}: |Ad(T)ξ − vee(T ξ̂ T⁻¹)| = {err:e}", G::NAME)
+    })
+}
+
+fn adjoint_is_homomorphism<G: Group>(a: &G, b: &G) -> Check {
+    let lhs = a.compose(b).adjoint();
+    let rhs = a.adjoint() * b.adjoint();
+    let err = max_abs_diff(&lhs, &rhs);
+    let tol = 1e-12 * lhs.amax().max(1.0);
+    ensure(err <= tol, || {
+        format!("{}: |Ad(AB) − Ad(A)Ad(B)| = {err:e}", G::NAME)
+    })
+}
+
+fn adjoint_of_inverse<G: Group>(a: &G) -> Check {
+    let prod = a.inverse().adjoint() * a.adjoint();
+    let err = max_abs_diff(&prod, &DMatrix::identity(G::DIM, G::DIM));
+    let tol = 1e-12 * a.adjoint().amax().max(1.0).powi(2);
+    ensure(err <= tol, || {
+        format!("{}: |Ad(T⁻¹)Ad(T) − I| = {err:e}", G::NAME)
+    })
+}
+
+fn inverse_of_product<G: Group>(a: &G, b: &G) -> Check {
+    let lhs = a.compose(b).inverse().matrix();
+    let rhs = b.inverse().compose(&a.inverse()).matrix();
+    let err = max_abs_diff(&lhs, &rhs);
+    let tol = 1e-12 * lhs.amax().max(1.0);
+    ensure(err <= tol, || {
+        format!("{}: |(AB)⁻¹ − B⁻¹A⁻¹| = {err:e}", G::NAME)
+    })
+}
+
+/// Matrix exponential by scaling and squaring of a 30-term Taylor series (independent of the
+/// closed forms under test).
+fn expm_series(x: &DMatrix<f64>) -> DMatrix<f64> {
+    let norm = x.abs().row_sum().amax();
+    let s = if norm > 0.5 {
+        (norm / 0.5).log2().ceil() as i32
+    } else {
+        0
+    };
+    let y = x / 2f64.powi(s);
+    let n = x.nrows();
+    let mut term = DMatrix::identity(n, n);
+    let mut sum = term.clone();
+    for k in 1..30 {
+        term = &term * &y / k as f64;
+        sum += &term;
+    }
+    for _ in 0..s {
+        sum = &sum * &sum;
+    }
+    sum
+}
+
+fn exp_matches_series<G: Group>(x: &DVector<f64>) -> Check {
+    let closed = G::exp(x).matrix();
+    let series = expm_series(&G::hat(x));
+    let mut series_group = series.clone();
+    if G::N == 4 {
+        series_group
+            .row_mut(3)
+            .copy_from_slice(&[0.0, 0.0, 0.0, 1.0]); // rounding in squaring
+    }
+    let err = max_abs_diff(&closed, &series_group);
+    let tol = 1e-11 * scale(x);
+    ensure(err <= tol, || {
+        format!("{}: |exp(ξ) − Σ ξ̂ᵏ/k!| = {err:e} for ξ = {x}", G::NAME)
+    })
+}
+
+fn bracket_is_commutator<G: Group>(x: &DVector<f64>, y: &DVector<f64>) -> Check {
+    let lhs = G::hat(&(G::ad(x) * y));
+    let (hx, hy) = (G::hat(x), G::hat(y));
+    let rhs = &hx * &hy - &hy * &hx;
+    let err = max_abs_diff(&lhs, &rhs);
+    ensure(err <= 1e-12 * scale(x) * scale(y), || {
+        format!("{}: hat(ad(x)y) ≠ [x̂, ŷ]: {err:e}", G::NAME)
+    })
+}
+
+fn left_is_adjoint_of_right<G: Group>(x: &DVector<f64>) -> Check {
+    let lhs = G::left_jacobian(x);
+    let rhs = G::exp(x).adjoint() * G::right_jacobian(x);
+    let err = max_abs_diff(&lhs, &rhs);
+    let tol = 1e-12 * scale(x).powi(2);
+    ensure(err <= tol, || {
+        format!("{}: |J_l − Ad(exp ξ) J_r| = {err:e} for {x}", G::NAME)
+    })
+}
+
+fn jacobian_inverses<G: Group>(x: &DVector<f64>) -> Check {
+    let id = DMatrix::identity(G::DIM, G::DIM);
+    let el = max_abs_diff(&(G::left_jacobian(x) * G::left_jacobian_inverse(x)), &id);
+    let er = max_abs_diff(&(G::right_jacobian(x) * G::right_jacobian_inverse(x)), &id);
+    // J_l⁻¹ grows like 1/(π − θ)·... only near 2π; on [0, π] its entries are O(|ξ|).
+    let tol = 1e-11 * scale(x).powi(2);
+    ensure(el <= tol && er <= tol, || {
+        format!("{}: |J J⁻¹ − I| = {el:e}, {er:e} for {x}", G::NAME)
+    })
+}
+
+/// Central differences of `f` at 0 along each tangent direction.
+fn central_difference<G: Group>(f: impl Fn(&DVector<f64>) -> DVector<f64>, h: f64) -> DMatrix<f64> {
+    let mut j = DMatrix::zeros(G::DIM, G::DIM);
+    for k in 0..G::DIM {
+        let mut e = DVector::zeros(G::DIM);
+        e[k] = h;
+        let col = (f(&e) - f(&-e)) / (2.0 * h);
+        j.set_column(k, &col);
+    }
+    j
+}
+
+fn jacobians_match_finite_differences<G: Group>(x: &DVector<f64>) -> Check {
+    let h = 1e-6;
+    let t = G::exp(x);
+    let ti = t.inverse();
+    // exp(ξ + δ) = exp(ξ) exp(J_r δ)  ⇒  J_r = d/dδ log(exp(ξ)⁻¹ exp(ξ + δ)).
+    let jr = central_difference::<G>(|d| ti.compose(&G::exp(&(x + d))).log(), h);
+    // exp(ξ + δ) = exp(J_l δ) exp(ξ)  ⇒  J_l = d/dδ log(exp(ξ + δ) exp(ξ)⁻¹).
+    let jl = central_difference::<G>(|d| G::exp(&(x + d)).compose(&ti).log(), h);
+    let tol = 1e-6 * scale(x);
+    let er = max_abs_diff(&jr, &G::right_jacobian(x));
+    let el = max_abs_diff(&jl, &G::left_jacobian(x));
+    ensure(er <= tol && el <= tol, || {
+        format!("{}: FD vs J_r {er:e}, J_l {el:e} for {x}", G::NAME)
+    })
+}
+
+fn inverse_jacobians_match_finite_differences<G: Group>(x: &DVector<f64>) -> Check {
+    // Only away from π, where log of a perturbed transform could jump to the other branch.
+    assert!(rot_norm::<G>(x) <= PI - 1e-3 + 1e-15);
+    let h = 1e-6;
+    let t = G::exp(x);
+    // log(exp(ξ) exp(δ)) = ξ + J_r⁻¹ δ and log(exp(δ) exp(ξ)) = ξ + J_l⁻¹ δ.
+    let jri = central_difference::<G>(|d| t.compose(&G::exp(d)).log(), h);
+    let jli = central_difference::<G>(|d| G::exp(d).compose(&t).log(), h);
+    let tol = 1e-6 * scale(x).powi(2);
+    let er = max_abs_diff(&jri, &G::right_jacobian_inverse(x));
+    let el = max_abs_diff(&jli, &G::left_jacobian_inverse(x));
+    ensure(er <= tol && el <= tol, || {
+        format!("{}: FD vs J_r⁻¹ {er:e}, J_l⁻¹ {el:e} for {x}", G::NAME)
+    })
+}
+
+fn power_is_invariant(t: &Se3, twist: &Vector6<f64>, wrench: &Vector6<f64>) -> Check {
+    let (xi, w) = (Twist::from_vector(twist), Wrench::from_vector(wrench));
+    let before = w.power(&xi);
+    let after = (t.coadjoint() * wrench).dot(&(t.adjoint() * twist));
+    let after_act = t.act_wrench(&w).power(&t.act_twist(&xi));
+    let tol = 1e-12 * (twist.amax() * wrench.amax()).max(1.0) * t.translation().amax().max(1.0);
+    ensure(
+        (before - after).abs() <= tol && (before - after_act).abs() <= tol,
+        || format!("power not invariant: {before} vs {after} vs {after_act}"),
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// Drivers: every identity over every group.
+
+/// All single-argument identities of a tangent vector.
+fn tangent_identities<G: Group>(x: &DVector<f64>) -> Check {
+    vee_of_hat::<G>(x)?;
+    exp_of_log::<G>(&G::exp(x))?;
+    if rot_norm::<G>(x) <= PI - 1e-6 {
+        log_of_exp::<G>(x)?;
+    }
+    exp_matches_series::<G>(x)?;
+    left_is_adjoint_of_right::<G>(x)?;
+    jacobian_inverses::<G>(x)?;
+    jacobians_match_finite_differences::<G>(x)?;
+    if rot_norm::<G>(x) <= PI - 1e-3 {
+        inverse_jacobians_match_finite_differences::<G>(x)?;
+    }
+    adjoint_of_inverse::<G>(&G::exp(x))?;
+    Ok(())
+}
+
+/// All two-argument identities.
+fn pair_identities<G: Group>(x: &DVector<f64>, y: &DVector<f64>) -> Check {
+    let (a, b) = (G::exp(x), G::exp(y));
+    adjoint_is_similarity::<G>(&a, y)?;
+    adjoint_is_homomorphism::<G>(&a, &b)?;
+    inverse_of_product::<G>(&a, &b)?;
+    bracket_is_commutator::<G>(x, y)?;
+    Ok(())
+}
+
+fn run_curated<G: Group>() {
+    let cases = gen_::curated_tangents(G::DIM);
+    let mut failures = Vec::new();
+    for (i, x) in cases.iter().enumerate() {
+        if let Err(e) = tangent_identities::<G>(x) {
+            failures.push(e);
+        }
+        let y = &cases[(i * 7 + 3) % cases.len()];
+        if let Err(e) = pair_identities::<G>(x, y) {
+            failures.push(e);
+        }
+    }
+    assert!(
+        failures.is_empty(),
+        "{} curated failures:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+}
+
+#[test]
+fn curated_so3() {
+    run_curated::<So3>();
+}
+
+#[test]
+fn curated_se3() {
+    run_curated::<Se3>();
+}
+
+/// Exact half turns `2aaᵀ − I` (the case `acos`-of-trace logs lose): exp(log R) = R to 1e-12,
+/// in SO(3) and, with large translations, in SE(3).
+#[test]
+fn exact_half_turns() {
+    for r in gen_::exact_half_turns() {
+        let so3 = So3::from_matrix(r).unwrap();
+        exp_of_log(&so3).unwrap();
+        assert!((so3.log().norm() - PI).abs() < 1e-15);
+        for &s in gen_::CURATED_SCALES {
+            let mut m = Matrix4::identity();
+            m.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
+            m.fixed_view_mut::<3, 1>(0, 3)
+                .copy_from(&(Vector3::new(0.3, -0.2, 0.9) * s));
+            exp_of_log(&Se3::from_matrix(&m).unwrap()).unwrap();
+        }
+    }
+}
+
+/// Rotations just short of π built from quaternions with a tiny scalar part: the log keeps the
+/// angle to ~1e-15 where acos(trace) would lose ~1e-8.
+#[test]
+fn near_pi_angle_is_exact() {
+    for eps in [1e-9, 1e-7, 1e-5] {
+        let theta = PI - eps;
+        let axis = Vector3::new(0.2, -0.9, 0.4).normalize();
+        let r = So3::exp(&(axis * theta));
+        let w = r.log();
+        assert!(
+            (w.norm() - theta).abs() < 1e-14,
+            "angle {} vs {theta}",
+            w.norm()
+        );
+        assert!((w.normalize() - axis).amax() < 1e-12);
+    }
+}
+
+fn power_cases() -> Vec<(Se3, Vector6<f64>, Vector6<f64>)> {
+    let t = Se3::exp(&Twist::new(
+        Vector3::new(0.4, -1.2, 2.0),
+        Vector3::new(3.0, -40.0, 7.0),
+    ));
+    vec![
+        (
+            Se3::identity(),
+            Vector6::repeat(1.0),
+            Vector6::new(1.0, 2.0, 3.0, 4.0, 5.0, 6.0),
+        ),
+        (
+            t,
+            Vector6::new(0.1, 0.2, -0.3, 1.0, -2.0, 0.5),
+            Vector6::new(-1.0, 0.0, 2.0, 0.3, 0.1, -4.0),
+        ),
+    ]
+}
+
+#[test]
+fn curated_power_invariance() {
+    for (t, xi, w) in power_cases() {
+        power_is_invariant(&t, &xi, &w).unwrap();
+    }
+}
+
+fn vec6() -> impl Strategy<Value = Vector6<f64>> {
+    proptest::collection::vec(-10.0..10.0f64, 6).prop_map(|v| Vector6::from_column_slice(&v))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn random_so3_identities(x in gen_::tangent(3, PI), y in gen_::tangent(3, PI)) {
+        tangent_identities::<So3>(&x).map_err(TestCaseError::fail)?;
+        pair_identities::<So3>(&x, &y).map_err(TestCaseError::fail)?;
+    }
+
+    #[test]
+    fn random_se3_identities(x in gen_::tangent(6, PI), y in gen_::tangent(6, PI)) {
+        tangent_identities::<Se3>(&x).map_err(TestCaseError::fail)?;
+        pair_identities::<Se3>(&x, &y).map_err(TestCaseError::fail)?;
+    }
+
+    /// exp(log R) = R on rotations drawn uniformly-ish from quaternions, not from exp.
+    #[test]
+    fn random_rotation_matrices(r in gen_::rotation_matrix(), p in vec6()) {
+        let so3 = So3::from_matrix(r).unwrap();
+        exp_of_log(&so3).map_err(TestCaseError::fail)?;
+        let se3 = Se3::new(so3, Vector3::new(p[0], p[1], p[2]));
+        exp_of_log(&se3).map_err(TestCaseError::fail)?;
+    }
+
+    #[test]
+    fn random_power_invariance(x in gen_::tangent(6, PI), xi in vec6(), w in vec6()) {
+        let t = Se3::exp(&Twist::from_vector(&Vector6::from_column_slice(x.as_slice())));
+        power_is_invariant(&t, &xi, &w).map_err(TestCaseError::fail)?;
+    }
+}
