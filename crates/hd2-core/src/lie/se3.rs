@@ -315,7 +315,10 @@ impl Mul for Se3 {
     /// Composition: `(A B) x = A (B x)`.
     #[inline]
     fn mul(self, rhs: Se3) -> Se3 {
-        &self * &rhs
+        Se3 {
+            rotation: self.rotation * rhs.rotation,
+            translation: self.rotation.rotate(&rhs.translation) + self.translation,
+        }
     }
 }
 
@@ -323,10 +326,7 @@ impl Mul<&Se3> for &Se3 {
     type Output = Se3;
     #[inline]
     fn mul(self, rhs: &Se3) -> Se3 {
-        Se3 {
-            rotation: &self.rotation * &rhs.rotation,
-            translation: self.rotation.rotate(&rhs.translation) + self.translation,
-        }
+        *self * *rhs
     }
 }
 

@@ -130,7 +130,8 @@ mod tests {
     /// Both branches agree at the switch points (a wrong series coefficient would show here).
     #[test]
     fn branches_meet_continuously() {
-        let checks: [(fn(f64) -> f64, f64); 4] = [
+        type Coefficient = fn(f64) -> f64;
+        let checks: [(Coefficient, f64); 4] = [
             (t_minus_sin_over_t3, SERIES_THETA),
             (q_coeff2, SERIES_THETA),
             (q_coeff3, SERIES_THETA),

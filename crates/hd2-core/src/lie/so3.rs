@@ -366,7 +366,7 @@ impl Mul<&So3> for &So3 {
     type Output = So3;
     #[inline]
     fn mul(self, rhs: &So3) -> So3 {
-        So3 { m: self.m * rhs.m }
+        *self * *rhs
     }
 }
 

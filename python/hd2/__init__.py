@@ -1,0 +1,10 @@
+"""hd2: kinematics of in-parallel haptic devices (the Quanser HD² and its kin).
+
+Conventions: twists are ``[ω; v]`` and wrenches ``[m; f]``, so ``wrench @ twist`` is power.
+All arrays are float64 numpy arrays; rigid transforms are 4×4 homogeneous matrices.
+"""
+
+from . import lie
+from ._hd2 import __version__
+
+__all__ = ["__version__", "lie"]

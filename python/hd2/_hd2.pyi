@@ -1,0 +1,6 @@
+"""The native extension module; use the ``hd2`` package instead."""
+
+from types import ModuleType
+
+__version__: str
+lie: ModuleType
