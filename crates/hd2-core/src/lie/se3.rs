@@ -6,7 +6,8 @@ use nalgebra::{Matrix3, Matrix4, Matrix6, Vector3};
 
 use super::DEFAULT_TOLERANCE;
 use super::series::{
-    inv_jacobian_coeff, one_minus_cos_over_t2, q_coeff2, q_coeff3, sinc, t_minus_sin_over_t3,
+    inv_jacobian_coeff_from_half_angle, one_minus_cos_over_t2, q_coeff2, q_coeff3, sinc,
+    t_minus_sin_over_t3,
 };
 use super::so3::{So3, skew};
 use super::twist::{Twist, Wrench};
@@ -235,11 +236,12 @@ impl Se3 {
     /// Identity: `exp(log(T)) = T` for every transform, including rotations by exactly π.
     #[must_use]
     pub fn log(&self) -> Twist {
-        let w = self.rotation.log();
+        let (w, cos_half, sin_half) = self.rotation.log_with_half_angle();
         let theta = w.norm();
+        let d = inv_jacobian_coeff_from_half_angle(theta, cos_half, sin_half);
         let p = &self.translation;
         let wp = w.cross(p);
-        let v = p - wp * 0.5 + w.cross(&wp) * inv_jacobian_coeff(theta);
+        let v = p - wp * 0.5 + w.cross(&wp) * d;
         Twist {
             angular: w,
             linear: v,

@@ -94,6 +94,13 @@ pub(crate) fn q_coeff3(theta: f64) -> f64 {
 /// of SO(3) (`B` are Bernoulli numbers). Valid for `θ < 2π`; used on `[0, π]`.
 #[inline]
 pub(crate) fn inv_jacobian_coeff(theta: f64) -> f64 {
+    let half = 0.5 * theta;
+    inv_jacobian_coeff_from_half_angle(theta, half.cos(), half.sin())
+}
+
+/// [`inv_jacobian_coeff`] given `cos(θ/2)` and `sin(θ/2)` (e.g. from a unit quaternion).
+#[inline]
+pub(crate) fn inv_jacobian_coeff_from_half_angle(theta: f64, cos_half: f64, sin_half: f64) -> f64 {
     if theta < 0.25 {
         const C: [f64; 7] = [
             1.0 / 12.0,
@@ -106,8 +113,7 @@ pub(crate) fn inv_jacobian_coeff(theta: f64) -> f64 {
         ];
         horner(theta * theta, &C)
     } else {
-        let half = 0.5 * theta;
-        1.0 / (theta * theta) - half.cos() / (half.sin() * 2.0 * theta)
+        1.0 / (theta * theta) - cos_half / (sin_half * 2.0 * theta)
     }
 }
 

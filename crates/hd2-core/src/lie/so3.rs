@@ -244,50 +244,65 @@ impl So3 {
 
     /// Unit quaternion `(w, x, y, z)` with `w ≥ 0`, by Shepperd's method (largest of the trace
     /// and the diagonal decides the branch, so no square root of a small number is taken).
+    ///
+    /// Identity: the quaternion's rotation matrix is `R`.
     #[must_use]
     pub fn to_quaternion(&self) -> [f64; 4] {
+        let mut q = self.quaternion_unnormalized();
+        let inv = 1.0 / q.iter().map(|x| x * x).sum::<f64>().sqrt();
+        q.iter_mut().for_each(|x| *x *= inv);
+        q
+    }
+
+    /// Shepperd's quaternion with `w ≥ 0`, of norm 1 up to the orthonormality error of `R`
+    /// (`log` needs only ratios of its components, so it skips the normalisation).
+    #[inline]
+    fn quaternion_unnormalized(&self) -> [f64; 4] {
         let m = &self.m;
         let (m00, m11, m22) = (m[(0, 0)], m[(1, 1)], m[(2, 2)]);
         let tr = m00 + m11 + m22;
-        let mut q = if tr >= m00 && tr >= m11 && tr >= m22 {
+        let q = if tr >= m00 && tr >= m11 && tr >= m22 {
             let s = 2.0 * (1.0 + tr).sqrt(); // 4w
+            let r = 1.0 / s;
             [
                 0.25 * s,
-                (m[(2, 1)] - m[(1, 2)]) / s,
-                (m[(0, 2)] - m[(2, 0)]) / s,
-                (m[(1, 0)] - m[(0, 1)]) / s,
+                (m[(2, 1)] - m[(1, 2)]) * r,
+                (m[(0, 2)] - m[(2, 0)]) * r,
+                (m[(1, 0)] - m[(0, 1)]) * r,
             ]
         } else if m00 >= m11 && m00 >= m22 {
             let s = 2.0 * (1.0 + m00 - m11 - m22).sqrt(); // 4x
+            let r = 1.0 / s;
             [
-                (m[(2, 1)] - m[(1, 2)]) / s,
+                (m[(2, 1)] - m[(1, 2)]) * r,
                 0.25 * s,
-                (m[(0, 1)] + m[(1, 0)]) / s,
-                (m[(0, 2)] + m[(2, 0)]) / s,
+                (m[(0, 1)] + m[(1, 0)]) * r,
+                (m[(0, 2)] + m[(2, 0)]) * r,
             ]
         } else if m11 >= m22 {
             let s = 2.0 * (1.0 - m00 + m11 - m22).sqrt(); // 4y
+            let r = 1.0 / s;
             [
-                (m[(0, 2)] - m[(2, 0)]) / s,
-                (m[(0, 1)] + m[(1, 0)]) / s,
+                (m[(0, 2)] - m[(2, 0)]) * r,
+                (m[(0, 1)] + m[(1, 0)]) * r,
                 0.25 * s,
-                (m[(1, 2)] + m[(2, 1)]) / s,
+                (m[(1, 2)] + m[(2, 1)]) * r,
             ]
         } else {
             let s = 2.0 * (1.0 - m00 - m11 + m22).sqrt(); // 4z
+            let r = 1.0 / s;
             [
-                (m[(1, 0)] - m[(0, 1)]) / s,
-                (m[(0, 2)] + m[(2, 0)]) / s,
-                (m[(1, 2)] + m[(2, 1)]) / s,
+                (m[(1, 0)] - m[(0, 1)]) * r,
+                (m[(0, 2)] + m[(2, 0)]) * r,
+                (m[(1, 2)] + m[(2, 1)]) * r,
                 0.25 * s,
             ]
         };
         if q[0] < 0.0 {
-            q.iter_mut().for_each(|x| *x = -*x);
+            [-q[0], -q[1], -q[2], -q[3]]
+        } else {
+            q
         }
-        let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
-        q.iter_mut().for_each(|x| *x /= n);
-        q
     }
 
     /// Logarithm SO(3) → so(3): the rotation vector `w` with `|w| ∈ [0, π]` and `exp(w) = R`.
@@ -307,13 +322,20 @@ impl So3 {
     /// ```
     #[must_use]
     pub fn log(&self) -> Vector3<f64> {
-        let [qw, x, y, z] = self.to_quaternion();
+        self.log_with_half_angle().0
+    }
+
+    /// `log` plus `(cos(θ/2), sin(θ/2))` (times a common factor ≈ 1) read off the quaternion, so that SE(3)'s log gets
+    /// `cot(θ/2)` without another trigonometric call.
+    #[inline]
+    pub(crate) fn log_with_half_angle(&self) -> (Vector3<f64>, f64, f64) {
+        let [qw, x, y, z] = self.quaternion_unnormalized();
         let v = Vector3::new(x, y, z);
         let n = v.norm();
         if n == 0.0 {
-            return Vector3::zeros();
+            return (Vector3::zeros(), qw, 0.0);
         }
-        v * (2.0 * atan_over_x(n, qw))
+        (v * (2.0 * atan_over_x(n, qw)), qw, n)
     }
 
     /// Left Jacobian of SO(3): `J_l(w) = I + ((1 − cos θ)/θ²) W + ((θ − sin θ)/θ³) W²`.
