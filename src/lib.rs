@@ -5,3 +5,6 @@
 #![deny(missing_docs)]
 
 pub use hd2_core::*;
+
+/// File formats (URDF; later device files and MCAP logs): the `hd2-io` crate.
+pub use hd2_io as io;

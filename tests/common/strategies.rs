@@ -116,3 +116,57 @@ pub fn rotation_matrix() -> impl Strategy<Value = Matrix3<f64>> {
             *q.to_rotation_matrix().matrix()
         })
 }
+
+// ---------------------------------------------------------------------------------------------
+// Serial arms.
+
+use hd2::arm::{ArmModel, DhConvention, DhRow, JointKind};
+
+/// One random DH row: α, θ ∈ [−π, π], a, d ∈ [−1, 1], 30 % prismatic.
+pub fn dh_row() -> impl Strategy<Value = DhRow> {
+    (
+        -PI..PI,
+        -1.0..1.0f64,
+        -1.0..1.0f64,
+        -PI..PI,
+        proptest::bool::weighted(0.3),
+        any::<bool>(),
+    )
+        .prop_map(|(alpha, a, d, theta, prismatic, active)| DhRow {
+            alpha,
+            a,
+            d,
+            theta,
+            kind: if prismatic {
+                JointKind::Prismatic
+            } else {
+                JointKind::Revolute
+            },
+            active,
+            limits: None,
+            name: None,
+        })
+}
+
+/// A random DH table of 1–10 rows and a convention.
+pub fn dh_table() -> impl Strategy<Value = (Vec<DhRow>, DhConvention)> {
+    (
+        proptest::collection::vec(dh_row(), 1..=10),
+        prop_oneof![Just(DhConvention::Standard), Just(DhConvention::Modified)],
+    )
+}
+
+/// A random arm and a joint vector for it (revolute in [−π, π], prismatic in [−1, 1]).
+pub fn arm_and_q() -> impl Strategy<Value = (ArmModel, Vec<f64>)> {
+    dh_table().prop_flat_map(|(rows, conv)| {
+        let arm = ArmModel::from_dh("random", &rows, conv, None).expect("finite rows");
+        let qs: Vec<_> = rows
+            .iter()
+            .map(|r| match r.kind {
+                JointKind::Revolute => (-PI..PI).boxed(),
+                JointKind::Prismatic => (-1.0..1.0f64).boxed(),
+            })
+            .collect();
+        (Just(arm), qs)
+    })
+}

@@ -56,6 +56,34 @@ pub enum Error {
         /// The tolerance that was applied.
         tolerance: f64,
     },
+    /// A vector argument has the wrong length.
+    #[error("{what}: expected {expected} values, got {got}")]
+    WrongLength {
+        /// What was being read, e.g. `"joint vector q"`.
+        what: &'static str,
+        /// The length the model requires.
+        expected: usize,
+        /// The length given.
+        got: usize,
+    },
+    /// One entry of a per-joint input is NaN or infinite.
+    #[error("{what}: value {value} for joint {index} ('{joint}') is not finite")]
+    NotFiniteJoint {
+        /// What was being read, e.g. `"joint vector q"`.
+        what: &'static str,
+        /// Index of the joint (0-based).
+        index: usize,
+        /// Name of the joint.
+        joint: String,
+        /// The offending value.
+        value: f64,
+    },
+    /// A model description is inconsistent; `reason` says where and why.
+    #[error("invalid model: {reason}")]
+    InvalidModel {
+        /// Names the element (row, joint, link) and the violated condition.
+        reason: String,
+    },
     /// A direction vector has zero length, so it defines no axis.
     #[error("{what} has zero length and defines no direction")]
     ZeroVector {

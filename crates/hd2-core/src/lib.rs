@@ -25,6 +25,7 @@
 //! | `J_l`, `J_r` | Jacobians of exp | [`lie::Se3::left_jacobian`], [`lie::Se3::right_jacobian`] | — |
 #![deny(missing_docs)]
 
+pub mod arm;
 pub mod error;
 pub mod lie;
 

@@ -192,6 +192,29 @@ impl So3 {
         Self::rz(yaw) * Self::ry(pitch) * Self::rx(roll)
     }
 
+    /// URDF roll-pitch-yaw `(r, p, y)` with `R = Rz(y) Ry(p) Rx(r)`, `p ∈ [−π/2, π/2]`.
+    ///
+    /// Yaw and pitch are read off the first column; roll is then taken from the residual
+    /// `Ry(p)ᵀ Rz(y)ᵀ R`, so that any error in yaw near gimbal lock (`|p| → π/2`, where yaw and
+    /// roll are nearly one angle) is absorbed by roll and the angles still rebuild `R` exactly.
+    ///
+    /// Identity: `from_rpy(to_rpy(R)) = R`.
+    #[must_use]
+    pub fn to_rpy(&self) -> [f64; 3] {
+        let m = &self.m;
+        let (c00, c10, c20) = (m[(0, 0)], m[(1, 0)], m[(2, 0)]);
+        let pitch = (-c20).atan2(c00.hypot(c10));
+        let yaw = if c00.hypot(c10) < 1e-12 {
+            (-m[(0, 1)]).atan2(m[(1, 1)])
+        } else {
+            c10.atan2(c00)
+        };
+        let residual = (Self::rz(yaw) * Self::ry(pitch)).inverse() * *self;
+        let r = residual.matrix();
+        let roll = r[(2, 1)].atan2(r[(1, 1)]);
+        [roll, pitch, yaw]
+    }
+
     /// The inverse rotation `Rᵀ`.
     ///
     /// Identity: `R * R.inverse() = I`.
@@ -439,6 +462,24 @@ mod tests {
             So3::from_axis_angle(&Vector3::zeros(), 1.0),
             Err(Error::ZeroVector { .. })
         ));
+    }
+
+    #[test]
+    fn rpy_round_trip_including_gimbal_lock() {
+        let cases = [
+            (0.3, -0.4, 1.1),
+            (0.0, PI / 2.0, 0.7),
+            (1.2, -PI / 2.0, -2.0),
+            (0.5, PI / 2.0 - 1e-7, 0.2),
+            (-3.0, 1e-3, 3.1),
+            (PI, 0.0, -PI),
+        ];
+        for (r, p, y) in cases {
+            let m = So3::from_rpy(r, p, y);
+            let [r2, p2, y2] = m.to_rpy();
+            let back = So3::from_rpy(r2, p2, y2);
+            assert!((back.matrix() - m.matrix()).amax() < 1e-15, "{r} {p} {y}");
+        }
     }
 
     #[test]

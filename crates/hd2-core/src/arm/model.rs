@@ -1,0 +1,350 @@
+//! The immutable arm model and its preallocated data.
+
+use nalgebra::{Matrix6xX, Vector3};
+
+use crate::error::{Error, Result};
+use crate::lie::{Se3, So3};
+
+/// Revolute (rotation about the axis) or prismatic (translation along it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum JointKind {
+    /// Rotation about the joint axis; the variable is an angle in radians.
+    Revolute,
+    /// Translation along the joint axis; the variable is a length in metres.
+    Prismatic,
+}
+
+/// One joint of an arm, in the [generic form](super#the-generic-joint-form).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    /// Unique name within the arm.
+    pub name: String,
+    /// Revolute or prismatic.
+    pub kind: JointKind,
+    /// `true` for a motor-driven joint, `false` for a passive one.
+    pub active: bool,
+    /// Constant added to the joint variable (the paper's `θ_i,ini`; a `d` offset when
+    /// prismatic).
+    pub offset: f64,
+    /// Optional `[lower, upper]` bounds on the joint variable `q`.
+    pub limits: Option<[f64; 2]>,
+    /// `joint[i−1]_from_joint[i]` at zero motion (the first joint's is relative to the base).
+    pub placement: Se3,
+    /// Unit joint axis in this joint's own frame.
+    pub axis: Vector3<f64>,
+}
+
+/// A DH row `(α, a, d, θ)` with the joint's kind and role. In the modified convention the
+/// row's `alpha` and `a` are `α_{i−1}`, `a_{i−1}`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DhRow {
+    /// Link twist α (rad).
+    pub alpha: f64,
+    /// Link length a (m).
+    pub a: f64,
+    /// Link offset d (m); the constant offset of a prismatic joint.
+    pub d: f64,
+    /// Joint angle θ (rad); the constant offset of a revolute joint.
+    pub theta: f64,
+    /// Revolute or prismatic.
+    pub kind: JointKind,
+    /// Motor-driven or passive.
+    pub active: bool,
+    /// Optional bounds on the joint variable.
+    pub limits: Option<[f64; 2]>,
+    /// Optional name (default `joint{i}`, 1-based).
+    pub name: Option<String>,
+}
+
+impl DhRow {
+    /// An active revolute row without limits or name.
+    #[must_use]
+    pub fn revolute(alpha: f64, a: f64, d: f64, theta: f64) -> Self {
+        Self {
+            alpha,
+            a,
+            d,
+            theta,
+            kind: JointKind::Revolute,
+            active: true,
+            limits: None,
+            name: None,
+        }
+    }
+}
+
+/// Which DH convention a table uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DhConvention {
+    /// `A_i = Rz(θ_i) Tz(d_i) Tx(a_i) Rx(α_i)` (Denavit–Hartenberg; Robotics Toolbox `DHRobot`).
+    Standard,
+    /// `A_i = Rx(α_{i−1}) Tx(a_{i−1}) Rz(θ_i) Tz(d_i)` (Craig; Robotics Toolbox `mDH`).
+    Modified,
+}
+
+/// An immutable serial arm. Build it once; run the algorithms on an [`ArmData`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ArmModel {
+    name: String,
+    joints: Vec<Joint>,
+    tip: Se3,
+    /// Per joint: the axis is exactly +z (DH arms), which takes a cheaper path.
+    axis_is_z: Vec<bool>,
+}
+
+fn check_se3(t: &Se3, what: impl Fn() -> String) -> Result<()> {
+    let finite = t
+        .translation()
+        .iter()
+        .chain(t.rotation().matrix().iter())
+        .all(|x| x.is_finite());
+    if finite {
+        Ok(())
+    } else {
+        Err(Error::InvalidModel {
+            reason: format!("{} is not finite", what()),
+        })
+    }
+}
+
+fn check_finite(x: f64, what: impl Fn() -> String) -> Result<()> {
+    if x.is_finite() {
+        Ok(())
+    } else {
+        Err(Error::InvalidModel {
+            reason: format!("{} is {x}", what()),
+        })
+    }
+}
+
+impl ArmModel {
+    /// Builds an arm from joints in the generic form and a constant `tip` transform
+    /// (`joint[n]_from_tip`). Validates everything: finite placements, offsets and axes,
+    /// non-zero axes (normalised here), ordered non-NaN limits, unique non-empty names.
+    pub fn new(name: impl Into<String>, mut joints: Vec<Joint>, tip: Se3) -> Result<Self> {
+        let mut seen = std::collections::HashSet::new();
+        for (i, j) in joints.iter_mut().enumerate() {
+            if j.name.is_empty() {
+                j.name = format!("joint{}", i + 1);
+            }
+            let label = format!("joint {i} ('{}')", j.name);
+            if !seen.insert(j.name.clone()) {
+                return Err(Error::InvalidModel {
+                    reason: format!("{label}: duplicate joint name"),
+                });
+            }
+            check_se3(&j.placement, || format!("{label} placement"))?;
+            check_finite(j.offset, || format!("{label} offset"))?;
+            for x in j.axis.iter() {
+                check_finite(*x, || format!("{label} axis component"))?;
+            }
+            let n = j.axis.norm();
+            if n < 1e-12 {
+                return Err(Error::InvalidModel {
+                    reason: format!("{label}: joint axis has zero length"),
+                });
+            }
+            j.axis /= n;
+            if let Some([lo, hi]) = j.limits {
+                if lo.is_nan() || hi.is_nan() || lo > hi {
+                    return Err(Error::InvalidModel {
+                        reason: format!("{label}: limits [{lo}, {hi}] are not an ordered pair"),
+                    });
+                }
+            }
+        }
+        check_se3(&tip, || "tip transform".to_string())?;
+        let axis_is_z = joints.iter().map(|j| j.axis == Vector3::z()).collect();
+        Ok(Self {
+            name: name.into(),
+            joints,
+            tip,
+            axis_is_z,
+        })
+    }
+
+    /// Builds an arm from a DH table (see the [module docs](super) for how each convention maps
+    /// to joint frames) and an optional extra constant `tip` transform after the last row.
+    ///
+    /// ```
+    /// use hd2_core::arm::{ArmModel, DhConvention, DhRow};
+    /// // A planar 2R arm with unit links: at q = 0 the tip is at x = 2.
+    /// let rows = [DhRow::revolute(0.0, 1.0, 0.0, 0.0), DhRow::revolute(0.0, 1.0, 0.0, 0.0)];
+    /// let arm = ArmModel::from_dh("2R", &rows, DhConvention::Standard, None).unwrap();
+    /// let tip = arm.forward(&[0.0, std::f64::consts::FRAC_PI_2]).unwrap();
+    /// assert!((tip.translation() - nalgebra::Vector3::new(1.0, 1.0, 0.0)).amax() < 1e-15);
+    /// ```
+    pub fn from_dh(
+        name: impl Into<String>,
+        rows: &[DhRow],
+        convention: DhConvention,
+        tip: Option<Se3>,
+    ) -> Result<Self> {
+        for (i, r) in rows.iter().enumerate() {
+            for (key, v) in [
+                ("alpha", r.alpha),
+                ("a", r.a),
+                ("d", r.d),
+                ("theta", r.theta),
+            ] {
+                check_finite(v, || format!("DH row {i} {key}"))?;
+            }
+        }
+        let rz = |t: f64| Se3::new(So3::rz(t), Vector3::zeros());
+        let tz = |d: f64| Se3::from_translation(Vector3::new(0.0, 0.0, d));
+        let tx = |a: f64| Se3::from_translation(Vector3::new(a, 0.0, 0.0));
+        let rx = |t: f64| Se3::new(So3::rx(t), Vector3::zeros());
+        // The constant part of a row that is not the joint's own motion along/about z.
+        let z_constant = |r: &DhRow| match r.kind {
+            JointKind::Revolute => tz(r.d),
+            JointKind::Prismatic => rz(r.theta),
+        };
+        let offset = |r: &DhRow| match r.kind {
+            JointKind::Revolute => r.theta,
+            JointKind::Prismatic => r.d,
+        };
+        let mut joints = Vec::with_capacity(rows.len());
+        let mut carry = Se3::identity();
+        for (i, r) in rows.iter().enumerate() {
+            let placement = match convention {
+                DhConvention::Standard => carry,
+                DhConvention::Modified => rx(r.alpha) * tx(r.a) * z_constant(r),
+            };
+            joints.push(Joint {
+                name: r.name.clone().unwrap_or_else(|| format!("joint{}", i + 1)),
+                kind: r.kind,
+                active: r.active,
+                offset: offset(r),
+                limits: r.limits,
+                placement,
+                axis: Vector3::z(),
+            });
+            if convention == DhConvention::Standard {
+                carry = z_constant(r) * tx(r.a) * rx(r.alpha);
+            }
+        }
+        let extra = tip.unwrap_or_default();
+        let tip = match convention {
+            DhConvention::Standard => carry * extra,
+            DhConvention::Modified => extra,
+        };
+        Self::new(name, joints, tip)
+    }
+
+    /// The arm's name.
+    #[must_use]
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Number of joints (the length of `q`).
+    #[must_use]
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// The joints, in chain order.
+    #[must_use]
+    pub fn joints(&self) -> &[Joint] {
+        &self.joints
+    }
+
+    /// `joint[n]_from_tip`.
+    #[must_use]
+    pub fn tip(&self) -> &Se3 {
+        &self.tip
+    }
+
+    /// Indices of the active joints, in joint order.
+    pub fn active_indices(&self) -> impl Iterator<Item = usize> + '_ {
+        self.joints
+            .iter()
+            .enumerate()
+            .filter(|(_, j)| j.active)
+            .map(|(i, _)| i)
+    }
+
+    pub(crate) fn axis_is_z(&self, i: usize) -> bool {
+        self.axis_is_z[i]
+    }
+
+    /// Checks `q`'s length and finiteness (no allocation on success).
+    pub fn check_q(&self, q: &[f64]) -> Result<()> {
+        if q.len() != self.joints.len() {
+            return Err(Error::WrongLength {
+                what: "joint vector q",
+                expected: self.joints.len(),
+                got: q.len(),
+            });
+        }
+        if let Some(i) = q.iter().position(|x| !x.is_finite()) {
+            return Err(Error::NotFiniteJoint {
+                what: "joint vector q",
+                index: i,
+                joint: self.joints[i].name.clone(),
+                value: q[i],
+            });
+        }
+        Ok(())
+    }
+
+    /// Allocating convenience: `base_from_tip` at `q`.
+    pub fn forward(&self, q: &[f64]) -> Result<Se3> {
+        let mut data = ArmData::new(self);
+        super::forward_kinematics(self, &mut data, q)?;
+        Ok(*data.tip())
+    }
+
+    /// Allocating convenience: the `n + 1` frames `[base, joint 1, …, joint n]` in the base
+    /// frame (the tip is [`ArmModel::forward`]).
+    pub fn frames(&self, q: &[f64]) -> Result<Vec<Se3>> {
+        let mut data = ArmData::new(self);
+        super::forward_kinematics(self, &mut data, q)?;
+        Ok(data.frames().to_vec())
+    }
+
+    /// Allocating convenience: the 6×n Jacobian at `q` in `frame`.
+    pub fn jacobian_at(&self, q: &[f64], frame: super::JacobianFrame) -> Result<Matrix6xX<f64>> {
+        let mut data = ArmData::new(self);
+        Ok(super::jacobian(self, &mut data, q, frame)?.clone())
+    }
+}
+
+/// Preallocated working memory for one [`ArmModel`]: joint frames, tip pose, Jacobian.
+#[derive(Clone, Debug)]
+pub struct ArmData {
+    pub(crate) frames: Vec<Se3>,
+    pub(crate) tip: Se3,
+    pub(crate) jacobian: Matrix6xX<f64>,
+}
+
+impl ArmData {
+    /// Allocates every buffer the algorithms need for `model`.
+    #[must_use]
+    pub fn new(model: &ArmModel) -> Self {
+        Self {
+            frames: vec![Se3::identity(); model.dof() + 1],
+            tip: Se3::identity(),
+            jacobian: Matrix6xX::zeros(model.dof()),
+        }
+    }
+
+    /// `[base, joint 1, …, joint n]` in the base frame, from the last
+    /// [`forward_kinematics`](super::forward_kinematics).
+    #[must_use]
+    pub fn frames(&self) -> &[Se3] {
+        &self.frames
+    }
+
+    /// `base_from_tip` from the last [`forward_kinematics`](super::forward_kinematics).
+    #[must_use]
+    pub fn tip(&self) -> &Se3 {
+        &self.tip
+    }
+
+    /// The Jacobian from the last [`compute_jacobian`](super::compute_jacobian), `[ω; v]` rows.
+    #[must_use]
+    pub fn jacobian(&self) -> &Matrix6xX<f64> {
+        &self.jacobian
+    }
+}

@@ -1,0 +1,6 @@
+//! `hd2-io`: the external formats of hd2, one module each, so that `hd2-core` knows none.
+//!
+//! - [`urdf`]: read a serial arm from URDF (urdf-rs) and write any arm back as URDF text.
+#![deny(missing_docs)]
+
+pub mod urdf;

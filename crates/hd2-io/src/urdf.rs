@@ -1,0 +1,269 @@
+//! URDF ⇄ [`ArmModel`].
+//!
+//! **Reading** (`arm_from_urdf`): the chain from `base_link` down to `tip_link`. Fixed joints are
+//! folded into the next movable joint's placement (trailing ones into the tip transform);
+//! `continuous` is a revolute joint without limits; origins (`xyz`, `rpy` = `Rz(y) Ry(p) Rx(r)`),
+//! axes and limits are honoured. Floating, planar, spherical and mimic joints, links that are
+//! missing or have two parents, loops, and a tip that is not below the base are errors naming
+//! the joint or link. Every joint is active unless `active` names a subset.
+//!
+//! **Writing** (`arm_to_urdf`): one link per joint frame, each joint's constant offset folded
+//! into its origin (URDF has no joint offsets), so reading the text back gives the same forward
+//! kinematics and Jacobians as functions of `q`. Numbers are written with Rust's shortest
+//! round-trip formatting, so nothing is lost to printing.
+
+use std::collections::{HashMap, HashSet};
+use std::fmt::Write as _;
+
+use hd2_core::arm::{ArmModel, Joint, JointKind};
+use hd2_core::lie::{Se3, So3};
+use nalgebra::Vector3;
+
+/// What can go wrong reading a URDF.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum UrdfError {
+    /// The text is not a valid URDF document.
+    #[error("URDF parse error: {0}")]
+    Parse(String),
+    /// A link named as base or tip, or referenced by a joint, does not exist.
+    #[error("URDF: link '{link}' {context} does not exist")]
+    MissingLink {
+        /// The missing link.
+        link: String,
+        /// Where it was referenced.
+        context: String,
+    },
+    /// A link is the child of two joints, or the chain revisits a link.
+    #[error("URDF: link '{link}' closes a loop (it has more than one parent joint)")]
+    Loop {
+        /// The offending link.
+        link: String,
+    },
+    /// The tip is not a descendant of the base.
+    #[error("URDF: tip link '{tip}' is not below base link '{base}'")]
+    NotDescendant {
+        /// Requested tip.
+        tip: String,
+        /// Requested base.
+        base: String,
+    },
+    /// A joint type hd2 does not model.
+    #[error(
+        "URDF: joint '{joint}' has unsupported type {kind} (only revolute, continuous, prismatic and fixed)"
+    )]
+    UnsupportedJoint {
+        /// The joint.
+        joint: String,
+        /// Its type.
+        kind: String,
+    },
+    /// A mimic joint (its variable is not independent).
+    #[error("URDF: joint '{joint}' is a mimic joint, which hd2 does not support")]
+    Mimic {
+        /// The joint.
+        joint: String,
+    },
+    /// `active` names a joint that is not a movable joint of the chain.
+    #[error("URDF: active joint '{joint}' is not a movable joint between the base and the tip")]
+    UnknownActive {
+        /// The name given.
+        joint: String,
+    },
+    /// The chain was read but does not make a valid model (e.g. a zero axis).
+    #[error("URDF: {0}")]
+    Model(#[from] hd2_core::Error),
+}
+
+fn pose(xyz: &[f64; 3], rpy: &[f64; 3]) -> Se3 {
+    Se3::new(So3::from_rpy(rpy[0], rpy[1], rpy[2]), Vector3::from(*xyz))
+}
+
+/// Reads the chain `base_link → tip_link` of a URDF document as an arm named after the robot.
+/// `active`: names of the active joints (`None`: all movable joints are active).
+pub fn arm_from_urdf(
+    text: &str,
+    base_link: &str,
+    tip_link: &str,
+    active: Option<&[&str]>,
+) -> Result<ArmModel, UrdfError> {
+    let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse(e.to_string()))?;
+    let links: HashSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+    for (link, context) in [(base_link, "(the base)"), (tip_link, "(the tip)")] {
+        if !links.contains(link) {
+            return Err(UrdfError::MissingLink {
+                link: link.into(),
+                context: context.into(),
+            });
+        }
+    }
+    let mut parent_joint: HashMap<&str, &urdf_rs::Joint> = HashMap::new();
+    for j in &robot.joints {
+        for (link, role) in [(&j.parent.link, "parent"), (&j.child.link, "child")] {
+            if !links.contains(link.as_str()) {
+                return Err(UrdfError::MissingLink {
+                    link: link.clone(),
+                    context: format!("(the {role} of joint '{}')", j.name),
+                });
+            }
+        }
+        if parent_joint.insert(j.child.link.as_str(), j).is_some() {
+            return Err(UrdfError::Loop {
+                link: j.child.link.clone(),
+            });
+        }
+    }
+    // Walk up from the tip to the base.
+    let mut chain = Vec::new();
+    let mut link = tip_link;
+    let mut visited = HashSet::new();
+    while link != base_link {
+        if !visited.insert(link) {
+            return Err(UrdfError::Loop { link: link.into() });
+        }
+        match parent_joint.get(link) {
+            Some(j) => {
+                chain.push(*j);
+                link = j.parent.link.as_str();
+            }
+            None => {
+                return Err(UrdfError::NotDescendant {
+                    tip: tip_link.into(),
+                    base: base_link.into(),
+                });
+            }
+        }
+    }
+    chain.reverse();
+
+    let mut joints = Vec::new();
+    let mut carry = Se3::identity();
+    for j in chain {
+        if j.mimic.is_some() {
+            return Err(UrdfError::Mimic {
+                joint: j.name.clone(),
+            });
+        }
+        let origin = pose(&j.origin.xyz, &j.origin.rpy);
+        let kind = match j.joint_type {
+            urdf_rs::JointType::Fixed => {
+                carry = carry * origin;
+                continue;
+            }
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
+            urdf_rs::JointType::Prismatic => JointKind::Prismatic,
+            ref other => {
+                return Err(UrdfError::UnsupportedJoint {
+                    joint: j.name.clone(),
+                    kind: format!("{other:?}").to_lowercase(),
+                });
+            }
+        };
+        let limits = match j.joint_type {
+            urdf_rs::JointType::Continuous => None,
+            _ => {
+                let (lo, hi) = (j.limit.lower, j.limit.upper);
+                // An omitted <limit> reads as [0, 0] (URDF < 1.2) or [−inf, inf] (1.2).
+                (lo.is_finite() && hi.is_finite() && lo < hi).then_some([lo, hi])
+            }
+        };
+        joints.push(Joint {
+            name: j.name.clone(),
+            kind,
+            active: active.is_none_or(|names| names.contains(&j.name.as_str())),
+            offset: 0.0,
+            limits,
+            placement: carry * origin,
+            axis: Vector3::from(*j.axis.xyz),
+        });
+        carry = Se3::identity();
+    }
+    if let Some(names) = active {
+        if let Some(bad) = names.iter().find(|n| !joints.iter().any(|j| j.name == **n)) {
+            return Err(UrdfError::UnknownActive {
+                joint: (*bad).into(),
+            });
+        }
+    }
+    Ok(ArmModel::new(robot.name, joints, carry)?)
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+        .replace('\'', "&apos;")
+}
+
+fn origin_tag(t: &Se3) -> String {
+    let p = t.translation();
+    let [r, pi, y] = t.rotation().to_rpy();
+    format!(
+        "<origin xyz=\"{:?} {:?} {:?}\" rpy=\"{r:?} {pi:?} {y:?}\"/>",
+        p.x, p.y, p.z
+    )
+}
+
+/// Writes `arm` as a URDF document: links `base`, `<joint>_link` per joint, and `tip`, joined
+/// by the arm's joints and a fixed joint `tip_joint`. Load it in RViz, Foxglove or Pinocchio,
+/// or read it back with [`arm_from_urdf`]`(text, "base", "tip", …)`.
+#[must_use]
+pub fn arm_to_urdf(arm: &ArmModel) -> String {
+    let mut s = String::new();
+    let name = if arm.name().is_empty() {
+        "arm"
+    } else {
+        arm.name()
+    };
+    let _ = writeln!(
+        s,
+        "<?xml version=\"1.0\"?>\n<robot name=\"{}\">",
+        escape(name)
+    );
+    let _ = writeln!(s, "  <link name=\"base\"/>");
+    let mut parent = "base".to_string();
+    for j in arm.joints() {
+        let child = format!("{}_link", j.name);
+        let motion = match j.kind {
+            JointKind::Revolute => Se3::new(So3::exp(&(j.axis * j.offset)), Vector3::zeros()),
+            JointKind::Prismatic => Se3::from_translation(j.axis * j.offset),
+        };
+        let kind = match (j.kind, j.limits) {
+            (JointKind::Revolute, None) => "continuous",
+            (JointKind::Revolute, Some(_)) => "revolute",
+            (JointKind::Prismatic, _) => "prismatic",
+        };
+        let limit = match (j.kind, j.limits) {
+            (_, Some([lo, hi])) => {
+                format!("<limit lower=\"{lo:?}\" upper=\"{hi:?}\" effort=\"0\" velocity=\"0\"/>")
+            }
+            // URDF requires a <limit> on prismatic joints; write an unbounded one.
+            (JointKind::Prismatic, None) => {
+                "<limit lower=\"-1e9\" upper=\"1e9\" effort=\"0\" velocity=\"0\"/>".into()
+            }
+            _ => String::new(),
+        };
+        let _ = writeln!(s, "  <link name=\"{}\"/>", escape(&child));
+        let _ = writeln!(
+            s,
+            "  <joint name=\"{}\" type=\"{kind}\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    {}\n    <axis xyz=\"{:?} {:?} {:?}\"/>\n    {limit}\n  </joint>",
+            escape(&j.name),
+            escape(&parent),
+            escape(&child),
+            origin_tag(&(j.placement * motion)),
+            j.axis.x,
+            j.axis.y,
+            j.axis.z,
+        );
+        parent = child;
+    }
+    let _ = writeln!(s, "  <link name=\"tip\"/>");
+    let _ = writeln!(
+        s,
+        "  <joint name=\"tip_joint\" type=\"fixed\">\n    <parent link=\"{}\"/>\n    <child link=\"tip\"/>\n    {}\n  </joint>\n</robot>",
+        escape(&parent),
+        origin_tag(arm.tip())
+    );
+    s
+}
