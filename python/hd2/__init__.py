@@ -5,6 +5,6 @@ All arrays are float64 numpy arrays; rigid transforms are 4×4 homogeneous matri
 """
 
 from . import lie
-from ._hd2 import __version__
+from ._hd2 import Arm, __version__
 
-__all__ = ["__version__", "lie"]
+__all__ = ["__version__", "lie", "Arm"]

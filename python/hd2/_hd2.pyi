@@ -4,3 +4,5 @@ from types import ModuleType
 
 __version__: str
 lie: ModuleType
+
+from . import Arm as Arm

@@ -12,3 +12,5 @@ pub fn max_abs_diff(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     assert_eq!(a.shape(), b.shape());
     (a - b).amax()
 }
+
+pub mod k_chain;

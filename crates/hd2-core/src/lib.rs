@@ -3,7 +3,7 @@
 //!
 //! This crate holds the math only: no I/O, no Python, no command line. Layers, as in
 //! Pinocchio: [`lie`] holds the value types (SO(3), SE(3), twists, wrenches); later modules
-//! hold immutable models, their preallocated data and the algorithms over both.
+//! hold immutable models, their preallocated data and the algorithms over both ([`arm`]).
 //!
 //! # Conventions
 //! Twists are `[ω; v]`, wrenches `[m; f]`; see [`lie`'s conventions](lie#conventions).
@@ -23,6 +23,14 @@
 //! | `Ad*` | co-adjoint (wrench transport) | [`lie::Se3::coadjoint`], [`lie::Se3::act_wrench`] | — |
 //! | `ad(ξ)` | Lie bracket matrix | [`lie::Twist::ad`], [`lie::Twist::bracket`] | — |
 //! | `J_l`, `J_r` | Jacobians of exp | [`lie::Se3::left_jacobian`], [`lie::Se3::right_jacobian`] | — |
+//! | `α_i, a_i, d_i, θ_i` | DH row | [`arm::DhRow`], [`arm::DhConvention`] | Table 1 |
+//! | `θ_i,ini` | joint offset | [`arm::Joint::offset`] | Table 1 |
+//! | `A_i`, `ⁱ⁻¹A_i` | link transform | [`arm::Joint::placement`] and the joint motion | 1 |
+//! | `⁰A_i` | joint frame in the base | [`arm::ArmData::frames`] | 4–9 |
+//! | `⁰A₆` (`= ⁰A₇`) | tip pose | [`arm::ArmData::tip`], [`arm::ArmModel::forward`] | 10 |
+//! | `$_i` | joint twist (column `i`) | [`arm::compute_jacobian`] | 6–9 |
+//! | `J` in `{W}` | aligned Jacobian `[ω; ṗ]` | [`arm::JacobianFrame::Aligned`] | 11 |
+//! | `T = Ȧ A⁻¹` | spatial Jacobian | [`arm::JacobianFrame::Spatial`] | 4 |
 #![deny(missing_docs)]
 
 pub mod arm;

@@ -178,12 +178,12 @@ pub fn arm_from_urdf(
         });
         carry = Se3::identity();
     }
-    if let Some(names) = active {
-        if let Some(bad) = names.iter().find(|n| !joints.iter().any(|j| j.name == **n)) {
-            return Err(UrdfError::UnknownActive {
-                joint: (*bad).into(),
-            });
-        }
+    if let Some(names) = active
+        && let Some(bad) = names.iter().find(|n| !joints.iter().any(|j| j.name == **n))
+    {
+        return Err(UrdfError::UnknownActive {
+            joint: (*bad).into(),
+        });
     }
     Ok(ArmModel::new(robot.name, joints, carry)?)
 }

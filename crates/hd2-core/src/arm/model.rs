@@ -145,12 +145,12 @@ impl ArmModel {
                 });
             }
             j.axis /= n;
-            if let Some([lo, hi]) = j.limits {
-                if lo.is_nan() || hi.is_nan() || lo > hi {
-                    return Err(Error::InvalidModel {
-                        reason: format!("{label}: limits [{lo}, {hi}] are not an ordered pair"),
-                    });
-                }
+            if let Some([lo, hi]) = j.limits
+                && (lo.is_nan() || hi.is_nan() || lo > hi)
+            {
+                return Err(Error::InvalidModel {
+                    reason: format!("{label}: limits [{lo}, {hi}] are not an ordered pair"),
+                });
             }
         }
         check_se3(&tip, || "tip transform".to_string())?;

@@ -1,0 +1,52 @@
+//! FK + aligned Jacobian of a 6-joint DH arm with reused data (issue 3), and the same arm in
+//! the `k` crate for comparison. Numbers live in BENCHMARKS.md.
+
+#[path = "../tests/common/k_chain.rs"]
+mod k_chain;
+
+use std::f64::consts::FRAC_PI_2;
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use hd2::arm::{
+    ArmData, ArmModel, DhConvention, DhRow, JacobianFrame, compute_jacobian, forward_kinematics,
+};
+
+/// The paper's Table 1 (standard-DH reading) with PHANToM 1.5-like lengths.
+fn phantom() -> ArmModel {
+    let alpha = [FRAC_PI_2, 0.0, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, 0.0];
+    let a = [0.0, 0.2096, 0.0, 0.0, 0.0, 0.0];
+    let d = [0.1, 0.0, 0.0, 0.1695, 0.0, -0.05];
+    let theta = [0.0, 0.0, 0.0, FRAC_PI_2, -FRAC_PI_2, 0.0];
+    let rows: Vec<DhRow> = (0..6)
+        .map(|i| DhRow::revolute(alpha[i], a[i], d[i], theta[i]))
+        .collect();
+    ArmModel::from_dh("phantom", &rows, DhConvention::Standard, None).unwrap()
+}
+
+fn bench_arm(c: &mut Criterion) {
+    let arm = phantom();
+    let mut data = ArmData::new(&arm);
+    let q = [0.1, 0.3, -0.2, 0.4, -0.3, 0.6];
+    c.bench_function("arm6_fk", |b| {
+        b.iter(|| forward_kinematics(&arm, &mut data, black_box(&q)).unwrap())
+    });
+    c.bench_function("arm6_fk_aligned_jacobian", |b| {
+        b.iter(|| {
+            forward_kinematics(&arm, &mut data, black_box(&q)).unwrap();
+            black_box(compute_jacobian(&arm, &mut data, JacobianFrame::Aligned).unwrap());
+        })
+    });
+    let chain = k_chain::to_k(&arm);
+    let qk = k_chain::k_positions(&arm, &q);
+    c.bench_function("k_arm6_fk_jacobian", |b| {
+        b.iter(|| {
+            chain.set_joint_positions_unchecked(black_box(&qk));
+            chain.update_transforms();
+            black_box(k::jacobian(&chain));
+        })
+    });
+}
+
+criterion_group!(benches, bench_arm);
+criterion_main!(benches);

@@ -1,0 +1,107 @@
+//! Conversions between numpy arrays and nalgebra values, with the validation every wrapper
+//! shares: float64 conversion, exact shape, finiteness. Errors are `ValueError`s that name
+//! the argument.
+
+use hd2_core::lie::{Se3, Twist};
+use nalgebra::{SMatrix, Vector3, Vector6};
+use numpy::ndarray::Array2;
+use numpy::{
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods,
+};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+/// Reads `obj` as a float64 array of exactly `shape`, row-major, all finite.
+pub(crate) fn read(obj: &Bound<'_, PyAny>, name: &str, shape: &[usize]) -> PyResult<Vec<f64>> {
+    if obj.is_none() {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected a float64 array of shape {}, got None",
+            fmt_shape(shape)
+        )));
+    }
+    let arr: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj.extract().map_err(|e| {
+        PyValueError::new_err(format!("{name}: cannot be read as a float64 array ({e})"))
+    })?;
+    if arr.shape() != shape {
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected shape {}, got {}",
+            fmt_shape(shape),
+            fmt_shape(arr.shape())
+        )));
+    }
+    let values: Vec<f64> = arr.as_array().iter().copied().collect();
+    if let Some(i) = values.iter().position(|x| !x.is_finite()) {
+        // Unravel the row-major index so the message points at the entry.
+        let mut rest = i;
+        let mut index = vec![0; shape.len()];
+        for (k, d) in shape.iter().enumerate().rev() {
+            index[k] = rest % d;
+            rest /= d;
+        }
+        let index: Vec<String> = index.iter().map(|d| d.to_string()).collect();
+        return Err(PyValueError::new_err(format!(
+            "{name}: contains a non-finite value ({}) at index ({})",
+            values[i],
+            index.join(", ")
+        )));
+    }
+    Ok(values)
+}
+
+pub(crate) fn fmt_shape(s: &[usize]) -> String {
+    match s {
+        [n] => format!("({n},)"),
+        _ => format!(
+            "({})",
+            s.iter()
+                .map(|d| d.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
+}
+
+pub(crate) fn read_vec3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vector3<f64>> {
+    Ok(Vector3::from_column_slice(&read(obj, name, &[3])?))
+}
+
+pub(crate) fn read_vec6(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vector6<f64>> {
+    Ok(Vector6::from_column_slice(&read(obj, name, &[6])?))
+}
+
+pub(crate) fn read_mat<const N: usize>(
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+) -> PyResult<SMatrix<f64, N, N>> {
+    Ok(SMatrix::<f64, N, N>::from_row_slice(&read(
+        obj,
+        name,
+        &[N, N],
+    )?))
+}
+
+pub(crate) fn core_err(name: &str) -> impl Fn(hd2_core::Error) -> PyErr + '_ {
+    move |e| PyValueError::new_err(format!("{name}: {e}"))
+}
+
+pub(crate) fn vec_out<'py, const N: usize>(
+    py: Python<'py>,
+    v: &SMatrix<f64, N, 1>,
+) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v.as_slice())
+}
+
+pub(crate) fn mat_out<'py, const R: usize, const C: usize>(
+    py: Python<'py>,
+    m: &SMatrix<f64, R, C>,
+) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((R, C), |(i, j)| m[(i, j)]).into_pyarray(py)
+}
+
+pub(crate) fn read_se3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Se3> {
+    Se3::from_matrix(&read_mat::<4>(obj, name)?).map_err(core_err(name))
+}
+
+pub(crate) fn read_twist(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Twist> {
+    Ok(Twist::from_vector(&read_vec6(obj, name)?))
+}

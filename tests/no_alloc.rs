@@ -1,0 +1,85 @@
+//! Forward kinematics and Jacobians with reused data do not allocate (issue 3). A counting
+//! global allocator, per thread so that the harness's other threads do not interfere.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use hd2::arm::{
+    ArmData, ArmModel, DhConvention, DhRow, JacobianFrame, JointKind, compute_jacobian,
+    forward_kinematics,
+};
+use nalgebra::Vector3;
+
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_during(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.with(Cell::get);
+    f();
+    ALLOCATIONS.with(Cell::get) - before
+}
+
+#[test]
+fn fk_and_jacobians_do_not_allocate() {
+    let mut rows: Vec<DhRow> = (0..6)
+        .map(|i| DhRow::revolute(0.3 * i as f64, 0.1, 0.2, 0.0))
+        .collect();
+    rows[2].kind = JointKind::Prismatic;
+    let arm = ArmModel::from_dh("six", &rows, DhConvention::Standard, None).unwrap();
+    // A URDF-like arm with a general (non-z) axis takes the other FK branch.
+    let mut joints = arm.joints().to_vec();
+    joints[1].axis = Vector3::new(1.0, 2.0, 3.0);
+    let general = ArmModel::new("general", joints, *arm.tip()).unwrap();
+    for model in [&arm, &general] {
+        let mut data = ArmData::new(model);
+        let q = [0.1, -0.2, 0.3, 0.4, -0.5, 0.6];
+        forward_kinematics(model, &mut data, &q).unwrap(); // warm-up
+        let n = allocations_during(|| {
+            for k in 0..100 {
+                let qk = [q[0] + k as f64 * 1e-3, q[1], q[2], q[3], q[4], q[5]];
+                forward_kinematics(model, &mut data, &qk).unwrap();
+                for frame in [
+                    JacobianFrame::Spatial,
+                    JacobianFrame::Aligned,
+                    JacobianFrame::AlignedAt(Vector3::new(0.1, 0.2, 0.3)),
+                    JacobianFrame::Body,
+                ] {
+                    let j = compute_jacobian(model, &mut data, frame).unwrap();
+                    std::hint::black_box(j);
+                }
+            }
+        });
+        assert_eq!(
+            n,
+            0,
+            "{}: {n} allocations in 100 FK + 4 Jacobians",
+            model.name()
+        );
+    }
+    // The counter works: an allocating call is seen.
+    assert!(
+        allocations_during(|| {
+            std::hint::black_box(arm.forward(&[0.0; 6]).unwrap());
+        }) > 0
+    );
+}

@@ -1,0 +1,190 @@
+//! URDF import/export (issue 3): round trip on random arms to 1e-12, a hand-written URDF with
+//! fixed joints against its hand-computed pose, and every rejected input.
+
+mod common;
+
+use std::f64::consts::FRAC_PI_2;
+
+use common::strategies as gen_;
+use hd2::arm::{JacobianFrame, JointKind};
+use hd2::io::urdf::{UrdfError, arm_from_urdf, arm_to_urdf};
+use nalgebra::Vector3;
+use proptest::prelude::*;
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn export_then_import_keeps_the_kinematics((arm, q) in gen_::arm_and_q()) {
+        let text = arm_to_urdf(&arm);
+        let back = arm_from_urdf(&text, "base", "tip", None).unwrap();
+        prop_assert_eq!(back.dof(), arm.dof());
+        let (a, b) = (arm.forward(&q).unwrap(), back.forward(&q).unwrap());
+        prop_assert!((a.to_matrix() - b.to_matrix()).amax() < 1e-12);
+        for frame in [JacobianFrame::Spatial, JacobianFrame::Aligned, JacobianFrame::Body] {
+            let (ja, jb) = (arm.jacobian_at(&q, frame).unwrap(), back.jacobian_at(&q, frame).unwrap());
+            prop_assert!((ja - jb).amax() < 1e-12, "{:?}", frame);
+        }
+        for (ja, jb) in arm.joints().iter().zip(back.joints()) {
+            prop_assert_eq!(ja.kind, jb.kind);
+            prop_assert_eq!(&ja.name, &jb.name);
+        }
+    }
+}
+
+const TWO_LINK: &str = r#"<?xml version="1.0"?>
+<robot name="two_link">
+  <link name="world"/>
+  <link name="base"/>
+  <link name="upper"/>
+  <link name="mount"/>
+  <link name="slider"/>
+  <link name="tool"/>
+  <link name="elsewhere"/>
+  <joint name="world_to_base" type="fixed">
+    <parent link="world"/><child link="base"/>
+    <origin xyz="0 0 1" rpy="0 0 0"/>
+  </joint>
+  <joint name="shoulder" type="continuous">
+    <parent link="base"/><child link="upper"/>
+    <origin xyz="0 0 0.5" rpy="0 0 0"/>
+    <axis xyz="0 0 2"/>
+  </joint>
+  <joint name="mount_fixed" type="fixed">
+    <parent link="upper"/><child link="mount"/>
+    <origin xyz="1 0 0" rpy="0 0 1.5707963267948966"/>
+  </joint>
+  <joint name="slide" type="prismatic">
+    <parent link="mount"/><child link="slider"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="1 0 0"/>
+    <limit lower="-0.1" upper="0.4" effort="1" velocity="1"/>
+  </joint>
+  <joint name="tool_fixed" type="fixed">
+    <parent link="slider"/><child link="tool"/>
+    <origin xyz="0 0 0.25" rpy="0 0 0"/>
+  </joint>
+  <joint name="other" type="revolute">
+    <parent link="base"/><child link="elsewhere"/>
+    <axis xyz="1 0 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/>
+  </joint>
+</robot>
+"#;
+
+/// By hand: the shoulder at z = 0.5 above `base` (the world→base offset is not part of the
+/// chain from `base`), rotating about z; the mount 1 m along the upper arm, turned 90° about z;
+/// the slide along the mount's x (= the upper arm's y); the tool 0.25 above.
+#[test]
+fn fixed_joints_fold_and_limits_read() {
+    let arm = arm_from_urdf(TWO_LINK, "base", "tool", None).unwrap();
+    assert_eq!(arm.dof(), 2);
+    assert_eq!(arm.joints()[0].name, "shoulder");
+    assert_eq!(arm.joints()[0].limits, None);
+    assert_eq!(arm.joints()[1].kind, JointKind::Prismatic);
+    assert_eq!(arm.joints()[1].limits, Some([-0.1, 0.4]));
+    assert_eq!(arm.joints()[0].axis, Vector3::z(), "axis normalised");
+    let (q1, s) = (FRAC_PI_2, 0.3);
+    let tip = arm.forward(&[q1, s]).unwrap();
+    // Upper arm along +y after a quarter turn; the mount at (0, 1, 0.5); slide along −x.
+    let expected = Vector3::new(-s, 1.0, 0.75);
+    assert!(
+        (tip.translation() - expected).amax() < 1e-15,
+        "{}",
+        tip.translation()
+    );
+    // From the world link the fixed world→base offset is included.
+    let from_world = arm_from_urdf(TWO_LINK, "world", "tool", None).unwrap();
+    let t = from_world.forward(&[q1, s]).unwrap();
+    assert!((t.translation() - expected - Vector3::z()).amax() < 1e-15);
+    // Active subset by name.
+    let partial = arm_from_urdf(TWO_LINK, "base", "tool", Some(&["slide"])).unwrap();
+    assert_eq!(partial.active_indices().collect::<Vec<_>>(), vec![1]);
+}
+
+fn expect_err(
+    text: &str,
+    base: &str,
+    tip: &str,
+    active: Option<&[&str]>,
+    needle: &str,
+) -> UrdfError {
+    let err = arm_from_urdf(text, base, tip, active).unwrap_err();
+    assert!(
+        err.to_string().contains(needle),
+        "'{err}' should mention '{needle}'"
+    );
+    err
+}
+
+#[test]
+fn bad_urdf_is_an_error_naming_the_joint_or_link() {
+    expect_err("<robot", "a", "b", None, "parse");
+    expect_err(TWO_LINK, "base", "nope", None, "link 'nope' (the tip)");
+    expect_err(TWO_LINK, "nope", "tool", None, "link 'nope' (the base)");
+    expect_err(
+        TWO_LINK,
+        "upper",
+        "elsewhere",
+        None,
+        "not below base link 'upper'",
+    );
+    expect_err(TWO_LINK, "tool", "base", None, "not below");
+    expect_err(
+        TWO_LINK,
+        "base",
+        "tool",
+        Some(&["elbow"]),
+        "active joint 'elbow'",
+    );
+    let floating = TWO_LINK.replace(
+        r#"name="slide" type="prismatic""#,
+        r#"name="slide" type="floating""#,
+    );
+    expect_err(
+        &floating,
+        "base",
+        "tool",
+        None,
+        "joint 'slide' has unsupported type floating",
+    );
+    let planar = TWO_LINK.replace(
+        r#"name="slide" type="prismatic""#,
+        r#"name="slide" type="planar""#,
+    );
+    expect_err(&planar, "base", "tool", None, "unsupported type planar");
+    let mimic = TWO_LINK.replace(
+        r#"<axis xyz="1 0 0"/>
+    <limit lower="-0.1""#,
+        r#"<axis xyz="1 0 0"/><mimic joint="shoulder"/>
+    <limit lower="-0.1""#,
+    );
+    expect_err(
+        &mimic,
+        "base",
+        "tool",
+        None,
+        "joint 'slide' is a mimic joint",
+    );
+    let missing = TWO_LINK.replace(r#"<link name="mount"/>"#, "");
+    expect_err(
+        &missing,
+        "base",
+        "tool",
+        None,
+        "link 'mount' (the child of joint 'mount_fixed')",
+    );
+    let looped = TWO_LINK.replace(
+        r#"<parent link="base"/><child link="elsewhere"/>"#,
+        r#"<parent link="base"/><child link="slider"/>"#,
+    );
+    expect_err(&looped, "base", "tool", None, "link 'slider' closes a loop");
+    let zero_axis = TWO_LINK.replace(r#"<axis xyz="0 0 2"/>"#, r#"<axis xyz="0 0 0"/>"#);
+    expect_err(
+        &zero_axis,
+        "base",
+        "tool",
+        None,
+        "joint 0 ('shoulder'): joint axis has zero length",
+    );
+}
