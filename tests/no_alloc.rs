@@ -8,6 +8,8 @@ use hd2::arm::{
     ArmData, ArmModel, DhConvention, DhRow, JacobianFrame, JointKind, compute_jacobian,
     forward_kinematics,
 };
+use hd2::device::{DeviceData, DeviceModel, torques, update, wrench};
+use hd2::lie::Wrench;
 use nalgebra::Vector3;
 
 struct Counting;
@@ -82,4 +84,27 @@ fn fk_and_jacobians_do_not_allocate() {
             std::hint::black_box(arm.forward(&[0.0; 6]).unwrap());
         }) > 0
     );
+}
+
+/// The per-cycle device update a haptic loop runs (FK of both arms, Jacobians in {W},
+/// elimination, admissible basis, J_T, J_T N) and the statics both ways: no allocation.
+#[test]
+fn device_update_and_statics_do_not_allocate() {
+    let dev = DeviceModel::hd2().unwrap();
+    let mut data = DeviceData::new(&dev);
+    let mut q = dev.home().unwrap().to_vec();
+    update(&dev, &mut data, &q).unwrap(); // warm-up
+    let w = Wrench::new(Vector3::new(0.01, 0.02, 0.0), Vector3::new(1.0, -2.0, 0.5));
+    let mut tau = [0.0; 6];
+    let mut squeeze = [0.0; 1];
+    let n = allocations_during(|| {
+        for k in 0..100 {
+            q[0] += 1e-5 * k as f64;
+            update(&dev, &mut data, &q).unwrap();
+            torques(&mut data, &w, &[0.5], &mut tau).unwrap();
+            let back = wrench(&mut data, &tau, &mut squeeze).unwrap();
+            std::hint::black_box(back);
+        }
+    });
+    assert_eq!(n, 0, "{n} allocations in 100 device updates with statics");
 }

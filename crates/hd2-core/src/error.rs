@@ -84,6 +84,44 @@ pub enum Error {
         /// Names the element (row, joint, link) and the violated condition.
         reason: String,
     },
+    /// A matrix that must have full rank does not, at this configuration.
+    #[error("singular configuration: {what} has rank {rank}, needs {expected}")]
+    Singular {
+        /// Which matrix.
+        what: &'static str,
+        /// Its numerical rank.
+        rank: usize,
+        /// The rank required.
+        expected: usize,
+    },
+    /// An iterative solver stopped before meeting its tolerance.
+    #[error("{what} did not converge: residual {residual:.3e} after {iterations} iterations")]
+    NotConverged {
+        /// Which solve (e.g. `"assembly"`, `"inverse kinematics of arm 'B'"`).
+        what: String,
+        /// Iterations run.
+        iterations: usize,
+        /// Final residual (rad and length-scaled metres, max norm).
+        residual: f64,
+    },
+    /// A requested pose is outside the reach of an arm.
+    #[error("unreachable pose: {reason}")]
+    Unreachable {
+        /// Which arm and why.
+        reason: String,
+    },
+    /// A solution violates a joint limit.
+    #[error("joint '{joint}' at {value:.6} violates its limits [{lower}, {upper}]")]
+    LimitViolation {
+        /// `arm.joint`.
+        joint: String,
+        /// The value found.
+        value: f64,
+        /// Lower limit.
+        lower: f64,
+        /// Upper limit.
+        upper: f64,
+    },
     /// A direction vector has zero length, so it defines no axis.
     #[error("{what} has zero length and defines no direction")]
     ZeroVector {

@@ -34,7 +34,9 @@
 #![deny(missing_docs)]
 
 pub mod arm;
+pub mod device;
 pub mod error;
 pub mod lie;
+mod linalg;
 
 pub use error::{Error, Result};

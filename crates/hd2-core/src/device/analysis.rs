@@ -1,0 +1,389 @@
+//! Analysis at one configuration (allocating): every matrix of the elimination, the paper's
+//! three singularity measures and the physical ones, the mobility report and the class.
+
+use nalgebra::{DMatrix, DVector};
+
+use super::model::{DependentTwist, DeviceModel};
+use super::update::{DeviceData, update};
+use crate::error::Result;
+use crate::lie::Se3;
+
+/// Relative threshold below which a (dimensionless) singular value counts as zero in the
+/// classification and the mobility ranks.
+pub const SINGULAR_TOLERANCE: f64 = 1e-6;
+
+/// Singular values (descending), all dimensionless: `v` rows divided by the length scale.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SingularValues {
+    /// Of `J_a` (the paper's first test).
+    pub active: Vec<f64>,
+    /// Of `J_p` (the paper's second test).
+    pub passive: Vec<f64>,
+    /// Of `S` (the paper's third test; never adds information: `rank S ≤ min(rank J_a, rank J_p)`).
+    pub passive_rate_map: Vec<f64>,
+    /// Of the controlled device Jacobian `D = B_cᵀ W J_T N` (the physical measure).
+    pub device: Vec<f64>,
+    /// Of each arm's own 6 × n Jacobian in `{W}` (serial measure).
+    pub arms: Vec<Vec<f64>>,
+}
+
+/// What kind of configuration this is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Classification {
+    /// Every controlled direction can be produced and the actives hold the handle.
+    Regular,
+    /// The device loses a controlled handle direction (e.g. an arm stretched): `D` singular.
+    Serial,
+    /// Passive joints can move the handle with the motors locked (uncontrolled motion).
+    Parallel,
+    /// Passive joints can move with the motors locked, but only idly: the handle stays put.
+    IdlePassiveMotion,
+}
+
+impl Classification {
+    /// Lower-case name: `regular`, `serial`, `parallel`, `idle`.
+    #[must_use]
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Self::Regular => "regular",
+            Self::Serial => "serial",
+            Self::Parallel => "parallel",
+            Self::IdlePassiveMotion => "idle",
+        }
+    }
+}
+
+/// Mobility by rank (Grübler's count is only an upper bound).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Mobility {
+    /// Total joints of all arms.
+    pub joints: usize,
+    /// `6 (N − 1)`.
+    pub loop_equations: usize,
+    /// Rank of the full loop Jacobian `[J_a, J_p]` (no elimination).
+    pub rank: usize,
+    /// `joints − rank`: dimension of the motion of the closed chain.
+    pub mobility: usize,
+    /// Passive motions with the motors locked (`dim null J_p` before elimination).
+    pub idle: usize,
+    /// `mobility − idle`: handle DOF the motors control.
+    pub controlled: usize,
+    /// Number of active joints.
+    pub active: usize,
+    /// `active − controlled`: actuation redundancy.
+    pub redundancy: usize,
+}
+
+/// Everything the device analysis reports at one configuration; names follow the CLI's JSON.
+#[derive(Clone, Debug)]
+pub struct Analysis {
+    /// Per-arm joint vectors.
+    pub q: Vec<Vec<f64>>,
+    /// Per arm: `world_from_tip`.
+    pub tip_poses: Vec<Se3>,
+    /// Per arm: its 6 × n twist Jacobian in `{W}`.
+    pub arm_jacobians: Vec<DMatrix<f64>>,
+    /// `J_p` (Eq. 16).
+    pub passive_jacobian: DMatrix<f64>,
+    /// `J_a` (Eq. 16).
+    pub active_jacobian: DMatrix<f64>,
+    /// `S = J_p⁺ J_a` by SVD (minimum-norm even where `J_p` is rank-deficient).
+    pub passive_rate_map: DMatrix<f64>,
+    /// Internal wrenches `n_i` as columns (unit norm).
+    pub internal_wrench: DMatrix<f64>,
+    /// Compatibility rows `c_i = n_iᵀ J_a`.
+    pub compatibility: DMatrix<f64>,
+    /// Orthonormal basis `N` of admissible active rates (columns).
+    pub admissible_basis: DMatrix<f64>,
+    /// `J_T` through arm 0 (Eq. 21).
+    pub system_jacobian: DMatrix<f64>,
+    /// `J_T` through the last arm.
+    pub system_jacobian_b: DMatrix<f64>,
+    /// `J_T N`.
+    pub device_jacobian: DMatrix<f64>,
+    /// Orthonormal basis of controlled twist directions (columns).
+    pub controlled_basis: DMatrix<f64>,
+    /// Singular values of every matrix above that the tests use.
+    pub singular_values: SingularValues,
+    /// `σ_max / σ_min` of the controlled device Jacobian (∞ when singular).
+    pub condition: f64,
+    /// Product of the device singular values (Yoshikawa's manipulability, dimensionless).
+    pub manipulability: f64,
+    /// The configuration's class.
+    pub classification: Classification,
+    /// Arms whose own 6 × n Jacobian is singular here (reported for information: an arm's
+    /// wrist can be singular while the device is only in an idle configuration).
+    pub serial_arms: Vec<usize>,
+    /// Every pair of passive twists of different arms that coincide here (equal or opposite),
+    /// the structural ones included.
+    pub dependent_twists: Vec<DependentTwist>,
+    /// Max over arms of `‖[log(R_k R_0ᵀ); p_k − p_0]‖_∞` (rad, m).
+    pub closure_residual: f64,
+    /// Mobility by rank.
+    pub mobility: Mobility,
+}
+
+fn scale_rows(m: &DMatrix<f64>, l: f64) -> DMatrix<f64> {
+    let mut out = m.clone();
+    for r in 0..out.nrows() {
+        if r % 6 >= 3 {
+            out.row_mut(r).scale_mut(1.0 / l);
+        }
+    }
+    out
+}
+
+fn singular_values(m: &DMatrix<f64>) -> Vec<f64> {
+    if m.nrows() == 0 || m.ncols() == 0 {
+        return Vec::new();
+    }
+    let mut s: Vec<f64> = m
+        .clone()
+        .svd(false, false)
+        .singular_values
+        .iter()
+        .copied()
+        .collect();
+    s.sort_by(|a, b| b.total_cmp(a));
+    s
+}
+
+fn rank_of(s: &[f64]) -> usize {
+    let top = s.first().copied().unwrap_or(0.0);
+    s.iter()
+        .filter(|&&x| x > SINGULAR_TOLERANCE * top.max(1.0))
+        .count()
+}
+
+/// Closure error of arm `k` against arm 0: `[log(R_k R_0ᵀ); p_k − p_0]`.
+pub(crate) fn closure_error(h0: &Se3, hk: &Se3) -> nalgebra::Vector6<f64> {
+    let rot = (*hk.rotation() * h0.rotation().inverse()).log();
+    let dp = hk.translation() - h0.translation();
+    nalgebra::Vector6::new(rot.x, rot.y, rot.z, dp.x, dp.y, dp.z)
+}
+
+impl DeviceModel {
+    /// Full analysis at the concatenated joint vector `q` (see [`Analysis`]).
+    pub fn analyze(&self, q: &[f64]) -> Result<Analysis> {
+        let mut data = DeviceData::new(self);
+        update(self, &mut data, q)?;
+        let l = self.length_scale;
+        let nk = self.arms.len();
+        let ja = data.ja.clone();
+        let jp = data.jp.clone();
+        // S by SVD pseudo-inverse (minimum norm), tolerance relative to σ_max.
+        let svd = jp.clone().svd(true, true);
+        let smax = svd.singular_values.iter().copied().fold(0.0, f64::max);
+        let pinv = svd
+            .pseudo_inverse(1e-10 * smax.max(f64::MIN_POSITIVE))
+            .unwrap_or_else(|_| DMatrix::zeros(jp.ncols(), jp.nrows()));
+        let s_map = &pinv * &ja;
+        let ni = data.internal_wrench_count();
+        let internal = DMatrix::from_fn(ja.nrows(), ni, |r, i| data.internal_wrench(i)[r]);
+        let compat = DMatrix::from_fn(ni, ja.ncols(), |i, g| data.compatibility(i)[g]);
+        let nbasis = data.admissible_basis().into_owned();
+        let device = data.device_jacobian().into_owned();
+        let controlled_basis = data.controlled_basis().into_owned();
+        // Mobility by rank, without elimination.
+        let mut full_p = Vec::new();
+        for (k, a) in self.arms.iter().enumerate() {
+            for (j, joint) in a.arm.joints().iter().enumerate() {
+                if !joint.active {
+                    full_p.push((k, j));
+                }
+            }
+        }
+        let m = self.loop_equations();
+        let jp_full = DMatrix::from_fn(m, full_p.len(), |r, c| {
+            let (k, j) = full_p[c];
+            let b = r / 6;
+            let sign = if k == 0 {
+                -1.0
+            } else if k == b + 1 {
+                1.0
+            } else {
+                0.0
+            };
+            sign * data.jw[k][(r % 6, j)]
+        });
+        let mut loop_j = DMatrix::zeros(m, ja.ncols() + full_p.len());
+        loop_j.columns_mut(0, ja.ncols()).copy_from(&ja);
+        loop_j
+            .columns_mut(ja.ncols(), full_p.len())
+            .copy_from(&jp_full);
+        let rank = rank_of(&singular_values(&scale_rows(&loop_j, l)));
+        let rank_pf = rank_of(&singular_values(&scale_rows(&jp_full, l)));
+        let joints = self.joint_count();
+        let mobility = joints - rank;
+        let idle = full_p.len() - rank_pf;
+        let controlled = mobility.saturating_sub(idle);
+        let mob = Mobility {
+            joints,
+            loop_equations: m,
+            rank,
+            mobility,
+            idle,
+            controlled,
+            active: self.active.len(),
+            redundancy: self.active.len().saturating_sub(controlled),
+        };
+        // Scaled controlled device Jacobian D (n_controlled × n_admissible); its min(rows, cols)
+        // singular values, so a lost controlled direction shows as a zero.
+        let scaled_device = scale_rows(&device, l);
+        let d_scaled = controlled_basis.transpose() * &scaled_device;
+        let expected = d_scaled.nrows().min(d_scaled.ncols());
+        let mut dev_sv = singular_values(&d_scaled);
+        dev_sv.resize(expected, 0.0);
+        let arm_jacobians: Vec<DMatrix<f64>> = (0..nk)
+            .map(|k| DMatrix::from_column_slice(6, self.arms[k].arm.dof(), data.jw[k].as_slice()))
+            .collect();
+        let arm_sv: Vec<Vec<f64>> = arm_jacobians
+            .iter()
+            .map(|j| singular_values(&scale_rows(j, l)))
+            .collect();
+        let sv = SingularValues {
+            active: singular_values(&scale_rows(&ja, l)),
+            passive: singular_values(&scale_rows(&jp, l)),
+            passive_rate_map: singular_values(&s_map),
+            device: dev_sv.clone(),
+            arms: arm_sv.clone(),
+        };
+        let (dmax, dmin) = (
+            dev_sv.first().copied().unwrap_or(0.0),
+            dev_sv.last().copied().unwrap_or(0.0),
+        );
+        let condition = if dmin > 0.0 {
+            dmax / dmin
+        } else {
+            f64::INFINITY
+        };
+        let manipulability = dev_sv.iter().product();
+        // Serial arms: an arm whose own Jacobian loses rank (relative to its largest σ).
+        let serial_arms: Vec<usize> = arm_sv
+            .iter()
+            .enumerate()
+            .filter(|(k, s)| {
+                let full = s.len().min(self.arms[*k].arm.dof()).min(6);
+                let top = s.first().copied().unwrap_or(0.0);
+                s.iter()
+                    .take(full)
+                    .filter(|&&x| x > SINGULAR_TOLERANCE * top)
+                    .count()
+                    < full
+            })
+            .map(|(k, _)| k)
+            .collect();
+        // Null passive motion with the motors locked: does it move the controlled handle?
+        let jp_scaled = scale_rows(&jp, l);
+        let psv = singular_values(&jp_scaled);
+        let ptop = psv.first().copied().unwrap_or(0.0);
+        let passive_deficient = jp.ncols() > 0
+            && (psv.len() < jp.ncols() || psv.iter().any(|&x| x <= SINGULAR_TOLERANCE * ptop));
+        let mut moves_handle = false;
+        if passive_deficient {
+            let svd = jp_scaled.clone().svd(false, true);
+            let vt = svd.v_t.expect("requested");
+            let svals = &svd.singular_values;
+            for (i, &sval) in svals.iter().enumerate() {
+                if sval > SINGULAR_TOLERANCE * ptop {
+                    continue;
+                }
+                let dp = vt.row(i).transpose();
+                let mut t = nalgebra::Vector6::zeros();
+                for (row, &(k, j)) in self.passive.iter().enumerate() {
+                    if k == 0 {
+                        t += data.jw[0].column(j) * dp[row];
+                    }
+                }
+                for r in 3..6 {
+                    t[r] /= l;
+                }
+                let moved = (controlled_basis.transpose()
+                    * DVector::from_column_slice(t.as_slice()))
+                .amax();
+                if moved > SINGULAR_TOLERANCE.sqrt() {
+                    moves_handle = true;
+                }
+            }
+            // Columns beyond the SVD's rank count (more columns than rows) are null too.
+            if jp.ncols() > jp.nrows() {
+                moves_handle = true;
+            }
+        }
+        let device_deficient =
+            dev_sv.is_empty() || dmin <= SINGULAR_TOLERANCE * dmax.max(1e-300) || dmax == 0.0;
+        let classification = if passive_deficient && moves_handle {
+            Classification::Parallel
+        } else if device_deficient {
+            Classification::Serial
+        } else if passive_deficient {
+            Classification::IdlePassiveMotion
+        } else {
+            Classification::Regular
+        };
+        // Dependent twists at q: every coincident pair of passive twists across arms.
+        let mut dependent = Vec::new();
+        for ka in 0..nk {
+            for kb in ka + 1..nk {
+                for (ja_i, jna) in self.arms[ka].arm.joints().iter().enumerate() {
+                    for (jb_i, jnb) in self.arms[kb].arm.joints().iter().enumerate() {
+                        if jna.active || jnb.active {
+                            continue;
+                        }
+                        let (a, b) = (data.jw[ka].column(ja_i), data.jw[kb].column(jb_i));
+                        let tol = 1e-9 * (1.0 + a.amax());
+                        let sign = if (a - b).amax() < tol {
+                            1.0
+                        } else if (a + b).amax() < tol {
+                            -1.0
+                        } else {
+                            continue;
+                        };
+                        let eliminated = self
+                            .dependent
+                            .iter()
+                            .any(|d| d.eliminated && d.second_arm == kb && d.second_joint == jb_i);
+                        dependent.push(DependentTwist {
+                            first_arm: ka,
+                            first_joint: ja_i,
+                            second_arm: kb,
+                            second_joint: jb_i,
+                            sign,
+                            eliminated,
+                        });
+                    }
+                }
+            }
+        }
+        let closure_residual = (1..nk)
+            .map(|k| closure_error(&data.handles[0], &data.handles[k]).amax())
+            .fold(0.0, f64::max);
+        let per_arm = self.split_q(q)?;
+        let tip_poses = (0..nk)
+            .map(|k| self.arms[k].base * *data.arms[k].tip())
+            .collect();
+        Ok(Analysis {
+            q: per_arm,
+            tip_poses,
+            arm_jacobians,
+            passive_jacobian: jp,
+            active_jacobian: ja,
+            passive_rate_map: s_map,
+            internal_wrench: internal,
+            compatibility: compat,
+            admissible_basis: nbasis,
+            system_jacobian: data.jt[0].clone(),
+            system_jacobian_b: data.jt[nk - 1].clone(),
+            device_jacobian: device,
+            controlled_basis,
+            singular_values: sv,
+            condition,
+            manipulability,
+            classification,
+            serial_arms,
+            dependent_twists: dependent,
+            closure_residual,
+            mobility: mob,
+        })
+    }
+}

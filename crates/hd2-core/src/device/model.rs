@@ -1,0 +1,369 @@
+//! The immutable device model: arms, bases, handle attachments, and the structural analysis
+//! (dependent twists, index maps) done once at construction.
+
+use crate::arm::{ArmModel, JointKind};
+use crate::error::{Error, Result};
+use crate::lie::{Se3, Twist};
+
+/// One arm of a device: the serial arm, where its base is, and how its tip holds the handle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeviceArm {
+    /// The serial arm (its name names the arm in reports).
+    pub arm: ArmModel,
+    /// `world_from_base`.
+    pub base: Se3,
+    /// `tip_from_handle`: the handle frame seen from the arm's tip frame (identity when the
+    /// tip frame *is* the handle frame, as for the HD² preset).
+    pub handle: Se3,
+}
+
+/// A pair of passive joints of different arms whose twists coincide (`sign = +1`) or are
+/// opposite (`sign = −1`). Mutually dependent joints form a group (one line shared by several
+/// arms, one idle motion); in each group one joint — of the group's last arm — is eliminated
+/// (frozen: the gauge), and `eliminated` marks the pair that names it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DependentTwist {
+    /// Arm index of the first joint (the group's first arm).
+    pub first_arm: usize,
+    /// Joint index (within its arm) of the first joint.
+    pub first_joint: usize,
+    /// Arm index of the second joint.
+    pub second_arm: usize,
+    /// Joint index (within its arm) of the second joint.
+    pub second_joint: usize,
+    /// `+1` when the twists are equal, `−1` when opposite.
+    pub sign: f64,
+    /// `true` when the second joint is the one eliminated.
+    pub eliminated: bool,
+}
+
+/// An in-parallel device: `N ≥ 2` arms holding one handle. See the [module docs](super).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeviceModel {
+    pub(crate) name: String,
+    pub(crate) arms: Vec<DeviceArm>,
+    pub(crate) length_scale: f64,
+    pub(crate) dependent: Vec<DependentTwist>,
+    /// `(arm, joint)` of each active joint, in active order.
+    pub(crate) active: Vec<(usize, usize)>,
+    /// `(arm, joint)` of each kept passive joint, in passive order.
+    pub(crate) passive: Vec<(usize, usize)>,
+    /// Offset of each arm's joints in the concatenated joint vector.
+    pub(crate) q_offsets: Vec<usize>,
+    pub(crate) home: Option<Vec<f64>>,
+    pub(crate) notes: Vec<String>,
+}
+
+/// Tolerance for "equal or opposite" unit twists.
+const DEPENDENT_TOL: f64 = 1e-9;
+
+fn unit_twist(kind: JointKind, axis: &nalgebra::Vector3<f64>) -> Twist {
+    match kind {
+        JointKind::Revolute => Twist::new(*axis, nalgebra::Vector3::zeros()),
+        JointKind::Prismatic => Twist::new(nalgebra::Vector3::zeros(), *axis),
+    }
+}
+
+impl DeviceModel {
+    /// Builds a device and finds its dependent joint twists.
+    ///
+    /// A joint's twist seen from the handle is constant at every configuration exactly when no
+    /// movable joint follows it, so the structural test compares each arm's **last** joint
+    /// (when passive), expressed in the handle frame, across arms: equal *or opposite*
+    /// (never assuming the sign). Each group sharing one line loses one joint: the last arm's.
+    ///
+    /// `length_scale` (m) makes singular values dimensionless; default: the longest link.
+    pub fn new(
+        name: impl Into<String>,
+        arms: Vec<DeviceArm>,
+        length_scale: Option<f64>,
+    ) -> Result<Self> {
+        if arms.len() < 2 {
+            return Err(Error::InvalidModel {
+                reason: format!("a device needs at least 2 arms, got {}", arms.len()),
+            });
+        }
+        let mut names = std::collections::HashSet::new();
+        for (k, a) in arms.iter().enumerate() {
+            if !names.insert(a.arm.name().to_string()) {
+                return Err(Error::InvalidModel {
+                    reason: format!("arm {k}: duplicate arm name '{}'", a.arm.name()),
+                });
+            }
+            if a.arm.dof() == 0 {
+                return Err(Error::InvalidModel {
+                    reason: format!("arm {k} ('{}') has no joints", a.arm.name()),
+                });
+            }
+            for (what, t) in [("base", &a.base), ("handle", &a.handle)] {
+                let finite = t
+                    .translation()
+                    .iter()
+                    .chain(t.rotation().matrix().iter())
+                    .all(|x| x.is_finite());
+                if !finite {
+                    return Err(Error::InvalidModel {
+                        reason: format!("arm {k} ('{}'): {what} pose is not finite", a.arm.name()),
+                    });
+                }
+            }
+        }
+        let length_scale = match length_scale {
+            Some(l) if l.is_finite() && l > 0.0 => l,
+            Some(l) => {
+                return Err(Error::InvalidModel {
+                    reason: format!("length_scale must be positive, got {l}"),
+                });
+            }
+            None => {
+                let longest = arms
+                    .iter()
+                    .flat_map(|a| {
+                        a.arm
+                            .joints()
+                            .iter()
+                            .map(|j| j.placement.translation().norm())
+                            .chain([a.arm.tip().translation().norm()])
+                    })
+                    .fold(0.0, f64::max);
+                if longest > 0.0 { longest } else { 1.0 }
+            }
+        };
+        // Structural dependent twists: last joints, in the handle frame.
+        let last_twist = |a: &DeviceArm| -> Option<Twist> {
+            let j = a.arm.joints().last()?;
+            if j.active {
+                return None;
+            }
+            let joint_from_handle = *a.arm.tip() * a.handle;
+            Some(
+                joint_from_handle
+                    .inverse()
+                    .act_twist(&unit_twist(j.kind, &j.axis)),
+            )
+        };
+        // Group arms whose last-joint twists coincide (±); one elimination per group.
+        let twists: Vec<Option<Twist>> = arms.iter().map(last_twist).collect();
+        let mut groups: Vec<Vec<(usize, f64)>> = Vec::new();
+        for (l, tl) in twists.iter().enumerate() {
+            let Some(sl) = tl else { continue };
+            let found = groups.iter_mut().find_map(|g| {
+                let sk = twists[g[0].0].expect("group roots have twists");
+                if (sk - *sl).to_vector().amax() < DEPENDENT_TOL {
+                    Some((g, 1.0))
+                } else if (sk + *sl).to_vector().amax() < DEPENDENT_TOL {
+                    Some((g, -1.0))
+                } else {
+                    None
+                }
+            });
+            match found {
+                Some((g, sign)) => g.push((l, sign)),
+                None => groups.push(vec![(l, 1.0)]),
+            }
+        }
+        let mut dependent = Vec::new();
+        for g in groups.iter().filter(|g| g.len() > 1) {
+            let root = g[0].0;
+            for (i, &(l, sign)) in g.iter().enumerate().skip(1) {
+                dependent.push(DependentTwist {
+                    first_arm: root,
+                    first_joint: arms[root].arm.dof() - 1,
+                    second_arm: l,
+                    second_joint: arms[l].arm.dof() - 1,
+                    sign,
+                    eliminated: i == g.len() - 1,
+                });
+            }
+        }
+        let mut active = Vec::new();
+        let mut passive = Vec::new();
+        let mut q_offsets = Vec::new();
+        let mut offset = 0;
+        for (k, a) in arms.iter().enumerate() {
+            q_offsets.push(offset);
+            offset += a.arm.dof();
+            for (j, joint) in a.arm.joints().iter().enumerate() {
+                if joint.active {
+                    active.push((k, j));
+                } else if !dependent
+                    .iter()
+                    .any(|d| d.eliminated && d.second_arm == k && d.second_joint == j)
+                {
+                    passive.push((k, j));
+                }
+            }
+        }
+        if active.is_empty() {
+            return Err(Error::InvalidModel {
+                reason: "the device has no active joint".into(),
+            });
+        }
+        Ok(Self {
+            name: name.into(),
+            arms,
+            length_scale,
+            dependent,
+            active,
+            passive,
+            q_offsets,
+            home: None,
+            notes: Vec::new(),
+        })
+    }
+
+    /// Sets the home configuration (concatenated joint vector): the default starting guess of
+    /// assembly and inverse kinematics.
+    pub fn with_home(mut self, q: Vec<f64>) -> Result<Self> {
+        self.check_q(&q)?;
+        self.home = Some(q);
+        Ok(self)
+    }
+
+    /// Adds human-readable notes (assumptions) shown by `info`.
+    #[must_use]
+    pub fn with_notes(mut self, notes: Vec<String>) -> Self {
+        self.notes = notes;
+        self
+    }
+
+    /// The device's name.
+    #[must_use]
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The arms, in order (arm 0 is the paper's A).
+    #[must_use]
+    pub fn arms(&self) -> &[DeviceArm] {
+        &self.arms
+    }
+
+    /// Length (m) that makes singular values dimensionless (`v` rows are divided by it).
+    #[must_use]
+    pub fn length_scale(&self) -> f64 {
+        self.length_scale
+    }
+
+    /// The structural dependent twists; `eliminated` marks the frozen joints (one per idle motion).
+    #[must_use]
+    pub fn dependent_twists(&self) -> &[DependentTwist] {
+        &self.dependent
+    }
+
+    /// `(arm, joint)` of each active joint, in active order.
+    #[must_use]
+    pub fn active_joints(&self) -> &[(usize, usize)] {
+        &self.active
+    }
+
+    /// `(arm, joint)` of each kept passive joint, in passive order.
+    #[must_use]
+    pub fn passive_joints(&self) -> &[(usize, usize)] {
+        &self.passive
+    }
+
+    /// Total number of joints (the length of the concatenated joint vector).
+    #[must_use]
+    pub fn joint_count(&self) -> usize {
+        self.arms.iter().map(|a| a.arm.dof()).sum()
+    }
+
+    /// Number of loop equations, `6 (N − 1)`.
+    #[must_use]
+    pub fn loop_equations(&self) -> usize {
+        6 * (self.arms.len() - 1)
+    }
+
+    /// The home configuration, if any.
+    #[must_use]
+    pub fn home(&self) -> Option<&[f64]> {
+        self.home.as_deref()
+    }
+
+    /// Notes on the model's assumptions.
+    #[must_use]
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
+
+    /// The slice of arm `k`'s joints in a concatenated joint vector.
+    #[must_use]
+    pub fn arm_range(&self, k: usize) -> std::ops::Range<usize> {
+        self.q_offsets[k]..self.q_offsets[k] + self.arms[k].arm.dof()
+    }
+
+    /// Splits a concatenated joint vector into per-arm vectors.
+    pub fn split_q(&self, q: &[f64]) -> Result<Vec<Vec<f64>>> {
+        self.check_q(q)?;
+        Ok((0..self.arms.len())
+            .map(|k| q[self.arm_range(k)].to_vec())
+            .collect())
+    }
+
+    /// Concatenates per-arm joint vectors, checking each arm's length.
+    pub fn concat_q(&self, per_arm: &[Vec<f64>]) -> Result<Vec<f64>> {
+        if per_arm.len() != self.arms.len() {
+            return Err(Error::WrongLength {
+                what: "per-arm joint vectors",
+                expected: self.arms.len(),
+                got: per_arm.len(),
+            });
+        }
+        let mut out = Vec::with_capacity(self.joint_count());
+        for (k, qk) in per_arm.iter().enumerate() {
+            self.arms[k].arm.check_q(qk)?;
+            out.extend_from_slice(qk);
+        }
+        Ok(out)
+    }
+
+    /// Checks a concatenated joint vector's length and finiteness.
+    pub fn check_q(&self, q: &[f64]) -> Result<()> {
+        if q.len() != self.joint_count() {
+            return Err(Error::WrongLength {
+                what: "device joint vector",
+                expected: self.joint_count(),
+                got: q.len(),
+            });
+        }
+        for k in 0..self.arms.len() {
+            self.arms[k].arm.check_q(&q[self.arm_range(k)])?;
+        }
+        Ok(())
+    }
+
+    /// Human-readable names `arm.joint` of the active joints, in active order.
+    #[must_use]
+    pub fn active_names(&self) -> Vec<String> {
+        self.active
+            .iter()
+            .map(|&(k, j)| self.joint_label(k, j))
+            .collect()
+    }
+
+    /// Human-readable names of the kept passive joints, in passive order.
+    #[must_use]
+    pub fn passive_names(&self) -> Vec<String> {
+        self.passive
+            .iter()
+            .map(|&(k, j)| self.joint_label(k, j))
+            .collect()
+    }
+
+    /// `"<arm>.<joint>"`.
+    #[must_use]
+    pub fn joint_label(&self, arm: usize, joint: usize) -> String {
+        format!(
+            "{}.{}",
+            self.arms[arm].arm.name(),
+            self.arms[arm].arm.joints()[joint].name
+        )
+    }
+
+    /// Arm `k`'s view of the handle frame at its joint vector: `H_k` (allocating).
+    pub fn handle_pose(&self, k: usize, qk: &[f64]) -> Result<Se3> {
+        let a = &self.arms[k];
+        Ok(a.base * a.arm.forward(qk)? * a.handle)
+    }
+}

@@ -1,0 +1,396 @@
+//! Position level: closed-chain forward kinematics (assembly from active angles) and inverse
+//! kinematics (from a handle pose to every joint), by damped Newton with step limits.
+
+use std::f64::consts::PI;
+
+use nalgebra::{DMatrix, Vector3};
+
+use super::analysis::closure_error;
+use super::model::DeviceModel;
+use super::update::{DeviceData, RANK_TOL, update};
+use crate::arm::{ArmData, ArmModel, JacobianFrame, JointKind, jacobian};
+use crate::error::{Error, Result};
+use crate::lie::{Se3, So3};
+use crate::linalg::{apply_qt, qr_col_piv, solve_r};
+
+/// Settings of the Newton solves.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AssemblyOptions {
+    /// Iteration cap.
+    pub max_iterations: usize,
+    /// Convergence threshold on the closure error (rad, and m divided by the length scale).
+    pub tolerance: f64,
+    /// Largest joint step per iteration (rad or length-scaled m); longer steps are shortened.
+    pub max_step: f64,
+    /// `true`: float the active joints most coupled to the loop (largest `|c_k|`) so the given
+    /// actives become compatible, and report how far they moved. `false`: least squares over
+    /// the passives only, reporting the closure residual left by incompatible actives.
+    pub float_active: bool,
+}
+
+impl Default for AssemblyOptions {
+    fn default() -> Self {
+        Self {
+            max_iterations: 50,
+            tolerance: 1e-13,
+            max_step: 0.3,
+            float_active: true,
+        }
+    }
+}
+
+/// A configuration of the device.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeviceState {
+    /// Concatenated joint vector, arm by arm.
+    pub q: Vec<f64>,
+    /// Arm 0's handle frame in the world.
+    pub handle_pose: Se3,
+    /// Max over arms of the closure error (rad, m).
+    pub closure_residual: f64,
+    /// For assembly with `float_active`: `(active index, how far it moved)` for each floated one.
+    pub floated: Vec<(usize, f64)>,
+    /// Newton iterations used.
+    pub iterations: usize,
+}
+
+/// The handle frame's rotation for a handle axis (its z axis, sign included) and a spin about
+/// it: `R = R₀(axis) Rz(spin)`, with `R₀` the smallest rotation taking the world z axis to
+/// `axis` (a half turn about x when `axis = −z`).
+pub fn handle_rotation(axis: &Vector3<f64>, spin: f64) -> Result<So3> {
+    if !axis.iter().all(|x| x.is_finite()) || !spin.is_finite() {
+        return Err(Error::NotFinite {
+            what: "handle axis or spin",
+        });
+    }
+    let n = axis.norm();
+    if n < 1e-12 {
+        return Err(Error::ZeroVector {
+            what: "handle axis",
+        });
+    }
+    let a = axis / n;
+    let z = Vector3::z();
+    let cross = z.cross(&a);
+    let s = cross.norm();
+    let c = z.dot(&a);
+    let r0 = if s < 1e-15 {
+        if c > 0.0 {
+            So3::identity()
+        } else {
+            So3::rx(PI)
+        }
+    } else {
+        So3::exp(&(cross / s * s.atan2(c)))
+    };
+    Ok(r0 * So3::rz(spin))
+}
+
+fn wrap(x: f64) -> f64 {
+    let y = (x + PI).rem_euclid(2.0 * PI) - PI;
+    if y <= -PI { y + 2.0 * PI } else { y }
+}
+
+fn scaled_norm(e: &nalgebra::Vector6<f64>, l: f64) -> f64 {
+    e.fixed_rows::<3>(0)
+        .amax()
+        .max(e.fixed_rows::<3>(3).amax() / l)
+}
+
+/// Solves `A δ ≈ b` in the least-squares sense (basic solution at rank deficiency).
+fn least_squares(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut qr = a.clone();
+    let n = a.ncols();
+    let mut beta = vec![0.0; a.nrows().min(n).max(1)];
+    let mut perm = vec![0; n.max(1)];
+    let rank = qr_col_piv(&mut qr, &mut beta, &mut perm, RANK_TOL);
+    let mut qtb = b.clone();
+    apply_qt(&qr, &beta, &mut qtb);
+    let mut x = DMatrix::zeros(n, b.ncols());
+    solve_r(&qr, &perm, rank, &qtb, &mut x);
+    x
+}
+
+fn limit_step(delta: &mut DMatrix<f64>, max_step: f64) {
+    let big = delta.amax();
+    if big > max_step {
+        delta.scale_mut(max_step / big);
+    }
+}
+
+impl DeviceModel {
+    /// Closed-chain forward kinematics: from the active angles (active order) find every
+    /// passive angle and the handle pose, by Newton on the loop closure from `guess`
+    /// (concatenated joint vector; default: the home configuration, else zeros).
+    ///
+    /// Six arbitrary actives of a redundantly actuated device do not close the loop; see
+    /// [`AssemblyOptions::float_active`]. Errors: wrong lengths or NaN, and
+    /// [`Error::NotConverged`].
+    pub fn assemble(
+        &self,
+        active: &[f64],
+        guess: Option<&[f64]>,
+        options: &AssemblyOptions,
+    ) -> Result<DeviceState> {
+        let na = self.active.len();
+        if active.len() != na {
+            return Err(Error::WrongLength {
+                what: "active joint vector",
+                expected: na,
+                got: active.len(),
+            });
+        }
+        if let Some(i) = active.iter().position(|x| !x.is_finite()) {
+            let (k, j) = self.active[i];
+            return Err(Error::NotFiniteJoint {
+                what: "active joint vector",
+                index: i,
+                joint: self.joint_label(k, j),
+                value: active[i],
+            });
+        }
+        let mut q = match guess.or(self.home.as_deref()) {
+            Some(g) => {
+                self.check_q(g)?;
+                g.to_vec()
+            }
+            None => vec![0.0; self.joint_count()],
+        };
+        for (g, &(k, j)) in self.active.iter().enumerate() {
+            q[self.q_offsets[k] + j] = active[g];
+        }
+        let mut data = DeviceData::new(self);
+        update(self, &mut data, &q)?;
+        // Which actives float: the largest |c_g| of each compatibility row.
+        let mut floated: Vec<usize> = Vec::new();
+        if options.float_active {
+            for i in 0..data.internal_wrench_count() {
+                let c = data.compatibility(i);
+                let best = (0..na)
+                    .filter(|g| !floated.contains(g))
+                    .max_by(|&a, &b| c[a].abs().total_cmp(&c[b].abs()));
+                if let Some(b) = best
+                    && c[b].abs() > RANK_TOL * data.ja.amax()
+                {
+                    floated.push(b);
+                }
+            }
+        }
+        let unknowns: Vec<(usize, usize)> = self
+            .passive
+            .iter()
+            .copied()
+            .chain(floated.iter().map(|&g| self.active[g]))
+            .collect();
+        let (m, l) = (self.loop_equations(), self.length_scale);
+        let mut a = DMatrix::zeros(m, unknowns.len());
+        let mut e = DMatrix::zeros(m, 1);
+        let mut iterations = 0;
+        let mut residual;
+        loop {
+            // Residual and its Jacobian in the unknowns.
+            let mut worst: f64 = 0.0;
+            for b in 0..m / 6 {
+                let ek = closure_error(&data.handles[0], &data.handles[b + 1]);
+                worst = worst.max(scaled_norm(&ek, l));
+                for r in 0..6 {
+                    e[(6 * b + r, 0)] = -ek[r];
+                }
+            }
+            residual = worst;
+            if residual < options.tolerance || iterations >= options.max_iterations {
+                break;
+            }
+            a.fill(0.0);
+            for (c, &(k, j)) in unknowns.iter().enumerate() {
+                let col = data.jw[k].column(j);
+                let w = Vector3::new(col[0], col[1], col[2]);
+                // v of the arm's own handle point: v(p_W) + ω × (p_k − p_W).
+                let lever = data.handles[k].translation() - data.handles[0].translation();
+                let v = Vector3::new(col[3], col[4], col[5]) + w.cross(&lever);
+                for b in 0..m / 6 {
+                    let sign = if k == 0 {
+                        -1.0
+                    } else if k == b + 1 {
+                        1.0
+                    } else {
+                        continue;
+                    };
+                    for r in 0..3 {
+                        a[(6 * b + r, c)] = sign * w[r];
+                        a[(6 * b + 3 + r, c)] = sign * v[r];
+                    }
+                }
+            }
+            let mut delta = least_squares(&a, &e);
+            limit_step(&mut delta, options.max_step);
+            if !options.float_active && delta.amax() < 1e-15 {
+                break; // least squares: stationary
+            }
+            for (c, &(k, j)) in unknowns.iter().enumerate() {
+                q[self.q_offsets[k] + j] += delta[(c, 0)];
+            }
+            update(self, &mut data, &q)?;
+            iterations += 1;
+        }
+        if options.float_active && residual >= options.tolerance {
+            return Err(Error::NotConverged {
+                what: "assembly".into(),
+                iterations,
+                residual,
+            });
+        }
+        for &(k, j) in &unknowns {
+            if self.arms[k].arm.joints()[j].kind == JointKind::Revolute {
+                let i = self.q_offsets[k] + j;
+                q[i] = wrap(q[i]);
+            }
+        }
+        let floated = floated.iter().map(|&g| {
+            let (k, j) = self.active[g];
+            (g, wrap(q[self.q_offsets[k] + j] - active[g]))
+        });
+        let floated: Vec<(usize, f64)> = floated.collect();
+        update(self, &mut data, &q)?;
+        let closure = (1..self.arms.len())
+            .map(|k| closure_error(&data.handles[0], &data.handles[k]).amax())
+            .fold(0.0, f64::max);
+        Ok(DeviceState {
+            handle_pose: data.handles[0],
+            closure_residual: closure,
+            floated,
+            iterations,
+            q,
+        })
+    }
+
+    /// Inverse kinematics: every joint of every arm for the handle frame at `point` with z
+    /// axis `axis` and `spin` about it (see [`handle_rotation`]). Each arm is solved by Newton
+    /// on its full tip pose from `guess` (default: home, then zeros); joint limits are
+    /// enforced. Errors: [`Error::Unreachable`] naming the arm, [`Error::LimitViolation`].
+    pub fn inverse(
+        &self,
+        point: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        spin: f64,
+        guess: Option<&[f64]>,
+    ) -> Result<DeviceState> {
+        if !point.iter().all(|x| x.is_finite()) {
+            return Err(Error::NotFinite {
+                what: "handle point",
+            });
+        }
+        if let Some(g) = guess {
+            self.check_q(g)?;
+        }
+        let h = Se3::new(handle_rotation(axis, spin)?, *point);
+        let mut q = vec![0.0; self.joint_count()];
+        let mut iterations = 0;
+        for (k, a) in self.arms.iter().enumerate() {
+            let target = a.base.inverse() * h * a.handle.inverse();
+            let range = self.arm_range(k);
+            let seeds: Vec<Vec<f64>> = [guess, self.home.as_deref()]
+                .into_iter()
+                .flatten()
+                .map(|g| g[range.clone()].to_vec())
+                .chain([vec![0.0; a.arm.dof()]])
+                .collect();
+            let mut best: Option<(Vec<f64>, f64, usize)> = None;
+            for seed in seeds {
+                let (qk, res, it) = arm_ik(&a.arm, &target, seed, self.length_scale);
+                if best.as_ref().is_none_or(|b| res < b.1) {
+                    best = Some((qk, res, it));
+                }
+                if res < 1e-13 {
+                    break;
+                }
+            }
+            let (qk, res, it) = best.expect("at least the zero seed");
+            if res >= 1e-12 {
+                return Err(Error::Unreachable {
+                    reason: format!(
+                        "arm '{}' cannot reach the handle pose (point {:?}, axis {:?}): IK residual {res:.3e} after {it} iterations",
+                        a.arm.name(),
+                        point.as_slice(),
+                        axis.as_slice()
+                    ),
+                });
+            }
+            iterations += it;
+            for (j, joint) in a.arm.joints().iter().enumerate() {
+                let mut x = qk[j];
+                if let Some([lo, hi]) = joint.limits {
+                    if joint.kind == JointKind::Revolute {
+                        // Try the 2π-equivalent value inside the limits.
+                        for shift in [0.0, 2.0 * PI, -2.0 * PI] {
+                            if (lo..=hi).contains(&(x + shift)) {
+                                x += shift;
+                                break;
+                            }
+                        }
+                    }
+                    if !(lo..=hi).contains(&x) {
+                        return Err(Error::LimitViolation {
+                            joint: self.joint_label(k, j),
+                            value: x,
+                            lower: lo,
+                            upper: hi,
+                        });
+                    }
+                }
+                q[range.start + j] = x;
+            }
+        }
+        let mut data = DeviceData::new(self);
+        update(self, &mut data, &q)?;
+        let closure = (1..self.arms.len())
+            .map(|k| closure_error(&data.handles[0], &data.handles[k]).amax())
+            .fold(0.0, f64::max);
+        Ok(DeviceState {
+            handle_pose: data.handles[0],
+            closure_residual: closure,
+            floated: Vec::new(),
+            iterations,
+            q,
+        })
+    }
+}
+
+/// Newton on one arm's tip pose (aligned Jacobian, least squares, step limit); returns the
+/// joint vector (revolute joints wrapped), the final scaled residual and the iterations.
+fn arm_ik(arm: &ArmModel, target: &Se3, mut q: Vec<f64>, l: f64) -> (Vec<f64>, f64, usize) {
+    let mut data = ArmData::new(arm);
+    let n = arm.dof();
+    let mut e = DMatrix::zeros(6, 1);
+    let mut residual = f64::INFINITY;
+    let mut it = 0;
+    while it < 100 {
+        let Ok(j) = jacobian(arm, &mut data, &q, JacobianFrame::Aligned) else {
+            break;
+        };
+        let j = DMatrix::from_column_slice(6, n, j.as_slice());
+        let err = closure_error(data.tip(), target);
+        residual = scaled_norm(&err, l);
+        if residual < 1e-14 {
+            break;
+        }
+        for r in 0..6 {
+            e[(r, 0)] = err[r];
+        }
+        let mut delta = least_squares(&j, &e);
+        limit_step(&mut delta, 0.3);
+        for i in 0..n {
+            q[i] += delta[(i, 0)];
+        }
+        it += 1;
+    }
+    if let Ok(t) = arm.forward(&q) {
+        residual = scaled_norm(&closure_error(&t, target), l);
+    }
+    for (i, joint) in arm.joints().iter().enumerate() {
+        if joint.kind == JointKind::Revolute {
+            q[i] = wrap(q[i]);
+        }
+    }
+    (q, residual, it)
+}

@@ -1,0 +1,561 @@
+//! The per-cycle device update (FK of all arms, twist Jacobians in `{W}`, passive-joint
+//! elimination, admissible basis, `J_T`, `J_T N`) and statics, all allocation-free.
+
+use nalgebra::{DMatrix, Matrix6xX, Vector3};
+
+use super::model::DeviceModel;
+use crate::arm::{ArmData, JacobianFrame, compute_jacobian, forward_kinematics};
+use crate::error::{Error, Result};
+use crate::lie::{Se3, Wrench};
+use crate::linalg::{apply_qt, form_q, qr_col_piv, solve_r};
+
+/// Relative tolerance of the rank decisions in the per-cycle QR.
+pub(crate) const RANK_TOL: f64 = 1e-10;
+
+/// Preallocated working memory for one [`DeviceModel`]; [`update`] fills it. Accessors
+/// document the layout of each matrix (rows and columns in the [orders](super#model-frames-and-orders)).
+#[derive(Clone, Debug)]
+pub struct DeviceData {
+    pub(crate) arms: Vec<ArmData>,
+    pub(crate) handles: Vec<Se3>,
+    pub(crate) jw: Vec<Matrix6xX<f64>>,
+    pub(crate) ja: DMatrix<f64>,
+    pub(crate) jp: DMatrix<f64>,
+    pub(crate) jp_qr: DMatrix<f64>,
+    pub(crate) jp_beta: Vec<f64>,
+    pub(crate) jp_perm: Vec<usize>,
+    pub(crate) rank_p: usize,
+    pub(crate) q_loop: DMatrix<f64>,
+    pub(crate) qt_ja: DMatrix<f64>,
+    pub(crate) s: DMatrix<f64>,
+    pub(crate) ct_qr: DMatrix<f64>,
+    pub(crate) ct_beta: Vec<f64>,
+    pub(crate) ct_perm: Vec<usize>,
+    pub(crate) rank_c: usize,
+    pub(crate) q_active: DMatrix<f64>,
+    pub(crate) jt: Vec<DMatrix<f64>>,
+    pub(crate) jtn: DMatrix<f64>,
+    pub(crate) idle_qr: DMatrix<f64>,
+    pub(crate) idle_beta: Vec<f64>,
+    pub(crate) idle_perm: Vec<usize>,
+    pub(crate) rank_idle: usize,
+    pub(crate) q_out: DMatrix<f64>,
+    pub(crate) d: DMatrix<f64>,
+    pub(crate) d_qr: DMatrix<f64>,
+    pub(crate) d_beta: Vec<f64>,
+    pub(crate) d_perm: Vec<usize>,
+    pub(crate) rhs: DMatrix<f64>,
+    pub(crate) sol: DMatrix<f64>,
+    pub(crate) tau_buf: DMatrix<f64>,
+    pub(crate) valid: bool,
+}
+
+impl DeviceData {
+    /// Allocates every buffer [`update`] and the statics need for `model`.
+    #[must_use]
+    pub fn new(model: &DeviceModel) -> Self {
+        let m = model.loop_equations();
+        let na = model.active.len();
+        let np = model.passive.len();
+        let ne = model
+            .dependent
+            .iter()
+            .filter(|d| d.eliminated)
+            .count()
+            .max(1);
+        Self {
+            arms: model.arms.iter().map(|a| ArmData::new(&a.arm)).collect(),
+            handles: vec![Se3::identity(); model.arms.len()],
+            jw: model
+                .arms
+                .iter()
+                .map(|a| Matrix6xX::zeros(a.arm.dof()))
+                .collect(),
+            ja: DMatrix::zeros(m, na),
+            jp: DMatrix::zeros(m, np),
+            jp_qr: DMatrix::zeros(m, np),
+            jp_beta: vec![0.0; m.min(np).max(1)],
+            jp_perm: vec![0; np.max(1)],
+            rank_p: 0,
+            q_loop: DMatrix::zeros(m, m),
+            qt_ja: DMatrix::zeros(m, na),
+            s: DMatrix::zeros(np, na),
+            ct_qr: DMatrix::zeros(na, m),
+            ct_beta: vec![0.0; na.min(m).max(1)],
+            ct_perm: vec![0; m.max(1)],
+            rank_c: 0,
+            q_active: DMatrix::zeros(na, na),
+            jt: model.arms.iter().map(|_| DMatrix::zeros(6, na)).collect(),
+            jtn: DMatrix::zeros(6, na),
+            idle_qr: DMatrix::zeros(6, ne),
+            idle_beta: vec![0.0; ne],
+            idle_perm: vec![0; ne],
+            rank_idle: 0,
+            q_out: DMatrix::zeros(6, 6),
+            d: DMatrix::zeros(6, na),
+            d_qr: DMatrix::zeros(na, 6),
+            d_beta: vec![0.0; na.clamp(1, 6)],
+            d_perm: vec![0; 6],
+            rhs: DMatrix::zeros(na.max(6).max(m), 1),
+            sol: DMatrix::zeros(na.max(6).max(m), 1),
+            tau_buf: DMatrix::zeros(na, 1),
+            valid: false,
+        }
+    }
+
+    /// Arm `k`'s view of the handle frame `H_k` in the world.
+    #[must_use]
+    pub fn handle_pose(&self, k: usize) -> &Se3 {
+        &self.handles[k]
+    }
+
+    /// Arm `k`'s serial data (joint frames in its base, tip pose in its base).
+    #[must_use]
+    pub fn arm_data(&self, k: usize) -> &ArmData {
+        &self.arms[k]
+    }
+
+    /// Arm `k`'s twist Jacobian in `{W}` (6 × n_k, `[ω; v]`, `v` of the body point at
+    /// `{W}`'s origin).
+    #[must_use]
+    pub fn arm_jacobian(&self, k: usize) -> &Matrix6xX<f64> {
+        &self.jw[k]
+    }
+
+    /// `J_a = [J_a^0, −J_a^k]` (Eq. 16): 6(N−1) × n_active.
+    #[must_use]
+    pub fn active_jacobian(&self) -> &DMatrix<f64> {
+        &self.ja
+    }
+
+    /// `J_p = [−J_p^0, J_p^k]` without eliminated joints (Eq. 16): 6(N−1) × n_passive.
+    #[must_use]
+    pub fn passive_jacobian(&self) -> &DMatrix<f64> {
+        &self.jp
+    }
+
+    /// Numerical rank of `J_p`.
+    #[must_use]
+    pub fn passive_rank(&self) -> usize {
+        self.rank_p
+    }
+
+    /// `S = J_p⁺ J_a` (Eq. 18 read as a left inverse): n_passive × n_active. At a rank-deficient
+    /// `J_p` this is the basic (not minimum-norm) solution; [`DeviceModel::analyze`] gives
+    /// the SVD one.
+    #[must_use]
+    pub fn passive_rate_map(&self) -> &DMatrix<f64> {
+        &self.s
+    }
+
+    /// Number of independent internal wrenches (left null space of `J_p`): `6(N−1) − rank J_p`.
+    #[must_use]
+    pub fn internal_wrench_count(&self) -> usize {
+        self.ja.nrows() - self.rank_p
+    }
+
+    /// The `i`-th unit internal wrench `n_i` (a column of 6(N−1) entries; block `k−1` is the
+    /// wrench of loop `0–k`), sign chosen so that its largest entry is positive.
+    #[must_use]
+    pub fn internal_wrench(&self, i: usize) -> nalgebra::DVectorView<'_, f64> {
+        self.q_loop.column(self.rank_p + i)
+    }
+
+    /// The compatibility row `c_i = n_iᵀ J_a` (admissible rates satisfy `c θ̇_a = 0`).
+    #[must_use]
+    pub fn compatibility(&self, i: usize) -> nalgebra::RowDVector<f64> {
+        self.qt_ja.row(self.rank_p + i).into_owned()
+    }
+
+    /// Dimension of the admissible active rates: `n_active − rank C`.
+    #[must_use]
+    pub fn admissible_dim(&self) -> usize {
+        self.ja.ncols() - self.rank_c
+    }
+
+    /// Orthonormal basis `N` of admissible active rates (n_active × admissible_dim).
+    #[must_use]
+    pub fn admissible_basis(&self) -> nalgebra::DMatrixView<'_, f64> {
+        let na = self.ja.ncols();
+        self.q_active.view((0, self.rank_c), (na, na - self.rank_c))
+    }
+
+    /// `J_T` (Eq. 21) through arm `k`: 6 × n_active, maps active rates to the handle twist in
+    /// `{W}` with the passives from `S`. Only its restriction to admissible rates is physical.
+    #[must_use]
+    pub fn system_jacobian(&self, k: usize) -> &DMatrix<f64> {
+        &self.jt[k]
+    }
+
+    /// The device Jacobian `J_T N` (through arm 0): 6 × admissible_dim.
+    #[must_use]
+    pub fn device_jacobian(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.jtn.columns(0, self.admissible_dim())
+    }
+
+    /// Orthonormal basis (6 × n_controlled, columns) of the controlled twist directions: the
+    /// complement of the idle (dependent-joint) twists.
+    #[must_use]
+    pub fn controlled_basis(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.q_out.columns(self.rank_idle, 6 - self.rank_idle)
+    }
+
+    /// The controlled device Jacobian `D = B_cᵀ J_T N` (n_controlled × admissible_dim).
+    #[must_use]
+    pub fn controlled_jacobian(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.d
+            .view((0, 0), (6 - self.rank_idle, self.admissible_dim()))
+    }
+}
+
+/// Runs the per-cycle update at the concatenated joint vector `q` (arm by arm). Allocation-free.
+///
+/// Afterwards `data` holds every quantity of the [module docs](super); the loop need not be
+/// closed (use [`DeviceModel::assemble`] first), but the quantities are only meaningful near
+/// closure. Errors: `q` of the wrong length or non-finite.
+pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<()> {
+    model.check_q(q)?;
+    if data.arms.len() != model.arms.len()
+        || data.ja.ncols() != model.active.len()
+        || data.jp.ncols() != model.passive.len()
+    {
+        return Err(Error::WrongLength {
+            what: "device data (built for another model)",
+            expected: model.active.len(),
+            got: data.ja.ncols(),
+        });
+    }
+    data.valid = false;
+    let nk = model.arms.len();
+    // 1. Forward kinematics and each arm's handle frame.
+    for k in 0..nk {
+        let a = &model.arms[k];
+        forward_kinematics(&a.arm, &mut data.arms[k], &q[model.arm_range(k)])?;
+        data.handles[k] = a.base * *data.arms[k].tip() * a.handle;
+    }
+    // 2. Twist Jacobians in {W}: origin at H_0, world axes.
+    let p_w = *data.handles[0].translation();
+    for k in 0..nk {
+        let a = &model.arms[k];
+        let local = a.base.inverse().transform_point(&p_w);
+        let j = compute_jacobian(&a.arm, &mut data.arms[k], JacobianFrame::AlignedAt(local))?;
+        let r = a.base.rotation().matrix();
+        for c in 0..j.ncols() {
+            let w: Vector3<f64> = r * j.fixed_view::<3, 1>(0, c);
+            let v: Vector3<f64> = r * j.fixed_view::<3, 1>(3, c);
+            data.jw[k].fixed_view_mut::<3, 1>(0, c).copy_from(&w);
+            data.jw[k].fixed_view_mut::<3, 1>(3, c).copy_from(&v);
+        }
+    }
+    // 3. J_a and J_p (Eq. 16), block row b ↔ loop 0–(b+1).
+    data.ja.fill(0.0);
+    data.jp.fill(0.0);
+    for (g, &(k, j)) in model.active.iter().enumerate() {
+        for b in 0..nk - 1 {
+            let sign = if k == 0 {
+                1.0
+            } else if k == b + 1 {
+                -1.0
+            } else {
+                continue;
+            };
+            for r in 0..6 {
+                data.ja[(6 * b + r, g)] = sign * data.jw[k][(r, j)];
+            }
+        }
+    }
+    for (g, &(k, j)) in model.passive.iter().enumerate() {
+        for b in 0..nk - 1 {
+            let sign = if k == 0 {
+                -1.0
+            } else if k == b + 1 {
+                1.0
+            } else {
+                continue;
+            };
+            for r in 0..6 {
+                data.jp[(6 * b + r, g)] = sign * data.jw[k][(r, j)];
+            }
+        }
+    }
+    // 4. Rank-revealing QR of J_p: rank, left null space (internal wrenches), S.
+    data.jp_qr.copy_from(&data.jp);
+    data.rank_p = qr_col_piv(
+        &mut data.jp_qr,
+        &mut data.jp_beta,
+        &mut data.jp_perm,
+        RANK_TOL,
+    );
+    form_q(&data.jp_qr, &data.jp_beta, &mut data.q_loop);
+    data.qt_ja.copy_from(&data.ja);
+    apply_qt(&data.jp_qr, &data.jp_beta, &mut data.qt_ja);
+    solve_r(
+        &data.jp_qr,
+        &data.jp_perm,
+        data.rank_p,
+        &data.qt_ja,
+        &mut data.s,
+    );
+    // Sign convention for each internal wrench: its largest entry is positive.
+    let m = data.ja.nrows();
+    for i in data.rank_p..m {
+        let col = data.q_loop.column(i);
+        let imax = col.iamax();
+        if col[imax] < 0.0 {
+            data.q_loop.column_mut(i).neg_mut();
+            data.qt_ja.row_mut(i).neg_mut();
+        }
+    }
+    // 5. Admissible basis N = null(C), C = rows rank_p.. of Qᵀ J_a (= nᵀ J_a).
+    let na = data.ja.ncols();
+    data.ct_qr.fill(0.0);
+    for i in data.rank_p..m {
+        for g in 0..na {
+            data.ct_qr[(g, i - data.rank_p)] = data.qt_ja[(i, g)];
+        }
+    }
+    // Absolute rank tolerance for C, relative to the size of J_a (C may vanish entirely).
+    let ja_scale = data.ja.amax().max(f64::MIN_POSITIVE);
+    let rank_c_rel = qr_col_piv(
+        &mut data.ct_qr,
+        &mut data.ct_beta,
+        &mut data.ct_perm,
+        RANK_TOL,
+    );
+    data.rank_c = (0..rank_c_rel)
+        .take_while(|&k| data.ct_qr[(k, k)].abs() > RANK_TOL * ja_scale)
+        .count();
+    form_q(&data.ct_qr, &data.ct_beta, &mut data.q_active);
+    // 6. J_T through every arm: E_k + Σ_passive J^k[:, j] S[row, :].
+    for k in 0..nk {
+        let jt = &mut data.jt[k];
+        jt.fill(0.0);
+        for (g, &(ak, j)) in model.active.iter().enumerate() {
+            if ak == k {
+                for r in 0..6 {
+                    jt[(r, g)] += data.jw[k][(r, j)];
+                }
+            }
+        }
+        for (row, &(pk, j)) in model.passive.iter().enumerate() {
+            if pk != k {
+                continue;
+            }
+            for g in 0..na {
+                let sg = data.s[(row, g)];
+                for r in 0..6 {
+                    jt[(r, g)] += data.jw[k][(r, j)] * sg;
+                }
+            }
+        }
+    }
+    // 7. Device Jacobian J_T N (through arm 0).
+    let nd = na - data.rank_c;
+    data.jtn.fill(0.0);
+    for c in 0..nd {
+        for r in 0..6 {
+            let mut acc = 0.0;
+            for g in 0..na {
+                acc += data.jt[0][(r, g)] * data.q_active[(g, data.rank_c + c)];
+            }
+            data.jtn[(r, c)] = acc;
+        }
+    }
+    // 8. Controlled directions: complement of the idle twists (one per eliminated joint).
+    data.idle_qr.fill(0.0);
+    let mut n_idle = 0;
+    for d in model.dependent.iter().filter(|d| d.eliminated) {
+        for r in 0..6 {
+            data.idle_qr[(r, n_idle)] = data.jw[d.first_arm][(r, d.first_joint)];
+        }
+        n_idle += 1;
+    }
+    if n_idle == 0 {
+        data.rank_idle = 0;
+        data.q_out.fill(0.0);
+        data.q_out.fill_diagonal(1.0);
+    } else {
+        data.rank_idle = qr_col_piv(
+            &mut data.idle_qr,
+            &mut data.idle_beta,
+            &mut data.idle_perm,
+            RANK_TOL,
+        );
+        form_q(&data.idle_qr, &data.idle_beta, &mut data.q_out);
+    }
+    let nc = 6 - data.rank_idle;
+    data.d.fill(0.0);
+    for r in 0..nc {
+        for c in 0..nd {
+            let mut acc = 0.0;
+            for i in 0..6 {
+                acc += data.q_out[(i, data.rank_idle + r)] * data.jtn[(i, c)];
+            }
+            data.d[(r, c)] = acc;
+        }
+    }
+    data.valid = true;
+    Ok(())
+}
+
+/// What the statics calls report besides their result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Statics {
+    /// The part of the requested wrench the device cannot render (for the HD²: the moment about
+    /// the handle axis, which only spins the handle idly). Zero for [`wrench`].
+    pub dropped: Wrench,
+}
+
+fn require_valid(data: &DeviceData) -> Result<()> {
+    if data.valid {
+        Ok(())
+    } else {
+        Err(Error::InvalidModel {
+            reason: "device data is stale: run update() first".into(),
+        })
+    }
+}
+
+/// Motor torques (active order) that render the handle wrench `w` (`[m; f]` at `{W}`'s
+/// origin, world axes) plus internal squeezes `squeeze[i]` along the internal wrenches
+/// `n_i`: `τ = N Dᵀ B_cᵀ w + Σ squeeze_i c_iᵀ` — the minimum-norm solution of the virtual-work
+/// equation `τ · θ̇_a = w_c · (B_cᵀ J_T θ̇_a)` for every admissible `θ̇_a`, plus torques that do
+/// no work on any admissible motion. The idle component of `w` is reported in [`Statics`].
+/// Precondition: [`update`] ran at the configuration of interest. Allocation-free.
+pub fn torques(
+    data: &mut DeviceData,
+    w: &Wrench,
+    squeeze: &[f64],
+    tau: &mut [f64],
+) -> Result<Statics> {
+    require_valid(data)?;
+    let na = data.ja.ncols();
+    if tau.len() != na {
+        return Err(Error::WrongLength {
+            what: "torque output",
+            expected: na,
+            got: tau.len(),
+        });
+    }
+    let ni = data.internal_wrench_count();
+    if squeeze.len() > ni {
+        return Err(Error::WrongLength {
+            what: "squeeze (one per internal wrench)",
+            expected: ni,
+            got: squeeze.len(),
+        });
+    }
+    let wv = w.to_vector();
+    if !wv.iter().chain(squeeze).all(|x| x.is_finite()) {
+        return Err(Error::NotFinite {
+            what: "wrench or squeeze",
+        });
+    }
+    let (nc, nd) = (6 - data.rank_idle, data.admissible_dim());
+    // w_c = B_cᵀ w, dropped = w − B_c w_c.
+    let mut kept = nalgebra::Vector6::zeros();
+    for r in 0..nc {
+        let c = data.rank_idle + r;
+        let wc: f64 = (0..6).map(|i| data.q_out[(i, c)] * wv[i]).sum();
+        data.rhs[(r, 0)] = wc;
+        for i in 0..6 {
+            kept[i] += data.q_out[(i, c)] * wc;
+        }
+    }
+    // y = Dᵀ w_c (nd), τ = N y + Σ s_i c_iᵀ.
+    tau.fill(0.0);
+    for c in 0..nd {
+        let mut y = 0.0;
+        for r in 0..nc {
+            y += data.d[(r, c)] * data.rhs[(r, 0)];
+        }
+        for (g, t) in tau.iter_mut().enumerate() {
+            *t += data.q_active[(g, data.rank_c + c)] * y;
+        }
+    }
+    for (i, s) in squeeze.iter().enumerate() {
+        for (g, t) in tau.iter_mut().enumerate() {
+            *t += s * data.qt_ja[(data.rank_p + i, g)];
+        }
+    }
+    Ok(Statics {
+        dropped: Wrench::from_vector(&(wv - kept)),
+    })
+}
+
+/// The handle wrench (`[m; f]` at `{W}`'s origin, world axes, controlled components only) and
+/// the internal squeezes that motor torques `tau` (active order) produce: the inverse of
+/// [`torques`]. Errors at a configuration where `D` is singular (the wrench is not determined).
+/// Allocation-free; `squeeze` receives one value per internal wrench (extra entries are zeroed).
+pub fn wrench(data: &mut DeviceData, tau: &[f64], squeeze: &mut [f64]) -> Result<Wrench> {
+    require_valid(data)?;
+    let na = data.ja.ncols();
+    if tau.len() != na {
+        return Err(Error::WrongLength {
+            what: "torques",
+            expected: na,
+            got: tau.len(),
+        });
+    }
+    if !tau.iter().all(|x| x.is_finite()) {
+        return Err(Error::NotFinite { what: "torques" });
+    }
+    let (nc, nd) = (6 - data.rank_idle, data.admissible_dim());
+    // Nᵀ τ = Dᵀ w_c, solved by QR of Dᵀ (nd × nc) padded with zeros to the buffer's na × 6.
+    data.d_qr.fill(0.0);
+    for r in 0..nc {
+        for c in 0..nd {
+            data.d_qr[(c, r)] = data.d[(r, c)];
+        }
+    }
+    let rank = qr_col_piv(&mut data.d_qr, &mut data.d_beta, &mut data.d_perm, RANK_TOL);
+    if rank < nc {
+        return Err(Error::Singular {
+            what: "controlled device Jacobian D (the wrench is not determined)",
+            rank,
+            expected: nc,
+        });
+    }
+    data.tau_buf.fill(0.0);
+    for c in 0..nd {
+        data.tau_buf[(c, 0)] = (0..na)
+            .map(|g| data.q_active[(g, data.rank_c + c)] * tau[g])
+            .sum();
+    }
+    apply_qt(&data.d_qr, &data.d_beta, &mut data.tau_buf);
+    let mut wc = [0.0; 6];
+    for j in (0..nc).rev() {
+        let mut s = data.tau_buf[(j, 0)];
+        for l in j + 1..nc {
+            s -= data.d_qr[(j, l)] * wc[data.d_perm[l]];
+        }
+        wc[data.d_perm[j]] = s / data.d_qr[(j, j)];
+    }
+    let mut w = nalgebra::Vector6::zeros();
+    for (r, x) in wc.iter().enumerate().take(nc) {
+        for i in 0..6 {
+            w[i] += data.q_out[(i, data.rank_idle + r)] * x;
+        }
+    }
+    // Squeezes: least squares Cᵀ s = τ through the QR of Cᵀ from update().
+    squeeze.fill(0.0);
+    for (g, t) in tau.iter().enumerate() {
+        data.tau_buf[(g, 0)] = *t;
+    }
+    apply_qt(&data.ct_qr, &data.ct_beta, &mut data.tau_buf);
+    let m = data.ja.nrows();
+    let mut x = data.sol.view_mut((0, 0), (m, 1));
+    x.fill(0.0);
+    for j in (0..data.rank_c).rev() {
+        let mut s = data.tau_buf[(j, 0)];
+        for l in j + 1..data.rank_c {
+            s -= data.ct_qr[(j, l)] * x[(data.ct_perm[l], 0)];
+        }
+        x[(data.ct_perm[j], 0)] = s / data.ct_qr[(j, j)];
+    }
+    let ni = data.internal_wrench_count();
+    for (i, sq) in squeeze.iter_mut().enumerate().take(ni) {
+        *sq = data.sol[(i, 0)];
+    }
+    Ok(Wrench::from_vector(&w))
+}

@@ -1,0 +1,731 @@
+//! In-parallel devices (issue 4): mobility, dependent twists, elimination, admissible rates,
+//! J_T through every arm, finite differences along admissible motions, closure after assembly
+//! and IK, statics by virtual work, and a configuration near each singularity class.
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use hd2::Error;
+use hd2::arm::{ArmModel, DhConvention, DhRow};
+use hd2::device::{
+    AssemblyOptions, Classification, DeviceArm, DeviceData, DeviceModel, Hd2Dimensions,
+    handle_rotation, torques, update, wrench,
+};
+use hd2::lie::{Se3, So3, Wrench};
+use nalgebra::{DMatrix, DVector, Vector3, Vector6};
+
+fn hd2() -> DeviceModel {
+    DeviceModel::hd2().unwrap()
+}
+
+fn actives(dev: &DeviceModel, q: &[f64]) -> Vec<f64> {
+    dev.active_joints()
+        .iter()
+        .map(|&(k, j)| q[dev.arm_range(k).start + j])
+        .collect()
+}
+
+fn passives(dev: &DeviceModel, q: &[f64]) -> Vec<f64> {
+    dev.passive_joints()
+        .iter()
+        .map(|&(k, j)| q[dev.arm_range(k).start + j])
+        .collect()
+}
+
+/// Deterministic pseudo-random numbers in [−1, 1].
+fn noise(n: usize, seed: u64) -> Vec<f64> {
+    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    (0..n)
+        .map(|_| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        })
+        .collect()
+}
+
+/// A few assembled configurations around home (moved by random admissible-ish active offsets).
+fn configurations(dev: &DeviceModel) -> Vec<Vec<f64>> {
+    let home = dev.home().unwrap().to_vec();
+    let mut out = vec![home.clone()];
+    for seed in 1..6 {
+        let mut a = actives(dev, &home);
+        for (x, d) in a.iter_mut().zip(noise(6, seed)) {
+            *x += 0.15 * d;
+        }
+        out.push(
+            dev.assemble(&a, Some(&home), &AssemblyOptions::default())
+                .unwrap()
+                .q,
+        );
+    }
+    out
+}
+
+#[test]
+fn mobility_report_of_the_hd2() {
+    let dev = hd2();
+    let a = dev.analyze(dev.home().unwrap()).unwrap();
+    let m = a.mobility;
+    assert_eq!(
+        (m.joints, m.loop_equations, m.rank, m.mobility),
+        (12, 6, 6, 6)
+    );
+    assert_eq!((m.idle, m.controlled, m.active, m.redundancy), (1, 5, 6, 1));
+    assert_eq!(a.classification, Classification::Regular);
+    assert_eq!(a.passive_jacobian.shape(), (6, 5));
+    assert_eq!(a.active_jacobian.shape(), (6, 6));
+    assert_eq!(a.passive_rate_map.shape(), (5, 6));
+    assert_eq!(a.admissible_basis.shape(), (6, 5));
+    assert_eq!(a.device_jacobian.shape(), (6, 5));
+}
+
+#[test]
+fn dependent_twist_is_detected_with_either_sign() {
+    let dev = hd2();
+    let d = dev.dependent_twists();
+    assert_eq!(d.len(), 1);
+    assert_eq!(
+        (
+            d[0].first_arm,
+            d[0].first_joint,
+            d[0].second_arm,
+            d[0].second_joint,
+            d[0].sign
+        ),
+        (0, 5, 1, 5, 1.0)
+    );
+    assert!(d[0].eliminated);
+    assert_eq!(
+        dev.passive_names(),
+        ["A.q4", "A.q5", "A.q6", "B.q4", "B.q5"]
+    );
+    assert_eq!(
+        dev.active_names(),
+        ["A.q1", "A.q2", "A.q3", "B.q1", "B.q2", "B.q3"]
+    );
+    // A verbatim copy of Table 1 for B (d6 = −L7) needs its handle frame flipped to close the
+    // loop, and then $6^B = −$6^A.
+    let dims = Hd2Dimensions::default();
+    let a = DeviceArm {
+        arm: dims.arm("A", -1.0).unwrap(),
+        base: Se3::identity(),
+        handle: Se3::identity(),
+    };
+    let b = DeviceArm {
+        arm: dims.arm("B", -1.0).unwrap(),
+        base: Se3::from_translation(Vector3::new(0.0, -dims.spacing, 0.0)),
+        handle: Se3::new(So3::rx(PI), Vector3::zeros()),
+    };
+    let verbatim = DeviceModel::new("verbatim", vec![a, b], Some(dims.l2)).unwrap();
+    assert_eq!(verbatim.dependent_twists()[0].sign, -1.0);
+    let state = verbatim
+        .inverse(&dims.nominal_point(), &dims.nominal_axis(), 0.0, None)
+        .unwrap();
+    assert!(state.closure_residual < 1e-12);
+    let an = verbatim.analyze(&state.q).unwrap();
+    assert_eq!(an.classification, Classification::Regular);
+    assert_eq!(an.mobility.controlled, 5);
+    // The analysis at q reports the coincidence with its sign.
+    assert!(
+        an.dependent_twists
+            .iter()
+            .any(|t| t.first_joint == 5 && t.second_joint == 5 && t.sign == -1.0 && t.eliminated)
+    );
+}
+
+#[test]
+fn internal_wrench_is_the_handle_squeeze_when_l6_is_zero() {
+    let dev = hd2();
+    for q in configurations(&dev) {
+        let a = dev.analyze(&q).unwrap();
+        let n = a.internal_wrench.column(0);
+        assert!((n.norm() - 1.0).abs() < 1e-14);
+        // A pure force (no moment about {W}'s origin, the handle mid-point) ...
+        assert!(n.rows(0, 3).amax() < 1e-12, "moment part {}", n.rows(0, 3));
+        // ... along the handle axis.
+        let axis = a.tip_poses[0].rotation().rotate(&Vector3::z());
+        let f = Vector3::new(n[3], n[4], n[5]);
+        assert!(f.cross(&axis).norm() < 1e-12);
+    }
+}
+
+/// `c θ̇_a` is (up to sign) the rate of change of the distance between the two U-joint
+/// centres, which with L6 = 0 depend on the actives only: the handle-length condition.
+#[test]
+fn compatibility_row_is_the_handle_length_rate() {
+    let dev = hd2();
+    let h = 1e-6;
+    for (i, q) in configurations(&dev).into_iter().enumerate() {
+        let a = dev.analyze(&q).unwrap();
+        let c = a.compatibility.row(0).transpose();
+        let rate = DVector::from_vec(noise(6, 100 + i as u64));
+        let distance = |q: &[f64]| {
+            let ua = dev.arms()[0].base.transform_point(
+                dev.arms()[0].arm.frames(&q[dev.arm_range(0)]).unwrap()[5].translation(),
+            );
+            let ub = dev.arms()[1].base.transform_point(
+                dev.arms()[1].arm.frames(&q[dev.arm_range(1)]).unwrap()[5].translation(),
+            );
+            (ua - ub).norm()
+        };
+        let shifted = |s: f64| {
+            let mut qq = q.clone();
+            for (g, &(k, j)) in dev.active_joints().iter().enumerate() {
+                qq[dev.arm_range(k).start + j] += s * rate[g];
+            }
+            qq
+        };
+        let fd = (distance(&shifted(h)) - distance(&shifted(-h))) / (2.0 * h);
+        let ct = c.dot(&rate);
+        assert!(
+            (ct.abs() - fd.abs()).abs() < 1e-8 && (ct.abs() > 1e-3),
+            "c·θ̇ = {ct}, d|u_A − u_B|/dt = {fd}"
+        );
+    }
+}
+
+#[test]
+fn admissible_basis_is_orthonormal_and_compatible() {
+    let dev = hd2();
+    for q in configurations(&dev) {
+        let a = dev.analyze(&q).unwrap();
+        let n = &a.admissible_basis;
+        assert!((n.transpose() * n - DMatrix::identity(5, 5)).amax() < 1e-14);
+        assert!((&a.compatibility * n).amax() < 1e-14, "c N = 0");
+        assert!(a.closure_residual < 1e-12);
+    }
+}
+
+#[test]
+fn system_jacobian_agrees_through_both_arms_only_on_admissible_rates() {
+    let dev = hd2();
+    for q in configurations(&dev) {
+        let a = dev.analyze(&q).unwrap();
+        let on = ((&a.system_jacobian - &a.system_jacobian_b) * &a.admissible_basis).amax();
+        assert!(on < 1e-12, "through A vs B on admissible rates: {on:e}");
+        // Off the admissible set (along cᵀ) they differ.
+        let c = a.compatibility.row(0).transpose();
+        let off = ((&a.system_jacobian - &a.system_jacobian_b) * c.normalize()).amax();
+        assert!(
+            off > 1e-3,
+            "the two J_T must differ off the admissible set: {off:e}"
+        );
+        assert!((&a.system_jacobian * &a.admissible_basis - &a.device_jacobian).amax() < 1e-14);
+    }
+}
+
+/// `S` and `J_T` against central differences of assembled configurations along admissible
+/// active motions (the floated active's second-order correction is measured, not ignored).
+#[test]
+fn passive_rate_map_and_device_jacobian_match_finite_differences() {
+    let dev = hd2();
+    let h = 1e-5;
+    let opts = AssemblyOptions::default();
+    for (i, q) in configurations(&dev).into_iter().enumerate() {
+        let a = dev.analyze(&q).unwrap();
+        let u = DVector::from_vec(noise(5, 200 + i as u64));
+        let rate = &a.admissible_basis * u;
+        let qa = actives(&dev, &q);
+        let step = |s: f64| {
+            let target: Vec<f64> = qa.iter().zip(rate.iter()).map(|(x, r)| x + s * r).collect();
+            dev.assemble(&target, Some(&q), &opts).unwrap()
+        };
+        let (p, m) = (step(h), step(-h));
+        let dq = |f: fn(&DeviceModel, &[f64]) -> Vec<f64>| {
+            DVector::from_iterator(
+                f(&dev, &p.q).len(),
+                f(&dev, &p.q)
+                    .iter()
+                    .zip(f(&dev, &m.q))
+                    .map(|(a, b)| (a - b) / (2.0 * h)),
+            )
+        };
+        let active_rate = dq(actives);
+        assert!(
+            (&active_rate - &rate).amax() < 1e-4,
+            "floated correction is second order"
+        );
+        let passive_rate = dq(passives);
+        let err = (&a.passive_rate_map * &active_rate - passive_rate).amax();
+        assert!(err < 1e-7, "S vs FD: {err:e}");
+        // Handle twist in {W}: ω from the rotation log, v of {W}'s origin (the handle point).
+        let (hp, hm) = (p.handle_pose, m.handle_pose);
+        let w = (*hp.rotation() * hm.rotation().inverse()).log() / (2.0 * h);
+        let v = (hp.translation() - hm.translation()) / (2.0 * h);
+        let twist = Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z);
+        let predicted = &a.system_jacobian * &active_rate;
+        let err = (DVector::from_column_slice(twist.as_slice()) - predicted).amax();
+        assert!(err < 1e-7, "J_T vs FD: {err:e}");
+    }
+}
+
+#[test]
+fn assembly_and_ik_close_the_loop() {
+    let dev = hd2();
+    let dims = Hd2Dimensions::default();
+    let home = dev.home().unwrap().to_vec();
+    // IK golden: the home handle is the nominal pose.
+    let st = dev
+        .inverse(&dims.nominal_point(), &dims.nominal_axis(), 0.0, None)
+        .unwrap();
+    assert!(st.closure_residual < 1e-12);
+    assert!((st.handle_pose.translation() - dims.nominal_point()).amax() < 1e-12);
+    assert!((st.handle_pose.rotation().rotate(&Vector3::z()) - Vector3::y()).amax() < 1e-12);
+    // IK at other poses, tilted and spun.
+    for (i, d) in [(0.02, 0.01, -0.03), (-0.03, 0.02, 0.04), (0.0, -0.02, 0.0)]
+        .iter()
+        .enumerate()
+    {
+        let point = dims.nominal_point() + Vector3::new(d.0, d.1, d.2);
+        let axis = Vector3::new(0.2 * d.0 * 10.0, 1.0, -0.1 * i as f64).normalize();
+        let st = dev
+            .inverse(&point, &axis, 0.3 * i as f64, Some(&home))
+            .unwrap();
+        assert!(
+            st.closure_residual < 1e-12,
+            "IK closure {:e}",
+            st.closure_residual
+        );
+        let rot = handle_rotation(&axis, 0.3 * i as f64).unwrap();
+        assert!((st.handle_pose.rotation().matrix() - rot.matrix()).amax() < 1e-12);
+        // Assembly from those actives (a compatible set) recovers the same configuration.
+        let a = actives(&dev, &st.q);
+        let back = dev
+            .assemble(&a, Some(&home), &AssemblyOptions::default())
+            .unwrap();
+        assert!(back.closure_residual < 1e-12);
+        assert!(
+            back.floated[0].1.abs() < 1e-9,
+            "compatible actives need no float: {:?}",
+            back.floated
+        );
+        assert!((back.handle_pose.translation() - point).amax() < 1e-10);
+    }
+    // Incompatible actives: the floated active (largest |c_k|) moves, and the loop closes.
+    let mut a = actives(&dev, &home);
+    a[1] += 0.05;
+    let st = dev.assemble(&a, None, &AssemblyOptions::default()).unwrap();
+    assert!(st.closure_residual < 1e-12);
+    assert!(st.floated[0].1.abs() > 1e-4);
+    // Least squares instead: passives only, residual reported.
+    let ls = dev
+        .assemble(
+            &a,
+            None,
+            &AssemblyOptions {
+                float_active: false,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+    assert!(ls.closure_residual > 1e-4 && ls.floated.is_empty());
+}
+
+#[test]
+fn position_errors_are_clear() {
+    let dev = hd2();
+    let far = Vector3::new(2.0, 0.0, 0.0);
+    match dev.inverse(&far, &Vector3::y(), 0.0, None) {
+        Err(Error::Unreachable { reason }) => assert!(reason.contains("arm 'A'"), "{reason}"),
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        dev.inverse(&Vector3::zeros(), &Vector3::zeros(), 0.0, None),
+        Err(Error::ZeroVector { .. })
+    ));
+    assert!(matches!(
+        dev.assemble(&[0.0; 5], None, &AssemblyOptions::default()),
+        Err(Error::WrongLength { .. })
+    ));
+    let err = dev
+        .assemble(
+            &[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0],
+            None,
+            &AssemblyOptions::default(),
+        )
+        .unwrap_err();
+    assert!(err.to_string().contains("A.q2"), "{err}");
+    // Actives no configuration can close (the arms pulled apart): NotConverged.
+    let mut a = actives(&dev, dev.home().unwrap());
+    a[0] = 1.5;
+    a[3] = -1.5;
+    let opts = AssemblyOptions {
+        max_iterations: 30,
+        ..Default::default()
+    };
+    assert!(matches!(
+        dev.assemble(&a, None, &opts),
+        Err(Error::NotConverged { .. })
+    ));
+    // Joint limits are enforced by IK.
+    let dims = Hd2Dimensions::default();
+    let mut arm_a = dims.arm("A", -1.0).unwrap().joints().to_vec();
+    arm_a[0].limits = Some([0.0, 0.1]);
+    let limited = ArmModel::new("A", arm_a, *dims.arm("A", -1.0).unwrap().tip()).unwrap();
+    let dev2 = DeviceModel::new(
+        "limited",
+        vec![
+            DeviceArm {
+                arm: limited,
+                base: Se3::identity(),
+                handle: Se3::identity(),
+            },
+            DeviceArm {
+                arm: dims.arm("B", 1.0).unwrap(),
+                base: Se3::from_translation(Vector3::new(0.0, -0.3, 0.0)),
+                handle: Se3::identity(),
+            },
+        ],
+        None,
+    )
+    .unwrap();
+    match dev2.inverse(&dims.nominal_point(), &dims.nominal_axis(), 0.0, None) {
+        Err(Error::LimitViolation { joint, .. }) => assert_eq!(joint, "A.q1"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn bad_devices_are_rejected() {
+    let dims = Hd2Dimensions::default();
+    let arm = DeviceArm {
+        arm: dims.arm("A", -1.0).unwrap(),
+        base: Se3::identity(),
+        handle: Se3::identity(),
+    };
+    assert!(
+        DeviceModel::new("one", vec![arm.clone()], None)
+            .unwrap_err()
+            .to_string()
+            .contains("at least 2 arms")
+    );
+    assert!(
+        DeviceModel::new("dup", vec![arm.clone(), arm.clone()], None)
+            .unwrap_err()
+            .to_string()
+            .contains("duplicate arm name")
+    );
+    let mut b = arm.clone();
+    b.arm = dims.arm("B", 1.0).unwrap();
+    assert!(
+        DeviceModel::new("l", vec![arm, b], Some(-1.0))
+            .unwrap_err()
+            .to_string()
+            .contains("length_scale")
+    );
+}
+
+/// Virtual work: `τ · θ̇_a = w_c · (B_cᵀ J_T θ̇_a)` for admissible rates; the squeeze does no
+/// work; `wrench(torques(w))` returns the renderable part; the moment about the handle axis is
+/// dropped and reported.
+#[test]
+fn statics_by_virtual_work() {
+    let dev = hd2();
+    let mut data = DeviceData::new(&dev);
+    for (i, q) in configurations(&dev).into_iter().enumerate() {
+        update(&dev, &mut data, &q).unwrap();
+        let an = dev.analyze(&q).unwrap();
+        let wv = Vector6::from_column_slice(&noise(6, 300 + i as u64));
+        let w = Wrench::from_vector(&wv);
+        let mut tau = [0.0; 6];
+        let report = torques(&mut data, &w, &[2.5], &mut tau).unwrap();
+        let tau_v = DVector::from_column_slice(&tau);
+        let bc = &an.controlled_basis;
+        let w_kept = bc * (bc.transpose() * DVector::from_column_slice(wv.as_slice()));
+        for k in 0..5 {
+            let rate = an.admissible_basis.column(k);
+            let twist = &an.system_jacobian * rate;
+            let lhs = tau_v.dot(&rate);
+            let rhs = w_kept.dot(&twist);
+            assert!((lhs - rhs).abs() < 1e-12, "virtual work {lhs} vs {rhs}");
+        }
+        // The dropped part is the moment about the handle axis.
+        let axis = an.tip_poses[0].rotation().rotate(&Vector3::z());
+        assert!(report.dropped.force.amax() < 1e-14);
+        assert!(report.dropped.moment.cross(&axis).norm() < 1e-14);
+        assert!(
+            (report.dropped.moment.dot(&axis) - wv.fixed_rows::<3>(0).dot(&axis)).abs() < 1e-14
+        );
+        // Round trip.
+        let mut squeeze = [0.0];
+        let back = wrench(&mut data, &tau, &mut squeeze).unwrap();
+        assert!((DVector::from_column_slice(back.to_vector().as_slice()) - &w_kept).amax() < 1e-10);
+        assert!((squeeze[0] - 2.5).abs() < 1e-10);
+        // The squeeze alone: torques along cᵀ, no work on admissible motion.
+        let mut t_sq = [0.0; 6];
+        torques(&mut data, &Wrench::default(), &[1.0], &mut t_sq).unwrap();
+        let c = an.compatibility.row(0).transpose();
+        assert!((DVector::from_column_slice(&t_sq) - &c).amax() < 1e-14);
+        assert!(
+            (an.admissible_basis.transpose() * DVector::from_column_slice(&t_sq)).amax() < 1e-13
+        );
+    }
+    // Bad input.
+    let mut tau = [0.0; 5];
+    assert!(torques(&mut data, &Wrench::default(), &[], &mut tau).is_err());
+    let mut tau = [0.0; 6];
+    assert!(torques(&mut data, &Wrench::default(), &[1.0, 2.0], &mut tau).is_err());
+    let nan = Wrench::new(Vector3::new(f64::NAN, 0.0, 0.0), Vector3::zeros());
+    assert!(torques(&mut data, &nan, &[], &mut tau).is_err());
+}
+
+fn spin_of(h: &Se3) -> (Vector3<f64>, f64) {
+    let axis = h.rotation().rotate(&Vector3::z());
+    let r0 = handle_rotation(&axis, 0.0).unwrap();
+    let m = (r0.inverse() * *h.rotation()).matrix().clone_owned();
+    (axis, m[(1, 0)].atan2(m[(0, 0)]))
+}
+
+fn paper_minima(a: &hd2::device::Analysis) -> [f64; 3] {
+    let sv = &a.singular_values;
+    [
+        *sv.active.last().unwrap(),
+        *sv.passive.last().unwrap(),
+        *sv.passive_rate_map.last().unwrap(),
+    ]
+}
+
+/// Arm A stretched (forearm in line with the upper arm): a serial singularity at the workspace
+/// boundary that none of the paper's three tests sees.
+#[test]
+fn stretched_arm_is_serial_and_the_paper_tests_miss_it() {
+    let dev = hd2();
+    let home = dev.home().unwrap().to_vec();
+    let mut q = home.clone();
+    q[2] = FRAC_PI_2; // A.q3: forearm along the upper arm
+    let ha = dev.handle_pose(0, &q[dev.arm_range(0)]).unwrap();
+    let (axis, spin) = spin_of(&ha);
+    let st = dev
+        .inverse(ha.translation(), &axis, spin, Some(&q))
+        .unwrap();
+    assert!(st.closure_residual < 1e-12);
+    let a = dev.analyze(&st.q).unwrap();
+    assert_eq!(a.classification, Classification::Serial);
+    assert!(a.singular_values.device.last().unwrap() < &1e-8);
+    assert!(a.serial_arms.contains(&0));
+    for m in paper_minima(&a) {
+        assert!(
+            m > 1e-3,
+            "the paper's tests stay regular: {:?}",
+            paper_minima(&a)
+        );
+    }
+    // Near it: regular but badly conditioned.
+    q[2] = FRAC_PI_2 - 1e-3;
+    let ha = dev.handle_pose(0, &q[dev.arm_range(0)]).unwrap();
+    let (axis, spin) = spin_of(&ha);
+    let near = dev
+        .analyze(
+            &dev.inverse(ha.translation(), &axis, spin, Some(&q))
+                .unwrap()
+                .q,
+        )
+        .unwrap();
+    assert_eq!(near.classification, Classification::Regular);
+    assert!(near.condition > 100.0, "condition {}", near.condition);
+}
+
+/// Forearm A along the handle axis (L6 = 0): J_p loses rank (the paper's second test fires)
+/// but the null passive motion only spins passives: idle, not a parallel singularity.
+#[test]
+fn forearm_along_handle_is_idle() {
+    let dev = hd2();
+    let home = dev.home().unwrap().to_vec();
+    let frames = dev.arms()[0].arm.frames(&home[dev.arm_range(0)]).unwrap();
+    let forearm = frames[4].rotation().rotate(&Vector3::z());
+    let ua = frames[5].translation();
+    let axis = -forearm;
+    let mid = ua - axis * Hd2Dimensions::default().l7; // A's frame {6} = u_A + d6 z6, d6 = −L7
+    let st = dev.inverse(&mid, &axis, 0.0, Some(&home)).unwrap();
+    assert!(st.closure_residual < 1e-12);
+    let a = dev.analyze(&st.q).unwrap();
+    assert_eq!(a.classification, Classification::IdlePassiveMotion);
+    assert!(
+        a.singular_values.passive.last().unwrap() < &1e-8,
+        "paper's J_p test fires"
+    );
+    assert_eq!(a.mobility.idle, 2);
+}
+
+/// Both base yaws equal (the arms' planes parallel): J_a loses rank on this whole hypersurface
+/// (the paper's first test fires) while the device is regular.
+#[test]
+fn equal_yaws_make_j_a_singular_but_the_device_regular() {
+    let dev = hd2();
+    let st = dev
+        .inverse(
+            &Vector3::new(0.0, -0.3, -0.15),
+            &Vector3::y(),
+            0.0,
+            Some(dev.home().unwrap()),
+        )
+        .unwrap();
+    let (qa1, qb1) = (st.q[0], st.q[6]);
+    assert!(
+        ((qa1 - qb1).abs() < 1e-9) || ((qa1 - qb1).abs() - PI).abs() < 1e-9,
+        "yaws {qa1} {qb1}"
+    );
+    let a = dev.analyze(&st.q).unwrap();
+    assert!(
+        a.singular_values.active.last().unwrap() < &1e-8,
+        "{:?}",
+        a.singular_values.active
+    );
+    assert_eq!(a.classification, Classification::Regular);
+    assert!(a.singular_values.device.last().unwrap() > &1e-3);
+}
+
+/// A planar five-bar as a 2-arm device (active + passive + passive coupler, active + passive):
+/// with the distal links collinear, J_p's null motion moves the handle — parallel.
+fn five_bar() -> DeviceModel {
+    let r = |active: bool| DhRow {
+        active,
+        ..DhRow::revolute(0.0, 1.0, 0.0, 0.0)
+    };
+    let a = ArmModel::from_dh(
+        "A",
+        &[
+            r(true),
+            r(false),
+            DhRow {
+                active: false,
+                ..DhRow::revolute(0.0, 0.0, 0.0, 0.0)
+            },
+        ],
+        DhConvention::Standard,
+        None,
+    )
+    .unwrap();
+    let b = ArmModel::from_dh("B", &[r(true), r(false)], DhConvention::Standard, None).unwrap();
+    DeviceModel::new(
+        "five-bar",
+        vec![
+            DeviceArm {
+                arm: a,
+                base: Se3::identity(),
+                handle: Se3::identity(),
+            },
+            DeviceArm {
+                arm: b,
+                base: Se3::from_translation(Vector3::new(2.0, 0.0, 0.0)),
+                handle: Se3::identity(),
+            },
+        ],
+        Some(1.0),
+    )
+    .unwrap()
+}
+
+#[test]
+fn five_bar_parallel_singularity_and_generality() {
+    let dev = five_bar();
+    assert!(dev.dependent_twists().is_empty());
+    // Collinear distal links: elbows (0,1), (2,1), handle (1,1).
+    let q = [FRAC_PI_2, -FRAC_PI_2, PI, FRAC_PI_2, FRAC_PI_2];
+    let a = dev.analyze(&q).unwrap();
+    assert!(a.closure_residual < 1e-15);
+    assert_eq!(a.classification, Classification::Parallel);
+    // The loop Jacobian keeps its rank (the actives fill in), so the extra motion shows as idle.
+    assert_eq!(
+        (a.mobility.joints, a.mobility.mobility, a.mobility.idle),
+        (5, 2, 1)
+    );
+    // A regular configuration: lift the handle to (1, 1.5) by assembly from nearby actives.
+    let st = dev
+        .assemble(
+            &[FRAC_PI_2 - 0.3, FRAC_PI_2 + 0.3],
+            Some(&[FRAC_PI_2 - 0.3, -0.5, PI, FRAC_PI_2 + 0.3, 0.5]),
+            &AssemblyOptions::default(),
+        )
+        .unwrap();
+    let r = dev.analyze(&st.q).unwrap();
+    assert_eq!(
+        r.classification,
+        Classification::Regular,
+        "{:?}",
+        r.singular_values
+    );
+    assert_eq!(
+        (
+            r.mobility.mobility,
+            r.mobility.controlled,
+            r.mobility.redundancy
+        ),
+        (2, 2, 0)
+    );
+    assert_eq!(
+        r.admissible_basis.ncols(),
+        2,
+        "no redundancy: every active rate is admissible"
+    );
+    assert!(((&r.system_jacobian - &r.system_jacobian_b) * &r.admissible_basis).amax() < 1e-12);
+}
+
+/// Three PHANToM arms on one handle: one line shared by three arms is one idle motion, so one
+/// joint (C's) is eliminated, not two; four-fold redundancy; J_T the same through all three
+/// arms on admissible rates.
+#[test]
+fn three_arms() {
+    let dims = Hd2Dimensions::default();
+    let c = dims.arm("C", 0.0).unwrap();
+    let dev = DeviceModel::new(
+        "three",
+        vec![
+            DeviceArm {
+                arm: dims.arm("A", -1.0).unwrap(),
+                base: Se3::identity(),
+                handle: Se3::identity(),
+            },
+            DeviceArm {
+                arm: dims.arm("B", 1.0).unwrap(),
+                base: Se3::from_translation(Vector3::new(0.0, -0.3, 0.0)),
+                handle: Se3::identity(),
+            },
+            DeviceArm {
+                arm: c,
+                base: Se3::new(So3::rz(PI), Vector3::new(0.45, -0.15, 0.0)),
+                handle: Se3::identity(),
+            },
+        ],
+        Some(dims.l2),
+    )
+    .unwrap();
+    let d = dev.dependent_twists();
+    assert_eq!(d.len(), 2);
+    assert_eq!(
+        d.iter()
+            .filter(|t| t.eliminated)
+            .map(|t| t.second_arm)
+            .collect::<Vec<_>>(),
+        vec![2]
+    );
+    assert_eq!(dev.passive_joints().len(), 8);
+    let st = dev
+        .inverse(&dims.nominal_point(), &dims.nominal_axis(), 0.0, None)
+        .unwrap();
+    assert!(st.closure_residual < 1e-12);
+    let a = dev.analyze(&st.q).unwrap();
+    let m = a.mobility;
+    assert_eq!(
+        (
+            m.joints,
+            m.loop_equations,
+            m.rank,
+            m.mobility,
+            m.idle,
+            m.controlled,
+            m.active,
+            m.redundancy
+        ),
+        (18, 12, 12, 6, 1, 5, 9, 4)
+    );
+    assert_eq!(a.admissible_basis.ncols(), 5);
+    let mut data = DeviceData::new(&dev);
+    update(&dev, &mut data, &st.q).unwrap();
+    let n = data.admissible_basis().into_owned();
+    for k in 1..3 {
+        assert!(((data.system_jacobian(0) - data.system_jacobian(k)) * &n).amax() < 1e-12);
+    }
+    assert_eq!(a.classification, Classification::Regular);
+}
