@@ -1,6 +1,8 @@
 //! `hd2-io`: the external formats of hd2, one module each, so that `hd2-core` knows none.
 //!
 //! - [`urdf`]: read a serial arm from URDF (urdf-rs) and write any arm back as URDF text.
+//! - [`device`]: the device file (TOML), the public description of an in-parallel device.
 #![deny(missing_docs)]
 
+pub mod device;
 pub mod urdf;

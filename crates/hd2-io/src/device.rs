@@ -1,0 +1,263 @@
+//! The device file (TOML): arms from DH tables or URDF, base poses, handle attachments, an
+//! optional nominal handle pose. `examples/hd2.toml` documents every key.
+//!
+//! Unknown keys, missing keys and wrong types are errors that name the file, the line and the
+//! key; so are semantic errors (an arm with both `dh` and `urdf`, an unknown `kind`, ...).
+
+use std::path::{Path, PathBuf};
+
+use hd2_core::arm::{ArmModel, DhConvention, DhRow, JointKind};
+use hd2_core::device::{DeviceArm, DeviceModel};
+use hd2_core::lie::{Se3, So3};
+use nalgebra::Vector3;
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::urdf::arm_from_urdf;
+
+/// A device file that could not be read; the message names file, line and key.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: {message}")]
+pub struct DeviceFileError {
+    /// The file (or `<text>`).
+    pub file: String,
+    /// Line (1-based) and what is wrong.
+    pub message: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileSpec {
+    name: Option<String>,
+    length_scale: Option<f64>,
+    arms: Vec<Spanned<ArmSpec>>,
+    nominal: Option<Spanned<NominalSpec>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PoseSpec {
+    #[serde(default)]
+    xyz: [f64; 3],
+    #[serde(default)]
+    rpy: [f64; 3],
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct NominalSpec {
+    point: [f64; 3],
+    axis: [f64; 3],
+    #[serde(default)]
+    spin: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct JointSpec {
+    alpha: f64,
+    a: f64,
+    d: f64,
+    theta: f64,
+    #[serde(default = "revolute")]
+    kind: String,
+    #[serde(default = "yes")]
+    active: bool,
+    limits: Option<[f64; 2]>,
+    name: Option<String>,
+}
+
+fn revolute() -> String {
+    "revolute".into()
+}
+fn yes() -> bool {
+    true
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ArmSpec {
+    name: String,
+    base: Option<PoseSpec>,
+    handle: Option<PoseSpec>,
+    dh: Option<String>,
+    joints: Option<Vec<Spanned<JointSpec>>>,
+    tip: Option<PoseSpec>,
+    urdf: Option<String>,
+    base_link: Option<String>,
+    tip_link: Option<String>,
+    active: Option<Vec<String>>,
+}
+
+fn pose(p: Option<&PoseSpec>) -> Se3 {
+    match p {
+        None => Se3::identity(),
+        Some(p) => Se3::new(
+            So3::from_rpy(p.rpy[0], p.rpy[1], p.rpy[2]),
+            Vector3::from(p.xyz),
+        ),
+    }
+}
+
+/// The bare key written just before the value at `offset` (`key = value`), if any.
+fn key_before(text: &str, offset: usize) -> Option<String> {
+    let start = text[..offset.min(text.len())]
+        .rfind('\n')
+        .map_or(0, |i| i + 1);
+    let before = text[start..offset.min(text.len())].trim_end();
+    let before = before.strip_suffix('=')?.trim_end();
+    let key: String = before
+        .chars()
+        .rev()
+        .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == '-')
+        .collect();
+    (!key.is_empty()).then(|| key.chars().rev().collect())
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())]
+        .bytes()
+        .filter(|&b| b == b'\n')
+        .count()
+        + 1
+}
+
+/// Reads a device from TOML text. `file` names it in messages; `base_dir` resolves relative
+/// `urdf` paths.
+pub fn device_from_toml_str(
+    text: &str,
+    file: &str,
+    base_dir: &Path,
+) -> Result<DeviceModel, DeviceFileError> {
+    let fail = |message: String| DeviceFileError {
+        file: file.to_string(),
+        message,
+    };
+    let spec: FileSpec = toml::from_str(text).map_err(|e| {
+        let Some(span) = e.span() else {
+            return fail(e.message().to_string());
+        };
+        let line = line_of(text, span.start);
+        // Type errors do not name the key: read it off the source, left of the value's `=`.
+        let key = if e.message().contains('`') {
+            None
+        } else {
+            key_before(text, span.start)
+        };
+        match key {
+            Some(k) => fail(format!("line {line}: key `{k}`: {}", e.message())),
+            None => fail(format!("line {line}: {}", e.message())),
+        }
+    })?;
+    let mut arms = Vec::new();
+    for arm in &spec.arms {
+        let at = line_of(text, arm.span().start);
+        let a = arm.get_ref();
+        let err = |m: String| fail(format!("line {at}: arm '{}': {m}", a.name));
+        let model = match (&a.joints, &a.urdf) {
+            (Some(_), Some(_)) => {
+                return Err(err(
+                    "give either `joints` (a DH table) or `urdf`, not both".into()
+                ));
+            }
+            (None, None) => return Err(err("missing key `joints` (a DH table) or `urdf`".into())),
+            (Some(joints), None) => {
+                if a.base_link.is_some() || a.tip_link.is_some() || a.active.is_some() {
+                    return Err(err("`base_link`, `tip_link` and `active` belong to `urdf` arms; DH joints set `active` per joint".into()));
+                }
+                let convention = match a.dh.as_deref().unwrap_or("standard") {
+                    "standard" => DhConvention::Standard,
+                    "modified" => DhConvention::Modified,
+                    other => {
+                        return Err(err(format!(
+                            "key `dh`: expected \"standard\" or \"modified\", got \"{other}\""
+                        )));
+                    }
+                };
+                let mut rows = Vec::new();
+                for (i, j) in joints.iter().enumerate() {
+                    let jl = line_of(text, j.span().start);
+                    let js = j.get_ref();
+                    let kind = match js.kind.as_str() {
+                        "revolute" => JointKind::Revolute,
+                        "prismatic" => JointKind::Prismatic,
+                        other => {
+                            return Err(fail(format!(
+                                "line {jl}: arm '{}' joint {i}: key `kind`: expected \"revolute\" or \"prismatic\", got \"{other}\"",
+                                a.name
+                            )));
+                        }
+                    };
+                    rows.push(DhRow {
+                        alpha: js.alpha,
+                        a: js.a,
+                        d: js.d,
+                        theta: js.theta,
+                        kind,
+                        active: js.active,
+                        limits: js.limits,
+                        name: js.name.clone(),
+                    });
+                }
+                let tip = a.tip.as_ref().map(|t| pose(Some(t)));
+                ArmModel::from_dh(a.name.clone(), &rows, convention, tip)
+                    .map_err(|e| err(e.to_string()))?
+            }
+            (None, Some(path)) => {
+                if a.dh.is_some() || a.tip.is_some() {
+                    return Err(err(
+                        "`dh` and `tip` belong to DH arms, not `urdf` arms".into()
+                    ));
+                }
+                let (Some(base_link), Some(tip_link)) = (&a.base_link, &a.tip_link) else {
+                    return Err(err("a `urdf` arm needs `base_link` and `tip_link`".into()));
+                };
+                let full: PathBuf = base_dir.join(path);
+                let urdf = std::fs::read_to_string(&full).map_err(|e| {
+                    err(format!("key `urdf`: cannot read '{}': {e}", full.display()))
+                })?;
+                let names: Option<Vec<&str>> = a
+                    .active
+                    .as_ref()
+                    .map(|v| v.iter().map(String::as_str).collect());
+                let m = arm_from_urdf(&urdf, base_link, tip_link, names.as_deref())
+                    .map_err(|e| err(e.to_string()))?;
+                // Name the arm as the file says, not as the URDF robot.
+                ArmModel::new(a.name.clone(), m.joints().to_vec(), *m.tip())
+                    .map_err(|e| err(e.to_string()))?
+            }
+        };
+        arms.push(DeviceArm {
+            arm: model,
+            base: pose(a.base.as_ref()),
+            handle: pose(a.handle.as_ref()),
+        });
+    }
+    let name = spec.name.clone().unwrap_or_else(|| "device".into());
+    let mut device =
+        DeviceModel::new(name, arms, spec.length_scale).map_err(|e| fail(e.to_string()))?;
+    if let Some(nominal) = &spec.nominal {
+        let at = line_of(text, nominal.span().start);
+        let n = nominal.get_ref();
+        let state = device
+            .inverse(
+                &Vector3::from(n.point),
+                &Vector3::from(n.axis),
+                n.spin,
+                None,
+            )
+            .map_err(|e| fail(format!("line {at}: key `nominal`: {e}")))?;
+        device = device.with_home(state.q).map_err(|e| fail(e.to_string()))?;
+    }
+    Ok(device)
+}
+
+/// Reads a device file from disk (relative `urdf` paths resolve against its folder).
+pub fn device_from_toml_file(path: &Path) -> Result<DeviceModel, DeviceFileError> {
+    let text = std::fs::read_to_string(path).map_err(|e| DeviceFileError {
+        file: path.display().to_string(),
+        message: format!("cannot read: {e}"),
+    })?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    device_from_toml_str(&text, &path.display().to_string(), dir)
+}

@@ -1,0 +1,136 @@
+//! Device files (issue 4): examples/hd2.toml equals the preset; URDF arms; every bad file
+//! gives an error with the file, the line and the key.
+
+use std::path::Path;
+
+use hd2::device::DeviceModel;
+use hd2::io::device::{device_from_toml_file, device_from_toml_str};
+use hd2::io::urdf::arm_to_urdf;
+
+fn example() -> String {
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/hd2.toml"))
+        .unwrap()
+}
+
+#[test]
+fn example_file_is_the_preset() {
+    let file =
+        device_from_toml_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/hd2.toml"))
+            .unwrap();
+    let preset = DeviceModel::hd2().unwrap();
+    assert_eq!(file.name(), "HD2 reference");
+    assert_eq!(file.length_scale(), preset.length_scale());
+    assert_eq!(file.active_names(), preset.active_names());
+    assert_eq!(file.passive_names(), preset.passive_names());
+    let (qf, qp) = (file.home().unwrap(), preset.home().unwrap());
+    for (a, b) in qf.iter().zip(qp) {
+        assert!((a - b).abs() < 1e-12);
+    }
+    for k in 0..2 {
+        let (hf, hp) = (
+            file.handle_pose(k, &qf[file.arm_range(k)]).unwrap(),
+            preset.handle_pose(k, &qp[preset.arm_range(k)]).unwrap(),
+        );
+        assert!((hf.to_matrix() - hp.to_matrix()).amax() < 1e-14);
+    }
+}
+
+#[test]
+fn urdf_arms_resolve_relative_to_the_file() {
+    let dir = std::env::temp_dir().join(format!("hd2-device-file-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let preset = DeviceModel::hd2().unwrap();
+    std::fs::write(dir.join("a.urdf"), arm_to_urdf(&preset.arms()[0].arm)).unwrap();
+    let text = example().replacen(
+        "dh = \"standard\"",
+        "urdf = \"a.urdf\"\nbase_link = \"base\"\ntip_link = \"tip\"\nactive = [\"q1\", \"q2\", \"q3\"]\n#",
+        1,
+    );
+    // Drop A's joints table (it is the first `joints = [` … `]`).
+    let start = text.find("joints = [").unwrap();
+    let end = start + text[start..].find("]\n# tip").unwrap() + 2;
+    let text = format!("{}{}", &text[..start], &text[end..]);
+    let path = dir.join("dev.toml");
+    std::fs::write(&path, &text).unwrap();
+    let dev = device_from_toml_file(&path).unwrap();
+    assert_eq!(dev.active_names(), preset.active_names());
+    let q = preset.home().unwrap();
+    let (a, b) = (
+        dev.handle_pose(0, &q[0..6]).unwrap(),
+        preset.handle_pose(0, &q[0..6]).unwrap(),
+    );
+    assert!((a.to_matrix() - b.to_matrix()).amax() < 1e-12);
+}
+
+fn error_of(text: &str) -> String {
+    device_from_toml_str(text, "dev.toml", Path::new("."))
+        .map(|_| ())
+        .unwrap_err()
+        .to_string()
+}
+
+#[test]
+fn bad_files_name_file_line_and_key() {
+    let good = example();
+    let cases: Vec<(String, &[&str])> = vec![
+        (
+            good.replace(
+                "length_scale = 0.215",
+                "length_scale = 0.215\ncolour = \"red\"",
+            ),
+            &["dev.toml", "line 8", "unknown field `colour`"],
+        ),
+        (
+            good.replace("name = \"A\"  ", "nome = \"A\"  "),
+            &["dev.toml", "line 17", "nome"],
+        ),
+        (
+            good.replace("length_scale = 0.215", "length_scale = \"big\""),
+            &["line 7", "key `length_scale`", "invalid type"],
+        ),
+        (
+            good.replace("dh = \"standard\"", "dh = \"craig\""),
+            &["line 16", "arm 'A'", "key `dh`", "craig"],
+        ),
+        (
+            good.replacen(
+                "active = true,  name = \"q1\"",
+                "kind = \"ball\", name = \"q1\"",
+                1,
+            ),
+            &["line 28", "arm 'A' joint 0", "key `kind`", "ball"],
+        ),
+        (
+            good.replacen("a = 0.215, d = 0.0,", "a = 0.215,", 1),
+            &["line 29", "missing field `d`"],
+        ),
+        (
+            good.replacen(
+                "dh = \"standard\"",
+                "dh = \"standard\"\nurdf = \"x.urdf\"",
+                1,
+            ),
+            &["arm 'A'", "not both"],
+        ),
+        (
+            good.replace("[0.20, -0.15, -0.05]", "[2.0, -0.15, -0.05]"),
+            &["line 13", "key `nominal`", "unreachable"],
+        ),
+        (
+            good.replace("name = \"B\"", "name = \"A\""),
+            &["duplicate arm name"],
+        ),
+        ("arms = []".to_string(), &["at least 2 arms"]),
+        ("name = 3".to_string(), &["line 1"]),
+    ];
+    for (text, needles) in cases {
+        let msg = error_of(&text);
+        for n in needles {
+            assert!(msg.contains(n), "'{msg}' should contain '{n}'");
+        }
+    }
+    let missing = device_from_toml_file(Path::new("/nonexistent/dev.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(missing.contains("/nonexistent/dev.toml") && missing.contains("cannot read"));
+}
