@@ -6,7 +6,9 @@ import numpy.typing as npt
 from . import lie as lie
 
 __version__: str
-__all__ = ["__version__", "lie", "Arm"]
+from .device import Analysis as Analysis, Device as Device, State as State
+
+__all__ = ["__version__", "lie", "Arm", "Device", "Analysis", "State"]
 
 _F64 = npt.NDArray[np.float64]
 

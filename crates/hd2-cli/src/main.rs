@@ -1,23 +1,51 @@
 //! The `hd2` command line. `main` only maps [`run`]'s result to an exit code and prints the
-//! error chain; argument parsing and validation happen before any work starts.
+//! error chain; arguments become a validated plan before any work starts.
 
+mod analyze;
+mod device;
+mod info;
+
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::Parser;
+use clap::{Args, Parser, Subcommand};
 
 /// Kinematics of in-parallel haptic devices (the Quanser HD² and its kin).
 #[derive(Debug, Parser)]
 #[command(name = "hd2", version, about, long_about = None)]
-struct Cli {}
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
 
-fn run(_cli: Cli) -> anyhow::Result<ExitCode> {
-    // Subcommands (info, analyze, track, workspace) arrive with later issues; until then the
-    // binary only answers --help and --version.
-    println!(
-        "hd2 {}: no subcommands yet; see `hd2 --help`.",
-        env!("CARGO_PKG_VERSION")
-    );
-    Ok(ExitCode::SUCCESS)
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// The device, its assumptions and its mobility report.
+    Info(DeviceArg),
+    /// Jacobians, elimination, singular values and class at one configuration.
+    Analyze(analyze::AnalyzeArgs),
+}
+
+/// `--device FILE` (default: the built-in HD² preset).
+#[derive(Debug, Args)]
+struct DeviceArg {
+    /// Device file (TOML, see examples/hd2.toml); default: the built-in HD² preset.
+    #[arg(long, value_name = "FILE")]
+    device: Option<PathBuf>,
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        None => {
+            println!(
+                "hd2 {}: see `hd2 --help` for the commands.",
+                env!("CARGO_PKG_VERSION")
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::Info(d)) => info::run(&device::load(d.device.as_deref())?),
+        Some(Command::Analyze(a)) => analyze::run(a),
+    }
 }
 
 fn main() -> ExitCode {

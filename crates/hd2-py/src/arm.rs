@@ -21,7 +21,7 @@ fn value_error(msg: String) -> PyErr {
 /// A serial arm. Build with `Arm.from_dh` or `Arm.from_urdf`.
 #[pyclass(module = "hd2", frozen)]
 pub struct Arm {
-    model: ArmModel,
+    pub(crate) model: ArmModel,
 }
 
 fn parse_frame(frame: &str, point: Option<Vector3<f64>>) -> PyResult<JacobianFrame> {

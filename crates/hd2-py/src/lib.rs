@@ -5,6 +5,7 @@
 
 mod arm;
 mod convert;
+mod device;
 mod lie;
 
 use pyo3::prelude::*;
@@ -17,5 +18,6 @@ fn _hd2(m: &Bound<'_, PyModule>) -> PyResult<()> {
     lie::register(&l)?;
     m.add_submodule(&l)?;
     m.add_class::<arm::Arm>()?;
+    m.add_class::<device::NativeDevice>()?;
     Ok(())
 }

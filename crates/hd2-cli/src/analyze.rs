@@ -1,0 +1,199 @@
+//! `hd2 analyze`: the device analysis at one configuration, as a table or JSON.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use hd2_core::device::{Analysis, AssemblyOptions, DeviceModel};
+use nalgebra::DMatrix;
+use serde_json::{Value, json};
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("config").required(true).args(["joints", "active"])))]
+pub struct AnalyzeArgs {
+    /// Device file (TOML); default: the built-in HD² preset.
+    #[arg(long, value_name = "FILE")]
+    device: Option<PathBuf>,
+    /// Every joint, arm by arm: "qA1,qA2,...;qB1,..." (rad; the loop should be closed).
+    #[arg(long, value_name = "Q", allow_hyphen_values = true)]
+    joints: Option<String>,
+    /// The active joints in active order, "q1,...": the device is assembled from them.
+    #[arg(long, value_name = "Q", allow_hyphen_values = true)]
+    active: Option<String>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_list(s: &str, what: &str) -> anyhow::Result<Vec<f64>> {
+    s.split(',')
+        .map(|t| {
+            let t = t.trim();
+            let x: f64 = t
+                .parse()
+                .with_context(|| format!("{what}: '{t}' is not a number"))?;
+            if !x.is_finite() {
+                bail!("{what}: '{t}' is not finite");
+            }
+            Ok(x)
+        })
+        .collect()
+}
+
+fn matrix(m: &DMatrix<f64>) -> Value {
+    Value::Array(
+        (0..m.nrows())
+            .map(|r| json!((0..m.ncols()).map(|c| m[(r, c)]).collect::<Vec<_>>()))
+            .collect(),
+    )
+}
+
+fn to_json(dev: &DeviceModel, a: &Analysis) -> Value {
+    let arms: Vec<Value> = dev
+        .arms()
+        .iter()
+        .enumerate()
+        .map(|(k, arm)| {
+            let t = a.tip_poses[k].to_matrix();
+            let tip = DMatrix::from_fn(4, 4, |r, c| t[(r, c)]);
+            json!({ "name": arm.arm.name(), "q": a.q[k], "tip_pose": matrix(&tip), "jacobian": matrix(&a.arm_jacobians[k]) })
+        })
+        .collect();
+    let dependent: Vec<Value> = a
+        .dependent_twists
+        .iter()
+        .map(|d| {
+            json!({
+                "first": dev.joint_label(d.first_arm, d.first_joint),
+                "second": dev.joint_label(d.second_arm, d.second_joint),
+                "sign": d.sign,
+                "eliminated": d.eliminated,
+            })
+        })
+        .collect();
+    let sv = &a.singular_values;
+    let m = a.mobility;
+    json!({
+        "device": dev.name(),
+        "arms": arms,
+        "active_names": dev.active_names(),
+        "passive_names": dev.passive_names(),
+        "passive_jacobian": matrix(&a.passive_jacobian),
+        "active_jacobian": matrix(&a.active_jacobian),
+        "passive_rate_map": matrix(&a.passive_rate_map),
+        "internal_wrench": matrix(&a.internal_wrench),
+        "compatibility": matrix(&a.compatibility),
+        "admissible_basis": matrix(&a.admissible_basis),
+        "system_jacobian": matrix(&a.system_jacobian),
+        "system_jacobian_b": matrix(&a.system_jacobian_b),
+        "device_jacobian": matrix(&a.device_jacobian),
+        "singular_values": {
+            "active": sv.active, "passive": sv.passive, "passive_rate_map": sv.passive_rate_map,
+            "device": sv.device, "arms": sv.arms,
+        },
+        "condition": if a.condition.is_finite() { json!(a.condition) } else { Value::Null },
+        "manipulability": a.manipulability,
+        "classification": a.classification.as_str(),
+        "serial_arms": a.serial_arms,
+        "dependent_twists": dependent,
+        "closure_residual": a.closure_residual,
+        "mobility": {
+            "joints": m.joints, "loop_equations": m.loop_equations, "rank": m.rank, "mobility": m.mobility,
+            "idle": m.idle, "controlled": m.controlled, "active": m.active, "redundancy": m.redundancy,
+        },
+    })
+}
+
+fn fmt(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.4}"))
+        .collect::<Vec<_>>()
+        .join("  ")
+}
+
+pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
+    let dev = crate::device::load(args.device.as_deref())?;
+    let q = if let Some(j) = &args.joints {
+        let parts: Vec<&str> = j.split(';').collect();
+        if parts.len() != dev.arms().len() {
+            bail!(
+                "--joints: expected {} ';'-separated arms, got {}",
+                dev.arms().len(),
+                parts.len()
+            );
+        }
+        let per_arm: Vec<Vec<f64>> = parts
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                parse_list(
+                    p,
+                    &format!("--joints arm {k} ('{}')", dev.arms()[k].arm.name()),
+                )
+            })
+            .collect::<anyhow::Result<_>>()?;
+        dev.concat_q(&per_arm).context("--joints")?
+    } else {
+        let a = parse_list(args.active.as_deref().unwrap_or_default(), "--active")?;
+        let st = dev
+            .assemble(&a, None, &AssemblyOptions::default())
+            .context("--active: assembling the device")?;
+        for (g, moved) in &st.floated {
+            if moved.abs() > 1e-9 {
+                eprintln!(
+                    "hd2: note: the actives were not compatible; {} moved by {moved:.3e} rad to close the loop",
+                    dev.active_names()[*g]
+                );
+            }
+        }
+        st.q
+    };
+    let a = dev.analyze(&q)?;
+    if a.closure_residual > 1e-9 {
+        eprintln!(
+            "hd2: warning: the loop is not closed (residual {:.3e}); the analysis assumes closure",
+            a.closure_residual
+        );
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&to_json(&dev, &a))?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let sv = &a.singular_values;
+    println!(
+        "device: {}   class: {}   closure residual: {:.2e}",
+        dev.name(),
+        a.classification.as_str(),
+        a.closure_residual
+    );
+    for (k, arm) in dev.arms().iter().enumerate() {
+        println!("arm {:<3} q = {}", arm.arm.name(), fmt(&a.q[k]));
+    }
+    let m = a.mobility;
+    println!(
+        "mobility {}  controlled {}  idle {}  redundancy {}",
+        m.mobility, m.controlled, m.idle, m.redundancy
+    );
+    println!(
+        "singular values (dimensionless, v rows / {} m):",
+        dev.length_scale()
+    );
+    println!("  paper test 1, J_a: {}", fmt(&sv.active));
+    println!("  paper test 2, J_p: {}", fmt(&sv.passive));
+    println!("  paper test 3, S:   {}", fmt(&sv.passive_rate_map));
+    println!(
+        "  device J_T N:      {}   (condition {:.3})",
+        fmt(&sv.device),
+        a.condition
+    );
+    for (k, s) in sv.arms.iter().enumerate() {
+        println!("  arm {} serial:      {}", dev.arms()[k].arm.name(), fmt(s));
+    }
+    println!("internal wrench n:   {}", fmt(a.internal_wrench.as_slice()));
+    println!(
+        "compatibility c:     {}",
+        fmt(a.compatibility.transpose().as_slice())
+    );
+    Ok(ExitCode::SUCCESS)
+}

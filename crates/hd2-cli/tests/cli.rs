@@ -1,0 +1,160 @@
+//! The `hd2` binary: info, analyze (table and JSON), and clear errors with exit codes.
+
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn hd2(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hd2"))
+        .args(args)
+        .output()
+        .expect("run hd2")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+const HOME_ACTIVES: &str = "-0.46364760900080615,0.5631535531380787,-0.31467508191433424,0.46364760900080615,0.5631535531380782,-0.31467508191433424";
+
+#[test]
+fn version_and_help() {
+    let o = hd2(&["--version"]);
+    assert!(o.status.success() && stdout(&o).contains(env!("CARGO_PKG_VERSION")));
+    let o = hd2(&["--help"]);
+    assert!(stdout(&o).contains("info") && stdout(&o).contains("analyze"));
+}
+
+#[test]
+fn info_states_assumptions_and_mobility() {
+    let o = hd2(&["info"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = stdout(&o);
+    for needle in [
+        "HD2 reference",
+        "controlled DOF 5  idle DOF 1  active joints 6  actuation redundancy 1",
+        "joints 12  loop equations 6  rank 6  mobility 6",
+        "A.q6 = +B.q6  (eliminated: the gauge)",
+        "L2 = 0.215 m",
+        "L6 = 0 m",
+        "L7 = 0.05 m",
+        "Arm B's base at (0, −0.3, 0) m",
+    ] {
+        assert!(s.contains(needle), "missing '{needle}' in\n{s}");
+    }
+    let file = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/hd2.toml");
+    let o = hd2(&["info", "--device", file]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("controlled DOF 5"));
+}
+
+#[test]
+fn analyze_json_has_every_key_with_the_right_shapes() {
+    let o = hd2(&["analyze", "--active", HOME_ACTIVES, "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let shape = |key: &str| {
+        let rows = v[key].as_array().unwrap_or_else(|| panic!("{key}"));
+        (rows.len(), rows[0].as_array().unwrap().len())
+    };
+    assert_eq!(shape("passive_jacobian"), (6, 5));
+    assert_eq!(shape("active_jacobian"), (6, 6));
+    assert_eq!(shape("passive_rate_map"), (5, 6));
+    assert_eq!(shape("internal_wrench"), (6, 1));
+    assert_eq!(shape("compatibility"), (1, 6));
+    assert_eq!(shape("admissible_basis"), (6, 5));
+    assert_eq!(shape("system_jacobian"), (6, 6));
+    assert_eq!(shape("system_jacobian_b"), (6, 6));
+    assert_eq!(shape("device_jacobian"), (6, 5));
+    let arms = v["arms"].as_array().unwrap();
+    assert_eq!(arms.len(), 2);
+    assert_eq!(arms[0]["name"], "A");
+    assert_eq!(arms[0]["q"].as_array().unwrap().len(), 6);
+    assert_eq!(arms[0]["tip_pose"].as_array().unwrap().len(), 4);
+    assert_eq!(arms[1]["jacobian"].as_array().unwrap().len(), 6);
+    for k in ["active", "passive", "passive_rate_map", "device", "arms"] {
+        assert!(v["singular_values"][k].is_array(), "{k}");
+    }
+    assert_eq!(v["classification"], "regular");
+    assert_eq!(v["dependent_twists"][0]["first"], "A.q6");
+    assert!(v["closure_residual"].as_f64().unwrap() < 1e-12);
+    // c · N = 0 in the JSON numbers too.
+    let c: Vec<f64> = v["compatibility"][0]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let n = v["admissible_basis"].as_array().unwrap();
+    for col in 0..5 {
+        let dot: f64 = (0..6).map(|r| c[r] * n[r][col].as_f64().unwrap()).sum();
+        assert!(dot.abs() < 1e-12);
+    }
+}
+
+#[test]
+fn analyze_table_and_joints() {
+    // The full joint vector from the JSON of an assembly, fed back through --joints.
+    let o = hd2(&["analyze", "--active", HOME_ACTIVES, "--json"]);
+    let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let arm = |k: usize| {
+        v["arms"][k]["q"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|x| x.as_f64().unwrap().to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let joints = format!("{};{}", arm(0), arm(1));
+    let o = hd2(&["analyze", "--joints", &joints]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = stdout(&o);
+    assert!(
+        s.contains("class: regular")
+            && s.contains("paper test 2, J_p")
+            && s.contains("device J_T N"),
+        "{s}"
+    );
+    // An open loop is analysed with a warning.
+    let o = hd2(&["analyze", "--joints", "0,0,0,0,0,0;0,0,0,0,0,0"]);
+    assert!(o.status.success());
+    assert!(stderr(&o).contains("loop is not closed"));
+}
+
+#[test]
+fn bad_arguments_fail_fast_with_a_message() {
+    let cases: [(&[&str], &str); 6] = [
+        (&["analyze"], "required arguments"),
+        (
+            &["analyze", "--joints", "1,2;3"],
+            "expected 6 values, got 2",
+        ),
+        (
+            &["analyze", "--joints", "0,0,0,0,0,0"],
+            "expected 2 ';'-separated arms",
+        ),
+        (
+            &["analyze", "--active", "1,x,3,4,5,6"],
+            "'x' is not a number",
+        ),
+        (
+            &["analyze", "--active", "1,2,3"],
+            "expected 6 values, got 3",
+        ),
+        (&["info", "--device", "/nonexistent.toml"], "cannot read"),
+    ];
+    for (args, needle) in cases {
+        let o = hd2(args);
+        assert!(!o.status.success(), "{args:?} should fail");
+        assert!(
+            stderr(&o).contains(needle),
+            "{args:?}: '{}' should contain '{needle}'",
+            stderr(&o)
+        );
+    }
+}

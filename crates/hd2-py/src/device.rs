@@ -1,0 +1,401 @@
+//! The native device (`hd2._hd2.Device`); the `hd2.Device` Python class wraps its dict results
+//! into objects with attributes.
+
+use hd2_core::device::{AssemblyOptions, DeviceData, DeviceModel, torques, update, wrench};
+use hd2_core::lie::Wrench;
+use nalgebra::{DMatrix, Vector6};
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::arm::Arm;
+use crate::convert::{core_err, mat_out, read, read_vec3};
+
+fn value_error(msg: String) -> PyErr {
+    PyValueError::new_err(msg)
+}
+
+fn dmat<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((m.nrows(), m.ncols()), |(r, c)| m[(r, c)]).into_pyarray(py)
+}
+
+fn vec1<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v)
+}
+
+/// The native in-parallel device. Use `hd2.Device`.
+#[pyclass(module = "hd2._hd2", name = "Device", frozen)]
+pub struct NativeDevice {
+    model: DeviceModel,
+}
+
+impl NativeDevice {
+    /// Reads a list of per-arm joint vectors into the concatenated vector.
+    fn read_q(&self, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+        let arms = self.model.arms();
+        let list: Vec<Bound<'_, PyAny>> = obj
+            .try_iter()
+            .map_err(|_| {
+                value_error(format!(
+                    "{name}: expected a list of {} per-arm joint vectors",
+                    arms.len()
+                ))
+            })?
+            .collect::<PyResult<_>>()?;
+        if list.len() != arms.len() {
+            return Err(value_error(format!(
+                "{name}: expected {} per-arm joint vectors, got {}",
+                arms.len(),
+                list.len()
+            )));
+        }
+        let mut q = Vec::with_capacity(self.model.joint_count());
+        for (k, item) in list.iter().enumerate() {
+            let label = format!("{name}[{k}] (arm '{}')", arms[k].arm.name());
+            q.extend(read(item, &label, &[arms[k].arm.dof()])?);
+        }
+        Ok(q)
+    }
+
+    fn per_arm<'py>(&self, py: Python<'py>, q: &[f64]) -> PyResult<Bound<'py, PyList>> {
+        let items: Vec<Bound<'py, PyArray1<f64>>> = (0..self.model.arms().len())
+            .map(|k| vec1(py, &q[self.model.arm_range(k)]))
+            .collect();
+        PyList::new(py, items)
+    }
+
+    fn state<'py>(
+        &self,
+        py: Python<'py>,
+        st: &hd2_core::device::DeviceState,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("q", self.per_arm(py, &st.q)?)?;
+        d.set_item("handle_pose", mat_out(py, &st.handle_pose.to_matrix()))?;
+        d.set_item("closure_residual", st.closure_residual)?;
+        let floated: Vec<(String, f64)> = st
+            .floated
+            .iter()
+            .map(|&(g, m)| (self.model.active_names()[g].clone(), m))
+            .collect();
+        d.set_item("floated", floated)?;
+        d.set_item("iterations", st.iterations)?;
+        Ok(d)
+    }
+
+    fn updated(&self, q: &[f64]) -> PyResult<DeviceData> {
+        let mut data = DeviceData::new(&self.model);
+        update(&self.model, &mut data, q).map_err(core_err("q"))?;
+        Ok(data)
+    }
+}
+
+#[pymethods]
+impl NativeDevice {
+    /// The built-in Quanser HD² preset.
+    #[staticmethod]
+    fn hd2() -> PyResult<Self> {
+        Ok(Self {
+            model: DeviceModel::hd2().map_err(core_err("hd2 preset"))?,
+        })
+    }
+
+    /// Reads a device file (TOML).
+    #[staticmethod]
+    fn from_toml(path: &str) -> PyResult<Self> {
+        let model = hd2_io::device::device_from_toml_file(std::path::Path::new(path))
+            .map_err(|e| value_error(e.to_string()))?;
+        Ok(Self { model })
+    }
+
+    /// The arms, as `hd2.Arm` objects (their own base frames).
+    fn arms(&self) -> Vec<Arm> {
+        self.model
+            .arms()
+            .iter()
+            .map(|a| Arm {
+                model: a.arm.clone(),
+            })
+            .collect()
+    }
+
+    /// Per arm `world_from_base` (4, 4).
+    fn base_poses<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
+        self.model
+            .arms()
+            .iter()
+            .map(|a| mat_out(py, &a.base.to_matrix()))
+            .collect()
+    }
+
+    /// Name, arms, orders, dependent twists, notes, and the mobility report at home.
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let m = &self.model;
+        let d = PyDict::new(py);
+        d.set_item("name", m.name())?;
+        d.set_item(
+            "arms",
+            m.arms()
+                .iter()
+                .map(|a| a.arm.name().to_string())
+                .collect::<Vec<_>>(),
+        )?;
+        d.set_item("length_scale", m.length_scale())?;
+        d.set_item("active_names", m.active_names())?;
+        d.set_item("passive_names", m.passive_names())?;
+        let dep: Vec<(String, String, f64, bool)> = m
+            .dependent_twists()
+            .iter()
+            .map(|t| {
+                (
+                    m.joint_label(t.first_arm, t.first_joint),
+                    m.joint_label(t.second_arm, t.second_joint),
+                    t.sign,
+                    t.eliminated,
+                )
+            })
+            .collect();
+        d.set_item("dependent_twists", dep)?;
+        d.set_item("notes", m.notes().to_vec())?;
+        if let Some(home) = m.home() {
+            d.set_item("home", self.per_arm(py, home)?)?;
+            let a = m.analyze(home).map_err(core_err("home"))?;
+            let mo = a.mobility;
+            let mob = PyDict::new(py);
+            for (k, v) in [
+                ("joints", mo.joints),
+                ("loop_equations", mo.loop_equations),
+                ("rank", mo.rank),
+                ("mobility", mo.mobility),
+                ("idle", mo.idle),
+                ("controlled", mo.controlled),
+                ("active", mo.active),
+                ("redundancy", mo.redundancy),
+            ] {
+                mob.set_item(k, v)?;
+            }
+            d.set_item("mobility", mob)?;
+        }
+        Ok(d)
+    }
+
+    /// The analysis at q (list of per-arm joint vectors), as a dict named like the CLI's JSON.
+    fn analyze<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+        let q = self.read_q(q, "q")?;
+        let a = py
+            .detach(|| self.model.analyze(&q))
+            .map_err(core_err("q"))?;
+        let d = PyDict::new(py);
+        let arms = PyList::empty(py);
+        for (k, arm) in self.model.arms().iter().enumerate() {
+            let e = PyDict::new(py);
+            e.set_item("name", arm.arm.name())?;
+            e.set_item("q", vec1(py, &a.q[k]))?;
+            e.set_item("tip_pose", mat_out(py, &a.tip_poses[k].to_matrix()))?;
+            e.set_item("jacobian", dmat(py, &a.arm_jacobians[k]))?;
+            arms.append(e)?;
+        }
+        d.set_item("arms", arms)?;
+        for (key, m) in [
+            ("passive_jacobian", &a.passive_jacobian),
+            ("active_jacobian", &a.active_jacobian),
+            ("passive_rate_map", &a.passive_rate_map),
+            ("internal_wrench", &a.internal_wrench),
+            ("compatibility", &a.compatibility),
+            ("admissible_basis", &a.admissible_basis),
+            ("system_jacobian", &a.system_jacobian),
+            ("system_jacobian_b", &a.system_jacobian_b),
+            ("device_jacobian", &a.device_jacobian),
+            ("controlled_basis", &a.controlled_basis),
+        ] {
+            d.set_item(key, dmat(py, m))?;
+        }
+        let sv = PyDict::new(py);
+        sv.set_item("active", vec1(py, &a.singular_values.active))?;
+        sv.set_item("passive", vec1(py, &a.singular_values.passive))?;
+        sv.set_item(
+            "passive_rate_map",
+            vec1(py, &a.singular_values.passive_rate_map),
+        )?;
+        sv.set_item("device", vec1(py, &a.singular_values.device))?;
+        let arms_sv: Vec<Bound<'py, PyArray1<f64>>> =
+            a.singular_values.arms.iter().map(|s| vec1(py, s)).collect();
+        sv.set_item("arms", arms_sv)?;
+        d.set_item("singular_values", sv)?;
+        d.set_item("condition", a.condition)?;
+        d.set_item("manipulability", a.manipulability)?;
+        d.set_item("classification", a.classification.as_str())?;
+        d.set_item("serial_arms", a.serial_arms.clone())?;
+        let dep: Vec<(String, String, f64, bool)> = a
+            .dependent_twists
+            .iter()
+            .map(|t| {
+                (
+                    self.model.joint_label(t.first_arm, t.first_joint),
+                    self.model.joint_label(t.second_arm, t.second_joint),
+                    t.sign,
+                    t.eliminated,
+                )
+            })
+            .collect();
+        d.set_item("dependent_twists", dep)?;
+        d.set_item("closure_residual", a.closure_residual)?;
+        let mo = a.mobility;
+        d.set_item(
+            "mobility",
+            (
+                mo.joints,
+                mo.loop_equations,
+                mo.rank,
+                mo.mobility,
+                mo.idle,
+                mo.controlled,
+                mo.active,
+                mo.redundancy,
+            ),
+        )?;
+        Ok(d)
+    }
+
+    /// Closed-chain FK from active angles (active order); guess: per-arm joint vectors.
+    #[pyo3(signature = (active, guess = None, float_active = true))]
+    fn assemble<'py>(
+        &self,
+        py: Python<'py>,
+        active: &Bound<'py, PyAny>,
+        guess: Option<&Bound<'py, PyAny>>,
+        float_active: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let active = read(active, "active", &[self.model.active_joints().len()])?;
+        let guess = guess.map(|g| self.read_q(g, "guess")).transpose()?;
+        let opts = AssemblyOptions {
+            float_active,
+            ..AssemblyOptions::default()
+        };
+        let st = py
+            .detach(|| self.model.assemble(&active, guess.as_deref(), &opts))
+            .map_err(core_err("active"))?;
+        self.state(py, &st)
+    }
+
+    /// IK from a handle pose: point (3,), axis (3,) = handle z axis, spin about it.
+    #[pyo3(signature = (point, axis, spin = 0.0, guess = None))]
+    fn inverse<'py>(
+        &self,
+        py: Python<'py>,
+        point: &Bound<'py, PyAny>,
+        axis: &Bound<'py, PyAny>,
+        spin: f64,
+        guess: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (p, a) = (read_vec3(point, "point")?, read_vec3(axis, "axis")?);
+        if !spin.is_finite() {
+            return Err(value_error(format!("spin: {spin} is not finite")));
+        }
+        let guess = guess.map(|g| self.read_q(g, "guess")).transpose()?;
+        let st = py
+            .detach(|| self.model.inverse(&p, &a, spin, guess.as_deref()))
+            .map_err(core_err("pose"))?;
+        self.state(py, &st)
+    }
+
+    /// Motor torques for a handle wrench [m; f] at the handle point (world axes) plus a squeeze
+    /// along the internal wrench; returns (torques, dropped wrench).
+    #[pyo3(signature = (q, wrench, squeeze = 0.0))]
+    fn torques<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        wrench: &Bound<'py, PyAny>,
+        squeeze: f64,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let q = self.read_q(q, "q")?;
+        let w = Wrench::from_vector(&Vector6::from_column_slice(&read(wrench, "wrench", &[6])?));
+        if !squeeze.is_finite() {
+            return Err(value_error(format!("squeeze: {squeeze} is not finite")));
+        }
+        let mut data = self.updated(&q)?;
+        let mut tau = vec![0.0; self.model.active_joints().len()];
+        let sq: &[f64] = if squeeze == 0.0 {
+            &[]
+        } else {
+            std::slice::from_ref(&squeeze)
+        };
+        let report = torques(&mut data, &w, sq, &mut tau).map_err(core_err("wrench"))?;
+        Ok((
+            vec1(py, &tau),
+            vec1(py, report.dropped.to_vector().as_slice()),
+        ))
+    }
+
+    /// The handle wrench [m; f] (controlled part) and the squeeze produced by motor torques.
+    fn wrench<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        torques: &Bound<'py, PyAny>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64)> {
+        let q = self.read_q(q, "q")?;
+        let tau = read(torques, "torques", &[self.model.active_joints().len()])?;
+        let mut data = self.updated(&q)?;
+        let mut squeeze = vec![0.0; data.internal_wrench_count().max(1)];
+        let w = wrench(&mut data, &tau, &mut squeeze).map_err(core_err("torques"))?;
+        Ok((vec1(py, w.to_vector().as_slice()), squeeze[0]))
+    }
+
+    /// The device's name.
+    #[getter]
+    fn name(&self) -> &str {
+        self.model.name()
+    }
+
+    /// Active joint names `arm.joint`, in active order.
+    #[getter]
+    fn active_names(&self) -> Vec<String> {
+        self.model.active_names()
+    }
+
+    /// Kept passive joint names, in passive order.
+    #[getter]
+    fn passive_names(&self) -> Vec<String> {
+        self.model.passive_names()
+    }
+
+    /// Length scale (m) of the dimensionless singular values.
+    #[getter]
+    fn length_scale(&self) -> f64 {
+        self.model.length_scale()
+    }
+
+    /// Per-arm home configuration, or None.
+    fn home<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyList>>> {
+        self.model.home().map(|h| self.per_arm(py, h)).transpose()
+    }
+
+    /// Arm k's view of the handle frame (4, 4) at its joint vector.
+    fn handle_pose<'py>(
+        &self,
+        py: Python<'py>,
+        k: usize,
+        qk: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let arms = self.model.arms();
+        if k >= arms.len() {
+            return Err(value_error(format!(
+                "k: arm index {k} out of range (the device has {} arms)",
+                arms.len()
+            )));
+        }
+        let q = read(qk, "qk", &[arms[k].arm.dof()])?;
+        Ok(mat_out(
+            py,
+            &self
+                .model
+                .handle_pose(k, &q)
+                .map_err(core_err("qk"))?
+                .to_matrix(),
+        ))
+    }
+}

@@ -1,0 +1,139 @@
+"""In-parallel devices: ``hd2.Device`` wraps the native device and turns its results into
+objects with attributes (numpy arrays), named like ``hd2 analyze --json``."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any, Optional, Sequence
+
+import numpy as np
+
+from ._hd2 import Device as _NativeDevice
+
+__all__ = ["Device", "Analysis", "State"]
+
+
+class _Record:
+    """Attributes from a dict; ``repr`` lists the keys."""
+
+    def __init__(self, fields: dict):
+        self.__dict__.update(fields)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({', '.join(sorted(self.__dict__))})"
+
+
+class Analysis(_Record):
+    """The device analysis at one configuration (see ``Device.analyze``)."""
+
+
+class State(_Record):
+    """A configuration: ``q`` (per-arm joint vectors), ``handle_pose`` (4×4, world),
+    ``closure_residual``, ``floated`` ([(active name, how far it moved)]), ``iterations``."""
+
+
+class Device:
+    """An in-parallel device: several arms holding one handle.
+
+    Build with ``Device.hd2()`` (the built-in Quanser HD² preset) or ``Device.from_toml(path)``.
+    Joint configurations are lists of per-arm joint vectors; active vectors follow
+    ``active_names``. Twists are ``[ω; v]``, wrenches ``[m; f]``.
+    """
+
+    def __init__(self, native: _NativeDevice):
+        self._native = native
+
+    @staticmethod
+    def hd2() -> "Device":
+        """The Quanser HD² preset (assumptions in ``info()["notes"]``)."""
+        return Device(_NativeDevice.hd2())
+
+    @staticmethod
+    def from_toml(path: str) -> "Device":
+        """A device file (see examples/hd2.toml); ValueError names file, line and key."""
+        return Device(_NativeDevice.from_toml(str(path)))
+
+    @property
+    def name(self) -> str:
+        return self._native.name
+
+    @property
+    def arms(self):
+        """The arms as ``hd2.Arm`` objects (each in its own base frame)."""
+        return self._native.arms()
+
+    @property
+    def base_poses(self) -> list:
+        """Per arm ``world_from_base`` (4×4)."""
+        return self._native.base_poses()
+
+    @property
+    def active_names(self) -> list:
+        return self._native.active_names
+
+    @property
+    def passive_names(self) -> list:
+        return self._native.passive_names
+
+    @property
+    def length_scale(self) -> float:
+        return self._native.length_scale
+
+    @property
+    def home(self) -> Optional[list]:
+        """Per-arm home configuration (None if the device has none)."""
+        return self._native.home()
+
+    def info(self) -> dict:
+        """Name, arms, orders, dependent twists, assumptions and the mobility report at home."""
+        return self._native.info()
+
+    def analyze(self, q: Sequence[Any]) -> Analysis:
+        """Jacobians, elimination, singular values and class at ``q`` (per-arm vectors)."""
+        d = self._native.analyze(q)
+        d["arms"] = [_Record(a) for a in d["arms"]]
+        d["singular_values"] = _Record(d["singular_values"])
+        keys = ("joints", "loop_equations", "rank", "mobility", "idle", "controlled", "active", "redundancy")
+        d["mobility"] = _Record(dict(zip(keys, d["mobility"])))
+        return Analysis(d)
+
+    def assemble(self, active: Any, guess: Optional[Sequence[Any]] = None, float_active: bool = True) -> State:
+        """Closed-chain forward kinematics from the active angles. With ``float_active`` the
+        active most coupled to the loop moves to make the set compatible (see ``floated``);
+        otherwise a least-squares fit reports the residual."""
+        return State(self._native.assemble(active, guess, float_active))
+
+    def inverse(self, point: Any, axis: Any, spin: float = 0.0, guess: Optional[Sequence[Any]] = None) -> State:
+        """Inverse kinematics of every arm for the handle at ``point`` with z axis ``axis``."""
+        return State(self._native.inverse(point, axis, spin, guess))
+
+    def torques(self, q: Sequence[Any], wrench: Any, squeeze: float = 0.0) -> np.ndarray:
+        """Motor torques (active order) rendering ``wrench`` ``[m; f]`` at the handle point
+        (world axes), plus ``squeeze`` along the internal wrench. The moment about the handle
+        axis cannot be rendered: it is dropped with a ``RuntimeWarning`` naming it."""
+        tau, dropped = self._native.torques(q, wrench, squeeze)
+        size = float(np.max(np.abs(np.asarray(wrench, dtype=float))))
+        if np.max(np.abs(dropped)) > 1e-12 * max(size, 1.0):
+            warnings.warn(
+                f"hd2: the wrench part {np.round(dropped, 9).tolist()} (the moment about the handle "
+                "axis) cannot be rendered and was dropped",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        return tau
+
+    def wrench(self, q: Sequence[Any], torques: Any) -> np.ndarray:
+        """The handle wrench ``[m; f]`` (controlled part) that motor ``torques`` produce."""
+        w, _squeeze = self._native.wrench(q, torques)
+        return w
+
+    def squeeze(self, q: Sequence[Any], torques: Any) -> float:
+        """The internal squeeze (along the internal wrench) in motor ``torques``."""
+        return self._native.wrench(q, torques)[1]
+
+    def handle_pose(self, k: int, qk: Any) -> np.ndarray:
+        """Arm ``k``'s view of the handle frame (4×4, world) at its joint vector ``qk``."""
+        return self._native.handle_pose(k, qk)
+
+    def __repr__(self) -> str:
+        return f"Device(name={self.name!r}, arms={[a.name for a in self.arms]})"

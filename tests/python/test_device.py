@@ -1,0 +1,118 @@
+"""The binding surface of hd2.Device: preset, file, analyze keys and shapes, assembly, IK,
+statics, and errors."""
+
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+import hd2
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+@pytest.fixture(scope="module")
+def dev():
+    return hd2.Device.hd2()
+
+
+def test_preset_info(dev):
+    info = dev.info()
+    assert info["name"] == "HD2 reference"
+    assert info["arms"] == ["A", "B"]
+    assert info["mobility"]["controlled"] == 5 and info["mobility"]["redundancy"] == 1
+    assert ("A.q6", "B.q6", 1.0, True) in info["dependent_twists"]
+    assert any("L7" in n for n in info["notes"])
+    assert dev.active_names == ["A.q1", "A.q2", "A.q3", "B.q1", "B.q2", "B.q3"]
+    assert [a.name for a in dev.arms] == ["A", "B"] and dev.arms[0].dof == 6
+    assert len(dev.home) == 2 and dev.home[0].shape == (6,)
+    np.testing.assert_allclose(dev.base_poses[1][:3, 3], [0.0, -0.3, 0.0])
+
+
+def test_file_equals_preset(dev):
+    f = hd2.Device.from_toml(os.path.join(ROOT, "examples", "hd2.toml"))
+    for a, b in zip(f.home, dev.home):
+        np.testing.assert_allclose(a, b, atol=1e-12)
+
+
+def test_analyze_attributes_and_shapes(dev):
+    a = dev.analyze(dev.home)
+    shapes = {
+        "passive_jacobian": (6, 5), "active_jacobian": (6, 6), "passive_rate_map": (5, 6),
+        "internal_wrench": (6, 1), "compatibility": (1, 6), "admissible_basis": (6, 5),
+        "system_jacobian": (6, 6), "system_jacobian_b": (6, 6), "device_jacobian": (6, 5),
+    }
+    for key, shape in shapes.items():
+        assert getattr(a, key).shape == shape, key
+    assert a.classification == "regular"
+    assert a.closure_residual < 1e-12
+    assert a.singular_values.device.shape == (5,)
+    assert len(a.singular_values.arms) == 2
+    assert a.arms[0].name == "A" and a.arms[0].jacobian.shape == (6, 6) and a.arms[1].tip_pose.shape == (4, 4)
+    assert a.mobility.controlled == 5
+    np.testing.assert_allclose(a.compatibility @ a.admissible_basis, 0.0, atol=1e-14)
+    np.testing.assert_allclose((a.system_jacobian - a.system_jacobian_b) @ a.admissible_basis, 0.0, atol=1e-12)
+
+
+def test_inverse_and_assemble_round_trip(dev):
+    st = dev.inverse([0.21, -0.14, -0.06], [0.1, 1.0, 0.0], spin=0.2, guess=dev.home)
+    assert st.closure_residual < 1e-12
+    np.testing.assert_allclose(st.handle_pose[:3, 3], [0.21, -0.14, -0.06], atol=1e-12)
+    axis = np.array([0.1, 1.0, 0.0]) / np.linalg.norm([0.1, 1.0, 0.0])
+    np.testing.assert_allclose(st.handle_pose[:3, 2], axis, atol=1e-12)
+    active = np.concatenate([st.q[0][:3], st.q[1][:3]])
+    back = dev.assemble(active, guess=st.q)
+    assert back.closure_residual < 1e-12 and abs(back.floated[0][1]) < 1e-9
+    for a, b in zip(back.q, st.q):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    ls = dev.assemble(active + 0.01, float_active=False)
+    assert ls.closure_residual > 1e-5 and ls.floated == []
+
+
+def test_statics_virtual_work_and_round_trip(dev):
+    q = dev.home
+    a = dev.analyze(q)
+    w = np.array([0.0, 0.0, 0.0, 1.0, -2.0, 0.5])  # a pure force: fully renderable
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tau = dev.torques(q, w)
+    for k in range(5):
+        rate = a.admissible_basis[:, k]
+        assert abs(tau @ rate - w @ (a.system_jacobian @ rate)) < 1e-12
+    np.testing.assert_allclose(dev.wrench(q, tau), w, atol=1e-10)
+    tau_s = dev.torques(q, w, squeeze=3.0)
+    assert abs(dev.squeeze(q, tau_s) - 3.0) < 1e-10
+    # The moment about the handle axis (+y at home) is dropped with a warning.
+    with pytest.warns(RuntimeWarning, match="cannot be rendered"):
+        t = dev.torques(q, [0.0, 1.0, 0.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(t, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "call, needle",
+    [
+        (lambda d: d.analyze([np.zeros(6)]), "expected 2 per-arm joint vectors, got 1"),
+        (lambda d: d.analyze([np.zeros(6), np.zeros(5)]), "q[1] (arm 'B'): expected shape (6,), got (5,)"),
+        (lambda d: d.analyze(3.0), "expected a list of 2 per-arm joint vectors"),
+        (lambda d: d.assemble(np.zeros(5)), "active: expected shape (6,), got (5,)"),
+        (lambda d: d.inverse([2.0, 0.0, 0.0], [0, 1, 0]), "unreachable pose: arm 'A'"),
+        (lambda d: d.inverse([0.2, -0.15, 0.0], [0, 0, 0]), "zero length"),
+        (lambda d: d.inverse([0.2, -0.15, 0.0], [0, 1, 0], spin=float("nan")), "spin"),
+        (lambda d: d.torques(d.home, np.zeros(5)), "wrench: expected shape (6,)"),
+        (lambda d: d.wrench(d.home, [np.nan] * 6), "non-finite"),
+        (lambda d: hd2.Device.from_toml("/nonexistent.toml"), "cannot read"),
+        (lambda d: d.handle_pose(5, np.zeros(6)), "out of range"),
+    ],
+)
+def test_bad_input(dev, call, needle):
+    with pytest.raises(ValueError) as info:
+        call(dev)
+    assert needle in str(info.value)
+
+
+def test_bad_device_file(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text("name = 'x'\ncolour = 1\n")
+    with pytest.raises(ValueError, match=r"bad.toml: line 2: unknown field `colour`"):
+        hd2.Device.from_toml(str(p))
