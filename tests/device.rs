@@ -8,7 +8,7 @@ use hd2::Error;
 use hd2::arm::{ArmModel, DhConvention, DhRow};
 use hd2::device::{
     AssemblyOptions, Classification, DeviceArm, DeviceData, DeviceModel, Hd2Dimensions,
-    handle_rotation, torques, update, wrench,
+    compute_system_jacobian, handle_rotation, torques, update, wrench,
 };
 use hd2::lie::{Se3, So3, Wrench};
 use nalgebra::{DMatrix, DVector, Vector3, Vector6};
@@ -724,8 +724,14 @@ fn three_arms() {
     let mut data = DeviceData::new(&dev);
     update(&dev, &mut data, &st.q).unwrap();
     let n = data.admissible_basis().into_owned();
+    let jt0 = data.system_jacobian(0).clone();
     for k in 1..3 {
-        assert!(((data.system_jacobian(0) - data.system_jacobian(k)) * &n).amax() < 1e-12);
+        let jtk = compute_system_jacobian(&dev, &mut data, k).unwrap();
+        assert!(((&jt0 - jtk) * &n).amax() < 1e-12);
+        assert!(
+            (&jt0 - jtk).amax() > 1e-3,
+            "they differ off the admissible set"
+        );
     }
     assert_eq!(a.classification, Classification::Regular);
 }

@@ -90,8 +90,13 @@ fn analyze_json_has_every_key_with_the_right_shapes() {
         .map(|x| x.as_f64().unwrap())
         .collect();
     let n = v["admissible_basis"].as_array().unwrap();
-    for col in 0..5 {
-        let dot: f64 = (0..6).map(|r| c[r] * n[r][col].as_f64().unwrap()).sum();
+    assert_eq!(n[0].as_array().unwrap().len(), 5);
+    for col in n[0].as_array().unwrap().iter().enumerate().map(|(i, _)| i) {
+        let dot: f64 = n
+            .iter()
+            .zip(&c)
+            .map(|(row, ci)| ci * row[col].as_f64().unwrap())
+            .sum();
         assert!(dot.abs() < 1e-12);
     }
 }

@@ -31,6 +31,18 @@
 //! | `$_i` | joint twist (column `i`) | [`arm::compute_jacobian`] | 6–9 |
 //! | `J` in `{W}` | aligned Jacobian `[ω; ṗ]` | [`arm::JacobianFrame::Aligned`] | 11 |
 //! | `T = Ȧ A⁻¹` | spatial Jacobian | [`arm::JacobianFrame::Spatial`] | 4 |
+//! | `{W}` | handle point of arm A, world axes | [`device`] (module docs) | 11 |
+//! | `J^A, J^B` in `{W}` | arm twist Jacobians | [`device::DeviceData::arm_jacobian`] | 12–14 |
+//! | `$6^B = ±$6^A` | dependent twists | [`device::DependentTwist`], [`device::DeviceModel::dependent_twists`] | 15, 17 |
+//! | `J_p` | passive Jacobian | [`device::DeviceData::passive_jacobian`] | 16 |
+//! | `J_a` | active Jacobian | [`device::DeviceData::active_jacobian`] | 16 |
+//! | `S` (`J_p⁻¹ J_a`, read as `J_p⁺ J_a`) | passive rate map | [`device::DeviceData::passive_rate_map`] | 18 |
+//! | — (omitted by the paper) | internal wrench `n`, compatibility `c = nᵀ J_a` | [`device::DeviceData::internal_wrench`], [`device::DeviceData::compatibility`] | — |
+//! | — | admissible basis `N` | [`device::DeviceData::admissible_basis`] | — |
+//! | `J_T` | system Jacobian through an arm | [`device::DeviceData::system_jacobian`], [`device::compute_system_jacobian`] | 19–21 |
+//! | `J_T N` | device Jacobian | [`device::DeviceData::device_jacobian`] | — |
+//! | `J_ω`, `J_v` | rows 1–3, 4–6 of the device Jacobian | [`device::DeviceData::device_jacobian`] | 22 |
+//! | `τ = Jᵀ F` | statics | [`device::torques`], [`device::wrench`] | — |
 #![deny(missing_docs)]
 
 pub mod arm;

@@ -1,41 +1,53 @@
 //! Small dense linear algebra that works in preallocated buffers, for the per-cycle device
-//! update: Householder QR with column pivoting (rank-revealing), applying and forming `Q`,
-//! and least-squares solves. nalgebra's decompositions allocate their results; these write
-//! into storage owned by the caller, so a haptic loop never touches the heap.
+//! update: Householder QR with column pivoting (rank-revealing), applying `Qᵀ`, forming
+//! selected columns of `Q`, and least-squares back-substitution. nalgebra's decompositions
+//! allocate their results; these write into storage owned by the caller, so a haptic loop
+//! never touches the heap.
+//!
+//! Every kernel works on the top-left `m × n` block of a column-major `DMatrix` buffer that
+//! may be larger (its leading dimension is the buffer's row count), so one buffer serves
+//! every rank the configuration produces.
 
 use nalgebra::DMatrix;
 
-/// In-place QR with column pivoting, `A P = Q R` (LAPACK `geqp3` without blocking).
+/// In-place QR with column pivoting of the top-left `m × n` block, `A P = Q R` (LAPACK
+/// `geqp3` without blocking).
 ///
-/// On return `a` holds `R` in its upper triangle and the Householder vectors below it
+/// On return the block holds `R` in its upper triangle and the Householder vectors below it
 /// (`H_k = I − β_k v_k v_kᵀ`, `v_k[k] = 1` implicit), `beta[k]` holds `β_k`, and `perm[j]` is
 /// the original index of column `j`. Returns the numerical rank: the number of `|R_kk|` above
-/// `tol · max(|R_00|, tiny)`. `beta` and `perm` must hold at least `min(m, n)` and `n`
-/// entries. Pivoting makes `|R_kk|` non-increasing, so the rank is a prefix.
+/// `tol · |R_00|`. `beta` and `perm` must hold at least `min(m, n)` and `n` entries. Pivoting
+/// makes `|R_kk|` non-increasing, so the rank is a prefix.
 pub(crate) fn qr_col_piv(
     a: &mut DMatrix<f64>,
+    m: usize,
+    n: usize,
     beta: &mut [f64],
     perm: &mut [usize],
     tol: f64,
 ) -> usize {
-    let (m, n) = a.shape();
+    let ld = a.nrows();
+    debug_assert!(m <= ld && n <= a.ncols() && beta.len() >= m.min(n) && perm.len() >= n);
+    let s = a.as_mut_slice();
     let kmax = m.min(n);
     for (j, p) in perm.iter_mut().enumerate().take(n) {
         *p = j;
     }
     for k in 0..kmax {
-        // Pivot: the remaining column of largest norm (norms recomputed: matrices are tiny).
+        // Pivot: the remaining column of largest norm (recomputed: the matrices are tiny).
         let mut best = k;
         let mut best_norm = -1.0;
         for j in k..n {
-            let s: f64 = (k..m).map(|i| a[(i, j)] * a[(i, j)]).sum();
-            if s > best_norm {
-                best_norm = s;
+            let norm: f64 = s[j * ld + k..j * ld + m].iter().map(|x| x * x).sum();
+            if norm > best_norm {
+                best_norm = norm;
                 best = j;
             }
         }
         if best != k {
-            a.swap_columns(k, best);
+            for i in 0..m {
+                s.swap(k * ld + i, best * ld + i);
+            }
             perm.swap(k, best);
         }
         let norm = best_norm.sqrt();
@@ -43,92 +55,140 @@ pub(crate) fn qr_col_piv(
             beta[k] = 0.0;
             continue;
         }
-        let x0 = a[(k, k)];
+        let (left, right) = s.split_at_mut((k + 1) * ld);
+        let col = &mut left[k * ld..k * ld + m];
+        let x0 = col[k];
         let alpha = if x0 >= 0.0 { -norm } else { norm };
-        let v0 = x0 - alpha;
-        // v = x − alpha e1, scaled so that v[0] = 1.
-        for i in k + 1..m {
-            a[(i, k)] /= v0;
+        let inv_v0 = 1.0 / (x0 - alpha);
+        // v = x − alpha e_k, scaled so that v[k] = 1.
+        let mut vtv = 1.0;
+        for x in &mut col[k + 1..m] {
+            *x *= inv_v0;
+            vtv += *x * *x;
         }
-        let vtv: f64 = 1.0 + (k + 1..m).map(|i| a[(i, k)] * a[(i, k)]).sum::<f64>();
         let b = 2.0 / vtv;
         beta[k] = b;
-        a[(k, k)] = alpha;
+        col[k] = alpha;
         for j in k + 1..n {
-            let w = a[(k, j)] + (k + 1..m).map(|i| a[(i, k)] * a[(i, j)]).sum::<f64>();
-            let bw = b * w;
-            a[(k, j)] -= bw;
-            for i in k + 1..m {
-                let vi = a[(i, k)];
-                a[(i, j)] -= bw * vi;
-            }
+            let cj = &mut right[(j - k - 1) * ld..(j - k - 1) * ld + m];
+            // SAFETY: `left` holds column k in full (k·ld + m ≤ (k+1)·ld), `cj` has m entries.
+            unsafe { reflect(left, ld, k, m, b, cj) };
         }
     }
-    let r00 = if kmax > 0 { a[(0, 0)].abs() } else { 0.0 };
+    let r00 = if kmax > 0 { s[0].abs() } else { 0.0 };
     let threshold = tol * r00.max(f64::MIN_POSITIVE);
     (0..kmax)
-        .take_while(|&k| a[(k, k)].abs() > threshold)
+        .take_while(|&k| s[k * ld + k].abs() > threshold)
         .count()
 }
 
-/// `b ← Qᵀ b` with `Q` from [`qr_col_piv`] (its first `min(m, n)` reflectors).
-pub(crate) fn apply_qt(qr: &DMatrix<f64>, beta: &[f64], b: &mut DMatrix<f64>) {
-    let (m, n) = qr.shape();
-    for k in 0..m.min(n) {
-        let bk = beta[k];
-        if bk == 0.0 {
-            continue;
+/// Applies reflector `k` of a QR (block `m` rows, leading dimension `ld`) to the column
+/// `c[..m]`.
+///
+/// # Safety
+/// `qr.len() ≥ k·ld + m` and `c.len() ≥ m`, with `k < m` (callers check their shapes once).
+#[inline(always)]
+unsafe fn reflect(qr: &[f64], ld: usize, k: usize, m: usize, b: f64, c: &mut [f64]) {
+    debug_assert!(qr.len() >= k * ld + m && c.len() >= m && k < m);
+    // SAFETY: the bounds above hold for every index used (k..m within the column).
+    unsafe {
+        let v = qr.as_ptr().add(k * ld);
+        let cp = c.as_mut_ptr();
+        let mut w = *cp.add(k);
+        for i in k + 1..m {
+            w += *v.add(i) * *cp.add(i);
         }
-        for c in 0..b.ncols() {
-            let w = b[(k, c)] + (k + 1..m).map(|i| qr[(i, k)] * b[(i, c)]).sum::<f64>();
-            let bw = bk * w;
-            b[(k, c)] -= bw;
-            for i in k + 1..m {
-                b[(i, c)] -= bw * qr[(i, k)];
+        let bw = b * w;
+        *cp.add(k) -= bw;
+        for i in k + 1..m {
+            *cp.add(i) -= bw * *v.add(i);
+        }
+    }
+}
+
+/// `B ← Qᵀ B` on the first `ncols` columns of `b` (rows `0..m`), with `Q` from
+/// [`qr_col_piv`] of an `m × n` block.
+pub(crate) fn apply_qt(
+    qr: &DMatrix<f64>,
+    m: usize,
+    n: usize,
+    beta: &[f64],
+    b: &mut DMatrix<f64>,
+    ncols: usize,
+) {
+    let (ld, ldb) = (qr.nrows(), b.nrows());
+    let kmax = m.min(n);
+    assert!(m <= ld && n <= qr.ncols() && m <= ldb && ncols <= b.ncols() && beta.len() >= kmax);
+    let q = qr.as_slice();
+    let bs = b.as_mut_slice();
+    for c in 0..ncols {
+        let col = &mut bs[c * ldb..c * ldb + m];
+        for (k, &bk) in beta.iter().enumerate().take(kmax) {
+            if bk != 0.0 {
+                // SAFETY: shapes asserted above; k < kmax ≤ m.
+                unsafe { reflect(q, ld, k, m, bk, col) };
             }
         }
     }
 }
 
-/// Writes the full orthogonal `Q` (m × m) of [`qr_col_piv`] into `q`.
-pub(crate) fn form_q(qr: &DMatrix<f64>, beta: &[f64], q: &mut DMatrix<f64>) {
-    let (m, n) = qr.shape();
-    q.fill(0.0);
-    q.fill_diagonal(1.0);
-    for k in (0..m.min(n)).rev() {
-        let bk = beta[k];
-        if bk == 0.0 {
-            continue;
-        }
-        for c in 0..m {
-            let w = q[(k, c)] + (k + 1..m).map(|i| qr[(i, k)] * q[(i, c)]).sum::<f64>();
-            let bw = bk * w;
-            q[(k, c)] -= bw;
-            for i in k + 1..m {
-                q[(i, c)] -= bw * qr[(i, k)];
+/// Writes columns `from..m` of the orthogonal `Q` (m × m) of [`qr_col_piv`] into the same
+/// columns of `q` (other columns are left untouched).
+pub(crate) fn form_q_columns(
+    qr: &DMatrix<f64>,
+    m: usize,
+    n: usize,
+    beta: &[f64],
+    q: &mut DMatrix<f64>,
+    from: usize,
+) {
+    let (ld, ldq) = (qr.nrows(), q.nrows());
+    let kmax = m.min(n);
+    assert!(m <= ld && n <= qr.ncols() && m <= ldq && m <= q.ncols() && beta.len() >= kmax);
+    let r = qr.as_slice();
+    let qs = q.as_mut_slice();
+    for c in from..m {
+        let col = &mut qs[c * ldq..c * ldq + m];
+        col.fill(0.0);
+        col[c] = 1.0;
+        for k in (0..kmax).rev() {
+            if beta[k] != 0.0 {
+                // SAFETY: shapes asserted above; k < kmax ≤ m.
+                unsafe { reflect(r, ld, k, m, beta[k], col) };
             }
         }
     }
 }
 
-/// Basic least-squares solution `x` of `A x ≈ B` from [`qr_col_piv`] of `A` and
-/// `qtb = Qᵀ B`: `x[perm[j]] = (R₁₁⁻¹ (Qᵀ B)₁)[j]` for `j < rank`, zero for the others.
-/// Exact (minimum-norm) when `rank = n`. `x` is n × ncols(B).
+/// Basic least-squares solution of `A x ≈ B` from [`qr_col_piv`] of `A` (`m × n`, rank `rank`)
+/// and `qtb = Qᵀ B` (first `ncols` columns): `x[perm[j]] = (R₁₁⁻¹ (Qᵀ B)₁)[j]` for `j < rank`,
+/// zero otherwise. Exact when `rank = n = ` number of unknowns. `x` needs ≥ n rows.
 pub(crate) fn solve_r(
     qr: &DMatrix<f64>,
+    n: usize,
     perm: &[usize],
     rank: usize,
     qtb: &DMatrix<f64>,
     x: &mut DMatrix<f64>,
+    ncols: usize,
 ) {
-    x.fill(0.0);
-    for c in 0..qtb.ncols() {
+    let (ld, ldb, ldx) = (qr.nrows(), qtb.nrows(), x.nrows());
+    assert!(
+        rank <= n && n <= qr.ncols() && rank <= ld && rank <= ldb && n <= ldx && perm.len() >= n
+    );
+    assert!(ncols <= qtb.ncols() && ncols <= x.ncols());
+    let r = qr.as_slice();
+    let b = qtb.as_slice();
+    let xs = x.as_mut_slice();
+    for c in 0..ncols {
+        let xc = &mut xs[c * ldx..c * ldx + n];
+        xc.fill(0.0);
         for j in (0..rank).rev() {
-            let mut s = qtb[(j, c)];
+            let mut s = b[c * ldb + j];
             for l in j + 1..rank {
-                s -= qr[(j, l)] * x[(perm[l], c)];
+                s -= r[l * ld + j] * xc[perm[l]];
             }
-            x[(perm[j], c)] = s / qr[(j, j)];
+            xc[perm[j]] = s / r[j * ld + j];
         }
     }
 }
@@ -154,25 +214,39 @@ mod tests {
             let mut qr = a.clone();
             let mut beta = vec![0.0; m.min(n)];
             let mut perm = vec![0; n];
-            let rank = qr_col_piv(&mut qr, &mut beta, &mut perm, 1e-12);
+            let rank = qr_col_piv(&mut qr, m, n, &mut beta, &mut perm, 1e-12);
             assert_eq!(rank, m.min(n));
             let mut q = DMatrix::zeros(m, m);
-            form_q(&qr, &beta, &mut q);
+            form_q_columns(&qr, m, n, &beta, &mut q, 0);
             assert!((q.transpose() * &q - DMatrix::identity(m, m)).amax() < 1e-14);
             let r = DMatrix::from_fn(m, n, |i, j| if i <= j { qr[(i, j)] } else { 0.0 });
             let qr_prod = &q * r;
             for (j, &pj) in perm.iter().enumerate() {
                 assert!((qr_prod.column(j) - a.column(pj)).amax() < 1e-14);
             }
-            // Qᵀ applied to A equals R (columns permuted).
+            // Qᵀ applied to A is upper triangular (columns permuted).
             let mut b = a.clone();
-            apply_qt(&qr, &beta, &mut b);
+            apply_qt(&qr, m, n, &beta, &mut b, n);
             for (j, &pj) in perm.iter().enumerate() {
                 for i in j + 1..m {
                     assert!(b[(i, pj)].abs() < 1e-14);
                 }
             }
         }
+    }
+
+    #[test]
+    fn works_on_a_block_of_a_larger_buffer() {
+        let a = sample(5, 3, 3);
+        let mut big = DMatrix::from_element(8, 6, f64::NAN);
+        big.view_mut((0, 0), (5, 3)).copy_from(&a);
+        let mut exact = a.clone();
+        let (mut b1, mut p1, mut b2, mut p2) = (vec![0.0; 3], vec![0; 3], vec![0.0; 3], vec![0; 3]);
+        let r1 = qr_col_piv(&mut big, 5, 3, &mut b1, &mut p1, 1e-12);
+        let r2 = qr_col_piv(&mut exact, 5, 3, &mut b2, &mut p2, 1e-12);
+        assert_eq!((r1, &p1), (r2, &p2));
+        assert_eq!(big.view((0, 0), (5, 3)).into_owned(), exact);
+        assert!(big[(5, 0)].is_nan(), "outside the block is untouched");
     }
 
     #[test]
@@ -183,17 +257,17 @@ mod tests {
         a.set_column(2, &c);
         let mut qr = a.clone();
         let (mut beta, mut perm) = (vec![0.0; 3], vec![0; 3]);
-        assert_eq!(qr_col_piv(&mut qr, &mut beta, &mut perm, 1e-10), 2);
+        assert_eq!(qr_col_piv(&mut qr, 5, 3, &mut beta, &mut perm, 1e-10), 2);
         // Full-rank least squares matches the normal equations.
         let a = sample(6, 4, 9);
         let b = sample(6, 2, 10);
         let mut qr = a.clone();
         let (mut beta, mut perm) = (vec![0.0; 4], vec![0; 4]);
-        let rank = qr_col_piv(&mut qr, &mut beta, &mut perm, 1e-12);
+        let rank = qr_col_piv(&mut qr, 6, 4, &mut beta, &mut perm, 1e-12);
         let mut qtb = b.clone();
-        apply_qt(&qr, &beta, &mut qtb);
+        apply_qt(&qr, 6, 4, &beta, &mut qtb, 2);
         let mut x = DMatrix::zeros(4, 2);
-        solve_r(&qr, &perm, rank, &qtb, &mut x);
+        solve_r(&qr, 4, &perm, rank, &qtb, &mut x, 2);
         let normal = (a.transpose() * &a).try_inverse().unwrap() * a.transpose() * &b;
         assert!((x - normal).amax() < 1e-12);
     }

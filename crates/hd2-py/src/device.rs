@@ -13,6 +13,9 @@ use pyo3::types::{PyDict, PyList};
 use crate::arm::Arm;
 use crate::convert::{core_err, mat_out, read, read_vec3};
 
+/// Two float64 vectors (e.g. torques and the dropped wrench).
+type VectorPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 fn value_error(msg: String) -> PyErr {
     PyValueError::new_err(msg)
 }
@@ -310,7 +313,7 @@ impl NativeDevice {
         q: &Bound<'py, PyAny>,
         wrench: &Bound<'py, PyAny>,
         squeeze: f64,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+    ) -> PyResult<VectorPair<'py>> {
         let q = self.read_q(q, "q")?;
         let w = Wrench::from_vector(&Vector6::from_column_slice(&read(wrench, "wrench", &[6])?));
         if !squeeze.is_finite() {

@@ -4,7 +4,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::model::{DependentTwist, DeviceModel};
-use super::update::{DeviceData, update};
+use super::update::{DeviceData, compute_system_jacobian, update};
 use crate::error::Result;
 use crate::lie::Se3;
 
@@ -167,6 +167,9 @@ impl DeviceModel {
     pub fn analyze(&self, q: &[f64]) -> Result<Analysis> {
         let mut data = DeviceData::new(self);
         update(self, &mut data, q)?;
+        for k in 1..self.arms.len() {
+            compute_system_jacobian(self, &mut data, k)?;
+        }
         let l = self.length_scale;
         let nk = self.arms.len();
         let ja = data.ja.clone();

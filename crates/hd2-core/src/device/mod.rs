@@ -46,4 +46,4 @@ pub use analysis::{Analysis, Classification, Mobility, SingularValues};
 pub use model::{DependentTwist, DeviceArm, DeviceModel};
 pub use position::{AssemblyOptions, DeviceState, handle_rotation};
 pub use preset::Hd2Dimensions;
-pub use update::{DeviceData, Statics, torques, update, wrench};
+pub use update::{DeviceData, Statics, compute_system_jacobian, torques, update, wrench};

@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, Vector3};
 
 use super::analysis::closure_error;
 use super::model::DeviceModel;
-use super::update::{DeviceData, RANK_TOL, update};
+use super::update::{DeviceData, RANK_TOL, update, update_kinematics};
 use crate::arm::{ArmData, ArmModel, JacobianFrame, JointKind, jacobian};
 use crate::error::{Error, Result};
 use crate::lie::{Se3, So3};
@@ -97,24 +97,24 @@ fn scaled_norm(e: &nalgebra::Vector6<f64>, l: f64) -> f64 {
         .max(e.fixed_rows::<3>(3).amax() / l)
 }
 
-/// Solves `A δ ≈ b` in the least-squares sense (basic solution at rank deficiency).
+/// Solves `A δ ≈ b` in the least-squares sense (basic solution at rank deficiency); allocates.
 fn least_squares(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     let mut qr = a.clone();
-    let n = a.ncols();
-    let mut beta = vec![0.0; a.nrows().min(n).max(1)];
+    let (m, n) = a.shape();
+    let mut beta = vec![0.0; m.min(n).max(1)];
     let mut perm = vec![0; n.max(1)];
-    let rank = qr_col_piv(&mut qr, &mut beta, &mut perm, RANK_TOL);
+    let rank = qr_col_piv(&mut qr, m, n, &mut beta, &mut perm, RANK_TOL);
     let mut qtb = b.clone();
-    apply_qt(&qr, &beta, &mut qtb);
+    apply_qt(&qr, m, n, &beta, &mut qtb, b.ncols());
     let mut x = DMatrix::zeros(n, b.ncols());
-    solve_r(&qr, &perm, rank, &qtb, &mut x);
+    solve_r(&qr, n, &perm, rank, &qtb, &mut x, b.ncols());
     x
 }
 
-fn limit_step(delta: &mut DMatrix<f64>, max_step: f64) {
-    let big = delta.amax();
+fn limit_step(delta: &mut [f64], max_step: f64) {
+    let big = delta.iter().fold(0.0f64, |a, x| a.max(x.abs()));
     if big > max_step {
-        delta.scale_mut(max_step / big);
+        delta.iter_mut().for_each(|x| *x *= max_step / big);
     }
 }
 
@@ -125,9 +125,24 @@ impl DeviceModel {
     ///
     /// Six arbitrary actives of a redundantly actuated device do not close the loop; see
     /// [`AssemblyOptions::float_active`]. Errors: wrong lengths or NaN, and
-    /// [`Error::NotConverged`].
+    /// [`Error::NotConverged`]. Allocates a [`DeviceData`]; a control loop keeps one and calls
+    /// [`DeviceModel::assemble_with`].
     pub fn assemble(
         &self,
+        active: &[f64],
+        guess: Option<&[f64]>,
+        options: &AssemblyOptions,
+    ) -> Result<DeviceState> {
+        let mut data = DeviceData::new(self);
+        self.assemble_with(&mut data, active, guess, options)
+    }
+
+    /// [`DeviceModel::assemble`] in preallocated `data`: afterwards `data` holds the forward
+    /// kinematics and arm Jacobians at the solution (run [`update`](super::update) before the
+    /// statics). It allocates only the returned state's vectors.
+    pub fn assemble_with(
+        &self,
+        data: &mut DeviceData,
         active: &[f64],
         guess: Option<&[f64]>,
         options: &AssemblyOptions,
@@ -159,50 +174,57 @@ impl DeviceModel {
         for (g, &(k, j)) in self.active.iter().enumerate() {
             q[self.q_offsets[k] + j] = active[g];
         }
-        let mut data = DeviceData::new(self);
-        update(self, &mut data, &q)?;
-        // Which actives float: the largest |c_g| of each compatibility row.
-        let mut floated: Vec<usize> = Vec::new();
+        update(self, data, &q)?;
+        // Which actives float: the largest |c_g| of each compatibility row (at most one each).
+        let mut floated = [usize::MAX; 8];
+        let mut n_float = 0;
         if options.float_active {
-            for i in 0..data.internal_wrench_count() {
-                let c = data.compatibility(i);
+            let ja_scale = data.ja.amax();
+            for i in 0..data.internal_wrench_count().min(floated.len()) {
+                let row = data.rank_p + i;
                 let best = (0..na)
-                    .filter(|g| !floated.contains(g))
-                    .max_by(|&a, &b| c[a].abs().total_cmp(&c[b].abs()));
+                    .filter(|g| !floated[..n_float].contains(g))
+                    .max_by(|&a, &b| {
+                        data.qt_ja[(row, a)]
+                            .abs()
+                            .total_cmp(&data.qt_ja[(row, b)].abs())
+                    });
                 if let Some(b) = best
-                    && c[b].abs() > RANK_TOL * data.ja.amax()
+                    && data.qt_ja[(row, b)].abs() > RANK_TOL * ja_scale
                 {
-                    floated.push(b);
+                    floated[n_float] = b;
+                    n_float += 1;
                 }
             }
         }
-        let unknowns: Vec<(usize, usize)> = self
-            .passive
-            .iter()
-            .copied()
-            .chain(floated.iter().map(|&g| self.active[g]))
-            .collect();
+        let np = self.passive.len();
+        let nu = np + n_float;
+        let unknown = |c: usize| {
+            if c < np {
+                self.passive[c]
+            } else {
+                self.active[floated[c - np]]
+            }
+        };
         let (m, l) = (self.loop_equations(), self.length_scale);
-        let mut a = DMatrix::zeros(m, unknowns.len());
-        let mut e = DMatrix::zeros(m, 1);
         let mut iterations = 0;
         let mut residual;
         loop {
-            // Residual and its Jacobian in the unknowns.
+            // Residual (−e) and its Jacobian in the unknowns.
             let mut worst: f64 = 0.0;
             for b in 0..m / 6 {
                 let ek = closure_error(&data.handles[0], &data.handles[b + 1]);
                 worst = worst.max(scaled_norm(&ek, l));
                 for r in 0..6 {
-                    e[(6 * b + r, 0)] = -ek[r];
+                    data.newton_e[(6 * b + r, 0)] = -ek[r];
                 }
             }
             residual = worst;
             if residual < options.tolerance || iterations >= options.max_iterations {
                 break;
             }
-            a.fill(0.0);
-            for (c, &(k, j)) in unknowns.iter().enumerate() {
+            for c in 0..nu {
+                let (k, j) = unknown(c);
                 let col = data.jw[k].column(j);
                 let w = Vector3::new(col[0], col[1], col[2]);
                 // v of the arm's own handle point: v(p_W) + ω × (p_k − p_W).
@@ -214,24 +236,51 @@ impl DeviceModel {
                     } else if k == b + 1 {
                         1.0
                     } else {
-                        continue;
+                        0.0
                     };
                     for r in 0..3 {
-                        a[(6 * b + r, c)] = sign * w[r];
-                        a[(6 * b + 3 + r, c)] = sign * v[r];
+                        data.newton_a[(6 * b + r, c)] = sign * w[r];
+                        data.newton_a[(6 * b + 3 + r, c)] = sign * v[r];
                     }
                 }
             }
-            let mut delta = least_squares(&a, &e);
-            limit_step(&mut delta, options.max_step);
-            if !options.float_active && delta.amax() < 1e-15 {
+            let rank = qr_col_piv(
+                &mut data.newton_a,
+                m,
+                nu,
+                &mut data.newton_beta,
+                &mut data.newton_perm,
+                RANK_TOL,
+            );
+            apply_qt(
+                &data.newton_a,
+                m,
+                nu,
+                &data.newton_beta,
+                &mut data.newton_e,
+                1,
+            );
+            solve_r(
+                &data.newton_a,
+                nu,
+                &data.newton_perm,
+                rank,
+                &data.newton_e,
+                &mut data.newton_x,
+                1,
+            );
+            let delta = &mut data.newton_x.as_mut_slice()[..nu];
+            limit_step(delta, options.max_step);
+            let step = delta.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            for (c, d) in delta.iter().enumerate() {
+                let (k, j) = unknown(c);
+                q[self.q_offsets[k] + j] += d;
+            }
+            update_kinematics(self, data, &q)?;
+            iterations += 1;
+            if !options.float_active && step < 1e-15 {
                 break; // least squares: stationary
             }
-            for (c, &(k, j)) in unknowns.iter().enumerate() {
-                q[self.q_offsets[k] + j] += delta[(c, 0)];
-            }
-            update(self, &mut data, &q)?;
-            iterations += 1;
         }
         if options.float_active && residual >= options.tolerance {
             return Err(Error::NotConverged {
@@ -240,18 +289,22 @@ impl DeviceModel {
                 residual,
             });
         }
-        for &(k, j) in &unknowns {
+        for c in 0..nu {
+            let (k, j) = unknown(c);
             if self.arms[k].arm.joints()[j].kind == JointKind::Revolute {
                 let i = self.q_offsets[k] + j;
                 q[i] = wrap(q[i]);
             }
         }
-        let floated = floated.iter().map(|&g| {
-            let (k, j) = self.active[g];
-            (g, wrap(q[self.q_offsets[k] + j] - active[g]))
-        });
-        let floated: Vec<(usize, f64)> = floated.collect();
-        update(self, &mut data, &q)?;
+        let floated: Vec<(usize, f64)> = floated[..n_float]
+            .iter()
+            .map(|&g| {
+                let (k, j) = self.active[g];
+                (g, wrap(q[self.q_offsets[k] + j] - active[g]))
+            })
+            .collect();
+        // `data` holds the kinematics at the solution (wrapping changes no pose); the
+        // elimination is stale unless no step was taken, so statics need an `update` first.
         let closure = (1..self.arms.len())
             .map(|k| closure_error(&data.handles[0], &data.handles[k]).amax())
             .fold(0.0, f64::max);
@@ -378,7 +431,7 @@ fn arm_ik(arm: &ArmModel, target: &Se3, mut q: Vec<f64>, l: f64) -> (Vec<f64>, f
             e[(r, 0)] = err[r];
         }
         let mut delta = least_squares(&j, &e);
-        limit_step(&mut delta, 0.3);
+        limit_step(delta.as_mut_slice(), 0.3);
         for i in 0..n {
             q[i] += delta[(i, 0)];
         }

@@ -7,7 +7,7 @@ use super::model::DeviceModel;
 use crate::arm::{ArmData, JacobianFrame, compute_jacobian, forward_kinematics};
 use crate::error::{Error, Result};
 use crate::lie::{Se3, Wrench};
-use crate::linalg::{apply_qt, form_q, qr_col_piv, solve_r};
+use crate::linalg::{apply_qt, form_q_columns, qr_col_piv, solve_r};
 
 /// Relative tolerance of the rank decisions in the per-cycle QR.
 pub(crate) const RANK_TOL: f64 = 1e-10;
@@ -48,6 +48,12 @@ pub struct DeviceData {
     pub(crate) sol: DMatrix<f64>,
     pub(crate) tau_buf: DMatrix<f64>,
     pub(crate) valid: bool,
+    // Newton buffers for assembly (m × (n_passive + n_active) at most).
+    pub(crate) newton_a: DMatrix<f64>,
+    pub(crate) newton_e: DMatrix<f64>,
+    pub(crate) newton_x: DMatrix<f64>,
+    pub(crate) newton_beta: Vec<f64>,
+    pub(crate) newton_perm: Vec<usize>,
 }
 
 impl DeviceData {
@@ -100,6 +106,11 @@ impl DeviceData {
             sol: DMatrix::zeros(na.max(6).max(m), 1),
             tau_buf: DMatrix::zeros(na, 1),
             valid: false,
+            newton_a: DMatrix::zeros(m, np + na),
+            newton_e: DMatrix::zeros(m, 1),
+            newton_x: DMatrix::zeros(np + na, 1),
+            newton_beta: vec![0.0; m.min(np + na).max(1)],
+            newton_perm: vec![0; (np + na).max(1)],
         }
     }
 
@@ -182,6 +193,7 @@ impl DeviceData {
 
     /// `J_T` (Eq. 21) through arm `k`: 6 × n_active, maps active rates to the handle twist in
     /// `{W}` with the passives from `S`. Only its restriction to admissible rates is physical.
+    /// [`update`] fills arm 0's; [`compute_system_jacobian`] fills any other arm's.
     #[must_use]
     pub fn system_jacobian(&self, k: usize) -> &DMatrix<f64> {
         &self.jt[k]
@@ -208,12 +220,12 @@ impl DeviceData {
     }
 }
 
-/// Runs the per-cycle update at the concatenated joint vector `q` (arm by arm). Allocation-free.
-///
-/// Afterwards `data` holds every quantity of the [module docs](super); the loop need not be
-/// closed (use [`DeviceModel::assemble`] first), but the quantities are only meaningful near
-/// closure. Errors: `q` of the wrong length or non-finite.
-pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<()> {
+/// FK of every arm, each arm's handle frame, and each arm's twist Jacobian in `{W}`.
+pub(crate) fn update_kinematics(
+    model: &DeviceModel,
+    data: &mut DeviceData,
+    q: &[f64],
+) -> Result<()> {
     model.check_q(q)?;
     if data.arms.len() != model.arms.len()
         || data.ja.ncols() != model.active.len()
@@ -227,13 +239,12 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
     }
     data.valid = false;
     let nk = model.arms.len();
-    // 1. Forward kinematics and each arm's handle frame.
     for k in 0..nk {
         let a = &model.arms[k];
         forward_kinematics(&a.arm, &mut data.arms[k], &q[model.arm_range(k)])?;
         data.handles[k] = a.base * *data.arms[k].tip() * a.handle;
     }
-    // 2. Twist Jacobians in {W}: origin at H_0, world axes.
+    // {W}: origin at H_0, world axes.
     let p_w = *data.handles[0].translation();
     for k in 0..nk {
         let a = &model.arms[k];
@@ -247,7 +258,20 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
             data.jw[k].fixed_view_mut::<3, 1>(3, c).copy_from(&v);
         }
     }
-    // 3. J_a and J_p (Eq. 16), block row b ↔ loop 0–(b+1).
+    Ok(())
+}
+
+/// Runs the per-cycle update at the concatenated joint vector `q` (arm by arm). Allocation-free.
+///
+/// Afterwards `data` holds every quantity of the [module docs](super) (`J_T` through arm 0
+/// only; see [`compute_system_jacobian`]); the loop need not be closed (use
+/// [`DeviceModel::assemble`] first), but the quantities are only meaningful near closure.
+/// Errors: `q` of the wrong length or non-finite.
+pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<()> {
+    update_kinematics(model, data, q)?;
+    let nk = model.arms.len();
+    let (m, na, np) = (data.ja.nrows(), data.ja.ncols(), data.jp.ncols());
+    // J_a and J_p (Eq. 16), block row b ↔ loop 0–(b+1).
     data.ja.fill(0.0);
     data.jp.fill(0.0);
     for (g, &(k, j)) in model.active.iter().enumerate() {
@@ -259,9 +283,9 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
             } else {
                 continue;
             };
-            for r in 0..6 {
-                data.ja[(6 * b + r, g)] = sign * data.jw[k][(r, j)];
-            }
+            data.ja
+                .fixed_view_mut::<6, 1>(6 * b, g)
+                .copy_from(&(data.jw[k].column(j) * sign));
         }
     }
     for (g, &(k, j)) in model.passive.iter().enumerate() {
@@ -273,51 +297,61 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
             } else {
                 continue;
             };
-            for r in 0..6 {
-                data.jp[(6 * b + r, g)] = sign * data.jw[k][(r, j)];
-            }
+            data.jp
+                .fixed_view_mut::<6, 1>(6 * b, g)
+                .copy_from(&(data.jw[k].column(j) * sign));
         }
     }
-    // 4. Rank-revealing QR of J_p: rank, left null space (internal wrenches), S.
+    // Rank-revealing QR of J_p: rank, left null space (internal wrenches), S.
     data.jp_qr.copy_from(&data.jp);
     data.rank_p = qr_col_piv(
         &mut data.jp_qr,
+        m,
+        np,
         &mut data.jp_beta,
         &mut data.jp_perm,
         RANK_TOL,
     );
-    form_q(&data.jp_qr, &data.jp_beta, &mut data.q_loop);
+    form_q_columns(
+        &data.jp_qr,
+        m,
+        np,
+        &data.jp_beta,
+        &mut data.q_loop,
+        data.rank_p,
+    );
     data.qt_ja.copy_from(&data.ja);
-    apply_qt(&data.jp_qr, &data.jp_beta, &mut data.qt_ja);
+    apply_qt(&data.jp_qr, m, np, &data.jp_beta, &mut data.qt_ja, na);
     solve_r(
         &data.jp_qr,
+        np,
         &data.jp_perm,
         data.rank_p,
         &data.qt_ja,
         &mut data.s,
+        na,
     );
     // Sign convention for each internal wrench: its largest entry is positive.
-    let m = data.ja.nrows();
     for i in data.rank_p..m {
         let col = data.q_loop.column(i);
-        let imax = col.iamax();
-        if col[imax] < 0.0 {
+        if col[col.iamax()] < 0.0 {
             data.q_loop.column_mut(i).neg_mut();
             data.qt_ja.row_mut(i).neg_mut();
         }
     }
-    // 5. Admissible basis N = null(C), C = rows rank_p.. of Qᵀ J_a (= nᵀ J_a).
-    let na = data.ja.ncols();
-    data.ct_qr.fill(0.0);
-    for i in data.rank_p..m {
+    // Admissible basis N = null(C), C = rows rank_p.. of Qᵀ J_a (= nᵀ J_a).
+    let mc = m - data.rank_p;
+    for i in 0..mc {
         for g in 0..na {
-            data.ct_qr[(g, i - data.rank_p)] = data.qt_ja[(i, g)];
+            data.ct_qr[(g, i)] = data.qt_ja[(data.rank_p + i, g)];
         }
     }
     // Absolute rank tolerance for C, relative to the size of J_a (C may vanish entirely).
     let ja_scale = data.ja.amax().max(f64::MIN_POSITIVE);
     let rank_c_rel = qr_col_piv(
         &mut data.ct_qr,
+        na,
+        mc,
         &mut data.ct_beta,
         &mut data.ct_perm,
         RANK_TOL,
@@ -325,44 +359,24 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
     data.rank_c = (0..rank_c_rel)
         .take_while(|&k| data.ct_qr[(k, k)].abs() > RANK_TOL * ja_scale)
         .count();
-    form_q(&data.ct_qr, &data.ct_beta, &mut data.q_active);
-    // 6. J_T through every arm: E_k + Σ_passive J^k[:, j] S[row, :].
-    for k in 0..nk {
-        let jt = &mut data.jt[k];
-        jt.fill(0.0);
-        for (g, &(ak, j)) in model.active.iter().enumerate() {
-            if ak == k {
-                for r in 0..6 {
-                    jt[(r, g)] += data.jw[k][(r, j)];
-                }
-            }
-        }
-        for (row, &(pk, j)) in model.passive.iter().enumerate() {
-            if pk != k {
-                continue;
-            }
-            for g in 0..na {
-                let sg = data.s[(row, g)];
-                for r in 0..6 {
-                    jt[(r, g)] += data.jw[k][(r, j)] * sg;
-                }
-            }
-        }
-    }
-    // 7. Device Jacobian J_T N (through arm 0).
+    form_q_columns(
+        &data.ct_qr,
+        na,
+        mc,
+        &data.ct_beta,
+        &mut data.q_active,
+        data.rank_c,
+    );
+    // J_T through arm 0, then the device Jacobian J_T N.
+    fill_system_jacobian(model, data, 0);
     let nd = na - data.rank_c;
-    data.jtn.fill(0.0);
-    for c in 0..nd {
-        for r in 0..6 {
-            let mut acc = 0.0;
-            for g in 0..na {
-                acc += data.jt[0][(r, g)] * data.q_active[(g, data.rank_c + c)];
-            }
-            data.jtn[(r, c)] = acc;
-        }
-    }
-    // 8. Controlled directions: complement of the idle twists (one per eliminated joint).
-    data.idle_qr.fill(0.0);
+    data.jtn.columns_mut(0, nd).gemm(
+        1.0,
+        &data.jt[0],
+        &data.q_active.columns(data.rank_c, nd),
+        0.0,
+    );
+    // Controlled directions: complement of the idle twists (one per eliminated joint).
     let mut n_idle = 0;
     for d in model.dependent.iter().filter(|d| d.eliminated) {
         for r in 0..6 {
@@ -370,32 +384,74 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
         }
         n_idle += 1;
     }
-    if n_idle == 0 {
-        data.rank_idle = 0;
-        data.q_out.fill(0.0);
-        data.q_out.fill_diagonal(1.0);
-    } else {
-        data.rank_idle = qr_col_piv(
-            &mut data.idle_qr,
-            &mut data.idle_beta,
-            &mut data.idle_perm,
-            RANK_TOL,
-        );
-        form_q(&data.idle_qr, &data.idle_beta, &mut data.q_out);
-    }
+    data.rank_idle = qr_col_piv(
+        &mut data.idle_qr,
+        6,
+        n_idle,
+        &mut data.idle_beta,
+        &mut data.idle_perm,
+        RANK_TOL,
+    );
+    form_q_columns(
+        &data.idle_qr,
+        6,
+        n_idle,
+        &data.idle_beta,
+        &mut data.q_out,
+        data.rank_idle,
+    );
     let nc = 6 - data.rank_idle;
-    data.d.fill(0.0);
-    for r in 0..nc {
-        for c in 0..nd {
-            let mut acc = 0.0;
-            for i in 0..6 {
-                acc += data.q_out[(i, data.rank_idle + r)] * data.jtn[(i, c)];
-            }
-            data.d[(r, c)] = acc;
-        }
-    }
+    data.d.view_mut((0, 0), (nc, nd)).gemm_tr(
+        1.0,
+        &data.q_out.columns(data.rank_idle, nc),
+        &data.jtn.columns(0, nd),
+        0.0,
+    );
     data.valid = true;
     Ok(())
+}
+
+/// `J_T` through arm `k`: `E_k + Σ_passive J^k[:, j] S[row, :]`.
+fn fill_system_jacobian(model: &DeviceModel, data: &mut DeviceData, k: usize) {
+    let na = data.ja.ncols();
+    let jt = &mut data.jt[k];
+    jt.fill(0.0);
+    for (g, &(ak, j)) in model.active.iter().enumerate() {
+        if ak == k {
+            jt.fixed_view_mut::<6, 1>(0, g)
+                .copy_from(&data.jw[k].column(j));
+        }
+    }
+    for (row, &(pk, j)) in model.passive.iter().enumerate() {
+        if pk != k {
+            continue;
+        }
+        let col = data.jw[k].column(j).into_owned();
+        for g in 0..na {
+            let sg = data.s[(row, g)];
+            let mut out = jt.fixed_view_mut::<6, 1>(0, g);
+            out += col * sg;
+        }
+    }
+}
+
+/// Fills and returns `J_T` (Eq. 21) through arm `k` from the last [`update`]. On admissible
+/// rates it equals arm 0's; off them it does not. Allocation-free.
+pub fn compute_system_jacobian<'d>(
+    model: &DeviceModel,
+    data: &'d mut DeviceData,
+    k: usize,
+) -> Result<&'d DMatrix<f64>> {
+    require_valid(data)?;
+    if k >= model.arms.len() {
+        return Err(Error::WrongLength {
+            what: "arm index",
+            expected: model.arms.len(),
+            got: k,
+        });
+    }
+    fill_system_jacobian(model, data, k);
+    Ok(&data.jt[k])
 }
 
 /// What the statics calls report besides their result.
@@ -406,7 +462,7 @@ pub struct Statics {
     pub dropped: Wrench,
 }
 
-fn require_valid(data: &DeviceData) -> Result<()> {
+pub(crate) fn require_valid(data: &DeviceData) -> Result<()> {
     if data.valid {
         Ok(())
     } else {
@@ -502,13 +558,19 @@ pub fn wrench(data: &mut DeviceData, tau: &[f64], squeeze: &mut [f64]) -> Result
     }
     let (nc, nd) = (6 - data.rank_idle, data.admissible_dim());
     // Nᵀ τ = Dᵀ w_c, solved by QR of Dᵀ (nd × nc) padded with zeros to the buffer's na × 6.
-    data.d_qr.fill(0.0);
     for r in 0..nc {
         for c in 0..nd {
             data.d_qr[(c, r)] = data.d[(r, c)];
         }
     }
-    let rank = qr_col_piv(&mut data.d_qr, &mut data.d_beta, &mut data.d_perm, RANK_TOL);
+    let rank = qr_col_piv(
+        &mut data.d_qr,
+        nd,
+        nc,
+        &mut data.d_beta,
+        &mut data.d_perm,
+        RANK_TOL,
+    );
     if rank < nc {
         return Err(Error::Singular {
             what: "controlled device Jacobian D (the wrench is not determined)",
@@ -522,7 +584,7 @@ pub fn wrench(data: &mut DeviceData, tau: &[f64], squeeze: &mut [f64]) -> Result
             .map(|g| data.q_active[(g, data.rank_c + c)] * tau[g])
             .sum();
     }
-    apply_qt(&data.d_qr, &data.d_beta, &mut data.tau_buf);
+    apply_qt(&data.d_qr, nd, nc, &data.d_beta, &mut data.tau_buf, 1);
     let mut wc = [0.0; 6];
     for j in (0..nc).rev() {
         let mut s = data.tau_buf[(j, 0)];
@@ -542,8 +604,15 @@ pub fn wrench(data: &mut DeviceData, tau: &[f64], squeeze: &mut [f64]) -> Result
     for (g, t) in tau.iter().enumerate() {
         data.tau_buf[(g, 0)] = *t;
     }
-    apply_qt(&data.ct_qr, &data.ct_beta, &mut data.tau_buf);
     let m = data.ja.nrows();
+    apply_qt(
+        &data.ct_qr,
+        na,
+        m - data.rank_p,
+        &data.ct_beta,
+        &mut data.tau_buf,
+        1,
+    );
     let mut x = data.sol.view_mut((0, 0), (m, 1));
     x.fill(0.0);
     for j in (0..data.rank_c).rev() {

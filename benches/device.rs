@@ -1,0 +1,51 @@
+//! The HD² per-cycle update (FK of both arms, Jacobians in {W}, elimination, N, J_T, J_T N),
+//! statics, and a warm-started assembly (issue 4). Numbers live in BENCHMARKS.md.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use hd2::device::{AssemblyOptions, DeviceData, DeviceModel, torques, update};
+use hd2::lie::Wrench;
+use nalgebra::Vector3;
+
+fn bench_device(c: &mut Criterion) {
+    let dev = DeviceModel::hd2().unwrap();
+    let mut data = DeviceData::new(&dev);
+    let home = dev.home().unwrap().to_vec();
+    c.bench_function("hd2_update", |b| {
+        b.iter(|| update(&dev, &mut data, black_box(&home)).unwrap())
+    });
+    let w = Wrench::new(Vector3::new(0.01, 0.0, 0.02), Vector3::new(1.0, -0.5, 2.0));
+    let mut tau = [0.0; 6];
+    c.bench_function("hd2_update_and_torques", |b| {
+        b.iter(|| {
+            update(&dev, &mut data, black_box(&home)).unwrap();
+            torques(&mut data, black_box(&w), &[0.5], &mut tau).unwrap();
+        })
+    });
+    // Warm start: the previous cycle's state, actives moved by a servo tick's worth.
+    let actives: Vec<f64> = dev
+        .active_joints()
+        .iter()
+        .map(|&(k, j)| home[dev.arm_range(k).start + j] + 1e-3)
+        .collect();
+    let opts = AssemblyOptions::default();
+    c.bench_function("hd2_assemble_warm", |b| {
+        b.iter(|| {
+            dev.assemble_with(&mut data, black_box(&actives), Some(&home), &opts)
+                .unwrap()
+        })
+    });
+    c.bench_function("hd2_assemble_allocating", |b| {
+        b.iter(|| {
+            dev.assemble(black_box(&actives), Some(&home), &opts)
+                .unwrap()
+        })
+    });
+    c.bench_function("hd2_analyze", |b| {
+        b.iter(|| dev.analyze(black_box(&home)).unwrap())
+    });
+}
+
+criterion_group!(benches, bench_device);
+criterion_main!(benches);
