@@ -10,6 +10,7 @@ use hd2::arm::{
 };
 use hd2::device::{DeviceData, DeviceModel, torques, update, wrench};
 use hd2::lie::Wrench;
+use hd2::track::{Simulation, TrackOptions, Trajectory};
 use nalgebra::Vector3;
 
 struct Counting;
@@ -107,4 +108,26 @@ fn device_update_and_statics_do_not_allocate() {
         }
     });
     assert_eq!(n, 0, "{n} allocations in 100 device updates with statics");
+}
+
+/// The tracking step loop (RK4: four device updates, the controller, projection, the
+/// measures with their SVD) does not allocate after set-up.
+#[test]
+fn tracking_steps_do_not_allocate() {
+    let dev = DeviceModel::hd2().unwrap();
+    let home = dev.home().unwrap().to_vec();
+    let centre = *dev
+        .handle_pose(0, &home[dev.arm_range(0)])
+        .unwrap()
+        .translation();
+    let mut sim =
+        Simulation::new(&dev, Trajectory::paper(centre), TrackOptions::default()).unwrap();
+    sim.step().unwrap(); // warm-up
+    let n = allocations_during(|| {
+        for _ in 0..200 {
+            std::hint::black_box(sim.step().unwrap());
+        }
+    });
+    assert_eq!(n, 0, "{n} allocations in 200 tracking steps");
+    assert!(sim.warnings().is_empty());
 }

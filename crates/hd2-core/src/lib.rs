@@ -50,5 +50,6 @@ pub mod device;
 pub mod error;
 pub mod lie;
 mod linalg;
+pub mod track;
 
 pub use error::{Error, Result};

@@ -193,6 +193,54 @@ pub(crate) fn solve_r(
     }
 }
 
+/// Singular values (descending) of the top-left `m × n` block of `a`, by one-sided Jacobi
+/// (Hestenes) rotations of its columns, in place: `a`'s block is overwritten. Accurate to a few
+/// ulps relative to `σ_max` and allocation-free; meant for the small device matrices
+/// (`n ≤ m`; pass the transpose otherwise). `out` receives `n` values.
+pub(crate) fn singular_values_jacobi(a: &mut DMatrix<f64>, m: usize, n: usize, out: &mut [f64]) {
+    let ld = a.nrows();
+    assert!(m <= ld && n <= a.ncols() && out.len() >= n);
+    let s = a.as_mut_slice();
+    for _sweep in 0..60 {
+        let mut rotated = false;
+        for p in 0..n {
+            for q in p + 1..n {
+                let (mut alpha, mut beta, mut gamma) = (0.0, 0.0, 0.0);
+                for i in 0..m {
+                    let (x, y) = (s[p * ld + i], s[q * ld + i]);
+                    alpha += x * x;
+                    beta += y * y;
+                    gamma += x * y;
+                }
+                if gamma == 0.0 || gamma.abs() <= 1e-15 * (alpha * beta).sqrt() {
+                    continue;
+                }
+                rotated = true;
+                let zeta = (beta - alpha) / (2.0 * gamma);
+                let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
+                let c = 1.0 / (1.0 + t * t).sqrt();
+                let sn = c * t;
+                for i in 0..m {
+                    let (x, y) = (s[p * ld + i], s[q * ld + i]);
+                    s[p * ld + i] = c * x - sn * y;
+                    s[q * ld + i] = sn * x + c * y;
+                }
+            }
+        }
+        if !rotated {
+            break;
+        }
+    }
+    for (j, o) in out.iter_mut().enumerate().take(n) {
+        *o = s[j * ld..j * ld + m]
+            .iter()
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt();
+    }
+    out[..n].sort_by(|x, y| y.total_cmp(x));
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -247,6 +295,33 @@ mod tests {
         assert_eq!((r1, &p1), (r2, &p2));
         assert_eq!(big.view((0, 0), (5, 3)).into_owned(), exact);
         assert!(big[(5, 0)].is_nan(), "outside the block is untouched");
+    }
+
+    #[test]
+    fn jacobi_singular_values_match_nalgebra() {
+        for (m, n, seed) in [(5, 5, 1), (6, 5, 2), (3, 3, 3), (6, 1, 4)] {
+            let a = sample(m, n, seed);
+            let mut work = a.clone();
+            let mut out = vec![0.0; n];
+            singular_values_jacobi(&mut work, m, n, &mut out);
+            let mut reference: Vec<f64> = a
+                .svd(false, false)
+                .singular_values
+                .iter()
+                .copied()
+                .collect();
+            reference.sort_by(|x, y| y.total_cmp(x));
+            for (x, y) in out.iter().zip(&reference) {
+                assert!((x - y).abs() < 1e-14, "{out:?} vs {reference:?}");
+            }
+        }
+        // Rank-deficient: a zero singular value comes out as (numerically) zero.
+        let mut a = sample(5, 3, 5);
+        let c = a.column(0) * 2.0;
+        a.set_column(1, &c);
+        let mut out = vec![0.0; 3];
+        singular_values_jacobi(&mut a, 5, 3, &mut out);
+        assert!(out[2] < 1e-15);
     }
 
     #[test]

@@ -174,16 +174,59 @@ impl DeviceModel {
         for (g, &(k, j)) in self.active.iter().enumerate() {
             q[self.q_offsets[k] + j] = active[g];
         }
-        update(self, data, &q)?;
+        let (iterations, floated_idx) = self.close_loop(data, &mut q, options)?;
+        // Wrap the solved revolute joints (passives and floated actives) into (−π, π].
+        for &(k, j) in self
+            .passive
+            .iter()
+            .chain(floated_idx.iter().flatten().map(|&g| &self.active[g]))
+        {
+            if self.arms[k].arm.joints()[j].kind == JointKind::Revolute {
+                let i = self.q_offsets[k] + j;
+                q[i] = wrap(q[i]);
+            }
+        }
+        let floated: Vec<(usize, f64)> = floated_idx
+            .iter()
+            .flatten()
+            .map(|&g| {
+                let (k, j) = self.active[g];
+                (g, wrap(q[self.q_offsets[k] + j] - active[g]))
+            })
+            .collect();
+        let closure = (1..self.arms.len())
+            .map(|k| closure_error(&data.handles[0], &data.handles[k]).amax())
+            .fold(0.0, f64::max);
+        Ok(DeviceState {
+            handle_pose: data.handles[0],
+            closure_residual: closure,
+            floated,
+            iterations,
+            q,
+        })
+    }
+
+    /// Closes the loop in place: Newton on the passives (and, with
+    /// [`AssemblyOptions::float_active`], on the actives most coupled to the loop) starting
+    /// from `q`, whose actives are the targets. No angle wrapping, no allocation. Returns the
+    /// iterations and the floated active indices; afterwards `data` holds the kinematics at `q`.
+    pub fn close_loop(
+        &self,
+        data: &mut DeviceData,
+        q: &mut [f64],
+        options: &AssemblyOptions,
+    ) -> Result<(usize, [Option<usize>; 4])> {
+        let na = self.active.len();
+        update(self, data, q)?;
         // Which actives float: the largest |c_g| of each compatibility row (at most one each).
-        let mut floated = [usize::MAX; 8];
+        let mut floated = [None; 4];
         let mut n_float = 0;
         if options.float_active {
             let ja_scale = data.ja.amax();
             for i in 0..data.internal_wrench_count().min(floated.len()) {
                 let row = data.rank_p + i;
                 let best = (0..na)
-                    .filter(|g| !floated[..n_float].contains(g))
+                    .filter(|g| !floated[..n_float].contains(&Some(*g)))
                     .max_by(|&a, &b| {
                         data.qt_ja[(row, a)]
                             .abs()
@@ -192,7 +235,7 @@ impl DeviceModel {
                 if let Some(b) = best
                     && data.qt_ja[(row, b)].abs() > RANK_TOL * ja_scale
                 {
-                    floated[n_float] = b;
+                    floated[n_float] = Some(b);
                     n_float += 1;
                 }
             }
@@ -203,7 +246,7 @@ impl DeviceModel {
             if c < np {
                 self.passive[c]
             } else {
-                self.active[floated[c - np]]
+                self.active[floated[c - np].expect("floated")]
             }
         };
         let (m, l) = (self.loop_equations(), self.length_scale);
@@ -276,7 +319,7 @@ impl DeviceModel {
                 let (k, j) = unknown(c);
                 q[self.q_offsets[k] + j] += d;
             }
-            update_kinematics(self, data, &q)?;
+            update_kinematics(self, data, q)?;
             iterations += 1;
             if !options.float_active && step < 1e-15 {
                 break; // least squares: stationary
@@ -289,32 +332,7 @@ impl DeviceModel {
                 residual,
             });
         }
-        for c in 0..nu {
-            let (k, j) = unknown(c);
-            if self.arms[k].arm.joints()[j].kind == JointKind::Revolute {
-                let i = self.q_offsets[k] + j;
-                q[i] = wrap(q[i]);
-            }
-        }
-        let floated: Vec<(usize, f64)> = floated[..n_float]
-            .iter()
-            .map(|&g| {
-                let (k, j) = self.active[g];
-                (g, wrap(q[self.q_offsets[k] + j] - active[g]))
-            })
-            .collect();
-        // `data` holds the kinematics at the solution (wrapping changes no pose); the
-        // elimination is stale unless no step was taken, so statics need an `update` first.
-        let closure = (1..self.arms.len())
-            .map(|k| closure_error(&data.handles[0], &data.handles[k]).amax())
-            .fold(0.0, f64::max);
-        Ok(DeviceState {
-            handle_pose: data.handles[0],
-            closure_residual: closure,
-            floated,
-            iterations,
-            q,
-        })
+        Ok((iterations, floated))
     }
 
     /// Inverse kinematics: every joint of every arm for the handle frame at `point` with z

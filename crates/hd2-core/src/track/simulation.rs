@@ -1,0 +1,612 @@
+//! The tracking simulation: controller, integrator, projection and per-step measures.
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+use super::trajectory::Trajectory;
+use crate::device::{AssemblyOptions, DeviceData, DeviceModel, update};
+use crate::error::{Error, Result};
+use crate::linalg::singular_values_jacobi;
+
+/// How active rates are resolved from the desired handle velocity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Controller {
+    /// `θ̇_a = N (J_v N)⁺ (ẋ_d + K (x_d − x))`: admissible rates only (the default).
+    Admissible,
+    /// Paper Eq. 23 literally: `θ̇_a = J_v⁺ (ẋ_d + K (x_d − x))` with the 3 × 6 `J_v`.
+    Paper,
+}
+
+/// Fixed-step integrator of the joint ODE `q̇ = [θ̇_a; S θ̇_a]`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Classical fourth-order Runge–Kutta (the default).
+    Rk4,
+    /// Forward Euler.
+    Euler,
+}
+
+/// Settings of a tracking run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackOptions {
+    /// The control law.
+    pub controller: Controller,
+    /// The integrator.
+    pub integrator: Integrator,
+    /// Step (s); default 1 ms, a haptic servo period.
+    pub dt: f64,
+    /// Position gain `K` (1/s); default 10.
+    pub gain: f64,
+    /// Newton projection back onto the closure manifold after each step; `None`: on for
+    /// `Admissible`, off for `Paper` (projection on top of Eq. 23 fights the controller).
+    pub project: Option<bool>,
+    /// Start offset along world z in trajectory units (paper units for the paper path):
+    /// default 0.25.
+    pub start_offset: f64,
+    /// Damped least squares starts when `σ_min(J_v N) / L` falls below this (default 1e-3).
+    pub damping_threshold: f64,
+}
+
+impl Default for TrackOptions {
+    fn default() -> Self {
+        Self {
+            controller: Controller::Admissible,
+            integrator: Integrator::Rk4,
+            dt: 1e-3,
+            gain: 10.0,
+            project: None,
+            start_offset: 0.25,
+            damping_threshold: 1e-3,
+        }
+    }
+}
+
+impl TrackOptions {
+    /// Whether projection is on, resolving the default.
+    #[must_use]
+    pub fn projects(&self) -> bool {
+        self.project
+            .unwrap_or(self.controller == Controller::Admissible)
+    }
+}
+
+/// A warning raised during the run, with the time it happened.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackWarning {
+    /// Simulation time (s).
+    pub t: f64,
+    /// What happened.
+    pub message: String,
+}
+
+/// The measures of one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepRecord {
+    /// Step index (0: the start pose).
+    pub index: usize,
+    /// Time (s).
+    pub t: f64,
+    /// Handle point of arm 0 (m).
+    pub x: Vector3<f64>,
+    /// Desired point (m).
+    pub x_desired: Vector3<f64>,
+    /// Handle axis (arm 0's handle z axis).
+    pub axis: Vector3<f64>,
+    /// `|x_d − x|` (m).
+    pub tracking_error: f64,
+    /// Closure error: distance between the arms' handle points (m).
+    pub closure_error_midpoint: f64,
+    /// Closure error: angle between the arms' handle axes, `atan2(|a×b|, a·b)` (rad).
+    pub closure_error_axis_angle: f64,
+    /// Closure error: change of the distance between the arms' attachments (last joint
+    /// origins) from its starting value (m).
+    pub closure_error_attachment: f64,
+    /// Smallest singular value of the controlled device Jacobian (dimensionless).
+    pub sigma_min: f64,
+    /// Largest singular value of the controlled device Jacobian (dimensionless).
+    pub sigma_max: f64,
+    /// `σ_max / σ_min` (∞ at a singularity).
+    pub condition: f64,
+}
+
+/// A running simulation: set up once, then [`Simulation::step`] until it returns `None`.
+/// The step loop does not allocate.
+pub struct Simulation<'m> {
+    model: &'m DeviceModel,
+    trajectory: Trajectory,
+    options: TrackOptions,
+    data: DeviceData,
+    q: Vec<f64>,
+    q_tmp: Vec<f64>,
+    k: [Vec<f64>; 4],
+    qdot_a: Vec<f64>,
+    t0: f64,
+    index: usize,
+    steps: usize,
+    attachment_ref: Vec<f64>,
+    svd: DMatrix<f64>,
+    sv: Vec<f64>,
+    a_buf: DMatrix<f64>,
+    damping: bool,
+    warnings: Vec<TrackWarning>,
+    assembly: AssemblyOptions,
+}
+
+/// Attachment point of arm `k`: the origin of its last joint frame, in the world.
+fn attachment(model: &DeviceModel, data: &DeviceData, k: usize) -> Vector3<f64> {
+    let frames = data.arm_data(k).frames();
+    model.arms()[k]
+        .base
+        .transform_point(frames[frames.len() - 1].translation())
+}
+
+impl<'m> Simulation<'m> {
+    /// Validates the options, assembles the start pose (the trajectory's first point plus the
+    /// start offset along z, the device's home handle axis unless the trajectory gives one)
+    /// by inverse kinematics from home, and preallocates everything.
+    pub fn new(
+        model: &'m DeviceModel,
+        trajectory: Trajectory,
+        options: TrackOptions,
+    ) -> Result<Self> {
+        let bad = |reason: String| Err(Error::InvalidModel { reason });
+        if !(options.dt.is_finite() && options.dt > 0.0) {
+            return bad(format!(
+                "dt must be positive and finite, got {}",
+                options.dt
+            ));
+        }
+        if !(options.gain.is_finite() && options.gain >= 0.0) {
+            return bad(format!(
+                "gain must be non-negative and finite, got {}",
+                options.gain
+            ));
+        }
+        if !(options.start_offset.is_finite()
+            && options.damping_threshold.is_finite()
+            && options.damping_threshold >= 0.0)
+        {
+            return bad("start_offset and damping_threshold must be finite".into());
+        }
+        let duration = trajectory.duration();
+        if !(duration.is_finite() && duration > 0.0) {
+            return bad(format!(
+                "trajectory duration must be positive, got {duration}"
+            ));
+        }
+        let steps = (duration / options.dt).round() as usize;
+        if steps == 0 || steps > 100_000_000 {
+            return bad(format!(
+                "{steps} steps (duration {duration} s, dt {} s) is out of range 1..=1e8",
+                options.dt
+            ));
+        }
+        let t0 = trajectory.start();
+        let (xd, _) = trajectory.desired(t0);
+        let start = xd + Vector3::z() * (options.start_offset * trajectory.unit());
+        let home = model.home();
+        let (axis, spin) = match (trajectory.start_axis(), home) {
+            (Some(a), _) => (a, 0.0),
+            (None, Some(h)) => {
+                let pose = model.handle_pose(0, &h[model.arm_range(0)])?;
+                let a = pose.rotation().rotate(&Vector3::z());
+                let r0 = crate::device::handle_rotation(&a, 0.0)?;
+                let m = (r0.inverse() * *pose.rotation()).matrix().clone_owned();
+                (a, m[(1, 0)].atan2(m[(0, 0)]))
+            }
+            (None, None) => (Vector3::z(), 0.0),
+        };
+        let state = model
+            .inverse(&start, &axis, spin, home)
+            .map_err(|e| Error::Unreachable {
+                reason: format!(
+                    "the start pose (point {:?}) cannot be assembled: {e}",
+                    start.as_slice()
+                ),
+            })?;
+        let mut data = DeviceData::new(model);
+        update(model, &mut data, &state.q)?;
+        let nq = model.joint_count();
+        let na = model.active_joints().len();
+        let attachment_ref = (0..model.arms().len())
+            .map(|k| (attachment(model, &data, k) - attachment(model, &data, 0)).norm())
+            .collect();
+        Ok(Self {
+            model,
+            trajectory,
+            options,
+            data,
+            q: state.q,
+            q_tmp: vec![0.0; nq],
+            k: [vec![0.0; nq], vec![0.0; nq], vec![0.0; nq], vec![0.0; nq]],
+            qdot_a: vec![0.0; na],
+            t0,
+            index: 0,
+            steps,
+            attachment_ref,
+            svd: DMatrix::zeros(6, na.max(6)),
+            sv: vec![0.0; na.max(6)],
+            a_buf: DMatrix::zeros(3, na),
+            damping: false,
+            warnings: Vec::new(),
+            assembly: AssemblyOptions {
+                max_iterations: 20,
+                ..AssemblyOptions::default()
+            },
+        })
+    }
+
+    /// Number of integration steps (records are one more: the start pose comes first).
+    #[must_use]
+    pub fn steps(&self) -> usize {
+        self.steps
+    }
+
+    /// Current concatenated joint vector.
+    #[must_use]
+    pub fn q(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// Current time (s).
+    #[must_use]
+    pub fn time(&self) -> f64 {
+        self.t0 + self.index as f64 * self.options.dt
+    }
+
+    /// The device data at the current state (joint frames of every arm, handle poses).
+    #[must_use]
+    pub fn data(&self) -> &DeviceData {
+        &self.data
+    }
+
+    /// Warnings so far.
+    #[must_use]
+    pub fn warnings(&self) -> &[TrackWarning] {
+        &self.warnings
+    }
+
+    /// The options in force.
+    #[must_use]
+    pub fn options(&self) -> &TrackOptions {
+        &self.options
+    }
+
+    /// Joint rates at time `t` from `self.data` (updated at the state), into `k[slot]`.
+    fn rates(&mut self, t: f64, slot: usize) -> Result<()> {
+        let model = self.model;
+        let data = &self.data;
+        let x = *data.handle_pose(0).translation();
+        let (xd, vd) = self.trajectory.desired(t);
+        let u = vd + (xd - x) * self.options.gain;
+        let na = model.active_joints().len();
+        let l = model.length_scale();
+        // A = J_v N (3 × nd) or J_v (3 × na): rows 3..6 of the device or system Jacobian.
+        let a = &mut self.a_buf;
+        let cols = match self.options.controller {
+            Controller::Admissible => {
+                let dj = data.device_jacobian();
+                a.columns_mut(0, dj.ncols()).copy_from(&dj.rows(3, 3));
+                dj.ncols()
+            }
+            Controller::Paper => {
+                a.copy_from(&data.system_jacobian(0).rows(3, 3));
+                na
+            }
+        };
+        let a = &self.a_buf;
+        let mut m = Matrix3::zeros();
+        for c in 0..cols {
+            let col = Vector3::new(a[(0, c)], a[(1, c)], a[(2, c)]);
+            m += col * col.transpose();
+        }
+        let eig = m.symmetric_eigenvalues();
+        let sigma_min = eig.min().max(0.0).sqrt();
+        let eps = self.options.damping_threshold * l;
+        let lambda2 = if sigma_min < eps {
+            eps * eps - sigma_min * sigma_min
+        } else {
+            0.0
+        };
+        if lambda2 > 0.0 && !self.damping {
+            self.warnings.push(TrackWarning {
+                t,
+                message: format!("near a singular configuration (σ_min(J_v) = {:.2e} m/rad): damped least squares on", sigma_min),
+            });
+        }
+        self.damping = lambda2 > 0.0;
+        let y = (m + Matrix3::identity() * lambda2)
+            .cholesky()
+            .map(|ch| ch.solve(&u))
+            .ok_or(Error::Singular {
+                what: "J_v J_vᵀ (the handle point cannot move)",
+                rank: 0,
+                expected: 3,
+            })?;
+        // θ̇_a.
+        self.qdot_a.fill(0.0);
+        match self.options.controller {
+            Controller::Admissible => {
+                let n = data.admissible_basis();
+                for c in 0..cols {
+                    let wc = a[(0, c)] * y[0] + a[(1, c)] * y[1] + a[(2, c)] * y[2];
+                    for g in 0..na {
+                        self.qdot_a[g] += n[(g, c)] * wc;
+                    }
+                }
+            }
+            Controller::Paper => {
+                for g in 0..cols {
+                    self.qdot_a[g] = a[(0, g)] * y[0] + a[(1, g)] * y[1] + a[(2, g)] * y[2];
+                }
+            }
+        }
+        // Scatter: actives, passives from S, eliminated joints frozen.
+        let out = &mut self.k[slot];
+        out.fill(0.0);
+        for (g, &(k, j)) in model.active_joints().iter().enumerate() {
+            out[model.arm_range(k).start + j] = self.qdot_a[g];
+        }
+        let s = data.passive_rate_map();
+        for (row, &(k, j)) in model.passive_joints().iter().enumerate() {
+            out[model.arm_range(k).start + j] = (0..na).map(|g| s[(row, g)] * self.qdot_a[g]).sum();
+        }
+        if let Some(i) = out.iter().position(|v| !v.is_finite()) {
+            return Err(Error::NotConverged {
+                what: format!("joint rate {i} at t = {t:.4} s"),
+                iterations: self.index,
+                residual: f64::NAN,
+            });
+        }
+        Ok(())
+    }
+
+    /// The measures at the current state (requires `self.data` updated there).
+    #[must_use]
+    pub fn record(&mut self) -> StepRecord {
+        let model = self.model;
+        let t = self.time();
+        let data = &self.data;
+        let h0 = data.handle_pose(0);
+        let x = *h0.translation();
+        let a0 = h0.rotation().rotate(&Vector3::z());
+        let (xd, _) = self.trajectory.desired(t);
+        let (mut mid, mut ang, mut att) = (0.0f64, 0.0f64, 0.0f64);
+        let att0 = attachment(model, data, 0);
+        for k in 1..model.arms().len() {
+            let hk = data.handle_pose(k);
+            mid = mid.max((hk.translation() - x).norm());
+            let ak = hk.rotation().rotate(&Vector3::z());
+            ang = ang.max(a0.cross(&ak).norm().atan2(a0.dot(&ak)));
+            att = att
+                .max(((attachment(model, data, k) - att0).norm() - self.attachment_ref[k]).abs());
+        }
+        // Controlled device Jacobian, v rows scaled by 1/L: D_s = B_cᵀ W J_T N.
+        let b = data.controlled_basis();
+        let dj = data.device_jacobian();
+        let (nc, nd) = (b.ncols(), dj.ncols());
+        let l = model.length_scale();
+        let (rows, cols) = if nc >= nd { (nc, nd) } else { (nd, nc) };
+        for r in 0..nc {
+            for c in 0..nd {
+                let v: f64 = (0..6)
+                    .map(|i| b[(i, r)] * dj[(i, c)] * if i >= 3 { 1.0 / l } else { 1.0 })
+                    .sum();
+                if nc >= nd {
+                    self.svd[(r, c)] = v;
+                } else {
+                    self.svd[(c, r)] = v;
+                }
+            }
+        }
+        singular_values_jacobi(&mut self.svd, rows, cols, &mut self.sv);
+        let smax = if cols > 0 { self.sv[0] } else { 0.0 };
+        let smin = if cols > 0 { self.sv[cols - 1] } else { 0.0 };
+        StepRecord {
+            index: self.index,
+            t,
+            x,
+            x_desired: xd,
+            axis: a0,
+            tracking_error: (xd - x).norm(),
+            closure_error_midpoint: mid,
+            closure_error_axis_angle: ang,
+            closure_error_attachment: att,
+            sigma_min: smin,
+            sigma_max: smax,
+            condition: if smin > 0.0 {
+                smax / smin
+            } else {
+                f64::INFINITY
+            },
+        }
+    }
+
+    fn set_tmp(&mut self, h: f64, slot: usize) {
+        for ((t, q), k) in self.q_tmp.iter_mut().zip(&self.q).zip(&self.k[slot]) {
+            *t = q + h * k;
+        }
+    }
+
+    /// Advances one step and returns its measures, or `None` when the trajectory is done.
+    /// Errors (with the time) when a rate is not finite or the projection does not converge.
+    pub fn step(&mut self) -> Result<Option<StepRecord>> {
+        if self.index >= self.steps {
+            return Ok(None);
+        }
+        let (dt, t) = (self.options.dt, self.time());
+        // self.data is current at (q, t).
+        self.rates(t, 0)?;
+        match self.options.integrator {
+            Integrator::Euler => {
+                for (q, k) in self.q.iter_mut().zip(&self.k[0]) {
+                    *q += dt * k;
+                }
+            }
+            Integrator::Rk4 => {
+                for (slot, h, tt) in [
+                    (1, 0.5 * dt, t + 0.5 * dt),
+                    (2, 0.5 * dt, t + 0.5 * dt),
+                    (3, dt, t + dt),
+                ] {
+                    self.set_tmp(h, slot - 1);
+                    update(self.model, &mut self.data, &self.q_tmp)?;
+                    self.rates(tt, slot)?;
+                }
+                for (i, q) in self.q.iter_mut().enumerate() {
+                    *q += dt / 6.0
+                        * (self.k[0][i] + 2.0 * self.k[1][i] + 2.0 * self.k[2][i] + self.k[3][i]);
+                }
+            }
+        }
+        self.index += 1;
+        let t_new = self.time();
+        // Projection (when on) starts with a full update at q; with no Newton step needed
+        // (the usual case after an admissible RK4 step) that update is the current one.
+        let mut fresh = false;
+        if self.options.projects() {
+            let (iterations, _) = self
+                .model
+                .close_loop(&mut self.data, &mut self.q, &self.assembly)
+                .map_err(|e| Error::NotConverged {
+                    what: format!("projection onto the closure manifold at t = {t_new:.4} s ({e})"),
+                    iterations: self.index,
+                    residual: f64::NAN,
+                })?;
+            fresh = iterations == 0;
+        }
+        if !fresh {
+            update(self.model, &mut self.data, &self.q)?;
+        }
+        Ok(Some(self.record()))
+    }
+}
+
+/// A finished run: one row per record (the start pose, then every step).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackResult {
+    /// Per-record measures.
+    pub records: Vec<StepRecord>,
+    /// Joint vectors, one row of `nq` per record, flattened.
+    pub q: Vec<f64>,
+    /// Joints per row.
+    pub nq: usize,
+    /// Warnings with their times.
+    pub warnings: Vec<TrackWarning>,
+    /// The options used.
+    pub options: TrackOptions,
+}
+
+/// The numbers a user reads first.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackSummary {
+    /// Steps integrated.
+    pub steps: usize,
+    /// Largest tracking error (m), the start offset included.
+    pub max_tracking_error: f64,
+    /// Tracking error at the end (m).
+    pub final_tracking_error: f64,
+    /// Largest tracking error over the second half of the run (m): after convergence.
+    pub max_tracking_error_second_half: f64,
+    /// Largest mid-point mismatch between the arms (m).
+    pub max_closure_error_midpoint: f64,
+    /// Largest angle between the arms' handle axes (rad).
+    pub max_closure_error_axis_angle: f64,
+    /// Largest change of the attachment distance (m).
+    pub max_closure_error_attachment: f64,
+    /// Smallest condition number of the controlled device Jacobian met.
+    pub min_condition: f64,
+    /// Largest condition number met.
+    pub max_condition: f64,
+    /// Handle length (the starting attachment distance, m).
+    pub handle_length: f64,
+    /// `true` when the loop opened by more than 1 % of the handle length.
+    pub loop_opened: bool,
+    /// One sentence on what happened.
+    pub verdict: String,
+}
+
+impl TrackResult {
+    /// Aggregates the records.
+    #[must_use]
+    pub fn summary(&self, handle_length: f64) -> TrackSummary {
+        let r = &self.records;
+        let max = |f: fn(&StepRecord) -> f64| r.iter().map(f).fold(0.0, f64::max);
+        let half = r.len() / 2;
+        let max_mid = max(|s| s.closure_error_midpoint);
+        let max_att = max(|s| s.closure_error_attachment);
+        let worst_open = max_mid.max(max_att);
+        let loop_opened = worst_open > 0.01 * handle_length;
+        let second = r[half..]
+            .iter()
+            .map(|s| s.tracking_error)
+            .fold(0.0, f64::max);
+        let verdict = if loop_opened {
+            format!(
+                "The loop opened: the arms' handle points drifted apart by up to {:.1} mm ({:.0} % of the {:.0} mm handle) \
+                 although arm A's point tracked to {:.1e} m; the rates were not admissible (c·θ̇_a ≠ 0).",
+                max_mid * 1e3,
+                100.0 * worst_open / handle_length,
+                handle_length * 1e3,
+                second
+            )
+        } else {
+            format!(
+                "The loop stayed closed (mid-point mismatch ≤ {max_mid:.1e} m, axis angle ≤ {:.1e} rad) and tracking \
+                 converged to {second:.2e} m.",
+                max(|s| s.closure_error_axis_angle)
+            )
+        };
+        TrackSummary {
+            steps: r.len().saturating_sub(1),
+            max_tracking_error: max(|s| s.tracking_error),
+            final_tracking_error: r.last().map_or(0.0, |s| s.tracking_error),
+            max_tracking_error_second_half: second,
+            max_closure_error_midpoint: max_mid,
+            max_closure_error_axis_angle: max(|s| s.closure_error_axis_angle),
+            max_closure_error_attachment: max_att,
+            min_condition: r.iter().map(|s| s.condition).fold(f64::INFINITY, f64::min),
+            max_condition: max(|s| s.condition),
+            handle_length,
+            loop_opened,
+            verdict,
+        }
+    }
+
+    /// The joint vector of record `i`.
+    #[must_use]
+    pub fn q_at(&self, i: usize) -> &[f64] {
+        &self.q[i * self.nq..(i + 1) * self.nq]
+    }
+}
+
+/// Runs a whole simulation and collects every record (preallocated: the loop does not
+/// allocate). The starting attachment distance (the handle length for the HD²) is
+/// [`TrackSummary::handle_length`].
+pub fn track(
+    model: &DeviceModel,
+    trajectory: Trajectory,
+    options: TrackOptions,
+) -> Result<(TrackResult, f64)> {
+    let mut sim = Simulation::new(model, trajectory, options)?;
+    let n = sim.steps() + 1;
+    let nq = model.joint_count();
+    let mut records = Vec::with_capacity(n);
+    let mut q = Vec::with_capacity(n * nq);
+    records.push(sim.record());
+    q.extend_from_slice(sim.q());
+    while let Some(rec) = sim.step()? {
+        records.push(rec);
+        q.extend_from_slice(sim.q());
+    }
+    let handle_length = sim.attachment_ref.get(1).copied().unwrap_or(0.0);
+    Ok((
+        TrackResult {
+            records,
+            q,
+            nq,
+            warnings: sim.warnings.clone(),
+            options,
+        },
+        handle_length,
+    ))
+}

@@ -1,0 +1,200 @@
+//! Desired handle paths.
+
+use std::f64::consts::PI;
+
+use nalgebra::Vector3;
+
+use crate::error::{Error, Result};
+
+/// A desired path of the handle point (world frame), with its velocity.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Trajectory {
+    /// The paper's path `x = R sin t, y = R cos t, z = cos 2t`, `t ∈ [0, 2π]`, in paper units
+    /// scaled by `scale` (m per unit) and centred on `centre`:
+    /// `x_d(t) = centre + scale · (R sin t, R cos t, cos 2t)`.
+    Paper {
+        /// Metres per paper unit (default 0.05: the paper's unit cannot be metres for 0.21 m links).
+        scale: f64,
+        /// `R` in paper units (default 1).
+        radius: f64,
+        /// Centre of the path (default: the device's nominal handle point).
+        centre: Vector3<f64>,
+        /// Duration (s; default 2π).
+        duration: f64,
+    },
+    /// Samples `(t_i, x_i)`, linearly interpolated (velocity: the segment's slope), with an
+    /// optional handle axis used for the start pose.
+    Samples {
+        /// Strictly increasing times (s), starting anywhere.
+        t: Vec<f64>,
+        /// Points (m).
+        x: Vec<Vector3<f64>>,
+        /// Optional handle axes (unit vectors) at the samples.
+        axis: Option<Vec<Vector3<f64>>>,
+    },
+    /// Hold a constant point for `duration` seconds.
+    Hold {
+        /// The point (m).
+        point: Vector3<f64>,
+        /// Duration (s).
+        duration: f64,
+    },
+}
+
+impl Trajectory {
+    /// The paper's path with the default scale (0.05 m per unit), `R = 1`, `t ∈ [0, 2π]`.
+    #[must_use]
+    pub fn paper(centre: Vector3<f64>) -> Self {
+        Self::Paper {
+            scale: 0.05,
+            radius: 1.0,
+            centre,
+            duration: 2.0 * PI,
+        }
+    }
+
+    /// Samples, validated: at least two, finite, strictly increasing times, matching lengths.
+    pub fn from_samples(
+        t: Vec<f64>,
+        x: Vec<Vector3<f64>>,
+        axis: Option<Vec<Vector3<f64>>>,
+    ) -> Result<Self> {
+        let bad = |reason: String| {
+            Err(Error::InvalidModel {
+                reason: format!("trajectory samples: {reason}"),
+            })
+        };
+        if t.len() < 2 {
+            return bad(format!("need at least 2 samples, got {}", t.len()));
+        }
+        if x.len() != t.len() || axis.as_ref().is_some_and(|a| a.len() != t.len()) {
+            return bad("t, x (and axis) must have the same number of rows".into());
+        }
+        for (i, (ti, xi)) in t.iter().zip(&x).enumerate() {
+            if !ti.is_finite() || !xi.iter().all(|v| v.is_finite()) {
+                return bad(format!("row {i} is not finite"));
+            }
+            if i > 0 && *ti <= t[i - 1] {
+                return bad(format!(
+                    "time must increase strictly: row {i} has t = {ti} after {}",
+                    t[i - 1]
+                ));
+            }
+        }
+        if let Some(a) = &axis
+            && let Some(i) = a
+                .iter()
+                .position(|v| !v.iter().all(|c| c.is_finite()) || v.norm() < 1e-12)
+        {
+            return bad(format!("axis of row {i} is not a finite non-zero vector"));
+        }
+        Ok(Self::Samples {
+            t,
+            x,
+            axis: axis.map(|a| a.into_iter().map(|v| v.normalize()).collect()),
+        })
+    }
+
+    /// Start time.
+    #[must_use]
+    pub fn start(&self) -> f64 {
+        match self {
+            Self::Samples { t, .. } => t[0],
+            _ => 0.0,
+        }
+    }
+
+    /// Duration (s).
+    #[must_use]
+    pub fn duration(&self) -> f64 {
+        match self {
+            Self::Paper { duration, .. } | Self::Hold { duration, .. } => *duration,
+            Self::Samples { t, .. } => t[t.len() - 1] - t[0],
+        }
+    }
+
+    /// Metres per paper unit (the paper path's scale; 1 otherwise), for the start offset.
+    #[must_use]
+    pub fn unit(&self) -> f64 {
+        match self {
+            Self::Paper { scale, .. } => *scale,
+            _ => 1.0,
+        }
+    }
+
+    /// Handle axis at the start, if the trajectory prescribes one.
+    #[must_use]
+    pub fn start_axis(&self) -> Option<Vector3<f64>> {
+        match self {
+            Self::Samples { axis: Some(a), .. } => Some(a[0]),
+            _ => None,
+        }
+    }
+
+    /// Desired point and velocity at time `t` (clamped to the trajectory's span).
+    #[must_use]
+    pub fn desired(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+        match self {
+            Self::Paper {
+                scale,
+                radius,
+                centre,
+                ..
+            } => {
+                let (s, c) = t.sin_cos();
+                let (s2, c2) = (2.0 * t).sin_cos();
+                let p = centre + Vector3::new(radius * s, radius * c, c2) * *scale;
+                let v = Vector3::new(radius * c, -radius * s, -2.0 * s2) * *scale;
+                (p, v)
+            }
+            Self::Hold { point, .. } => (*point, Vector3::zeros()),
+            Self::Samples { t: ts, x, .. } => {
+                let n = ts.len();
+                if t <= ts[0] {
+                    return (x[0], Vector3::zeros());
+                }
+                if t >= ts[n - 1] {
+                    return (x[n - 1], Vector3::zeros());
+                }
+                let i = ts.partition_point(|&ti| ti <= t) - 1;
+                let h = ts[i + 1] - ts[i];
+                let v = (x[i + 1] - x[i]) / h;
+                (x[i] + v * (t - ts[i]), v)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_velocity_is_the_derivative() {
+        let traj = Trajectory::paper(Vector3::new(0.2, -0.15, -0.05));
+        for t in [0.0, 0.7, 2.0, 5.5] {
+            let h = 1e-6;
+            let (p1, _) = traj.desired(t + h);
+            let (p0, _) = traj.desired(t - h);
+            let (_, v) = traj.desired(t);
+            assert!(((p1 - p0) / (2.0 * h) - v).amax() < 1e-9);
+        }
+        // By hand at t = 0: (0, R, 1) units from the centre.
+        let (p, _) = traj.desired(0.0);
+        assert!((p - Vector3::new(0.2, -0.10, 0.0)).amax() < 1e-15);
+    }
+
+    #[test]
+    fn samples_interpolate_and_validate() {
+        let traj =
+            Trajectory::from_samples(vec![0.0, 1.0], vec![Vector3::zeros(), Vector3::x()], None)
+                .unwrap();
+        let (p, v) = traj.desired(0.25);
+        assert_eq!((p, v), (Vector3::x() * 0.25, Vector3::x()));
+        assert!(Trajectory::from_samples(vec![0.0, 0.0], vec![Vector3::zeros(); 2], None).is_err());
+        assert!(Trajectory::from_samples(vec![0.0], vec![Vector3::zeros()], None).is_err());
+        assert!(
+            Trajectory::from_samples(vec![0.0, f64::NAN], vec![Vector3::zeros(); 2], None).is_err()
+        );
+    }
+}
