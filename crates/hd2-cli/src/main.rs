@@ -4,6 +4,8 @@
 mod analyze;
 mod device;
 mod info;
+mod plot;
+mod track;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -24,6 +26,8 @@ enum Command {
     Info(DeviceArg),
     /// Jacobians, elimination, singular values and class at one configuration.
     Analyze(analyze::AnalyzeArgs),
+    /// Trajectory tracking (paper Section 5.1): MCAP log, SVG figures, summary.
+    Track(track::TrackArgs),
 }
 
 /// `--device FILE` (default: the built-in HD² preset).
@@ -45,6 +49,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Some(Command::Info(d)) => info::run(&device::load(d.device.as_deref())?),
         Some(Command::Analyze(a)) => analyze::run(a),
+        Some(Command::Track(t)) => track::run(t),
     }
 }
 

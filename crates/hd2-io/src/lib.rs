@@ -2,7 +2,11 @@
 //!
 //! - [`urdf`]: read a serial arm from URDF (urdf-rs) and write any arm back as URDF text.
 //! - [`device`]: the device file (TOML), the public description of an in-parallel device.
+//! - [`mcap_log`]: the tracking log as MCAP that Foxglove displays.
+//! - [`trajectory`]: trajectories from CSV files.
 #![deny(missing_docs)]
 
 pub mod device;
+pub mod mcap_log;
+pub mod trajectory;
 pub mod urdf;

@@ -1,0 +1,574 @@
+//! `hd2 track`: the paper's Section 5.1 simulation, written as MCAP, SVG plots and a summary.
+
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::{Args, ValueEnum};
+use hd2_core::device::DeviceModel;
+use hd2_core::track::{
+    Controller, Integrator, Simulation, StepRecord, TrackOptions, TrackResult, Trajectory,
+};
+use hd2_io::mcap_log::TrackLog;
+use serde_json::{Value, json};
+
+use crate::plot::{COLORS, Panel, Series, render};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum ControllerArg {
+    Admissible,
+    Paper,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum IntegratorArg {
+    Rk4,
+    Euler,
+}
+
+#[derive(Debug, Args)]
+pub struct TrackArgs {
+    /// Device file (TOML); default: the built-in HD² preset.
+    #[arg(long, value_name = "FILE")]
+    device: Option<PathBuf>,
+    /// "paper" (the paper's path, default), "hold" (the nominal point), or a CSV file
+    /// (t,x,y,z[,ax,ay,az]).
+    #[arg(long, default_value = "paper", value_name = "PATH")]
+    trajectory: String,
+    /// Duration in seconds (paper: default 2π, the path repeats; hold: default 1).
+    #[arg(long, allow_negative_numbers = true)]
+    duration: Option<f64>,
+    /// Paper path scale, metres per paper unit.
+    #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
+    scale: f64,
+    /// Control law.
+    #[arg(long, value_enum, default_value = "admissible")]
+    controller: ControllerArg,
+    /// Integrator.
+    #[arg(long, value_enum, default_value = "rk4")]
+    integrator: IntegratorArg,
+    /// Step in seconds.
+    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
+    dt: f64,
+    /// Position gain K (1/s).
+    #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+    gain: f64,
+    /// Newton projection onto the closure manifold each step (default: on for admissible).
+    #[arg(long, overrides_with = "no_project")]
+    project: bool,
+    /// No projection (default for the paper controller).
+    #[arg(long)]
+    no_project: bool,
+    /// Output folder.
+    #[arg(long, default_value = "out/track", value_name = "DIR")]
+    out: PathBuf,
+    /// Run both controllers and plot them on the same axes.
+    #[arg(long)]
+    compare: bool,
+    /// No progress bar and no table.
+    #[arg(long)]
+    quiet: bool,
+}
+
+struct Plan {
+    device: DeviceModel,
+    trajectory: Trajectory,
+    runs: Vec<(String, TrackOptions)>,
+    out: PathBuf,
+    quiet: bool,
+}
+
+fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
+    let device = crate::device::load(args.device.as_deref())?;
+    if !(args.dt.is_finite() && args.dt > 0.0) {
+        bail!("--dt must be a positive number of seconds, got {}", args.dt);
+    }
+    if !(args.gain.is_finite() && args.gain >= 0.0) {
+        bail!("--gain must be non-negative, got {}", args.gain);
+    }
+    if let Some(d) = args.duration
+        && !(d.is_finite() && d > 0.0)
+    {
+        bail!("--duration must be positive, got {d}");
+    }
+    let home_point = || -> anyhow::Result<nalgebra::Vector3<f64>> {
+        let home = device
+            .home()
+            .context("the device has no home configuration: give `nominal` in the device file")?;
+        Ok(*device
+            .handle_pose(0, &home[device.arm_range(0)])?
+            .translation())
+    };
+    let trajectory = match args.trajectory.as_str() {
+        "paper" => {
+            if !(args.scale.is_finite() && args.scale > 0.0) {
+                bail!("--scale must be positive, got {}", args.scale);
+            }
+            Trajectory::Paper {
+                scale: args.scale,
+                radius: 1.0,
+                centre: home_point()?,
+                duration: args.duration.unwrap_or(2.0 * std::f64::consts::PI),
+            }
+        }
+        "hold" => Trajectory::Hold {
+            point: home_point()?,
+            duration: args.duration.unwrap_or(1.0),
+        },
+        path => {
+            if args.duration.is_some() {
+                bail!("--duration applies to the paper and hold trajectories, not to a CSV file");
+            }
+            hd2_io::trajectory::trajectory_from_csv(Path::new(path))?
+        }
+    };
+    let project = if args.project {
+        Some(true)
+    } else if args.no_project {
+        Some(false)
+    } else {
+        None
+    };
+    let base = TrackOptions {
+        controller: match args.controller {
+            ControllerArg::Admissible => Controller::Admissible,
+            ControllerArg::Paper => Controller::Paper,
+        },
+        integrator: match args.integrator {
+            IntegratorArg::Rk4 => Integrator::Rk4,
+            IntegratorArg::Euler => Integrator::Euler,
+        },
+        dt: args.dt,
+        gain: args.gain,
+        project,
+        ..TrackOptions::default()
+    };
+    let steps = trajectory.duration() / args.dt;
+    if steps > 1e8 {
+        bail!("{steps:.0} steps: reduce --duration or increase --dt");
+    }
+    let name = |c: Controller| {
+        if c == Controller::Admissible {
+            "admissible"
+        } else {
+            "paper"
+        }
+        .to_string()
+    };
+    let mut runs = vec![(name(base.controller), base)];
+    if args.compare {
+        let other = if base.controller == Controller::Admissible {
+            Controller::Paper
+        } else {
+            Controller::Admissible
+        };
+        runs.push((
+            name(other),
+            TrackOptions {
+                controller: other,
+                project: None,
+                ..base
+            },
+        ));
+    }
+    Ok(Plan {
+        device,
+        trajectory,
+        runs,
+        out: args.out,
+        quiet: args.quiet,
+    })
+}
+
+struct Run {
+    name: String,
+    result: TrackResult,
+    handle_length: f64,
+    wall: f64,
+    interrupted: bool,
+}
+
+fn simulate(
+    plan: &Plan,
+    name: &str,
+    options: TrackOptions,
+    mcap_path: &Path,
+    stop: &AtomicBool,
+) -> anyhow::Result<Run> {
+    let dev = &plan.device;
+    let mut sim = Simulation::new(dev, plan.trajectory.clone(), options)?;
+    let mut meta = BTreeMap::new();
+    meta.insert("controller".into(), name.to_string());
+    meta.insert(
+        "integrator".into(),
+        format!("{:?}", options.integrator).to_lowercase(),
+    );
+    meta.insert("dt".into(), options.dt.to_string());
+    meta.insert("gain".into(), options.gain.to_string());
+    meta.insert("project".into(), options.projects().to_string());
+    let mut log = TrackLog::create(mcap_path, dev, meta, 250)?;
+    let bar = if plan.quiet || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(sim.steps() as u64);
+        b.set_message(name.to_string());
+        b
+    };
+    let n = sim.steps() + 1;
+    let nq = dev.joint_count();
+    let (mut records, mut q) = (Vec::with_capacity(n), Vec::with_capacity(n * nq));
+    let start = Instant::now();
+    let first = sim.record();
+    log.write_step(dev, &first, sim.q())?;
+    records.push(first);
+    q.extend_from_slice(sim.q());
+    let mut warned = 0;
+    let mut interrupted = false;
+    let mut failure = None;
+    loop {
+        if stop.load(Ordering::Relaxed) {
+            interrupted = true;
+            log.write_log(
+                sim.time(),
+                3,
+                &format!("interrupted by the user at t = {:.4} s", sim.time()),
+            )?;
+            break;
+        }
+        match sim.step() {
+            Ok(Some(rec)) => {
+                log.write_step(dev, &rec, sim.q())?;
+                records.push(rec);
+                q.extend_from_slice(sim.q());
+            }
+            Ok(None) => break,
+            Err(e) => {
+                log.write_log(sim.time(), 4, &e.to_string())?;
+                failure = Some(e);
+                break;
+            }
+        }
+        for w in &sim.warnings()[warned..] {
+            log.write_log(w.t, 3, &w.message)?;
+            bar.println(format!("hd2: warning at t = {:.4} s: {}", w.t, w.message));
+        }
+        warned = sim.warnings().len();
+        if records.len() % 64 == 0 {
+            bar.set_position(records.len() as u64);
+        }
+    }
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    log.finish()?;
+    if let Some(e) = failure {
+        return Err(anyhow::Error::new(e).context(format!(
+            "{name} run stopped (log up to there in {})",
+            mcap_path.display()
+        )));
+    }
+    let handle_length = records_handle_length(dev, &q, nq);
+    let result = TrackResult {
+        records,
+        q,
+        nq,
+        warnings: sim.warnings().to_vec(),
+        options,
+    };
+    Ok(Run {
+        name: name.to_string(),
+        result,
+        handle_length,
+        wall,
+        interrupted,
+    })
+}
+
+/// The starting distance between the first two arms' attachments (the handle length).
+fn records_handle_length(dev: &DeviceModel, q: &[f64], nq: usize) -> f64 {
+    let q0 = &q[..nq];
+    let att = |k: usize| -> nalgebra::Vector3<f64> {
+        let a = &dev.arms()[k];
+        let frames = a
+            .arm
+            .frames(&q0[dev.arm_range(k)])
+            .expect("recorded q is valid");
+        a.base
+            .transform_point(frames[frames.len() - 1].translation())
+    };
+    (att(1) - att(0)).norm()
+}
+
+fn summary_json(run: &Run) -> Value {
+    let s = run.result.summary(run.handle_length);
+    json!({
+        "controller": run.name,
+        "steps": s.steps,
+        "interrupted": run.interrupted,
+        "max_tracking_error": s.max_tracking_error,
+        "final_tracking_error": s.final_tracking_error,
+        "max_tracking_error_second_half": s.max_tracking_error_second_half,
+        "max_closure_error_midpoint": s.max_closure_error_midpoint,
+        "max_closure_error_axis_angle": s.max_closure_error_axis_angle,
+        "max_closure_error_attachment": s.max_closure_error_attachment,
+        "min_condition": s.min_condition,
+        "max_condition": if s.max_condition.is_finite() { json!(s.max_condition) } else { Value::Null },
+        "handle_length": s.handle_length,
+        "loop_opened": s.loop_opened,
+        "verdict": s.verdict,
+        "warnings": run.result.warnings.iter().map(|w| json!({"t": w.t, "message": w.message})).collect::<Vec<_>>(),
+        "wall_time_s": run.wall,
+        "steps_per_second": if run.wall > 0.0 { s.steps as f64 / run.wall } else { 0.0 },
+    })
+}
+
+fn column(r: &[StepRecord], f: impl Fn(&StepRecord) -> f64) -> Vec<f64> {
+    r.iter().map(f).collect()
+}
+
+fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    let mut save = |name: &str, svg: String| -> anyhow::Result<()> {
+        let p = out.join(name);
+        std::fs::write(&p, svg).with_context(|| format!("writing {}", p.display()))?;
+        written.push(p);
+        Ok(())
+    };
+    // Fig. 5: desired vs actual, three projections.
+    let proj = [("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2)];
+    let panels: Vec<Panel> = proj
+        .iter()
+        .map(|&(a, b, i, j)| {
+            let mut series = Vec::new();
+            let r0 = &runs[0].result.records;
+            series.push(Series {
+                name: "desired".into(),
+                x: column(r0, |s| s.x_desired[i]),
+                y: column(r0, |s| s.x_desired[j]),
+                color: "#000000",
+                dashed: true,
+            });
+            for (k, run) in runs.iter().enumerate() {
+                let r = &run.result.records;
+                series.push(Series {
+                    name: format!("actual ({})", run.name),
+                    x: column(r, |s| s.x[i]),
+                    y: column(r, |s| s.x[j]),
+                    color: COLORS[k + 1],
+                    dashed: false,
+                });
+            }
+            Panel {
+                title: format!("{a}–{b}"),
+                x_label: format!("{a} (m)"),
+                y_label: format!("{b} (m)"),
+                log_y: false,
+                series,
+            }
+        })
+        .collect();
+    save(
+        "fig5_trajectory.svg",
+        render("Fig. 5: desired and actual handle path", &panels),
+    )?;
+    // Fig. 6: every joint angle (first run).
+    let r0 = &runs[0].result;
+    let t = column(&r0.records, |s| s.t);
+    let names: Vec<String> = dev
+        .arms()
+        .iter()
+        .enumerate()
+        .flat_map(|(k, a)| (0..a.arm.dof()).map(move |j| (k, j)))
+        .map(|(k, j)| dev.joint_label(k, j))
+        .collect();
+    let mut panels = Vec::new();
+    for (k, a) in dev.arms().iter().enumerate() {
+        let range = dev.arm_range(k);
+        let series = range
+            .clone()
+            .enumerate()
+            .map(|(c, i)| Series {
+                name: names[i].clone(),
+                x: t.clone(),
+                y: (0..r0.records.len()).map(|n| r0.q_at(n)[i]).collect(),
+                color: COLORS[c % COLORS.len()],
+                dashed: !a.arm.joints()[c].active,
+            })
+            .collect();
+        panels.push(Panel {
+            title: format!("arm {} ({})", a.arm.name(), runs[0].name),
+            x_label: "t (s)".into(),
+            y_label: "joint angle (rad)".into(),
+            log_y: false,
+            series,
+        });
+    }
+    save(
+        "fig6_joints.svg",
+        render("Fig. 6: joint angles (dashed: passive)", &panels),
+    )?;
+    // Fig. 8: closure errors, log axis.
+    let mut series = Vec::new();
+    for (k, run) in runs.iter().enumerate() {
+        let r = &run.result.records;
+        let tt = column(r, |s| s.t);
+        let floor = |v: f64| v.max(1e-17);
+        series.push(Series {
+            name: format!("mid-point (m), {}", run.name),
+            x: tt.clone(),
+            y: column(r, |s| floor(s.closure_error_midpoint)),
+            color: COLORS[3 * k],
+            dashed: k > 0,
+        });
+        series.push(Series {
+            name: format!("axis angle (rad), {}", run.name),
+            x: tt.clone(),
+            y: column(r, |s| floor(s.closure_error_axis_angle)),
+            color: COLORS[3 * k + 1],
+            dashed: k > 0,
+        });
+        series.push(Series {
+            name: format!("attachment (m), {}", run.name),
+            x: tt,
+            y: column(r, |s| floor(s.closure_error_attachment)),
+            color: COLORS[3 * k + 2],
+            dashed: k > 0,
+        });
+    }
+    let p = Panel {
+        title: "loop-closure errors from both arms' FK".into(),
+        x_label: "t (s)".into(),
+        y_label: "error".into(),
+        log_y: true,
+        series,
+    };
+    save(
+        "fig8_closure.svg",
+        render("Fig. 8: loop-closure error", &[p]),
+    )?;
+    // Tracking error over time.
+    let series = runs
+        .iter()
+        .enumerate()
+        .map(|(k, run)| {
+            let r = &run.result.records;
+            Series {
+                name: run.name.clone(),
+                x: column(r, |s| s.t),
+                y: column(r, |s| s.tracking_error.max(1e-17)),
+                color: COLORS[k],
+                dashed: k > 0,
+            }
+        })
+        .collect();
+    let p = Panel {
+        title: "|x_d − x| of arm A's handle point".into(),
+        x_label: "t (s)".into(),
+        y_label: "tracking error (m)".into(),
+        log_y: true,
+        series,
+    };
+    save("tracking_error.svg", render("Tracking error", &[p]))?;
+    Ok(written)
+}
+
+pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
+    let plan = plan(args)?;
+    std::fs::create_dir_all(&plan.out)
+        .with_context(|| format!("creating {}", plan.out.display()))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // A second handler cannot be installed in the same process; ignore that case.
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
+    }
+    let mut runs = Vec::new();
+    for (i, (name, options)) in plan.runs.iter().enumerate() {
+        let file = if i == 0 {
+            "track.mcap".to_string()
+        } else {
+            format!("track_{name}.mcap")
+        };
+        let run = simulate(&plan, name, *options, &plan.out.join(&file), &stop)?;
+        let interrupted = run.interrupted;
+        runs.push(run);
+        if interrupted {
+            break;
+        }
+    }
+    let summary = Value::Object(
+        runs.iter()
+            .map(|r| (r.name.clone(), summary_json(r)))
+            .collect(),
+    );
+    let summary_path = plan.out.join("summary.json");
+    std::fs::write(
+        &summary_path,
+        serde_json::to_string_pretty(&summary)? + "\n",
+    )
+    .with_context(|| format!("writing {}", summary_path.display()))?;
+    let plots = write_plots(&plan.device, &runs, &plan.out)?;
+    if !plan.quiet {
+        println!(
+            "{:<34} {}",
+            "",
+            runs.iter()
+                .map(|r| format!("{:>14}", r.name))
+                .collect::<String>()
+        );
+        let row = |label: &str, f: &dyn Fn(&Run) -> String| {
+            println!(
+                "{label:<34} {}",
+                runs.iter()
+                    .map(|r| format!("{:>14}", f(r)))
+                    .collect::<String>()
+            );
+        };
+        let s: Vec<_> = runs
+            .iter()
+            .map(|r| r.result.summary(r.handle_length))
+            .collect();
+        let idx = |r: &Run| runs.iter().position(|x| std::ptr::eq(x, r)).unwrap();
+        row("steps", &|r| s[idx(r)].steps.to_string());
+        row("max tracking error (m)", &|r| {
+            format!("{:.3e}", s[idx(r)].max_tracking_error)
+        });
+        row("final tracking error (m)", &|r| {
+            format!("{:.3e}", s[idx(r)].final_tracking_error)
+        });
+        row("max closure error, mid-point (m)", &|r| {
+            format!("{:.3e}", s[idx(r)].max_closure_error_midpoint)
+        });
+        row("max closure error, axis (rad)", &|r| {
+            format!("{:.3e}", s[idx(r)].max_closure_error_axis_angle)
+        });
+        row("max closure error, attachment (m)", &|r| {
+            format!("{:.3e}", s[idx(r)].max_closure_error_attachment)
+        });
+        row("condition (min)", &|r| {
+            format!("{:.3}", s[idx(r)].min_condition)
+        });
+        row("wall time (s)", &|r| format!("{:.3}", r.wall));
+        row("steps per second", &|r| {
+            format!("{:.0}", s[idx(r)].steps as f64 / r.wall.max(1e-12))
+        });
+        for (r, sm) in runs.iter().zip(&s) {
+            println!("{}: {}", r.name, sm.verdict);
+        }
+        println!(
+            "wrote {} and {} plots to {}",
+            summary_path.display(),
+            plots.len(),
+            plan.out.display()
+        );
+    }
+    if runs.iter().any(|r| r.interrupted) {
+        eprintln!("hd2: interrupted; the files hold the run up to the interruption");
+        return Ok(ExitCode::from(130));
+    }
+    Ok(ExitCode::SUCCESS)
+}
