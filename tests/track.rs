@@ -125,12 +125,12 @@ fn hold_and_samples_trajectories() {
     let s = r.summary(h);
     assert_eq!(s.steps, 500);
     assert!(
-        (s.max_tracking_error - 0.25).abs() < 1e-9,
-        "unit offset 0.25 m for non-paper paths: {}",
+        s.max_tracking_error < 1e-12,
+        "no default start offset for non-paper paths: {}",
         s.max_tracking_error
     );
     let opts = TrackOptions {
-        start_offset: 0.01,
+        start_offset: Some(0.01),
         ..Default::default()
     };
     let (r, h) = track(
@@ -157,7 +157,7 @@ fn hold_and_samples_trajectories() {
         &dev,
         seg,
         TrackOptions {
-            start_offset: 0.0,
+            start_offset: Some(0.0),
             ..Default::default()
         },
     )
@@ -217,7 +217,7 @@ fn bad_settings_and_unreachable_paths_are_errors() {
         &dev,
         out,
         TrackOptions {
-            start_offset: 0.0,
+            start_offset: Some(0.0),
             ..Default::default()
         },
     ) {

@@ -7,5 +7,6 @@ All arrays are float64 numpy arrays; rigid transforms are 4×4 homogeneous matri
 from . import lie
 from ._hd2 import Arm, __version__
 from .device import Analysis, Device, State
+from .track import TrackResult, track
 
-__all__ = ["__version__", "lie", "Arm", "Device", "Analysis", "State"]
+__all__ = ["__version__", "lie", "Arm", "Device", "Analysis", "State", "track", "TrackResult"]

@@ -8,7 +8,9 @@ from . import lie as lie
 __version__: str
 from .device import Analysis as Analysis, Device as Device, State as State
 
-__all__ = ["__version__", "lie", "Arm", "Device", "Analysis", "State"]
+from .track import TrackResult as TrackResult, track as track
+
+__all__ = ["__version__", "lie", "Arm", "Device", "Analysis", "State", "track", "TrackResult"]
 
 _F64 = npt.NDArray[np.float64]
 

@@ -3,7 +3,8 @@
 //!
 //! This crate holds the math only: no I/O, no Python, no command line. Layers, as in
 //! Pinocchio: [`lie`] holds the value types (SO(3), SE(3), twists, wrenches); later modules
-//! hold immutable models, their preallocated data and the algorithms over both ([`arm`]).
+//! hold immutable models, their preallocated data and the algorithms over both ([`arm`],
+//! [`device`]); [`track`] runs the paper's tracking simulation.
 //!
 //! # Conventions
 //! Twists are `[ω; v]`, wrenches `[m; f]`; see [`lie`'s conventions](lie#conventions).
@@ -43,6 +44,10 @@
 //! | `J_T N` | device Jacobian | [`device::DeviceData::device_jacobian`] | — |
 //! | `J_ω`, `J_v` | rows 1–3, 4–6 of the device Jacobian | [`device::DeviceData::device_jacobian`] | 22 |
 //! | `τ = Jᵀ F` | statics | [`device::torques`], [`device::wrench`] | — |
+//! | `x = R sin t, y = R cos t, z = cos 2t` | the paper's path | [`track::Trajectory::Paper`] | §5.1 |
+//! | `θ̇_a = J_v⁺ ẋ` | Eq. 23 taken literally | [`track::Controller::Paper`] | 23 |
+//! | — | the admissible law `N (J_v N)⁺ (ẋ_d + K e)` | [`track::Controller::Admissible`] | — |
+//! | constraint error | loop-closure errors from both arms | [`track::StepRecord`] | Fig. 8 |
 #![deny(missing_docs)]
 
 pub mod arm;

@@ -35,6 +35,11 @@ pub struct NativeDevice {
 }
 
 impl NativeDevice {
+    /// The core model.
+    pub(crate) fn model(&self) -> &DeviceModel {
+        &self.model
+    }
+
     /// Reads a list of per-arm joint vectors into the concatenated vector.
     fn read_q(&self, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
         let arms = self.model.arms();

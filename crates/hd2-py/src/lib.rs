@@ -7,6 +7,7 @@ mod arm;
 mod convert;
 mod device;
 mod lie;
+mod track;
 
 use pyo3::prelude::*;
 
@@ -19,5 +20,7 @@ fn _hd2(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_submodule(&l)?;
     m.add_class::<arm::Arm>()?;
     m.add_class::<device::NativeDevice>()?;
+    m.add_class::<track::TrackRun>()?;
+    m.add_function(wrap_pyfunction!(track::track_native, m)?)?;
     Ok(())
 }

@@ -39,9 +39,9 @@ pub struct TrackOptions {
     /// Newton projection back onto the closure manifold after each step; `None`: on for
     /// `Admissible`, off for `Paper` (projection on top of Eq. 23 fights the controller).
     pub project: Option<bool>,
-    /// Start offset along world z in trajectory units (paper units for the paper path):
-    /// default 0.25.
-    pub start_offset: f64,
+    /// Start offset along world z, in paper units for the paper path and metres otherwise;
+    /// `None`: 0.25 paper units for the paper path (as in the paper), 0 otherwise.
+    pub start_offset: Option<f64>,
     /// Damped least squares starts when `σ_min(J_v N) / L` falls below this (default 1e-3).
     pub damping_threshold: f64,
 }
@@ -54,7 +54,7 @@ impl Default for TrackOptions {
             dt: 1e-3,
             gain: 10.0,
             project: None,
-            start_offset: 0.25,
+            start_offset: None,
             damping_threshold: 1e-3,
         }
     }
@@ -161,7 +161,7 @@ impl<'m> Simulation<'m> {
                 options.gain
             ));
         }
-        if !(options.start_offset.is_finite()
+        if !(options.start_offset.is_none_or(f64::is_finite)
             && options.damping_threshold.is_finite()
             && options.damping_threshold >= 0.0)
         {
@@ -182,7 +182,12 @@ impl<'m> Simulation<'m> {
         }
         let t0 = trajectory.start();
         let (xd, _) = trajectory.desired(t0);
-        let start = xd + Vector3::z() * (options.start_offset * trajectory.unit());
+        let offset = match (options.start_offset, &trajectory) {
+            (Some(o), _) => o * trajectory.unit(),
+            (None, Trajectory::Paper { .. }) => 0.25 * trajectory.unit(),
+            (None, _) => 0.0,
+        };
+        let start = xd + Vector3::z() * offset;
         let home = model.home();
         let (axis, spin) = match (trajectory.start_axis(), home) {
             (Some(a), _) => (a, 0.0),

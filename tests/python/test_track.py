@@ -1,0 +1,87 @@
+"""hd2.track from Python: arrays, the expected results, the same numbers as the CLI for the same
+settings, write_mcap, and errors."""
+
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+import hd2
+
+HD2 = os.environ.get("HD2_BIN") or os.path.join(
+    os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "target", "release", "hd2"
+)
+
+
+@pytest.fixture(scope="module")
+def default_run():
+    return hd2.track()
+
+
+def test_arrays_and_expected_results(default_run):
+    r = default_run
+    n = 6284
+    assert r.t.shape == (n,) and r.q.shape == (n, 12) and r.x.shape == (n, 3) and r.x_desired.shape == (n, 3)
+    assert r.tracking_error.shape == (n,) and r.closure_error.shape == (n, 3) and r.condition.shape == (n,)
+    assert r.closure_error.max() <= 1e-12
+    assert abs(r.tracking_error[0] - 0.0125) < 1e-9 and r.tracking_error[n // 2:].max() < 1e-6
+    assert r.summary["steps"] == 6283 and not r.summary["loop_opened"]
+    assert len(r.joint_names) == 12 and r.joint_names[0] == "A.q1"
+    np.testing.assert_allclose(r.t[1] - r.t[0], 1e-3)
+
+
+def test_paper_controller_opens_the_loop():
+    r = hd2.track(controller="paper")
+    assert r.summary["loop_opened"] and r.closure_error[:, 0].max() > 0.01
+    assert r.tracking_error[3000:].max() < 1e-6
+
+
+def test_same_numbers_as_the_cli(default_run, tmp_path):
+    out = subprocess.run([HD2, "track", "--quiet", "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    cli = json.loads((tmp_path / "summary.json").read_text())["admissible"]
+    for key, value in default_run.summary.items():
+        assert cli[key] == value, key
+
+
+def test_write_mcap(tmp_path):
+    r = hd2.track(trajectory="hold", duration=0.2)
+    path = tmp_path / "run.mcap"
+    r.write_mcap(path)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        counts = {}
+        for schema, channel, message in reader.iter_messages():
+            json.loads(message.data)
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    assert counts["/metrics"] == 201 and counts["/tf"] == 201
+
+
+def test_array_trajectory_and_euler():
+    home = hd2.Device.hd2()
+    p = home.handle_pose(0, home.home[0])[:3, 3]
+    traj = np.array([[0.0, *p], [0.5, *(p + [0.01, 0, 0])]])
+    r = hd2.track(trajectory=traj, integrator="euler", project=False)
+    assert r.summary["steps"] == 500 and r.closure_error.max() < 1e-3
+
+
+@pytest.mark.parametrize(
+    "kwargs, needle",
+    [
+        ({"controller": "pid"}, "controller"),
+        ({"integrator": "rk2"}, "integrator"),
+        ({"dt": 0.0}, "dt must be positive"),
+        ({"gain": -1.0}, "gain"),
+        ({"trajectory": np.zeros((3, 5))}, "expected shape (m, 4) or (m, 7)"),
+        ({"trajectory": "/nonexistent.csv"}, "cannot read"),
+        ({"trajectory": "hold", "duration": -1.0}, "duration"),
+        ({"trajectory": np.array([[0.0, 2.0, 0, 0], [1.0, 2.0, 0, 0]])}, "cannot be assembled"),
+    ],
+)
+def test_errors(kwargs, needle):
+    with pytest.raises(ValueError) as info:
+        hd2.track(**kwargs)
+    assert needle in str(info.value)
