@@ -34,7 +34,9 @@ impl TrackRun {
         let r = &self.result.records;
         let n = r.len();
         let d = PyDict::new(py);
-        let col = |f: &dyn Fn(usize) -> f64| -> Bound<'py, PyArray1<f64>> { PyArray1::from_vec(py, (0..n).map(f).collect()) };
+        let col = |f: &dyn Fn(usize) -> f64| -> Bound<'py, PyArray1<f64>> {
+            PyArray1::from_vec(py, (0..n).map(f).collect())
+        };
         d.set_item("t", col(&|i| r[i].t))?;
         d.set_item("tracking_error", col(&|i| r[i].tracking_error))?;
         d.set_item("condition", col(&|i| r[i].condition))?;
@@ -48,20 +50,40 @@ impl TrackRun {
         d.set_item("axis", v3(&|i| r[i].axis))?;
         d.set_item(
             "closure_error",
-            v3(&|i| Vector3::new(r[i].closure_error_midpoint, r[i].closure_error_axis_angle, r[i].closure_error_attachment)),
+            v3(&|i| {
+                Vector3::new(
+                    r[i].closure_error_midpoint,
+                    r[i].closure_error_axis_angle,
+                    r[i].closure_error_attachment,
+                )
+            }),
         )?;
         let nq = self.result.nq;
-        d.set_item("q", Array2::from_shape_vec((n, nq), self.result.q.clone()).expect("n × nq").into_pyarray(py))?;
+        d.set_item(
+            "q",
+            Array2::from_shape_vec((n, nq), self.result.q.clone())
+                .expect("n × nq")
+                .into_pyarray(py),
+        )?;
         let s = self.result.summary(self.handle_length);
         let sm = PyDict::new(py);
         sm.set_item("steps", s.steps)?;
         for (k, v) in [
             ("max_tracking_error", s.max_tracking_error),
             ("final_tracking_error", s.final_tracking_error),
-            ("max_tracking_error_second_half", s.max_tracking_error_second_half),
+            (
+                "max_tracking_error_second_half",
+                s.max_tracking_error_second_half,
+            ),
             ("max_closure_error_midpoint", s.max_closure_error_midpoint),
-            ("max_closure_error_axis_angle", s.max_closure_error_axis_angle),
-            ("max_closure_error_attachment", s.max_closure_error_attachment),
+            (
+                "max_closure_error_axis_angle",
+                s.max_closure_error_axis_angle,
+            ),
+            (
+                "max_closure_error_attachment",
+                s.max_closure_error_attachment,
+            ),
             ("min_condition", s.min_condition),
             ("max_condition", s.max_condition),
             ("handle_length", s.handle_length),
@@ -71,9 +93,20 @@ impl TrackRun {
         sm.set_item("loop_opened", s.loop_opened)?;
         sm.set_item("verdict", s.verdict)?;
         d.set_item("summary", sm)?;
-        let warnings: Vec<(f64, String)> = self.result.warnings.iter().map(|w| (w.t, w.message.clone())).collect();
+        let warnings: Vec<(f64, String)> = self
+            .result
+            .warnings
+            .iter()
+            .map(|w| (w.t, w.message.clone()))
+            .collect();
         d.set_item("warnings", warnings)?;
-        d.set_item("joint_names", (0..self.model.arms().len()).flat_map(|k| (0..self.model.arms()[k].arm.dof()).map(move |j| (k, j))).map(|(k, j)| self.model.joint_label(k, j)).collect::<Vec<_>>())?;
+        d.set_item(
+            "joint_names",
+            (0..self.model.arms().len())
+                .flat_map(|k| (0..self.model.arms()[k].arm.dof()).map(move |j| (k, j)))
+                .map(|(k, j)| self.model.joint_label(k, j))
+                .collect::<Vec<_>>(),
+        )?;
         Ok(d)
     }
 
@@ -82,8 +115,19 @@ impl TrackRun {
         py.detach(|| -> Result<(), hd2_io::mcap_log::LogError> {
             let o = &self.result.options;
             let mut meta = BTreeMap::new();
-            meta.insert("controller".into(), if o.controller == Controller::Admissible { "admissible" } else { "paper" }.to_string());
-            meta.insert("integrator".into(), format!("{:?}", o.integrator).to_lowercase());
+            meta.insert(
+                "controller".into(),
+                if o.controller == Controller::Admissible {
+                    "admissible"
+                } else {
+                    "paper"
+                }
+                .to_string(),
+            );
+            meta.insert(
+                "integrator".into(),
+                format!("{:?}", o.integrator).to_lowercase(),
+            );
             meta.insert("dt".into(), o.dt.to_string());
             meta.insert("gain".into(), o.gain.to_string());
             meta.insert("project".into(), o.projects().to_string());
@@ -121,12 +165,20 @@ pub fn track_native(
     let controller = match controller {
         "admissible" => Controller::Admissible,
         "paper" => Controller::Paper,
-        o => return Err(value_error(format!("controller: expected 'admissible' or 'paper', got '{o}'"))),
+        o => {
+            return Err(value_error(format!(
+                "controller: expected 'admissible' or 'paper', got '{o}'"
+            )));
+        }
     };
     let integrator = match integrator {
         "rk4" => Integrator::Rk4,
         "euler" => Integrator::Euler,
-        o => return Err(value_error(format!("integrator: expected 'rk4' or 'euler', got '{o}'"))),
+        o => {
+            return Err(value_error(format!(
+                "integrator: expected 'rk4' or 'euler', got '{o}'"
+            )));
+        }
     };
     if let Some(d) = duration
         && !(d.is_finite() && d > 0.0)
@@ -134,41 +186,84 @@ pub fn track_native(
         return Err(value_error(format!("duration: must be positive, got {d}")));
     }
     let home_point = || -> PyResult<Vector3<f64>> {
-        let home = model.home().ok_or_else(|| value_error("device: it has no home configuration (give `nominal` in the device file)".into()))?;
-        Ok(*model.handle_pose(0, &home[model.arm_range(0)]).map_err(|e| value_error(e.to_string()))?.translation())
+        let home = model.home().ok_or_else(|| {
+            value_error(
+                "device: it has no home configuration (give `nominal` in the device file)".into(),
+            )
+        })?;
+        Ok(*model
+            .handle_pose(0, &home[model.arm_range(0)])
+            .map_err(|e| value_error(e.to_string()))?
+            .translation())
     };
     let traj = match trajectory {
         None => {
             if !(scale.is_finite() && scale > 0.0) {
                 return Err(value_error(format!("scale: must be positive, got {scale}")));
             }
-            Trajectory::Paper { scale, radius: 1.0, centre: home_point()?, duration: duration.unwrap_or(2.0 * std::f64::consts::PI) }
+            Trajectory::Paper {
+                scale,
+                radius: 1.0,
+                centre: home_point()?,
+                duration: duration.unwrap_or(2.0 * std::f64::consts::PI),
+            }
         }
         Some(t) => {
             if let Ok(s) = t.extract::<String>() {
                 if s == "paper" {
-                    Trajectory::Paper { scale, radius: 1.0, centre: home_point()?, duration: duration.unwrap_or(2.0 * std::f64::consts::PI) }
+                    Trajectory::Paper {
+                        scale,
+                        radius: 1.0,
+                        centre: home_point()?,
+                        duration: duration.unwrap_or(2.0 * std::f64::consts::PI),
+                    }
                 } else if s == "hold" {
-                    Trajectory::Hold { point: home_point()?, duration: duration.unwrap_or(1.0) }
+                    Trajectory::Hold {
+                        point: home_point()?,
+                        duration: duration.unwrap_or(1.0),
+                    }
                 } else {
-                    hd2_io::trajectory::trajectory_from_csv(std::path::Path::new(&s)).map_err(|e| value_error(format!("trajectory: {e}")))?
+                    hd2_io::trajectory::trajectory_from_csv(std::path::Path::new(&s))
+                        .map_err(|e| value_error(format!("trajectory: {e}")))?
                 }
             } else {
                 let rows = t.len().map_err(|_| value_error("trajectory: expected None, 'paper', 'hold', a CSV path or an (m, 4|7) array".into()))?;
                 let cols = t.get_item(0).and_then(|r| r.len()).unwrap_or(0);
                 if cols != 4 && cols != 7 {
-                    return Err(value_error(format!("trajectory: expected shape (m, 4) or (m, 7), got ({rows}, {cols})")));
+                    return Err(value_error(format!(
+                        "trajectory: expected shape (m, 4) or (m, 7), got ({rows}, {cols})"
+                    )));
                 }
                 let v = read(t, "trajectory", &[rows, cols])?;
                 let row = |i: usize| &v[i * cols..(i + 1) * cols];
                 let ts = (0..rows).map(|i| row(i)[0]).collect();
-                let xs = (0..rows).map(|i| Vector3::new(row(i)[1], row(i)[2], row(i)[3])).collect();
-                let axes = (cols == 7).then(|| (0..rows).map(|i| Vector3::new(row(i)[4], row(i)[5], row(i)[6])).collect());
-                Trajectory::from_samples(ts, xs, axes).map_err(|e| value_error(format!("trajectory: {e}")))?
+                let xs = (0..rows)
+                    .map(|i| Vector3::new(row(i)[1], row(i)[2], row(i)[3]))
+                    .collect();
+                let axes = (cols == 7).then(|| {
+                    (0..rows)
+                        .map(|i| Vector3::new(row(i)[4], row(i)[5], row(i)[6]))
+                        .collect()
+                });
+                Trajectory::from_samples(ts, xs, axes)
+                    .map_err(|e| value_error(format!("trajectory: {e}")))?
             }
         }
     };
-    let options = TrackOptions { controller, integrator, dt, gain, project, ..TrackOptions::default() };
-    let (result, handle_length) = py.detach(|| track(&model, traj, options)).map_err(|e| value_error(e.to_string()))?;
-    Ok(TrackRun { model, result, handle_length })
+    let options = TrackOptions {
+        controller,
+        integrator,
+        dt,
+        gain,
+        project,
+        ..TrackOptions::default()
+    };
+    let (result, handle_length) = py
+        .detach(|| track(&model, traj, options))
+        .map_err(|e| value_error(e.to_string()))?;
+    Ok(TrackRun {
+        model,
+        result,
+        handle_length,
+    })
 }
