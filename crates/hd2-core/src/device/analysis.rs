@@ -4,7 +4,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::model::{DependentTwist, DeviceModel};
-use super::update::{DeviceData, compute_system_jacobian, update};
+use super::update::{DeviceData, compute_system_jacobian, loop_sign, update};
 use crate::error::Result;
 use crate::lie::Se3;
 
@@ -200,14 +200,7 @@ impl DeviceModel {
         let jp_full = DMatrix::from_fn(m, full_p.len(), |r, c| {
             let (k, j) = full_p[c];
             let b = r / 6;
-            let sign = if k == 0 {
-                -1.0
-            } else if k == b + 1 {
-                1.0
-            } else {
-                0.0
-            };
-            sign * data.jw[k][(r % 6, j)]
+            loop_sign(k, b) * data.jw[k][(r % 6, j)]
         });
         let mut loop_j = DMatrix::zeros(m, ja.ncols() + full_p.len());
         loop_j.columns_mut(0, ja.ncols()).copy_from(&ja);
@@ -358,9 +351,7 @@ impl DeviceModel {
                 }
             }
         }
-        let closure_residual = (1..nk)
-            .map(|k| closure_error(&data.handles[0], &data.handles[k]).amax())
-            .fold(0.0, f64::max);
+        let closure_residual = data.closure_residual();
         let per_arm = self.split_q(q)?;
         let tip_poses = (0..nk)
             .map(|k| self.arms[k].base * *data.arms[k].tip())

@@ -7,7 +7,7 @@ use nalgebra::{DMatrix, Vector3};
 
 use super::analysis::closure_error;
 use super::model::DeviceModel;
-use super::update::{DeviceData, RANK_TOL, update, update_kinematics};
+use super::update::{DeviceData, RANK_TOL, loop_sign, update, update_kinematics};
 use crate::arm::{ArmData, ArmModel, JacobianFrame, JointKind, jacobian};
 use crate::error::{Error, Result};
 use crate::lie::{Se3, So3};
@@ -194,9 +194,7 @@ impl DeviceModel {
                 (g, wrap(q[self.q_offsets[k] + j] - active[g]))
             })
             .collect();
-        let closure = (1..self.arms.len())
-            .map(|k| closure_error(&data.handles[0], &data.handles[k]).amax())
-            .fold(0.0, f64::max);
+        let closure = data.closure_residual();
         Ok(DeviceState {
             handle_pose: data.handles[0],
             closure_residual: closure,
@@ -274,13 +272,7 @@ impl DeviceModel {
                 let lever = data.handles[k].translation() - data.handles[0].translation();
                 let v = Vector3::new(col[3], col[4], col[5]) + w.cross(&lever);
                 for b in 0..m / 6 {
-                    let sign = if k == 0 {
-                        -1.0
-                    } else if k == b + 1 {
-                        1.0
-                    } else {
-                        0.0
-                    };
+                    let sign = loop_sign(k, b);
                     for r in 0..3 {
                         data.newton_a[(6 * b + r, c)] = sign * w[r];
                         data.newton_a[(6 * b + 3 + r, c)] = sign * v[r];
@@ -414,9 +406,7 @@ impl DeviceModel {
         }
         let mut data = DeviceData::new(self);
         update(self, &mut data, &q)?;
-        let closure = (1..self.arms.len())
-            .map(|k| closure_error(&data.handles[0], &data.handles[k]).amax())
-            .fold(0.0, f64::max);
+        let closure = data.closure_residual();
         Ok(DeviceState {
             handle_pose: data.handles[0],
             closure_residual: closure,

@@ -120,6 +120,15 @@ impl DeviceData {
         &self.handles[k]
     }
 
+    /// Max over arms `k ≥ 1` of `‖[log(R_k R_0ᵀ); p_k − p_0]‖_∞` (rad, m): how far the loop is
+    /// from closed at the last update.
+    #[must_use]
+    pub fn closure_residual(&self) -> f64 {
+        (1..self.handles.len())
+            .map(|k| super::analysis::closure_error(&self.handles[0], &self.handles[k]).amax())
+            .fold(0.0, f64::max)
+    }
+
     /// Arm `k`'s serial data (joint frames in its base, tip pose in its base).
     #[must_use]
     pub fn arm_data(&self, k: usize) -> &ArmData {
@@ -220,6 +229,19 @@ impl DeviceData {
     }
 }
 
+/// Sign of arm `k`'s passive-side columns in loop block `b` (loop 0–(b+1)) of
+/// `J_p θ̇_p = J_a θ̇_a`: `−1` for arm 0, `+1` for arm `b + 1`, `0` otherwise (actives: the opposite).
+#[inline]
+pub(crate) fn loop_sign(k: usize, b: usize) -> f64 {
+    if k == 0 {
+        -1.0
+    } else if k == b + 1 {
+        1.0
+    } else {
+        0.0
+    }
+}
+
 /// FK of every arm, each arm's handle frame, and each arm's twist Jacobian in `{W}`.
 pub(crate) fn update_kinematics(
     model: &DeviceModel,
@@ -276,13 +298,10 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
     data.jp.fill(0.0);
     for (g, &(k, j)) in model.active.iter().enumerate() {
         for b in 0..nk - 1 {
-            let sign = if k == 0 {
-                1.0
-            } else if k == b + 1 {
-                -1.0
-            } else {
+            let sign = -loop_sign(k, b);
+            if sign == 0.0 {
                 continue;
-            };
+            }
             data.ja
                 .fixed_view_mut::<6, 1>(6 * b, g)
                 .copy_from(&(data.jw[k].column(j) * sign));
@@ -290,13 +309,10 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
     }
     for (g, &(k, j)) in model.passive.iter().enumerate() {
         for b in 0..nk - 1 {
-            let sign = if k == 0 {
-                -1.0
-            } else if k == b + 1 {
-                1.0
-            } else {
+            let sign = loop_sign(k, b);
+            if sign == 0.0 {
                 continue;
-            };
+            }
             data.jp
                 .fixed_view_mut::<6, 1>(6 * b, g)
                 .copy_from(&(data.jw[k].column(j) * sign));
