@@ -42,6 +42,7 @@ def test_analyze_attributes_and_shapes(dev):
         "passive_jacobian": (6, 5), "active_jacobian": (6, 6), "passive_rate_map": (5, 6),
         "internal_wrench": (6, 1), "compatibility": (1, 6), "admissible_basis": (6, 5),
         "system_jacobian": (6, 6), "system_jacobian_b": (6, 6), "device_jacobian": (6, 5),
+        "omega_jacobian": (3, 5), "velocity_jacobian": (3, 5),
     }
     for key, shape in shapes.items():
         assert getattr(a, key).shape == shape, key
@@ -52,6 +53,7 @@ def test_analyze_attributes_and_shapes(dev):
     assert a.arms[0].name == "A" and a.arms[0].jacobian.shape == (6, 6) and a.arms[1].tip_pose.shape == (4, 4)
     assert a.mobility.controlled == 5
     np.testing.assert_allclose(a.compatibility @ a.admissible_basis, 0.0, atol=1e-14)
+    np.testing.assert_array_equal(np.vstack([a.omega_jacobian, a.velocity_jacobian]), a.device_jacobian)
     np.testing.assert_allclose((a.system_jacobian - a.system_jacobian_b) @ a.admissible_basis, 0.0, atol=1e-12)
 
 

@@ -88,6 +88,8 @@ fn to_json(dev: &DeviceModel, a: &Analysis) -> Value {
         "system_jacobian": matrix(&a.system_jacobian),
         "system_jacobian_b": matrix(&a.system_jacobian_b),
         "device_jacobian": matrix(&a.device_jacobian),
+        "omega_jacobian": matrix(&a.omega_jacobian),
+        "velocity_jacobian": matrix(&a.velocity_jacobian),
         "singular_values": {
             "active": sv.active, "passive": sv.passive, "passive_rate_map": sv.passive_rate_map,
             "device": sv.device, "arms": sv.arms,

@@ -70,6 +70,8 @@ fn analyze_json_has_every_key_with_the_right_shapes() {
     assert_eq!(shape("system_jacobian"), (6, 6));
     assert_eq!(shape("system_jacobian_b"), (6, 6));
     assert_eq!(shape("device_jacobian"), (6, 5));
+    assert_eq!(shape("omega_jacobian"), (3, 5));
+    assert_eq!(shape("velocity_jacobian"), (3, 5));
     let arms = v["arms"].as_array().unwrap();
     assert_eq!(arms.len(), 2);
     assert_eq!(arms[0]["name"], "A");

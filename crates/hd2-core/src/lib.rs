@@ -42,7 +42,7 @@
 //! | — | admissible basis `N` | [`device::DeviceData::admissible_basis`] | — |
 //! | `J_T` | system Jacobian through an arm | [`device::DeviceData::system_jacobian`], [`device::compute_system_jacobian`] | 19–21 |
 //! | `J_T N` | device Jacobian | [`device::DeviceData::device_jacobian`] | — |
-//! | `J_ω`, `J_v` | rows 1–3, 4–6 of the device Jacobian | [`device::DeviceData::device_jacobian`] | 22 |
+//! | `J_ω`, `J_v` | rows 1–3, 4–6 of the device Jacobian | [`device::Analysis::omega_jacobian`], [`device::Analysis::velocity_jacobian`] | 22 |
 //! | `τ = Jᵀ F` | statics | [`device::torques`], [`device::wrench`] | — |
 //! | `x = R sin t, y = R cos t, z = cos 2t` | the paper's path | [`track::Trajectory::Paper`] | §5.1 |
 //! | `θ̇_a = J_v⁺ ẋ` | Eq. 23 taken literally | [`track::Controller::Paper`] | 23 |

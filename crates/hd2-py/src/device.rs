@@ -216,6 +216,8 @@ impl NativeDevice {
             ("system_jacobian", &a.system_jacobian),
             ("system_jacobian_b", &a.system_jacobian_b),
             ("device_jacobian", &a.device_jacobian),
+            ("omega_jacobian", &a.omega_jacobian),
+            ("velocity_jacobian", &a.velocity_jacobian),
             ("controlled_basis", &a.controlled_basis),
         ] {
             d.set_item(key, dmat(py, m))?;

@@ -101,6 +101,10 @@ pub struct Analysis {
     pub system_jacobian_b: DMatrix<f64>,
     /// `J_T N`.
     pub device_jacobian: DMatrix<f64>,
+    /// `J_ω`: rows 1–3 of `J_T N` (Eq. 22), handle angular velocity per admissible rate.
+    pub omega_jacobian: DMatrix<f64>,
+    /// `J_v`: rows 4–6 of `J_T N` (Eq. 22), handle-point velocity per admissible rate.
+    pub velocity_jacobian: DMatrix<f64>,
     /// Orthonormal basis of controlled twist directions (columns).
     pub controlled_basis: DMatrix<f64>,
     /// Singular values of every matrix above that the tests use.
@@ -368,6 +372,8 @@ impl DeviceModel {
             admissible_basis: nbasis,
             system_jacobian: data.jt[0].clone(),
             system_jacobian_b: data.jt[nk - 1].clone(),
+            omega_jacobian: device.rows(0, 3).into_owned(),
+            velocity_jacobian: device.rows(3, 3).into_owned(),
             device_jacobian: device,
             controlled_basis,
             singular_values: sv,
