@@ -386,12 +386,23 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
     // J_T through arm 0, then the device Jacobian J_T N.
     fill_system_jacobian(model, data, 0);
     let nd = na - data.rank_c;
-    data.jtn.columns_mut(0, nd).gemm(
-        1.0,
-        &data.jt[0],
-        &data.q_active.columns(data.rank_c, nd),
-        0.0,
-    );
+    {
+        // J_T N with slices: column c = Σ_g J_T[:, g] N[g, c].
+        let jt = data.jt[0].as_slice();
+        let nq = data.q_active.as_slice();
+        let out = data.jtn.as_mut_slice();
+        for c in 0..nd {
+            let mut col = [0.0; 6];
+            let ncol = &nq[(data.rank_c + c) * na..(data.rank_c + c + 1) * na];
+            for (g, &w) in ncol.iter().enumerate() {
+                let jg = &jt[g * 6..g * 6 + 6];
+                for r in 0..6 {
+                    col[r] += jg[r] * w;
+                }
+            }
+            out[c * 6..c * 6 + 6].copy_from_slice(&col);
+        }
+    }
     // Controlled directions: complement of the idle twists (one per eliminated joint).
     let mut n_idle = 0;
     for d in model.dependent.iter().filter(|d| d.eliminated) {
@@ -417,12 +428,20 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
         data.rank_idle,
     );
     let nc = 6 - data.rank_idle;
-    data.d.view_mut((0, 0), (nc, nd)).gemm_tr(
-        1.0,
-        &data.q_out.columns(data.rank_idle, nc),
-        &data.jtn.columns(0, nd),
-        0.0,
-    );
+    {
+        // D = B_cᵀ (J_T N) with slices.
+        let b = data.q_out.as_slice();
+        let jtn = data.jtn.as_slice();
+        let ld = data.d.nrows();
+        let d = data.d.as_mut_slice();
+        for c in 0..nd {
+            let jc = &jtn[c * 6..c * 6 + 6];
+            for r in 0..nc {
+                let br = &b[(data.rank_idle + r) * 6..(data.rank_idle + r) * 6 + 6];
+                d[c * ld + r] = br.iter().zip(jc).map(|(x, y)| x * y).sum();
+            }
+        }
+    }
     data.valid = true;
     Ok(())
 }
