@@ -98,11 +98,9 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     }
     let home_point = || -> anyhow::Result<nalgebra::Vector3<f64>> {
         let home = device
-            .home()
+            .home_handle()?
             .context("the device has no home configuration: give `nominal` in the device file")?;
-        Ok(*device
-            .handle_pose(0, &home[device.arm_range(0)])?
-            .translation())
+        Ok(*home.translation())
     };
     let trajectory = match args.trajectory.as_str() {
         "paper" => {

@@ -40,6 +40,25 @@ impl NativeDevice {
         &self.model
     }
 
+    /// Dependent twists as `(first, second, sign, eliminated)` with `arm.joint` labels.
+    fn labelled(
+        &self,
+        twists: &[hd2_core::device::DependentTwist],
+    ) -> Vec<(String, String, f64, bool)> {
+        let m = &self.model;
+        twists
+            .iter()
+            .map(|t| {
+                (
+                    m.joint_label(t.first_arm, t.first_joint),
+                    m.joint_label(t.second_arm, t.second_joint),
+                    t.sign,
+                    t.eliminated,
+                )
+            })
+            .collect()
+    }
+
     /// Reads a list of per-arm joint vectors into the concatenated vector.
     fn read_q(&self, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
         let arms = self.model.arms();
@@ -153,19 +172,7 @@ impl NativeDevice {
         d.set_item("length_scale", m.length_scale())?;
         d.set_item("active_names", m.active_names())?;
         d.set_item("passive_names", m.passive_names())?;
-        let dep: Vec<(String, String, f64, bool)> = m
-            .dependent_twists()
-            .iter()
-            .map(|t| {
-                (
-                    m.joint_label(t.first_arm, t.first_joint),
-                    m.joint_label(t.second_arm, t.second_joint),
-                    t.sign,
-                    t.eliminated,
-                )
-            })
-            .collect();
-        d.set_item("dependent_twists", dep)?;
+        d.set_item("dependent_twists", self.labelled(m.dependent_twists()))?;
         d.set_item("notes", m.notes().to_vec())?;
         if let Some(home) = m.home() {
             d.set_item("home", self.per_arm(py, home)?)?;
@@ -238,19 +245,7 @@ impl NativeDevice {
         d.set_item("manipulability", a.manipulability)?;
         d.set_item("classification", a.classification.as_str())?;
         d.set_item("serial_arms", a.serial_arms.clone())?;
-        let dep: Vec<(String, String, f64, bool)> = a
-            .dependent_twists
-            .iter()
-            .map(|t| {
-                (
-                    self.model.joint_label(t.first_arm, t.first_joint),
-                    self.model.joint_label(t.second_arm, t.second_joint),
-                    t.sign,
-                    t.eliminated,
-                )
-            })
-            .collect();
-        d.set_item("dependent_twists", dep)?;
+        d.set_item("dependent_twists", self.labelled(&a.dependent_twists))?;
         d.set_item("closure_residual", a.closure_residual)?;
         let mo = a.mobility;
         d.set_item(

@@ -186,15 +186,15 @@ pub fn track_native(
         return Err(value_error(format!("duration: must be positive, got {d}")));
     }
     let home_point = || -> PyResult<Vector3<f64>> {
-        let home = model.home().ok_or_else(|| {
+        let home = model
+            .home_handle()
+            .map_err(|e| value_error(e.to_string()))?;
+        let home = home.ok_or_else(|| {
             value_error(
                 "device: it has no home configuration (give `nominal` in the device file)".into(),
             )
         })?;
-        Ok(*model
-            .handle_pose(0, &home[model.arm_range(0)])
-            .map_err(|e| value_error(e.to_string()))?
-            .translation())
+        Ok(*home.translation())
     };
     let traj = match trajectory {
         None => {

@@ -361,6 +361,14 @@ impl DeviceModel {
         )
     }
 
+    /// The handle frame (arm 0's view) at the home configuration, if there is one.
+    pub fn home_handle(&self) -> Result<Option<Se3>> {
+        match &self.home {
+            Some(h) => Ok(Some(self.handle_pose(0, &h[self.arm_range(0)])?)),
+            None => Ok(None),
+        }
+    }
+
     /// Arm `k`'s view of the handle frame at its joint vector: `H_k` (allocating).
     pub fn handle_pose(&self, k: usize, qk: &[f64]) -> Result<Se3> {
         let a = &self.arms[k];
