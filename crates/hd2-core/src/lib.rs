@@ -56,5 +56,6 @@ pub mod error;
 pub mod lie;
 mod linalg;
 pub mod track;
+pub mod workspace;
 
 pub use error::{Error, Result};

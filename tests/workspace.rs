@@ -1,0 +1,96 @@
+//! Workspace sweeps (issue 6, first part): grid validation, measures against the device
+//! analysis, volume estimates converging with resolution, cone directions.
+
+use hd2::device::{Classification, DeviceModel};
+use hd2::workspace::{Grid, cone_directions, evaluate_pose, summarize, sweep};
+use nalgebra::Vector3;
+
+fn hd2() -> DeviceModel {
+    DeviceModel::hd2().unwrap()
+}
+
+#[test]
+fn bad_grids_are_errors() {
+    let (lo, hi) = (Vector3::zeros(), Vector3::repeat(0.1));
+    assert!(
+        Grid::new(hi, lo, 0.01)
+            .unwrap_err()
+            .to_string()
+            .contains("x max")
+    );
+    assert!(
+        Grid::new(lo, Vector3::new(0.1, 0.0, 0.1), 0.01)
+            .unwrap_err()
+            .to_string()
+            .contains("y max")
+    );
+    assert!(
+        Grid::new(lo, hi, 0.0)
+            .unwrap_err()
+            .to_string()
+            .contains("resolution")
+    );
+    assert!(Grid::new(lo, hi, f64::NAN).is_err());
+    assert!(Grid::new(Vector3::new(f64::INFINITY, 0.0, 0.0), hi, 0.01).is_err());
+    let g = Grid::new(lo, hi, 0.05).unwrap();
+    assert_eq!(g.dims(), [3, 3, 3]);
+    assert_eq!(g.point(26), hi);
+    assert!(cone_directions(&Vector3::zeros(), 0.1, 3).is_err());
+}
+
+#[test]
+fn cone_directions_stay_inside_the_cone() {
+    let axis = Vector3::y();
+    let dirs = cone_directions(&axis, 0.3, 20).unwrap();
+    assert_eq!(dirs.len(), 20);
+    assert!((dirs[0] - axis).norm() < 1e-12);
+    for d in &dirs {
+        assert!((d.norm() - 1.0).abs() < 1e-12);
+        assert!(d.dot(&axis).acos() <= 0.3 + 1e-12);
+    }
+    assert!(
+        (dirs[19].dot(&axis).acos() - 0.3).abs() < 1e-12,
+        "the last one on the rim"
+    );
+}
+
+#[test]
+fn pose_measures_match_the_device_analysis() {
+    let dev = hd2();
+    let home = dev.home_handle().unwrap().unwrap();
+    let p = *home.translation();
+    let m = evaluate_pose(&dev, &p, &Vector3::y());
+    assert!(m.reachable && m.closure_residual < 1e-12);
+    let a = dev.analyze(dev.home().unwrap()).unwrap();
+    assert!((m.condition - a.condition).abs() < 1e-9 * a.condition);
+    assert!((m.sigma_min - a.singular_values.device[4]).abs() < 1e-12);
+    assert_eq!(m.class, Some(Classification::Regular));
+    let far = evaluate_pose(&dev, &Vector3::new(1.0, 0.0, 0.0), &Vector3::y());
+    assert!(!far.reachable && far.class.is_none() && far.condition.is_nan());
+}
+
+/// Reachable volume of a box around the nominal point: refining the grid changes the estimate
+/// by little (the boundary cells shrink).
+#[test]
+fn volume_estimates_converge() {
+    let dev = hd2();
+    let c = *dev.home_handle().unwrap().unwrap().translation();
+    let half = Vector3::new(0.16, 0.16, 0.16);
+    let volume = |res: f64| {
+        let g = Grid::new(c - half, c + half, res).unwrap();
+        let poses = sweep(&dev, &g, &[Vector3::y()], &|_| {});
+        let s = summarize(&g, 1, &poses, 100.0);
+        (s.reachable_volume, s)
+    };
+    let (coarse, _) = volume(0.04);
+    let (fine, s) = volume(0.02);
+    eprintln!("reachable volume: 4 cm grid {coarse:.5} m³, 2 cm grid {fine:.5} m³; {s:?}");
+    assert!(fine > 0.0 && coarse > 0.0);
+    assert!(((coarse - fine) / fine).abs() < 0.25, "{coarse} vs {fine}");
+    assert!(
+        s.reachable_poses < s.poses,
+        "the box reaches past the workspace"
+    );
+    assert!(s.well_conditioned_volume <= s.reachable_volume);
+    assert_eq!(s.class_counts.iter().sum::<usize>(), s.reachable_poses);
+}
