@@ -6,6 +6,7 @@ mod device;
 mod info;
 mod plot;
 mod track;
+mod workspace;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -28,6 +29,8 @@ enum Command {
     Analyze(analyze::AnalyzeArgs),
     /// Trajectory tracking (paper Section 5.1): MCAP log, SVG figures, summary.
     Track(track::TrackArgs),
+    /// Workspace sweep: reachability, conditioning and singularity class over a grid.
+    Workspace(workspace::WorkspaceArgs),
 }
 
 /// `--device FILE` (default: the built-in HD² preset).
@@ -50,6 +53,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Info(d)) => info::run(&device::load(d.device.as_deref())?),
         Some(Command::Analyze(a)) => analyze::run(a),
         Some(Command::Track(t)) => track::run(t),
+        Some(Command::Workspace(w)) => workspace::run(w),
     }
 }
 

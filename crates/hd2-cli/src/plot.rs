@@ -279,3 +279,155 @@ pub fn render(title: &str, panels: &[Panel]) -> String {
     s.push_str("</svg>\n");
     s
 }
+
+/// One x-y slice of a scalar field on a regular grid (`values[iy * nx + ix]`, NaN = no data).
+pub struct Slice {
+    pub title: String,
+    pub nx: usize,
+    pub ny: usize,
+    pub x0: f64,
+    pub y0: f64,
+    pub step: f64,
+    pub values: Vec<f64>,
+}
+
+fn ramp(t: f64) -> String {
+    // A perceptual-ish blue → green → yellow ramp.
+    let stops = [
+        (0.0, (68, 1, 84)),
+        (0.25, (59, 82, 139)),
+        (0.5, (33, 145, 140)),
+        (0.75, (94, 201, 98)),
+        (1.0, (253, 231, 37)),
+    ];
+    let t = t.clamp(0.0, 1.0);
+    let k = stops.iter().position(|s| s.0 >= t).unwrap_or(4).max(1);
+    let (a, b) = (stops[k - 1], stops[k]);
+    let u = (t - a.0) / (b.0 - a.0);
+    let mix = |x: u8, y: u8| (f64::from(x) + u * (f64::from(y) - f64::from(x))).round() as u8;
+    format!(
+        "#{:02x}{:02x}{:02x}",
+        mix(a.1.0, b.1.0),
+        mix(a.1.1, b.1.1),
+        mix(a.1.2, b.1.2)
+    )
+}
+
+/// Heat maps of slices side by side on a shared log colour scale, with a colour bar.
+pub fn render_heatmaps(title: &str, label: &str, slices: &[Slice]) -> String {
+    let (pw, ph, m) = (300.0, 300.0, 45.0);
+    let width = slices.len() as f64 * pw + 90.0;
+    let height = ph + 40.0;
+    let finite: Vec<f64> = slices
+        .iter()
+        .flat_map(|s| s.values.iter().copied())
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .collect();
+    let (lo, hi) = finite
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v.log10()), b.max(v.log10()))
+        });
+    let (lo, hi) = if lo.is_finite() {
+        (lo, hi.max(lo + 1e-9))
+    } else {
+        (0.0, 1.0)
+    };
+    let mut s = String::new();
+    let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" viewBox="0 0 {width} {height}" font-family="sans-serif" font-size="11">"#
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="16" text-anchor="middle" font-size="14">{}</text>"#,
+        width / 2.0,
+        escape(title)
+    );
+    for (i, sl) in slices.iter().enumerate() {
+        let (x0, y0) = (i as f64 * pw + m, 40.0);
+        let side = pw - m - 10.0;
+        let cw = side / sl.nx.max(1) as f64;
+        let chh = side / sl.ny.max(1) as f64;
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#,
+            x0 + side / 2.0,
+            y0 - 6.0,
+            escape(&sl.title)
+        );
+        for iy in 0..sl.ny {
+            for ix in 0..sl.nx {
+                let v = sl.values[iy * sl.nx + ix];
+                let fill = if v.is_finite() && v > 0.0 {
+                    ramp((v.log10() - lo) / (hi - lo))
+                } else {
+                    "#eeeeee".into()
+                };
+                let _ = writeln!(
+                    s,
+                    r#"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="{fill}"/>"#,
+                    x0 + ix as f64 * cw,
+                    y0 + side - (iy + 1) as f64 * chh,
+                    cw + 0.05,
+                    chh + 0.05
+                );
+            }
+        }
+        let _ = writeln!(
+            s,
+            r##"<rect x="{x0}" y="{y0}" width="{side}" height="{side}" fill="none" stroke="#333"/>"##
+        );
+        let xs = format!(
+            "x {:.3} … {:.3} m",
+            sl.x0,
+            sl.x0 + (sl.nx - 1) as f64 * sl.step
+        );
+        let ys = format!(
+            "y {:.3} … {:.3} m",
+            sl.y0,
+            sl.y0 + (sl.ny - 1) as f64 * sl.step
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#,
+            x0 + side / 2.0,
+            y0 + side + 14.0,
+            xs
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="{}" text-anchor="middle" transform="rotate(-90 {} {})">{}</text>"#,
+            x0 - 8.0,
+            y0 + side / 2.0,
+            x0 - 8.0,
+            y0 + side / 2.0,
+            ys
+        );
+    }
+    let bx = slices.len() as f64 * pw + 20.0;
+    for k in 0..50 {
+        let t = k as f64 / 49.0;
+        let _ = writeln!(
+            s,
+            r#"<rect x="{bx}" y="{:.2}" width="16" height="5.3" fill="{}"/>"#,
+            40.0 + (1.0 - t) * 250.0,
+            ramp(t)
+        );
+    }
+    let _ = writeln!(s, r#"<text x="{}" y="44">1e{:.1}</text>"#, bx + 20.0, hi);
+    let _ = writeln!(s, r#"<text x="{}" y="294">1e{:.1}</text>"#, bx + 20.0, lo);
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="{}" transform="rotate(-90 {} {})">{}</text>"#,
+        bx + 60.0,
+        200.0,
+        bx + 60.0,
+        200.0,
+        escape(label)
+    );
+    s.push_str("</svg>\n");
+    s
+}

@@ -4,9 +4,11 @@
 //! - [`device`]: the device file (TOML), the public description of an in-parallel device.
 //! - [`mcap_log`]: the tracking log as MCAP that Foxglove displays.
 //! - [`trajectory`]: trajectories from CSV files.
+//! - [`table`]: tables as CSV and NPY.
 #![deny(missing_docs)]
 
 pub mod device;
 pub mod mcap_log;
+pub mod table;
 pub mod trajectory;
 pub mod urdf;

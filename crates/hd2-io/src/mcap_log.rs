@@ -346,3 +346,77 @@ impl<W: Write + Seek> TrackLog<W> {
         Ok(())
     }
 }
+
+/// Writes a workspace sweep as one `foxglove.PointCloud` message on `/workspace` (frame
+/// `world`): float64 fields `x, y, z, condition, sigma_min, class` per reachable pose, so the
+/// 3D panel colours the points by any of them.
+pub fn write_point_cloud(
+    path: &Path,
+    model: &DeviceModel,
+    points: &[[f64; 6]],
+) -> Result<(), LogError> {
+    let p = path.display().to_string();
+    let err = |e: mcap::McapError| LogError {
+        path: p.clone(),
+        message: e.to_string(),
+    };
+    let file = File::create(path).map_err(|e| LogError {
+        path: p.clone(),
+        message: format!("cannot create: {e}"),
+    })?;
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .profile("")
+        .library(format!("hd2 {}", env!("CARGO_PKG_VERSION")))
+        .create(BufWriter::new(file))
+        .map_err(err)?;
+    let schema = format!(
+        r#"{{"type":"object","title":"foxglove.PointCloud","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"pose":{{"type":"object","properties":{{"position":{VEC3},"orientation":{QUAT}}}}},"point_stride":{{"type":"integer","minimum":0}},"fields":{{"type":"array","items":{{"type":"object","properties":{{"name":{{"type":"string"}},"offset":{{"type":"integer","minimum":0}},"type":{{"type":"integer","description":"1 UINT8 … 7 FLOAT32, 8 FLOAT64"}}}}}}}},"data":{{"type":"string","contentEncoding":"base64"}}}}}}"#
+    );
+    let sid = w
+        .add_schema("foxglove.PointCloud", "jsonschema", schema.as_bytes())
+        .map_err(err)?;
+    let cid = w
+        .add_channel(sid, "/workspace", "json", &BTreeMap::new())
+        .map_err(err)?;
+    let mut bytes = Vec::with_capacity(points.len() * 48);
+    for pt in points {
+        for v in pt {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    let names = ["x", "y", "z", "condition", "sigma_min", "class"];
+    let fields: Vec<Value> = names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| json!({"name": n, "offset": 8 * i, "type": 8}))
+        .collect();
+    let msg = json!({
+        "timestamp": stamp(0), "frame_id": "world",
+        "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+        "point_stride": 48, "fields": fields, "data": crate::table::base64(&bytes),
+    });
+    let data = serde_json::to_vec(&msg).map_err(|e| LogError {
+        path: p.clone(),
+        message: e.to_string(),
+    })?;
+    w.write_to_known_channel(
+        &MessageHeader {
+            channel_id: cid,
+            sequence: 0,
+            log_time: 0,
+            publish_time: 0,
+        },
+        &data,
+    )
+    .map_err(err)?;
+    let mut device = BTreeMap::new();
+    device.insert("name".to_string(), model.name().to_string());
+    w.write_metadata(&mcap::records::Metadata {
+        name: "device".into(),
+        metadata: device,
+    })
+    .map_err(err)?;
+    w.finish().map_err(err)?;
+    Ok(())
+}

@@ -1,0 +1,282 @@
+//! `hd2 workspace`: sweep handle poses, write the table (CSV, NPY), a Foxglove point cloud,
+//! heat-map slices of the condition number and a summary.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use hd2_core::device::Classification;
+use hd2_core::workspace::{Grid, PoseMeasures, cone_directions, summarize, sweep};
+use nalgebra::Vector3;
+use serde_json::json;
+
+use crate::plot::{Slice, render_heatmaps};
+
+/// Poses above this need --force.
+const SIZE_LIMIT: usize = 100_000_000;
+
+#[derive(Debug, Args)]
+pub struct WorkspaceArgs {
+    /// Device file (TOML); default: the built-in HD² preset.
+    #[arg(long, value_name = "FILE")]
+    device: Option<PathBuf>,
+    /// Box "xmin,ymin,zmin,xmax,ymax,zmax" (m); default: ±0.16 m around the home handle point.
+    #[arg(long, allow_hyphen_values = true)]
+    bounds: Option<String>,
+    /// Grid spacing (m).
+    #[arg(long, default_value_t = 0.02, allow_negative_numbers = true)]
+    resolution: f64,
+    /// Handle axis "ax,ay,az"; default: the home handle axis.
+    #[arg(long, allow_hyphen_values = true)]
+    axis: Option<String>,
+    /// Cone half-angle (degrees) of handle axes around --axis.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    tilt: f64,
+    /// Number of axes in the cone (with --tilt > 0).
+    #[arg(long, default_value_t = 1)]
+    directions: usize,
+    /// Condition number below which a pose counts as well conditioned.
+    #[arg(long, default_value_t = 20.0)]
+    threshold: f64,
+    /// Output folder.
+    #[arg(long, default_value = "out/workspace", value_name = "DIR")]
+    out: PathBuf,
+    /// Allow sweeps above 1e8 poses.
+    #[arg(long)]
+    force: bool,
+    /// No progress bar and no table.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .with_context(|| format!("{what}: '{t}' is not a number"))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    if v.len() != n {
+        bail!(
+            "{what}: expected {n} comma-separated numbers, got {}",
+            v.len()
+        );
+    }
+    Ok(v)
+}
+
+fn class_code(c: Option<Classification>) -> f64 {
+    match c {
+        Some(Classification::Regular) => 0.0,
+        Some(Classification::Serial) => 1.0,
+        Some(Classification::Parallel) => 2.0,
+        Some(Classification::IdlePassiveMotion) => 3.0,
+        None => -1.0,
+    }
+}
+
+pub const COLUMNS: [&str; 16] = [
+    "x",
+    "y",
+    "z",
+    "ax",
+    "ay",
+    "az",
+    "reachable",
+    "closure_residual",
+    "sigma_min",
+    "sigma_max",
+    "condition",
+    "manipulability",
+    "paper_min_active",
+    "paper_min_passive",
+    "paper_min_rate_map",
+    "class",
+];
+
+fn row(p: &PoseMeasures) -> Vec<f64> {
+    vec![
+        p.point.x,
+        p.point.y,
+        p.point.z,
+        p.axis.x,
+        p.axis.y,
+        p.axis.z,
+        f64::from(u8::from(p.reachable)),
+        p.closure_residual,
+        p.sigma_min,
+        p.sigma_max,
+        p.condition,
+        p.manipulability,
+        p.paper_minima[0],
+        p.paper_minima[1],
+        p.paper_minima[2],
+        class_code(p.class),
+    ]
+}
+
+pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
+    let dev = crate::device::load(args.device.as_deref())?;
+    let home = dev.home_handle()?;
+    let (lo, hi) = match &args.bounds {
+        Some(b) => {
+            let v = parse3(b, "--bounds", 6)?;
+            (
+                Vector3::new(v[0], v[1], v[2]),
+                Vector3::new(v[3], v[4], v[5]),
+            )
+        }
+        None => {
+            let c = *home
+                .context(
+                    "--bounds: the device has no home configuration to centre the default box on",
+                )?
+                .translation();
+            (c - Vector3::repeat(0.16), c + Vector3::repeat(0.16))
+        }
+    };
+    let grid = Grid::new(lo, hi, args.resolution).context("--bounds/--resolution")?;
+    let axis = match &args.axis {
+        Some(a) => {
+            let v = parse3(a, "--axis", 3)?;
+            Vector3::new(v[0], v[1], v[2])
+        }
+        None => home.map_or(Vector3::z(), |h| h.rotation().rotate(&Vector3::z())),
+    };
+    if !(args.threshold.is_finite() && args.threshold > 1.0) {
+        bail!(
+            "--threshold must be a condition number above 1, got {}",
+            args.threshold
+        );
+    }
+    let dirs = cone_directions(
+        &axis,
+        args.tilt.to_radians(),
+        if args.tilt > 0.0 { args.directions } else { 1 },
+    )
+    .context("--axis/--tilt/--directions")?;
+    let total = grid.len().saturating_mul(dirs.len());
+    if total > SIZE_LIMIT && !args.force {
+        bail!("the sweep has {total} poses (> {SIZE_LIMIT}); coarsen --resolution or pass --force");
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let bar = if args.quiet || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        indicatif::ProgressBar::new(total as u64)
+    };
+    let start = Instant::now();
+    let poses = sweep(&dev, &grid, &dirs, &|n| bar.set_position(n as u64));
+    bar.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    let summary = summarize(&grid, dirs.len(), &poses, args.threshold);
+    // Table.
+    let rows: Vec<Vec<f64>> = poses.iter().map(row).collect();
+    hd2_io::table::write_csv(&args.out.join("workspace.csv"), &COLUMNS, &rows)?;
+    hd2_io::table::write_npy(&args.out.join("workspace.npy"), &rows, COLUMNS.len())?;
+    // Point cloud of reachable poses.
+    let cloud: Vec<[f64; 6]> = poses
+        .iter()
+        .filter(|p| p.reachable)
+        .map(|p| {
+            [
+                p.point.x,
+                p.point.y,
+                p.point.z,
+                p.condition,
+                p.sigma_min,
+                class_code(p.class),
+            ]
+        })
+        .collect();
+    hd2_io::mcap_log::write_point_cloud(&args.out.join("workspace.mcap"), &dev, &cloud)?;
+    // Heat maps: best condition over the directions, x-y slices at up to four heights.
+    let [nx, ny, nz] = grid.dims();
+    let nd = dirs.len();
+    let picks: Vec<usize> = if nz <= 4 {
+        (0..nz).collect()
+    } else {
+        (0..4).map(|k| k * (nz - 1) / 3).collect()
+    };
+    let slices: Vec<Slice> = picks
+        .iter()
+        .map(|&iz| {
+            let values = (0..ny * nx)
+                .map(|k| {
+                    let i = iz * nx * ny + k;
+                    poses[i * nd..(i + 1) * nd]
+                        .iter()
+                        .filter(|p| p.reachable)
+                        .map(|p| p.condition)
+                        .fold(f64::NAN, f64::min)
+                })
+                .collect();
+            Slice {
+                title: format!("z = {:.3} m", lo.z + iz as f64 * grid.resolution),
+                nx,
+                ny,
+                x0: lo.x,
+                y0: lo.y,
+                step: grid.resolution,
+                values,
+            }
+        })
+        .collect();
+    std::fs::write(
+        args.out.join("condition_slices.svg"),
+        render_heatmaps(
+            "Condition number of the device Jacobian (grey: unreachable)",
+            "condition (log)",
+            &slices,
+        ),
+    )?;
+    let s = &summary;
+    let json = json!({
+        "poses": s.poses, "directions": nd, "grid": [nx, ny, nz], "resolution": grid.resolution,
+        "reachable_poses": s.reachable_poses,
+        "reachable_volume_m3": s.reachable_volume, "dexterous_volume_m3": s.dexterous_volume,
+        "well_conditioned_volume_m3": s.well_conditioned_volume, "condition_threshold": s.threshold,
+        "min_sigma_min": s.min_sigma_min, "median_sigma_min": s.median_sigma_min,
+        "min_condition": s.min_condition, "median_condition": s.median_condition,
+        "class_counts": {"regular": s.class_counts[0], "serial": s.class_counts[1], "parallel": s.class_counts[2], "idle": s.class_counts[3]},
+        "wall_time_s": wall, "poses_per_second": s.poses as f64 / wall.max(1e-12),
+    });
+    std::fs::write(
+        args.out.join("summary.json"),
+        serde_json::to_string_pretty(&json)? + "\n",
+    )?;
+    if !args.quiet {
+        println!(
+            "poses {} ({} points × {} axes), reachable {}",
+            s.poses,
+            grid.len(),
+            nd,
+            s.reachable_poses
+        );
+        println!(
+            "reachable volume {:.6} m³, dexterous {:.6} m³, condition < {} {:.6} m³",
+            s.reachable_volume, s.dexterous_volume, s.threshold, s.well_conditioned_volume
+        );
+        println!(
+            "σ_min min {:.4} median {:.4}; condition min {:.3} median {:.3}",
+            s.min_sigma_min, s.median_sigma_min, s.min_condition, s.median_condition
+        );
+        println!(
+            "classes: regular {}, serial {}, parallel {}, idle {}",
+            s.class_counts[0], s.class_counts[1], s.class_counts[2], s.class_counts[3]
+        );
+        println!(
+            "{:.3} s, {:.0} poses/s; wrote {}",
+            wall,
+            s.poses as f64 / wall.max(1e-12),
+            args.out.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,83 @@
+"""`hd2 workspace` end to end: NPY and CSV tables agree, the point cloud decodes with its
+fields, the summary has the volumes and class counts, heat maps are valid SVG, bad bounds fail."""
+
+import base64
+import json
+import os
+import struct
+import subprocess
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+HD2 = os.environ.get("HD2_BIN") or os.path.join(
+    os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "target", "release", "hd2"
+)
+
+
+def run(*args):
+    return subprocess.run([HD2, *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ws")
+    r = run("workspace", "--resolution", "0.04", "--quiet", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_tables_agree_and_summary(sweep):
+    table = np.load(sweep / "workspace.npy")
+    csv = np.genfromtxt(sweep / "workspace.csv", delimiter=",", names=True)
+    assert table.shape == (729, 16)
+    np.testing.assert_array_equal(table[:, 0], csv["x"])
+    reachable = table[:, 6] == 1
+    s = json.loads((sweep / "summary.json").read_text())
+    assert s["reachable_poses"] == int(reachable.sum()) > 0
+    assert abs(s["reachable_volume_m3"] - reachable.sum() * 0.04**3) < 1e-12
+    assert s["well_conditioned_volume_m3"] <= s["reachable_volume_m3"]
+    assert sum(s["class_counts"].values()) == s["reachable_poses"]
+    cond = table[reachable, 10]
+    assert np.all(cond >= 1.0) and abs(np.median(cond) - s["median_condition"]) < 1e-9 * s["median_condition"]
+    assert np.all(np.isnan(table[~reachable, 10]))
+
+
+def test_point_cloud_decodes(sweep):
+    with open(sweep / "workspace.mcap", "rb") as f:
+        msgs = [(s, c, json.loads(m.data)) for s, c, m in make_reader(f).iter_messages()]
+    assert len(msgs) == 1
+    schema, channel, cloud = msgs[0]
+    assert schema.name == "foxglove.PointCloud" and channel.topic == "/workspace"
+    names = [f["name"] for f in cloud["fields"]]
+    assert names == ["x", "y", "z", "condition", "sigma_min", "class"]
+    data = base64.b64decode(cloud["data"])
+    n = len(data) // cloud["point_stride"]
+    table = np.load(sweep / "workspace.npy")
+    assert n == int((table[:, 6] == 1).sum())
+    x, y, z, cond = struct.unpack_from("<4d", data, 0)
+    first = table[table[:, 6] == 1][0]
+    assert (x, y, z, cond) == tuple(first[[0, 1, 2, 10]])
+
+
+def test_heat_map_is_valid_svg(sweep):
+    root = ET.parse(sweep / "condition_slices.svg").getroot()
+    assert root.tag.endswith("svg") and len([e for e in root.iter() if e.tag.endswith("rect")]) > 100
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["--bounds", "0,0,0,-1,1,1"], "x max"),
+        (["--bounds", "0,0,0,1"], "expected 6"),
+        (["--resolution", "0"], "resolution"),
+        (["--resolution", "0.0001", "--bounds", "-1,-1,-1,1,1,1"], "--force"),
+        (["--axis", "0,0,0"], "zero length"),
+        (["--threshold", "0.5"], "--threshold"),
+    ],
+)
+def test_bad_arguments(tmp_path, args, needle):
+    r = run("workspace", "--quiet", "--out", str(tmp_path), *args)
+    assert r.returncode != 0 and needle in r.stderr, (args, r.stderr)
