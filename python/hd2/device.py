@@ -131,6 +131,19 @@ class Device:
         """The internal squeeze (along the internal wrench) in motor ``torques``."""
         return self._native.wrench(q, torques)[1]
 
+    def workspace(self, lo: Any, hi: Any, resolution: float, axes: Optional[Sequence[Any]] = None,
+                  threshold: float = 20.0) -> _Record:
+        """Sweep the grid ``lo``..``hi`` (m) at ``resolution`` × handle ``axes`` (default: the
+        home handle axis) on all cores. Returns ``table`` (poses × 16, see ``columns``: the
+        layout of ``hd2 workspace``'s workspace.npy), ``columns`` and ``summary`` (volumes in m³,
+        min/median measures, class counts regular/serial/parallel/idle)."""
+        if axes is None:
+            home = self.home
+            if home is None:
+                raise ValueError("axes: the device has no home configuration; give the axes")
+            axes = [self.handle_pose(0, home[0])[:3, 2]]
+        return _Record(self._native.workspace(lo, hi, resolution, np.asarray(axes, dtype=float), threshold))
+
     def handle_pose(self, k: int, qk: Any) -> np.ndarray:
         """Arm ``k``'s view of the handle frame (4×4, world) at its joint vector ``qk``."""
         return self._native.handle_pose(k, qk)

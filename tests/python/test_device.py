@@ -118,3 +118,21 @@ def test_bad_device_file(tmp_path):
     p.write_text("name = 'x'\ncolour = 1\n")
     with pytest.raises(ValueError, match=r"bad.toml: line 2: unknown field `colour`"):
         hd2.Device.from_toml(str(p))
+
+
+def test_workspace_sweep(dev):
+    c = dev.handle_pose(0, dev.home[0])[:3, 3]
+    ws = dev.workspace(c - 0.08, c + 0.08, 0.04)
+    assert ws.table.shape == (125, 16) and ws.columns[10] == "condition"
+    reach = ws.table[:, 6] == 1
+    assert ws.summary["reachable_poses"] == int(reach.sum()) > 0
+    # The measures at the home point equal the device analysis there.
+    centre = np.argmin(np.linalg.norm(ws.table[:, :3] - c, axis=1))
+    assert np.linalg.norm(ws.table[centre, :3] - c) < 1e-12
+    assert abs(ws.table[centre, 10] - dev.analyze(dev.home).condition) < 1e-9
+    two = dev.workspace(c - 0.04, c + 0.04, 0.04, axes=[[0, 1, 0], [0.1, 1, 0]])
+    assert two.table.shape == (54, 16)
+    with pytest.raises(ValueError, match="x max"):
+        dev.workspace(c, c - 0.1, 0.01)
+    with pytest.raises(ValueError, match="resolution"):
+        dev.workspace(c - 0.1, c + 0.1, 0.0)

@@ -350,6 +350,115 @@ impl NativeDevice {
         Ok((vec1(py, w.to_vector().as_slice()), squeeze[0]))
     }
 
+    /// Workspace sweep over a grid (lo, hi: (3,), resolution m) × handle axes (list of (3,)).
+    /// Returns a dict: "table" (poses × 16, the columns of `hd2 workspace`), "columns",
+    /// "summary". Runs on all cores with the GIL released.
+    #[pyo3(signature = (lo, hi, resolution, axes, threshold = 20.0))]
+    fn workspace<'py>(
+        &self,
+        py: Python<'py>,
+        lo: &Bound<'py, PyAny>,
+        hi: &Bound<'py, PyAny>,
+        resolution: f64,
+        axes: &Bound<'py, PyAny>,
+        threshold: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        use hd2_core::workspace::{Grid, summarize, sweep};
+        let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
+        let grid = Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
+        let n = axes
+            .len()
+            .map_err(|_| value_error("axes: expected a list of (3,) handle axes".into()))?;
+        let axes = read(axes, "axes", &[n, 3])?;
+        let dirs: Vec<nalgebra::Vector3<f64>> = axes
+            .chunks_exact(3)
+            .map(|a| nalgebra::Vector3::new(a[0], a[1], a[2]))
+            .collect();
+        if dirs.is_empty() || dirs.iter().any(|d| d.norm() < 1e-12) {
+            return Err(value_error("axes: need at least one non-zero axis".into()));
+        }
+        let dirs: Vec<_> = dirs.iter().map(|d| d.normalize()).collect();
+        if grid.len().saturating_mul(dirs.len()) > 100_000_000 {
+            return Err(value_error(
+                "the sweep exceeds 1e8 poses: coarsen the resolution".into(),
+            ));
+        }
+        if !(threshold.is_finite() && threshold > 1.0) {
+            return Err(value_error(format!(
+                "threshold: must be a condition number above 1, got {threshold}"
+            )));
+        }
+        let (poses, summary) = py.detach(|| {
+            let poses = sweep(&self.model, &grid, &dirs, &|_| {});
+            let summary = summarize(&grid, dirs.len(), &poses, threshold);
+            (poses, summary)
+        });
+        let code = |c: Option<hd2_core::device::Classification>| match c.map(|c| c.as_str()) {
+            Some("regular") => 0.0,
+            Some("serial") => 1.0,
+            Some("parallel") => 2.0,
+            Some("idle") => 3.0,
+            _ => -1.0,
+        };
+        let table = Array2::from_shape_fn((poses.len(), 16), |(i, j)| {
+            let p = &poses[i];
+            [
+                p.point.x,
+                p.point.y,
+                p.point.z,
+                p.axis.x,
+                p.axis.y,
+                p.axis.z,
+                f64::from(u8::from(p.reachable)),
+                p.closure_residual,
+                p.sigma_min,
+                p.sigma_max,
+                p.condition,
+                p.manipulability,
+                p.paper_minima[0],
+                p.paper_minima[1],
+                p.paper_minima[2],
+                code(p.class),
+            ][j]
+        });
+        let d = PyDict::new(py);
+        d.set_item("table", table.into_pyarray(py))?;
+        d.set_item(
+            "columns",
+            vec![
+                "x",
+                "y",
+                "z",
+                "ax",
+                "ay",
+                "az",
+                "reachable",
+                "closure_residual",
+                "sigma_min",
+                "sigma_max",
+                "condition",
+                "manipulability",
+                "paper_min_active",
+                "paper_min_passive",
+                "paper_min_rate_map",
+                "class",
+            ],
+        )?;
+        let sm = PyDict::new(py);
+        sm.set_item("poses", summary.poses)?;
+        sm.set_item("reachable_poses", summary.reachable_poses)?;
+        sm.set_item("reachable_volume", summary.reachable_volume)?;
+        sm.set_item("dexterous_volume", summary.dexterous_volume)?;
+        sm.set_item("well_conditioned_volume", summary.well_conditioned_volume)?;
+        sm.set_item("min_condition", summary.min_condition)?;
+        sm.set_item("median_condition", summary.median_condition)?;
+        sm.set_item("min_sigma_min", summary.min_sigma_min)?;
+        sm.set_item("median_sigma_min", summary.median_sigma_min)?;
+        sm.set_item("class_counts", summary.class_counts.to_vec())?;
+        d.set_item("summary", sm)?;
+        Ok(d)
+    }
+
     /// The device's name.
     #[getter]
     fn name(&self) -> &str {
