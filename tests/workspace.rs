@@ -2,7 +2,7 @@
 //! analysis, volume estimates converging with resolution, cone directions.
 
 use hd2::device::{Classification, DeviceModel};
-use hd2::workspace::{Grid, cone_directions, evaluate_pose, summarize, sweep};
+use hd2::workspace::{Grid, cone_directions, evaluate_pose, orientation_sweep, summarize, sweep};
 use nalgebra::Vector3;
 
 fn hd2() -> DeviceModel {
@@ -93,4 +93,19 @@ fn volume_estimates_converge() {
     );
     assert!(s.well_conditioned_volume <= s.reachable_volume);
     assert_eq!(s.class_counts.iter().sum::<usize>(), s.reachable_poses);
+}
+
+/// At the nominal point small tilts are reachable and well conditioned; tilting the handle all
+/// the way (a half turn) is not.
+#[test]
+fn orientation_workspace_at_the_nominal_point() {
+    let dev = hd2();
+    let home = dev.home_handle().unwrap().unwrap();
+    let axis = home.rotation().rotate(&Vector3::z());
+    let dirs = cone_directions(&axis, 0.5, 40).unwrap();
+    let poses = orientation_sweep(&dev, home.translation(), &dirs);
+    assert_eq!(poses.len(), 40);
+    assert!(poses[0].reachable && poses.iter().filter(|p| p.reachable).count() >= 30);
+    let flipped = orientation_sweep(&dev, home.translation(), &[-axis]);
+    assert!(!flipped[0].reachable || flipped[0].condition > poses[0].condition);
 }

@@ -81,3 +81,14 @@ def test_heat_map_is_valid_svg(sweep):
 def test_bad_arguments(tmp_path, args, needle):
     r = run("workspace", "--quiet", "--out", str(tmp_path), *args)
     assert r.returncode != 0 and needle in r.stderr, (args, r.stderr)
+
+
+def test_orientation_workspace(tmp_path):
+    r = run("workspace", "--point", "0.2,-0.15,-0.05", "--tilt", "60", "--directions", "12", "--quiet", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    o = json.loads((tmp_path / "orientation.json").read_text())
+    assert o["directions"] == 12 and len(o["tilts"]) == 12
+    assert o["tilts"][0]["tilt_deg"] < 1e-6 and o["tilts"][0]["reachable"]
+    assert abs(max(t["tilt_deg"] for t in o["tilts"]) - 60.0) < 1e-6
+    table = np.load(tmp_path / "orientation.npy")
+    assert table.shape == (12, 16) and int(table[:, 6].sum()) == o["reachable"]

@@ -44,6 +44,10 @@ pub struct WorkspaceArgs {
     /// Output folder.
     #[arg(long, default_value = "out/workspace", value_name = "DIR")]
     out: PathBuf,
+    /// Orientation workspace at this point "x,y,z" (m) instead of a grid: which axes of the
+    /// cone (--tilt, --directions) are reachable there.
+    #[arg(long, allow_hyphen_values = true)]
+    point: Option<String>,
     /// Allow sweeps above 1e8 poses.
     #[arg(long)]
     force: bool,
@@ -160,6 +164,10 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
         if args.tilt > 0.0 { args.directions } else { 1 },
     )
     .context("--axis/--tilt/--directions")?;
+    if let Some(p) = &args.point {
+        let v = parse3(p, "--point", 3)?;
+        return orientation(&dev, Vector3::new(v[0], v[1], v[2]), &axis, &dirs, &args);
+    }
     let total = grid.len().saturating_mul(dirs.len());
     if total > SIZE_LIMIT && !args.force {
         bail!("the sweep has {total} poses (> {SIZE_LIMIT}); coarsen --resolution or pass --force");
@@ -276,6 +284,61 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
             wall,
             s.poses as f64 / wall.max(1e-12),
             args.out.display()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--point`: the orientation workspace at one point.
+fn orientation(
+    dev: &hd2_core::device::DeviceModel,
+    point: Vector3<f64>,
+    axis: &Vector3<f64>,
+    dirs: &[Vector3<f64>],
+    args: &WorkspaceArgs,
+) -> anyhow::Result<ExitCode> {
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let poses = hd2_core::workspace::orientation_sweep(dev, &point, dirs);
+    let rows: Vec<Vec<f64>> = poses.iter().map(row).collect();
+    hd2_io::table::write_csv(&args.out.join("orientation.csv"), &COLUMNS, &rows)?;
+    hd2_io::table::write_npy(&args.out.join("orientation.npy"), &rows, COLUMNS.len())?;
+    let a = axis.normalize();
+    let tilts: Vec<(f64, bool, f64)> = poses
+        .iter()
+        .map(|p| {
+            (
+                p.axis.dot(&a).clamp(-1.0, 1.0).acos().to_degrees(),
+                p.reachable,
+                p.condition,
+            )
+        })
+        .collect();
+    let max_ok = tilts
+        .iter()
+        .filter(|t| t.1)
+        .map(|t| t.0)
+        .fold(0.0, f64::max);
+    let min_bad = tilts
+        .iter()
+        .filter(|t| !t.1)
+        .map(|t| t.0)
+        .fold(f64::INFINITY, f64::min);
+    let reachable = tilts.iter().filter(|t| t.1).count();
+    let json = json!({
+        "point": [point.x, point.y, point.z], "directions": dirs.len(), "reachable": reachable,
+        "max_reachable_tilt_deg": max_ok, "min_unreachable_tilt_deg": if min_bad.is_finite() { json!(min_bad) } else { serde_json::Value::Null },
+        "tilts": tilts.iter().map(|t| json!({"tilt_deg": t.0, "reachable": t.1, "condition": if t.2.is_finite() { json!(t.2) } else { serde_json::Value::Null }})).collect::<Vec<_>>(),
+    });
+    std::fs::write(
+        args.out.join("orientation.json"),
+        serde_json::to_string_pretty(&json)? + "\n",
+    )?;
+    if !args.quiet {
+        println!(
+            "orientation workspace at {:?}: {reachable} of {} axes reachable; largest reachable tilt {max_ok:.1}°",
+            point.as_slice(),
+            dirs.len()
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -209,6 +209,18 @@ pub fn sweep(
         .collect()
 }
 
+/// Orientation workspace at one point: every direction evaluated (in parallel), in order.
+pub fn orientation_sweep(
+    model: &DeviceModel,
+    point: &Vector3<f64>,
+    directions: &[Vector3<f64>],
+) -> Vec<PoseMeasures> {
+    directions
+        .par_iter()
+        .map(|d| evaluate_pose(model, point, d))
+        .collect()
+}
+
 /// Aggregates of a sweep.
 #[derive(Clone, Debug, PartialEq)]
 pub struct WorkspaceSummary {
