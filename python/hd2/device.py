@@ -148,5 +148,10 @@ class Device:
         """Arm ``k``'s view of the handle frame (4×4, world) at its joint vector ``qk``."""
         return self._native.handle_pose(k, qk)
 
+    def __reduce__(self):
+        # The native device pickles as its source (preset or TOML text), so a device can be
+        # sent to worker processes (e.g. Dask) and rebuilt there.
+        return (Device, (self._native,))
+
     def __repr__(self) -> str:
         return f"Device(name={self.name!r}, arms={[a.name for a in self.arms]})"

@@ -136,3 +136,18 @@ def test_workspace_sweep(dev):
         dev.workspace(c, c - 0.1, 0.01)
     with pytest.raises(ValueError, match="resolution"):
         dev.workspace(c - 0.1, c + 0.1, 0.0)
+
+
+def test_devices_pickle(dev, tmp_path):
+    import pickle
+
+    back = pickle.loads(pickle.dumps(dev))
+    for a, b in zip(back.home, dev.home):
+        np.testing.assert_array_equal(a, b)
+    src = open(os.path.join(ROOT, "examples", "hd2.toml")).read()
+    p = tmp_path / "dev.toml"
+    p.write_text(src.replace('name = "HD2 reference"', 'name = "copy"'))
+    f = hd2.Device.from_toml(str(p))
+    g = pickle.loads(pickle.dumps(f))
+    assert g.name == "copy" and g.info()["mobility"] == f.info()["mobility"]
+    np.testing.assert_array_equal(g.analyze(g.home).device_jacobian, f.analyze(f.home).device_jacobian)

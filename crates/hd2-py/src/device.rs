@@ -28,10 +28,22 @@ fn vec1<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v)
 }
 
+/// Where a device came from, so that it can be rebuilt (pickling, Dask workers).
+#[derive(Clone)]
+enum Origin {
+    Preset,
+    Toml {
+        text: String,
+        file: String,
+        dir: String,
+    },
+}
+
 /// The native in-parallel device. Use `hd2.Device`.
 #[pyclass(module = "hd2._hd2", name = "Device", frozen)]
 pub struct NativeDevice {
     model: DeviceModel,
+    origin: Origin,
 }
 
 impl NativeDevice {
@@ -126,15 +138,53 @@ impl NativeDevice {
     fn hd2() -> PyResult<Self> {
         Ok(Self {
             model: DeviceModel::hd2().map_err(core_err("hd2 preset"))?,
+            origin: Origin::Preset,
         })
     }
 
     /// Reads a device file (TOML).
     #[staticmethod]
     fn from_toml(path: &str) -> PyResult<Self> {
-        let model = hd2_io::device::device_from_toml_file(std::path::Path::new(path))
+        let p = std::path::Path::new(path);
+        let text = std::fs::read_to_string(p)
+            .map_err(|e| value_error(format!("{path}: cannot read: {e}")))?;
+        let dir = p
+            .parent()
+            .unwrap_or(std::path::Path::new("."))
+            .display()
+            .to_string();
+        Self::from_toml_text(&text, path, &dir)
+    }
+
+    /// Builds a device from TOML text (`file` names it in messages, `dir` resolves `urdf` paths).
+    #[staticmethod]
+    fn from_toml_text(text: &str, file: &str, dir: &str) -> PyResult<Self> {
+        let model = hd2_io::device::device_from_toml_str(text, file, std::path::Path::new(dir))
             .map_err(|e| value_error(e.to_string()))?;
-        Ok(Self { model })
+        Ok(Self {
+            model,
+            origin: Origin::Toml {
+                text: text.to_string(),
+                file: file.to_string(),
+                dir: dir.to_string(),
+            },
+        })
+    }
+
+    /// Pickle support: the constructor and arguments that rebuild this device.
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let cls = py.get_type::<Self>();
+        match &self.origin {
+            Origin::Preset => Ok((
+                cls.getattr("hd2")?,
+                pyo3::types::PyTuple::empty(py).into_any(),
+            )),
+            Origin::Toml { text, file, dir } => Ok((
+                cls.getattr("from_toml_text")?,
+                pyo3::types::PyTuple::new(py, [text.as_str(), file.as_str(), dir.as_str()])?
+                    .into_any(),
+            )),
+        }
     }
 
     /// The arms, as `hd2.Arm` objects (their own base frames).
