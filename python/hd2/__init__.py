@@ -4,9 +4,9 @@ Conventions: twists are ``[ω; v]`` and wrenches ``[m; f]``, so ``wrench @ twist
 All arrays are float64 numpy arrays; rigid transforms are 4×4 homogeneous matrices.
 """
 
-from . import lie
+from . import design, lie
 from ._hd2 import Arm, __version__
 from .device import Analysis, Device, State
 from .track import TrackResult, track
 
-__all__ = ["__version__", "lie", "Arm", "Device", "Analysis", "State", "track", "TrackResult"]
+__all__ = ["__version__", "design", "lie", "Arm", "Device", "Analysis", "State", "track", "TrackResult"]

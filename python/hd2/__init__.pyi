@@ -3,7 +3,7 @@ from typing import Optional, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from . import lie as lie
+from . import design as design, lie as lie
 
 __version__: str
 from .device import Analysis as Analysis, Device as Device, State as State

@@ -44,8 +44,14 @@ class Device:
         self._native = native
 
     @staticmethod
-    def hd2() -> "Device":
-        """The Quanser HD² preset (assumptions in ``info()["notes"]``)."""
+    def hd2(**dimensions: float) -> "Device":
+        """The Quanser HD² preset (assumptions in ``info()["notes"]``); keyword arguments
+        ``l1, l2, l3, l6, l7, spacing`` (m) change its dimensions (the home pose is re-solved)."""
+        if dimensions:
+            unknown = sorted(set(dimensions) - {"l1", "l2", "l3", "l6", "l7", "spacing"})
+            if unknown:
+                raise ValueError(f"unknown HD² dimension(s) {unknown}: use l1, l2, l3, l6, l7, spacing")
+            return Device(_NativeDevice.hd2_with(**dimensions))
         return Device(_NativeDevice.hd2())
 
     @staticmethod

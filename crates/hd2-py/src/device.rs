@@ -32,6 +32,7 @@ fn vec1<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
 #[derive(Clone)]
 enum Origin {
     Preset,
+    Dims(hd2_core::device::Hd2Dimensions),
     Toml {
         text: String,
         file: String,
@@ -142,6 +143,41 @@ impl NativeDevice {
         })
     }
 
+    /// The HD² preset with other dimensions (m): any of l1, l2, l3, l6, l7, spacing; the rest
+    /// keep the preset's values.
+    #[staticmethod]
+    #[pyo3(signature = (l1 = None, l2 = None, l3 = None, l6 = None, l7 = None, spacing = None))]
+    fn hd2_with(
+        l1: Option<f64>,
+        l2: Option<f64>,
+        l3: Option<f64>,
+        l6: Option<f64>,
+        l7: Option<f64>,
+        spacing: Option<f64>,
+    ) -> PyResult<Self> {
+        let mut d = hd2_core::device::Hd2Dimensions::default();
+        for (name, value, slot) in [
+            ("l1", l1, &mut d.l1),
+            ("l2", l2, &mut d.l2),
+            ("l3", l3, &mut d.l3),
+            ("l6", l6, &mut d.l6),
+            ("l7", l7, &mut d.l7),
+            ("spacing", spacing, &mut d.spacing),
+        ] {
+            if let Some(v) = value {
+                if !v.is_finite() || (name != "l1" && name != "l6" && v <= 0.0) {
+                    return Err(value_error(format!("{name}: {v} is not a valid length")));
+                }
+                *slot = v;
+            }
+        }
+        let model = DeviceModel::hd2_with(&d).map_err(core_err("dimensions"))?;
+        Ok(Self {
+            model,
+            origin: Origin::Dims(d),
+        })
+    }
+
     /// Reads a device file (TOML).
     #[staticmethod]
     fn from_toml(path: &str) -> PyResult<Self> {
@@ -178,6 +214,11 @@ impl NativeDevice {
             Origin::Preset => Ok((
                 cls.getattr("hd2")?,
                 pyo3::types::PyTuple::empty(py).into_any(),
+            )),
+            Origin::Dims(d) => Ok((
+                cls.getattr("hd2_with")?,
+                pyo3::types::PyTuple::new(py, [d.l1, d.l2, d.l3, d.l6, d.l7, d.spacing])?
+                    .into_any(),
             )),
             Origin::Toml { text, file, dir } => Ok((
                 cls.getattr("from_toml_text")?,
