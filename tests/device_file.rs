@@ -134,3 +134,34 @@ fn bad_files_name_file_line_and_key() {
         .to_string();
     assert!(missing.contains("/nonexistent/dev.toml") && missing.contains("cannot read"));
 }
+
+/// The HD² family writer: default dimensions read back as the preset; other dimensions as
+/// `hd2_with`.
+#[test]
+fn hd2_family_files_round_trip() {
+    use hd2::device::Hd2Dimensions;
+    use hd2::io::device::hd2_device_toml;
+    for dims in [
+        Hd2Dimensions::default(),
+        Hd2Dimensions {
+            l2: 0.2,
+            l3: 0.18,
+            l7: 0.04,
+            spacing: 0.26,
+            ..Default::default()
+        },
+    ] {
+        let text = hd2_device_toml("variant", &dims);
+        let file = device_from_toml_str(&text, "variant.toml", Path::new(".")).unwrap();
+        let direct = DeviceModel::hd2_with(&dims).unwrap();
+        assert_eq!(file.name(), "variant");
+        let (qf, qd) = (file.home().unwrap(), direct.home().unwrap());
+        for k in 0..2 {
+            let (a, b) = (
+                file.handle_pose(k, &qf[file.arm_range(k)]).unwrap(),
+                direct.handle_pose(k, &qd[direct.arm_range(k)]).unwrap(),
+            );
+            assert!((a.to_matrix() - b.to_matrix()).amax() < 1e-12);
+        }
+    }
+}

@@ -43,3 +43,28 @@ def test_dask_local_cluster_equals_single_process():
             remote = design.explore(hd2.Device.hd2(), PARAMS, client=client)
     assert remote == local
     assert design.best(local)["well_conditioned_volume"] == max(r["well_conditioned_volume"] for r in local)
+
+
+def test_cli_design_writes_table_plot_and_best_device(tmp_path):
+    import json
+    import os
+    import subprocess
+
+    import numpy as np
+
+    hd2_bin = os.environ.get("HD2_BIN") or os.path.join(
+        os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "target", "release", "hd2")
+    r = subprocess.run([hd2_bin, "design", "--l2", "0.20,0.215", "--l7", "0.04,0.05", "--quiet", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    table = np.genfromtxt(tmp_path / "designs.csv", delimiter=",", names=True)
+    assert len(table) == 4
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["best"]["well_conditioned_volume_m3"] == table["well_conditioned_volume"].max()
+    best = hd2.Device.from_toml(str(tmp_path / "best.toml"))
+    assert best.info()["mobility"]["controlled"] == 5
+    # The CLI (Rust, rayon) and the Python API score a design identically.
+    py = design.evaluate({"l2": s["best"]["l2"], "l7": s["best"]["l7"]})
+    assert py["well_conditioned_volume"] == s["best"]["well_conditioned_volume_m3"]
+    bad = subprocess.run([hd2_bin, "design", "--quiet", "--out", str(tmp_path)], capture_output=True, text=True)
+    assert bad.returncode != 0 and "at least one of --l2" in bad.stderr

@@ -2,6 +2,7 @@
 //! error chain; arguments become a validated plan before any work starts.
 
 mod analyze;
+mod design;
 mod device;
 mod info;
 mod plot;
@@ -31,6 +32,8 @@ enum Command {
     Track(track::TrackArgs),
     /// Workspace sweep: reachability, conditioning and singularity class over a grid.
     Workspace(workspace::WorkspaceArgs),
+    /// Design exploration of the HD² family: score variants of named dimensions.
+    Design(design::DesignArgs),
 }
 
 /// `--device FILE` (default: the built-in HD² preset).
@@ -54,6 +57,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Analyze(a)) => analyze::run(a),
         Some(Command::Track(t)) => track::run(t),
         Some(Command::Workspace(w)) => workspace::run(w),
+        Some(Command::Design(d)) => design::run(d),
     }
 }
 

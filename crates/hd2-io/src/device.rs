@@ -261,3 +261,48 @@ pub fn device_from_toml_file(path: &Path) -> Result<DeviceModel, DeviceFileError
     let dir = path.parent().unwrap_or(Path::new("."));
     device_from_toml_str(&text, &path.display().to_string(), dir)
 }
+
+/// A device file for the HD² preset family with dimensions `dims` (the layout of
+/// `examples/hd2.toml`), e.g. the best design of `hd2 design`.
+#[must_use]
+pub fn hd2_device_toml(name: &str, dims: &hd2_core::device::Hd2Dimensions) -> String {
+    let h = std::f64::consts::FRAC_PI_2;
+    let arm = |arm: &str, base_y: f64, d6: f64| {
+        let rows = [
+            (h, 0.0, dims.l1, 0.0, true),
+            (0.0, dims.l2, 0.0, 0.0, true),
+            (h, 0.0, 0.0, 0.0, true),
+            (-h, 0.0, dims.l3, h, false),
+            (h, dims.l6, 0.0, -h, false),
+            (0.0, 0.0, d6, 0.0, false),
+        ];
+        let mut s = format!(
+            "[[arms]]\nname = \"{arm}\"\nbase = {{ xyz = [0.0, {base_y:?}, 0.0], rpy = [0.0, 0.0, 0.0] }}\ndh = \"standard\"\njoints = [\n"
+        );
+        for (i, (alpha, a, d, theta, active)) in rows.iter().enumerate() {
+            s.push_str(&format!(
+                "  {{ alpha = {alpha:?}, a = {a:?}, d = {d:?}, theta = {theta:?}, active = {active}, name = \"q{}\" }},\n",
+                i + 1
+            ));
+        }
+        s.push_str("]\n\n");
+        s
+    };
+    let p = dims.nominal_point();
+    let name = name.replace('"', "'");
+    format!(
+        "# HD² family device written by hd2 (standard-DH reading of Table 1).\n# L1 = {}, L2 = {}, L3 = {}, L6 = {}, L7 = {}, spacing = {} (m)\n\nname = \"{name}\"\nlength_scale = {:?}\nnominal = {{ point = [{:?}, {:?}, {:?}], axis = [0.0, 1.0, 0.0], spin = 0.0 }}\n\n{}{}",
+        dims.l1,
+        dims.l2,
+        dims.l3,
+        dims.l6,
+        dims.l7,
+        dims.spacing,
+        dims.l2,
+        p.x,
+        p.y,
+        p.z,
+        arm("A", 0.0, -dims.l7),
+        arm("B", -dims.spacing, dims.l7),
+    )
+}
