@@ -30,6 +30,8 @@
 
 mod algorithms;
 mod model;
+mod sensitivity;
 
 pub use algorithms::{JacobianFrame, compute_jacobian, forward_kinematics, jacobian};
-pub use model::{ArmData, ArmModel, DhConvention, DhRow, Joint, JointKind};
+pub use model::{ArmData, ArmModel, DhConvention, DhDescription, DhRow, Joint, JointKind};
+pub use sensitivity::parameter_jacobian;

@@ -90,6 +90,19 @@ pub struct ArmModel {
     tip: Se3,
     /// Per joint: the axis is exactly +z (DH arms), which takes a cheaper path.
     axis_is_z: Vec<bool>,
+    /// The DH table the arm was built from, if any (for parameter sensitivities).
+    dh: Option<DhDescription>,
+}
+
+/// The DH table an arm was built from: rows, convention and the extra tip transform.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DhDescription {
+    /// The rows as given.
+    pub rows: Vec<DhRow>,
+    /// Their convention.
+    pub convention: DhConvention,
+    /// The extra constant transform after the last row.
+    pub extra_tip: Se3,
 }
 
 fn check_se3(t: &Se3, what: impl Fn() -> String) -> Result<()> {
@@ -156,6 +169,7 @@ impl ArmModel {
         check_se3(&tip, || "tip transform".to_string())?;
         let axis_is_z = joints.iter().map(|j| j.axis == Vector3::z()).collect();
         Ok(Self {
+            dh: None,
             name: name.into(),
             joints,
             tip,
@@ -228,7 +242,19 @@ impl ArmModel {
             DhConvention::Standard => carry * extra,
             DhConvention::Modified => extra,
         };
-        Self::new(name, joints, tip)
+        let mut model = Self::new(name, joints, tip)?;
+        model.dh = Some(DhDescription {
+            rows: rows.to_vec(),
+            convention,
+            extra_tip: extra,
+        });
+        Ok(model)
+    }
+
+    /// The DH table this arm was built from (`None` for URDF or generic arms).
+    #[must_use]
+    pub fn dh(&self) -> Option<&DhDescription> {
+        self.dh.as_ref()
     }
 
     /// The arm's name.
