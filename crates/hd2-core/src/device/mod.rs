@@ -40,10 +40,12 @@ mod analysis;
 mod model;
 mod position;
 mod preset;
+mod sensitivity;
 mod update;
 
 pub use analysis::{Analysis, Classification, Mobility, SingularValues};
 pub use model::{DependentTwist, DeviceArm, DeviceModel};
 pub use position::{AssemblyOptions, DeviceState, handle_rotation};
 pub use preset::Hd2Dimensions;
+pub use sensitivity::Sensitivity;
 pub use update::{DeviceData, Statics, compute_system_jacobian, torques, update, wrench};

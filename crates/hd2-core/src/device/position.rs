@@ -111,6 +111,28 @@ fn least_squares(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     x
 }
 
+/// The active most coupled to compatibility row `row` (largest `|c_g|`), skipping `taken`.
+/// Near-ties (within 1e-4 relative, common on symmetric devices, where `|c|` of the two base
+/// yaws is equal whenever the handle axis has no component along the line of the bases'
+/// normal) go to the lower index, so the choice is stable under small perturbations.
+pub(crate) fn most_coupled(
+    data: &DeviceData,
+    row: usize,
+    taken: impl Fn(usize) -> bool,
+) -> Option<usize> {
+    let mut best: Option<(usize, f64)> = None;
+    for g in 0..data.ja.ncols() {
+        if taken(g) {
+            continue;
+        }
+        let v = data.qt_ja[(row, g)].abs();
+        if best.is_none_or(|(_, b)| v > b * (1.0 + 1e-4)) {
+            best = Some((g, v));
+        }
+    }
+    best.map(|(g, _)| g)
+}
+
 fn limit_step(delta: &mut [f64], max_step: f64) {
     let big = delta.iter().fold(0.0f64, |a, x| a.max(x.abs()));
     if big > max_step {
@@ -214,7 +236,6 @@ impl DeviceModel {
         q: &mut [f64],
         options: &AssemblyOptions,
     ) -> Result<(usize, [Option<usize>; 4])> {
-        let na = self.active.len();
         update(self, data, q)?;
         // Which actives float: the largest |c_g| of each compatibility row (at most one each).
         let mut floated = [None; 4];
@@ -223,13 +244,7 @@ impl DeviceModel {
             let ja_scale = data.ja.amax();
             for i in 0..data.internal_wrench_count().min(floated.len()) {
                 let row = data.rank_p + i;
-                let best = (0..na)
-                    .filter(|g| !floated[..n_float].contains(&Some(*g)))
-                    .max_by(|&a, &b| {
-                        data.qt_ja[(row, a)]
-                            .abs()
-                            .total_cmp(&data.qt_ja[(row, b)].abs())
-                    });
+                let best = most_coupled(data, row, |g| floated[..n_float].contains(&Some(g)));
                 if let Some(b) = best
                     && data.qt_ja[(row, b)].abs() > RANK_TOL * ja_scale
                 {
