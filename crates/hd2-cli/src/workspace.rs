@@ -8,8 +8,9 @@ use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use hd2_core::device::Classification;
-use hd2_core::workspace::{Grid, PoseMeasures, cone_directions, summarize, sweep};
+use hd2_core::workspace::{
+    COLUMNS, Grid, PoseMeasures, class_code, cone_directions, summarize, sweep,
+};
 use nalgebra::Vector3;
 use serde_json::json;
 
@@ -74,54 +75,8 @@ fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> {
     Ok(v)
 }
 
-fn class_code(c: Option<Classification>) -> f64 {
-    match c {
-        Some(Classification::Regular) => 0.0,
-        Some(Classification::Serial) => 1.0,
-        Some(Classification::Parallel) => 2.0,
-        Some(Classification::IdlePassiveMotion) => 3.0,
-        None => -1.0,
-    }
-}
-
-pub const COLUMNS: [&str; 16] = [
-    "x",
-    "y",
-    "z",
-    "ax",
-    "ay",
-    "az",
-    "reachable",
-    "closure_residual",
-    "sigma_min",
-    "sigma_max",
-    "condition",
-    "manipulability",
-    "paper_min_active",
-    "paper_min_passive",
-    "paper_min_rate_map",
-    "class",
-];
-
 fn row(p: &PoseMeasures) -> Vec<f64> {
-    vec![
-        p.point.x,
-        p.point.y,
-        p.point.z,
-        p.axis.x,
-        p.axis.y,
-        p.axis.z,
-        f64::from(u8::from(p.reachable)),
-        p.closure_residual,
-        p.sigma_min,
-        p.sigma_max,
-        p.condition,
-        p.manipulability,
-        p.paper_minima[0],
-        p.paper_minima[1],
-        p.paper_minima[2],
-        class_code(p.class),
-    ]
+    p.row().to_vec()
 }
 
 pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {

@@ -454,7 +454,7 @@ impl NativeDevice {
         axes: &Bound<'py, PyAny>,
         threshold: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{Grid, summarize, sweep};
+        use hd2_core::workspace::{COLUMNS, Grid, summarize, sweep};
         let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
         let grid = Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
         let n = axes
@@ -484,57 +484,12 @@ impl NativeDevice {
             let summary = summarize(&grid, dirs.len(), &poses, threshold);
             (poses, summary)
         });
-        let code = |c: Option<hd2_core::device::Classification>| match c.map(|c| c.as_str()) {
-            Some("regular") => 0.0,
-            Some("serial") => 1.0,
-            Some("parallel") => 2.0,
-            Some("idle") => 3.0,
-            _ => -1.0,
-        };
-        let table = Array2::from_shape_fn((poses.len(), 16), |(i, j)| {
-            let p = &poses[i];
-            [
-                p.point.x,
-                p.point.y,
-                p.point.z,
-                p.axis.x,
-                p.axis.y,
-                p.axis.z,
-                f64::from(u8::from(p.reachable)),
-                p.closure_residual,
-                p.sigma_min,
-                p.sigma_max,
-                p.condition,
-                p.manipulability,
-                p.paper_minima[0],
-                p.paper_minima[1],
-                p.paper_minima[2],
-                code(p.class),
-            ][j]
-        });
+        let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
+        let table =
+            Array2::from_shape_vec((poses.len(), COLUMNS.len()), flat).expect("poses × columns");
         let d = PyDict::new(py);
         d.set_item("table", table.into_pyarray(py))?;
-        d.set_item(
-            "columns",
-            vec![
-                "x",
-                "y",
-                "z",
-                "ax",
-                "ay",
-                "az",
-                "reachable",
-                "closure_residual",
-                "sigma_min",
-                "sigma_max",
-                "condition",
-                "manipulability",
-                "paper_min_active",
-                "paper_min_passive",
-                "paper_min_rate_map",
-                "class",
-            ],
-        )?;
+        d.set_item("columns", COLUMNS.to_vec())?;
         let sm = PyDict::new(py);
         sm.set_item("poses", summary.poses)?;
         sm.set_item("reachable_poses", summary.reachable_poses)?;

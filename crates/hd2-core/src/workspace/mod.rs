@@ -140,6 +140,64 @@ pub struct PoseMeasures {
     pub class: Option<Classification>,
 }
 
+/// Columns of [`PoseMeasures::row`]: the layout of `hd2 workspace`'s table and of
+/// Python's `dev.workspace(...).table`.
+pub const COLUMNS: [&str; 16] = [
+    "x",
+    "y",
+    "z",
+    "ax",
+    "ay",
+    "az",
+    "reachable",
+    "closure_residual",
+    "sigma_min",
+    "sigma_max",
+    "condition",
+    "manipulability",
+    "paper_min_active",
+    "paper_min_passive",
+    "paper_min_rate_map",
+    "class",
+];
+
+/// Numeric class code of the table: 0 regular, 1 serial, 2 parallel, 3 idle, −1 unreachable.
+#[must_use]
+pub fn class_code(c: Option<Classification>) -> f64 {
+    match c {
+        Some(Classification::Regular) => 0.0,
+        Some(Classification::Serial) => 1.0,
+        Some(Classification::Parallel) => 2.0,
+        Some(Classification::IdlePassiveMotion) => 3.0,
+        None => -1.0,
+    }
+}
+
+impl PoseMeasures {
+    /// The measures as one table row, in [`COLUMNS`] order.
+    #[must_use]
+    pub fn row(&self) -> [f64; 16] {
+        [
+            self.point.x,
+            self.point.y,
+            self.point.z,
+            self.axis.x,
+            self.axis.y,
+            self.axis.z,
+            f64::from(u8::from(self.reachable)),
+            self.closure_residual,
+            self.sigma_min,
+            self.sigma_max,
+            self.condition,
+            self.manipulability,
+            self.paper_minima[0],
+            self.paper_minima[1],
+            self.paper_minima[2],
+            class_code(self.class),
+        ]
+    }
+}
+
 /// Evaluates one pose: IK from the home configuration, then the analysis.
 pub fn evaluate_pose(
     model: &DeviceModel,
