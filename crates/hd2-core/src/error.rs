@@ -122,6 +122,16 @@ pub enum Error {
         /// Upper limit.
         upper: f64,
     },
+    /// A name (parameter, key) that the model does not know.
+    #[error("unknown {what} '{name}' (known: {known})")]
+    UnknownName {
+        /// What kind of name, e.g. `"design parameter"`.
+        what: &'static str,
+        /// The name given.
+        name: String,
+        /// A short list of the names (or patterns) that exist.
+        known: String,
+    },
     /// A direction vector has zero length, so it defines no axis.
     #[error("{what} has zero length and defines no direction")]
     ZeroVector {

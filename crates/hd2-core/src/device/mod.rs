@@ -47,5 +47,5 @@ pub use analysis::{Analysis, Classification, Mobility, SingularValues};
 pub use model::{DependentTwist, DeviceArm, DeviceModel};
 pub use position::{AssemblyOptions, DeviceState, handle_rotation};
 pub use preset::Hd2Dimensions;
-pub use sensitivity::Sensitivity;
+pub use sensitivity::{MeasureSensitivity, Sensitivity, ToleranceSpec, is_length_parameter};
 pub use update::{DeviceData, Statics, compute_system_jacobian, torques, update, wrench};

@@ -6,8 +6,9 @@ use nalgebra::{DMatrix, Vector3, Vector6};
 
 use super::model::DeviceModel;
 use super::update::{DeviceData, RANK_TOL, loop_sign, update};
-use crate::arm::parameter_jacobian;
+use crate::arm::{ArmModel, parameter_jacobian};
 use crate::error::{Error, Result};
+use crate::lie::{Se3, Twist};
 use crate::linalg::{apply_qt, qr_col_piv, solve_r};
 
 /// Handle-twist sensitivities: `matrix` is 6 × parameters, column `j` the twist `[ω; v]` of the
@@ -157,6 +158,313 @@ impl DeviceModel {
             names,
             matrix: out,
             floated,
+        })
+    }
+}
+
+/// Base-pose coordinates, in the order of [`DeviceModel::parameter_names`].
+const BASE_KEYS: [&str; 6] = ["x", "y", "z", "rx", "ry", "rz"];
+/// DH keys of a row, in column order.
+const DH_KEYS: [&str; 4] = ["alpha", "a", "d", "theta"];
+
+/// `true` for a parameter measured in metres (`a`, `d`, base translations), `false` for an
+/// angle (`α`, `θ`, base rotations).
+#[must_use]
+pub fn is_length_parameter(name: &str) -> bool {
+    name.ends_with(".a")
+        || name.ends_with(".d")
+        || name.ends_with(".base.x")
+        || name.ends_with(".base.y")
+        || name.ends_with(".base.z")
+}
+
+/// `*` matches any run of characters; everything else literally.
+fn glob_match(pattern: &str, name: &str) -> bool {
+    let parts: Vec<&str> = pattern.split('*').collect();
+    if parts.len() == 1 {
+        return pattern == name;
+    }
+    let (first, last) = (parts[0], parts[parts.len() - 1]);
+    if !name.starts_with(first) || name.len() < first.len() + last.len() {
+        return false;
+    }
+    let mut rest = &name[first.len()..name.len() - last.len()];
+    if !name.ends_with(last) {
+        return false;
+    }
+    for mid in &parts[1..parts.len() - 1] {
+        match rest.find(mid) {
+            Some(i) => rest = &rest[i + mid.len()..],
+            None => return false,
+        }
+    }
+    true
+}
+
+/// Parameter tolerances `±t` for a tolerance analysis: one default for lengths (m), one for
+/// angles (rad), and overrides by exact name or `*` pattern (`"A.row1.*"`, `"*.base.*"`),
+/// applied in order (later ones win).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ToleranceSpec {
+    /// Default tolerance of every length parameter (m).
+    pub length: f64,
+    /// Default tolerance of every angle parameter (rad).
+    pub angle: f64,
+    /// `(name or pattern, tolerance)`.
+    pub overrides: Vec<(String, f64)>,
+}
+
+impl Default for ToleranceSpec {
+    /// 0.1 mm on lengths and 1 mrad on angles, a machined-part default.
+    fn default() -> Self {
+        Self {
+            length: 1e-4,
+            angle: 1e-3,
+            overrides: Vec::new(),
+        }
+    }
+}
+
+impl ToleranceSpec {
+    /// One tolerance per name. Errors: a negative or non-finite tolerance, and an override
+    /// that matches no parameter ([`Error::UnknownName`]).
+    pub fn resolve(&self, names: &[String]) -> Result<Vec<f64>> {
+        let ok = |t: f64| t.is_finite() && t >= 0.0;
+        if !ok(self.length) || !ok(self.angle) || self.overrides.iter().any(|(_, t)| !ok(*t)) {
+            return Err(Error::NotFinite {
+                what: "tolerances (finite, non-negative)",
+            });
+        }
+        let mut out: Vec<f64> = names
+            .iter()
+            .map(|n| {
+                if is_length_parameter(n) {
+                    self.length
+                } else {
+                    self.angle
+                }
+            })
+            .collect();
+        for (pattern, t) in &self.overrides {
+            let mut hit = false;
+            for (i, n) in names.iter().enumerate() {
+                if glob_match(pattern, n) {
+                    out[i] = *t;
+                    hit = true;
+                }
+            }
+            if !hit {
+                return Err(Error::UnknownName {
+                    what: "parameter (tolerance override)",
+                    name: pattern.clone(),
+                    known: known_hint(names),
+                });
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn known_hint(names: &[String]) -> String {
+    let mut s: Vec<&str> = names.iter().take(6).map(String::as_str).collect();
+    if names.len() > 6 {
+        s.push("…");
+    }
+    format!(
+        "{}; {} in all, `*` matches any run",
+        s.join(", "),
+        names.len()
+    )
+}
+
+/// Derivatives of the device measures with respect to the geometric parameters at one
+/// configuration, with the motors held and the loop kept closed (as [`Sensitivity`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeasureSensitivity {
+    /// Parameter names, as [`DeviceModel::parameter_names`].
+    pub names: Vec<String>,
+    /// Device `σ_min` (dimensionless) at the configuration.
+    pub sigma_min: f64,
+    /// Condition number `σ_max / σ_min` at the configuration.
+    pub condition: f64,
+    /// `∂σ_min/∂p` per parameter (per metre or per radian); `None` where a change of the
+    /// parameter changes the mechanism itself (a dependent twist appears or disappears, e.g.
+    /// `a` or `α` of the last row moving a joint-6 axis off the handle axis): the measure is
+    /// not differentiable there.
+    pub d_sigma_min: Vec<Option<f64>>,
+    /// `∂κ/∂p`, as `d_sigma_min`.
+    pub d_condition: Vec<Option<f64>>,
+    /// Central-difference step: `step` rad for angles, `step · length_scale` m for lengths.
+    pub step: f64,
+}
+
+impl MeasureSensitivity {
+    /// The parameters whose change alters the mechanism (no derivative).
+    #[must_use]
+    pub fn structural(&self) -> Vec<&str> {
+        self.names
+            .iter()
+            .zip(&self.d_sigma_min)
+            .filter(|(_, d)| d.is_none())
+            .map(|(n, _)| n.as_str())
+            .collect()
+    }
+}
+
+/// `(σ_min, κ)` of the controlled device Jacobian at a closed `q`.
+fn device_measures(model: &DeviceModel, q: &[f64]) -> Result<(f64, f64)> {
+    let a = model.analyze(q)?;
+    let sv = &a.singular_values.device;
+    Ok((sv.last().copied().unwrap_or(0.0), a.condition))
+}
+
+impl DeviceModel {
+    /// Every geometric parameter, arm by arm: `"<arm>.row<i>.<alpha|a|d|theta>"` for each DH row
+    /// of a DH-built arm, then `"<arm>.base.<x|y|z|rx|ry|rz>"` — the columns of
+    /// [`DeviceModel::sensitivity`].
+    #[must_use]
+    pub fn parameter_names(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        for a in &self.arms {
+            let name = a.arm.name();
+            if let Some(dh) = a.arm.dh() {
+                for i in 0..dh.rows.len() {
+                    out.extend(DH_KEYS.iter().map(|k| format!("{name}.row{i}.{k}")));
+                }
+            }
+            out.extend(BASE_KEYS.iter().map(|k| format!("{name}.base.{k}")));
+        }
+        out
+    }
+
+    /// A copy of the device with parameter `name` (see [`DeviceModel::parameter_names`])
+    /// changed by `delta` (m or rad): a DH entry is added to, a base is moved by
+    /// `exp(ξ δ)` with `ξ` the unit translation along, or rotation about, the world axis through
+    /// the base origin. Home and notes are kept (home then serves only as a guess).
+    /// Errors: unknown name, non-finite `delta`.
+    pub fn with_parameter(&self, name: &str, delta: f64) -> Result<DeviceModel> {
+        if !delta.is_finite() {
+            return Err(Error::NotFinite {
+                what: "parameter change",
+            });
+        }
+        let unknown = || Error::UnknownName {
+            what: "design parameter",
+            name: name.to_string(),
+            known: known_hint(&self.parameter_names()),
+        };
+        let k = self
+            .arms
+            .iter()
+            .enumerate()
+            .filter(|(_, a)| {
+                name.strip_prefix(a.arm.name())
+                    .is_some_and(|r| r.starts_with('.'))
+            })
+            .max_by_key(|(_, a)| a.arm.name().len())
+            .map(|(k, _)| k)
+            .ok_or_else(unknown)?;
+        let rest = &name[self.arms[k].arm.name().len() + 1..];
+        let mut arms = self.arms.clone();
+        let da = &mut arms[k];
+        if let Some(b) = rest.strip_prefix("base.") {
+            let i = BASE_KEYS.iter().position(|s| *s == b).ok_or_else(unknown)?;
+            let e = Vector3::ith(i % 3, 1.0);
+            let xi = if i < 3 {
+                Twist::new(Vector3::zeros(), e * delta)
+            } else {
+                let o = *da.base.translation();
+                Twist::new(e * delta, o.cross(&e) * delta)
+            };
+            da.base = Se3::exp(&xi) * da.base;
+        } else {
+            let dh = da.arm.dh().ok_or_else(unknown)?.clone();
+            let (row, key) = rest
+                .strip_prefix("row")
+                .and_then(|r| r.split_once('.'))
+                .ok_or_else(unknown)?;
+            let i: usize = row.parse().map_err(|_| unknown())?;
+            let key = DH_KEYS.iter().position(|s| *s == key).ok_or_else(unknown)?;
+            let mut rows = dh.rows.clone();
+            let r = rows.get_mut(i).ok_or_else(unknown)?;
+            match key {
+                0 => r.alpha += delta,
+                1 => r.a += delta,
+                2 => r.d += delta,
+                _ => r.theta += delta,
+            }
+            da.arm = ArmModel::from_dh(da.arm.name(), &rows, dh.convention, Some(dh.extra_tip))?;
+        }
+        let mut model = DeviceModel::new(self.name.clone(), arms, Some(self.length_scale))?
+            .with_notes(self.notes.clone());
+        model.home = self.home.clone();
+        Ok(model)
+    }
+
+    /// Derivatives of the device `σ_min` and condition number with respect to every parameter
+    /// at the closed configuration `q`, motors held: central differences over re-built devices
+    /// `p ± h` re-assembled from `q` (Newton to 1e-12), `h = step` rad or `step · L` m
+    /// (`step = 1e-5` gives ~1e-9 relative accuracy: truncation `O(h²)`, round-off `ε/h`).
+    ///
+    /// Identity: a `θ` offset of an active joint changes the measures exactly as moving that
+    /// motor does, and translating every base together changes nothing (the tests check both).
+    /// Errors: a singular configuration (`σ_min = 0`: no derivative of κ), a perturbed device
+    /// that cannot be assembled.
+    pub fn measure_sensitivity(&self, q: &[f64], step: f64) -> Result<MeasureSensitivity> {
+        if !(step.is_finite() && step > 0.0 && step < 0.1) {
+            return Err(Error::InvalidModel {
+                reason: format!("measure sensitivity step must be in (0, 0.1), got {step}"),
+            });
+        }
+        let (sigma_min, condition) = device_measures(self, q)?;
+        if !(condition.is_finite() && sigma_min > 0.0) {
+            return Err(Error::Singular {
+                what: "controlled device Jacobian (no derivative of the condition number)",
+                rank: 0,
+                expected: 1,
+            });
+        }
+        let actives: Vec<f64> = self
+            .active
+            .iter()
+            .map(|&(k, j)| q[self.q_offsets[k] + j])
+            .collect();
+        let names = self.parameter_names();
+        let options = super::AssemblyOptions::default();
+        let mut d_sigma_min = Vec::with_capacity(names.len());
+        let mut d_condition = Vec::with_capacity(names.len());
+        for name in &names {
+            let h = if is_length_parameter(name) {
+                step * self.length_scale
+            } else {
+                step
+            };
+            let mut values = [(0.0, 0.0); 2];
+            let mut structural = false;
+            for (slot, sign) in [1.0, -1.0].into_iter().enumerate() {
+                let m = self.with_parameter(name, sign * h)?;
+                if m.dependent.len() != self.dependent.len() {
+                    structural = true;
+                    break;
+                }
+                let state = m.assemble(&actives, Some(q), &options)?;
+                values[slot] = device_measures(&m, &state.q)?;
+            }
+            if structural {
+                d_sigma_min.push(None);
+                d_condition.push(None);
+            } else {
+                d_sigma_min.push(Some((values[0].0 - values[1].0) / (2.0 * h)));
+                d_condition.push(Some((values[0].1 - values[1].1) / (2.0 * h)));
+            }
+        }
+        Ok(MeasureSensitivity {
+            names,
+            sigma_min,
+            condition,
+            d_sigma_min,
+            d_condition,
+            step,
         })
     }
 }

@@ -364,3 +364,109 @@ pub fn summarize(
         class_counts: classes,
     }
 }
+
+/// First-order tolerance bounds at one pose (see [`tolerance_sweep`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ToleranceAt {
+    /// Handle point (m).
+    pub point: Vector3<f64>,
+    /// Handle axis.
+    pub axis: Vector3<f64>,
+    /// The pose was reached (else the bounds are NaN).
+    pub reachable: bool,
+    /// Worst-case handle point error (m): `Σ_j |v_j| t_j`.
+    pub position: f64,
+    /// Worst-case handle orientation error (rad): `Σ_j |ω_j| t_j`.
+    pub orientation: f64,
+}
+
+/// Columns of the tolerance table (`hd2 sensitivity --workspace`).
+pub const TOLERANCE_COLUMNS: [&str; 9] = [
+    "x",
+    "y",
+    "z",
+    "ax",
+    "ay",
+    "az",
+    "reachable",
+    "position_bound",
+    "orientation_bound",
+];
+
+impl ToleranceAt {
+    /// The bounds as one row, in [`TOLERANCE_COLUMNS`] order.
+    #[must_use]
+    pub fn row(&self) -> [f64; 9] {
+        [
+            self.point.x,
+            self.point.y,
+            self.point.z,
+            self.axis.x,
+            self.axis.y,
+            self.axis.z,
+            f64::from(u8::from(self.reachable)),
+            self.position,
+            self.orientation,
+        ]
+    }
+}
+
+/// Tolerance analysis over the workspace: at every grid point × direction, IK, the handle
+/// sensitivities ([`DeviceModel::sensitivity`]) and the first-order worst-case bounds for
+/// parameter tolerances `±tolerances[j]` (one per [`DeviceModel::parameter_names`] entry).
+/// Parallel over the poses; order as [`sweep`].
+pub fn tolerance_sweep(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    tolerances: &[f64],
+) -> Result<Vec<ToleranceAt>> {
+    let n = model.parameter_names().len();
+    if tolerances.len() != n {
+        return Err(Error::WrongLength {
+            what: "tolerances (one per parameter)",
+            expected: n,
+            got: tolerances.len(),
+        });
+    }
+    if tolerances.iter().any(|t| !t.is_finite() || *t < 0.0) {
+        return Err(Error::NotFinite {
+            what: "tolerances (finite, non-negative)",
+        });
+    }
+    let total = grid.len() * directions.len();
+    Ok((0..total)
+        .into_par_iter()
+        .map(|i| {
+            let (point, axis) = (
+                grid.point(i / directions.len()),
+                directions[i % directions.len()],
+            );
+            let unreachable = ToleranceAt {
+                point,
+                axis,
+                reachable: false,
+                position: f64::NAN,
+                orientation: f64::NAN,
+            };
+            let Ok(state) = model.inverse(&point, &axis, 0.0, None) else {
+                return unreachable;
+            };
+            if state.closure_residual >= 1e-9 {
+                return unreachable;
+            }
+            match model
+                .sensitivity(&state.q)
+                .and_then(|s| s.tolerance_bound(tolerances))
+            {
+                Ok((position, orientation)) => ToleranceAt {
+                    reachable: true,
+                    position,
+                    orientation,
+                    ..unreachable
+                },
+                Err(_) => unreachable,
+            }
+        })
+        .collect())
+}
