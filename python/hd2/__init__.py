@@ -6,7 +6,7 @@ All arrays are float64 numpy arrays; rigid transforms are 4×4 homogeneous matri
 
 from . import design, lie
 from ._hd2 import Arm, __version__
-from .device import Analysis, Device, State
+from .device import Analysis, Device, Sensitivity, State
 from .track import TrackResult, track
 
-__all__ = ["__version__", "design", "lie", "Arm", "Device", "Analysis", "State", "track", "TrackResult"]
+__all__ = ["__version__", "design", "lie", "Arm", "Device", "Analysis", "State", "Sensitivity", "track", "TrackResult"]

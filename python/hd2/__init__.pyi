@@ -6,11 +6,11 @@ import numpy.typing as npt
 from . import design as design, lie as lie
 
 __version__: str
-from .device import Analysis as Analysis, Device as Device, State as State
+from .device import Analysis as Analysis, Device as Device, Sensitivity as Sensitivity, State as State
 
 from .track import TrackResult as TrackResult, track as track
 
-__all__ = ["__version__", "lie", "Arm", "Device", "Analysis", "State", "track", "TrackResult"]
+__all__ = ["__version__", "lie", "Arm", "Device", "Analysis", "State", "Sensitivity", "track", "TrackResult"]
 
 _F64 = npt.NDArray[np.float64]
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from ._hd2 import Device as _NativeDevice
 
-__all__ = ["Device", "Analysis", "State"]
+__all__ = ["Device", "Analysis", "State", "Sensitivity"]
 
 
 class _Record:
@@ -30,6 +30,69 @@ class Analysis(_Record):
 class State(_Record):
     """A configuration: ``q`` (per-arm joint vectors), ``handle_pose`` (4×4, world),
     ``closure_residual``, ``floated`` ([(active name, how far it moved)]), ``iterations``."""
+
+
+class Sensitivity:
+    """Design sensitivities at one configuration, a named matrix (see ``Device.sensitivity``).
+
+    ``matrix`` is 6 × P: column ``j`` is the handle twist ``[ωx, ωy, ωz, vx, vy, vz]`` (world
+    axes, ``v`` of the handle point) per unit change (m or rad) of parameter ``names[j]``, with the
+    motors held and the loop closed by the passives and ``floated``. ``s["A.row1.a"]`` is one
+    column. With measures: ``sigma_min``, ``condition`` and their derivatives ``d_sigma_min``,
+    ``d_condition`` (dicts name → value; the ``structural`` parameters, whose change makes another
+    mechanism, have none).
+    """
+
+    rows = ("wx", "wy", "wz", "vx", "vy", "vz")
+
+    def __init__(self, device: "Device", fields: dict):
+        self._device = device
+        self.names: list = list(fields["names"])
+        self.matrix: np.ndarray = fields["matrix"]
+        self.floated: Optional[str] = fields["floated"]
+        self.sigma_min: Optional[float] = fields.get("sigma_min")
+        self.condition: Optional[float] = fields.get("condition")
+        self.d_sigma_min: dict = fields.get("d_sigma_min", {})
+        self.d_condition: dict = fields.get("d_condition", {})
+        self.structural: list = list(fields.get("structural", []))
+        self._index = {n: i for i, n in enumerate(self.names)}
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """The (6,) handle twist per unit change of parameter ``name``."""
+        try:
+            return self.matrix[:, self._index[name]]
+        except KeyError:
+            raise KeyError(f"unknown parameter {name!r}; known: {self.names[:6]} … ({len(self.names)})") from None
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def to_dict(self) -> dict:
+        """``{name: (6,) twist}``."""
+        return {n: self.matrix[:, i].copy() for i, n in enumerate(self.names)}
+
+    def tolerances(self, length: float = 1e-4, angle: float = 1e-3, overrides: Optional[dict] = None) -> np.ndarray:
+        """One tolerance per parameter: ``length`` (m) for a, d and base x/y/z, ``angle`` (rad)
+        for α, θ and base rotations, then ``overrides`` {name or ``*`` pattern: tolerance} in
+        order. Unknown names raise ValueError."""
+        items = list((overrides or {}).items())
+        return np.asarray(self._device._native.resolve_tolerances(float(length), float(angle), items))
+
+    def tolerance_bound(self, tolerances: Any = None, **kwargs: Any) -> tuple:
+        """First-order worst case ``(position m, orientation rad)`` of the handle for parameter
+        errors within ``±tolerances`` (an array of P, or the keywords of ``tolerances()``):
+        ``Σ_j |v_j| t_j`` and ``Σ_j |ω_j| t_j``."""
+        t = self.tolerances(**kwargs) if tolerances is None else np.asarray(tolerances, dtype=float)
+        if t.shape != (len(self.names),):
+            raise ValueError(f"tolerances: expected shape ({len(self.names)},), got {t.shape}")
+        if not np.all(np.isfinite(t)) or np.any(t < 0):
+            raise ValueError("tolerances: must be finite and non-negative")
+        pos = float(np.linalg.norm(self.matrix[3:], axis=0) @ t)
+        rot = float(np.linalg.norm(self.matrix[:3], axis=0) @ t)
+        return pos, rot
+
+    def __repr__(self) -> str:
+        return f"Sensitivity({len(self.names)} parameters, floated={self.floated!r})"
 
 
 class Device:
@@ -137,17 +200,44 @@ class Device:
         """The internal squeeze (along the internal wrench) in motor ``torques``."""
         return self._native.wrench(q, torques)[1]
 
+    @property
+    def parameter_names(self) -> list:
+        """Every geometric parameter: ``"<arm>.row<i>.<alpha|a|d|theta>"``, ``"<arm>.base.<x|y|z|rx|ry|rz>"``."""
+        return self._native.parameter_names()
+
+    def sensitivity(self, q: Sequence[Any], measures: bool = True, step: float = 1e-5) -> Sensitivity:
+        """Design sensitivities at the closed configuration ``q`` (per-arm vectors): the handle
+        twist per geometric parameter (exact, from the twist machinery) and, with ``measures``,
+        the derivatives of the device σ_min and condition number (central differences of
+        re-assembled devices, relative step ``step``). Returns a ``Sensitivity``."""
+        return Sensitivity(self, self._native.sensitivity(q, measures, step))
+
+    def tolerance_workspace(self, lo: Any, hi: Any, resolution: float, axes: Optional[Sequence[Any]] = None,
+                            length: float = 1e-4, angle: float = 1e-3,
+                            overrides: Optional[dict] = None) -> _Record:
+        """The first-order tolerance bound over the grid ``lo``..``hi`` × ``axes`` (all cores, GIL
+        released): ``table`` (poses × 9, ``columns``: x, y, z, ax, ay, az, reachable,
+        position_bound m, orientation_bound rad — the layout of ``hd2 sensitivity --workspace``)."""
+        axes = self._default_axes(axes)
+        tol = self._native.resolve_tolerances(float(length), float(angle), list((overrides or {}).items()))
+        return _Record(self._native.tolerance_workspace(lo, hi, resolution, np.asarray(axes, dtype=float),
+                                                        np.asarray(tol)))
+
+    def _default_axes(self, axes):
+        if axes is None:
+            home = self.home
+            if home is None:
+                raise ValueError("axes: the device has no home configuration; give the axes")
+            axes = [self.handle_pose(0, home[0])[:3, 2]]
+        return axes
+
     def workspace(self, lo: Any, hi: Any, resolution: float, axes: Optional[Sequence[Any]] = None,
                   threshold: float = 20.0) -> _Record:
         """Sweep the grid ``lo``..``hi`` (m) at ``resolution`` × handle ``axes`` (default: the
         home handle axis) on all cores. Returns ``table`` (poses × 16, see ``columns``: the
         layout of ``hd2 workspace``'s workspace.npy), ``columns`` and ``summary`` (volumes in m³,
         min/median measures, class counts regular/serial/parallel/idle)."""
-        if axes is None:
-            home = self.home
-            if home is None:
-                raise ValueError("axes: the device has no home configuration; give the axes")
-            axes = [self.handle_pose(0, home[0])[:3, 2]]
+        axes = self._default_axes(axes)
         return _Record(self._native.workspace(lo, hi, resolution, np.asarray(axes, dtype=float), threshold))
 
     def handle_pose(self, k: int, qk: Any) -> np.ndarray:

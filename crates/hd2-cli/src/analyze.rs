@@ -26,7 +26,7 @@ pub struct AnalyzeArgs {
     json: bool,
 }
 
-fn parse_list(s: &str, what: &str) -> anyhow::Result<Vec<f64>> {
+pub(crate) fn parse_list(s: &str, what: &str) -> anyhow::Result<Vec<f64>> {
     s.split(',')
         .map(|t| {
             let t = t.trim();
@@ -114,9 +114,20 @@ fn fmt(v: &[f64]) -> String {
         .join("  ")
 }
 
-pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
-    let dev = crate::device::load(args.device.as_deref())?;
-    let q = if let Some(j) = &args.joints {
+/// The joint vector from `--joints` (every joint, arm by arm) or `--active` (assembled);
+/// `None` for both: the device's home configuration.
+pub(crate) fn configuration(
+    dev: &DeviceModel,
+    joints: Option<&str>,
+    active: Option<&str>,
+) -> anyhow::Result<Vec<f64>> {
+    if joints.is_none() && active.is_none() {
+        return Ok(dev
+            .home()
+            .context("the device has no home configuration: give --joints or --active")?
+            .to_vec());
+    }
+    if let Some(j) = joints {
         let parts: Vec<&str> = j.split(';').collect();
         if parts.len() != dev.arms().len() {
             bail!(
@@ -135,9 +146,9 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
                 )
             })
             .collect::<anyhow::Result<_>>()?;
-        dev.concat_q(&per_arm).context("--joints")?
+        dev.concat_q(&per_arm).context("--joints")
     } else {
-        let a = parse_list(args.active.as_deref().unwrap_or_default(), "--active")?;
+        let a = parse_list(active.unwrap_or_default(), "--active")?;
         let st = dev
             .assemble(&a, None, &AssemblyOptions::default())
             .context("--active: assembling the device")?;
@@ -149,8 +160,13 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
                 );
             }
         }
-        st.q
-    };
+        Ok(st.q)
+    }
+}
+
+pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
+    let dev = crate::device::load(args.device.as_deref())?;
+    let q = configuration(&dev, args.joints.as_deref(), args.active.as_deref())?;
     let a = dev.analyze(&q)?;
     if a.closure_residual > 1e-9 {
         eprintln!(

@@ -6,6 +6,7 @@ mod design;
 mod device;
 mod info;
 mod plot;
+mod sensitivity;
 mod track;
 mod workspace;
 
@@ -32,6 +33,8 @@ enum Command {
     Track(track::TrackArgs),
     /// Workspace sweep: reachability, conditioning and singularity class over a grid.
     Workspace(workspace::WorkspaceArgs),
+    /// Design sensitivities: handle pose and measures per geometric parameter, tolerance bounds.
+    Sensitivity(sensitivity::SensitivityArgs),
     /// Design exploration of the HD² family: score variants of named dimensions.
     Design(design::DesignArgs),
 }
@@ -57,6 +60,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Some(Command::Analyze(a)) => analyze::run(a),
         Some(Command::Track(t)) => track::run(t),
         Some(Command::Workspace(w)) => workspace::run(w),
+        Some(Command::Sensitivity(s)) => sensitivity::run(s),
         Some(Command::Design(d)) => design::run(d),
     }
 }

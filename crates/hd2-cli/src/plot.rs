@@ -417,8 +417,20 @@ pub fn render_heatmaps(title: &str, label: &str, slices: &[Slice]) -> String {
             ramp(t)
         );
     }
-    let _ = writeln!(s, r#"<text x="{}" y="44">1e{:.1}</text>"#, bx + 20.0, hi);
-    let _ = writeln!(s, r#"<text x="{}" y="294">1e{:.1}</text>"#, bx + 20.0, lo);
+    // Colour-bar ends in the data's units (the scale itself is logarithmic).
+    let (top, bottom) = (10f64.powf(hi), 10f64.powf(lo));
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="44">{}</text>"#,
+        bx + 20.0,
+        fmt_tick(top, top)
+    );
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="294">{}</text>"#,
+        bx + 20.0,
+        fmt_tick(bottom, bottom)
+    );
     let _ = writeln!(
         s,
         r#"<text x="{}" y="{}" transform="rotate(-90 {} {})">{}</text>"#,

@@ -57,7 +57,7 @@ pub struct WorkspaceArgs {
     quiet: bool,
 }
 
-fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> {
+pub(crate) fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> {
     let v: Vec<f64> = s
         .split(',')
         .map(|t| {
@@ -75,14 +75,37 @@ fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> {
     Ok(v)
 }
 
-fn row(p: &PoseMeasures) -> Vec<f64> {
-    p.row().to_vec()
+/// x-y heat-map slices at up to four heights; `value(i)` is the value at grid point `i`.
+pub(crate) fn xy_slices(grid: &Grid, value: impl Fn(usize) -> f64) -> Vec<Slice> {
+    let [nx, ny, nz] = grid.dims();
+    let picks: Vec<usize> = if nz <= 4 {
+        (0..nz).collect()
+    } else {
+        (0..4).map(|k| k * (nz - 1) / 3).collect()
+    };
+    picks
+        .iter()
+        .map(|&iz| Slice {
+            title: format!("z = {:.3} m", grid.min.z + iz as f64 * grid.resolution),
+            nx,
+            ny,
+            x0: grid.min.x,
+            y0: grid.min.y,
+            step: grid.resolution,
+            values: (0..ny * nx).map(|k| value(iz * nx * ny + k)).collect(),
+        })
+        .collect()
 }
 
-pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
-    let dev = crate::device::load(args.device.as_deref())?;
-    let home = dev.home_handle()?;
-    let (lo, hi) = match &args.bounds {
+/// The grid from `--bounds` (default: ±`half` m around the home handle point) and
+/// `--resolution`.
+pub(crate) fn grid_from(
+    dev: &hd2_core::device::DeviceModel,
+    bounds: Option<&str>,
+    resolution: f64,
+    half: f64,
+) -> anyhow::Result<Grid> {
+    let (lo, hi) = match bounds {
         Some(b) => {
             let v = parse3(b, "--bounds", 6)?;
             (
@@ -91,15 +114,26 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
             )
         }
         None => {
-            let c = *home
+            let c = *dev
+                .home_handle()?
                 .context(
                     "--bounds: the device has no home configuration to centre the default box on",
                 )?
                 .translation();
-            (c - Vector3::repeat(0.16), c + Vector3::repeat(0.16))
+            (c - Vector3::repeat(half), c + Vector3::repeat(half))
         }
     };
-    let grid = Grid::new(lo, hi, args.resolution).context("--bounds/--resolution")?;
+    Grid::new(lo, hi, resolution).context("--bounds/--resolution")
+}
+
+fn row(p: &PoseMeasures) -> Vec<f64> {
+    p.row().to_vec()
+}
+
+pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
+    let dev = crate::device::load(args.device.as_deref())?;
+    let home = dev.home_handle()?;
+    let grid = grid_from(&dev, args.bounds.as_deref(), args.resolution, 0.16)?;
     let axis = match &args.axis {
         Some(a) => {
             let v = parse3(a, "--axis", 3)?;
@@ -162,35 +196,13 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
     // Heat maps: best condition over the directions, x-y slices at up to four heights.
     let [nx, ny, nz] = grid.dims();
     let nd = dirs.len();
-    let picks: Vec<usize> = if nz <= 4 {
-        (0..nz).collect()
-    } else {
-        (0..4).map(|k| k * (nz - 1) / 3).collect()
-    };
-    let slices: Vec<Slice> = picks
-        .iter()
-        .map(|&iz| {
-            let values = (0..ny * nx)
-                .map(|k| {
-                    let i = iz * nx * ny + k;
-                    poses[i * nd..(i + 1) * nd]
-                        .iter()
-                        .filter(|p| p.reachable)
-                        .map(|p| p.condition)
-                        .fold(f64::NAN, f64::min)
-                })
-                .collect();
-            Slice {
-                title: format!("z = {:.3} m", lo.z + iz as f64 * grid.resolution),
-                nx,
-                ny,
-                x0: lo.x,
-                y0: lo.y,
-                step: grid.resolution,
-                values,
-            }
-        })
-        .collect();
+    let slices = xy_slices(&grid, |i| {
+        poses[i * nd..(i + 1) * nd]
+            .iter()
+            .filter(|p| p.reachable)
+            .map(|p| p.condition)
+            .fold(f64::NAN, f64::min)
+    });
     std::fs::write(
         args.out.join("condition_slices.svg"),
         render_heatmaps(

@@ -5,7 +5,8 @@
 use std::io::Write;
 use std::path::Path;
 
-fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+/// Writes `bytes` to a temporary sibling and renames it to `path` (never a half file).
+pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let tmp = path.with_extension("partial");
     {
         let mut f = std::fs::File::create(&tmp)?;
@@ -24,7 +25,7 @@ pub fn write_csv(path: &Path, columns: &[&str], rows: &[Vec<f64>]) -> std::io::R
             .iter()
             .map(|v| {
                 if v.is_finite() {
-                    format!("{v}")
+                    format!("{v:?}")
                 } else {
                     "nan".into()
                 }

@@ -505,6 +505,118 @@ impl NativeDevice {
         Ok(d)
     }
 
+    /// Every geometric parameter name (the columns of `sensitivity`).
+    fn parameter_names(&self) -> Vec<String> {
+        self.model.parameter_names()
+    }
+
+    /// Design sensitivities at `q` (per-arm vectors): "names", "matrix" (6 × P handle twists
+    /// `[ω; v]` per unit parameter change), "floated" (the active that closes the loop, or
+    /// None); with `measures`, "sigma_min", "condition", "d_sigma_min" and "d_condition"
+    /// (dicts name → derivative, structural parameters left out) and "structural".
+    #[pyo3(signature = (q, measures = true, step = 1e-5))]
+    fn sensitivity<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        measures: bool,
+        step: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let q = self.read_q(q, "q")?;
+        let (s, ms) = py.detach(|| {
+            let s = self.model.sensitivity(&q);
+            let ms = measures.then(|| self.model.measure_sensitivity(&q, step));
+            (s, ms)
+        });
+        let s = s.map_err(core_err("sensitivity"))?;
+        let d = PyDict::new(py);
+        d.set_item("names", s.names.clone())?;
+        d.set_item("matrix", dmat(py, &s.matrix))?;
+        d.set_item(
+            "floated",
+            s.floated.map(|g| self.model.active_names()[g].clone()),
+        )?;
+        if let Some(ms) = ms {
+            let ms = ms.map_err(core_err("measure sensitivity"))?;
+            let named = |v: &[Option<f64>]| -> PyResult<Bound<'py, PyDict>> {
+                let out = PyDict::new(py);
+                for (n, x) in ms.names.iter().zip(v) {
+                    if let Some(x) = x {
+                        out.set_item(n, *x)?;
+                    }
+                }
+                Ok(out)
+            };
+            d.set_item("sigma_min", ms.sigma_min)?;
+            d.set_item("condition", ms.condition)?;
+            d.set_item("d_sigma_min", named(&ms.d_sigma_min)?)?;
+            d.set_item("d_condition", named(&ms.d_condition)?)?;
+            d.set_item("structural", ms.structural())?;
+        }
+        Ok(d)
+    }
+
+    /// One tolerance per parameter from defaults and `overrides` (list of (name or `*`
+    /// pattern, tolerance)).
+    fn resolve_tolerances(
+        &self,
+        length: f64,
+        angle: f64,
+        overrides: Vec<(String, f64)>,
+    ) -> PyResult<Vec<f64>> {
+        hd2_core::device::ToleranceSpec {
+            length,
+            angle,
+            overrides,
+        }
+        .resolve(&self.model.parameter_names())
+        .map_err(core_err("tolerances"))
+    }
+
+    /// Tolerance bound over a grid × axes: dict "table" (poses × 9), "columns". GIL released.
+    fn tolerance_workspace<'py>(
+        &self,
+        py: Python<'py>,
+        lo: &Bound<'py, PyAny>,
+        hi: &Bound<'py, PyAny>,
+        resolution: f64,
+        axes: &Bound<'py, PyAny>,
+        tolerances: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        use hd2_core::workspace::{Grid, TOLERANCE_COLUMNS, tolerance_sweep};
+        let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
+        let grid = Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
+        let n = axes
+            .len()
+            .map_err(|_| value_error("axes: expected a list of (3,) handle axes".into()))?;
+        let axes = read(axes, "axes", &[n, 3])?;
+        let dirs: Vec<nalgebra::Vector3<f64>> = axes
+            .chunks_exact(3)
+            .map(|a| nalgebra::Vector3::new(a[0], a[1], a[2]))
+            .collect();
+        if dirs.is_empty() || dirs.iter().any(|d| d.norm() < 1e-12) {
+            return Err(value_error("axes: need at least one non-zero axis".into()));
+        }
+        let dirs: Vec<_> = dirs.iter().map(|d| d.normalize()).collect();
+        if grid.len().saturating_mul(dirs.len()) > 10_000_000 {
+            return Err(value_error(
+                "the tolerance sweep exceeds 1e7 poses: coarsen the resolution".into(),
+            ));
+        }
+        let np = self.model.parameter_names().len();
+        let tol = read(tolerances, "tolerances", &[np])?;
+        let out = py
+            .detach(|| tolerance_sweep(&self.model, &grid, &dirs, &tol))
+            .map_err(core_err("tolerance sweep"))?;
+        let flat: Vec<f64> = out.iter().flat_map(|t| t.row()).collect();
+        let table = Array2::from_shape_vec((out.len(), TOLERANCE_COLUMNS.len()), flat)
+            .expect("poses × columns");
+        let d = PyDict::new(py);
+        d.set_item("table", table.into_pyarray(py))?;
+        d.set_item("columns", TOLERANCE_COLUMNS.to_vec())?;
+        Ok(d)
+    }
+
     /// The device's name.
     #[getter]
     fn name(&self) -> &str {

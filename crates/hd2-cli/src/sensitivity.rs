@@ -1,0 +1,305 @@
+//! `hd2 sensitivity`: design sensitivities at one configuration (handle twist and device
+//! measures per geometric parameter, the first-order tolerance bound and its main
+//! contributors), or with `--workspace` the tolerance bound over a grid of handle points.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, bail};
+use clap::Args;
+use hd2_core::device::{DeviceModel, ToleranceSpec, is_length_parameter};
+use hd2_core::workspace::{TOLERANCE_COLUMNS, tolerance_sweep};
+use nalgebra::Vector3;
+use serde_json::{Value, json};
+
+use crate::plot::render_heatmaps;
+use crate::workspace::{grid_from, parse3, xy_slices};
+
+#[derive(Debug, Args)]
+#[command(group(clap::ArgGroup::new("config").args(["joints", "active", "point"])))]
+pub struct SensitivityArgs {
+    /// Device file (TOML); default: the built-in HD² preset.
+    #[arg(long, value_name = "FILE")]
+    device: Option<PathBuf>,
+    /// Every joint, arm by arm: "qA1,...;qB1,..." (rad). Default: the home configuration.
+    #[arg(long, value_name = "Q", allow_hyphen_values = true)]
+    joints: Option<String>,
+    /// The active joints in active order: the device is assembled from them.
+    #[arg(long, value_name = "Q", allow_hyphen_values = true)]
+    active: Option<String>,
+    /// Handle point "x,y,z" (m): the configuration by inverse kinematics (with --axis).
+    #[arg(long, allow_hyphen_values = true)]
+    point: Option<String>,
+    /// Handle axis "ax,ay,az" for --point and --workspace; default: the home handle axis.
+    #[arg(long, allow_hyphen_values = true)]
+    axis: Option<String>,
+    /// Default tolerance of lengths (a, d, base x/y/z), metres.
+    #[arg(long, default_value_t = 1e-4, allow_negative_numbers = true)]
+    tol_length: f64,
+    /// Default tolerance of angles (α, θ, base rotations), radians.
+    #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
+    tol_angle: f64,
+    /// Override "NAME=VALUE" (NAME may use `*`, e.g. "A.row1.*=5e-5"); repeatable.
+    #[arg(long = "tol", value_name = "NAME=VALUE", allow_hyphen_values = true)]
+    tol: Vec<String>,
+    /// The tolerance bound over a workspace grid instead of one configuration.
+    #[arg(long)]
+    workspace: bool,
+    /// Grid box for --workspace, "xmin,ymin,zmin,xmax,ymax,zmax" (m); default ±0.12 m around home.
+    #[arg(long, allow_hyphen_values = true)]
+    bounds: Option<String>,
+    /// Grid spacing for --workspace (m).
+    #[arg(long, default_value_t = 0.03, allow_negative_numbers = true)]
+    resolution: f64,
+    /// Rows printed, largest position contribution first.
+    #[arg(long, default_value_t = 10)]
+    top: usize,
+    /// Output folder.
+    #[arg(long, default_value = "out/sensitivity", value_name = "DIR")]
+    out: PathBuf,
+    /// Print nothing.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn spec(args: &SensitivityArgs) -> anyhow::Result<ToleranceSpec> {
+    let mut overrides = Vec::new();
+    for t in &args.tol {
+        let (name, value) = t
+            .split_once('=')
+            .with_context(|| format!("--tol '{t}': expected NAME=VALUE"))?;
+        let v: f64 = value
+            .trim()
+            .parse()
+            .with_context(|| format!("--tol '{t}': '{value}' is not a number"))?;
+        overrides.push((name.trim().to_string(), v));
+    }
+    Ok(ToleranceSpec {
+        length: args.tol_length,
+        angle: args.tol_angle,
+        overrides,
+    })
+}
+
+fn axis_of(dev: &DeviceModel, axis: Option<&str>) -> anyhow::Result<Vector3<f64>> {
+    Ok(match axis {
+        Some(a) => {
+            let v = parse3(a, "--axis", 3)?;
+            Vector3::new(v[0], v[1], v[2])
+        }
+        None => dev
+            .home_handle()?
+            .map_or(Vector3::z(), |h| h.rotation().rotate(&Vector3::z())),
+    })
+}
+
+fn num(x: Option<f64>) -> Value {
+    x.filter(|v| v.is_finite())
+        .map_or(Value::Null, |v| json!(v))
+}
+
+pub fn run(args: SensitivityArgs) -> anyhow::Result<ExitCode> {
+    let dev = crate::device::load(args.device.as_deref())?;
+    let names = dev.parameter_names();
+    let tol = spec(&args)?.resolve(&names).context("tolerances")?;
+    if args.top == 0 {
+        bail!("--top must be at least 1");
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    if args.workspace {
+        return over_workspace(&dev, &args, &tol);
+    }
+    let q = if let Some(p) = &args.point {
+        let v = parse3(p, "--point", 3)?;
+        let axis = axis_of(&dev, args.axis.as_deref())?;
+        dev.inverse(&Vector3::new(v[0], v[1], v[2]), &axis, 0.0, dev.home())
+            .context("--point: inverse kinematics")?
+            .q
+    } else {
+        crate::analyze::configuration(&dev, args.joints.as_deref(), args.active.as_deref())?
+    };
+    let closure = dev.analyze(&q)?.closure_residual;
+    if closure > 1e-9 {
+        bail!(
+            "the loop is not closed at this configuration (residual {closure:.3e}): give --active or --point, or a closed --joints"
+        );
+    }
+    let s = dev.sensitivity(&q)?;
+    let ms = dev
+        .measure_sensitivity(&q, 1e-5)
+        .context("derivatives of the device measures")?;
+    let (pos, rot) = s.tolerance_bound(&tol)?;
+    // The table: one row per parameter.
+    let col = |c: usize| s.matrix.column(c);
+    let mut csv = String::from(
+        "parameter,unit,wx,wy,wz,vx,vy,vz,d_sigma_min,d_condition,tolerance,position_contribution,orientation_contribution\n",
+    );
+    let mut rows = Vec::new();
+    for (c, n) in names.iter().enumerate() {
+        let m = col(c);
+        let pc = Vector3::new(m[3], m[4], m[5]).norm() * tol[c];
+        let oc = Vector3::new(m[0], m[1], m[2]).norm() * tol[c];
+        let unit = if is_length_parameter(n) { "m" } else { "rad" };
+        let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:?}"));
+        csv.push_str(&format!(
+            "{n},{unit},{:?},{:?},{:?},{:?},{:?},{:?},{},{},{:?},{pc:?},{oc:?}\n",
+            m[0],
+            m[1],
+            m[2],
+            m[3],
+            m[4],
+            m[5],
+            opt(ms.d_sigma_min[c]),
+            opt(ms.d_condition[c]),
+            tol[c]
+        ));
+        rows.push((c, pc, oc));
+    }
+    hd2_io::table::atomic_write(&args.out.join("sensitivity.csv"), csv.as_bytes())?;
+    rows.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let top: Vec<Value> = rows
+        .iter()
+        .take(args.top)
+        .map(|&(c, pc, oc)| {
+            json!({"parameter": names[c], "tolerance": tol[c], "position_m": pc, "orientation_rad": oc,
+                   "d_sigma_min": num(ms.d_sigma_min[c]), "d_condition": num(ms.d_condition[c])})
+        })
+        .collect();
+    let summary = json!({
+        "device": dev.name(),
+        "q": q,
+        "floated_active": s.floated.map(|g| dev.active_names()[g].clone()),
+        "sigma_min": ms.sigma_min,
+        "condition": ms.condition,
+        "position_bound_m": pos,
+        "orientation_bound_rad": rot,
+        "structural_parameters": ms.structural(),
+        "top_contributors": top,
+        "parameters": names.len(),
+    });
+    hd2_io::table::atomic_write(
+        &args.out.join("summary.json"),
+        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
+    )?;
+    if !args.quiet {
+        println!(
+            "device {}: σ_min {:.4}, condition {:.3}; {} parameters",
+            dev.name(),
+            ms.sigma_min,
+            ms.condition,
+            names.len()
+        );
+        println!(
+            "first-order tolerance bound: handle point {:.3} mm, orientation {:.3} mrad",
+            pos * 1e3,
+            rot * 1e3
+        );
+        println!(
+            "{:<16} {:>10} {:>11} {:>11} {:>12} {:>12}",
+            "parameter", "tolerance", "Δp (mm)", "Δθ (mrad)", "∂σ_min/∂p", "∂κ/∂p"
+        );
+        for &(c, pc, oc) in rows.iter().take(args.top) {
+            let d = |x: Option<f64>| x.map_or("structural".into(), |v| format!("{v:.4e}"));
+            println!(
+                "{:<16} {:>10.2e} {:>11.4} {:>11.4} {:>12} {:>12}",
+                names[c],
+                tol[c],
+                pc * 1e3,
+                oc * 1e3,
+                d(ms.d_sigma_min[c]),
+                d(ms.d_condition[c])
+            );
+        }
+        if !ms.structural().is_empty() {
+            println!(
+                "structural (a change makes another mechanism; no measure derivative): {}",
+                ms.structural().join(", ")
+            );
+        }
+        println!("wrote {}", args.out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `--workspace`: the bound at every grid point (one handle axis).
+fn over_workspace(
+    dev: &DeviceModel,
+    args: &SensitivityArgs,
+    tol: &[f64],
+) -> anyhow::Result<ExitCode> {
+    let grid = grid_from(dev, args.bounds.as_deref(), args.resolution, 0.12)?;
+    if grid.len() > 10_000_000 {
+        bail!("--workspace: {} points; coarsen --resolution", grid.len());
+    }
+    let axis = axis_of(dev, args.axis.as_deref())?;
+    let start = std::time::Instant::now();
+    let out = tolerance_sweep(dev, &grid, &[axis], tol)?;
+    let wall = start.elapsed().as_secs_f64();
+    let rows: Vec<Vec<f64>> = out.iter().map(|t| t.row().to_vec()).collect();
+    hd2_io::table::write_csv(&args.out.join("tolerance.csv"), &TOLERANCE_COLUMNS, &rows)?;
+    hd2_io::table::write_npy(
+        &args.out.join("tolerance.npy"),
+        &rows,
+        TOLERANCE_COLUMNS.len(),
+    )?;
+    let slices = xy_slices(&grid, |i| out[i].position * 1e3);
+    std::fs::write(
+        args.out.join("tolerance_slices.svg"),
+        render_heatmaps(
+            "First-order worst-case handle position error (mm) for the given tolerances (grey: unreachable)",
+            "mm (log)",
+            &slices,
+        ),
+    )?;
+    let reach: Vec<_> = out.iter().filter(|t| t.reachable).collect();
+    let stat = |f: &dyn Fn(&hd2_core::workspace::ToleranceAt) -> f64| {
+        let mut v: Vec<f64> = reach.iter().map(|t| f(t)).collect();
+        v.sort_by(f64::total_cmp);
+        (
+            v.first().copied(),
+            v.get(v.len() / 2).copied(),
+            v.last().copied(),
+        )
+    };
+    let (pmin, pmed, pmax) = stat(&|t| t.position);
+    let (omin, omed, omax) = stat(&|t| t.orientation);
+    let worst = reach
+        .iter()
+        .max_by(|a, b| a.position.total_cmp(&b.position))
+        .map(|t| vec![t.point.x, t.point.y, t.point.z]);
+    let summary = json!({
+        "device": dev.name(), "points": out.len(), "reachable": reach.len(),
+        "grid": grid.dims(), "resolution": grid.resolution, "axis": [axis.x, axis.y, axis.z],
+        "position_bound_m": {"min": num(pmin), "median": num(pmed), "max": num(pmax)},
+        "orientation_bound_rad": {"min": num(omin), "median": num(omed), "max": num(omax)},
+        "worst_point": worst, "wall_time_s": wall,
+    });
+    hd2_io::table::atomic_write(
+        &args.out.join("summary.json"),
+        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
+    )?;
+    if !args.quiet {
+        let mm = |x: Option<f64>| x.map_or("-".into(), |v| format!("{:.3}", v * 1e3));
+        println!(
+            "tolerance bound over {} points ({} reachable), {:.2} s",
+            out.len(),
+            reach.len(),
+            wall
+        );
+        println!(
+            "handle point error (mm): min {} median {} max {}",
+            mm(pmin),
+            mm(pmed),
+            mm(pmax)
+        );
+        println!(
+            "orientation error (mrad): min {} median {} max {}",
+            mm(omin),
+            mm(omed),
+            mm(omax)
+        );
+        println!("wrote {}", args.out.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
