@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, Vector3};
 use super::analysis::closure_error;
 use super::model::DeviceModel;
 use super::update::{DeviceData, RANK_TOL, loop_sign, update, update_kinematics};
-use crate::arm::{ArmData, ArmModel, JacobianFrame, JointKind, jacobian};
+use crate::arm::{ArmData, ArmModel, JacobianFrame, JointKind, forward_kinematics, jacobian};
 use crate::error::{Error, Result};
 use crate::lie::{Se3, So3};
 use crate::linalg::{apply_qt, qr_col_piv, solve_r};
@@ -95,20 +95,6 @@ fn scaled_norm(e: &nalgebra::Vector6<f64>, l: f64) -> f64 {
     e.fixed_rows::<3>(0)
         .amax()
         .max(e.fixed_rows::<3>(3).amax() / l)
-}
-
-/// Solves `A δ ≈ b` in the least-squares sense (basic solution at rank deficiency); allocates.
-fn least_squares(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
-    let mut qr = a.clone();
-    let (m, n) = a.shape();
-    let mut beta = vec![0.0; m.min(n).max(1)];
-    let mut perm = vec![0; n.max(1)];
-    let rank = qr_col_piv(&mut qr, m, n, &mut beta, &mut perm, RANK_TOL);
-    let mut qtb = b.clone();
-    apply_qt(&qr, m, n, &beta, &mut qtb, b.ncols());
-    let mut x = DMatrix::zeros(n, b.ncols());
-    solve_r(&qr, n, &perm, rank, &qtb, &mut x, b.ncols());
-    x
 }
 
 /// The active most coupled to compatibility row `row` (largest `|c_g|`), skipping `taken`.
@@ -367,6 +353,7 @@ impl DeviceModel {
         for (k, a) in self.arms.iter().enumerate() {
             let target = a.base.inverse() * h * a.handle.inverse();
             let range = self.arm_range(k);
+            let mut ik = ArmIk::new(&a.arm);
             let seeds: Vec<Vec<f64>> = [guess, self.home.as_deref()]
                 .into_iter()
                 .flatten()
@@ -374,8 +361,8 @@ impl DeviceModel {
                 .chain([vec![0.0; a.arm.dof()]])
                 .collect();
             let mut best: Option<(Vec<f64>, f64, usize)> = None;
-            for seed in seeds {
-                let (qk, res, it) = arm_ik(&a.arm, &target, seed, self.length_scale);
+            for mut qk in seeds {
+                let (res, it) = ik.solve(&a.arm, &target, &mut qk, self.length_scale);
                 if best.as_ref().is_none_or(|b| res < b.1) {
                     best = Some((qk, res, it));
                 }
@@ -383,7 +370,7 @@ impl DeviceModel {
                     break;
                 }
             }
-            let (qk, res, it) = best.expect("at least the zero seed");
+            let (mut qk, res, it) = best.expect("at least the zero seed");
             if res >= 1e-12 {
                 return Err(Error::Unreachable {
                     reason: format!(
@@ -395,29 +382,8 @@ impl DeviceModel {
                 });
             }
             iterations += it;
-            for (j, joint) in a.arm.joints().iter().enumerate() {
-                let mut x = qk[j];
-                if let Some([lo, hi]) = joint.limits {
-                    if joint.kind == JointKind::Revolute {
-                        // Try the 2π-equivalent value inside the limits.
-                        for shift in [0.0, 2.0 * PI, -2.0 * PI] {
-                            if (lo..=hi).contains(&(x + shift)) {
-                                x += shift;
-                                break;
-                            }
-                        }
-                    }
-                    if !(lo..=hi).contains(&x) {
-                        return Err(Error::LimitViolation {
-                            joint: self.joint_label(k, j),
-                            value: x,
-                            lower: lo,
-                            upper: hi,
-                        });
-                    }
-                }
-                q[range.start + j] = x;
-            }
+            fit_limits(self, k, &mut qk)?;
+            q[range].copy_from_slice(&qk);
         }
         let mut data = DeviceData::new(self);
         update(self, &mut data, &q)?;
@@ -432,41 +398,108 @@ impl DeviceModel {
     }
 }
 
-/// Newton on one arm's tip pose (aligned Jacobian, least squares, step limit); returns the
-/// joint vector (revolute joints wrapped), the final scaled residual and the iterations.
-fn arm_ik(arm: &ArmModel, target: &Se3, mut q: Vec<f64>, l: f64) -> (Vec<f64>, f64, usize) {
-    let mut data = ArmData::new(arm);
-    let n = arm.dof();
-    let mut e = DMatrix::zeros(6, 1);
-    let mut residual = f64::INFINITY;
-    let mut it = 0;
-    while it < 100 {
-        let Ok(j) = jacobian(arm, &mut data, &q, JacobianFrame::Aligned) else {
-            break;
-        };
-        let j = DMatrix::from_column_slice(6, n, j.as_slice());
-        let err = closure_error(data.tip(), target);
-        residual = scaled_norm(&err, l);
-        if residual < 1e-14 {
-            break;
-        }
-        for r in 0..6 {
-            e[(r, 0)] = err[r];
-        }
-        let mut delta = least_squares(&j, &e);
-        limit_step(delta.as_mut_slice(), 0.3);
-        for i in 0..n {
-            q[i] += delta[(i, 0)];
-        }
-        it += 1;
-    }
-    if let Ok(t) = arm.forward(&q) {
-        residual = scaled_norm(&closure_error(&t, target), l);
-    }
-    for (i, joint) in arm.joints().iter().enumerate() {
-        if joint.kind == JointKind::Revolute {
-            q[i] = wrap(q[i]);
+/// Preallocated Newton solver for one arm's tip pose (aligned Jacobian, least squares by
+/// pivoted QR, step limit); [`DeviceModel::inverse`] and the workspace evaluator share it.
+#[derive(Clone, Debug)]
+pub(crate) struct ArmIk {
+    data: ArmData,
+    j: DMatrix<f64>,
+    e: DMatrix<f64>,
+    x: DMatrix<f64>,
+    beta: Vec<f64>,
+    perm: Vec<usize>,
+}
+
+/// Iteration cap of one arm's Newton solve.
+const IK_MAX_ITERATIONS: usize = 100;
+
+impl ArmIk {
+    pub(crate) fn new(arm: &ArmModel) -> Self {
+        let n = arm.dof();
+        Self {
+            data: ArmData::new(arm),
+            j: DMatrix::zeros(6, n),
+            e: DMatrix::zeros(6, 1),
+            x: DMatrix::zeros(n.max(6), 1),
+            beta: vec![0.0; n.clamp(1, 6)],
+            perm: vec![0; n.max(1)],
         }
     }
-    (q, residual, it)
+
+    /// Newton from `q` (in place) towards `target` (`base_from_tip`); returns the final scaled
+    /// residual and the iterations. Revolute joints are wrapped into (−π, π] at the end.
+    /// Allocation-free.
+    pub(crate) fn solve(
+        &mut self,
+        arm: &ArmModel,
+        target: &Se3,
+        q: &mut [f64],
+        l: f64,
+    ) -> (f64, usize) {
+        let n = arm.dof();
+        let mut residual = f64::INFINITY;
+        let mut it = 0;
+        let mut converged = false;
+        while it < IK_MAX_ITERATIONS {
+            let Ok(j) = jacobian(arm, &mut self.data, q, JacobianFrame::Aligned) else {
+                break;
+            };
+            self.j.copy_from(j);
+            let err = closure_error(self.data.tip(), target);
+            residual = scaled_norm(&err, l);
+            if residual < 1e-14 {
+                converged = true;
+                break;
+            }
+            for r in 0..6 {
+                self.e[(r, 0)] = err[r];
+            }
+            let rank = qr_col_piv(&mut self.j, 6, n, &mut self.beta, &mut self.perm, RANK_TOL);
+            apply_qt(&self.j, 6, n, &self.beta, &mut self.e, 1);
+            solve_r(&self.j, n, &self.perm, rank, &self.e, &mut self.x, 1);
+            limit_step(&mut self.x.as_mut_slice()[..n], 0.3);
+            for (qi, dx) in q.iter_mut().zip(self.x.iter()) {
+                *qi += dx;
+            }
+            it += 1;
+        }
+        if !converged && forward_kinematics(arm, &mut self.data, q).is_ok() {
+            residual = scaled_norm(&closure_error(self.data.tip(), target), l);
+        }
+        for (i, joint) in arm.joints().iter().enumerate() {
+            if joint.kind == JointKind::Revolute {
+                q[i] = wrap(q[i]);
+            }
+        }
+        (residual, it)
+    }
+}
+
+/// Moves each revolute joint of arm `k` by ±2π into its limits where that helps, then checks
+/// every limit. `qk` is the arm's slice.
+pub(crate) fn fit_limits(model: &DeviceModel, k: usize, qk: &mut [f64]) -> Result<()> {
+    for (j, joint) in model.arms[k].arm.joints().iter().enumerate() {
+        let mut x = qk[j];
+        if let Some([lo, hi]) = joint.limits {
+            if joint.kind == JointKind::Revolute {
+                // Try the 2π-equivalent value inside the limits.
+                for shift in [0.0, 2.0 * PI, -2.0 * PI] {
+                    if (lo..=hi).contains(&(x + shift)) {
+                        x += shift;
+                        break;
+                    }
+                }
+            }
+            if !(lo..=hi).contains(&x) {
+                return Err(Error::LimitViolation {
+                    joint: model.joint_label(k, j),
+                    value: x,
+                    lower: lo,
+                    upper: hi,
+                });
+            }
+        }
+        qk[j] = x;
+    }
+    Ok(())
 }
