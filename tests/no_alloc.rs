@@ -131,3 +131,29 @@ fn tracking_steps_do_not_allocate() {
     assert_eq!(n, 0, "{n} allocations in 200 tracking steps");
     assert!(sim.warnings().is_empty());
 }
+
+/// The workspace evaluator (IK of both arms from a seed or home, the update, four Jacobi
+/// SVDs, the class) does not allocate after construction, for reachable and unreachable poses.
+#[test]
+fn workspace_evaluation_does_not_allocate() {
+    use hd2::workspace::Evaluator;
+    let dev = DeviceModel::hd2().unwrap();
+    let c = *dev.home_handle().unwrap().unwrap().translation();
+    let mut ev = Evaluator::new(&dev);
+    let axis = Vector3::y();
+    ev.evaluate(&c, &axis, None);
+    let seed = ev.solution().to_vec();
+    let mut reached = 0;
+    let n = allocations_during(|| {
+        for k in 0..50 {
+            let p = c + Vector3::new(0.002 * k as f64, 0.0, -0.001 * k as f64);
+            reached += usize::from(ev.evaluate(&p, &axis, Some(&seed)).reachable);
+            reached += usize::from(ev.evaluate(&p, &axis, None).reachable);
+        }
+        // Far poses: one beyond every arm's reach bound, one 25 cm above the nominal point.
+        std::hint::black_box(ev.evaluate(&(c + Vector3::repeat(1.0)), &axis, None));
+        std::hint::black_box(ev.evaluate(&(c + Vector3::new(0.0, 0.0, 0.25)), &axis, None));
+    });
+    assert_eq!(n, 0, "{n} allocations in 102 workspace evaluations");
+    assert_eq!(reached, 100);
+}

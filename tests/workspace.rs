@@ -109,3 +109,78 @@ fn orientation_workspace_at_the_nominal_point() {
     let flipped = orientation_sweep(&dev, home.translation(), &[-axis]);
     assert!(!flipped[0].reachable || flipped[0].condition > poses[0].condition);
 }
+
+/// The lean evaluator (Jacobi singular values of the four small matrices after one
+/// allocation-free update) against the full analysis at the same joint vector, on every point
+/// of a grid that reaches past the workspace, for two handle axes; and the continuation sweep
+/// against independent per-pose evaluation from home.
+#[test]
+fn lean_evaluator_equals_the_full_analysis() {
+    use hd2::workspace::Evaluator;
+    let dev = hd2();
+    let home = dev.home_handle().unwrap().unwrap();
+    let c = *home.translation();
+    let g = Grid::new(c - Vector3::repeat(0.2), c + Vector3::repeat(0.2), 0.05).unwrap();
+    let axes = [
+        home.rotation().rotate(&Vector3::z()),
+        Vector3::new(0.3, 1.0, 0.2).normalize(),
+    ];
+    let mut ev = Evaluator::new(&dev);
+    let (mut checked, mut classes) = (0, std::collections::HashSet::new());
+    for i in 0..g.len() {
+        for axis in &axes {
+            let m = ev.evaluate(&g.point(i), axis, None);
+            if !m.reachable {
+                assert!(m.class.is_none() || m.closure_residual >= 1e-9);
+                continue;
+            }
+            let a = dev.analyze(ev.solution()).unwrap();
+            let sv = &a.singular_values;
+            let close = |x: f64, y: f64, what: &str| {
+                assert!(
+                    (x - y).abs() <= 1e-10 * (1.0 + y.abs())
+                        || (x.is_infinite() && y.is_infinite()),
+                    "{what} at {:?}: {x} vs {y}",
+                    g.point(i)
+                )
+            };
+            close(m.sigma_min, *sv.device.last().unwrap(), "σ_min");
+            close(m.sigma_max, sv.device[0], "σ_max");
+            // Near a singularity κ is noise over noise: compare its inverse σ_min/σ_max.
+            close(1.0 / m.condition, 1.0 / a.condition, "1/condition");
+            close(m.manipulability, a.manipulability, "manipulability");
+            close(m.paper_minima[0], *sv.active.last().unwrap(), "J_a");
+            close(m.paper_minima[1], *sv.passive.last().unwrap(), "J_p");
+            close(m.paper_minima[2], *sv.passive_rate_map.last().unwrap(), "S");
+            assert_eq!(m.class, Some(a.classification));
+            classes.insert(format!("{:?}", a.classification));
+            checked += 1;
+        }
+    }
+    assert!(checked > 300, "{checked} reachable poses checked");
+    // Continuation along the lines against per-pose evaluation from home: the same reach and,
+    // where both reach, mostly the same measures. Where they differ, Newton from home has
+    // landed on the arms' other wrist branch (the same handle pose, other joint angles: on
+    // this grid only for the tilted axis, with condition numbers a few per cent apart), while
+    // the sweep follows the branch of the line's first point.
+    let swept = sweep(&dev, &g, &axes, &|_| {});
+    let (mut same, mut both) = (0, 0);
+    for (k, s) in swept.iter().enumerate() {
+        let fresh = evaluate_pose(&dev, &g.point(k / 2), &axes[k % 2]);
+        assert_eq!(s.point, fresh.point);
+        if s.reachable && fresh.reachable {
+            both += 1;
+            same += usize::from((s.condition - fresh.condition).abs() < 1e-8 * fresh.condition);
+        }
+    }
+    let reach = |v: &[hd2::workspace::PoseMeasures]| v.iter().filter(|p| p.reachable).count();
+    let fresh_reach = (0..swept.len())
+        .filter(|&k| evaluate_pose(&dev, &g.point(k / 2), &axes[k % 2]).reachable)
+        .count();
+    eprintln!(
+        "classes {classes:?}; continuation reaches {} poses, from home {fresh_reach}; equal measures at {same} of {both}",
+        reach(&swept)
+    );
+    assert!(same as f64 >= 0.9 * both as f64, "{same} of {both}");
+    assert!((reach(&swept) as f64 - fresh_reach as f64).abs() <= 0.02 * fresh_reach as f64);
+}

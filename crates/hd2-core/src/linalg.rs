@@ -196,35 +196,40 @@ pub(crate) fn solve_r(
 /// Singular values (descending) of the top-left `m × n` block of `a`, by one-sided Jacobi
 /// (Hestenes) rotations of its columns, in place: `a`'s block is overwritten. Accurate to a few
 /// ulps relative to `σ_max` and allocation-free; meant for the small device matrices
-/// (`n ≤ m`; pass the transpose otherwise). `out` receives `n` values.
+/// (`n ≤ m`; pass the transpose otherwise). `out` receives `n` values. Blocks of at most six
+/// rows run on fixed-size columns (zero rows appended change no singular value).
 pub(crate) fn singular_values_jacobi(a: &mut DMatrix<f64>, m: usize, n: usize, out: &mut [f64]) {
     let ld = a.nrows();
-    assert!(m <= ld && n <= a.ncols() && out.len() >= n);
+    assert!(m <= ld && n <= a.ncols() && n <= m && out.len() >= n);
+    if m <= 6 {
+        let mut cols = [[0.0; 6]; 6];
+        for (j, col) in cols.iter_mut().enumerate().take(n) {
+            col[..m].copy_from_slice(&a.as_slice()[j * ld..j * ld + m]);
+        }
+        singular_values_jacobi6(&mut cols[..n], out);
+        return;
+    }
     let s = a.as_mut_slice();
+    let mut norms = vec![0.0; n];
     for _sweep in 0..60 {
+        for (j, nj) in norms.iter_mut().enumerate() {
+            *nj = s[j * ld..j * ld + m].iter().map(|x| x * x).sum();
+        }
         let mut rotated = false;
         for p in 0..n {
             for q in p + 1..n {
-                let (mut alpha, mut beta, mut gamma) = (0.0, 0.0, 0.0);
-                for i in 0..m {
-                    let (x, y) = (s[p * ld + i], s[q * ld + i]);
-                    alpha += x * x;
-                    beta += y * y;
-                    gamma += x * y;
-                }
-                if gamma == 0.0 || gamma.abs() <= 1e-15 * (alpha * beta).sqrt() {
+                let gamma: f64 = (0..m).map(|i| s[p * ld + i] * s[q * ld + i]).sum();
+                let Some((c, sn, t)) = jacobi_rotation(norms[p], norms[q], gamma) else {
                     continue;
-                }
+                };
                 rotated = true;
-                let zeta = (beta - alpha) / (2.0 * gamma);
-                let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
-                let c = 1.0 / (1.0 + t * t).sqrt();
-                let sn = c * t;
                 for i in 0..m {
                     let (x, y) = (s[p * ld + i], s[q * ld + i]);
                     s[p * ld + i] = c * x - sn * y;
                     s[q * ld + i] = sn * x + c * y;
                 }
+                norms[p] -= t * gamma;
+                norms[q] += t * gamma;
             }
         }
         if !rotated {
@@ -237,6 +242,99 @@ pub(crate) fn singular_values_jacobi(a: &mut DMatrix<f64>, m: usize, n: usize, o
             .map(|x| x * x)
             .sum::<f64>()
             .sqrt();
+    }
+    out[..n].sort_by(|x, y| y.total_cmp(x));
+}
+
+/// The rotation `(c, s, t = s/c)` that makes columns with squared norms `alpha`, `beta` and
+/// inner product `gamma` orthogonal (`x' = c x − s y`, `y' = s x + c y`; then
+/// `‖x'‖² = alpha − t gamma`, `‖y'‖² = beta + t gamma`), or `None` when they already are
+/// (to 1e-15 relative).
+#[inline(always)]
+fn jacobi_rotation(alpha: f64, beta: f64, gamma: f64) -> Option<(f64, f64, f64)> {
+    // |γ| ≤ 1e-15 √(αβ), without the square root.
+    if gamma == 0.0 || gamma * gamma <= 1e-30 * (alpha * beta) {
+        return None;
+    }
+    let zeta = (beta - alpha) / (2.0 * gamma);
+    if zeta.abs() > 1e8 {
+        // Small angle (the late sweeps): t = 1/(2ζ) and c = 1 to within 1e-16 relative.
+        let t = 0.5 / zeta;
+        return Some((1.0, t, t));
+    }
+    let t = zeta.signum() / (zeta.abs() + (1.0 + zeta * zeta).sqrt());
+    let c = 1.0 / (1.0 + t * t).sqrt();
+    Some((c, c * t, t))
+}
+
+/// Round-robin pair orders for `n` columns (padded to an even count; pairs with the pad are
+/// skipped): each round's pairs touch disjoint columns, so their rotations are independent
+/// and the processor overlaps their (division and square-root bound) latency.
+const fn round_robin6() -> [[(usize, usize); 3]; 5] {
+    let mut rounds = [[(0, 0); 3]; 5];
+    let mut arr = [0, 1, 2, 3, 4, 5];
+    let mut r = 0;
+    while r < 5 {
+        let mut k = 0;
+        while k < 3 {
+            let (a, b) = (arr[k], arr[5 - k]);
+            rounds[r][k] = if a < b { (a, b) } else { (b, a) };
+            k += 1;
+        }
+        // Keep arr[0], rotate the rest right by one.
+        let last = arr[5];
+        let mut i = 5;
+        while i > 1 {
+            arr[i] = arr[i - 1];
+            i -= 1;
+        }
+        arr[1] = last;
+        r += 1;
+    }
+    rounds
+}
+
+const ROUNDS6: [[(usize, usize); 3]; 5] = round_robin6();
+
+/// [`singular_values_jacobi`] on at most six columns of six entries (fixed size: the loops
+/// unroll), pairs in round-robin order. Squared column norms are recomputed exactly at every
+/// sweep and updated in between by the rotation identity, so each pair costs one inner product.
+fn singular_values_jacobi6(cols: &mut [[f64; 6]], out: &mut [f64]) {
+    let n = cols.len();
+    let dot = |x: &[f64; 6], y: &[f64; 6]| -> f64 {
+        (x[0] * y[0] + x[1] * y[1]) + (x[2] * y[2] + x[3] * y[3]) + (x[4] * y[4] + x[5] * y[5])
+    };
+    let mut norms = [0.0; 6];
+    for _sweep in 0..60 {
+        for j in 0..n {
+            norms[j] = dot(&cols[j], &cols[j]);
+        }
+        let mut rotated = false;
+        for round in &ROUNDS6 {
+            for &(p, q) in round {
+                if q >= n {
+                    continue;
+                }
+                let gamma = dot(&cols[p], &cols[q]);
+                let Some((c, sn, t)) = jacobi_rotation(norms[p], norms[q], gamma) else {
+                    continue;
+                };
+                rotated = true;
+                let (x, y) = (cols[p], cols[q]);
+                for i in 0..6 {
+                    cols[p][i] = c * x[i] - sn * y[i];
+                    cols[q][i] = sn * x[i] + c * y[i];
+                }
+                norms[p] -= t * gamma;
+                norms[q] += t * gamma;
+            }
+        }
+        if !rotated {
+            break;
+        }
+    }
+    for (o, col) in out.iter_mut().zip(cols.iter()) {
+        *o = dot(col, col).sqrt();
     }
     out[..n].sort_by(|x, y| y.total_cmp(x));
 }
@@ -298,9 +396,40 @@ mod tests {
     }
 
     #[test]
+    fn round_robin_covers_every_pair_once() {
+        let mut seen = std::collections::HashSet::new();
+        for round in &ROUNDS6 {
+            let cols: std::collections::HashSet<usize> =
+                round.iter().flat_map(|&(p, q)| [p, q]).collect();
+            assert_eq!(cols.len(), 6, "disjoint pairs in a round: {round:?}");
+            for &(p, q) in round {
+                assert!(p < q && seen.insert((p, q)));
+            }
+        }
+        assert_eq!(seen.len(), 15);
+    }
+
+    #[test]
     fn jacobi_singular_values_match_nalgebra() {
-        for (m, n, seed) in [(5, 5, 1), (6, 5, 2), (3, 3, 3), (6, 1, 4)] {
-            let a = sample(m, n, seed);
+        // Both paths: fixed six-row columns (m ≤ 6) and the general one (m > 6); and graded
+        // columns (scaled by up to 1e-9), where a small singular value must keep its digits.
+        for (m, n, seed, graded) in [
+            (5, 5, 1, false),
+            (6, 5, 2, false),
+            (3, 3, 3, false),
+            (6, 1, 4, false),
+            (12, 10, 6, false),
+            (9, 4, 7, false),
+            (6, 6, 8, true),
+            (12, 6, 9, true),
+        ] {
+            let mut a = sample(m, n, seed);
+            if graded {
+                for j in 0..n {
+                    a.column_mut(j)
+                        .scale_mut(10f64.powi(-(j as i32) * 9 / (n as i32 - 1)));
+                }
+            }
             let mut work = a.clone();
             let mut out = vec![0.0; n];
             singular_values_jacobi(&mut work, m, n, &mut out);
@@ -313,6 +442,12 @@ mod tests {
             reference.sort_by(|x, y| y.total_cmp(x));
             for (x, y) in out.iter().zip(&reference) {
                 assert!((x - y).abs() < 1e-14, "{out:?} vs {reference:?}");
+                if graded {
+                    assert!(
+                        (x - y).abs() < 1e-6 * y,
+                        "relative: {out:?} vs {reference:?}"
+                    );
+                }
             }
         }
         // Rank-deficient: a zero singular value comes out as (numerically) zero.

@@ -43,8 +43,9 @@ mod preset;
 mod sensitivity;
 mod update;
 
-pub use analysis::{Analysis, Classification, Mobility, SingularValues};
+pub use analysis::{Analysis, Classification, Mobility, SINGULAR_TOLERANCE, SingularValues};
 pub use model::{DependentTwist, DeviceArm, DeviceModel};
+pub(crate) use position::{ArmIk, fit_limits};
 pub use position::{AssemblyOptions, DeviceState, handle_rotation};
 pub use preset::Hd2Dimensions;
 pub use sensitivity::{MeasureSensitivity, Sensitivity, ToleranceSpec, is_length_parameter};

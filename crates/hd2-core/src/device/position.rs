@@ -362,7 +362,7 @@ impl DeviceModel {
                 .collect();
             let mut best: Option<(Vec<f64>, f64, usize)> = None;
             for mut qk in seeds {
-                let (res, it) = ik.solve(&a.arm, &target, &mut qk, self.length_scale);
+                let (res, it) = ik.solve(&a.arm, &target, &mut qk, self.length_scale, usize::MAX);
                 if best.as_ref().is_none_or(|b| res < b.1) {
                     best = Some((qk, res, it));
                 }
@@ -428,18 +428,22 @@ impl ArmIk {
 
     /// Newton from `q` (in place) towards `target` (`base_from_tip`); returns the final scaled
     /// residual and the iterations. Revolute joints are wrapped into (−π, π] at the end.
-    /// Allocation-free.
+    /// `stall`: give up after that many iterations without a 10 % gain on the best residual
+    /// (Newton cycling around a least-squares minimum: an unreachable target); `usize::MAX`
+    /// never does. Allocation-free.
     pub(crate) fn solve(
         &mut self,
         arm: &ArmModel,
         target: &Se3,
         q: &mut [f64],
         l: f64,
+        stall: usize,
     ) -> (f64, usize) {
         let n = arm.dof();
         let mut residual = f64::INFINITY;
         let mut it = 0;
         let mut converged = false;
+        let (mut best, mut since_best) = (f64::INFINITY, 0);
         while it < IK_MAX_ITERATIONS {
             let Ok(j) = jacobian(arm, &mut self.data, q, JacobianFrame::Aligned) else {
                 break;
@@ -450,6 +454,14 @@ impl ArmIk {
             if residual < 1e-14 {
                 converged = true;
                 break;
+            }
+            if residual < 0.9 * best {
+                (best, since_best) = (residual, 0);
+            } else {
+                since_best += 1;
+                if since_best >= stall {
+                    break;
+                }
             }
             for r in 0..6 {
                 self.e[(r, 0)] = err[r];
