@@ -47,5 +47,32 @@ fn bench_device(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_device);
+/// Design sensitivities at a configuration away from home: the handle twist per parameter
+/// (exact, one QR solve for all 60 columns) and the σ_min/κ derivatives (120 rebuilt and
+/// re-assembled devices).
+fn bench_sensitivity(c: &mut Criterion) {
+    let dev = DeviceModel::hd2().unwrap();
+    let home = dev.home().unwrap().to_vec();
+    let mut a: Vec<f64> = dev
+        .active_joints()
+        .iter()
+        .map(|&(k, j)| home[dev.arm_range(k).start + j])
+        .collect();
+    a[0] += 0.1;
+    let q = dev
+        .assemble(&a, Some(&home), &hd2::device::AssemblyOptions::default())
+        .unwrap()
+        .q;
+    c.bench_function("hd2_sensitivity_60_parameters", |b| {
+        b.iter(|| dev.sensitivity(&q).unwrap())
+    });
+    let mut g = c.benchmark_group("slow");
+    g.sample_size(10);
+    g.bench_function("hd2_measure_sensitivity_60_parameters", |b| {
+        b.iter(|| dev.measure_sensitivity(&q, 1e-5).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_device, bench_sensitivity);
 criterion_main!(benches);

@@ -48,6 +48,10 @@
 //! | `θ̇_a = J_v⁺ ẋ` | Eq. 23 taken literally | [`track::Controller::Paper`] | 23 |
 //! | — | the admissible law `N (J_v N)⁺ (ẋ_d + K e)` | [`track::Controller::Admissible`] | — |
 //! | constraint error | loop-closure errors from both arms | [`track::StepRecord`] | Fig. 8 |
+//! | "workspace" (promised, not shown) | poses × measures, the sweep | [`workspace::sweep`], [`workspace::Evaluator`], [`workspace::PoseMeasures`] | §1 |
+//! | "design sensitivities" (promised) | handle twist per DH / base parameter | [`arm::parameter_jacobian`], [`device::DeviceModel::sensitivity`] | §1 |
+//! | — | `∂σ_min/∂p`, `∂κ/∂p` | [`device::DeviceModel::measure_sensitivity`] | — |
+//! | — | first-order tolerance bound `Σ ‖v_j‖ t_j` | [`device::Sensitivity::tolerance_bound`], [`workspace::tolerance_sweep`] | — |
 #![deny(missing_docs)]
 
 pub mod arm;

@@ -87,7 +87,8 @@ pub struct Analysis {
     pub passive_jacobian: DMatrix<f64>,
     /// `J_a` (Eq. 16).
     pub active_jacobian: DMatrix<f64>,
-    /// `S = J_p⁺ J_a` by SVD (minimum-norm even where `J_p` is rank-deficient).
+    /// `S = J_p⁺ J_a`: the update's pivoted-QR least-squares solution where `J_p` has full
+    /// column rank (unique), the SVD minimum-norm one where it is rank-deficient.
     pub passive_rate_map: DMatrix<f64>,
     /// Internal wrenches `n_i` as columns (unit norm).
     pub internal_wrench: DMatrix<f64>,
@@ -178,13 +179,19 @@ impl DeviceModel {
         let nk = self.arms.len();
         let ja = data.ja.clone();
         let jp = data.jp.clone();
-        // S by SVD pseudo-inverse (minimum norm), tolerance relative to σ_max.
-        let svd = jp.clone().svd(true, true);
-        let smax = svd.singular_values.iter().copied().fold(0.0, f64::max);
-        let pinv = svd
-            .pseudo_inverse(1e-10 * smax.max(f64::MIN_POSITIVE))
-            .unwrap_or_else(|_| DMatrix::zeros(jp.ncols(), jp.nrows()));
-        let s_map = &pinv * &ja;
+        // S: with J_p of full column rank the least-squares solution is unique and the update's
+        // pivoted-QR one is the accurate one (an SVD pseudo-inverse of the unscaled J_p was
+        // measured 1e-7 off at some poses); at a rank loss, the minimum-norm one by SVD.
+        let s_map = if data.rank_p == jp.ncols() {
+            data.s.clone()
+        } else {
+            let svd = jp.clone().svd(true, true);
+            let smax = svd.singular_values.iter().copied().fold(0.0, f64::max);
+            let pinv = svd
+                .pseudo_inverse(1e-10 * smax.max(f64::MIN_POSITIVE))
+                .unwrap_or_else(|_| DMatrix::zeros(jp.ncols(), jp.nrows()));
+            &pinv * &ja
+        };
         let ni = data.internal_wrench_count();
         let internal = DMatrix::from_fn(ja.nrows(), ni, |r, i| data.internal_wrench(i)[r]);
         let compat = DMatrix::from_fn(ni, ja.ncols(), |i, g| data.compatibility(i)[g]);

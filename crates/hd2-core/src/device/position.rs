@@ -8,7 +8,9 @@ use nalgebra::{DMatrix, Vector3};
 use super::analysis::closure_error;
 use super::model::DeviceModel;
 use super::update::{DeviceData, RANK_TOL, loop_sign, update, update_kinematics};
-use crate::arm::{ArmData, ArmModel, JacobianFrame, JointKind, forward_kinematics, jacobian};
+use crate::arm::{
+    ArmData, ArmModel, JacobianFrame, JointKind, compute_jacobian, forward_kinematics, jacobian,
+};
 use crate::error::{Error, Result};
 use crate::lie::{Se3, So3};
 use crate::linalg::{apply_qt, qr_col_piv, solve_r};
@@ -362,7 +364,14 @@ impl DeviceModel {
                 .collect();
             let mut best: Option<(Vec<f64>, f64, usize)> = None;
             for mut qk in seeds {
-                let (res, it) = ik.solve(&a.arm, &target, &mut qk, self.length_scale, usize::MAX);
+                let (res, it) = ik.solve(
+                    &a.arm,
+                    &target,
+                    &mut qk,
+                    self.length_scale,
+                    usize::MAX,
+                    false,
+                );
                 if best.as_ref().is_none_or(|b| res < b.1) {
                     best = Some((qk, res, it));
                 }
@@ -430,7 +439,9 @@ impl ArmIk {
     /// residual and the iterations. Revolute joints are wrapped into (−π, π] at the end.
     /// `stall`: give up after that many iterations without a 10 % gain on the best residual
     /// (Newton cycling around a least-squares minimum: an unreachable target); `usize::MAX`
-    /// never does. Allocation-free.
+    /// never does. `chord`: once a step has cut the residual tenfold, keep its factorisation
+    /// (simplified Newton: one FK per step, no Jacobian or QR) while each step still cuts it
+    /// tenfold, refactorising otherwise. Allocation-free.
     pub(crate) fn solve(
         &mut self,
         arm: &ArmModel,
@@ -438,17 +449,24 @@ impl ArmIk {
         q: &mut [f64],
         l: f64,
         stall: usize,
+        chord: bool,
     ) -> (f64, usize) {
         let n = arm.dof();
         let mut residual = f64::INFINITY;
         let mut it = 0;
         let mut converged = false;
         let (mut best, mut since_best) = (f64::INFINITY, 0);
+        // The residual at the last factorisation's step and whether the factor may be reused.
+        let (mut previous, mut factored, mut rank) = (f64::INFINITY, false, 0);
         while it < IK_MAX_ITERATIONS {
-            let Ok(j) = jacobian(arm, &mut self.data, q, JacobianFrame::Aligned) else {
+            let reuse = chord && factored;
+            if reuse {
+                if forward_kinematics(arm, &mut self.data, q).is_err() {
+                    break;
+                }
+            } else if jacobian(arm, &mut self.data, q, JacobianFrame::Aligned).is_err() {
                 break;
-            };
-            self.j.copy_from(j);
+            }
             let err = closure_error(self.data.tip(), target);
             residual = scaled_norm(&err, l);
             if residual < 1e-14 {
@@ -463,16 +481,26 @@ impl ArmIk {
                     break;
                 }
             }
+            if !(reuse && residual < 0.1 * previous) {
+                if reuse && compute_jacobian(arm, &mut self.data, JacobianFrame::Aligned).is_err() {
+                    break;
+                }
+                self.j.copy_from(self.data.jacobian());
+                rank = qr_col_piv(&mut self.j, 6, n, &mut self.beta, &mut self.perm, RANK_TOL);
+                factored = false;
+            }
             for r in 0..6 {
                 self.e[(r, 0)] = err[r];
             }
-            let rank = qr_col_piv(&mut self.j, 6, n, &mut self.beta, &mut self.perm, RANK_TOL);
             apply_qt(&self.j, 6, n, &self.beta, &mut self.e, 1);
             solve_r(&self.j, n, &self.perm, rank, &self.e, &mut self.x, 1);
             limit_step(&mut self.x.as_mut_slice()[..n], 0.3);
             for (qi, dx) in q.iter_mut().zip(self.x.iter()) {
                 *qi += dx;
             }
+            // Reuse from the next step on only after a tenfold cut (checked there).
+            factored = factored || residual < 0.1 * previous;
+            previous = residual;
             it += 1;
         }
         if !converged && forward_kinematics(arm, &mut self.data, q).is_ok() {

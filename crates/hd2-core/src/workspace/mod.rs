@@ -342,6 +342,7 @@ impl<'m> Evaluator<'m> {
                     &mut self.trial[..n],
                     model.length_scale,
                     IK_STALL,
+                    true,
                 );
                 if res < best_res {
                     best_res = res;
