@@ -28,6 +28,36 @@ fn vec1<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v)
 }
 
+/// A validated grid (`lo`, `hi`: (3,), `resolution` m) and unit handle axes (list of (3,)),
+/// at most `limit` poses.
+fn grid_and_axes(
+    lo: &Bound<'_, PyAny>,
+    hi: &Bound<'_, PyAny>,
+    resolution: f64,
+    axes: &Bound<'_, PyAny>,
+    limit: usize,
+) -> PyResult<(hd2_core::workspace::Grid, Vec<nalgebra::Vector3<f64>>)> {
+    let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
+    let grid = hd2_core::workspace::Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
+    let n = axes
+        .len()
+        .map_err(|_| value_error("axes: expected a list of (3,) handle axes".into()))?;
+    let axes = read(axes, "axes", &[n, 3])?;
+    let dirs: Vec<nalgebra::Vector3<f64>> = axes
+        .chunks_exact(3)
+        .map(|a| nalgebra::Vector3::new(a[0], a[1], a[2]))
+        .collect();
+    if dirs.is_empty() || dirs.iter().any(|d| d.norm() < 1e-12) {
+        return Err(value_error("axes: need at least one non-zero axis".into()));
+    }
+    if grid.len().saturating_mul(dirs.len()) > limit {
+        return Err(value_error(format!(
+            "the sweep exceeds {limit:.0e} poses: coarsen the resolution"
+        )));
+    }
+    Ok((grid, dirs.iter().map(|d| d.normalize()).collect()))
+}
+
 /// Where a device came from, so that it can be rebuilt (pickling, Dask workers).
 #[derive(Clone)]
 enum Origin {
@@ -454,26 +484,8 @@ impl NativeDevice {
         axes: &Bound<'py, PyAny>,
         threshold: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{COLUMNS, Grid, summarize, sweep};
-        let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
-        let grid = Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
-        let n = axes
-            .len()
-            .map_err(|_| value_error("axes: expected a list of (3,) handle axes".into()))?;
-        let axes = read(axes, "axes", &[n, 3])?;
-        let dirs: Vec<nalgebra::Vector3<f64>> = axes
-            .chunks_exact(3)
-            .map(|a| nalgebra::Vector3::new(a[0], a[1], a[2]))
-            .collect();
-        if dirs.is_empty() || dirs.iter().any(|d| d.norm() < 1e-12) {
-            return Err(value_error("axes: need at least one non-zero axis".into()));
-        }
-        let dirs: Vec<_> = dirs.iter().map(|d| d.normalize()).collect();
-        if grid.len().saturating_mul(dirs.len()) > 100_000_000 {
-            return Err(value_error(
-                "the sweep exceeds 1e8 poses: coarsen the resolution".into(),
-            ));
-        }
+        use hd2_core::workspace::{COLUMNS, summarize, sweep};
+        let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, 100_000_000)?;
         if !(threshold.is_finite() && threshold > 1.0) {
             return Err(value_error(format!(
                 "threshold: must be a condition number above 1, got {threshold}"
@@ -583,26 +595,8 @@ impl NativeDevice {
         axes: &Bound<'py, PyAny>,
         tolerances: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{Grid, TOLERANCE_COLUMNS, tolerance_sweep};
-        let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
-        let grid = Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
-        let n = axes
-            .len()
-            .map_err(|_| value_error("axes: expected a list of (3,) handle axes".into()))?;
-        let axes = read(axes, "axes", &[n, 3])?;
-        let dirs: Vec<nalgebra::Vector3<f64>> = axes
-            .chunks_exact(3)
-            .map(|a| nalgebra::Vector3::new(a[0], a[1], a[2]))
-            .collect();
-        if dirs.is_empty() || dirs.iter().any(|d| d.norm() < 1e-12) {
-            return Err(value_error("axes: need at least one non-zero axis".into()));
-        }
-        let dirs: Vec<_> = dirs.iter().map(|d| d.normalize()).collect();
-        if grid.len().saturating_mul(dirs.len()) > 10_000_000 {
-            return Err(value_error(
-                "the tolerance sweep exceeds 1e7 poses: coarsen the resolution".into(),
-            ));
-        }
+        use hd2_core::workspace::{TOLERANCE_COLUMNS, tolerance_sweep};
+        let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, 10_000_000)?;
         let np = self.model.parameter_names().len();
         let tol = read(tolerances, "tolerances", &[np])?;
         let out = py
