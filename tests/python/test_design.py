@@ -68,3 +68,49 @@ def test_cli_design_writes_table_plot_and_best_device(tmp_path):
     assert py["well_conditioned_volume"] == s["best"]["well_conditioned_volume_m3"]
     bad = subprocess.run([hd2_bin, "design", "--quiet", "--out", str(tmp_path)], capture_output=True, text=True)
     assert bad.returncode != 0 and "at least one of --l2" in bad.stderr
+
+
+def test_random_samples_and_pareto_front():
+    ranges = {"l2": (0.19, 0.24), "l7": [0.04, 0.05]}
+    a, b = design.samples(ranges, 12, seed=3), design.samples(ranges, 12, seed=3)
+    assert a == b and a != design.samples(ranges, 12, seed=4)
+    assert all(0.19 <= d["l2"] < 0.24 and d["l7"] in (0.04, 0.05) for d in a)
+    with pytest.raises(ValueError, match="increasing"):
+        design.samples({"l2": (0.24, 0.19)}, 3)
+    with pytest.raises(ValueError, match="unknown design parameter"):
+        design.samples({"l9": (0.1, 0.2)}, 3)
+    res = design.explore(None, ranges, n_samples=6, seed=3, resolution=0.06)
+    assert [r["l2"] for r in res] == [d["l2"] for d in a[:6]]
+    front = design.pareto(res)
+    assert front and all(
+        not any(o["reachable_volume"] >= f["reachable_volume"] and o["well_conditioned_volume"] > f["well_conditioned_volume"]
+                for o in res if o["feasible"])
+        for f in front)
+
+
+def test_cli_design_random_samples(tmp_path):
+    import json
+    import os
+    import subprocess
+
+    import numpy as np
+
+    hd2_bin = os.environ.get("HD2_BIN") or os.path.join(
+        os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "target", "release", "hd2")
+    args = [hd2_bin, "design", "--samples", "8", "--seed", "5", "--l2", "0.19:0.24", "--l3", "0.15:0.19",
+            "--resolution", "0.06", "--quiet"]
+    r1 = subprocess.run(args + ["--out", str(tmp_path / "a")], capture_output=True, text=True, timeout=600)
+    r2 = subprocess.run(args + ["--out", str(tmp_path / "b")], capture_output=True, text=True, timeout=600)
+    assert r1.returncode == 0 and r2.returncode == 0, r1.stderr + r2.stderr
+    t1 = np.genfromtxt(tmp_path / "a" / "designs.csv", delimiter=",", names=True)
+    t2 = np.genfromtxt(tmp_path / "b" / "designs.csv", delimiter=",", names=True)
+    assert len(t1) == 8 and np.array_equal(t1["l2"], t2["l2"])
+    assert np.all((t1["l2"] >= 0.19) & (t1["l2"] < 0.24) & (t1["l3"] >= 0.15) & (t1["l3"] < 0.19))
+    assert len(set(t1["l2"])) == 8
+    s = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert s["sampled"] and s["seed"] == 5 and 1 <= s["pareto_front"] <= 8
+    svg = (tmp_path / "a" / "tradeoff.svg").read_text()
+    assert svg.count("<circle") >= 8 + 1
+    bad = subprocess.run([hd2_bin, "design", "--l2", "0.19:0.24", "--quiet", "--out", str(tmp_path / "c")],
+                         capture_output=True, text=True)
+    assert bad.returncode != 0 and "needs --samples" in bad.stderr

@@ -17,18 +17,25 @@ use crate::plot::{COLORS, Panel, Series, render};
 
 #[derive(Debug, Args)]
 pub struct DesignArgs {
-    /// Upper-arm lengths L2 to try (m), comma-separated.
+    /// Upper-arm lengths L2 to try (m): comma-separated values, or "lo:hi" with --samples.
     #[arg(long)]
     l2: Option<String>,
-    /// Forearm lengths L3 (m).
+    /// Forearm lengths L3 (m), as --l2.
     #[arg(long)]
     l3: Option<String>,
-    /// Half handle lengths L7 (m).
+    /// Half handle lengths L7 (m), as --l2.
     #[arg(long)]
     l7: Option<String>,
-    /// Arm spacings (m).
+    /// Arm spacings (m), as --l2.
     #[arg(long)]
     spacing: Option<String>,
+    /// Random designs instead of the grid: each parameter uniform over its "lo:hi" range (or
+    /// drawn from its listed values).
+    #[arg(long)]
+    samples: Option<usize>,
+    /// Seed of --samples (the same seed gives the same designs).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
     /// Half extent of the scored box around each design's nominal point (m).
     #[arg(long, default_value_t = 0.16)]
     half_extent: f64,
@@ -46,23 +53,108 @@ pub struct DesignArgs {
     quiet: bool,
 }
 
-fn list(s: &Option<String>, name: &str, default: f64) -> anyhow::Result<Vec<f64>> {
-    match s {
-        None => Ok(vec![default]),
-        Some(s) => s
-            .split(',')
-            .map(|t| {
-                let v: f64 = t
-                    .trim()
-                    .parse()
-                    .with_context(|| format!("--{name}: '{t}' is not a number"))?;
-                if !(v.is_finite() && v > 0.0) {
-                    bail!("--{name}: {v} is not a positive length");
-                }
-                Ok(v)
-            })
-            .collect(),
+/// A parameter's values: a list, or a range for random sampling.
+#[derive(Debug, Clone, PartialEq)]
+enum Spec {
+    Values(Vec<f64>),
+    Range(f64, f64),
+}
+
+fn length(t: &str, name: &str) -> anyhow::Result<f64> {
+    let v: f64 = t
+        .trim()
+        .parse()
+        .with_context(|| format!("--{name}: '{t}' is not a number"))?;
+    if !(v.is_finite() && v > 0.0) {
+        bail!("--{name}: {v} is not a positive length");
     }
+    Ok(v)
+}
+
+fn spec(s: &Option<String>, name: &str, default: f64) -> anyhow::Result<Spec> {
+    match s {
+        None => Ok(Spec::Values(vec![default])),
+        Some(s) => {
+            if let Some((lo, hi)) = s.split_once(':') {
+                let (lo, hi) = (length(lo, name)?, length(hi, name)?);
+                if hi <= lo {
+                    bail!("--{name}: range {lo}:{hi} is empty or inverted");
+                }
+                return Ok(Spec::Range(lo, hi));
+            }
+            Ok(Spec::Values(
+                s.split(',')
+                    .map(|t| length(t, name))
+                    .collect::<anyhow::Result<_>>()?,
+            ))
+        }
+    }
+}
+
+/// SplitMix64: a small, well-mixed generator, enough to spread design samples reproducibly.
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [0, 1).
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn draw(&mut self, s: &Spec) -> f64 {
+        match s {
+            Spec::Range(lo, hi) => lo + (hi - lo) * self.unit(),
+            Spec::Values(v) => v[(self.next() % v.len() as u64) as usize],
+        }
+    }
+}
+
+/// Every combination of the listed values (no ranges).
+fn grid_designs(specs: &[Spec; 4], d: Hd2Dimensions) -> anyhow::Result<Vec<Hd2Dimensions>> {
+    let mut lists = Vec::new();
+    for (sp, name) in specs.iter().zip(["l2", "l3", "l7", "spacing"]) {
+        match sp {
+            Spec::Values(v) => lists.push(v.clone()),
+            Spec::Range(..) => bail!("--{name}: a range lo:hi needs --samples N"),
+        }
+    }
+    let mut out = Vec::new();
+    for &a in &lists[0] {
+        for &b in &lists[1] {
+            for &c in &lists[2] {
+                for &s in &lists[3] {
+                    out.push(Hd2Dimensions {
+                        l2: a,
+                        l3: b,
+                        l7: c,
+                        spacing: s,
+                        ..d
+                    });
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Pareto front of (reachable, well-conditioned) volume, by decreasing reachable volume.
+fn pareto(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    let mut p: Vec<(f64, f64)> = points.to_vec();
+    p.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.total_cmp(&a.1)));
+    let mut front: Vec<(f64, f64)> = Vec::new();
+    for q in p {
+        if front.last().is_none_or(|f| q.1 > f.1) {
+            front.push(q);
+        }
+    }
+    front
 }
 
 struct Scored {
@@ -110,12 +202,12 @@ pub fn run(args: DesignArgs) -> anyhow::Result<ExitCode> {
     if args.l2.is_none() && args.l3.is_none() && args.l7.is_none() && args.spacing.is_none() {
         bail!("give at least one of --l2, --l3, --l7, --spacing (comma-separated values to try)");
     }
-    let (l2, l3, l7, sp) = (
-        list(&args.l2, "l2", d.l2)?,
-        list(&args.l3, "l3", d.l3)?,
-        list(&args.l7, "l7", d.l7)?,
-        list(&args.spacing, "spacing", d.spacing)?,
-    );
+    let specs = [
+        spec(&args.l2, "l2", d.l2)?,
+        spec(&args.l3, "l3", d.l3)?,
+        spec(&args.l7, "l7", d.l7)?,
+        spec(&args.spacing, "spacing", d.spacing)?,
+    ];
     if !(args.half_extent > 0.0
         && args.resolution > 0.0
         && args.resolution.is_finite()
@@ -126,22 +218,22 @@ pub fn run(args: DesignArgs) -> anyhow::Result<ExitCode> {
     if !(args.threshold.is_finite() && args.threshold > 1.0) {
         bail!("--threshold must be a condition number above 1");
     }
-    let mut variants = Vec::new();
-    for &a in &l2 {
-        for &b in &l3 {
-            for &c in &l7 {
-                for &s in &sp {
-                    variants.push(Hd2Dimensions {
-                        l2: a,
-                        l3: b,
-                        l7: c,
-                        spacing: s,
-                        ..d
-                    });
-                }
-            }
+    let variants = match args.samples {
+        None => grid_designs(&specs, d)?,
+        Some(0) => bail!("--samples must be at least 1"),
+        Some(n) => {
+            let mut rng = SplitMix(args.seed);
+            (0..n)
+                .map(|_| Hd2Dimensions {
+                    l2: rng.draw(&specs[0]),
+                    l3: rng.draw(&specs[1]),
+                    l7: rng.draw(&specs[2]),
+                    spacing: rng.draw(&specs[3]),
+                    ..d
+                })
+                .collect()
         }
-    }
+    };
     if variants.len() > 10_000 {
         bail!(
             "{} designs: narrow the parameter lists (at most 10 000)",
@@ -192,33 +284,52 @@ pub fn run(args: DesignArgs) -> anyhow::Result<ExitCode> {
         hd2_io::device::hd2_device_toml("HD2 best design", &best.dims),
     )?;
     let feasible: Vec<&Scored> = scored.iter().filter(|s| s.feasible).collect();
+    let points: Vec<(f64, f64)> = feasible.iter().map(|s| (s.reachable, s.well)).collect();
+    let front = pareto(&points);
+    let series = |name: String, pts: &[(f64, f64)], color, markers| Series {
+        name,
+        x: pts.iter().map(|p| p.0).collect(),
+        y: pts.iter().map(|p| p.1).collect(),
+        color,
+        dashed: false,
+        markers,
+    };
     let panel = Panel {
         title: "designs: well-conditioned vs reachable volume".into(),
         x_label: "reachable volume (m³)".into(),
         y_label: format!("volume with condition < {} (m³)", args.threshold),
         log_y: false,
-        series: feasible
-            .iter()
-            .enumerate()
-            .map(|(i, s)| Series {
-                name: format!(
-                    "L2 {:.3} L3 {:.3} L7 {:.3} s {:.2}",
-                    s.dims.l2, s.dims.l3, s.dims.l7, s.dims.spacing
+        series: vec![
+            series(
+                format!("{} feasible designs", points.len()),
+                &points,
+                COLORS[0],
+                true,
+            ),
+            series(
+                format!("Pareto front ({} designs)", front.len()),
+                &front,
+                COLORS[3],
+                false,
+            ),
+            series(
+                format!(
+                    "best: L2 {:.3} L3 {:.3} L7 {:.3} s {:.3}",
+                    best.dims.l2, best.dims.l3, best.dims.l7, best.dims.spacing
                 ),
-                x: vec![s.reachable, s.reachable * 1.0005],
-                y: vec![s.well, s.well],
-                color: COLORS[i % COLORS.len()],
-                dashed: false,
-            })
-            .take(24)
-            .collect(),
+                &[(best.reachable, best.well)],
+                COLORS[1],
+                true,
+            ),
+        ],
     };
     std::fs::write(
         args.out.join("tradeoff.svg"),
         render("Design trade-off", &[panel]),
     )?;
     let summary = json!({
-        "designs": scored.len(), "feasible": feasible.len(),
+        "designs": scored.len(), "feasible": feasible.len(), "pareto_front": front.len(),
+        "sampled": args.samples.is_some(), "seed": args.samples.map(|_| args.seed),
         "best": {"l2": best.dims.l2, "l3": best.dims.l3, "l7": best.dims.l7, "spacing": best.dims.spacing,
                  "reachable_volume_m3": best.reachable, "well_conditioned_volume_m3": best.well,
                  "min_condition": best.min_cond, "median_condition": best.median_cond},

@@ -3,13 +3,15 @@
 
 use std::fmt::Write as _;
 
-/// One line.
+/// One line, or one set of points (`markers`).
 pub struct Series {
     pub name: String,
     pub x: Vec<f64>,
     pub y: Vec<f64>,
     pub color: &'static str,
     pub dashed: bool,
+    /// Draw a dot at each point instead of a line (a scatter plot).
+    pub markers: bool,
 }
 
 /// One set of axes.
@@ -239,6 +241,18 @@ pub fn render(title: &str, panels: &[Panel]) -> String {
                     sy(y).clamp(y0 - 5.0, y0 + h + 5.0)
                 );
             }
+            if se.markers {
+                for pt in d.split_whitespace() {
+                    if let Some((cx, cy)) = pt.split_once(',') {
+                        let _ = writeln!(
+                            s,
+                            r#"<circle cx="{cx}" cy="{cy}" r="3" fill="{}" fill-opacity="0.75"/>"#,
+                            se.color
+                        );
+                    }
+                }
+                continue;
+            }
             let dash = if se.dashed {
                 r#" stroke-dasharray="6,4""#
             } else {
@@ -261,12 +275,21 @@ pub fn render(title: &str, panels: &[Panel]) -> String {
             } else {
                 ""
             };
-            let _ = writeln!(
-                s,
-                r#"<line x1="{lx}" y1="{ly}" x2="{}" y2="{ly}" stroke="{}" stroke-width="2"{dash}/>"#,
-                lx + 22.0,
-                se.color
-            );
+            if se.markers {
+                let _ = writeln!(
+                    s,
+                    r#"<circle cx="{}" cy="{ly}" r="3" fill="{}"/>"#,
+                    lx + 11.0,
+                    se.color
+                );
+            } else {
+                let _ = writeln!(
+                    s,
+                    r#"<line x1="{lx}" y1="{ly}" x2="{}" y2="{ly}" stroke="{}" stroke-width="2"{dash}/>"#,
+                    lx + 22.0,
+                    se.color
+                );
+            }
             let _ = writeln!(
                 s,
                 r#"<text x="{}" y="{}">{}</text>"#,

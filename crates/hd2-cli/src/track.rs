@@ -349,6 +349,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
                 y: column(r0, |s| s.x_desired[j]),
                 color: "#000000",
                 dashed: true,
+                markers: false,
             });
             for (k, run) in runs.iter().enumerate() {
                 let r = &run.result.records;
@@ -358,6 +359,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
                     y: column(r, |s| s.x[j]),
                     color: COLORS[k + 1],
                     dashed: false,
+                    markers: false,
                 });
             }
             Panel {
@@ -395,6 +397,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
                 y: (0..r0.records.len()).map(|n| r0.q_at(n)[i]).collect(),
                 color: COLORS[c % COLORS.len()],
                 dashed: !a.arm.joints()[c].active,
+                markers: false,
             })
             .collect();
         panels.push(Panel {
@@ -421,6 +424,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
             y: column(r, |s| floor(s.closure_error_midpoint)),
             color: COLORS[3 * k],
             dashed: k > 0,
+            markers: false,
         });
         series.push(Series {
             name: format!("axis angle (rad), {}", run.name),
@@ -428,6 +432,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
             y: column(r, |s| floor(s.closure_error_axis_angle)),
             color: COLORS[3 * k + 1],
             dashed: k > 0,
+            markers: false,
         });
         series.push(Series {
             name: format!("attachment (m), {}", run.name),
@@ -435,6 +440,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
             y: column(r, |s| floor(s.closure_error_attachment)),
             color: COLORS[3 * k + 2],
             dashed: k > 0,
+            markers: false,
         });
     }
     let p = Panel {
@@ -460,6 +466,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
                 y: column(r, |s| s.tracking_error.max(1e-17)),
                 color: COLORS[k],
                 dashed: k > 0,
+                markers: false,
             }
         })
         .collect();
