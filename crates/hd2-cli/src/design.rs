@@ -279,7 +279,7 @@ pub fn run(args: DesignArgs) -> anyhow::Result<ExitCode> {
         .filter(|s| s.feasible)
         .max_by(|a, b| a.well.total_cmp(&b.well))
         .context("no design reached its nominal pose")?;
-    std::fs::write(
+    crate::write_file(
         args.out.join("best.toml"),
         hd2_io::device::hd2_device_toml("HD2 best design", &best.dims),
     )?;
@@ -323,7 +323,7 @@ pub fn run(args: DesignArgs) -> anyhow::Result<ExitCode> {
             ),
         ],
     };
-    std::fs::write(
+    crate::write_file(
         args.out.join("tradeoff.svg"),
         render("Design trade-off", &[panel]),
     )?;
@@ -334,7 +334,7 @@ pub fn run(args: DesignArgs) -> anyhow::Result<ExitCode> {
                  "reachable_volume_m3": best.reachable, "well_conditioned_volume_m3": best.well,
                  "min_condition": best.min_cond, "median_condition": best.median_cond},
     });
-    std::fs::write(
+    crate::write_file(
         args.out.join("summary.json"),
         serde_json::to_string_pretty(&summary)? + "\n",
     )?;

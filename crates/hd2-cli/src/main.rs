@@ -47,6 +47,15 @@ struct DeviceArg {
     device: Option<PathBuf>,
 }
 
+/// Writes a whole output file atomically (a temporary sibling renamed into place), so an
+/// interrupted run never leaves a half-written SVG, JSON or TOML under the final name.
+pub(crate) fn write_file(
+    path: impl AsRef<std::path::Path>,
+    contents: impl AsRef<[u8]>,
+) -> std::io::Result<()> {
+    hd2_io::table::atomic_write(path.as_ref(), contents.as_ref())
+}
+
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         None => {

@@ -332,7 +332,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
     let mut written = Vec::new();
     let mut save = |name: &str, svg: String| -> anyhow::Result<()> {
         let p = out.join(name);
-        std::fs::write(&p, svg).with_context(|| format!("writing {}", p.display()))?;
+        crate::write_file(&p, svg).with_context(|| format!("writing {}", p.display()))?;
         written.push(p);
         Ok(())
     };
@@ -511,7 +511,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
             .collect(),
     );
     let summary_path = plan.out.join("summary.json");
-    std::fs::write(
+    crate::write_file(
         &summary_path,
         serde_json::to_string_pretty(&summary)? + "\n",
     )

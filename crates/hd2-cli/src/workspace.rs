@@ -203,7 +203,7 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
             .map(|p| p.condition)
             .fold(f64::NAN, f64::min)
     });
-    std::fs::write(
+    crate::write_file(
         args.out.join("condition_slices.svg"),
         render_heatmaps(
             "Condition number of the device Jacobian (grey: unreachable)",
@@ -222,7 +222,7 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
         "class_counts": {"regular": s.class_counts[0], "serial": s.class_counts[1], "parallel": s.class_counts[2], "idle": s.class_counts[3]},
         "wall_time_s": wall, "poses_per_second": s.poses as f64 / wall.max(1e-12),
     });
-    std::fs::write(
+    crate::write_file(
         args.out.join("summary.json"),
         serde_json::to_string_pretty(&json)? + "\n",
     )?;
@@ -297,7 +297,7 @@ fn orientation(
         "max_reachable_tilt_deg": max_ok, "min_unreachable_tilt_deg": if min_bad.is_finite() { json!(min_bad) } else { serde_json::Value::Null },
         "tilts": tilts.iter().map(|t| json!({"tilt_deg": t.0, "reachable": t.1, "condition": if t.2.is_finite() { json!(t.2) } else { serde_json::Value::Null }})).collect::<Vec<_>>(),
     });
-    std::fs::write(
+    crate::write_file(
         args.out.join("orientation.json"),
         serde_json::to_string_pretty(&json)? + "\n",
     )?;

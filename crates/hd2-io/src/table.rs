@@ -7,7 +7,10 @@ use std::path::Path;
 
 /// Writes `bytes` to a temporary sibling and renames it to `path` (never a half file).
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let tmp = path.with_extension("partial");
+    // `name.ext.partial`: siblings of one stem (workspace.csv, workspace.npy) never share it.
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".partial");
+    let tmp = path.with_file_name(name);
     {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -94,6 +97,23 @@ pub fn base64(bytes: &[u8]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn atomic_writes_replace_whole_files_and_leave_no_partial() {
+        let dir = std::env::temp_dir().join(format!("hd2-atomic-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (csv, npy) = (dir.join("t.csv"), dir.join("t.npy"));
+        std::fs::write(&csv, "old, longer than the new content\n").unwrap();
+        write_csv(&csv, &["a", "b"], &[vec![1.0, f64::NAN]]).unwrap();
+        write_npy(&npy, &[vec![1.0, 2.0]], 2).unwrap();
+        assert_eq!(std::fs::read_to_string(&csv).unwrap(), "a,b\n1.0,nan\n");
+        let names: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert!(names.iter().all(|n| !n.ends_with(".partial")), "{names:?}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn npy_header_is_aligned_and_base64_matches_rfc_vectors() {
