@@ -267,4 +267,15 @@ fn tolerance_sweep_covers_the_grid_and_checks_lengths() {
     });
     assert!(hi > 1.05 * lo, "{lo} {hi}");
     assert!(tolerance_sweep(&dev, &grid, &[axis], &tol[1..]).is_err());
+    // The same traversal as the workspace sweep: the same poses are reachable, on a grid that
+    // reaches past the workspace.
+    let wide = Grid::new(c - Vector3::repeat(0.2), c + Vector3::repeat(0.2), 0.05).unwrap();
+    let t = tolerance_sweep(&dev, &wide, &[axis], &tol).unwrap();
+    let w = hd2::workspace::sweep(&dev, &wide, &[axis], &|_| {});
+    assert!(
+        t.iter()
+            .zip(&w)
+            .all(|(a, b)| a.reachable == b.reachable && a.point == b.point)
+    );
+    assert!(t.iter().any(|a| !a.reachable) && t.iter().any(|a| a.reachable));
 }

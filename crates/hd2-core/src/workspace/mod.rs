@@ -501,6 +501,19 @@ pub fn sweep(
     directions: &[Vector3<f64>],
     progress: &(dyn Fn(usize) + Sync),
 ) -> Vec<PoseMeasures> {
+    walk_lines(model, grid, directions, progress, |_, pm| pm)
+}
+
+/// The traversal of [`sweep`]: lines along x in parallel, continuation seeds along each line;
+/// `each` maps the evaluator (holding the pose's joint vector in
+/// [`Evaluator::solution`] when reachable) and the pose's measures to the output.
+fn walk_lines<T: Send>(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    progress: &(dyn Fn(usize) + Sync),
+    each: impl Fn(&Evaluator<'_>, PoseMeasures) -> T + Sync,
+) -> Vec<T> {
     let done = std::sync::atomic::AtomicUsize::new(0);
     let [nx, ny, nz] = grid.dims();
     let nd = directions.len();
@@ -546,7 +559,7 @@ pub fn sweep(
                         } else {
                             run[k] = 0;
                         }
-                        out.push(pm);
+                        out.push(each(ev, pm));
                     }
                 }
                 let n = done.fetch_add(out.len(), std::sync::atomic::Ordering::Relaxed) + out.len();
@@ -706,10 +719,11 @@ impl ToleranceAt {
     }
 }
 
-/// Tolerance analysis over the workspace: at every grid point × direction, IK, the handle
-/// sensitivities ([`DeviceModel::sensitivity`]) and the first-order worst-case bounds for
-/// parameter tolerances `±tolerances[j]` (one per [`DeviceModel::parameter_names`] entry).
-/// Parallel over the poses; order as [`sweep`].
+/// Tolerance analysis over the workspace: at every grid point × direction, the configuration
+/// [`sweep`] finds there (the same traversal and IK), the handle sensitivities
+/// ([`DeviceModel::sensitivity`]) and the first-order worst-case bounds for parameter
+/// tolerances `±tolerances[j]` (one per [`DeviceModel::parameter_names`] entry). Order as
+/// [`sweep`].
 pub fn tolerance_sweep(
     model: &DeviceModel,
     grid: &Grid,
@@ -729,41 +743,30 @@ pub fn tolerance_sweep(
             what: "tolerances (finite, non-negative)",
         });
     }
-    let total = grid.len() * directions.len();
-    Ok((0..total)
-        .into_par_iter()
-        .map(|i| {
-            let (point, axis) = (
-                grid.point(i / directions.len()),
-                directions[i % directions.len()],
-            );
-            let unreachable = ToleranceAt {
-                point,
-                axis,
-                reachable: false,
-                position: f64::NAN,
-                orientation: f64::NAN,
-            };
-            let Ok(state) = model.inverse(&point, &axis, 0.0, None) else {
-                return unreachable;
-            };
-            if state.closure_residual >= 1e-9 {
-                return unreachable;
-            }
-            match model
-                .sensitivity(&state.q)
-                .and_then(|s| s.tolerance_bound(tolerances))
-            {
-                Ok((position, orientation)) => ToleranceAt {
-                    reachable: true,
-                    position,
-                    orientation,
-                    ..unreachable
-                },
-                Err(_) => unreachable,
-            }
-        })
-        .collect())
+    Ok(walk_lines(model, grid, directions, &|_| {}, |ev, pm| {
+        let unreachable = ToleranceAt {
+            point: pm.point,
+            axis: pm.axis,
+            reachable: false,
+            position: f64::NAN,
+            orientation: f64::NAN,
+        };
+        if !pm.reachable {
+            return unreachable;
+        }
+        match model
+            .sensitivity(ev.solution())
+            .and_then(|s| s.tolerance_bound(tolerances))
+        {
+            Ok((position, orientation)) => ToleranceAt {
+                reachable: true,
+                position,
+                orientation,
+                ..unreachable
+            },
+            Err(_) => unreachable,
+        }
+    }))
 }
 
 #[cfg(test)]
