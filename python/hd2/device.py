@@ -223,6 +223,20 @@ class Device:
         return _Record(self._native.tolerance_workspace(lo, hi, resolution, np.asarray(axes, dtype=float),
                                                         np.asarray(tol)))
 
+    def orientation_workspace(self, point: Any, axis: Optional[Any] = None, tilt: float = 0.5,
+                              count: int = 50) -> _Record:
+        """Which handle tilts are reachable at ``point`` (m): ``count`` axes spread evenly over the
+        cone of half-angle ``tilt`` (rad) around ``axis`` (default: the home handle axis), each
+        solved from home. Returns ``axes`` (count × 3), ``table`` (count × 16, ``columns`` as
+        ``workspace``) and ``tilt`` (each axis's angle from ``axis``, rad)."""
+        a = np.asarray(self._default_axes(None if axis is None else [axis])[0], dtype=float)
+        if not (np.isfinite(tilt) and 0 <= tilt <= np.pi) or int(count) < 1:
+            raise ValueError(f"tilt must be in [0, π] and count ≥ 1, got {tilt}, {count}")
+        r = _Record(self._native.orientation_workspace(point, a, float(tilt), int(count)))
+        unit = a / np.linalg.norm(a)
+        r.tilt = np.arccos(np.clip(r.axes @ unit, -1.0, 1.0))
+        return r
+
     def _default_axes(self, axes):
         if axes is None:
             home = self.home

@@ -181,3 +181,15 @@ def test_cli_sensitivity_workspace_and_errors(tmp_path):
     ]:
         r = run("sensitivity", "--out", str(tmp_path / "e"), *args)
         assert r.returncode != 0 and needle in r.stderr, (args, r.stderr)
+
+
+def test_orientation_workspace(dev):
+    home = dev.handle_pose(0, dev.home[0])
+    r = dev.orientation_workspace(home[:3, 3], tilt=0.5, count=30)
+    assert r.table.shape == (30, 16) and r.axes.shape == (30, 3)
+    assert r.tilt[0] < 1e-12 and np.all(r.tilt <= 0.5 + 1e-12) and abs(r.tilt[-1] - 0.5) < 1e-12
+    assert r.table[0, 6] == 1  # the home axis itself is reachable
+    # Each row is the pose it names, evaluated as dev.workspace would.
+    np.testing.assert_allclose(r.table[:, 3:6], r.axes)
+    with pytest.raises(ValueError, match="tilt"):
+        dev.orientation_workspace(home[:3, 3], tilt=4.0)

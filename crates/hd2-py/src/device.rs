@@ -517,6 +517,35 @@ impl NativeDevice {
         Ok(d)
     }
 
+    /// Orientation workspace at `point` ((3,), m): `count` handle axes spread over the cone of
+    /// half-angle `tilt` (rad) around `axis`, each evaluated from home. Dict "axes" (count × 3),
+    /// "table" (count × 16, the workspace columns), "columns". GIL released.
+    fn orientation_workspace<'py>(
+        &self,
+        py: Python<'py>,
+        point: &Bound<'py, PyAny>,
+        axis: &Bound<'py, PyAny>,
+        tilt: f64,
+        count: usize,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        use hd2_core::workspace::{COLUMNS, cone_directions, orientation_sweep};
+        let (point, axis) = (read_vec3(point, "point")?, read_vec3(axis, "axis")?);
+        let dirs = cone_directions(&axis, tilt, count).map_err(core_err("cone"))?;
+        if dirs.len() > 10_000_000 {
+            return Err(value_error("count: at most 1e7 axes".into()));
+        }
+        let poses = py.detach(|| orientation_sweep(&self.model, &point, &dirs));
+        let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
+        let table =
+            Array2::from_shape_vec((poses.len(), COLUMNS.len()), flat).expect("poses × columns");
+        let axes = Array2::from_shape_fn((dirs.len(), 3), |(i, j)| dirs[i][j]);
+        let d = PyDict::new(py);
+        d.set_item("axes", axes.into_pyarray(py))?;
+        d.set_item("table", table.into_pyarray(py))?;
+        d.set_item("columns", COLUMNS.to_vec())?;
+        Ok(d)
+    }
+
     /// Every geometric parameter name (the columns of `sensitivity`).
     fn parameter_names(&self) -> Vec<String> {
         self.model.parameter_names()
