@@ -122,6 +122,12 @@ pub enum Error {
         /// Upper limit.
         upper: f64,
     },
+    /// An argument outside its domain (e.g. a negative tolerance); `reason` names it.
+    #[error("invalid argument: {reason}")]
+    InvalidArgument {
+        /// Which argument, its value and what it must be.
+        reason: String,
+    },
     /// A name (parameter, key) that the model does not know.
     #[error("unknown {what} '{name}' (known: {known})")]
     UnknownName {

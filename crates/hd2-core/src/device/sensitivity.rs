@@ -36,9 +36,12 @@ impl Sensitivity {
                 got: tolerances.len(),
             });
         }
-        if tolerances.iter().any(|t| !t.is_finite() || *t < 0.0) {
-            return Err(Error::NotFinite {
-                what: "tolerances (finite, non-negative)",
+        if let Some(j) = tolerances.iter().position(|t| !t.is_finite() || *t < 0.0) {
+            return Err(Error::InvalidArgument {
+                reason: format!(
+                    "tolerance of '{}' must be finite and non-negative, got {}",
+                    self.names[j], tolerances[j]
+                ),
             });
         }
         let (mut pos, mut rot) = (0.0, 0.0);
@@ -229,11 +232,19 @@ impl ToleranceSpec {
     /// One tolerance per name. Errors: a negative or non-finite tolerance, and an override
     /// that matches no parameter ([`Error::UnknownName`]).
     pub fn resolve(&self, names: &[String]) -> Result<Vec<f64>> {
-        let ok = |t: f64| t.is_finite() && t >= 0.0;
-        if !ok(self.length) || !ok(self.angle) || self.overrides.iter().any(|(_, t)| !ok(*t)) {
-            return Err(Error::NotFinite {
-                what: "tolerances (finite, non-negative)",
-            });
+        let check = |what: &str, t: f64| {
+            if t.is_finite() && t >= 0.0 {
+                Ok(())
+            } else {
+                Err(Error::InvalidArgument {
+                    reason: format!("tolerance {what} must be finite and non-negative, got {t}"),
+                })
+            }
+        };
+        check("for lengths", self.length)?;
+        check("for angles", self.angle)?;
+        for (name, t) in &self.overrides {
+            check(&format!("of '{name}'"), *t)?;
         }
         let mut out: Vec<f64> = names
             .iter()
@@ -412,7 +423,7 @@ impl DeviceModel {
     /// that cannot be assembled.
     pub fn measure_sensitivity(&self, q: &[f64], step: f64) -> Result<MeasureSensitivity> {
         if !(step.is_finite() && step > 0.0 && step < 0.1) {
-            return Err(Error::InvalidModel {
+            return Err(Error::InvalidArgument {
                 reason: format!("measure sensitivity step must be in (0, 0.1), got {step}"),
             });
         }

@@ -738,9 +738,12 @@ pub fn tolerance_sweep(
             got: tolerances.len(),
         });
     }
-    if tolerances.iter().any(|t| !t.is_finite() || *t < 0.0) {
-        return Err(Error::NotFinite {
-            what: "tolerances (finite, non-negative)",
+    if let Some(j) = tolerances.iter().position(|t| !t.is_finite() || *t < 0.0) {
+        return Err(Error::InvalidArgument {
+            reason: format!(
+                "tolerance {j} must be finite and non-negative, got {}",
+                tolerances[j]
+            ),
         });
     }
     Ok(walk_lines(model, grid, directions, &|_| {}, |ev, pm| {
