@@ -7,7 +7,9 @@ use nalgebra::{DMatrix, Vector3};
 
 use super::analysis::closure_error;
 use super::model::DeviceModel;
-use super::update::{DeviceData, RANK_TOL, loop_sign, update, update_kinematics};
+use super::update::{
+    DeviceData, RANK_TOL, loop_sign, update, update_head, update_kinematics, update_tail,
+};
 use crate::arm::{
     ArmData, ArmModel, JacobianFrame, JointKind, compute_jacobian, forward_kinematics, jacobian,
 };
@@ -217,14 +219,19 @@ impl DeviceModel {
     /// Closes the loop in place: Newton on the passives (and, with
     /// [`AssemblyOptions::float_active`], on the actives most coupled to the loop) starting
     /// from `q`, whose actives are the targets. No angle wrapping, no allocation. Returns the
-    /// iterations and the floated active indices; afterwards `data` holds the kinematics at `q`.
+    /// iterations and the floated active indices; afterwards `data` holds the kinematics (FK and
+    /// arm Jacobians) at `q`, and the whole [`update`] there when no step was needed.
+    ///
+    /// It starts with only the first part of the update (kinematics and the QR of `J_p`, which
+    /// choose the floated actives) and completes it only when no step is needed. (Chord steps,
+    /// keeping the factorisation, were tried: five iterations instead of three, slower.)
     pub fn close_loop(
         &self,
         data: &mut DeviceData,
         q: &mut [f64],
         options: &AssemblyOptions,
     ) -> Result<(usize, [Option<usize>; 4])> {
-        update(self, data, q)?;
+        update_head(self, data, q)?;
         // Which actives float: the largest |c_g| of each compatibility row (at most one each).
         let mut floated = [None; 4];
         let mut n_float = 0;
@@ -319,6 +326,10 @@ impl DeviceModel {
             if !options.float_active && step < 1e-15 {
                 break; // least squares: stationary
             }
+        }
+        if iterations == 0 {
+            // No step was needed: finish the update begun at q, so `data` holds all of it.
+            update_tail(self, data);
         }
         if options.float_active && residual >= options.tolerance {
             return Err(Error::NotConverged {

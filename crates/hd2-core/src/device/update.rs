@@ -248,6 +248,13 @@ pub(crate) fn update_kinematics(
     data: &mut DeviceData,
     q: &[f64],
 ) -> Result<()> {
+    update_fk(model, data, q)?;
+    update_jacobians(model, data)
+}
+
+/// FK of every arm and each arm's handle frame (no Jacobians): what a Newton step with a kept
+/// factorisation needs.
+pub(crate) fn update_fk(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<()> {
     model.check_q(q)?;
     if data.arms.len() != model.arms.len()
         || data.ja.ncols() != model.active.len()
@@ -260,15 +267,19 @@ pub(crate) fn update_kinematics(
         });
     }
     data.valid = false;
-    let nk = model.arms.len();
-    for k in 0..nk {
+    for k in 0..model.arms.len() {
         let a = &model.arms[k];
         forward_kinematics(&a.arm, &mut data.arms[k], &q[model.arm_range(k)])?;
         data.handles[k] = a.base * *data.arms[k].tip() * a.handle;
     }
+    Ok(())
+}
+
+/// Each arm's twist Jacobian in `{W}` from the FK already in `data` ([`update_fk`]).
+pub(crate) fn update_jacobians(model: &DeviceModel, data: &mut DeviceData) -> Result<()> {
     // {W}: origin at H_0, world axes.
     let p_w = *data.handles[0].translation();
-    for k in 0..nk {
+    for k in 0..model.arms.len() {
         let a = &model.arms[k];
         let local = a.base.inverse().transform_point(&p_w);
         let j = compute_jacobian(&a.arm, &mut data.arms[k], JacobianFrame::AlignedAt(local))?;
@@ -290,6 +301,15 @@ pub(crate) fn update_kinematics(
 /// [`DeviceModel::assemble`] first), but the quantities are only meaningful near closure.
 /// Errors: `q` of the wrong length or non-finite.
 pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<()> {
+    update_head(model, data, q)?;
+    update_tail(model, data);
+    Ok(())
+}
+
+/// The first part of [`update`]: kinematics, `J_a`, `J_p`, the pivoted QR of `J_p` and
+/// `Qᵀ J_a` (its rows past the rank are the compatibility rows, up to sign) — what choosing
+/// the floated actives of an assembly needs.
+pub(crate) fn update_head(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<()> {
     update_kinematics(model, data, q)?;
     let nk = model.arms.len();
     let (m, na, np) = (data.ja.nrows(), data.ja.ncols(), data.jp.ncols());
@@ -328,6 +348,15 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
         &mut data.jp_perm,
         RANK_TOL,
     );
+    data.qt_ja.copy_from(&data.ja);
+    apply_qt(&data.jp_qr, m, np, &data.jp_beta, &mut data.qt_ja, na);
+    Ok(())
+}
+
+/// The rest of [`update`] after [`update_head`]: internal wrenches, `S`, the admissible basis,
+/// `J_T`, `J_T N`, the controlled basis and `D`.
+pub(crate) fn update_tail(model: &DeviceModel, data: &mut DeviceData) {
+    let (m, na, np) = (data.ja.nrows(), data.ja.ncols(), data.jp.ncols());
     form_q_columns(
         &data.jp_qr,
         m,
@@ -336,8 +365,6 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
         &mut data.q_loop,
         data.rank_p,
     );
-    data.qt_ja.copy_from(&data.ja);
-    apply_qt(&data.jp_qr, m, np, &data.jp_beta, &mut data.qt_ja, na);
     solve_r(
         &data.jp_qr,
         np,
@@ -443,7 +470,6 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
         }
     }
     data.valid = true;
-    Ok(())
 }
 
 /// `J_T` through arm `k`: `E_k + Σ_passive J^k[:, j] S[row, :]`.
