@@ -267,6 +267,30 @@ fn jacobi_rotation(alpha: f64, beta: f64, gamma: f64) -> Option<(f64, f64, f64)>
     Some((c, c * t, t))
 }
 
+/// Smallest eigenvalue of a symmetric 3 × 3 matrix in closed form (Smith, CACM 1961: the
+/// trigonometric solution of the characteristic cubic), several times faster than an
+/// iterative decomposition. Absolute accuracy a few `ε · λ_max` (right for a threshold test
+/// on `σ_min² = λ_min`). Where the two smallest eigenvalues nearly coincide (`r → 1`, where
+/// `acos` loses half the digits) it falls back to nalgebra's iterative solver.
+pub(crate) fn symmetric3_min_eigenvalue(m: &nalgebra::Matrix3<f64>) -> f64 {
+    let p1 = m[(0, 1)] * m[(0, 1)] + m[(0, 2)] * m[(0, 2)] + m[(1, 2)] * m[(1, 2)];
+    let q = (m[(0, 0)] + m[(1, 1)] + m[(2, 2)]) / 3.0;
+    let (d0, d1, d2) = (m[(0, 0)] - q, m[(1, 1)] - q, m[(2, 2)] - q);
+    let p2 = d0 * d0 + d1 * d1 + d2 * d2 + 2.0 * p1;
+    if p2 <= f64::MIN_POSITIVE {
+        return q; // a multiple of the identity
+    }
+    let p = (p2 / 6.0).sqrt();
+    // det((A − qI)/p) / 2, clamped against round-off.
+    let b = (m - nalgebra::Matrix3::identity() * q) / p;
+    let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
+    if r > 1.0 - 1e-4 {
+        return m.symmetric_eigenvalues().min();
+    }
+    let phi = r.acos() / 3.0;
+    q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos()
+}
+
 /// Round-robin pair orders for `n` columns (padded to an even count; pairs with the pad are
 /// skipped): each round's pairs touch disjoint columns, so their rotations are independent
 /// and the processor overlaps their (division and square-root bound) latency.
@@ -393,6 +417,38 @@ mod tests {
         assert_eq!((r1, &p1), (r2, &p2));
         assert_eq!(big.view((0, 0), (5, 3)).into_owned(), exact);
         assert!(big[(5, 0)].is_nan(), "outside the block is untouched");
+    }
+
+    #[test]
+    fn closed_form_3x3_min_eigenvalue_matches_nalgebra() {
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        for case in 0..400 {
+            // A Aᵀ of a random 3 × 6 with graded rows (condition up to 1e8), as in J_v J_vᵀ.
+            let scale = 10f64.powi(-(case % 5) * 2);
+            let a = nalgebra::Matrix3x6::from_fn(|r, _| next() * if r == 2 { scale } else { 1.0 });
+            let m = a * a.transpose();
+            let reference = m.symmetric_eigenvalues().min();
+            let top = m.symmetric_eigenvalues().max();
+            let x = symmetric3_min_eigenvalue(&m);
+            assert!(
+                (x - reference).abs() <= 1e-14 * top,
+                "{x} vs {reference} (λmax {top})"
+            );
+        }
+        // Repeated and diagonal cases (a double smallest eigenvalue takes the fallback).
+        let i3 = nalgebra::Matrix3::identity() * 2.5;
+        assert_eq!(symmetric3_min_eigenvalue(&i3), 2.5);
+        let d = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(3.0, 1.0, 2.0));
+        assert!((symmetric3_min_eigenvalue(&d) - 1.0).abs() < 1e-15);
+        let rank2 = nalgebra::Matrix3::new(1.0, 1.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0);
+        let x = symmetric3_min_eigenvalue(&rank2);
+        assert!(x.abs() < 1e-14 * 2.0, "{x}");
     }
 
     #[test]

@@ -304,8 +304,7 @@ impl<'m> Simulation<'m> {
             let col = Vector3::new(a[(0, c)], a[(1, c)], a[(2, c)]);
             m += col * col.transpose();
         }
-        let eig = m.symmetric_eigenvalues();
-        let sigma_min = eig.min().max(0.0).sqrt();
+        let sigma_min = crate::linalg::symmetric3_min_eigenvalue(&m).max(0.0).sqrt();
         let eps = self.options.damping_threshold * l;
         let lambda2 = if sigma_min < eps {
             eps * eps - sigma_min * sigma_min
