@@ -106,6 +106,27 @@ unsafe fn reflect(qr: &[f64], ld: usize, k: usize, m: usize, b: f64, c: &mut [f6
     }
 }
 
+/// Reflector `k` of a QR of six-row blocks as a full vector (zeros above `k`, one at `k`), so
+/// that applying it is two fixed six-term loops the compiler unrolls.
+#[inline(always)]
+fn reflector6(qr: &[f64], ld: usize, k: usize) -> [f64; 6] {
+    let mut v = [0.0; 6];
+    v[k] = 1.0;
+    v[k + 1..6].copy_from_slice(&qr[k * ld + k + 1..k * ld + 6]);
+    v
+}
+
+/// `c ← (I − b v vᵀ) c` for a full six-entry reflector `v`.
+#[inline(always)]
+fn reflect6(v: &[f64; 6], b: f64, c: &mut [f64]) {
+    let c: &mut [f64; 6] = (&mut c[..6]).try_into().expect("six rows");
+    let w = (v[0] * c[0] + v[1] * c[1]) + (v[2] * c[2] + v[3] * c[3]) + (v[4] * c[4] + v[5] * c[5]);
+    let bw = b * w;
+    for i in 0..6 {
+        c[i] -= bw * v[i];
+    }
+}
+
 /// `B ← Qᵀ B` on the first `ncols` columns of `b` (rows `0..m`), with `Q` from
 /// [`qr_col_piv`] of an `m × n` block.
 pub(crate) fn apply_qt(
@@ -121,6 +142,19 @@ pub(crate) fn apply_qt(
     assert!(m <= ld && n <= qr.ncols() && m <= ldb && ncols <= b.ncols() && beta.len() >= kmax);
     let q = qr.as_slice();
     let bs = b.as_mut_slice();
+    if m == 6 && ncols >= 3 {
+        // Six-row blocks (every two-arm device) and several columns: each reflector expanded
+        // once, then applied column by column (for one column the expansion costs more).
+        for (k, &bk) in beta.iter().enumerate().take(kmax) {
+            if bk != 0.0 {
+                let v = reflector6(q, ld, k);
+                for c in 0..ncols {
+                    reflect6(&v, bk, &mut bs[c * ldb..c * ldb + 6]);
+                }
+            }
+        }
+        return;
+    }
     for c in 0..ncols {
         let col = &mut bs[c * ldb..c * ldb + m];
         for (k, &bk) in beta.iter().enumerate().take(kmax) {
@@ -147,6 +181,37 @@ pub(crate) fn form_q_columns(
     assert!(m <= ld && n <= qr.ncols() && m <= ldq && m <= q.ncols() && beta.len() >= kmax);
     let r = qr.as_slice();
     let qs = q.as_mut_slice();
+    if kmax == 1 {
+        // One reflector (a QR of one column): Q e_c = e_c − β v v_c, no inner products.
+        let b = beta[0];
+        for c in from..m {
+            let col = &mut qs[c * ldq..c * ldq + m];
+            let vc = if c == 0 { 1.0 } else { r[c] };
+            col[0] = -b * vc;
+            for i in 1..m {
+                col[i] = -b * r[i] * vc;
+            }
+            col[c] += 1.0;
+        }
+        return;
+    }
+    if m == 6 {
+        let mut vs = [[0.0; 6]; 6];
+        for (k, v) in vs.iter_mut().enumerate().take(kmax) {
+            *v = reflector6(r, ld, k);
+        }
+        for c in from..6 {
+            let col = &mut qs[c * ldq..c * ldq + 6];
+            col.fill(0.0);
+            col[c] = 1.0;
+            for k in (0..kmax).rev() {
+                if beta[k] != 0.0 {
+                    reflect6(&vs[k], beta[k], col);
+                }
+            }
+        }
+        return;
+    }
     for c in from..m {
         let col = &mut qs[c * ldq..c * ldq + m];
         col.fill(0.0);
@@ -379,7 +444,8 @@ mod tests {
 
     #[test]
     fn reconstructs_a_permuted() {
-        for (m, n) in [(6, 5), (5, 6), (6, 6), (12, 10), (3, 1)] {
+        // Six-row paths (m = 6), the one-reflector path (n = 1) and the general one.
+        for (m, n) in [(6, 5), (5, 6), (6, 6), (12, 10), (3, 1), (6, 1), (6, 2)] {
             let a = sample(m, n, (m * 31 + n) as u64);
             let mut qr = a.clone();
             let mut beta = vec![0.0; m.min(n)];
@@ -394,6 +460,11 @@ mod tests {
             for (j, &pj) in perm.iter().enumerate() {
                 assert!((qr_prod.column(j) - a.column(pj)).amax() < 1e-14);
             }
+            // Columns from 1 on only: column 0 is left as it was, the others agree.
+            let mut q1 = DMatrix::from_element(m, m, 7.0);
+            form_q_columns(&qr, m, n, &beta, &mut q1, 1);
+            assert!(q1.column(0).iter().all(|&x| x == 7.0));
+            assert!((q1.columns(1, m - 1) - q.columns(1, m - 1)).amax() < 1e-15);
             // Qᵀ applied to A is upper triangular (columns permuted).
             let mut b = a.clone();
             apply_qt(&qr, m, n, &beta, &mut b, n);
