@@ -735,3 +735,49 @@ fn three_arms() {
     }
     assert_eq!(a.classification, Classification::Regular);
 }
+
+/// The arm Jacobians in `{W}` against central differences of each arm's handle frame, for
+/// bases rotated off the world axes (the update skips the rotation only for world-aligned
+/// bases): `[ω; v]` with `v` of the body point at `{W}`'s origin, the handle point of arm 0.
+#[test]
+fn arm_jacobians_in_w_match_differences_with_rotated_bases() {
+    use hd2::device::{DeviceData, update};
+    let dev = DeviceModel::hd2()
+        .unwrap()
+        .with_parameter("B.base.rz", 0.4)
+        .unwrap()
+        .with_parameter("B.base.rx", -0.2)
+        .unwrap()
+        .with_parameter("A.base.ry", 0.3)
+        .unwrap();
+    let q: Vec<f64> = dev
+        .home()
+        .unwrap()
+        .iter()
+        .enumerate()
+        .map(|(i, x)| x + 0.05 * (i as f64).sin())
+        .collect();
+    let mut data = DeviceData::new(&dev);
+    update(&dev, &mut data, &q).unwrap();
+    let p_w = *data.handle_pose(0).translation();
+    let h = 1e-6;
+    for k in 0..2 {
+        let range = dev.arm_range(k);
+        for j in 0..range.len() {
+            let pose = |d: f64| {
+                let mut qk = q[range.clone()].to_vec();
+                qk[j] += d;
+                dev.handle_pose(k, &qk).unwrap()
+            };
+            let (p, m) = (pose(h), pose(-h));
+            let w = (*p.rotation() * m.rotation().inverse()).log() / (2.0 * h);
+            let pk = *data.handle_pose(k).translation();
+            let v = (p.translation() - m.translation()) / (2.0 * h) + w.cross(&(p_w - pk));
+            let col = data.arm_jacobian(k).column(j);
+            for r in 0..3 {
+                assert!((col[r] - w[r]).abs() < 1e-8, "arm {k} joint {j} ω{r}");
+                assert!((col[r + 3] - v[r]).abs() < 1e-8, "arm {k} joint {j} v{r}");
+            }
+        }
+    }
+}

@@ -284,6 +284,11 @@ pub(crate) fn update_jacobians(model: &DeviceModel, data: &mut DeviceData) -> Re
         let local = a.base.inverse().transform_point(&p_w);
         let j = compute_jacobian(&a.arm, &mut data.arms[k], JacobianFrame::AlignedAt(local))?;
         let r = a.base.rotation().matrix();
+        if *r == nalgebra::Matrix3::identity() {
+            // Base axes are world axes (both HD² arms): nothing to rotate.
+            data.jw[k].copy_from(j);
+            continue;
+        }
         for c in 0..j.ncols() {
             let w: Vector3<f64> = r * j.fixed_view::<3, 1>(0, c);
             let v: Vector3<f64> = r * j.fixed_view::<3, 1>(3, c);
