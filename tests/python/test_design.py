@@ -3,6 +3,7 @@ single-process run."""
 
 import pickle
 
+import numpy as np
 import pytest
 
 import hd2
@@ -88,7 +89,7 @@ def test_random_samples_and_pareto_front():
         for f in front)
 
 
-def test_cli_design_random_samples(tmp_path):
+def test_cli_design_random_samples(tmp_path, png_beside_svg):
     import json
     import os
     import subprocess
@@ -111,6 +112,12 @@ def test_cli_design_random_samples(tmp_path):
     assert s["sampled"] and s["seed"] == 5 and 1 <= s["pareto_front"] <= 8
     svg = (tmp_path / "a" / "tradeoff.svg").read_text()
     assert svg.count("<circle") >= 8 + 1
+    # The PNG has the scatter's markers (palette blue at 0.75 over white), the Pareto line
+    # (orange) and the best design's legend dot (red).
+    px = png_beside_svg(tmp_path / "a" / "tradeoff.svg").reshape(-1, 3).astype(int)
+    marker = np.round(0.75 * np.array((0x1F, 0x77, 0xB4)) + 0.25 * 255)
+    for rgb, least in ((marker, 20), ((0xFF, 0x7F, 0x0E), 10), ((0xD6, 0x27, 0x28), 10)):
+        assert (np.abs(px - rgb).max(axis=1) <= 1).sum() >= least, rgb
     bad = subprocess.run([hd2_bin, "design", "--l2", "0.19:0.24", "--quiet", "--out", str(tmp_path / "c")],
                          capture_output=True, text=True)
     assert bad.returncode != 0 and "needs --samples" in bad.stderr

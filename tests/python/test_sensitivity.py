@@ -160,7 +160,7 @@ def test_cli_sensitivity_table_and_summary(tmp_path, dev):
     assert tops == sorted(tops, reverse=True) and len(tops) == 10
 
 
-def test_cli_sensitivity_workspace_and_errors(tmp_path):
+def test_cli_sensitivity_workspace_and_errors(tmp_path, png_beside_svg):
     r = run("sensitivity", "--workspace", "--resolution", "0.06", "--quiet", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     t = np.load(tmp_path / "tolerance.npy")
@@ -171,6 +171,7 @@ def test_cli_sensitivity_workspace_and_errors(tmp_path):
     assert abs(s["position_bound_m"]["max"] - reach[:, 7].max()) < 1e-15
     root = ET.parse(tmp_path / "tolerance_slices.svg").getroot()
     assert root.tag.endswith("svg") and len(root.findall(".//{http://www.w3.org/2000/svg}rect")) > 100
+    assert len(np.unique(png_beside_svg(tmp_path / "tolerance_slices.svg").reshape(-1, 3), axis=0)) > 20
     for args, needle in [
         (["--tol", "Z.row0.a=1"], "unknown parameter"),
         (["--tol", "A.row0.a"], "NAME=VALUE"),

@@ -147,6 +147,16 @@ def test_svg_figures_are_valid(compare_run):
     assert "admissible" in text and "paper" in text
 
 
+def test_png_figures_beside_the_svg_ones(compare_run, png_beside_svg):
+    for name in ("fig5_trajectory.svg", "fig6_joints.svg", "fig8_closure.svg", "tracking_error.svg"):
+        px = png_beside_svg(compare_run / name)
+        # Every series colour of the SVG's polylines is painted somewhere in the PNG.
+        root = ET.parse(compare_run / name).getroot()
+        strokes = {e.get("stroke") for e in root.iter() if e.tag.endswith("polyline")}
+        painted = {f"#{r:02x}{g:02x}{b:02x}" for r, g, b in px.reshape(-1, 3)[:: 1]}
+        assert strokes and strokes <= painted, (name, strokes - painted)
+
+
 def test_sigint_finishes_the_file(tmp_path):
     p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", "3600", "--quiet", "--out", str(tmp_path)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

@@ -67,6 +67,22 @@ def test_heat_map_is_valid_svg(sweep):
     assert root.tag.endswith("svg") and len([e for e in root.iter() if e.tag.endswith("rect")]) > 100
 
 
+def test_heat_map_png_shows_the_svg_cells(sweep, png_beside_svg):
+    px = png_beside_svg(sweep / "condition_slices.svg")
+    root = ET.parse(sweep / "condition_slices.svg").getroot()
+    cells = [
+        e for e in root.iter()
+        if e.tag.endswith("rect") and e.get("fill", "none") not in ("none", "white") and e.get("x")
+    ]
+    assert len(cells) > 100
+    # The centre pixel of every cell (heat-map cells and colour-bar steps) has the cell's colour.
+    for e in cells:
+        x, y, w, h = (float(e.get(k)) for k in ("x", "y", "width", "height"))
+        r, g, b = px[int(2 * (y + h / 2)), int(2 * (x + w / 2))]
+        assert f"#{r:02x}{g:02x}{b:02x}" == e.get("fill"), (e.attrib, (r, g, b))
+    assert len({e.get("fill") for e in cells}) > 20
+
+
 @pytest.mark.parametrize(
     "args, needle",
     [

@@ -323,9 +323,9 @@ pub fn run(args: DesignArgs) -> anyhow::Result<ExitCode> {
             ),
         ],
     };
-    crate::write_file(
-        args.out.join("tradeoff.svg"),
-        render("Design trade-off", &[panel]),
+    crate::plot::save(
+        &args.out.join("tradeoff.svg"),
+        &render("Design trade-off", &[panel]),
     )?;
     let summary = json!({
         "designs": scored.len(), "feasible": feasible.len(), "pareto_front": front.len(),

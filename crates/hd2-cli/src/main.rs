@@ -29,7 +29,7 @@ enum Command {
     Info(DeviceArg),
     /// Jacobians, elimination, singular values and class at one configuration.
     Analyze(analyze::AnalyzeArgs),
-    /// Trajectory tracking (paper Section 5.1): MCAP log, SVG figures, summary.
+    /// Trajectory tracking (paper Section 5.1): MCAP log, SVG and PNG figures, summary.
     Track(track::TrackArgs),
     /// Workspace sweep: reachability, conditioning and singularity class over a grid.
     Workspace(workspace::WorkspaceArgs),
@@ -48,7 +48,7 @@ struct DeviceArg {
 }
 
 /// Writes a whole output file atomically (a temporary sibling renamed into place), so an
-/// interrupted run never leaves a half-written SVG, JSON or TOML under the final name.
+/// interrupted run never leaves a half-written SVG, PNG, JSON or TOML under the final name.
 pub(crate) fn write_file(
     path: impl AsRef<std::path::Path>,
     contents: impl AsRef<[u8]>,

@@ -244,9 +244,9 @@ fn over_workspace(
         TOLERANCE_COLUMNS.len(),
     )?;
     let slices = xy_slices(&grid, |i| out[i].position * 1e3);
-    crate::write_file(
-        args.out.join("tolerance_slices.svg"),
-        render_heatmaps(
+    crate::plot::save(
+        &args.out.join("tolerance_slices.svg"),
+        &render_heatmaps(
             "First-order worst-case handle position error (mm) for the given tolerances (grey: unreachable)",
             "mm (log)",
             &slices,

@@ -1,4 +1,4 @@
-//! `hd2 track`: the paper's Section 5.1 simulation, written as MCAP, SVG plots and a summary.
+//! `hd2 track`: the paper's Section 5.1 simulation, written as MCAP, SVG and PNG plots and a summary.
 
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
@@ -330,10 +330,11 @@ fn column(r: &[StepRecord], f: impl Fn(&StepRecord) -> f64) -> Vec<f64> {
 
 fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let mut written = Vec::new();
-    let mut save = |name: &str, svg: String| -> anyhow::Result<()> {
+    let mut save = |name: &str, fig: crate::plot::Figure| -> anyhow::Result<()> {
         let p = out.join(name);
-        crate::write_file(&p, svg).with_context(|| format!("writing {}", p.display()))?;
-        written.push(p);
+        let paths =
+            crate::plot::save(&p, &fig).with_context(|| format!("writing {}", p.display()))?;
+        written.extend(paths);
         Ok(())
     };
     // Fig. 5: desired vs actual, three projections.
@@ -565,9 +566,9 @@ pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
             println!("{}: {}", r.name, sm.verdict);
         }
         println!(
-            "wrote {} and {} plots to {}",
+            "wrote {} and {} plots (SVG and PNG) to {}",
             summary_path.display(),
-            plots.len(),
+            plots.len() / 2,
             plan.out.display()
         );
     }

@@ -203,9 +203,9 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
             .map(|p| p.condition)
             .fold(f64::NAN, f64::min)
     });
-    crate::write_file(
-        args.out.join("condition_slices.svg"),
-        render_heatmaps(
+    crate::plot::save(
+        &args.out.join("condition_slices.svg"),
+        &render_heatmaps(
             "Condition number of the device Jacobian (grey: unreachable)",
             "condition (log)",
             &slices,
