@@ -25,9 +25,10 @@ fn bench_device(c: &mut Criterion) {
     });
     // Warm start: the previous cycle's state, actives moved by a servo tick's worth.
     let actives: Vec<f64> = dev
-        .active_joints()
+        .active_values(&home)
+        .unwrap()
         .iter()
-        .map(|&(k, j)| home[dev.arm_range(k).start + j] + 1e-3)
+        .map(|a| a + 1e-3)
         .collect();
     let opts = AssemblyOptions::default();
     c.bench_function("hd2_assemble_warm", |b| {
@@ -53,11 +54,7 @@ fn bench_device(c: &mut Criterion) {
 fn bench_sensitivity(c: &mut Criterion) {
     let dev = DeviceModel::hd2().unwrap();
     let home = dev.home().unwrap().to_vec();
-    let mut a: Vec<f64> = dev
-        .active_joints()
-        .iter()
-        .map(|&(k, j)| home[dev.arm_range(k).start + j])
-        .collect();
+    let mut a = dev.active_values(&home).unwrap();
     a[0] += 0.1;
     let q = dev
         .assemble(&a, Some(&home), &hd2::device::AssemblyOptions::default())

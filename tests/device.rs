@@ -18,17 +18,11 @@ fn hd2() -> DeviceModel {
 }
 
 fn actives(dev: &DeviceModel, q: &[f64]) -> Vec<f64> {
-    dev.active_joints()
-        .iter()
-        .map(|&(k, j)| q[dev.arm_range(k).start + j])
-        .collect()
+    dev.active_values(q).unwrap()
 }
 
 fn passives(dev: &DeviceModel, q: &[f64]) -> Vec<f64> {
-    dev.passive_joints()
-        .iter()
-        .map(|&(k, j)| q[dev.arm_range(k).start + j])
-        .collect()
+    dev.passive_values(q).unwrap()
 }
 
 /// Deterministic pseudo-random numbers in [−1, 1].
@@ -346,6 +340,25 @@ fn position_errors_are_clear() {
         )
         .unwrap_err();
     assert!(err.to_string().contains("A.q2"), "{err}");
+    // Picking actives and passives out of a joint vector checks it like every other entry point.
+    assert!(matches!(
+        dev.active_values(&[0.0; 11]),
+        Err(Error::WrongLength {
+            expected: 12,
+            got: 11,
+            ..
+        })
+    ));
+    let mut bad = dev.home().unwrap().to_vec();
+    bad[7] = f64::NAN;
+    assert!(dev.passive_values(&bad).is_err() && dev.active_values(&bad).is_err());
+    // In the HD² the motors are joints 1–3 of each arm and the kept passives A.4–6, B.4–5.
+    let q: Vec<f64> = (0..12).map(f64::from).collect();
+    assert_eq!(
+        dev.active_values(&q).unwrap(),
+        [0.0, 1.0, 2.0, 6.0, 7.0, 8.0]
+    );
+    assert_eq!(dev.passive_values(&q).unwrap(), [3.0, 4.0, 5.0, 9.0, 10.0]);
     // Actives no configuration can close (the arms pulled apart): NotConverged.
     let mut a = actives(&dev, dev.home().unwrap());
     a[0] = 1.5;

@@ -18,10 +18,7 @@ fn moved(dev: &DeviceModel, which: usize, by: f64) -> Vec<f64> {
 }
 
 fn actives(dev: &DeviceModel, q: &[f64]) -> Vec<f64> {
-    dev.active_joints()
-        .iter()
-        .map(|&(k, j)| q[dev.arm_range(k).start + j])
-        .collect()
+    dev.active_values(q).unwrap()
 }
 
 /// (σ_min, κ) of the device assembled from `a` near `q`.

@@ -85,11 +85,7 @@ fn device_sensitivity_matches_reassembly() {
     // the floated active (and with it the gauge of the answer) is not unique.
     let mut configs = Vec::new();
     for (i, d) in [(0usize, 0.1), (4, -0.08), (2, 0.05)] {
-        let mut a: Vec<f64> = dev
-            .active_joints()
-            .iter()
-            .map(|&(k, j)| home[dev.arm_range(k).start + j])
-            .collect();
+        let mut a = dev.active_values(&home).unwrap();
         a[i] += d;
         configs.push(
             dev.assemble(&a, Some(&home), &AssemblyOptions::default())
@@ -148,11 +144,7 @@ fn device_sensitivity_matches_reassembly() {
         assert_eq!(s.names.len(), 2 * (24 + 6));
         assert_eq!(s.names[0], "A.row0.alpha");
         assert_eq!(s.names[24], "A.base.x");
-        let actives: Vec<f64> = dev
-            .active_joints()
-            .iter()
-            .map(|&(k, j)| q[dev.arm_range(k).start + j])
-            .collect();
+        let actives = dev.active_values(&q).unwrap();
         let h = 1e-6;
         for (c, name) in s.names.iter().enumerate() {
             // a6 and α6 move a joint-6 axis off the handle axis: the perturbed device is another

@@ -164,19 +164,17 @@ fn lean_evaluator_equals_the_full_analysis() {
     // this grid only for the tilted axis, with condition numbers a few per cent apart), while
     // the sweep follows the branch of the line's first point.
     let swept = sweep(&dev, &g, &axes, &|_| {});
-    let (mut same, mut both) = (0, 0);
+    let (mut same, mut both, mut fresh_reach) = (0, 0, 0);
     for (k, s) in swept.iter().enumerate() {
         let fresh = evaluate_pose(&dev, &g.point(k / 2), &axes[k % 2]);
         assert_eq!(s.point, fresh.point);
+        fresh_reach += usize::from(fresh.reachable);
         if s.reachable && fresh.reachable {
             both += 1;
             same += usize::from((s.condition - fresh.condition).abs() < 1e-8 * fresh.condition);
         }
     }
     let reach = |v: &[hd2::workspace::PoseMeasures]| v.iter().filter(|p| p.reachable).count();
-    let fresh_reach = (0..swept.len())
-        .filter(|&k| evaluate_pose(&dev, &g.point(k / 2), &axes[k % 2]).reachable)
-        .count();
     eprintln!(
         "classes {classes:?}; continuation reaches {} poses, from home {fresh_reach}; equal measures at {same} of {both}",
         reach(&swept)

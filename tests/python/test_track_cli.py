@@ -10,6 +10,7 @@ import subprocess
 import time
 import xml.etree.ElementTree as ET
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap.records import Channel, Message
@@ -153,7 +154,7 @@ def test_png_figures_beside_the_svg_ones(compare_run, png_beside_svg):
         # Every series colour of the SVG's polylines is painted somewhere in the PNG.
         root = ET.parse(compare_run / name).getroot()
         strokes = {e.get("stroke") for e in root.iter() if e.tag.endswith("polyline")}
-        painted = {f"#{r:02x}{g:02x}{b:02x}" for r, g, b in px.reshape(-1, 3)[:: 1]}
+        painted = {f"#{r:02x}{g:02x}{b:02x}" for r, g, b in np.unique(px.reshape(-1, 3), axis=0)}
         assert strokes and strokes <= painted, (name, strokes - painted)
 
 

@@ -566,9 +566,9 @@ pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
             println!("{}: {}", r.name, sm.verdict);
         }
         println!(
-            "wrote {} and {} plots (SVG and PNG) to {}",
+            "wrote {} and {} plot files (SVG and PNG) to {}",
             summary_path.display(),
-            plots.len() / 2,
+            plots.len(),
             plan.out.display()
         );
     }

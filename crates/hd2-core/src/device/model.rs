@@ -333,6 +333,27 @@ impl DeviceModel {
         Ok(())
     }
 
+    /// The active joints' values, in active order, picked from a concatenated joint vector
+    /// (checked as [`check_q`](Self::check_q) does): what [`assemble`](Self::assemble) takes.
+    pub fn active_values(&self, q: &[f64]) -> Result<Vec<f64>> {
+        self.check_q(q)?;
+        Ok(self
+            .active
+            .iter()
+            .map(|&(k, j)| q[self.q_offsets[k] + j])
+            .collect())
+    }
+
+    /// The kept passive joints' values, in passive order (see [`active_values`](Self::active_values)).
+    pub fn passive_values(&self, q: &[f64]) -> Result<Vec<f64>> {
+        self.check_q(q)?;
+        Ok(self
+            .passive
+            .iter()
+            .map(|&(k, j)| q[self.q_offsets[k] + j])
+            .collect())
+    }
+
     /// Human-readable names `arm.joint` of the active joints, in active order.
     #[must_use]
     pub fn active_names(&self) -> Vec<String> {

@@ -435,11 +435,7 @@ impl DeviceModel {
                 expected: 1,
             });
         }
-        let actives: Vec<f64> = self
-            .active
-            .iter()
-            .map(|&(k, j)| q[self.q_offsets[k] + j])
-            .collect();
+        let actives = self.active_values(q)?;
         let names = self.parameter_names();
         let options = super::AssemblyOptions::default();
         let mut d_sigma_min = Vec::with_capacity(names.len());
