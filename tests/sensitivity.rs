@@ -144,7 +144,7 @@ fn device_sensitivity_matches_reassembly() {
         assert_eq!(s.names.len(), 2 * (24 + 6));
         assert_eq!(s.names[0], "A.row0.alpha");
         assert_eq!(s.names[24], "A.base.x");
-        let actives = dev.active_values(&q).unwrap();
+        let actives = dev.active_values(q).unwrap();
         let h = 1e-6;
         for (c, name) in s.names.iter().enumerate() {
             // a6 and α6 move a joint-6 axis off the handle axis: the perturbed device is another
