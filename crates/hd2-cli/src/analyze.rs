@@ -5,9 +5,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use hd2_core::device::{Analysis, AssemblyOptions, DeviceModel};
-use nalgebra::DMatrix;
-use serde_json::{Value, json};
+use hd2_core::device::{AssemblyOptions, DeviceModel};
 
 #[derive(Debug, Args)]
 #[command(group(clap::ArgGroup::new("config").required(true).args(["joints", "active"])))]
@@ -39,72 +37,6 @@ pub(crate) fn parse_list(s: &str, what: &str) -> anyhow::Result<Vec<f64>> {
             Ok(x)
         })
         .collect()
-}
-
-fn matrix(m: &DMatrix<f64>) -> Value {
-    Value::Array(
-        (0..m.nrows())
-            .map(|r| json!((0..m.ncols()).map(|c| m[(r, c)]).collect::<Vec<_>>()))
-            .collect(),
-    )
-}
-
-fn to_json(dev: &DeviceModel, a: &Analysis) -> Value {
-    let arms: Vec<Value> = dev
-        .arms()
-        .iter()
-        .enumerate()
-        .map(|(k, arm)| {
-            let t = a.tip_poses[k].to_matrix();
-            let tip = DMatrix::from_fn(4, 4, |r, c| t[(r, c)]);
-            json!({ "name": arm.arm.name(), "q": a.q[k], "tip_pose": matrix(&tip), "jacobian": matrix(&a.arm_jacobians[k]) })
-        })
-        .collect();
-    let dependent: Vec<Value> = a
-        .dependent_twists
-        .iter()
-        .map(|d| {
-            json!({
-                "first": dev.joint_label(d.first_arm, d.first_joint),
-                "second": dev.joint_label(d.second_arm, d.second_joint),
-                "sign": d.sign,
-                "eliminated": d.eliminated,
-            })
-        })
-        .collect();
-    let sv = &a.singular_values;
-    let m = a.mobility;
-    json!({
-        "device": dev.name(),
-        "arms": arms,
-        "active_names": dev.active_names(),
-        "passive_names": dev.passive_names(),
-        "passive_jacobian": matrix(&a.passive_jacobian),
-        "active_jacobian": matrix(&a.active_jacobian),
-        "passive_rate_map": matrix(&a.passive_rate_map),
-        "internal_wrench": matrix(&a.internal_wrench),
-        "compatibility": matrix(&a.compatibility),
-        "admissible_basis": matrix(&a.admissible_basis),
-        "system_jacobian": matrix(&a.system_jacobian),
-        "system_jacobian_b": matrix(&a.system_jacobian_b),
-        "device_jacobian": matrix(&a.device_jacobian),
-        "omega_jacobian": matrix(&a.omega_jacobian),
-        "velocity_jacobian": matrix(&a.velocity_jacobian),
-        "singular_values": {
-            "active": sv.active, "passive": sv.passive, "passive_rate_map": sv.passive_rate_map,
-            "device": sv.device, "arms": sv.arms,
-        },
-        "condition": if a.condition.is_finite() { json!(a.condition) } else { Value::Null },
-        "manipulability": a.manipulability,
-        "classification": a.classification.as_str(),
-        "serial_arms": a.serial_arms,
-        "dependent_twists": dependent,
-        "closure_residual": a.closure_residual,
-        "mobility": {
-            "joints": m.joints, "loop_equations": m.loop_equations, "rank": m.rank, "mobility": m.mobility,
-            "idle": m.idle, "controlled": m.controlled, "active": m.active, "redundancy": m.redundancy,
-        },
-    })
 }
 
 fn fmt(v: &[f64]) -> String {
@@ -175,7 +107,7 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
         );
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&to_json(&dev, &a))?);
+        println!("{}", serde_json::to_string_pretty(&a)?);
         return Ok(ExitCode::SUCCESS);
     }
     let sv = &a.singular_values;

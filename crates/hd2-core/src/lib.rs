@@ -59,6 +59,8 @@ pub mod device;
 pub mod error;
 pub mod lie;
 mod linalg;
+pub mod names;
+mod serialize;
 pub mod track;
 pub mod workspace;
 

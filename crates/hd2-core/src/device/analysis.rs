@@ -7,13 +7,14 @@ use super::model::{DependentTwist, DeviceModel};
 use super::update::{DeviceData, compute_system_jacobian, loop_sign, update};
 use crate::error::Result;
 use crate::lie::Se3;
+use crate::serialize::{Pose, Rows};
 
 /// Relative threshold below which a (dimensionless) singular value counts as zero in the
 /// classification and the mobility ranks.
 pub const SINGULAR_TOLERANCE: f64 = 1e-6;
 
 /// Singular values (descending), all dimensionless: `v` rows divided by the length scale.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SingularValues {
     /// Of `J_a` (the paper's first test).
     pub active: Vec<f64>,
@@ -40,21 +41,15 @@ pub enum Classification {
     IdlePassiveMotion,
 }
 
-impl Classification {
-    /// Lower-case name: `regular`, `serial`, `parallel`, `idle`.
-    #[must_use]
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            Self::Regular => "regular",
-            Self::Serial => "serial",
-            Self::Parallel => "parallel",
-            Self::IdlePassiveMotion => "idle",
-        }
-    }
-}
+crate::names::named_enum!(Classification, "classification", {
+    Regular => "regular",
+    Serial => "serial",
+    Parallel => "parallel",
+    IdlePassiveMotion => "idle",
+});
 
 /// Mobility by rank (Grübler's count is only an upper bound).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Mobility {
     /// Total joints of all arms.
     pub joints: usize,
@@ -74,9 +69,26 @@ pub struct Mobility {
     pub redundancy: usize,
 }
 
-/// Everything the device analysis reports at one configuration; names follow the CLI's JSON.
+/// Everything the device analysis reports at one configuration.
+///
+/// It serialises (serde) to the one key list that `hd2 analyze --json`, Python's
+/// `Analysis.to_dict()` and every other writer share: `device`, `arms` (per arm `name`, `q`,
+/// `tip_pose` 4 × 4, `jacobian` 6 × n), `active_names`, `passive_names`, every matrix below as
+/// a list of rows, `singular_values`, `condition` (`null` in JSON when infinite),
+/// `manipulability`, `classification`, `serial_arms`, `dependent_twists` (`first`, `second` as
+/// `arm.joint` labels, `sign`, `eliminated`), `closure_residual` and `mobility`.
 #[derive(Clone, Debug)]
 pub struct Analysis {
+    /// The device's name.
+    pub device: String,
+    /// Per arm, its name.
+    pub arm_names: Vec<String>,
+    /// Per arm, per joint: the `arm.joint` label.
+    pub joint_labels: Vec<Vec<String>>,
+    /// Active joint labels, in active order.
+    pub active_names: Vec<String>,
+    /// Kept passive joint labels, in passive order.
+    pub passive_names: Vec<String>,
     /// Per-arm joint vectors.
     pub q: Vec<Vec<f64>>,
     /// Per arm: `world_from_tip`.
@@ -368,6 +380,17 @@ impl DeviceModel {
             .map(|k| self.arms[k].base * *data.arms[k].tip())
             .collect();
         Ok(Analysis {
+            device: self.name.clone(),
+            arm_names: self.arms.iter().map(|a| a.arm.name().to_string()).collect(),
+            joint_labels: (0..nk)
+                .map(|k| {
+                    (0..self.arms[k].arm.dof())
+                        .map(|j| self.joint_label(k, j))
+                        .collect()
+                })
+                .collect(),
+            active_names: self.active_names(),
+            passive_names: self.passive_names(),
             q: per_arm,
             tip_poses,
             arm_jacobians,
@@ -392,5 +415,102 @@ impl DeviceModel {
             closure_residual,
             mobility: mob,
         })
+    }
+}
+
+/// The serialised form of [`Analysis`] (see its docs for the key list).
+#[derive(serde::Serialize)]
+struct AnalysisWire<'a> {
+    device: &'a str,
+    arms: Vec<ArmWire<'a>>,
+    active_names: &'a [String],
+    passive_names: &'a [String],
+    passive_jacobian: Rows<'a>,
+    active_jacobian: Rows<'a>,
+    passive_rate_map: Rows<'a>,
+    internal_wrench: Rows<'a>,
+    compatibility: Rows<'a>,
+    admissible_basis: Rows<'a>,
+    system_jacobian: Rows<'a>,
+    system_jacobian_b: Rows<'a>,
+    device_jacobian: Rows<'a>,
+    omega_jacobian: Rows<'a>,
+    velocity_jacobian: Rows<'a>,
+    controlled_basis: Rows<'a>,
+    singular_values: &'a SingularValues,
+    condition: f64,
+    manipulability: f64,
+    classification: Classification,
+    serial_arms: &'a [usize],
+    dependent_twists: Vec<LabelledTwist<'a>>,
+    closure_residual: f64,
+    mobility: Mobility,
+}
+
+#[derive(serde::Serialize)]
+struct ArmWire<'a> {
+    name: &'a str,
+    q: &'a [f64],
+    tip_pose: Pose<'a>,
+    jacobian: Rows<'a>,
+}
+
+/// A dependent twist named by its joints' `arm.joint` labels.
+#[derive(serde::Serialize)]
+struct LabelledTwist<'a> {
+    first: &'a str,
+    second: &'a str,
+    sign: f64,
+    eliminated: bool,
+}
+
+impl serde::Serialize for Analysis {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        let arms = (0..self.arm_names.len())
+            .map(|k| ArmWire {
+                name: &self.arm_names[k],
+                q: &self.q[k],
+                tip_pose: Pose(&self.tip_poses[k]),
+                jacobian: Rows(&self.arm_jacobians[k]),
+            })
+            .collect();
+        let label = |arm: usize, joint: usize| self.joint_labels[arm][joint].as_str();
+        let dependent_twists = self
+            .dependent_twists
+            .iter()
+            .map(|d| LabelledTwist {
+                first: label(d.first_arm, d.first_joint),
+                second: label(d.second_arm, d.second_joint),
+                sign: d.sign,
+                eliminated: d.eliminated,
+            })
+            .collect();
+        AnalysisWire {
+            device: &self.device,
+            arms,
+            active_names: &self.active_names,
+            passive_names: &self.passive_names,
+            passive_jacobian: Rows(&self.passive_jacobian),
+            active_jacobian: Rows(&self.active_jacobian),
+            passive_rate_map: Rows(&self.passive_rate_map),
+            internal_wrench: Rows(&self.internal_wrench),
+            compatibility: Rows(&self.compatibility),
+            admissible_basis: Rows(&self.admissible_basis),
+            system_jacobian: Rows(&self.system_jacobian),
+            system_jacobian_b: Rows(&self.system_jacobian_b),
+            device_jacobian: Rows(&self.device_jacobian),
+            omega_jacobian: Rows(&self.omega_jacobian),
+            velocity_jacobian: Rows(&self.velocity_jacobian),
+            controlled_basis: Rows(&self.controlled_basis),
+            singular_values: &self.singular_values,
+            condition: self.condition,
+            manipulability: self.manipulability,
+            classification: self.classification,
+            serial_arms: &self.serial_arms,
+            dependent_twists,
+            closure_residual: self.closure_residual,
+            mobility: self.mobility,
+        }
+        .serialize(s)
     }
 }

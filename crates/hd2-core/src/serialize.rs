@@ -1,0 +1,59 @@
+//! Serialisation helpers for the typed results: matrices as lists of rows (the layout every
+//! reader of the JSON expects, `m[r][c]`), poses as 4 × 4 row lists. Non-finite numbers are
+//! left to the format (JSON writes them as `null`).
+
+use nalgebra::DMatrix;
+use serde::Serializer;
+use serde::ser::SerializeSeq;
+
+use crate::lie::Se3;
+
+/// One row of a matrix, serialised as a sequence without copying.
+struct Row<'a>(&'a DMatrix<f64>, usize);
+
+impl serde::Serialize for Row<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut seq = s.serialize_seq(Some(self.0.ncols()))?;
+        for c in 0..self.0.ncols() {
+            seq.serialize_element(&self.0[(self.1, c)])?;
+        }
+        seq.end()
+    }
+}
+
+/// A matrix as a list of rows.
+pub(crate) struct Rows<'a>(pub(crate) &'a DMatrix<f64>);
+
+impl serde::Serialize for Rows<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut seq = s.serialize_seq(Some(self.0.nrows()))?;
+        for r in 0..self.0.nrows() {
+            seq.serialize_element(&Row(self.0, r))?;
+        }
+        seq.end()
+    }
+}
+
+/// `serialize_with` for a matrix field.
+pub(crate) fn rows<S: Serializer>(m: &DMatrix<f64>, s: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&Rows(m), s)
+}
+
+/// A rigid transform as its 4 × 4 homogeneous matrix, row by row.
+pub(crate) struct Pose<'a>(pub(crate) &'a Se3);
+
+impl serde::Serialize for Pose<'_> {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let m = self.0.to_matrix();
+        let rows: [[f64; 4]; 4] = std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]));
+        serde::Serialize::serialize(&rows, s)
+    }
+}
+
+/// `serialize_with` for a 3-vector field, as `[x, y, z]`.
+pub(crate) fn vector3<S: Serializer>(
+    v: &nalgebra::Vector3<f64>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&[v.x, v.y, v.z], s)
+}
