@@ -1,21 +1,21 @@
 //! `hd2 track`: the paper's Section 5.1 simulation, written as MCAP, SVG and PNG plots and a summary.
 
-use std::collections::BTreeMap;
 use std::io::IsTerminal;
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
 use hd2_core::device::DeviceModel;
 use hd2_core::track::{
-    Controller, Integrator, Simulation, StepRecord, TrackOptions, TrackResult, Trajectory,
+    Controller, Integrator, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
+    TrackResult, TrackRun, TrackWarning, Trajectory, TrajectoryKind,
 };
 use hd2_io::mcap_log::TrackLog;
-use serde_json::{Value, json};
+use serde_json::Value;
 
 use crate::plot::{COLORS, Panel, Series, render};
 
@@ -91,38 +91,14 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     if !(args.gain.is_finite() && args.gain >= 0.0) {
         bail!("--gain must be non-negative, got {}", args.gain);
     }
-    if let Some(d) = args.duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        bail!("--duration must be positive, got {d}");
-    }
-    let home_point = || -> anyhow::Result<nalgebra::Vector3<f64>> {
-        let home = device
-            .home_handle()?
-            .context("the device has no home configuration: give `nominal` in the device file")?;
-        Ok(*home.translation())
-    };
-    let trajectory = match args.trajectory.as_str() {
-        "paper" => {
-            if !(args.scale.is_finite() && args.scale > 0.0) {
-                bail!("--scale must be positive, got {}", args.scale);
-            }
-            Trajectory::Paper {
-                scale: args.scale,
-                radius: 1.0,
-                centre: home_point()?,
-                duration: args.duration.unwrap_or(2.0 * std::f64::consts::PI),
-            }
-        }
-        "hold" => Trajectory::Hold {
-            point: home_point()?,
-            duration: args.duration.unwrap_or(1.0),
-        },
-        path => {
+    let trajectory = match args.trajectory.parse::<TrajectoryKind>() {
+        Ok(kind) => Trajectory::preset(&device, kind, args.scale, args.duration)
+            .with_context(|| format!("--trajectory {kind} / --scale / --duration"))?,
+        Err(_) => {
             if args.duration.is_some() {
                 bail!("--duration applies to the paper and hold trajectories, not to a CSV file");
             }
-            hd2_io::trajectory::trajectory_from_csv(Path::new(path))?
+            hd2_io::trajectory::trajectory_from_csv(Path::new(&args.trajectory))?
         }
     };
     let project = if args.project {
@@ -150,14 +126,7 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     if steps > 1e8 {
         bail!("{steps:.0} steps: reduce --duration or increase --dt");
     }
-    let name = |c: Controller| {
-        if c == Controller::Admissible {
-            "admissible"
-        } else {
-            "paper"
-        }
-        .to_string()
-    };
+    let name = |c: Controller| c.to_string();
     let mut runs = vec![(name(base.controller), base)];
     if args.compare {
         let other = if base.controller == Controller::Admissible {
@@ -186,9 +155,51 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
 struct Run {
     name: String,
     result: TrackResult,
-    handle_length: f64,
-    wall: f64,
-    interrupted: bool,
+}
+
+/// The CLI's view of a run: every record into the MCAP log (from the live frames), the
+/// progress bar, warnings on stderr and in `/log`, and Ctrl-C as a stop.
+struct Observer<'a> {
+    log: TrackLog<std::io::BufWriter<std::fs::File>>,
+    model: &'a DeviceModel,
+    bar: indicatif::ProgressBar,
+    stop: &'a AtomicBool,
+    error: Option<hd2_io::mcap_log::LogError>,
+}
+
+impl TrackObserver for Observer<'_> {
+    fn on_record(&mut self, sim: &Simulation<'_>, rec: &StepRecord) -> ControlFlow<()> {
+        let written = self
+            .log
+            .write_live_step(self.model, rec, sim.q(), sim.data())
+            .and_then(|()| {
+                if self.stop.load(Ordering::Relaxed) {
+                    let msg = format!("interrupted by the user at t = {:.4} s", rec.t);
+                    self.log.write_log(rec.t, 3, &msg)?;
+                    return Ok(false);
+                }
+                Ok(true)
+            });
+        if rec.index % 64 == 0 {
+            self.bar.set_position(rec.index as u64);
+        }
+        match written {
+            Ok(true) => ControlFlow::Continue(()),
+            Ok(false) => ControlFlow::Break(()),
+            Err(e) => {
+                self.error = Some(e);
+                ControlFlow::Break(())
+            }
+        }
+    }
+
+    fn on_warning(&mut self, w: &TrackWarning) {
+        self.bar
+            .println(format!("hd2: warning at t = {:.4} s: {}", w.t, w.message));
+        if let Err(e) = self.log.write_log(w.t, 3, &w.message) {
+            self.error.get_or_insert(e);
+        }
+    }
 }
 
 fn simulate(
@@ -199,128 +210,47 @@ fn simulate(
     stop: &AtomicBool,
 ) -> anyhow::Result<Run> {
     let dev = &plan.device;
-    let mut sim = Simulation::new(dev, plan.trajectory.clone(), options)?;
-    let mut meta = BTreeMap::new();
-    meta.insert("controller".into(), name.to_string());
-    meta.insert(
-        "integrator".into(),
-        format!("{:?}", options.integrator).to_lowercase(),
-    );
-    meta.insert("dt".into(), options.dt.to_string());
-    meta.insert("gain".into(), options.gain.to_string());
-    meta.insert("project".into(), options.projects().to_string());
-    let mut log = TrackLog::create(mcap_path, dev, meta, 250)?;
+    let log = TrackLog::create(mcap_path, dev, options.metadata(), 250)?;
     let bar = if plan.quiet || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
-        let b = indicatif::ProgressBar::new(sim.steps() as u64);
+        let steps = plan.trajectory.duration() / options.dt;
+        let b = indicatif::ProgressBar::new(steps.round() as u64);
         b.set_message(name.to_string());
         b
     };
-    let n = sim.steps() + 1;
-    let nq = dev.joint_count();
-    let (mut records, mut q) = (Vec::with_capacity(n), Vec::with_capacity(n * nq));
-    let start = Instant::now();
-    let first = sim.record();
-    log.write_step(dev, &first, sim.q())?;
-    records.push(first);
-    q.extend_from_slice(sim.q());
-    let mut warned = 0;
-    let mut interrupted = false;
-    let mut failure = None;
-    loop {
-        if stop.load(Ordering::Relaxed) {
-            interrupted = true;
-            log.write_log(
-                sim.time(),
-                3,
-                &format!("interrupted by the user at t = {:.4} s", sim.time()),
-            )?;
-            break;
-        }
-        match sim.step() {
-            Ok(Some(rec)) => {
-                log.write_step(dev, &rec, sim.q())?;
-                records.push(rec);
-                q.extend_from_slice(sim.q());
-            }
-            Ok(None) => break,
-            Err(e) => {
-                log.write_log(sim.time(), 4, &e.to_string())?;
-                failure = Some(e);
-                break;
-            }
-        }
-        for w in &sim.warnings()[warned..] {
-            log.write_log(w.t, 3, &w.message)?;
-            bar.println(format!("hd2: warning at t = {:.4} s: {}", w.t, w.message));
-        }
-        warned = sim.warnings().len();
-        if records.len() % 64 == 0 {
-            bar.set_position(records.len() as u64);
-        }
-    }
+    let mut observer = Observer {
+        log,
+        model: dev,
+        bar,
+        stop,
+        error: None,
+    };
+    let TrackRun { result, end } =
+        hd2_core::track::run(dev, plan.trajectory.clone(), options, &mut observer)?;
+    let Observer {
+        mut log,
+        bar,
+        error,
+        ..
+    } = observer;
     bar.finish_and_clear();
-    let wall = start.elapsed().as_secs_f64();
-    log.finish()?;
-    if let Some(e) = failure {
+    if let Some(e) = error {
+        return Err(anyhow::Error::new(e).context(format!("{name} run: writing its log")));
+    }
+    if let TrackEnd::Failed(e) = end {
+        let t = result.records.last().map_or(0.0, |r| r.t);
+        log.write_log(t, 4, &e.to_string())?;
+        log.finish()?;
         return Err(anyhow::Error::new(e).context(format!(
             "{name} run stopped (log up to there in {})",
             mcap_path.display()
         )));
     }
-    let handle_length = records_handle_length(dev, &q, nq);
-    let result = TrackResult {
-        records,
-        q,
-        nq,
-        warnings: sim.warnings().to_vec(),
-        options,
-    };
+    log.finish()?;
     Ok(Run {
         name: name.to_string(),
         result,
-        handle_length,
-        wall,
-        interrupted,
-    })
-}
-
-/// The starting distance between the first two arms' attachments (the handle length).
-fn records_handle_length(dev: &DeviceModel, q: &[f64], nq: usize) -> f64 {
-    let q0 = &q[..nq];
-    let att = |k: usize| -> nalgebra::Vector3<f64> {
-        let a = &dev.arms()[k];
-        let frames = a
-            .arm
-            .frames(&q0[dev.arm_range(k)])
-            .expect("recorded q is valid");
-        a.base
-            .transform_point(frames[frames.len() - 1].translation())
-    };
-    (att(1) - att(0)).norm()
-}
-
-fn summary_json(run: &Run) -> Value {
-    let s = run.result.summary(run.handle_length);
-    json!({
-        "controller": run.name,
-        "steps": s.steps,
-        "interrupted": run.interrupted,
-        "max_tracking_error": s.max_tracking_error,
-        "final_tracking_error": s.final_tracking_error,
-        "max_tracking_error_second_half": s.max_tracking_error_second_half,
-        "max_closure_error_midpoint": s.max_closure_error_midpoint,
-        "max_closure_error_axis_angle": s.max_closure_error_axis_angle,
-        "max_closure_error_attachment": s.max_closure_error_attachment,
-        "min_condition": s.min_condition,
-        "max_condition": if s.max_condition.is_finite() { json!(s.max_condition) } else { Value::Null },
-        "handle_length": s.handle_length,
-        "loop_opened": s.loop_opened,
-        "verdict": s.verdict,
-        "warnings": run.result.warnings.iter().map(|w| json!({"t": w.t, "message": w.message})).collect::<Vec<_>>(),
-        "wall_time_s": run.wall,
-        "steps_per_second": if run.wall > 0.0 { s.steps as f64 / run.wall } else { 0.0 },
     })
 }
 
@@ -500,7 +430,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
             format!("track_{name}.mcap")
         };
         let run = simulate(&plan, name, *options, &plan.out.join(&file), &stop)?;
-        let interrupted = run.interrupted;
+        let interrupted = run.result.interrupted;
         runs.push(run);
         if interrupted {
             break;
@@ -508,8 +438,8 @@ pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
     }
     let summary = Value::Object(
         runs.iter()
-            .map(|r| (r.name.clone(), summary_json(r)))
-            .collect(),
+            .map(|r| Ok((r.name.clone(), serde_json::to_value(r.result.summarize())?)))
+            .collect::<serde_json::Result<_>>()?,
     );
     let summary_path = plan.out.join("summary.json");
     crate::write_file(
@@ -534,10 +464,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
                     .collect::<String>()
             );
         };
-        let s: Vec<_> = runs
-            .iter()
-            .map(|r| r.result.summary(r.handle_length))
-            .collect();
+        let s: Vec<_> = runs.iter().map(|r| r.result.summarize()).collect();
         let idx = |r: &Run| runs.iter().position(|x| std::ptr::eq(x, r)).unwrap();
         row("steps", &|r| s[idx(r)].steps.to_string());
         row("max tracking error (m)", &|r| {
@@ -558,9 +485,11 @@ pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
         row("condition (min)", &|r| {
             format!("{:.3}", s[idx(r)].min_condition)
         });
-        row("wall time (s)", &|r| format!("{:.3}", r.wall));
+        row("wall time (s)", &|r| {
+            format!("{:.3}", s[idx(r)].wall_time_s)
+        });
         row("steps per second", &|r| {
-            format!("{:.0}", s[idx(r)].steps as f64 / r.wall.max(1e-12))
+            format!("{:.0}", s[idx(r)].steps_per_second)
         });
         for (r, sm) in runs.iter().zip(&s) {
             println!("{}: {}", r.name, sm.verdict);
@@ -572,7 +501,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
             plan.out.display()
         );
     }
-    if runs.iter().any(|r| r.interrupted) {
+    if runs.iter().any(|r| r.result.interrupted) {
         eprintln!("hd2: interrupted; the files hold the run up to the interruption");
         return Ok(ExitCode::from(130));
     }

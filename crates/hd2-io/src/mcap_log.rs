@@ -258,13 +258,61 @@ impl<W: Write + Seek> TrackLog<W> {
             })
     }
 
-    /// Writes one step: frames (from `q` by forward kinematics), poses, joints, metrics.
+    /// Writes one step from a stored joint vector: the frames come from `q` by forward
+    /// kinematics (for a finished run; a live run has them: [`TrackLog::write_live_step`]).
     pub fn write_step(
         &mut self,
         model: &DeviceModel,
         rec: &StepRecord,
         q: &[f64],
     ) -> Result<(), LogError> {
+        let frames = (0..model.arms().len())
+            .map(|k| model.arms()[k].arm.frames(&q[model.arm_range(k)]))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| LogError {
+                path: self.path.clone(),
+                message: e.to_string(),
+            })?;
+        let views: Vec<&[Se3]> = frames.iter().map(Vec::as_slice).collect();
+        self.write_frames(model, rec, q, &views)
+    }
+
+    /// Writes one step of a running simulation, reading the joint frames the step computed
+    /// from the live device data (no forward kinematics again).
+    pub fn write_live_step(
+        &mut self,
+        model: &DeviceModel,
+        rec: &StepRecord,
+        q: &[f64],
+        data: &hd2_core::device::DeviceData,
+    ) -> Result<(), LogError> {
+        let views: Vec<&[Se3]> = (0..model.arms().len())
+            .map(|k| data.arm_data(k).frames())
+            .collect();
+        self.write_frames(model, rec, q, &views)
+    }
+
+    /// Writes one step: `/tf` from each arm's `[base, joint 1, …, joint n]` frames (in its
+    /// base), the handle poses, the joints and the metrics.
+    fn write_frames(
+        &mut self,
+        model: &DeviceModel,
+        rec: &StepRecord,
+        q: &[f64],
+        arm_frames: &[&[Se3]],
+    ) -> Result<(), LogError> {
+        if q.len() != model.joint_count() || arm_frames.len() != model.arms().len() {
+            return Err(LogError {
+                path: self.path.clone(),
+                message: format!(
+                    "a step needs {} joint values and {} arms' frames, got {} and {}",
+                    model.joint_count(),
+                    model.arms().len(),
+                    q.len(),
+                    arm_frames.len()
+                ),
+            });
+        }
         let t_ns = (rec.t.max(0.0) * 1e9).round() as u64;
         let ts = stamp(t_ns);
         let mut transforms = Vec::new();
@@ -276,11 +324,7 @@ impl<W: Write + Seek> TrackLog<W> {
         for (k, a) in model.arms().iter().enumerate() {
             let name = a.arm.name();
             push("world".into(), format!("{name}/base"), &a.base);
-            let qk = &q[model.arm_range(k)];
-            let frames = a.arm.frames(qk).map_err(|e| LogError {
-                path: self.path.clone(),
-                message: e.to_string(),
-            })?;
+            let frames = arm_frames[k];
             for (j, f) in frames.iter().enumerate().skip(1) {
                 push(
                     format!("{name}/base"),

@@ -1,9 +1,9 @@
 //! `hd2.track`: the tracking simulation from Python (GIL released while it runs).
 
-use std::collections::BTreeMap;
-
 use hd2_core::device::DeviceModel;
-use hd2_core::track::{Controller, Integrator, TrackOptions, TrackResult, Trajectory, track};
+use hd2_core::track::{
+    Controller, Integrator, TrackOptions, TrackResult, Trajectory, TrajectoryKind, track,
+};
 use hd2_io::mcap_log::TrackLog;
 use nalgebra::Vector3;
 use numpy::ndarray::Array2;
@@ -24,7 +24,6 @@ fn value_error(msg: String) -> PyErr {
 pub struct TrackRun {
     model: DeviceModel,
     result: TrackResult,
-    handle_length: f64,
 }
 
 #[pymethods]
@@ -65,34 +64,10 @@ impl TrackRun {
                 .expect("n × nq")
                 .into_pyarray(py),
         )?;
-        let s = self.result.summary(self.handle_length);
-        let sm = PyDict::new(py);
-        sm.set_item("steps", s.steps)?;
-        for (k, v) in [
-            ("max_tracking_error", s.max_tracking_error),
-            ("final_tracking_error", s.final_tracking_error),
-            (
-                "max_tracking_error_second_half",
-                s.max_tracking_error_second_half,
-            ),
-            ("max_closure_error_midpoint", s.max_closure_error_midpoint),
-            (
-                "max_closure_error_axis_angle",
-                s.max_closure_error_axis_angle,
-            ),
-            (
-                "max_closure_error_attachment",
-                s.max_closure_error_attachment,
-            ),
-            ("min_condition", s.min_condition),
-            ("max_condition", s.max_condition),
-            ("handle_length", s.handle_length),
-        ] {
-            sm.set_item(k, v)?;
-        }
-        sm.set_item("loop_opened", s.loop_opened)?;
-        sm.set_item("verdict", s.verdict)?;
-        d.set_item("summary", sm)?;
+        d.set_item(
+            "summary",
+            pythonize::pythonize(py, &self.result.summarize())?,
+        )?;
         let warnings: Vec<(f64, String)> = self
             .result
             .warnings
@@ -113,24 +88,7 @@ impl TrackRun {
     /// Writes the run as the same MCAP log `hd2 track` writes.
     fn write_mcap(&self, py: Python<'_>, path: &str) -> PyResult<()> {
         py.detach(|| -> Result<(), hd2_io::mcap_log::LogError> {
-            let o = &self.result.options;
-            let mut meta = BTreeMap::new();
-            meta.insert(
-                "controller".into(),
-                if o.controller == Controller::Admissible {
-                    "admissible"
-                } else {
-                    "paper"
-                }
-                .to_string(),
-            );
-            meta.insert(
-                "integrator".into(),
-                format!("{:?}", o.integrator).to_lowercase(),
-            );
-            meta.insert("dt".into(), o.dt.to_string());
-            meta.insert("gain".into(), o.gain.to_string());
-            meta.insert("project".into(), o.projects().to_string());
+            let meta = self.result.options.metadata();
             let mut log = TrackLog::create(std::path::Path::new(path), &self.model, meta, 250)?;
             for (i, rec) in self.result.records.iter().enumerate() {
                 log.write_step(&self.model, rec, self.result.q_at(i))?;
@@ -162,69 +120,24 @@ pub fn track_native(
     scale: f64,
 ) -> PyResult<TrackRun> {
     let model = device.model().clone();
-    let controller = match controller {
-        "admissible" => Controller::Admissible,
-        "paper" => Controller::Paper,
-        o => {
-            return Err(value_error(format!(
-                "controller: expected 'admissible' or 'paper', got '{o}'"
-            )));
-        }
-    };
-    let integrator = match integrator {
-        "rk4" => Integrator::Rk4,
-        "euler" => Integrator::Euler,
-        o => {
-            return Err(value_error(format!(
-                "integrator: expected 'rk4' or 'euler', got '{o}'"
-            )));
-        }
-    };
-    if let Some(d) = duration
-        && !(d.is_finite() && d > 0.0)
-    {
-        return Err(value_error(format!("duration: must be positive, got {d}")));
-    }
-    let home_point = || -> PyResult<Vector3<f64>> {
-        let home = model
-            .home_handle()
-            .map_err(|e| value_error(e.to_string()))?;
-        let home = home.ok_or_else(|| {
-            value_error(
-                "device: it has no home configuration (give `nominal` in the device file)".into(),
-            )
-        })?;
-        Ok(*home.translation())
+    let controller: Controller = controller
+        .parse()
+        .map_err(|e| value_error(format!("{e}")))?;
+    let integrator: Integrator = integrator
+        .parse()
+        .map_err(|e| value_error(format!("{e}")))?;
+    let preset = |kind: TrajectoryKind| {
+        Trajectory::preset(&model, kind, scale, duration)
+            .map_err(|e| value_error(format!("trajectory '{kind}': {e}")))
     };
     let traj = match trajectory {
-        None => {
-            if !(scale.is_finite() && scale > 0.0) {
-                return Err(value_error(format!("scale: must be positive, got {scale}")));
-            }
-            Trajectory::Paper {
-                scale,
-                radius: 1.0,
-                centre: home_point()?,
-                duration: duration.unwrap_or(2.0 * std::f64::consts::PI),
-            }
-        }
+        None => preset(TrajectoryKind::Paper)?,
         Some(t) => {
             if let Ok(s) = t.extract::<String>() {
-                if s == "paper" {
-                    Trajectory::Paper {
-                        scale,
-                        radius: 1.0,
-                        centre: home_point()?,
-                        duration: duration.unwrap_or(2.0 * std::f64::consts::PI),
-                    }
-                } else if s == "hold" {
-                    Trajectory::Hold {
-                        point: home_point()?,
-                        duration: duration.unwrap_or(1.0),
-                    }
-                } else {
-                    hd2_io::trajectory::trajectory_from_csv(std::path::Path::new(&s))
-                        .map_err(|e| value_error(format!("trajectory: {e}")))?
+                match s.parse::<TrajectoryKind>() {
+                    Ok(kind) => preset(kind)?,
+                    Err(_) => hd2_io::trajectory::trajectory_from_csv(std::path::Path::new(&s))
+                        .map_err(|e| value_error(format!("trajectory: {e}")))?,
                 }
             } else {
                 let rows = t.len().map_err(|_| value_error("trajectory: expected None, 'paper', 'hold', a CSV path or an (m, 4|7) array".into()))?;
@@ -258,12 +171,8 @@ pub fn track_native(
         project,
         ..TrackOptions::default()
     };
-    let (result, handle_length) = py
+    let (result, _) = py
         .detach(|| track(&model, traj, options))
         .map_err(|e| value_error(e.to_string()))?;
-    Ok(TrackRun {
-        model,
-        result,
-        handle_length,
-    })
+    Ok(TrackRun { model, result })
 }

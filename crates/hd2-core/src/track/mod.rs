@@ -20,7 +20,7 @@ mod simulation;
 mod trajectory;
 
 pub use simulation::{
-    Controller, Integrator, Simulation, StepRecord, TrackOptions, TrackResult, TrackSummary,
-    TrackWarning, track,
+    Controller, Integrator, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
+    TrackResult, TrackRun, TrackSummary, TrackWarning, run, track,
 };
-pub use trajectory::Trajectory;
+pub use trajectory::{Trajectory, TrajectoryKind};

@@ -1,5 +1,8 @@
 //! The tracking simulation: controller, integrator, projection and per-step measures.
 
+use std::ops::ControlFlow;
+use std::time::Instant;
+
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use super::trajectory::Trajectory;
@@ -16,6 +19,11 @@ pub enum Controller {
     Paper,
 }
 
+crate::names::named_enum!(Controller, "controller", {
+    Admissible => "admissible",
+    Paper => "paper",
+});
+
 /// Fixed-step integrator of the joint ODE `q̇ = [θ̇_a; S θ̇_a]`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Integrator {
@@ -24,6 +32,11 @@ pub enum Integrator {
     /// Forward Euler.
     Euler,
 }
+
+crate::names::named_enum!(Integrator, "integrator", {
+    Rk4 => "rk4",
+    Euler => "euler",
+});
 
 /// Settings of a tracking run.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -67,10 +80,26 @@ impl TrackOptions {
         self.project
             .unwrap_or(self.controller == Controller::Admissible)
     }
+
+    /// The settings as text, the one key list a log's metadata records: `controller`,
+    /// `integrator`, `dt`, `gain`, `project` (resolved).
+    #[must_use]
+    pub fn metadata(&self) -> std::collections::BTreeMap<String, String> {
+        [
+            ("controller", self.controller.to_string()),
+            ("integrator", self.integrator.to_string()),
+            ("dt", self.dt.to_string()),
+            ("gain", self.gain.to_string()),
+            ("project", self.projects().to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
 }
 
 /// A warning raised during the run, with the time it happened.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrackWarning {
     /// Simulation time (s).
     pub t: f64,
@@ -78,18 +107,22 @@ pub struct TrackWarning {
     pub message: String,
 }
 
-/// The measures of one step.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The measures of one step. Serialises with vectors as `[x, y, z]` (the `/metrics` topic's
+/// fields).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct StepRecord {
     /// Step index (0: the start pose).
     pub index: usize,
     /// Time (s).
     pub t: f64,
     /// Handle point of arm 0 (m).
+    #[serde(serialize_with = "crate::serialize::vector3")]
     pub x: Vector3<f64>,
     /// Desired point (m).
+    #[serde(serialize_with = "crate::serialize::vector3")]
     pub x_desired: Vector3<f64>,
     /// Handle axis (arm 0's handle z axis).
+    #[serde(serialize_with = "crate::serialize::vector3")]
     pub axis: Vector3<f64>,
     /// `|x_d − x|` (m).
     pub tracking_error: f64,
@@ -149,6 +182,7 @@ impl<'m> Simulation<'m> {
         options: TrackOptions,
     ) -> Result<Self> {
         let bad = |reason: String| Err(Error::InvalidModel { reason });
+        trajectory.validate()?;
         if !(options.dt.is_finite() && options.dt > 0.0) {
             return bad(format!(
                 "dt must be positive and finite, got {}",
@@ -274,6 +308,12 @@ impl<'m> Simulation<'m> {
     #[must_use]
     pub fn options(&self) -> &TrackOptions {
         &self.options
+    }
+
+    /// The starting distance between the first two arms' attachments (the handle length, m).
+    #[must_use]
+    pub fn handle_length(&self) -> f64 {
+        self.attachment_ref.get(1).copied().unwrap_or(0.0)
     }
 
     /// Joint rates at time `t` from `self.data` (updated at the state), into `k[slot]`.
@@ -498,13 +538,24 @@ pub struct TrackResult {
     pub warnings: Vec<TrackWarning>,
     /// The options used.
     pub options: TrackOptions,
+    /// The starting distance between the first two arms' attachments (the handle length, m).
+    pub handle_length: f64,
+    /// `true` when the observer stopped the run before the trajectory's end.
+    pub interrupted: bool,
+    /// Wall-clock time of the step loop (s).
+    pub wall_time_s: f64,
 }
 
-/// The numbers a user reads first.
-#[derive(Clone, Debug, PartialEq)]
+/// The numbers a user reads first; serialised, it is one run's entry of `hd2 track`'s
+/// `summary.json` and Python's `TrackResult.summary`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct TrackSummary {
+    /// The control law.
+    pub controller: Controller,
     /// Steps integrated.
     pub steps: usize,
+    /// `true` when the run was stopped before the trajectory's end.
+    pub interrupted: bool,
     /// Largest tracking error (m), the start offset included.
     pub max_tracking_error: f64,
     /// Tracking error at the end (m).
@@ -519,7 +570,7 @@ pub struct TrackSummary {
     pub max_closure_error_attachment: f64,
     /// Smallest condition number of the controlled device Jacobian met.
     pub min_condition: f64,
-    /// Largest condition number met.
+    /// Largest condition number met (`null` in JSON when infinite).
     pub max_condition: f64,
     /// Handle length (the starting attachment distance, m).
     pub handle_length: f64,
@@ -527,10 +578,17 @@ pub struct TrackSummary {
     pub loop_opened: bool,
     /// One sentence on what happened.
     pub verdict: String,
+    /// The warnings raised, with their times.
+    pub warnings: Vec<TrackWarning>,
+    /// Wall-clock time of the step loop (s).
+    pub wall_time_s: f64,
+    /// Steps per wall-clock second (0 when the loop took no measurable time).
+    pub steps_per_second: f64,
 }
 
 impl TrackResult {
-    /// Aggregates the records.
+    /// Aggregates the records. `handle_length` is the reference for "the loop opened"
+    /// (normally [`TrackResult::handle_length`]; see [`TrackResult::summarize`]).
     #[must_use]
     pub fn summary(&self, handle_length: f64) -> TrackSummary {
         let r = &self.records;
@@ -560,8 +618,11 @@ impl TrackResult {
                 max(|s| s.closure_error_axis_angle)
             )
         };
+        let steps = r.len().saturating_sub(1);
         TrackSummary {
-            steps: r.len().saturating_sub(1),
+            controller: self.options.controller,
+            steps,
+            interrupted: self.interrupted,
             max_tracking_error: max(|s| s.tracking_error),
             final_tracking_error: r.last().map_or(0.0, |s| s.tracking_error),
             max_tracking_error_second_half: second,
@@ -573,44 +634,139 @@ impl TrackResult {
             handle_length,
             loop_opened,
             verdict,
+            warnings: self.warnings.clone(),
+            wall_time_s: self.wall_time_s,
+            steps_per_second: if self.wall_time_s > 0.0 {
+                steps as f64 / self.wall_time_s
+            } else {
+                0.0
+            },
         }
     }
 
+    /// [`TrackResult::summary`] against the run's own handle length.
+    #[must_use]
+    pub fn summarize(&self) -> TrackSummary {
+        self.summary(self.handle_length)
+    }
+
     /// The joint vector of record `i`.
+    ///
+    /// # Panics
+    /// When `i` is not below `records.len()` (an index, like a slice's).
     #[must_use]
     pub fn q_at(&self, i: usize) -> &[f64] {
         &self.q[i * self.nq..(i + 1) * self.nq]
     }
 }
 
-/// Runs a whole simulation and collects every record (preallocated: the loop does not
-/// allocate). The starting attachment distance (the handle length for the HD²) is
-/// [`TrackSummary::handle_length`].
-pub fn track(
+/// What a tracking run shows its observer, and how the observer steers it: the CLI's progress
+/// bar, Ctrl-C and MCAP writer, and Python's interrupt check, are each one observer of the one
+/// run loop, [`run`].
+pub trait TrackObserver {
+    /// Called with the start record (`index` 0) and after every step, with the live
+    /// simulation: its [`Simulation::data`] holds this record's joint frames, Jacobians and
+    /// handle poses, and [`Simulation::q`] its joint vector. Return `ControlFlow::Break(())` to
+    /// stop the run here; it then ends as [`TrackEnd::Interrupted`].
+    fn on_record(&mut self, sim: &Simulation<'_>, record: &StepRecord) -> ControlFlow<()>;
+
+    /// Called once for each warning, right after the record of the step that raised it.
+    fn on_warning(&mut self, _warning: &TrackWarning) {}
+}
+
+/// The observer that watches nothing and never stops the run.
+impl TrackObserver for () {
+    fn on_record(&mut self, _sim: &Simulation<'_>, _record: &StepRecord) -> ControlFlow<()> {
+        ControlFlow::Continue(())
+    }
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TrackEnd {
+    /// The trajectory was followed to its end.
+    Finished,
+    /// The observer stopped it (at [`TrackResult::records`]' last time).
+    Interrupted,
+    /// A step failed (a rate not finite, the projection did not converge); the result holds
+    /// every record up to it.
+    Failed(Error),
+}
+
+/// A run's records and how it ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrackRun {
+    /// Every record up to the end.
+    pub result: TrackResult,
+    /// Why it ended.
+    pub end: TrackEnd,
+}
+
+/// The one run loop: sets the simulation up, shows the observer every record and warning, and
+/// collects every record (preallocated: the loop itself does not allocate). Errors only when
+/// the run cannot start (bad options, an unreachable start pose); a failure later is
+/// [`TrackEnd::Failed`] with the records up to it.
+pub fn run(
     model: &DeviceModel,
     trajectory: Trajectory,
     options: TrackOptions,
-) -> Result<(TrackResult, f64)> {
+    observer: &mut dyn TrackObserver,
+) -> Result<TrackRun> {
     let mut sim = Simulation::new(model, trajectory, options)?;
     let n = sim.steps() + 1;
     let nq = model.joint_count();
     let mut records = Vec::with_capacity(n);
     let mut q = Vec::with_capacity(n * nq);
-    records.push(sim.record());
-    q.extend_from_slice(sim.q());
-    while let Some(rec) = sim.step()? {
-        records.push(rec);
+    let start = Instant::now();
+    let mut record = sim.record();
+    let mut warned = 0;
+    let end = loop {
+        records.push(record);
         q.extend_from_slice(sim.q());
-    }
-    let handle_length = sim.attachment_ref.get(1).copied().unwrap_or(0.0);
-    Ok((
-        TrackResult {
+        let flow = observer.on_record(&sim, &record);
+        for w in &sim.warnings[warned..] {
+            observer.on_warning(w);
+        }
+        warned = sim.warnings.len();
+        if flow.is_break() {
+            break TrackEnd::Interrupted;
+        }
+        match sim.step() {
+            Ok(Some(r)) => record = r,
+            Ok(None) => break TrackEnd::Finished,
+            Err(e) => break TrackEnd::Failed(e),
+        }
+    };
+    let wall_time_s = start.elapsed().as_secs_f64();
+    Ok(TrackRun {
+        result: TrackResult {
             records,
             q,
             nq,
             warnings: sim.warnings.clone(),
             options,
+            handle_length: sim.handle_length(),
+            interrupted: end == TrackEnd::Interrupted,
+            wall_time_s,
         },
-        handle_length,
-    ))
+        end,
+    })
+}
+
+/// Runs a whole simulation with no observer ([`run`]) and returns its records and the
+/// starting attachment distance (the handle length for the HD², also
+/// [`TrackResult::handle_length`]); a failed step is an error.
+pub fn track(
+    model: &DeviceModel,
+    trajectory: Trajectory,
+    options: TrackOptions,
+) -> Result<(TrackResult, f64)> {
+    let TrackRun { result, end } = run(model, trajectory, options, &mut ())?;
+    match end {
+        TrackEnd::Failed(e) => Err(e),
+        _ => {
+            let h = result.handle_length;
+            Ok((result, h))
+        }
+    }
 }

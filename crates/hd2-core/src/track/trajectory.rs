@@ -4,7 +4,23 @@ use std::f64::consts::PI;
 
 use nalgebra::Vector3;
 
+use crate::device::DeviceModel;
 use crate::error::{Error, Result};
+
+/// The built-in trajectories by name, as the CLI (`--trajectory paper|hold`) and Python
+/// (`trajectory="paper"`) take them; a CSV file or an array of samples is the third way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TrajectoryKind {
+    /// The paper's path ([`Trajectory::Paper`]), centred on the home handle point.
+    Paper,
+    /// Hold the home handle point ([`Trajectory::Hold`]).
+    Hold,
+}
+
+crate::names::named_enum!(TrajectoryKind, "trajectory", {
+    Paper => "paper",
+    Hold => "hold",
+});
 
 /// A desired path of the handle point (world frame), with its velocity.
 #[derive(Clone, Debug, PartialEq)]
@@ -53,6 +69,90 @@ impl Trajectory {
         }
     }
 
+    /// A built-in trajectory on `model`, centred on its home handle point: the paper's path
+    /// at `scale` m per paper unit for `duration` s (default 2π), or a hold of the point for
+    /// `duration` s (default 1). This is the one place that chooses and validates them for the
+    /// CLI and Python.
+    pub fn preset(
+        model: &DeviceModel,
+        kind: TrajectoryKind,
+        scale: f64,
+        duration: Option<f64>,
+    ) -> Result<Self> {
+        let invalid = |reason: String| Err(Error::InvalidArgument { reason });
+        if let Some(d) = duration
+            && !(d.is_finite() && d > 0.0)
+        {
+            return invalid(format!(
+                "duration must be a positive number of seconds, got {d}"
+            ));
+        }
+        let home = model.home_handle()?.ok_or_else(|| Error::InvalidModel {
+            reason: "the device has no home configuration to centre the trajectory on \
+                     (give `nominal` in the device file)"
+                .into(),
+        })?;
+        let centre = *home.translation();
+        Ok(match kind {
+            TrajectoryKind::Paper => {
+                if !(scale.is_finite() && scale > 0.0) {
+                    return invalid(format!("scale must be positive, got {scale}"));
+                }
+                Self::Paper {
+                    scale,
+                    radius: 1.0,
+                    centre,
+                    duration: duration.unwrap_or(2.0 * PI),
+                }
+            }
+            TrajectoryKind::Hold => Self::Hold {
+                point: centre,
+                duration: duration.unwrap_or(1.0),
+            },
+        })
+    }
+
+    /// Checks the invariants every constructor establishes, for a trajectory built directly
+    /// from its variants: finite parameters, positive duration, and for samples what
+    /// [`Trajectory::from_samples`] requires. The simulation calls it before it starts.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |reason: String| {
+            Err(Error::InvalidArgument {
+                reason: format!("trajectory: {reason}"),
+            })
+        };
+        match self {
+            Self::Paper {
+                scale,
+                radius,
+                centre,
+                duration,
+            } => {
+                if !(scale.is_finite()
+                    && radius.is_finite()
+                    && centre.iter().all(|c| c.is_finite()))
+                {
+                    return bad("the paper path's scale, radius and centre must be finite".into());
+                }
+                if !(duration.is_finite() && *duration > 0.0) {
+                    return bad(format!("duration must be positive, got {duration}"));
+                }
+            }
+            Self::Hold { point, duration } => {
+                if !point.iter().all(|c| c.is_finite()) {
+                    return bad("the hold point must be finite".into());
+                }
+                if !(duration.is_finite() && *duration > 0.0) {
+                    return bad(format!("duration must be positive, got {duration}"));
+                }
+            }
+            Self::Samples { t, x, axis } => {
+                Self::from_samples(t.clone(), x.clone(), axis.clone())?;
+            }
+        }
+        Ok(())
+    }
+
     /// Samples, validated: at least two, finite, strictly increasing times, matching lengths.
     pub fn from_samples(
         t: Vec<f64>,
@@ -95,21 +195,24 @@ impl Trajectory {
         })
     }
 
-    /// Start time.
+    /// Start time (0 for samples with no rows: see [`Trajectory::validate`]).
     #[must_use]
     pub fn start(&self) -> f64 {
         match self {
-            Self::Samples { t, .. } => t[0],
+            Self::Samples { t, .. } => t.first().copied().unwrap_or(0.0),
             _ => 0.0,
         }
     }
 
-    /// Duration (s).
+    /// Duration (s; 0 for samples with fewer than two rows).
     #[must_use]
     pub fn duration(&self) -> f64 {
         match self {
             Self::Paper { duration, .. } | Self::Hold { duration, .. } => *duration,
-            Self::Samples { t, .. } => t[t.len() - 1] - t[0],
+            Self::Samples { t, .. } => match (t.first(), t.last()) {
+                (Some(a), Some(b)) => b - a,
+                _ => 0.0,
+            },
         }
     }
 
@@ -126,12 +229,16 @@ impl Trajectory {
     #[must_use]
     pub fn start_axis(&self) -> Option<Vector3<f64>> {
         match self {
-            Self::Samples { axis: Some(a), .. } => Some(a[0]),
+            Self::Samples { axis: Some(a), .. } => a.first().copied(),
             _ => None,
         }
     }
 
     /// Desired point and velocity at time `t` (clamped to the trajectory's span).
+    ///
+    /// # Panics
+    /// For `Samples` with no rows or with `x` shorter than `t`, which no constructor makes
+    /// ([`Trajectory::validate`] rejects them, and the simulation validates before it runs).
     #[must_use]
     pub fn desired(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
         match self {
