@@ -8,11 +8,9 @@ Each evaluation is a picklable task (a plain function of a dict), so the same co
 
 from __future__ import annotations
 
-import itertools
 from typing import Any, Dict, List, Optional, Sequence
 
-import numpy as np
-
+from . import _hd2
 from .device import Device
 
 __all__ = ["PARAMETERS", "designs", "samples", "evaluate", "explore", "best", "pareto"]
@@ -21,59 +19,35 @@ PARAMETERS = ("l1", "l2", "l3", "l6", "l7", "spacing")
 
 
 def designs(parameters: Dict[str, Sequence[float]]) -> List[Dict[str, float]]:
-    """The grid of every combination of the given parameter values (in the order given)."""
-    unknown = sorted(set(parameters) - set(PARAMETERS))
-    if unknown:
-        raise ValueError(f"unknown design parameter(s) {unknown}: use {', '.join(PARAMETERS)}")
-    if not parameters or any(len(v) == 0 for v in parameters.values()):
-        raise ValueError("parameters: give at least one value for each named parameter")
-    names = list(parameters)
-    return [dict(zip(names, map(float, combo))) for combo in itertools.product(*(parameters[n] for n in names))]
+    """The grid of every combination of the given parameter values (the first parameter varies
+    slowest), as ``hd2 design --l2 … --l7 …`` builds it."""
+    return [dict(d) for d in _hd2.design_grid(list(parameters.items()))]
 
 
 def samples(ranges: Dict[str, Any], n: int, seed: int = 0) -> List[Dict[str, float]]:
     """``n`` random designs: each named parameter uniform over its ``(lo, hi)`` range, or drawn
-    from its list of values (numpy's ``default_rng(seed)``: the same seed, the same designs)."""
-    unknown = sorted(set(ranges) - set(PARAMETERS))
-    if unknown:
-        raise ValueError(f"unknown design parameter(s) {unknown}: use {', '.join(PARAMETERS)}")
-    if not isinstance(n, (int, np.integer)) or n < 1:
+    from its list of values. The generator is the core's (PCG-64, drawing the parameters in the
+    order of ``PARAMETERS``), so ``samples(ranges, n, seed)`` gives exactly the designs of
+    ``hd2 design --samples n --seed seed`` with the same ranges."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"n: need at least one sample, got {n!r}")
-    rng = np.random.default_rng(seed)
-    out: List[Dict[str, float]] = [{} for _ in range(int(n))]
-    for name, spec in ranges.items():
-        if isinstance(spec, tuple) and len(spec) == 2:
-            lo, hi = float(spec[0]), float(spec[1])
-            if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
-                raise ValueError(f"{name}: range ({lo}, {hi}) must be positive and increasing")
-            values = rng.uniform(lo, hi, size=int(n))
-        else:
-            choices = [float(v) for v in spec]
-            if not choices:
-                raise ValueError(f"{name}: give a (lo, hi) range or at least one value")
-            values = rng.choice(choices, size=int(n))
-        for d, v in zip(out, values):
-            d[name] = float(v)
-    return out
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed: a non-negative integer, got {seed!r}")
+    return [dict(d) for d in _hd2.design_samples(list(ranges.items()), n, seed)]
 
 
 def evaluate(design: Dict[str, float], half_extent: float = 0.16, resolution: float = 0.04,
              threshold: float = 20.0) -> Dict[str, Any]:
-    """Scores one design: a workspace sweep of the box ``±half_extent`` around its nominal
-    handle point along its nominal axis. A design whose nominal pose cannot be reached scores
-    zero volume (``feasible = False``)."""
-    try:
-        dev = Device.hd2(**design)
-    except ValueError as e:
-        return {**design, "feasible": False, "error": str(e), "reachable_volume": 0.0,
-                "well_conditioned_volume": 0.0, "min_condition": float("nan"), "median_condition": float("nan")}
-    pose = dev.handle_pose(0, dev.home[0])
-    c = pose[:3, 3]
-    ws = dev.workspace(c - half_extent, c + half_extent, resolution, axes=[pose[:3, 2]], threshold=threshold)
-    s = ws.summary
-    return {**design, "feasible": True, "error": "", "reachable_volume": s["reachable_volume"],
-            "well_conditioned_volume": s["well_conditioned_volume"], "min_condition": s["min_condition"],
-            "median_condition": s["median_condition"]}
+    """Scores one design (the core's score, as ``hd2 design`` computes it): a workspace sweep of
+    the box ``±half_extent`` around its nominal handle point along its nominal axis. A design
+    whose nominal pose cannot be reached scores zero volume (``feasible = False``, the reason
+    in ``error``). The dict holds every dimension (``l1`` … ``spacing``) and the score."""
+    unknown = sorted(set(design) - set(PARAMETERS))
+    if unknown:
+        raise ValueError(f"unknown design parameter(s) {unknown}: use {', '.join(PARAMETERS)}")
+    score: Dict[str, Any] = _hd2.design_score(
+        [(k, float(v)) for k, v in design.items()], float(half_extent), float(resolution), float(threshold))
+    return score
 
 
 def explore(base_device: Optional[Device] = None, parameters: Optional[Dict[str, Any]] = None,
@@ -105,17 +79,16 @@ def explore(base_device: Optional[Device] = None, parameters: Optional[Dict[str,
 
 
 def best(results: List[Dict[str, Any]], key: str = "well_conditioned_volume") -> Dict[str, Any]:
-    """The result with the largest ``key`` (default: well-conditioned volume)."""
-    return max(results, key=lambda r: (r[key] if np.isfinite(r[key]) else -np.inf))
+    """The feasible result with the largest ``key`` (default: well-conditioned volume)."""
+    ok = [r for r in results if r.get("feasible", True)]
+    if not ok:
+        raise ValueError("best: no feasible design")
+    return max(ok, key=lambda r: r[key] if r[key] == r[key] else float("-inf"))
 
 
 def pareto(results: List[Dict[str, Any]], x: str = "reachable_volume",
            y: str = "well_conditioned_volume") -> List[Dict[str, Any]]:
     """The feasible results no other beats in both ``x`` and ``y`` (larger is better), by
-    decreasing ``x``."""
-    ok = sorted((r for r in results if r.get("feasible")), key=lambda r: (-r[x], -r[y]))
-    front: List[Dict[str, Any]] = []
-    for r in ok:
-        if not front or r[y] > front[-1][y]:
-            front.append(r)
-    return front
+    decreasing ``x`` (the core's front, as ``hd2 design`` draws it)."""
+    ok = [r for r in results if r.get("feasible")]
+    return [ok[i] for i in _hd2.pareto_front([(float(r[x]), float(r[y])) for r in ok])]

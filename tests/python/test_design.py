@@ -61,12 +61,12 @@ def test_cli_design_writes_table_plot_and_best_device(tmp_path):
     table = np.genfromtxt(tmp_path / "designs.csv", delimiter=",", names=True)
     assert len(table) == 4
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["best"]["well_conditioned_volume_m3"] == table["well_conditioned_volume"].max()
+    assert s["best"]["well_conditioned_volume"] == table["well_conditioned_volume"].max()
     best = hd2.Device.from_toml(str(tmp_path / "best.toml"))
     assert best.info()["mobility"]["controlled"] == 5
     # The CLI (Rust, rayon) and the Python API score a design identically.
     py = design.evaluate({"l2": s["best"]["l2"], "l7": s["best"]["l7"]})
-    assert py["well_conditioned_volume"] == s["best"]["well_conditioned_volume_m3"]
+    assert py["well_conditioned_volume"] == s["best"]["well_conditioned_volume"]
     bad = subprocess.run([hd2_bin, "design", "--quiet", "--out", str(tmp_path)], capture_output=True, text=True)
     assert bad.returncode != 0 and "at least one of --l2" in bad.stderr
 
@@ -121,3 +121,30 @@ def test_cli_design_random_samples(tmp_path, png_beside_svg):
     bad = subprocess.run([hd2_bin, "design", "--l2", "0.19:0.24", "--quiet", "--out", str(tmp_path / "c")],
                          capture_output=True, text=True)
     assert bad.returncode != 0 and "needs --samples" in bad.stderr
+
+
+def test_cli_and_python_draw_and_score_the_same_designs(tmp_path):
+    """One generator and one score in the core: `hd2 design --samples 8 --seed 5` and
+    `design.samples(..., 8, seed=5)` give the same designs, and the same scores."""
+    import os
+    import subprocess
+
+    hd2_bin = os.environ.get("HD2_BIN") or os.path.join(
+        os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "target", "release", "hd2")
+    r = subprocess.run([hd2_bin, "design", "--samples", "8", "--seed", "5", "--l2", "0.19:0.24", "--l3", "0.15:0.19",
+                        "--l7", "0.04,0.05", "--resolution", "0.06", "--quiet", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    cli = np.genfromtxt(tmp_path / "designs.csv", delimiter=",", names=True)
+    # The dict order does not matter: the core draws in the canonical parameter order.
+    py = design.samples({"l7": [0.04, 0.05], "l3": (0.15, 0.19), "l2": (0.19, 0.24)}, 8, seed=5)
+    assert [d["l2"] for d in py] == list(cli["l2"]) and [d["l3"] for d in py] == list(cli["l3"])
+    assert [d["l7"] for d in py] == list(cli["l7"])
+    scores = design.explore(None, {"l2": (0.19, 0.24), "l3": (0.15, 0.19), "l7": [0.04, 0.05]},
+                            n_samples=8, seed=5, resolution=0.06)
+    for row, s in zip(cli, scores):
+        for key in ("reachable_volume", "well_conditioned_volume", "min_condition", "median_condition"):
+            assert row[key] == s[key] or (np.isnan(row[key]) and np.isnan(s[key])), key
+    front = design.pareto(scores)
+    import json
+    assert len(front) == json.loads((tmp_path / "summary.json").read_text())["pareto_front"]

@@ -55,6 +55,7 @@
 #![deny(missing_docs)]
 
 pub mod arm;
+pub mod design;
 pub mod device;
 pub mod error;
 pub mod lie;

@@ -5,6 +5,7 @@
 
 mod arm;
 mod convert;
+mod design;
 mod device;
 mod lie;
 mod track;
@@ -22,5 +23,9 @@ fn _hd2(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<device::NativeDevice>()?;
     m.add_class::<track::TrackRun>()?;
     m.add_function(wrap_pyfunction!(track::track_native, m)?)?;
+    m.add_function(wrap_pyfunction!(design::design_grid, m)?)?;
+    m.add_function(wrap_pyfunction!(design::design_samples, m)?)?;
+    m.add_function(wrap_pyfunction!(design::design_score, m)?)?;
+    m.add_function(wrap_pyfunction!(design::pareto_front, m)?)?;
     Ok(())
 }

@@ -10,8 +10,8 @@ use crate::error::Result;
 use crate::lie::Se3;
 
 /// Dimensions of the HD² preset. The paper gives none; every value is an assumption, stated
-/// here and by `hd2 info`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// here and by `hd2 info`. Serialises as `{l1, l2, l3, l6, l7, spacing}`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Hd2Dimensions {
     /// `L1` = `d1`: shoulder height above the base frame (m). Assumed 0: the base frame sits at
     /// the shoulder.
