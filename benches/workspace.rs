@@ -38,14 +38,15 @@ fn bench_workspace(c: &mut Criterion) {
     // point 5 mm away (the sweep's case).
     let mut ev = Evaluator::new(&dev);
     let (p, axis) = (centre + Vector3::new(0.06, 0.03, -0.06), Vector3::y());
-    ev.evaluate(&(p - Vector3::new(0.005, 0.0, 0.0)), &axis, None);
+    ev.evaluate(&(p - Vector3::new(0.005, 0.0, 0.0)), &axis, None)
+        .unwrap();
     let seed = ev.solution().to_vec();
     let mut g = c.benchmark_group("pose");
     g.bench_function("evaluate_from_home", |b| {
-        b.iter(|| ev.evaluate(&p, &axis, None))
+        b.iter(|| ev.evaluate(&p, &axis, None).unwrap())
     });
     g.bench_function("evaluate_from_neighbour", |b| {
-        b.iter(|| ev.evaluate(&p, &axis, Some(&seed)))
+        b.iter(|| ev.evaluate(&p, &axis, Some(&seed)).unwrap())
     });
     g.finish();
 }

@@ -141,18 +141,24 @@ fn workspace_evaluation_does_not_allocate() {
     let c = *dev.home_handle().unwrap().unwrap().translation();
     let mut ev = Evaluator::new(&dev);
     let axis = Vector3::y();
-    ev.evaluate(&c, &axis, None);
+    ev.evaluate(&c, &axis, None).unwrap();
     let seed = ev.solution().to_vec();
     let mut reached = 0;
     let n = allocations_during(|| {
         for k in 0..50 {
             let p = c + Vector3::new(0.002 * k as f64, 0.0, -0.001 * k as f64);
-            reached += usize::from(ev.evaluate(&p, &axis, Some(&seed)).reachable);
-            reached += usize::from(ev.evaluate(&p, &axis, None).reachable);
+            reached += usize::from(ev.evaluate(&p, &axis, Some(&seed)).unwrap().reachable);
+            reached += usize::from(ev.evaluate(&p, &axis, None).unwrap().reachable);
         }
         // Far poses: one beyond every arm's reach bound, one 25 cm above the nominal point.
-        std::hint::black_box(ev.evaluate(&(c + Vector3::repeat(1.0)), &axis, None));
-        std::hint::black_box(ev.evaluate(&(c + Vector3::new(0.0, 0.0, 0.25)), &axis, None));
+        std::hint::black_box(
+            ev.evaluate(&(c + Vector3::repeat(1.0)), &axis, None)
+                .unwrap(),
+        );
+        std::hint::black_box(
+            ev.evaluate(&(c + Vector3::new(0.0, 0.0, 0.25)), &axis, None)
+                .unwrap(),
+        );
     });
     assert_eq!(n, 0, "{n} allocations in 102 workspace evaluations");
     assert_eq!(reached, 100);

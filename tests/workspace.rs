@@ -129,7 +129,7 @@ fn lean_evaluator_equals_the_full_analysis() {
     let (mut checked, mut classes) = (0, std::collections::HashSet::new());
     for i in 0..g.len() {
         for axis in &axes {
-            let m = ev.evaluate(&g.point(i), axis, None);
+            let m = ev.evaluate(&g.point(i), axis, None).unwrap();
             if !m.reachable {
                 assert!(m.class.is_none() || m.closure_residual >= 1e-9);
                 continue;

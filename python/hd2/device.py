@@ -23,8 +23,44 @@ class _Record:
         return f"{type(self).__name__}({', '.join(sorted(self.__dict__))})"
 
 
+def _numeric(v: Any) -> Any:
+    """Lists of floats (vectors, matrices as lists of rows) become float64 arrays, recursively;
+    lists holding anything else (labels, indices, records) stay lists."""
+    if isinstance(v, dict):
+        return {k: _numeric(x) for k, x in v.items()}
+    if isinstance(v, list):
+        if v and all(isinstance(x, float) for x in v):
+            return np.asarray(v, dtype=float)
+        if v and all(isinstance(x, list) and x and all(isinstance(y, float) for y in x) for x in v):
+            if len({len(x) for x in v}) == 1:
+                return np.asarray(v, dtype=float)
+        return [_numeric(x) for x in v]
+    return v
+
+
 class Analysis(_Record):
-    """The device analysis at one configuration (see ``Device.analyze``)."""
+    """The device analysis at one configuration (see ``Device.analyze``): the attributes are the
+    keys of ``hd2 analyze --json`` (one key list, the core's), matrices as numpy arrays;
+    ``arms``, ``singular_values`` and ``mobility`` are records, ``dependent_twists`` dicts."""
+
+    def __init__(self, fields: dict):
+        self._fields = fields
+        d = _numeric(fields)
+        d["arms"] = [_Record(a) for a in d["arms"]]
+        d["singular_values"] = _Record(d["singular_values"])
+        d["mobility"] = _Record(d["mobility"])
+        super().__init__(d)
+
+    def to_dict(self) -> dict:
+        """The analysis as plain Python values (lists, floats, strings), key for key the JSON of
+        ``hd2 analyze --json`` (where an infinite ``condition`` is ``null``)."""
+        import copy
+
+        return copy.deepcopy(self._fields)
+
+    def __repr__(self) -> str:
+        return (f"Analysis(device={self.device!r}, classification={self.classification!r}, "
+                f"condition={self.condition:.4g}, closure_residual={self.closure_residual:.2e})")
 
 
 class State(_Record):
@@ -160,10 +196,6 @@ class Device:
     def analyze(self, q: Sequence[Any]) -> Analysis:
         """Jacobians, elimination, singular values and class at ``q`` (per-arm vectors)."""
         d = self._native.analyze(q)
-        d["arms"] = [_Record(a) for a in d["arms"]]
-        d["singular_values"] = _Record(d["singular_values"])
-        keys = ("joints", "loop_equations", "rank", "mobility", "idle", "controlled", "active", "redundancy")
-        d["mobility"] = _Record(dict(zip(keys, d["mobility"])))
         return Analysis(d)
 
     def assemble(self, active: Any, guess: Optional[Sequence[Any]] = None, float_active: bool = True) -> State:

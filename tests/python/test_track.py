@@ -44,6 +44,8 @@ def test_same_numbers_as_the_cli(default_run, tmp_path):
     assert out.returncode == 0, out.stderr
     cli = json.loads((tmp_path / "summary.json").read_text())["admissible"]
     for key, value in default_run.summary.items():
+        if key in ("wall_time_s", "steps_per_second"):  # the machine's speed, not the run's
+            continue
         assert cli[key] == value, key
 
 

@@ -180,7 +180,7 @@ impl TrackObserver for Observer<'_> {
                 }
                 Ok(true)
             });
-        if rec.index % 64 == 0 {
+        if rec.index.is_multiple_of(64) {
             self.bar.set_position(rec.index as u64);
         }
         match written {

@@ -34,26 +34,23 @@ impl serde::Serialize for Rows<'_> {
     }
 }
 
-/// `serialize_with` for a matrix field.
-pub(crate) fn rows<S: Serializer>(m: &DMatrix<f64>, s: S) -> Result<S::Ok, S::Error> {
-    serde::Serialize::serialize(&Rows(m), s)
-}
-
 /// A rigid transform as its 4 × 4 homogeneous matrix, row by row.
 pub(crate) struct Pose<'a>(pub(crate) &'a Se3);
 
 impl serde::Serialize for Pose<'_> {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        // Sequences (not fixed-size arrays, which some formats write as tuples).
         let m = self.0.to_matrix();
-        let rows: [[f64; 4]; 4] = std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]));
-        serde::Serialize::serialize(&rows, s)
+        let mut seq = s.serialize_seq(Some(4))?;
+        for r in 0..4 {
+            let row = [m[(r, 0)], m[(r, 1)], m[(r, 2)], m[(r, 3)]];
+            seq.serialize_element(&row[..])?;
+        }
+        seq.end()
     }
 }
 
 /// `serialize_with` for a 3-vector field, as `[x, y, z]`.
-pub(crate) fn vector3<S: Serializer>(
-    v: &nalgebra::Vector3<f64>,
-    s: S,
-) -> Result<S::Ok, S::Error> {
-    serde::Serialize::serialize(&[v.x, v.y, v.z], s)
+pub(crate) fn vector3<S: Serializer>(v: &nalgebra::Vector3<f64>, s: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&[v.x, v.y, v.z][..], s)
 }

@@ -266,6 +266,16 @@ impl<W: Write + Seek> TrackLog<W> {
         rec: &StepRecord,
         q: &[f64],
     ) -> Result<(), LogError> {
+        if q.len() != model.joint_count() {
+            return Err(LogError {
+                path: self.path.clone(),
+                message: format!(
+                    "a step needs {} joint values, got {}",
+                    model.joint_count(),
+                    q.len()
+                ),
+            });
+        }
         let frames = (0..model.arms().len())
             .map(|k| model.arms()[k].arm.frames(&q[model.arm_range(k)]))
             .collect::<Result<Vec<_>, _>>()

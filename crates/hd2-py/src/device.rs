@@ -317,72 +317,14 @@ impl NativeDevice {
         Ok(d)
     }
 
-    /// The analysis at q (list of per-arm joint vectors), as a dict named like the CLI's JSON.
-    fn analyze<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    /// The analysis at q (list of per-arm joint vectors): the core's `Analysis` serialised, so
+    /// its keys are exactly `hd2 analyze --json`'s (matrices as lists of rows).
+    fn analyze<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let q = self.read_q(q, "q")?;
         let a = py
             .detach(|| self.model.analyze(&q))
             .map_err(core_err("q"))?;
-        let d = PyDict::new(py);
-        let arms = PyList::empty(py);
-        for (k, arm) in self.model.arms().iter().enumerate() {
-            let e = PyDict::new(py);
-            e.set_item("name", arm.arm.name())?;
-            e.set_item("q", vec1(py, &a.q[k]))?;
-            e.set_item("tip_pose", mat_out(py, &a.tip_poses[k].to_matrix()))?;
-            e.set_item("jacobian", dmat(py, &a.arm_jacobians[k]))?;
-            arms.append(e)?;
-        }
-        d.set_item("arms", arms)?;
-        for (key, m) in [
-            ("passive_jacobian", &a.passive_jacobian),
-            ("active_jacobian", &a.active_jacobian),
-            ("passive_rate_map", &a.passive_rate_map),
-            ("internal_wrench", &a.internal_wrench),
-            ("compatibility", &a.compatibility),
-            ("admissible_basis", &a.admissible_basis),
-            ("system_jacobian", &a.system_jacobian),
-            ("system_jacobian_b", &a.system_jacobian_b),
-            ("device_jacobian", &a.device_jacobian),
-            ("omega_jacobian", &a.omega_jacobian),
-            ("velocity_jacobian", &a.velocity_jacobian),
-            ("controlled_basis", &a.controlled_basis),
-        ] {
-            d.set_item(key, dmat(py, m))?;
-        }
-        let sv = PyDict::new(py);
-        sv.set_item("active", vec1(py, &a.singular_values.active))?;
-        sv.set_item("passive", vec1(py, &a.singular_values.passive))?;
-        sv.set_item(
-            "passive_rate_map",
-            vec1(py, &a.singular_values.passive_rate_map),
-        )?;
-        sv.set_item("device", vec1(py, &a.singular_values.device))?;
-        let arms_sv: Vec<Bound<'py, PyArray1<f64>>> =
-            a.singular_values.arms.iter().map(|s| vec1(py, s)).collect();
-        sv.set_item("arms", arms_sv)?;
-        d.set_item("singular_values", sv)?;
-        d.set_item("condition", a.condition)?;
-        d.set_item("manipulability", a.manipulability)?;
-        d.set_item("classification", a.classification.as_str())?;
-        d.set_item("serial_arms", a.serial_arms.clone())?;
-        d.set_item("dependent_twists", self.labelled(&a.dependent_twists))?;
-        d.set_item("closure_residual", a.closure_residual)?;
-        let mo = a.mobility;
-        d.set_item(
-            "mobility",
-            (
-                mo.joints,
-                mo.loop_equations,
-                mo.rank,
-                mo.mobility,
-                mo.idle,
-                mo.controlled,
-                mo.active,
-                mo.redundancy,
-            ),
-        )?;
-        Ok(d)
+        Ok(pythonize::pythonize(py, &a)?)
     }
 
     /// Closed-chain FK from active angles (active order); guess: per-arm joint vectors.

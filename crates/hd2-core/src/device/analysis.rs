@@ -204,9 +204,8 @@ impl DeviceModel {
                 .unwrap_or_else(|_| DMatrix::zeros(jp.ncols(), jp.nrows()));
             &pinv * &ja
         };
-        let ni = data.internal_wrench_count();
-        let internal = DMatrix::from_fn(ja.nrows(), ni, |r, i| data.internal_wrench(i)[r]);
-        let compat = DMatrix::from_fn(ni, ja.ncols(), |i, g| data.compatibility(i)[g]);
+        let internal = data.internal_wrenches().into_owned();
+        let compat = data.compatibilities().into_owned();
         let nbasis = data.admissible_basis().into_owned();
         let device = data.device_jacobian().into_owned();
         let controlled_basis = data.controlled_basis().into_owned();

@@ -287,7 +287,20 @@ impl DeviceModel {
         &self.notes
     }
 
-    /// The slice of arm `k`'s joints in a concatenated joint vector.
+    /// Arm `k`, or an error naming the index when there is no such arm.
+    pub fn arm(&self, k: usize) -> Result<&DeviceArm> {
+        self.arms.get(k).ok_or_else(|| Error::InvalidArgument {
+            reason: format!(
+                "arm index {k} is out of range: the device has {} arms",
+                self.arms.len()
+            ),
+        })
+    }
+
+    /// Where arm `k`'s joints sit in the concatenated joint vector.
+    ///
+    /// # Panics
+    /// When `k` is not an arm index (an index, like a slice's; [`DeviceModel::arm`] checks).
     #[must_use]
     pub fn arm_range(&self, k: usize) -> std::ops::Range<usize> {
         self.q_offsets[k]..self.q_offsets[k] + self.arms[k].arm.dof()
@@ -392,7 +405,7 @@ impl DeviceModel {
 
     /// Arm `k`'s view of the handle frame at its joint vector: `H_k` (allocating).
     pub fn handle_pose(&self, k: usize, qk: &[f64]) -> Result<Se3> {
-        let a = &self.arms[k];
+        let a = self.arm(k)?;
         Ok(a.base * a.arm.forward(qk)? * a.handle)
     }
 }

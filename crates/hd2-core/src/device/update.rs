@@ -175,16 +175,44 @@ impl DeviceData {
     }
 
     /// The `i`-th unit internal wrench `n_i` (a column of 6(N−1) entries; block `k−1` is the
-    /// wrench of loop `0–k`), sign chosen so that its largest entry is positive.
-    #[must_use]
-    pub fn internal_wrench(&self, i: usize) -> nalgebra::DVectorView<'_, f64> {
-        self.q_loop.column(self.rank_p + i)
+    /// wrench of loop `0–k`), sign chosen so that its largest entry is positive. Errors when
+    /// `i` is not below [`DeviceData::internal_wrench_count`].
+    pub fn internal_wrench(&self, i: usize) -> Result<nalgebra::DVectorView<'_, f64>> {
+        self.check_internal(i)?;
+        Ok(self.q_loop.column(self.rank_p + i))
     }
 
-    /// The compatibility row `c_i = n_iᵀ J_a` (admissible rates satisfy `c θ̇_a = 0`).
+    /// The compatibility row `c_i = n_iᵀ J_a` (admissible rates satisfy `c θ̇_a = 0`). Errors
+    /// when `i` is not below [`DeviceData::internal_wrench_count`].
+    pub fn compatibility(&self, i: usize) -> Result<nalgebra::RowDVector<f64>> {
+        self.check_internal(i)?;
+        Ok(self.qt_ja.row(self.rank_p + i).into_owned())
+    }
+
+    /// Every internal wrench as a column: 6(N−1) × [`DeviceData::internal_wrench_count`].
     #[must_use]
-    pub fn compatibility(&self, i: usize) -> nalgebra::RowDVector<f64> {
-        self.qt_ja.row(self.rank_p + i).into_owned()
+    pub fn internal_wrenches(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.q_loop
+            .columns(self.rank_p, self.internal_wrench_count())
+    }
+
+    /// Every compatibility row `c_i`: [`DeviceData::internal_wrench_count`] × n_active.
+    #[must_use]
+    pub fn compatibilities(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.qt_ja.rows(self.rank_p, self.internal_wrench_count())
+    }
+
+    fn check_internal(&self, i: usize) -> Result<()> {
+        let n = self.internal_wrench_count();
+        if i < n {
+            Ok(())
+        } else {
+            Err(Error::InvalidArgument {
+                reason: format!(
+                    "internal wrench {i} does not exist: there are {n} at this configuration"
+                ),
+            })
+        }
     }
 
     /// Dimension of the admissible active rates: `n_active − rank C`.

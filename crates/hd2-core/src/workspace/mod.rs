@@ -216,7 +216,7 @@ pub fn evaluate_pose(
     point: &Vector3<f64>,
     axis: &Vector3<f64>,
 ) -> PoseMeasures {
-    Evaluator::new(model).evaluate(point, axis, None)
+    Evaluator::new(model).measure(point, axis, None)
 }
 
 /// Singular values (descending, `min(rows, cols)` of them) of the `rows × cols` matrix
@@ -362,7 +362,29 @@ impl<'m> Evaluator<'m> {
 
     /// The measures at the handle pose `(point, axis)`; `seed` (a concatenated joint vector,
     /// e.g. a neighbouring pose's [`Evaluator::solution`]) is tried before home and zeros.
+    /// Errors when the seed is not one value per joint or not finite; an unreachable pose is a
+    /// result (`reachable = false`), not an error.
     pub fn evaluate(
+        &mut self,
+        point: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        seed: Option<&[f64]>,
+    ) -> Result<PoseMeasures> {
+        if let Some(s) = seed {
+            self.model.check_q(s).map_err(|e| match e {
+                Error::WrongLength { expected, got, .. } => Error::WrongLength {
+                    what: "evaluator seed",
+                    expected,
+                    got,
+                },
+                other => other,
+            })?;
+        }
+        Ok(self.measure(point, axis, seed))
+    }
+
+    /// [`Evaluator::evaluate`] with a seed known to fit (the sweep's own).
+    fn measure(
         &mut self,
         point: &Vector3<f64>,
         axis: &Vector3<f64>,
@@ -550,7 +572,7 @@ fn walk_lines<T: Send>(
                                 Some(seed.as_slice())
                             }
                         };
-                        let pm = ev.evaluate(&p, d, s);
+                        let pm = ev.measure(&p, d, s);
                         if pm.reachable {
                             let [prev, prev2] = &mut last[k];
                             std::mem::swap(prev, prev2);
@@ -580,10 +602,7 @@ pub fn orientation_sweep(
 ) -> Vec<PoseMeasures> {
     directions
         .par_iter()
-        .map_init(
-            || Evaluator::new(model),
-            |ev, d| ev.evaluate(point, d, None),
-        )
+        .map_init(|| Evaluator::new(model), |ev, d| ev.measure(point, d, None))
         .collect()
 }
 
@@ -843,7 +862,7 @@ mod tests {
             });
             if out {
                 rejected += 1;
-                assert!(!ev.evaluate(&p, &Vector3::y(), None).reachable);
+                assert!(!ev.evaluate(&p, &Vector3::y(), None).unwrap().reachable);
                 assert!(dev.inverse(&p, &Vector3::y(), 0.0, None).is_err(), "{p:?}");
             }
         }

@@ -1,0 +1,195 @@
+//! Issue 10: the typed result model and the workflows in the core. Every public entry that
+//! used to panic on caller input now returns an error; the one run loop feeds observers; the
+//! enum names parse back; the analysis serialises to its documented key list.
+
+use std::ops::ControlFlow;
+
+use hd2::device::{Classification, DeviceData, DeviceModel, update};
+use hd2::track::{
+    Controller, Integrator, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
+    Trajectory, TrajectoryKind, run, track,
+};
+use hd2::workspace::Evaluator;
+use nalgebra::Vector3;
+
+fn hd2() -> DeviceModel {
+    DeviceModel::hd2().unwrap()
+}
+
+#[test]
+fn malformed_samples_are_errors_not_panics() {
+    let dev = hd2();
+    let empty = Trajectory::Samples {
+        t: vec![],
+        x: vec![],
+        axis: None,
+    };
+    assert!(track(&dev, empty, TrackOptions::default()).is_err());
+    let mismatched = Trajectory::Samples {
+        t: vec![0.0, 0.5, 1.0],
+        x: vec![Vector3::zeros()],
+        axis: None,
+    };
+    let e = track(&dev, mismatched, TrackOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("same number of rows"), "{e}");
+    let short_axes = Trajectory::Samples {
+        t: vec![0.0, 1.0],
+        x: vec![Vector3::zeros(); 2],
+        axis: Some(vec![]),
+    };
+    assert!(track(&dev, short_axes, TrackOptions::default()).is_err());
+}
+
+#[test]
+fn out_of_range_indices_are_errors() {
+    let dev = hd2();
+    let e = dev.handle_pose(5, &[0.0; 6]).unwrap_err();
+    assert!(e.to_string().contains("arm index 5"), "{e}");
+    assert!(dev.arm(2).is_err() && dev.arm(1).is_ok());
+    let mut data = DeviceData::new(&dev);
+    update(&dev, &mut data, dev.home().unwrap()).unwrap();
+    assert_eq!(data.internal_wrench_count(), 1);
+    assert!(data.internal_wrench(0).is_ok() && data.compatibility(0).is_ok());
+    let e = data.internal_wrench(3).unwrap_err();
+    assert!(e.to_string().contains("there are 1"), "{e}");
+    assert!(data.compatibility(1).is_err());
+    // The views of all of them agree with the indexed ones.
+    assert_eq!(
+        data.internal_wrenches().column(0),
+        data.internal_wrench(0).unwrap()
+    );
+    assert_eq!(
+        data.compatibilities().row(0),
+        data.compatibility(0).unwrap()
+    );
+}
+
+#[test]
+fn evaluator_rejects_a_short_or_nan_seed() {
+    let dev = hd2();
+    let home = dev.home_handle().unwrap().unwrap();
+    let (p, axis) = (*home.translation(), home.rotation().rotate(&Vector3::z()));
+    let mut ev = Evaluator::new(&dev);
+    let e = ev.evaluate(&p, &axis, Some(&[0.0; 3])).unwrap_err();
+    assert!(e.to_string().contains("evaluator seed"), "{e}");
+    let mut nan = dev.home().unwrap().to_vec();
+    nan[4] = f64::NAN;
+    assert!(ev.evaluate(&p, &axis, Some(&nan)).is_err());
+    assert!(
+        ev.evaluate(&p, &axis, Some(dev.home().unwrap()))
+            .unwrap()
+            .reachable
+    );
+}
+
+#[test]
+fn track_log_rejects_a_short_joint_vector() {
+    let dev = hd2();
+    let dir = std::env::temp_dir().join(format!("hd2-typed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("short.mcap");
+    let mut log =
+        hd2_io::mcap_log::TrackLog::create(&path, &dev, TrackOptions::default().metadata(), 10)
+            .unwrap();
+    let mut sim = Simulation::new(
+        &dev,
+        Trajectory::preset(&dev, TrajectoryKind::Hold, 0.05, Some(0.01)).unwrap(),
+        TrackOptions::default(),
+    )
+    .unwrap();
+    let rec = sim.record();
+    let e = log.write_step(&dev, &rec, &[0.0; 5]).unwrap_err();
+    assert!(e.to_string().contains("12 joint values, got 5"), "{e}");
+    log.write_step(&dev, &rec, sim.q()).unwrap();
+    log.finish().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Counts records, checks each against the live data, and stops after `stop_after`.
+struct Counter {
+    seen: Vec<StepRecord>,
+    stop_after: usize,
+    frames_match: bool,
+}
+
+impl TrackObserver for Counter {
+    fn on_record(&mut self, sim: &Simulation<'_>, rec: &StepRecord) -> ControlFlow<()> {
+        // The live data is this record's state: arm 0's handle point is the record's x.
+        let x = *sim.data().handle_pose(0).translation();
+        self.frames_match &= (x - rec.x).amax() == 0.0 && rec.index == self.seen.len();
+        self.seen.push(*rec);
+        if self.seen.len() >= self.stop_after {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    }
+}
+
+#[test]
+fn one_run_loop_feeds_observers_and_stops_on_request() {
+    let dev = hd2();
+    let traj = Trajectory::preset(&dev, TrajectoryKind::Paper, 0.05, Some(0.2)).unwrap();
+    let (plain, h) = track(&dev, traj.clone(), TrackOptions::default()).unwrap();
+    let mut all = Counter {
+        seen: vec![],
+        stop_after: usize::MAX,
+        frames_match: true,
+    };
+    let r = run(&dev, traj.clone(), TrackOptions::default(), &mut all).unwrap();
+    assert_eq!(r.end, TrackEnd::Finished);
+    assert!(all.frames_match);
+    assert_eq!(all.seen, plain.records);
+    assert_eq!(r.result.records, plain.records);
+    assert_eq!(r.result.handle_length, h);
+    // The handle length is the distance between the attachments: 2 L7 for the preset.
+    assert!((h - 0.1).abs() < 1e-12, "{h}");
+    let mut few = Counter {
+        seen: vec![],
+        stop_after: 7,
+        frames_match: true,
+    };
+    let r = run(&dev, traj, TrackOptions::default(), &mut few).unwrap();
+    assert_eq!(r.end, TrackEnd::Interrupted);
+    assert!(r.result.interrupted && r.result.summarize().interrupted);
+    assert_eq!(r.result.records.len(), 7);
+    assert_eq!(r.result.q.len(), 7 * dev.joint_count());
+    assert_eq!(r.result.records[..], plain.records[..7]);
+}
+
+#[test]
+fn enum_names_round_trip_and_unknown_names_list_the_choices() {
+    for c in Classification::ALL {
+        assert_eq!(c.to_string().parse::<Classification>().unwrap(), *c);
+    }
+    for c in Controller::ALL {
+        assert_eq!(c.as_str().parse::<Controller>().unwrap(), *c);
+    }
+    for c in Integrator::ALL {
+        assert_eq!(c.as_str().parse::<Integrator>().unwrap(), *c);
+    }
+    assert_eq!(Classification::IdlePassiveMotion.as_str(), "idle");
+    let e = "pid".parse::<Controller>().unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "unknown controller 'pid': expected one of admissible, paper"
+    );
+    let e: hd2::Error = "midpoint".parse::<Integrator>().unwrap_err().into();
+    assert!(matches!(e, hd2::Error::UnknownName { .. }), "{e}");
+}
+
+#[test]
+fn trajectory_presets_validate_their_arguments() {
+    let dev = hd2();
+    assert!(Trajectory::preset(&dev, TrajectoryKind::Paper, -1.0, None).is_err());
+    assert!(Trajectory::preset(&dev, TrajectoryKind::Hold, 0.05, Some(-1.0)).is_err());
+    assert!(Trajectory::preset(&dev, TrajectoryKind::Hold, 0.05, Some(f64::NAN)).is_err());
+    let home = *dev.home_handle().unwrap().unwrap().translation();
+    match Trajectory::preset(&dev, TrajectoryKind::Hold, 0.05, None).unwrap() {
+        Trajectory::Hold { point, duration } => {
+            assert_eq!(point, home);
+            assert_eq!(duration, 1.0);
+        }
+        other => panic!("{other:?}"),
+    }
+}
