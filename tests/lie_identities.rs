@@ -380,6 +380,22 @@ proptest! {
         exp_of_log(&se3).map_err(TestCaseError::fail)?;
     }
 
+    /// The loop-closure difference: zero on equal poses, antisymmetric, and a world motion
+    /// `L = (R, t)` applied to `a` differs from it by `[log R; R p_a + t − p_a]`.
+    #[test]
+    fn random_closure_difference(x in gen_::tangent(6, PI), l in gen_::tangent(6, PI - 1e-3)) {
+        let a = Se3::exp(&Twist::from_vector(&Vector6::from_column_slice(x.as_slice())));
+        let lm = Se3::exp(&Twist::from_vector(&Vector6::from_column_slice(l.as_slice())));
+        let b = lm * a;
+        prop_assert!(a.difference(&a).amax() == 0.0);
+        let (ab, ba) = (a.difference(&b), b.difference(&a));
+        prop_assert!((ab + ba).amax() < 1e-12, "{ab} vs {ba}");
+        let rot = lm.rotation().log();
+        let dp = lm.rotation().rotate(a.translation()) + lm.translation() - a.translation();
+        let want = Vector6::new(rot.x, rot.y, rot.z, dp.x, dp.y, dp.z);
+        prop_assert!((ab - want).amax() < 1e-11 * (1.0 + want.amax()), "{ab} vs {want}");
+    }
+
     #[test]
     fn random_power_invariance(x in gen_::tangent(6, PI), xi in vec6(), w in vec6()) {
         let t = Se3::exp(&Twist::from_vector(&Vector6::from_column_slice(x.as_slice())));

@@ -9,6 +9,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 
 from ._hd2 import Device as _NativeDevice
+from ._hd2 import tolerance_bound as _tolerance_bound
 
 __all__ = ["Device", "Analysis", "State", "Sensitivity"]
 
@@ -119,13 +120,7 @@ class Sensitivity:
         errors within ``±tolerances`` (an array of P, or the keywords of ``tolerances()``):
         ``Σ_j |v_j| t_j`` and ``Σ_j |ω_j| t_j``."""
         t = self.tolerances(**kwargs) if tolerances is None else np.asarray(tolerances, dtype=float)
-        if t.shape != (len(self.names),):
-            raise ValueError(f"tolerances: expected shape ({len(self.names)},), got {t.shape}")
-        if not np.all(np.isfinite(t)) or np.any(t < 0):
-            raise ValueError("tolerances: must be finite and non-negative")
-        pos = float(np.linalg.norm(self.matrix[3:], axis=0) @ t)
-        rot = float(np.linalg.norm(self.matrix[:3], axis=0) @ t)
-        return pos, rot
+        return _tolerance_bound(self.names, self.matrix, t)
 
     def __repr__(self) -> str:
         return f"Sensitivity({len(self.names)} parameters, floated={self.floated!r})"

@@ -68,3 +68,16 @@ def test_track_summary_is_the_cli_summary():
     for controller in ("admissible", "paper"):
         got = hd2.track(controller=controller).summary
         assert same(got, want[controller], controller) == []
+
+
+def test_workspace_summary_is_the_cli_summary():
+    """`dev.workspace` over the CLI's default box (±0.16 m at 0.04 m) gives `hd2 workspace`'s
+    golden summary."""
+    import numpy as np
+
+    dev = hd2.Device.hd2()
+    c = dev.handle_pose(0, dev.home[0])[:3, 3]
+    ws = dev.workspace(c - 0.16, c + 0.16, 0.04)
+    assert same(ws.summary, golden("workspace", "summary.json")) == []
+    table = np.genfromtxt(os.path.join(GOLDEN, "workspace", "workspace.csv"), delimiter=",", skip_header=1)
+    np.testing.assert_allclose(ws.table, table, rtol=1e-12, atol=1e-15, equal_nan=True)

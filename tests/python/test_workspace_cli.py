@@ -37,8 +37,8 @@ def test_tables_agree_and_summary(sweep):
     reachable = table[:, 6] == 1
     s = json.loads((sweep / "summary.json").read_text())
     assert s["reachable_poses"] == int(reachable.sum()) > 0
-    assert abs(s["reachable_volume_m3"] - reachable.sum() * 0.04**3) < 1e-12
-    assert s["well_conditioned_volume_m3"] <= s["reachable_volume_m3"]
+    assert abs(s["reachable_volume"] - reachable.sum() * 0.04**3) < 1e-12
+    assert s["well_conditioned_volume"] <= s["reachable_volume"]
     assert sum(s["class_counts"].values()) == s["reachable_poses"]
     cond = table[reachable, 10]
     assert np.all(cond >= 1.0) and abs(np.median(cond) - s["median_condition"]) < 1e-9 * s["median_condition"]

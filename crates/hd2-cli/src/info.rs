@@ -59,7 +59,7 @@ pub fn run(dev: &DeviceModel) -> anyhow::Result<ExitCode> {
         let a = dev.analyze(home)?;
         let m = a.mobility;
         let pose = dev.handle_pose(0, &home[dev.arm_range(0)])?;
-        let axis = pose.rotation().rotate(&nalgebra::Vector3::z());
+        let axis = hd2_core::device::handle_axis(&pose);
         println!(
             "\nhome handle: point {} m, axis {}",
             fmt_vec(pose.translation().as_slice()),

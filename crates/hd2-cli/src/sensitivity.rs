@@ -7,7 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::Args;
-use hd2_core::device::{DeviceModel, ToleranceSpec, is_length_parameter};
+use hd2_core::device::{DeviceModel, SensitivityReport, ToleranceSpec, is_length_parameter};
 use hd2_core::workspace::{TOLERANCE_COLUMNS, tolerance_sweep};
 use nalgebra::Vector3;
 use serde_json::{Value, json};
@@ -87,9 +87,7 @@ fn axis_of(dev: &DeviceModel, axis: Option<&str>) -> anyhow::Result<Vector3<f64>
             let v = parse3(a, "--axis", 3)?;
             Vector3::new(v[0], v[1], v[2])
         }
-        None => dev
-            .home_handle()?
-            .map_or(Vector3::z(), |h| h.rotation().rotate(&Vector3::z())),
+        None => dev.home_axis()?.unwrap_or_else(Vector3::z),
     })
 }
 
@@ -129,17 +127,15 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<ExitCode> {
     let ms = dev
         .measure_sensitivity(&q, 1e-5)
         .context("derivatives of the device measures")?;
-    let (pos, rot) = s.tolerance_bound(&tol)?;
+    let report = SensitivityReport::new(&dev, &q, &s, &ms, &tol, args.top)?;
+    let contributions = s.contributions(&tol)?;
     // The table: one row per parameter.
-    let col = |c: usize| s.matrix.column(c);
     let mut csv = String::from(
         "parameter,unit,wx,wy,wz,vx,vy,vz,d_sigma_min,d_condition,tolerance,position_contribution,orientation_contribution\n",
     );
-    let mut rows = Vec::new();
     for (c, n) in names.iter().enumerate() {
-        let m = col(c);
-        let pc = Vector3::new(m[3], m[4], m[5]).norm() * tol[c];
-        let oc = Vector3::new(m[0], m[1], m[2]).norm() * tol[c];
+        let m = s.matrix.column(c);
+        let (pc, oc) = contributions[c];
         let unit = if is_length_parameter(n) { "m" } else { "rad" };
         let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:?}"));
         csv.push_str(&format!(
@@ -154,67 +150,43 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<ExitCode> {
             opt(ms.d_condition[c]),
             tol[c]
         ));
-        rows.push((c, pc, oc));
     }
     hd2_io::table::atomic_write(&args.out.join("sensitivity.csv"), csv.as_bytes())?;
-    rows.sort_by(|a, b| b.1.total_cmp(&a.1));
-    let top: Vec<Value> = rows
-        .iter()
-        .take(args.top)
-        .map(|&(c, pc, oc)| {
-            json!({"parameter": names[c], "tolerance": tol[c], "position_m": pc, "orientation_rad": oc,
-                   "d_sigma_min": num(ms.d_sigma_min[c]), "d_condition": num(ms.d_condition[c])})
-        })
-        .collect();
-    let summary = json!({
-        "device": dev.name(),
-        "q": q,
-        "floated_active": s.floated.map(|g| dev.active_names()[g].clone()),
-        "sigma_min": ms.sigma_min,
-        "condition": ms.condition,
-        "position_bound_m": pos,
-        "orientation_bound_rad": rot,
-        "structural_parameters": ms.structural(),
-        "top_contributors": top,
-        "parameters": names.len(),
-    });
     hd2_io::table::atomic_write(
         &args.out.join("summary.json"),
-        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
+        (serde_json::to_string_pretty(&report)? + "\n").as_bytes(),
     )?;
     if !args.quiet {
+        let r = &report;
         println!(
             "device {}: σ_min {:.4}, condition {:.3}; {} parameters",
-            dev.name(),
-            ms.sigma_min,
-            ms.condition,
-            names.len()
+            r.device, r.sigma_min, r.condition, r.parameters
         );
         println!(
             "first-order tolerance bound: handle point {:.3} mm, orientation {:.3} mrad",
-            pos * 1e3,
-            rot * 1e3
+            r.position_bound_m * 1e3,
+            r.orientation_bound_rad * 1e3
         );
         println!(
             "{:<16} {:>10} {:>11} {:>11} {:>12} {:>12}",
             "parameter", "tolerance", "Δp (mm)", "Δθ (mrad)", "∂σ_min/∂p", "∂κ/∂p"
         );
-        for &(c, pc, oc) in rows.iter().take(args.top) {
+        for t in &r.top_contributors {
             let d = |x: Option<f64>| x.map_or("structural".into(), |v| format!("{v:.4e}"));
             println!(
                 "{:<16} {:>10.2e} {:>11.4} {:>11.4} {:>12} {:>12}",
-                names[c],
-                tol[c],
-                pc * 1e3,
-                oc * 1e3,
-                d(ms.d_sigma_min[c]),
-                d(ms.d_condition[c])
+                t.parameter,
+                t.tolerance,
+                t.position_m * 1e3,
+                t.orientation_rad * 1e3,
+                d(t.d_sigma_min),
+                d(t.d_condition)
             );
         }
-        if !ms.structural().is_empty() {
+        if !r.structural_parameters.is_empty() {
             println!(
                 "structural (a change makes another mechanism; no measure derivative): {}",
-                ms.structural().join(", ")
+                r.structural_parameters.join(", ")
             );
         }
         println!("wrote {}", args.out.display());

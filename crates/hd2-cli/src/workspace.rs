@@ -4,20 +4,16 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
 use anyhow::{Context, bail};
 use clap::Args;
 use hd2_core::workspace::{
-    COLUMNS, Grid, PoseMeasures, class_code, cone_directions, summarize, sweep,
+    COLUMNS, Grid, MAX_POSES, PoseMeasures, check_threshold, class_code, cone_directions, run_sweep,
 };
 use nalgebra::Vector3;
 use serde_json::json;
 
 use crate::plot::{Slice, render_heatmaps};
-
-/// Poses above this need --force.
-const SIZE_LIMIT: usize = 100_000_000;
 
 #[derive(Debug, Args)]
 pub struct WorkspaceArgs {
@@ -132,21 +128,15 @@ fn row(p: &PoseMeasures) -> Vec<f64> {
 
 pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
     let dev = crate::device::load(args.device.as_deref())?;
-    let home = dev.home_handle()?;
     let grid = grid_from(&dev, args.bounds.as_deref(), args.resolution, 0.16)?;
     let axis = match &args.axis {
         Some(a) => {
             let v = parse3(a, "--axis", 3)?;
             Vector3::new(v[0], v[1], v[2])
         }
-        None => home.map_or(Vector3::z(), |h| h.rotation().rotate(&Vector3::z())),
+        None => dev.home_axis()?.unwrap_or_else(Vector3::z),
     };
-    if !(args.threshold.is_finite() && args.threshold > 1.0) {
-        bail!(
-            "--threshold must be a condition number above 1, got {}",
-            args.threshold
-        );
-    }
+    check_threshold(args.threshold).context("--threshold")?;
     let dirs = cone_directions(
         &axis,
         args.tilt.to_radians(),
@@ -158,8 +148,8 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
         return orientation(&dev, Vector3::new(v[0], v[1], v[2]), &axis, &dirs, &args);
     }
     let total = grid.len().saturating_mul(dirs.len());
-    if total > SIZE_LIMIT && !args.force {
-        bail!("the sweep has {total} poses (> {SIZE_LIMIT}); coarsen --resolution or pass --force");
+    if total > MAX_POSES && !args.force {
+        bail!("the sweep has {total} poses (> {MAX_POSES}); coarsen --resolution or pass --force");
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
@@ -168,11 +158,11 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
     } else {
         indicatif::ProgressBar::new(total as u64)
     };
-    let start = Instant::now();
-    let poses = sweep(&dev, &grid, &dirs, &|n| bar.set_position(n as u64));
+    let (poses, summary) = run_sweep(&dev, &grid, &dirs, args.threshold, args.force, &|n| {
+        bar.set_position(n as u64)
+    })
+    .context("--threshold")?;
     bar.finish_and_clear();
-    let wall = start.elapsed().as_secs_f64();
-    let summary = summarize(&grid, dirs.len(), &poses, args.threshold);
     // Table.
     let rows: Vec<Vec<f64>> = poses.iter().map(row).collect();
     hd2_io::table::write_csv(&args.out.join("workspace.csv"), &COLUMNS, &rows)?;
@@ -194,7 +184,7 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
         .collect();
     hd2_io::mcap_log::write_point_cloud(&args.out.join("workspace.mcap"), &dev, &cloud)?;
     // Heat maps: best condition over the directions, x-y slices at up to four heights.
-    let [nx, ny, nz] = grid.dims();
+
     let nd = dirs.len();
     let slices = xy_slices(&grid, |i| {
         poses[i * nd..(i + 1) * nd]
@@ -212,19 +202,9 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
         ),
     )?;
     let s = &summary;
-    let json = json!({
-        "poses": s.poses, "directions": nd, "grid": [nx, ny, nz], "resolution": grid.resolution,
-        "reachable_poses": s.reachable_poses,
-        "reachable_volume_m3": s.reachable_volume, "dexterous_volume_m3": s.dexterous_volume,
-        "well_conditioned_volume_m3": s.well_conditioned_volume, "condition_threshold": s.threshold,
-        "min_sigma_min": s.min_sigma_min, "median_sigma_min": s.median_sigma_min,
-        "min_condition": s.min_condition, "median_condition": s.median_condition,
-        "class_counts": {"regular": s.class_counts[0], "serial": s.class_counts[1], "parallel": s.class_counts[2], "idle": s.class_counts[3]},
-        "wall_time_s": wall, "poses_per_second": s.poses as f64 / wall.max(1e-12),
-    });
     crate::write_file(
         args.out.join("summary.json"),
-        serde_json::to_string_pretty(&json)? + "\n",
+        serde_json::to_string_pretty(s)? + "\n",
     )?;
     if !args.quiet {
         println!(
@@ -248,8 +228,8 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
         );
         println!(
             "{:.3} s, {:.0} poses/s; wrote {}",
-            wall,
-            s.poses as f64 / wall.max(1e-12),
+            s.wall_time_s,
+            s.poses_per_second,
             args.out.display()
         );
     }

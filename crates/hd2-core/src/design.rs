@@ -264,15 +264,7 @@ impl ScoreOptions {
                 ),
             });
         }
-        if !(self.threshold.is_finite() && self.threshold > 1.0) {
-            return Err(Error::InvalidArgument {
-                reason: format!(
-                    "threshold must be a condition number above 1, got {}",
-                    self.threshold
-                ),
-            });
-        }
-        Ok(())
+        crate::workspace::check_threshold(self.threshold)
     }
 }
 
@@ -332,7 +324,7 @@ pub fn score(dimensions: Hd2Dimensions, options: &ScoreOptions) -> DesignScore {
         Ok(g) => g,
         Err(e) => return fail(e),
     };
-    let axis = home.rotation().rotate(&Vector3::z());
+    let axis = crate::device::handle_axis(&home);
     let poses = sweep(&dev, &grid, &[axis], &|_| {});
     let s = summarize(&grid, 1, &poses, options.threshold);
     DesignScore {

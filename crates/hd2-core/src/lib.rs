@@ -4,7 +4,10 @@
 //! This crate holds the math only: no I/O, no Python, no command line. Layers, as in
 //! Pinocchio: [`lie`] holds the value types (SO(3), SE(3), twists, wrenches); later modules
 //! hold immutable models, their preallocated data and the algorithms over both ([`arm`],
-//! [`device`]); [`track`] runs the paper's tracking simulation.
+//! [`device`]); [`track`] runs the paper's tracking simulation, [`workspace`] the sweeps and
+//! [`design`] the design exploration. Every result is a typed value that serialises (serde) to
+//! the one key list the CLI's JSON files, Python's dicts and the logs' metadata share; enum
+//! names are defined once ([`names`]).
 //!
 //! # Conventions
 //! Twists are `[ω; v]`, wrenches `[m; f]`; see [`lie`'s conventions](lie#conventions).
@@ -48,10 +51,12 @@
 //! | `θ̇_a = J_v⁺ ẋ` | Eq. 23 taken literally | [`track::Controller::Paper`] | 23 |
 //! | — | the admissible law `N (J_v N)⁺ (ẋ_d + K e)` | [`track::Controller::Admissible`] | — |
 //! | constraint error | loop-closure errors from both arms | [`track::StepRecord`] | Fig. 8 |
-//! | "workspace" (promised, not shown) | poses × measures, the sweep | [`workspace::sweep`], [`workspace::Evaluator`], [`workspace::PoseMeasures`] | §1 |
+//! | — | the one run loop and its observer | [`track::run`], [`track::TrackObserver`], [`track::TrackSummary`] | §5.1 |
+//! | "workspace" (promised, not shown) | poses × measures, the sweep and its summary | [`workspace::run_sweep`], [`workspace::sweep`], [`workspace::Evaluator`], [`workspace::PoseMeasures`], [`workspace::WorkspaceSummary`] | §1 |
 //! | "design sensitivities" (promised) | handle twist per DH / base parameter | [`arm::parameter_jacobian`], [`device::DeviceModel::sensitivity`] | §1 |
 //! | — | `∂σ_min/∂p`, `∂κ/∂p` | [`device::DeviceModel::measure_sensitivity`] | — |
-//! | — | first-order tolerance bound `Σ ‖v_j‖ t_j` | [`device::Sensitivity::tolerance_bound`], [`workspace::tolerance_sweep`] | — |
+//! | — | first-order tolerance bound `Σ ‖v_j‖ t_j` | [`device::Sensitivity::tolerance_bound`], [`device::Sensitivity::contributions`], [`device::SensitivityReport`], [`workspace::tolerance_sweep`] | — |
+//! | `L1 … L7`, spacing (design) | design parameters, space, score, Pareto front | [`design::DesignParameter`], [`design::DesignSpace`], [`design::score`], [`design::pareto_front`] | — |
 #![deny(missing_docs)]
 
 pub mod arm;

@@ -10,6 +10,9 @@
 
 use nalgebra::DMatrix;
 
+/// Relative tolerance of the rank decisions in the per-cycle QR.
+pub(crate) const RANK_TOL: f64 = 1e-10;
+
 /// In-place QR with column pivoting of the top-left `m × n` block, `A P = Q R` (LAPACK
 /// `geqp3` without blocking).
 ///

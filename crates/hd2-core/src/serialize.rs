@@ -54,3 +54,12 @@ impl serde::Serialize for Pose<'_> {
 pub(crate) fn vector3<S: Serializer>(v: &nalgebra::Vector3<f64>, s: S) -> Result<S::Ok, S::Error> {
     serde::Serialize::serialize(&[v.x, v.y, v.z][..], s)
 }
+
+/// `serialize_with` for a fixed-size array field, as a sequence (not a tuple: Python readers
+/// get a list, as from JSON).
+pub(crate) fn array_seq<S: Serializer, T: serde::Serialize, const N: usize>(
+    v: &[T; N],
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&v[..], s)
+}

@@ -426,36 +426,18 @@ impl NativeDevice {
         axes: &Bound<'py, PyAny>,
         threshold: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{COLUMNS, summarize, sweep};
-        let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, 100_000_000)?;
-        if !(threshold.is_finite() && threshold > 1.0) {
-            return Err(value_error(format!(
-                "threshold: must be a condition number above 1, got {threshold}"
-            )));
-        }
-        let (poses, summary) = py.detach(|| {
-            let poses = sweep(&self.model, &grid, &dirs, &|_| {});
-            let summary = summarize(&grid, dirs.len(), &poses, threshold);
-            (poses, summary)
-        });
+        use hd2_core::workspace::{COLUMNS, MAX_POSES, run_sweep};
+        let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, MAX_POSES)?;
+        let (poses, summary) = py
+            .detach(|| run_sweep(&self.model, &grid, &dirs, threshold, false, &|_| {}))
+            .map_err(core_err("workspace"))?;
         let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
         let table =
             Array2::from_shape_vec((poses.len(), COLUMNS.len()), flat).expect("poses × columns");
         let d = PyDict::new(py);
         d.set_item("table", table.into_pyarray(py))?;
         d.set_item("columns", COLUMNS.to_vec())?;
-        let sm = PyDict::new(py);
-        sm.set_item("poses", summary.poses)?;
-        sm.set_item("reachable_poses", summary.reachable_poses)?;
-        sm.set_item("reachable_volume", summary.reachable_volume)?;
-        sm.set_item("dexterous_volume", summary.dexterous_volume)?;
-        sm.set_item("well_conditioned_volume", summary.well_conditioned_volume)?;
-        sm.set_item("min_condition", summary.min_condition)?;
-        sm.set_item("median_condition", summary.median_condition)?;
-        sm.set_item("min_sigma_min", summary.min_sigma_min)?;
-        sm.set_item("median_sigma_min", summary.median_sigma_min)?;
-        sm.set_item("class_counts", summary.class_counts.to_vec())?;
-        d.set_item("summary", sm)?;
+        d.set_item("summary", pythonize::pythonize(py, &summary)?)?;
         Ok(d)
     }
 
@@ -473,9 +455,8 @@ impl NativeDevice {
         use hd2_core::workspace::{COLUMNS, cone_directions, orientation_sweep};
         let (point, axis) = (read_vec3(point, "point")?, read_vec3(axis, "axis")?);
         let dirs = cone_directions(&axis, tilt, count).map_err(core_err("cone"))?;
-        if dirs.len() > 10_000_000 {
-            return Err(value_error("count: at most 1e7 axes".into()));
-        }
+        hd2_core::workspace::check_size(dirs.len(), hd2_core::workspace::MAX_TOLERANCE_POSES)
+            .map_err(core_err("count"))?;
         let poses = py.detach(|| orientation_sweep(&self.model, &point, &dirs));
         let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
         let table =
@@ -567,7 +548,13 @@ impl NativeDevice {
         tolerances: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
         use hd2_core::workspace::{TOLERANCE_COLUMNS, tolerance_sweep};
-        let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, 10_000_000)?;
+        let (grid, dirs) = grid_and_axes(
+            lo,
+            hi,
+            resolution,
+            axes,
+            hd2_core::workspace::MAX_TOLERANCE_POSES,
+        )?;
         let np = self.model.parameter_names().len();
         let tol = read(tolerances, "tolerances", &[np])?;
         let out = py
@@ -635,4 +622,24 @@ impl NativeDevice {
                 .to_matrix(),
         ))
     }
+}
+
+/// The first-order tolerance bound `(position m, orientation rad)` of a sensitivity matrix
+/// (6 × P, columns named by `names`) for one tolerance per parameter: the core's
+/// `Sensitivity::tolerance_bound`.
+#[pyfunction]
+pub fn tolerance_bound(
+    names: Vec<String>,
+    matrix: &Bound<'_, PyAny>,
+    tolerances: &Bound<'_, PyAny>,
+) -> PyResult<(f64, f64)> {
+    let p = names.len();
+    let m = read(matrix, "matrix", &[6, p])?;
+    let t = read(tolerances, "tolerances", &[p])?;
+    let s = hd2_core::device::Sensitivity {
+        names,
+        matrix: DMatrix::from_row_slice(6, p, &m),
+        floated: None,
+    };
+    s.tolerance_bound(&t).map_err(core_err("tolerances"))
 }

@@ -27,5 +27,6 @@ fn _hd2(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(design::design_samples, m)?)?;
     m.add_function(wrap_pyfunction!(design::design_score, m)?)?;
     m.add_function(wrap_pyfunction!(design::pareto_front, m)?)?;
+    m.add_function(wrap_pyfunction!(device::tolerance_bound, m)?)?;
     Ok(())
 }

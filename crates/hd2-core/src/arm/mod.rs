@@ -29,9 +29,11 @@
 //! ignores them; inverse kinematics honours them.
 
 mod algorithms;
+pub(crate) mod ik;
 mod model;
 mod sensitivity;
 
 pub use algorithms::{JacobianFrame, compute_jacobian, forward_kinematics, jacobian};
+pub use ik::ArmIk;
 pub use model::{ArmData, ArmModel, DhConvention, DhDescription, DhRow, Joint, JointKind};
 pub use sensitivity::parameter_jacobian;

@@ -172,13 +172,6 @@ fn rank_of(s: &[f64]) -> usize {
         .count()
 }
 
-/// Closure error of arm `k` against arm 0: `[log(R_k R_0ᵀ); p_k − p_0]`.
-pub(crate) fn closure_error(h0: &Se3, hk: &Se3) -> nalgebra::Vector6<f64> {
-    let rot = (*hk.rotation() * h0.rotation().inverse()).log();
-    let dp = hk.translation() - h0.translation();
-    nalgebra::Vector6::new(rot.x, rot.y, rot.z, dp.x, dp.y, dp.z)
-}
-
 impl DeviceModel {
     /// Full analysis at the concatenated joint vector `q` (see [`Analysis`]).
     pub fn analyze(&self, q: &[f64]) -> Result<Analysis> {

@@ -41,12 +41,17 @@ mod model;
 mod position;
 mod preset;
 mod sensitivity;
+mod statics;
 mod update;
 
 pub use analysis::{Analysis, Classification, Mobility, SINGULAR_TOLERANCE, SingularValues};
-pub use model::{DependentTwist, DeviceArm, DeviceModel};
-pub(crate) use position::{ArmIk, fit_limits};
+pub use model::{DependentTwist, DeviceArm, DeviceModel, handle_axis};
+pub(crate) use position::fit_limits;
 pub use position::{AssemblyOptions, DeviceState, handle_rotation};
 pub use preset::Hd2Dimensions;
-pub use sensitivity::{MeasureSensitivity, Sensitivity, ToleranceSpec, is_length_parameter};
-pub use update::{DeviceData, Statics, compute_system_jacobian, torques, update, wrench};
+pub use sensitivity::{
+    MeasureSensitivity, Sensitivity, SensitivityReport, ToleranceContribution, ToleranceSpec,
+    is_length_parameter,
+};
+pub use statics::{Statics, torques, wrench};
+pub use update::{DeviceData, compute_system_jacobian, update};

@@ -54,6 +54,12 @@ pub struct DeviceModel {
     pub(crate) notes: Vec<String>,
 }
 
+/// The handle axis of a handle frame: its z axis in the world, `R e_z`.
+#[must_use]
+pub fn handle_axis(handle: &Se3) -> nalgebra::Vector3<f64> {
+    handle.rotation().rotate(&nalgebra::Vector3::z())
+}
+
 /// Tolerance for "equal or opposite" unit twists.
 const DEPENDENT_TOL: f64 = 1e-9;
 
@@ -401,6 +407,13 @@ impl DeviceModel {
             Some(h) => Ok(Some(self.handle_pose(0, &h[self.arm_range(0)])?)),
             None => Ok(None),
         }
+    }
+
+    /// The handle axis (arm 0's handle z axis, world) at the home configuration, if there is
+    /// one: the default axis of sweeps, trajectories and tolerance maps. Every frontend takes
+    /// it from here.
+    pub fn home_axis(&self) -> Result<Option<nalgebra::Vector3<f64>>> {
+        Ok(self.home_handle()?.map(|h| handle_axis(&h)))
     }
 
     /// Arm `k`'s view of the handle frame at its joint vector: `H_k` (allocating).

@@ -3,16 +3,14 @@
 
 use std::f64::consts::PI;
 
-use nalgebra::{DMatrix, Vector3};
+use nalgebra::Vector3;
 
-use super::analysis::closure_error;
 use super::model::DeviceModel;
 use super::update::{
     DeviceData, RANK_TOL, loop_sign, update, update_head, update_kinematics, update_tail,
 };
-use crate::arm::{
-    ArmData, ArmModel, JacobianFrame, JointKind, compute_jacobian, forward_kinematics, jacobian,
-};
+use crate::arm::ik::{limit_step, scaled_norm, wrap};
+use crate::arm::{ArmIk, JointKind};
 use crate::error::{Error, Result};
 use crate::lie::{Se3, So3};
 use crate::linalg::{apply_qt, qr_col_piv, solve_r};
@@ -90,17 +88,6 @@ pub fn handle_rotation(axis: &Vector3<f64>, spin: f64) -> Result<So3> {
     Ok(r0 * So3::rz(spin))
 }
 
-fn wrap(x: f64) -> f64 {
-    let y = (x + PI).rem_euclid(2.0 * PI) - PI;
-    if y <= -PI { y + 2.0 * PI } else { y }
-}
-
-fn scaled_norm(e: &nalgebra::Vector6<f64>, l: f64) -> f64 {
-    e.fixed_rows::<3>(0)
-        .amax()
-        .max(e.fixed_rows::<3>(3).amax() / l)
-}
-
 /// The active most coupled to compatibility row `row` (largest `|c_g|`), skipping `taken`.
 /// Near-ties (within 1e-4 relative, common on symmetric devices, where `|c|` of the two base
 /// yaws is equal whenever the handle axis has no component along the line of the bases'
@@ -121,13 +108,6 @@ pub(crate) fn most_coupled(
         }
     }
     best.map(|(g, _)| g)
-}
-
-fn limit_step(delta: &mut [f64], max_step: f64) {
-    let big = delta.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-    if big > max_step {
-        delta.iter_mut().for_each(|x| *x *= max_step / big);
-    }
 }
 
 impl DeviceModel {
@@ -264,7 +244,7 @@ impl DeviceModel {
             // Residual (−e) and its Jacobian in the unknowns.
             let mut worst: f64 = 0.0;
             for b in 0..m / 6 {
-                let ek = closure_error(&data.handles[0], &data.handles[b + 1]);
+                let ek = data.handles[0].difference(&data.handles[b + 1]);
                 worst = worst.max(scaled_norm(&ek, l));
                 for r in 0..6 {
                     data.newton_e[(6 * b + r, 0)] = -ek[r];
@@ -367,30 +347,20 @@ impl DeviceModel {
             let target = a.base.inverse() * h * a.handle.inverse();
             let range = self.arm_range(k);
             let mut ik = ArmIk::new(&a.arm);
-            let seeds: Vec<Vec<f64>> = [guess, self.home.as_deref()]
-                .into_iter()
-                .flatten()
-                .map(|g| g[range.clone()].to_vec())
-                .chain([vec![0.0; a.arm.dof()]])
-                .collect();
-            let mut best: Option<(Vec<f64>, f64, usize)> = None;
-            for mut qk in seeds {
-                let (res, it) = ik.solve(
-                    &a.arm,
-                    &target,
-                    &mut qk,
-                    self.length_scale,
-                    usize::MAX,
-                    false,
-                );
-                if best.as_ref().is_none_or(|b| res < b.1) {
-                    best = Some((qk, res, it));
-                }
-                if res < 1e-13 {
-                    break;
-                }
-            }
-            let (mut qk, res, it) = best.expect("at least the zero seed");
+            let seeds = [
+                guess.map(|g| &g[range.clone()]),
+                self.home.as_deref().map(|h| &h[range.clone()]),
+            ];
+            let mut qk = vec![0.0; a.arm.dof()];
+            let (res, it) = ik.solve_seeded(
+                &a.arm,
+                &target,
+                &seeds,
+                &mut qk,
+                self.length_scale,
+                usize::MAX,
+                false,
+            )?;
             if res >= 1e-12 {
                 return Err(Error::Unreachable {
                     reason: format!(
@@ -415,114 +385,6 @@ impl DeviceModel {
             iterations,
             q,
         })
-    }
-}
-
-/// Preallocated Newton solver for one arm's tip pose (aligned Jacobian, least squares by
-/// pivoted QR, step limit); [`DeviceModel::inverse`] and the workspace evaluator share it.
-#[derive(Clone, Debug)]
-pub(crate) struct ArmIk {
-    data: ArmData,
-    j: DMatrix<f64>,
-    e: DMatrix<f64>,
-    x: DMatrix<f64>,
-    beta: Vec<f64>,
-    perm: Vec<usize>,
-}
-
-/// Iteration cap of one arm's Newton solve.
-const IK_MAX_ITERATIONS: usize = 100;
-
-impl ArmIk {
-    pub(crate) fn new(arm: &ArmModel) -> Self {
-        let n = arm.dof();
-        Self {
-            data: ArmData::new(arm),
-            j: DMatrix::zeros(6, n),
-            e: DMatrix::zeros(6, 1),
-            x: DMatrix::zeros(n.max(6), 1),
-            beta: vec![0.0; n.clamp(1, 6)],
-            perm: vec![0; n.max(1)],
-        }
-    }
-
-    /// Newton from `q` (in place) towards `target` (`base_from_tip`); returns the final scaled
-    /// residual and the iterations. Revolute joints are wrapped into (−π, π] at the end.
-    /// `stall`: give up after that many iterations without a 10 % gain on the best residual
-    /// (Newton cycling around a least-squares minimum: an unreachable target); `usize::MAX`
-    /// never does. `chord`: once a step has cut the residual tenfold, keep its factorisation
-    /// (simplified Newton: one FK per step, no Jacobian or QR) while each step still cuts it
-    /// tenfold, refactorising otherwise. Allocation-free.
-    pub(crate) fn solve(
-        &mut self,
-        arm: &ArmModel,
-        target: &Se3,
-        q: &mut [f64],
-        l: f64,
-        stall: usize,
-        chord: bool,
-    ) -> (f64, usize) {
-        let n = arm.dof();
-        let mut residual = f64::INFINITY;
-        let mut it = 0;
-        let mut converged = false;
-        let (mut best, mut since_best) = (f64::INFINITY, 0);
-        // The residual at the last factorisation's step and whether the factor may be reused.
-        let (mut previous, mut factored, mut rank) = (f64::INFINITY, false, 0);
-        while it < IK_MAX_ITERATIONS {
-            let reuse = chord && factored;
-            if reuse {
-                if forward_kinematics(arm, &mut self.data, q).is_err() {
-                    break;
-                }
-            } else if jacobian(arm, &mut self.data, q, JacobianFrame::Aligned).is_err() {
-                break;
-            }
-            let err = closure_error(self.data.tip(), target);
-            residual = scaled_norm(&err, l);
-            if residual < 1e-14 {
-                converged = true;
-                break;
-            }
-            if residual < 0.9 * best {
-                (best, since_best) = (residual, 0);
-            } else {
-                since_best += 1;
-                if since_best >= stall {
-                    break;
-                }
-            }
-            if !(reuse && residual < 0.1 * previous) {
-                if reuse && compute_jacobian(arm, &mut self.data, JacobianFrame::Aligned).is_err() {
-                    break;
-                }
-                self.j.copy_from(self.data.jacobian());
-                rank = qr_col_piv(&mut self.j, 6, n, &mut self.beta, &mut self.perm, RANK_TOL);
-                factored = false;
-            }
-            for r in 0..6 {
-                self.e[(r, 0)] = err[r];
-            }
-            apply_qt(&self.j, 6, n, &self.beta, &mut self.e, 1);
-            solve_r(&self.j, n, &self.perm, rank, &self.e, &mut self.x, 1);
-            limit_step(&mut self.x.as_mut_slice()[..n], 0.3);
-            for (qi, dx) in q.iter_mut().zip(self.x.iter()) {
-                *qi += dx;
-            }
-            // Reuse from the next step on only after a tenfold cut (checked there).
-            factored = factored || residual < 0.1 * previous;
-            previous = residual;
-            it += 1;
-        }
-        if !converged && forward_kinematics(arm, &mut self.data, q).is_ok() {
-            residual = scaled_norm(&closure_error(self.data.tip(), target), l);
-        }
-        for (i, joint) in arm.joints().iter().enumerate() {
-            if joint.kind == JointKind::Revolute {
-                q[i] = wrap(q[i]);
-            }
-        }
-        (residual, it)
     }
 }
 

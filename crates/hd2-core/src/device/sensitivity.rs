@@ -29,6 +29,17 @@ impl Sensitivity {
     /// First-order worst-case bound of the handle point error (m) and orientation error (rad)
     /// for parameter tolerances `±tolerances[j]`: `Σ |v_j| tol_j`, `Σ |ω_j| tol_j`.
     pub fn tolerance_bound(&self, tolerances: &[f64]) -> Result<(f64, f64)> {
+        let (mut pos, mut rot) = (0.0, 0.0);
+        for (p, o) in self.contributions(tolerances)? {
+            pos += p;
+            rot += o;
+        }
+        Ok((pos, rot))
+    }
+
+    /// Each parameter's term of [`Sensitivity::tolerance_bound`]: `(|v_j| t_j, |ω_j| t_j)`, the
+    /// handle point (m) and orientation (rad) error its tolerance alone can cause (first order).
+    pub fn contributions(&self, tolerances: &[f64]) -> Result<Vec<(f64, f64)>> {
         if tolerances.len() != self.names.len() {
             return Err(Error::WrongLength {
                 what: "tolerances (one per parameter)",
@@ -44,13 +55,102 @@ impl Sensitivity {
                 ),
             });
         }
-        let (mut pos, mut rot) = (0.0, 0.0);
-        for (j, t) in tolerances.iter().enumerate() {
-            let c = self.matrix.column(j);
-            rot += Vector3::new(c[0], c[1], c[2]).norm() * t;
-            pos += Vector3::new(c[3], c[4], c[5]).norm() * t;
-        }
-        Ok((pos, rot))
+        Ok(tolerances
+            .iter()
+            .enumerate()
+            .map(|(j, t)| {
+                let c = self.matrix.column(j);
+                (
+                    Vector3::new(c[3], c[4], c[5]).norm() * t,
+                    Vector3::new(c[0], c[1], c[2]).norm() * t,
+                )
+            })
+            .collect())
+    }
+}
+
+/// One parameter's share of the tolerance bound (a row of `top_contributors`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ToleranceContribution {
+    /// The parameter's name.
+    pub parameter: String,
+    /// Its tolerance (m or rad).
+    pub tolerance: f64,
+    /// Handle point error from this tolerance alone (m).
+    pub position_m: f64,
+    /// Handle orientation error from this tolerance alone (rad).
+    pub orientation_rad: f64,
+    /// `∂σ_min/∂p` (`None` for a structural parameter).
+    pub d_sigma_min: Option<f64>,
+    /// `∂κ/∂p` (`None` for a structural parameter).
+    pub d_condition: Option<f64>,
+}
+
+/// The sensitivity analysis at one configuration as `hd2 sensitivity` reports it
+/// (`summary.json`): measures, the tolerance bound and its largest contributors.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SensitivityReport {
+    /// The device's name.
+    pub device: String,
+    /// The configuration (concatenated joint vector).
+    pub q: Vec<f64>,
+    /// The active that floats to keep the loop closed.
+    pub floated_active: Option<String>,
+    /// Device `σ_min` at `q`.
+    pub sigma_min: f64,
+    /// Device condition number at `q`.
+    pub condition: f64,
+    /// First-order worst-case handle point error (m).
+    pub position_bound_m: f64,
+    /// First-order worst-case handle orientation error (rad).
+    pub orientation_bound_rad: f64,
+    /// Parameters whose change alters the mechanism.
+    pub structural_parameters: Vec<String>,
+    /// The `top` largest contributors to the position bound, largest first.
+    pub top_contributors: Vec<ToleranceContribution>,
+    /// Number of parameters.
+    pub parameters: usize,
+}
+
+impl SensitivityReport {
+    /// Builds the report from the exact sensitivities `s`, the measure derivatives `ms` (both
+    /// at `q`) and one tolerance per parameter; `top` contributors by position error.
+    pub fn new(
+        model: &DeviceModel,
+        q: &[f64],
+        s: &Sensitivity,
+        ms: &MeasureSensitivity,
+        tolerances: &[f64],
+        top: usize,
+    ) -> Result<Self> {
+        let contributions = s.contributions(tolerances)?;
+        let (pos, rot) = s.tolerance_bound(tolerances)?;
+        let mut order: Vec<usize> = (0..contributions.len()).collect();
+        order.sort_by(|&a, &b| contributions[b].0.total_cmp(&contributions[a].0));
+        let top_contributors = order
+            .into_iter()
+            .take(top)
+            .map(|c| ToleranceContribution {
+                parameter: s.names[c].clone(),
+                tolerance: tolerances[c],
+                position_m: contributions[c].0,
+                orientation_rad: contributions[c].1,
+                d_sigma_min: ms.d_sigma_min[c],
+                d_condition: ms.d_condition[c],
+            })
+            .collect();
+        Ok(Self {
+            device: model.name().to_string(),
+            q: q.to_vec(),
+            floated_active: s.floated.map(|g| model.active_names()[g].clone()),
+            sigma_min: ms.sigma_min,
+            condition: ms.condition,
+            position_bound_m: pos,
+            orientation_bound_rad: rot,
+            structural_parameters: ms.structural().iter().map(|n| (*n).to_string()).collect(),
+            top_contributors,
+            parameters: s.names.len(),
+        })
     }
 }
 

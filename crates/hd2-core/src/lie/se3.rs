@@ -230,6 +230,21 @@ impl Se3 {
         }
     }
 
+    /// The loop-closure difference from `self` to `other`, `[log(R_o R_sᵀ); p_o − p_s]` (rad,
+    /// m): the rotation taking `self`'s axes to `other`'s as a rotation vector, and the
+    /// displacement of the origin, both in world axes. This is the residual the closed-chain
+    /// kinematics drive to zero (loop equation of Eq. 14, at position level).
+    ///
+    /// Identities: `a.difference(&a) = 0`; `a.difference(&b) = −b.difference(&a)` (for
+    /// rotations between them short of π); for a world motion `L = (R, t)`,
+    /// `a.difference(&(L · a)) = [log R; R p_a + t − p_a]`.
+    #[must_use]
+    pub fn difference(&self, other: &Se3) -> nalgebra::Vector6<f64> {
+        let rot = (other.rotation * self.rotation.inverse()).log();
+        let dp = other.translation - self.translation;
+        nalgebra::Vector6::new(rot.x, rot.y, rot.z, dp.x, dp.y, dp.z)
+    }
+
     /// Logarithm SE(3) → se(3): `ω = log R`, `v = V⁻¹ p` with
     /// `V⁻¹ = I − W/2 + (1/θ² − cot(θ/2)/(2θ)) W²`; `|ω| ∈ [0, π]`.
     ///

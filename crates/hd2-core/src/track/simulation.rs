@@ -227,7 +227,7 @@ impl<'m> Simulation<'m> {
             (Some(a), _) => (a, 0.0),
             (None, Some(h)) => {
                 let pose = model.handle_pose(0, &h[model.arm_range(0)])?;
-                let a = pose.rotation().rotate(&Vector3::z());
+                let a = crate::device::handle_axis(&pose);
                 let r0 = crate::device::handle_rotation(&a, 0.0)?;
                 let m = (r0.inverse() * *pose.rotation()).matrix().clone_owned();
                 (a, m[(1, 0)].atan2(m[(0, 0)]))
@@ -412,14 +412,14 @@ impl<'m> Simulation<'m> {
         let data = &self.data;
         let h0 = data.handle_pose(0);
         let x = *h0.translation();
-        let a0 = h0.rotation().rotate(&Vector3::z());
+        let a0 = crate::device::handle_axis(h0);
         let (xd, _) = self.trajectory.desired(t);
         let (mut mid, mut ang, mut att) = (0.0f64, 0.0f64, 0.0f64);
         let att0 = attachment(model, data, 0);
         for k in 1..model.arms().len() {
             let hk = data.handle_pose(k);
             mid = mid.max((hk.translation() - x).norm());
-            let ak = hk.rotation().rotate(&Vector3::z());
+            let ak = crate::device::handle_axis(hk);
             ang = ang.max(a0.cross(&ak).norm().atan2(a0.dot(&ak)));
             att = att
                 .max(((attachment(model, data, k) - att0).norm() - self.attachment_ref[k]).abs());

@@ -6,9 +6,10 @@
 use nalgebra::{DMatrix, Vector3};
 use rayon::prelude::*;
 
+use crate::arm::ArmIk;
 use crate::device::{
-    ArmIk, Classification, DeviceData, DeviceModel, SINGULAR_TOLERANCE, fit_limits,
-    handle_rotation, update,
+    Classification, DeviceData, DeviceModel, SINGULAR_TOLERANCE, fit_limits, handle_rotation,
+    update,
 };
 use crate::error::{Error, Result};
 use crate::lie::Se3;
@@ -255,7 +256,6 @@ pub struct Evaluator<'m> {
     data: DeviceData,
     ik: Vec<ArmIk>,
     q: Vec<f64>,
-    trial: Vec<f64>,
     best: Vec<f64>,
     work: DMatrix<f64>,
     sv: Vec<f64>,
@@ -288,7 +288,6 @@ impl<'m> Evaluator<'m> {
             data: DeviceData::new(model),
             ik: model.arms.iter().map(|a| ArmIk::new(&a.arm)).collect(),
             q: vec![0.0; model.joint_count()],
-            trial: vec![0.0; dof],
             best: vec![0.0; dof],
             work: DMatrix::zeros(side, side),
             sv: vec![0.0; side],
@@ -324,34 +323,21 @@ impl<'m> Evaluator<'m> {
             }
             let range = model.arm_range(k);
             let n = a.arm.dof();
-            let mut best_res = f64::INFINITY;
             let seeds = [
                 seed.map(|s| &s[range.clone()]),
                 model.home.as_deref().map(|s| &s[range.clone()]),
-                None,
             ];
-            for (i, s) in seeds.iter().enumerate() {
-                match s {
-                    Some(s) => self.trial[..n].copy_from_slice(s),
-                    None if i == 2 => self.trial[..n].fill(0.0),
-                    None => continue,
-                }
-                let (res, _) = self.ik[k].solve(
-                    &a.arm,
-                    &target,
-                    &mut self.trial[..n],
-                    model.length_scale,
-                    IK_STALL,
-                    true,
-                );
-                if res < best_res {
-                    best_res = res;
-                    self.best[..n].copy_from_slice(&self.trial[..n]);
-                }
-                if res < 1e-13 {
-                    break;
-                }
-            }
+            let Ok((best_res, _)) = self.ik[k].solve_seeded(
+                &a.arm,
+                &target,
+                &seeds,
+                &mut self.best[..n],
+                model.length_scale,
+                IK_STALL,
+                true,
+            ) else {
+                return false;
+            };
             if best_res >= 1e-12 || fit_limits(model, k, &mut self.best[..n]).is_err() {
                 return false;
             }
@@ -606,11 +592,39 @@ pub fn orientation_sweep(
         .collect()
 }
 
-/// Aggregates of a sweep.
-#[derive(Clone, Debug, PartialEq)]
+/// The most poses a workspace sweep takes unless the caller forces it (`hd2 workspace
+/// --force`); the one limit of the CLI and Python.
+pub const MAX_POSES: usize = 100_000_000;
+
+/// The most points of a tolerance sweep, and the most axes of an orientation sweep.
+pub const MAX_TOLERANCE_POSES: usize = 10_000_000;
+
+/// Checks a sweep's pose count against `limit`, naming both.
+pub fn check_size(poses: usize, limit: usize) -> Result<()> {
+    if poses > limit {
+        return Err(Error::InvalidArgument {
+            reason: format!(
+                "the sweep has {poses} poses, more than the limit {limit}: coarsen the resolution"
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Aggregates of a sweep. Serialised, it is `hd2 workspace`'s `summary.json` and Python's
+/// `ws.summary` (`threshold` is written `condition_threshold`, `class_counts` as a dict
+/// `regular`, `serial`, `parallel`, `idle`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct WorkspaceSummary {
     /// Poses evaluated.
     pub poses: usize,
+    /// Handle axes per grid point.
+    pub directions: usize,
+    /// Grid points along x, y, z.
+    #[serde(serialize_with = "crate::serialize::array_seq")]
+    pub grid: [usize; 3],
+    /// Grid spacing (m).
+    pub resolution: f64,
     /// Reachable poses.
     pub reachable_poses: usize,
     /// Volume of the points reachable with at least one direction (m³).
@@ -620,6 +634,7 @@ pub struct WorkspaceSummary {
     /// Volume of the points with a direction of condition number below `threshold` (m³).
     pub well_conditioned_volume: f64,
     /// The condition threshold used.
+    #[serde(rename = "condition_threshold")]
     pub threshold: f64,
     /// Smallest and median device σ_min over reachable poses.
     pub min_sigma_min: f64,
@@ -630,7 +645,68 @@ pub struct WorkspaceSummary {
     /// See `min_condition`.
     pub median_condition: f64,
     /// Counts per class: regular, serial, parallel, idle.
+    #[serde(serialize_with = "class_counts")]
     pub class_counts: [usize; 4],
+    /// Wall-clock time of the sweep (s; 0 from [`summarize`] alone, set by [`run_sweep`]).
+    pub wall_time_s: f64,
+    /// Poses per wall-clock second (0 when not timed).
+    pub poses_per_second: f64,
+}
+
+fn class_counts<S: serde::Serializer>(
+    c: &[usize; 4],
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut m = s.serialize_map(Some(4))?;
+    for (name, n) in ["regular", "serial", "parallel", "idle"].iter().zip(c) {
+        m.serialize_entry(name, n)?;
+    }
+    m.end()
+}
+
+/// Checks a well-conditioned threshold: a finite condition number above 1.
+pub fn check_threshold(threshold: f64) -> Result<()> {
+    if threshold.is_finite() && threshold > 1.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidArgument {
+            reason: format!("threshold must be a condition number above 1, got {threshold}"),
+        })
+    }
+}
+
+/// [`sweep`] then [`summarize`], timed: the workflow `hd2 workspace` and Python's
+/// `dev.workspace` both run. Checks the threshold (a condition number above 1) and the size
+/// ([`MAX_POSES`] unless `force`) before any work.
+pub fn run_sweep(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    threshold: f64,
+    force: bool,
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<(Vec<PoseMeasures>, WorkspaceSummary)> {
+    check_threshold(threshold)?;
+    if directions.is_empty() {
+        return Err(Error::InvalidArgument {
+            reason: "a sweep needs at least one handle axis".into(),
+        });
+    }
+    if !force {
+        check_size(grid.len().saturating_mul(directions.len()), MAX_POSES)?;
+    }
+    let start = std::time::Instant::now();
+    let poses = sweep(model, grid, directions, progress);
+    let wall = start.elapsed().as_secs_f64();
+    let mut summary = summarize(grid, directions.len(), &poses, threshold);
+    summary.wall_time_s = wall;
+    summary.poses_per_second = if wall > 0.0 {
+        poses.len() as f64 / wall
+    } else {
+        0.0
+    };
+    Ok((poses, summary))
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -673,6 +749,9 @@ pub fn summarize(
     }
     WorkspaceSummary {
         poses: poses.len(),
+        directions,
+        grid: grid.dims(),
+        resolution: grid.resolution,
         reachable_poses: reach.len(),
         reachable_volume: any as f64 * cell,
         dexterous_volume: all as f64 * cell,
@@ -689,6 +768,8 @@ pub fn summarize(
             .fold(f64::INFINITY, f64::min),
         median_condition: median(reach.iter().map(|p| p.condition).collect()),
         class_counts: classes,
+        wall_time_s: 0.0,
+        poses_per_second: 0.0,
     }
 }
 
