@@ -3,6 +3,7 @@
 //! This facade re-exports [`hd2_core`], so that downstream code and the workspace's top-level
 //! `tests/` and `benches/` can write `use hd2::lie::Se3;`. See the README for the layout.
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub use hd2_core::*;
 

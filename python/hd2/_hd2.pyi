@@ -1,8 +1,158 @@
-"""The native extension module; use the ``hd2`` package instead."""
+"""The native extension module (PyO3); use the ``hd2`` package instead. Argument names here are
+the runtime's (``mypy.stubtest hd2`` checks them)."""
 
 from types import ModuleType
+from typing import Any, Optional, Sequence
+
+import numpy as np
+import numpy.typing as npt
+from typing_extensions import final
+
+__all__ = [
+    "__version__",
+    "lie",
+    "Arm",
+    "Device",
+    "TrackRun",
+    "track_native",
+    "design_grid",
+    "design_samples",
+    "design_score",
+    "pareto_front",
+    "tolerance_bound",
+]
+
+_F64 = npt.NDArray[np.float64]
 
 __version__: str
 lie: ModuleType
 
-from . import Arm as Arm
+@final
+class Arm:
+    """A serial arm (standard/modified DH or URDF) with FK and Jacobians."""
+
+    @staticmethod
+    def from_dh(
+        rows: npt.ArrayLike,
+        convention: str = "standard",
+        kinds: Optional[Sequence[str]] = None,
+        active: Optional[Sequence[bool]] = None,
+        tip: Optional[npt.ArrayLike] = None,
+        name: str = "arm",
+    ) -> "Arm":
+        """rows: (n, 4) of (alpha, a, d, theta); kinds: "revolute"/"prismatic"."""
+    @staticmethod
+    def from_urdf(
+        path_or_text: str, base_link: str, tip_link: str, active: Optional[Sequence[str]] = None
+    ) -> "Arm":
+        """The chain base_link -> tip_link of a URDF file or text."""
+    @property
+    def dof(self) -> int: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def joint_names(self) -> list[str]: ...
+    @property
+    def active(self) -> list[bool]: ...
+    def forward(self, q: npt.ArrayLike) -> _F64:
+        """(n,) -> (4, 4) tip pose in the base frame."""
+    def frames(self, q: npt.ArrayLike) -> _F64:
+        """(n,) -> (n + 1, 4, 4): base, then each joint frame."""
+    def jacobian(
+        self, q: npt.ArrayLike, frame: str = "aligned", point: Optional[npt.ArrayLike] = None
+    ) -> _F64:
+        """(n,) -> (6, n), rows [w; v]; frame "spatial" | "aligned" | "body"."""
+    def to_urdf(self) -> str: ...
+    def forward_batch(self, q: npt.ArrayLike) -> _F64:
+        """(m, n) -> (m, 4, 4); releases the GIL."""
+    def jacobian_batch(
+        self, q: npt.ArrayLike, frame: str = "aligned", point: Optional[npt.ArrayLike] = None
+    ) -> _F64:
+        """(m, n) -> (m, 6, n); releases the GIL."""
+
+@final
+class Device:
+    """The native in-parallel device; ``hd2.Device`` wraps it."""
+
+    @staticmethod
+    def hd2() -> "Device": ...
+    @staticmethod
+    def hd2_with(
+        l1: Optional[float] = None,
+        l2: Optional[float] = None,
+        l3: Optional[float] = None,
+        l6: Optional[float] = None,
+        l7: Optional[float] = None,
+        spacing: Optional[float] = None,
+    ) -> "Device": ...
+    @staticmethod
+    def from_toml(path: str) -> "Device": ...
+    @staticmethod
+    def from_toml_text(text: str, file: str, dir: str) -> "Device": ...
+    def __reduce__(self) -> tuple[Any, Any]: ...
+    def arms(self) -> list[Arm]: ...
+    def base_poses(self) -> list[_F64]: ...
+    def info(self) -> dict[str, Any]: ...
+    def analyze(self, q: Sequence[npt.ArrayLike]) -> dict[str, Any]: ...
+    def assemble(
+        self, active: npt.ArrayLike, guess: Optional[Sequence[npt.ArrayLike]] = None, float_active: bool = True
+    ) -> dict[str, Any]: ...
+    def inverse(
+        self,
+        point: npt.ArrayLike,
+        axis: npt.ArrayLike,
+        spin: float = 0.0,
+        guess: Optional[Sequence[npt.ArrayLike]] = None,
+    ) -> dict[str, Any]: ...
+    def torques(
+        self, q: Sequence[npt.ArrayLike], wrench: npt.ArrayLike, squeeze: float = 0.0
+    ) -> tuple[_F64, _F64]: ...
+    def wrench(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike) -> tuple[_F64, float]: ...
+    def workspace(
+        self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float, axes: npt.ArrayLike, threshold: float = 20.0
+    ) -> dict[str, Any]: ...
+    def orientation_workspace(
+        self, point: npt.ArrayLike, axis: npt.ArrayLike, tilt: float, count: int
+    ) -> dict[str, Any]: ...
+    def parameter_names(self) -> list[str]: ...
+    def sensitivity(self, q: Sequence[npt.ArrayLike], measures: bool = True, step: float = 1e-5) -> dict[str, Any]: ...
+    def resolve_tolerances(self, length: float, angle: float, overrides: Sequence[tuple[str, float]]) -> list[float]: ...
+    def tolerance_workspace(
+        self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float, axes: npt.ArrayLike, tolerances: npt.ArrayLike
+    ) -> dict[str, Any]: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def active_names(self) -> list[str]: ...
+    @property
+    def passive_names(self) -> list[str]: ...
+    @property
+    def length_scale(self) -> float: ...
+    def home(self) -> Optional[list[_F64]]: ...
+    def handle_pose(self, k: int, qk: npt.ArrayLike) -> _F64: ...
+
+@final
+class TrackRun:
+    """A finished tracking run (native); ``hd2.TrackResult`` wraps it."""
+
+    def arrays(self) -> dict[str, Any]: ...
+    def write_mcap(self, path: str) -> None: ...
+
+def track_native(
+    device: Device,
+    trajectory: Any = None,
+    controller: str = "admissible",
+    integrator: str = "rk4",
+    dt: float = 1e-3,
+    gain: float = 10.0,
+    project: Optional[bool] = None,
+    duration: Optional[float] = None,
+    scale: float = 0.05,
+) -> TrackRun: ...
+def design_grid(parameters: Sequence[tuple[str, Any]]) -> list[list[tuple[str, float]]]: ...
+def design_samples(parameters: Sequence[tuple[str, Any]], n: int, seed: int) -> list[list[tuple[str, float]]]: ...
+def design_score(
+    design: Sequence[tuple[str, float]], half_extent: float = 0.16, resolution: float = 0.04, threshold: float = 20.0
+) -> dict[str, Any]: ...
+def pareto_front(points: Sequence[tuple[float, float]]) -> list[int]: ...
+def tolerance_bound(names: Sequence[str], matrix: npt.ArrayLike, tolerances: npt.ArrayLike) -> tuple[float, float]: ...

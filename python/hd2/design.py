@@ -73,9 +73,10 @@ def explore(base_device: Optional[Device] = None, parameters: Optional[Dict[str,
     if isinstance(client, str):
         from dask.distributed import Client
 
-        client = Client(client)
+        client = Client(client)  # type: ignore[no-untyped-call]
     futures = client.map(evaluate, grid, pure=False, **evaluate_options)
-    return client.gather(futures)
+    gathered: List[Dict[str, Any]] = client.gather(futures)
+    return gathered
 
 
 def best(results: List[Dict[str, Any]], key: str = "well_conditioned_volume") -> Dict[str, Any]:

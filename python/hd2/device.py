@@ -3,25 +3,37 @@ objects with attributes (numpy arrays), named like ``hd2 analyze --json``."""
 
 from __future__ import annotations
 
+import copy
+import os
 import warnings
-from typing import Any, Optional, Sequence
+from typing import Any, Callable, ClassVar, Mapping, Optional, Sequence, Union
 
 import numpy as np
+import numpy.typing as npt
 
+from ._hd2 import Arm
 from ._hd2 import Device as _NativeDevice
 from ._hd2 import tolerance_bound as _tolerance_bound
 
-__all__ = ["Device", "Analysis", "State", "Sensitivity"]
+__all__ = [
+    "Device",
+    "Analysis",
+    "ArmAnalysis",
+    "SingularValues",
+    "Mobility",
+    "DependentTwist",
+    "State",
+    "Sensitivity",
+    "WorkspaceResult",
+    "ToleranceWorkspace",
+    "OrientationWorkspace",
+]
 
+F64 = npt.NDArray[np.float64]
+"""A float64 numpy array."""
 
-class _Record:
-    """Attributes from a dict; ``repr`` lists the keys."""
-
-    def __init__(self, fields: dict):
-        self.__dict__.update(fields)
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}({', '.join(sorted(self.__dict__))})"
+PathLike = Union[str, "os.PathLike[str]"]
+"""A path: ``str`` or ``os.PathLike``."""
 
 
 def _numeric(v: Any) -> Any:
@@ -39,34 +51,274 @@ def _numeric(v: Any) -> Any:
     return v
 
 
-class Analysis(_Record):
-    """The device analysis at one configuration (see ``Device.analyze``): the attributes are the
-    keys of ``hd2 analyze --json`` (one key list, the core's), matrices as numpy arrays;
-    ``arms``, ``singular_values`` and ``mobility`` are records, ``dependent_twists`` dicts."""
+class Result:
+    """Base of the typed results. Each is built from the core's serialised record, so its keys
+    are the core's one key list (the same as the CLI's JSON); every key is a declared, typed
+    attribute (a record whose keys differ from the declaration raises ``TypeError``, so the two
+    cannot drift). Vectors and matrices are float64 arrays. ``to_dict()`` gives the record back as
+    plain Python values; results compare equal when their records do, and pickle as them."""
 
-    def __init__(self, fields: dict):
-        self._fields = fields
-        d = _numeric(fields)
-        d["arms"] = [_Record(a) for a in d["arms"]]
-        d["singular_values"] = _Record(d["singular_values"])
-        d["mobility"] = _Record(d["mobility"])
-        super().__init__(d)
+    _nested: ClassVar[Mapping[str, Callable[[Any], Any]]] = {}
+    _fields: dict[str, Any]
 
-    def to_dict(self) -> dict:
-        """The analysis as plain Python values (lists, floats, strings), key for key the JSON of
-        ``hd2 analyze --json`` (where an infinite ``condition`` is ``null``)."""
-        import copy
+    @classmethod
+    def _declared(cls) -> list[str]:
+        names: list[str] = []
+        for klass in reversed(cls.__mro__):
+            for name, kind in vars(klass).get("__annotations__", {}).items():
+                if not name.startswith("_") and "ClassVar" not in str(kind) and name not in names:
+                    names.append(name)
+        return names
 
+    def __init__(self, fields: Mapping[str, Any]):
+        declared = self._declared()
+        missing, extra = set(declared) - set(fields), set(fields) - set(declared)
+        if missing or extra:
+            raise TypeError(f"{type(self).__name__}: record keys differ from the declared attributes "
+                            f"(missing {sorted(missing)}, undeclared {sorted(extra)})")
+        self._fields = dict(fields)
+        for name in declared:
+            value = fields[name]
+            kind = self._nested.get(name)
+            if kind is not None:
+                value = [kind(v) for v in value] if isinstance(value, list) else kind(value)
+            else:
+                value = _numeric(value)
+            object.__setattr__(self, name, value)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The record as plain Python values (lists, floats, strings), key for key the core's
+        serialised form, i.e. the CLI's JSON (which writes an infinite number as ``null``)."""
         return copy.deepcopy(self._fields)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Result) and type(other) is type(self) and other._fields == self._fields
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (type(self), (self._fields,))
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({', '.join(self._declared())})"
+
+
+class ArmAnalysis(Result):
+    """One arm's part of an ``Analysis``."""
+
+    name: str
+    """The arm's name."""
+    q: F64
+    """Its joint vector (n,)."""
+    tip_pose: F64
+    """``world_from_tip`` (4, 4)."""
+    jacobian: F64
+    """Its 6 × n twist Jacobian in {W} (rows ``[ω; v]``)."""
+
+
+def _array(v: Any) -> F64:
+    return np.asarray(v, dtype=float)
+
+
+class SingularValues(Result):
+    """Singular values (descending, dimensionless: ``v`` rows divided by the length scale)."""
+
+    _nested: ClassVar[Mapping[str, Callable[[Any], Any]]] = {"arms": _array}
+
+    active: F64
+    """Of ``J_a`` (the paper's first test)."""
+    passive: F64
+    """Of ``J_p`` (the paper's second test)."""
+    passive_rate_map: F64
+    """Of ``S`` (the paper's third test)."""
+    device: F64
+    """Of the controlled device Jacobian (the physical measure)."""
+    arms: list[F64]
+    """Of each arm's own Jacobian in {W} (the serial measure)."""
+
+
+class Mobility(Result):
+    """Mobility by rank (Grübler's count is only an upper bound)."""
+
+    joints: int
+    """Total joints of all arms."""
+    loop_equations: int
+    """``6 (N − 1)``."""
+    rank: int
+    """Rank of the full loop Jacobian ``[J_a, J_p]``."""
+    mobility: int
+    """``joints − rank``."""
+    idle: int
+    """Passive motions with the motors locked."""
+    controlled: int
+    """``mobility − idle``: the handle DOF the motors control."""
+    active: int
+    """Number of active joints."""
+    redundancy: int
+    """``active − controlled``: actuation redundancy."""
+
+
+class DependentTwist(Result):
+    """A pair of passive joints of different arms whose twists coincide (``sign`` +1) or are
+    opposite (−1) here; ``eliminated`` marks the frozen gauge joint."""
+
+    first: str
+    """``arm.joint`` label of the first joint."""
+    second: str
+    """``arm.joint`` label of the second joint."""
+    sign: float
+    """+1 equal, −1 opposite."""
+    eliminated: bool
+    """``True`` when the second joint is the eliminated one."""
+
+
+class Analysis(Result):
+    """The device analysis at one configuration (``Device.analyze``): Jacobians, elimination,
+    the paper's three singularity measures and the physical ones, the class and the mobility.
+    The attributes are the keys of ``hd2 analyze --json``."""
+
+    _nested: ClassVar[Mapping[str, Callable[[Any], Any]]] = {
+        "arms": ArmAnalysis,
+        "singular_values": SingularValues,
+        "mobility": Mobility,
+        "dependent_twists": DependentTwist,
+    }
+
+    device: str
+    """The device's name."""
+    arms: list[ArmAnalysis]
+    """Per arm: name, q, tip pose, Jacobian."""
+    active_names: list[str]
+    """Active joint labels, in active order."""
+    passive_names: list[str]
+    """Kept passive joint labels, in passive order."""
+    passive_jacobian: F64
+    """``J_p`` (Eq. 16)."""
+    active_jacobian: F64
+    """``J_a`` (Eq. 16)."""
+    passive_rate_map: F64
+    """``S = J_p⁺ J_a`` (Eq. 18 read as a left inverse)."""
+    internal_wrench: F64
+    """Internal wrenches ``n_i`` as columns."""
+    compatibility: F64
+    """Compatibility rows ``c_i = n_iᵀ J_a``."""
+    admissible_basis: F64
+    """Orthonormal basis ``N`` of admissible active rates (columns)."""
+    system_jacobian: F64
+    """``J_T`` through arm 0 (Eq. 21)."""
+    system_jacobian_b: F64
+    """``J_T`` through the last arm."""
+    device_jacobian: F64
+    """``J_T N``."""
+    omega_jacobian: F64
+    """``J_ω``: rows 1–3 of ``J_T N`` (Eq. 22)."""
+    velocity_jacobian: F64
+    """``J_v``: rows 4–6 of ``J_T N`` (Eq. 22)."""
+    controlled_basis: F64
+    """Orthonormal basis of the controlled twist directions (columns)."""
+    singular_values: SingularValues
+    """Singular values of the matrices above."""
+    condition: float
+    """``σ_max / σ_min`` of the controlled device Jacobian (∞ when singular)."""
+    manipulability: float
+    """Product of the device singular values."""
+    classification: str
+    """``regular``, ``serial``, ``parallel`` or ``idle``."""
+    serial_arms: list[int]
+    """Arms whose own Jacobian is singular here."""
+    dependent_twists: list[DependentTwist]
+    """Every coincident pair of passive twists across arms."""
+    closure_residual: float
+    """How far the loop is from closed (rad, m)."""
+    mobility: Mobility
+    """Mobility by rank."""
 
     def __repr__(self) -> str:
         return (f"Analysis(device={self.device!r}, classification={self.classification!r}, "
                 f"condition={self.condition:.4g}, closure_residual={self.closure_residual:.2e})")
 
 
-class State(_Record):
-    """A configuration: ``q`` (per-arm joint vectors), ``handle_pose`` (4×4, world),
-    ``closure_residual``, ``floated`` ([(active name, how far it moved)]), ``iterations``."""
+class State:
+    """A configuration (``Device.assemble``, ``Device.inverse``)."""
+
+    q: list[F64]
+    """Per-arm joint vectors."""
+    handle_pose: F64
+    """Arm 0's handle frame (4, 4) in the world."""
+    closure_residual: float
+    """How far the loop is from closed (rad, m)."""
+    floated: list[tuple[str, float]]
+    """For assembly: ``(active name, how far it moved)`` of each floated active."""
+    iterations: int
+    """Newton iterations used."""
+
+    def __init__(self, fields: Mapping[str, Any]):
+        self.q = list(fields["q"])
+        self.handle_pose = fields["handle_pose"]
+        self.closure_residual = float(fields["closure_residual"])
+        self.floated = [(str(n), float(m)) for n, m in fields["floated"]]
+        self.iterations = int(fields["iterations"])
+
+    def __repr__(self) -> str:
+        return f"State(closure_residual={self.closure_residual:.2e}, iterations={self.iterations})"
+
+
+class WorkspaceResult:
+    """A workspace sweep (``Device.workspace``): the table of ``hd2 workspace``'s workspace.npy
+    and its summary (the core's ``WorkspaceSummary``, as ``hd2 workspace``'s summary.json)."""
+
+    table: F64
+    """Poses × 16, the columns below."""
+    columns: list[str]
+    """Column names of ``table``."""
+    summary: dict[str, Any]
+    """Volumes (m³), min/median measures, class counts, grid, timing."""
+
+    def __init__(self, fields: Mapping[str, Any]):
+        self.table = fields["table"]
+        self.columns = list(fields["columns"])
+        self.summary = dict(fields["summary"])
+
+    def __repr__(self) -> str:
+        return f"WorkspaceResult(poses={len(self.table)}, reachable={self.summary.get('reachable_poses')})"
+
+
+class ToleranceWorkspace:
+    """The tolerance bound over a grid (``Device.tolerance_workspace``)."""
+
+    table: F64
+    """Poses × 9: x, y, z, ax, ay, az, reachable, position_bound (m), orientation_bound (rad)."""
+    columns: list[str]
+    """Column names of ``table``."""
+
+    def __init__(self, fields: Mapping[str, Any]):
+        self.table = fields["table"]
+        self.columns = list(fields["columns"])
+
+    def __repr__(self) -> str:
+        return f"ToleranceWorkspace(poses={len(self.table)})"
+
+
+class OrientationWorkspace:
+    """Which handle tilts are reachable at one point (``Device.orientation_workspace``)."""
+
+    axes: F64
+    """The handle axes tried (count × 3)."""
+    table: F64
+    """count × 16, the columns of ``Device.workspace``."""
+    columns: list[str]
+    """Column names of ``table``."""
+    tilt: F64
+    """Each axis's angle from the cone's axis (rad)."""
+
+    def __init__(self, fields: Mapping[str, Any], tilt: F64):
+        self.axes = fields["axes"]
+        self.table = fields["table"]
+        self.columns = list(fields["columns"])
+        self.tilt = tilt
+
+    def __repr__(self) -> str:
+        return f"OrientationWorkspace(axes={len(self.axes)})"
 
 
 class Sensitivity:
@@ -80,21 +332,37 @@ class Sensitivity:
     mechanism, have none).
     """
 
-    rows = ("wx", "wy", "wz", "vx", "vy", "vz")
+    rows: ClassVar[tuple[str, ...]] = ("wx", "wy", "wz", "vx", "vy", "vz")
+    names: list[str]
+    """Parameter names (the columns of ``matrix``)."""
+    matrix: F64
+    """6 × P handle twists per unit parameter change."""
+    floated: Optional[str]
+    """The active that floats to keep the loop closed."""
+    sigma_min: Optional[float]
+    """Device σ_min (with measures)."""
+    condition: Optional[float]
+    """Device condition number (with measures)."""
+    d_sigma_min: dict[str, float]
+    """∂σ_min/∂p per non-structural parameter (with measures)."""
+    d_condition: dict[str, float]
+    """∂κ/∂p per non-structural parameter (with measures)."""
+    structural: list[str]
+    """Parameters whose change makes another mechanism (no derivative)."""
 
-    def __init__(self, device: "Device", fields: dict):
+    def __init__(self, device: "Device", fields: Mapping[str, Any]):
         self._device = device
-        self.names: list = list(fields["names"])
-        self.matrix: np.ndarray = fields["matrix"]
-        self.floated: Optional[str] = fields["floated"]
-        self.sigma_min: Optional[float] = fields.get("sigma_min")
-        self.condition: Optional[float] = fields.get("condition")
-        self.d_sigma_min: dict = fields.get("d_sigma_min", {})
-        self.d_condition: dict = fields.get("d_condition", {})
-        self.structural: list = list(fields.get("structural", []))
+        self.names = list(fields["names"])
+        self.matrix = fields["matrix"]
+        self.floated = fields["floated"]
+        self.sigma_min = fields.get("sigma_min")
+        self.condition = fields.get("condition")
+        self.d_sigma_min = dict(fields.get("d_sigma_min", {}))
+        self.d_condition = dict(fields.get("d_condition", {}))
+        self.structural = list(fields.get("structural", []))
         self._index = {n: i for i, n in enumerate(self.names)}
 
-    def __getitem__(self, name: str) -> np.ndarray:
+    def __getitem__(self, name: str) -> F64:
         """The (6,) handle twist per unit change of parameter ``name``."""
         try:
             return self.matrix[:, self._index[name]]
@@ -104,18 +372,19 @@ class Sensitivity:
     def __len__(self) -> int:
         return len(self.names)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, F64]:
         """``{name: (6,) twist}``."""
         return {n: self.matrix[:, i].copy() for i, n in enumerate(self.names)}
 
-    def tolerances(self, length: float = 1e-4, angle: float = 1e-3, overrides: Optional[dict] = None) -> np.ndarray:
+    def tolerances(self, length: float = 1e-4, angle: float = 1e-3,
+                   overrides: Optional[Mapping[str, float]] = None) -> F64:
         """One tolerance per parameter: ``length`` (m) for a, d and base x/y/z, ``angle`` (rad)
         for α, θ and base rotations, then ``overrides`` {name or ``*`` pattern: tolerance} in
         order. Unknown names raise ValueError."""
         items = list((overrides or {}).items())
-        return np.asarray(self._device._native.resolve_tolerances(float(length), float(angle), items))
+        return np.asarray(self._device._native.resolve_tolerances(float(length), float(angle), items), dtype=float)
 
-    def tolerance_bound(self, tolerances: Any = None, **kwargs: Any) -> tuple:
+    def tolerance_bound(self, tolerances: Optional[npt.ArrayLike] = None, **kwargs: Any) -> tuple[float, float]:
         """First-order worst case ``(position m, orientation rad)`` of the handle for parameter
         errors within ``±tolerances`` (an array of P, or the keywords of ``tolerances()``):
         ``Σ_j |v_j| t_j`` and ``Σ_j |ω_j| t_j``."""
@@ -149,61 +418,66 @@ class Device:
         return Device(_NativeDevice.hd2())
 
     @staticmethod
-    def from_toml(path: str) -> "Device":
+    def from_toml(path: PathLike) -> "Device":
         """A device file (see examples/hd2.toml); ValueError names file, line and key."""
-        return Device(_NativeDevice.from_toml(str(path)))
+        return Device(_NativeDevice.from_toml(os.fspath(path)))
 
     @property
     def name(self) -> str:
+        """The device's name."""
         return self._native.name
 
     @property
-    def arms(self):
+    def arms(self) -> list[Arm]:
         """The arms as ``hd2.Arm`` objects (each in its own base frame)."""
         return self._native.arms()
 
     @property
-    def base_poses(self) -> list:
+    def base_poses(self) -> list[F64]:
         """Per arm ``world_from_base`` (4×4)."""
         return self._native.base_poses()
 
     @property
-    def active_names(self) -> list:
+    def active_names(self) -> list[str]:
+        """Active joint labels ``arm.joint``, in active order."""
         return self._native.active_names
 
     @property
-    def passive_names(self) -> list:
+    def passive_names(self) -> list[str]:
+        """Kept passive joint labels, in passive order."""
         return self._native.passive_names
 
     @property
     def length_scale(self) -> float:
+        """Length scale (m) of the dimensionless singular values."""
         return self._native.length_scale
 
     @property
-    def home(self) -> Optional[list]:
+    def home(self) -> Optional[list[F64]]:
         """Per-arm home configuration (None if the device has none)."""
         return self._native.home()
 
-    def info(self) -> dict:
+    def info(self) -> dict[str, Any]:
         """Name, arms, orders, dependent twists, assumptions and the mobility report at home."""
         return self._native.info()
 
-    def analyze(self, q: Sequence[Any]) -> Analysis:
+    def analyze(self, q: Sequence[npt.ArrayLike]) -> Analysis:
         """Jacobians, elimination, singular values and class at ``q`` (per-arm vectors)."""
-        d = self._native.analyze(q)
-        return Analysis(d)
+        return Analysis(self._native.analyze(q))
 
-    def assemble(self, active: Any, guess: Optional[Sequence[Any]] = None, float_active: bool = True) -> State:
+    def assemble(self, active: npt.ArrayLike, guess: Optional[Sequence[npt.ArrayLike]] = None,
+                 float_active: bool = True) -> State:
         """Closed-chain forward kinematics from the active angles. With ``float_active`` the
         active most coupled to the loop moves to make the set compatible (see ``floated``);
         otherwise a least-squares fit reports the residual."""
         return State(self._native.assemble(active, guess, float_active))
 
-    def inverse(self, point: Any, axis: Any, spin: float = 0.0, guess: Optional[Sequence[Any]] = None) -> State:
+    def inverse(self, point: npt.ArrayLike, axis: npt.ArrayLike, spin: float = 0.0,
+                guess: Optional[Sequence[npt.ArrayLike]] = None) -> State:
         """Inverse kinematics of every arm for the handle at ``point`` with z axis ``axis``."""
         return State(self._native.inverse(point, axis, spin, guess))
 
-    def torques(self, q: Sequence[Any], wrench: Any, squeeze: float = 0.0) -> np.ndarray:
+    def torques(self, q: Sequence[npt.ArrayLike], wrench: npt.ArrayLike, squeeze: float = 0.0) -> F64:
         """Motor torques (active order) rendering ``wrench`` ``[m; f]`` at the handle point
         (world axes), plus ``squeeze`` along the internal wrench. The moment about the handle
         axis cannot be rendered: it is dropped with a ``RuntimeWarning`` naming it."""
@@ -218,74 +492,74 @@ class Device:
             )
         return tau
 
-    def wrench(self, q: Sequence[Any], torques: Any) -> np.ndarray:
+    def wrench(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike) -> F64:
         """The handle wrench ``[m; f]`` (controlled part) that motor ``torques`` produce."""
         w, _squeeze = self._native.wrench(q, torques)
         return w
 
-    def squeeze(self, q: Sequence[Any], torques: Any) -> float:
+    def squeeze(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike) -> float:
         """The internal squeeze (along the internal wrench) in motor ``torques``."""
         return self._native.wrench(q, torques)[1]
 
     @property
-    def parameter_names(self) -> list:
+    def parameter_names(self) -> list[str]:
         """Every geometric parameter: ``"<arm>.row<i>.<alpha|a|d|theta>"``, ``"<arm>.base.<x|y|z|rx|ry|rz>"``."""
         return self._native.parameter_names()
 
-    def sensitivity(self, q: Sequence[Any], measures: bool = True, step: float = 1e-5) -> Sensitivity:
+    def sensitivity(self, q: Sequence[npt.ArrayLike], measures: bool = True, step: float = 1e-5) -> Sensitivity:
         """Design sensitivities at the closed configuration ``q`` (per-arm vectors): the handle
         twist per geometric parameter (exact, from the twist machinery) and, with ``measures``,
         the derivatives of the device σ_min and condition number (central differences of
         re-assembled devices, relative step ``step``). Returns a ``Sensitivity``."""
         return Sensitivity(self, self._native.sensitivity(q, measures, step))
 
-    def tolerance_workspace(self, lo: Any, hi: Any, resolution: float, axes: Optional[Sequence[Any]] = None,
-                            length: float = 1e-4, angle: float = 1e-3,
-                            overrides: Optional[dict] = None) -> _Record:
+    def tolerance_workspace(self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float,
+                            axes: Optional[Sequence[npt.ArrayLike]] = None, length: float = 1e-4,
+                            angle: float = 1e-3,
+                            overrides: Optional[Mapping[str, float]] = None) -> ToleranceWorkspace:
         """The first-order tolerance bound over the grid ``lo``..``hi`` × ``axes`` (all cores, GIL
         released): ``table`` (poses × 9, ``columns``: x, y, z, ax, ay, az, reachable,
         position_bound m, orientation_bound rad — the layout of ``hd2 sensitivity --workspace``)."""
-        axes = self._default_axes(axes)
+        dirs = self._default_axes(axes)
         tol = self._native.resolve_tolerances(float(length), float(angle), list((overrides or {}).items()))
-        return _Record(self._native.tolerance_workspace(lo, hi, resolution, np.asarray(axes, dtype=float),
-                                                        np.asarray(tol)))
+        return ToleranceWorkspace(self._native.tolerance_workspace(lo, hi, resolution, dirs, np.asarray(tol)))
 
-    def orientation_workspace(self, point: Any, axis: Optional[Any] = None, tilt: float = 0.5,
-                              count: int = 50) -> _Record:
+    def orientation_workspace(self, point: npt.ArrayLike, axis: Optional[npt.ArrayLike] = None,
+                              tilt: float = 0.5, count: int = 50) -> OrientationWorkspace:
         """Which handle tilts are reachable at ``point`` (m): ``count`` axes spread evenly over the
         cone of half-angle ``tilt`` (rad) around ``axis`` (default: the home handle axis), each
         solved from home. Returns ``axes`` (count × 3), ``table`` (count × 16, ``columns`` as
         ``workspace``) and ``tilt`` (each axis's angle from ``axis``, rad)."""
-        a = np.asarray(self._default_axes(None if axis is None else [axis])[0], dtype=float)
+        a = self._default_axes(None if axis is None else [axis])[0]
         if not (np.isfinite(tilt) and 0 <= tilt <= np.pi) or int(count) < 1:
             raise ValueError(f"tilt must be in [0, π] and count ≥ 1, got {tilt}, {count}")
-        r = _Record(self._native.orientation_workspace(point, a, float(tilt), int(count)))
-        unit = a / np.linalg.norm(a)
-        r.tilt = np.arccos(np.clip(r.axes @ unit, -1.0, 1.0))
-        return r
+        fields = self._native.orientation_workspace(point, a, float(tilt), int(count))
+        unit = a / float(np.linalg.norm(a))
+        tilts: F64 = np.arccos(np.clip(fields["axes"] @ unit, -1.0, 1.0))
+        return OrientationWorkspace(fields, tilts)
 
-    def _default_axes(self, axes):
+    def _default_axes(self, axes: Optional[Sequence[npt.ArrayLike]]) -> F64:
+        """The given handle axes as an (m, 3) array, or the home handle axis."""
         if axes is None:
             home = self.home
             if home is None:
                 raise ValueError("axes: the device has no home configuration; give the axes")
-            axes = [self.handle_pose(0, home[0])[:3, 2]]
-        return axes
+            return np.asarray([self.handle_pose(0, home[0])[:3, 2]], dtype=float)
+        return np.asarray(axes, dtype=float)
 
-    def workspace(self, lo: Any, hi: Any, resolution: float, axes: Optional[Sequence[Any]] = None,
-                  threshold: float = 20.0) -> _Record:
+    def workspace(self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float,
+                  axes: Optional[Sequence[npt.ArrayLike]] = None, threshold: float = 20.0) -> WorkspaceResult:
         """Sweep the grid ``lo``..``hi`` (m) at ``resolution`` × handle ``axes`` (default: the
         home handle axis) on all cores. Returns ``table`` (poses × 16, see ``columns``: the
         layout of ``hd2 workspace``'s workspace.npy), ``columns`` and ``summary`` (volumes in m³,
         min/median measures, class counts regular/serial/parallel/idle)."""
-        axes = self._default_axes(axes)
-        return _Record(self._native.workspace(lo, hi, resolution, np.asarray(axes, dtype=float), threshold))
+        return WorkspaceResult(self._native.workspace(lo, hi, resolution, self._default_axes(axes), threshold))
 
-    def handle_pose(self, k: int, qk: Any) -> np.ndarray:
+    def handle_pose(self, k: int, qk: npt.ArrayLike) -> F64:
         """Arm ``k``'s view of the handle frame (4×4, world) at its joint vector ``qk``."""
         return self._native.handle_pose(k, qk)
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Any, ...]:
         # The native device pickles as its source (preset or TOML text), so a device can be
         # sent to worker processes (e.g. Dask) and rebuilt there.
         return (Device, (self._native,))

@@ -3,40 +3,58 @@
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "skew",
+    "unskew",
+    "hat",
+    "vee",
+    "exp",
+    "log",
+    "exp_so3",
+    "log_so3",
+    "inverse",
+    "adjoint",
+    "coadjoint",
+    "left_jacobian",
+    "right_jacobian",
+    "left_jacobian_inverse",
+    "right_jacobian_inverse",
+]
+
 _F64 = npt.NDArray[np.float64]
 _In = npt.ArrayLike
 
 def skew(w: _In) -> _F64:
     """(3,) -> (3, 3): the matrix [w]x, so that skew(w) @ x == cross(w, x)."""
 
-def unskew(W: _In) -> _F64:
-    """(3, 3) skew-symmetric -> (3,); ValueError if W is not skew-symmetric."""
+def unskew(m: _In) -> _F64:
+    """(3, 3) skew-symmetric -> (3,); ValueError if m is not skew-symmetric."""
 
 def hat(xi: _In) -> _F64:
     """(6,) twist [w; v] -> (4, 4) se(3) matrix [[skew(w), v], [0, 0]]."""
 
-def vee(X: _In) -> _F64:
-    """(4, 4) se(3) matrix -> (6,) twist [w; v]; ValueError if X is not in se(3)."""
+def vee(x: _In) -> _F64:
+    """(4, 4) se(3) matrix -> (6,) twist [w; v]; ValueError if x is not in se(3)."""
 
 def exp(xi: _In) -> _F64:
     """(6,) twist [w; v] -> (4, 4) rigid transform exp(hat(xi))."""
 
-def log(T: _In) -> _F64:
-    """(4, 4) rigid transform -> (6,) twist with |w| in [0, pi] and exp(log(T)) == T."""
+def log(t: _In) -> _F64:
+    """(4, 4) rigid transform -> (6,) twist with |w| in [0, pi] and exp(log(t)) == t."""
 
 def exp_so3(w: _In) -> _F64:
     """(3,) rotation vector -> (3, 3) rotation matrix."""
 
-def log_so3(R: _In) -> _F64:
+def log_so3(r: _In) -> _F64:
     """(3, 3) rotation matrix -> (3,) rotation vector with norm in [0, pi]."""
 
-def inverse(T: _In) -> _F64:
+def inverse(t: _In) -> _F64:
     """(4, 4) rigid transform -> its inverse."""
 
-def adjoint(T: _In) -> _F64:
+def adjoint(t: _In) -> _F64:
     """(4, 4) -> (6, 6) Ad(T) = [[R, 0], [skew(p) R, R]] acting on twists [w; v]."""
 
-def coadjoint(T: _In) -> _F64:
+def coadjoint(t: _In) -> _F64:
     """(4, 4) -> (6, 6) Ad(T)^-T acting on wrenches [m; f]."""
 
 def left_jacobian(xi: _In) -> _F64:

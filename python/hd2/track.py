@@ -2,28 +2,59 @@
 
 from __future__ import annotations
 
+import os
 from typing import Any, Optional
 
+from ._hd2 import TrackRun
 from ._hd2 import track_native as _track_native
-from .device import Device
+from .device import F64, Device, PathLike
 
 __all__ = ["track", "TrackResult"]
 
 
 class TrackResult:
-    """A finished run. Arrays have one row per record (the start pose, then every step):
-    ``t`` (n,), ``q`` (n, joints), ``x``, ``x_desired``, ``axis`` (n, 3), ``tracking_error`` (n,),
-    ``closure_error`` (n, 3: mid-point mismatch m, axis angle rad, attachment distance change m),
-    ``condition``, ``sigma_min``, ``sigma_max`` (n,); ``summary`` (dict, the numbers of
-    ``hd2 track``'s summary.json), ``warnings`` ([(t, message)]), ``joint_names``."""
+    """A finished run. Arrays have one row per record (the start pose, then every step)."""
 
-    def __init__(self, native):
+    t: F64
+    """Time (s), (n,)."""
+    q: F64
+    """Every joint, arm by arm (n, joints)."""
+    x: F64
+    """Arm A's handle point (n, 3), m."""
+    x_desired: F64
+    """The desired point (n, 3), m."""
+    axis: F64
+    """Arm A's handle axis (n, 3)."""
+    tracking_error: F64
+    """``|x_d − x|`` (n,), m."""
+    closure_error: F64
+    """(n, 3): mid-point mismatch (m), axis angle (rad), attachment distance change (m)."""
+    condition: F64
+    """Condition number of the controlled device Jacobian (n,)."""
+    sigma_min: F64
+    """Its smallest singular value (n,)."""
+    sigma_max: F64
+    """Its largest singular value (n,)."""
+    summary: dict[str, Any]
+    """The core's ``TrackSummary``: the numbers of ``hd2 track``'s summary.json."""
+    warnings: list[tuple[float, str]]
+    """``(t, message)`` of each warning."""
+    joint_names: list[str]
+    """``arm.joint`` labels of the columns of ``q``."""
+
+    def __init__(self, native: TrackRun):
         self._native = native
-        self.__dict__.update(native.arrays())
+        a = native.arrays()
+        self.t, self.q, self.x, self.x_desired = a["t"], a["q"], a["x"], a["x_desired"]
+        self.axis, self.tracking_error, self.closure_error = a["axis"], a["tracking_error"], a["closure_error"]
+        self.condition, self.sigma_min, self.sigma_max = a["condition"], a["sigma_min"], a["sigma_max"]
+        self.summary = dict(a["summary"])
+        self.warnings = [(float(t), str(m)) for t, m in a["warnings"]]
+        self.joint_names = list(a["joint_names"])
 
-    def write_mcap(self, path: str) -> None:
+    def write_mcap(self, path: PathLike) -> None:
         """Writes the same MCAP log as ``hd2 track`` (Foxglove opens it)."""
-        self._native.write_mcap(str(path))
+        self._native.write_mcap(os.fspath(path))
 
     def __repr__(self) -> str:
         return f"TrackResult(steps={self.summary['steps']}, loop_opened={self.summary['loop_opened']})"

@@ -1,6 +1,8 @@
 //! The `hd2` command line. `main` only maps [`run`]'s result to an exit code and prints the
 //! error chain; arguments become a validated plan before any work starts.
 
+#![forbid(unsafe_code)]
+
 mod analyze;
 mod design;
 mod device;

@@ -58,6 +58,7 @@
 //! | — | first-order tolerance bound `Σ ‖v_j‖ t_j` | [`device::Sensitivity::tolerance_bound`], [`device::Sensitivity::contributions`], [`device::SensitivityReport`], [`workspace::tolerance_sweep`] | — |
 //! | `L1 … L7`, spacing (design) | design parameters, space, score, Pareto front | [`design::DesignParameter`], [`design::DesignSpace`], [`design::score`], [`design::pareto_front`] | — |
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod arm;
 pub mod design;

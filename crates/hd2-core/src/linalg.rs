@@ -74,8 +74,7 @@ pub(crate) fn qr_col_piv(
         col[k] = alpha;
         for j in k + 1..n {
             let cj = &mut right[(j - k - 1) * ld..(j - k - 1) * ld + m];
-            // SAFETY: `left` holds column k in full (k·ld + m ≤ (k+1)·ld), `cj` has m entries.
-            unsafe { reflect(left, ld, k, m, b, cj) };
+            reflect(left, ld, k, m, b, cj);
         }
     }
     let r00 = if kmax > 0 { s[0].abs() } else { 0.0 };
@@ -86,26 +85,26 @@ pub(crate) fn qr_col_piv(
 }
 
 /// Applies reflector `k` of a QR (block `m` rows, leading dimension `ld`) to the column
-/// `c[..m]`.
+/// `c[..m]`: `c ← c − b v (vᵀ c)` with `v = [1; qr[k·ld + k + 1 .. k·ld + m]]`. Safe slices,
+/// bounds checked once per call; the sums run in the same order as an index loop.
 ///
-/// # Safety
-/// `qr.len() ≥ k·ld + m` and `c.len() ≥ m`, with `k < m` (callers check their shapes once).
+/// # Panics
+/// When `qr` is shorter than `k·ld + m` or `c` shorter than `m` (callers size both from the
+/// same shapes).
 #[inline(always)]
-unsafe fn reflect(qr: &[f64], ld: usize, k: usize, m: usize, b: f64, c: &mut [f64]) {
-    debug_assert!(qr.len() >= k * ld + m && c.len() >= m && k < m);
-    // SAFETY: the bounds above hold for every index used (k..m within the column).
-    unsafe {
-        let v = qr.as_ptr().add(k * ld);
-        let cp = c.as_mut_ptr();
-        let mut w = *cp.add(k);
-        for i in k + 1..m {
-            w += *v.add(i) * *cp.add(i);
-        }
-        let bw = b * w;
-        *cp.add(k) -= bw;
-        for i in k + 1..m {
-            *cp.add(i) -= bw * *v.add(i);
-        }
+fn reflect(qr: &[f64], ld: usize, k: usize, m: usize, b: f64, c: &mut [f64]) {
+    let v = &qr[k * ld + k + 1..k * ld + m];
+    let Some((head, tail)) = c[k..m].split_first_mut() else {
+        return;
+    };
+    let w = v
+        .iter()
+        .zip(tail.iter())
+        .fold(*head, |w, (vi, ci)| w + vi * ci);
+    let bw = b * w;
+    *head -= bw;
+    for (ci, vi) in tail.iter_mut().zip(v) {
+        *ci -= bw * vi;
     }
 }
 
@@ -162,8 +161,7 @@ pub(crate) fn apply_qt(
         let col = &mut bs[c * ldb..c * ldb + m];
         for (k, &bk) in beta.iter().enumerate().take(kmax) {
             if bk != 0.0 {
-                // SAFETY: shapes asserted above; k < kmax ≤ m.
-                unsafe { reflect(q, ld, k, m, bk, col) };
+                reflect(q, ld, k, m, bk, col);
             }
         }
     }
@@ -221,8 +219,7 @@ pub(crate) fn form_q_columns(
         col[c] = 1.0;
         for k in (0..kmax).rev() {
             if beta[k] != 0.0 {
-                // SAFETY: shapes asserted above; k < kmax ≤ m.
-                unsafe { reflect(r, ld, k, m, beta[k], col) };
+                reflect(r, ld, k, m, beta[k], col);
             }
         }
     }

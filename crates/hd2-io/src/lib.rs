@@ -6,6 +6,7 @@
 //! - [`trajectory`]: trajectories from CSV files.
 //! - [`table`]: tables as CSV and NPY.
 #![deny(missing_docs)]
+#![forbid(unsafe_code)]
 
 pub mod device;
 pub mod mcap_log;

@@ -706,11 +706,11 @@ pub struct TrackRun {
 /// collects every record (preallocated: the loop itself does not allocate). Errors only when
 /// the run cannot start (bad options, an unreachable start pose); a failure later is
 /// [`TrackEnd::Failed`] with the records up to it.
-pub fn run(
+pub fn run<O: TrackObserver + ?Sized>(
     model: &DeviceModel,
     trajectory: Trajectory,
     options: TrackOptions,
-    observer: &mut dyn TrackObserver,
+    observer: &mut O,
 ) -> Result<TrackRun> {
     let mut sim = Simulation::new(model, trajectory, options)?;
     let n = sim.steps() + 1;

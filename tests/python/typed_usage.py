@@ -1,0 +1,37 @@
+"""Checked by `mypy --strict` in the test command (not collected by pytest): user code that
+touches the documented attributes of every result type must type-check."""
+
+import numpy as np
+
+import hd2
+from hd2 import design, lie
+
+
+def use_everything() -> float:
+    dev = hd2.Device.hd2()
+    home = dev.home
+    assert home is not None
+    a: hd2.Analysis = dev.analyze(home)
+    total: float = a.condition + a.manipulability + a.closure_residual
+    total += float(a.singular_values.device[-1]) + float(a.singular_values.arms[0][0])
+    total += a.mobility.controlled + a.mobility.redundancy + len(a.serial_arms)
+    total += sum(float(arm.jacobian[0, 0]) + float(arm.tip_pose[0, 3]) for arm in a.arms)
+    total += sum(d.sign for d in a.dependent_twists if d.eliminated and d.first and d.second)
+    total += float(a.device_jacobian.sum() + a.admissible_basis.sum() + a.compatibility.sum())
+    assert a.classification in ("regular", "serial", "parallel", "idle") and a.device
+    record: dict[str, object] = a.to_dict()
+    st = dev.assemble(np.concatenate([h[:3] for h in home]), guess=home)
+    total += st.closure_residual + st.iterations + float(st.handle_pose[0, 0]) + len(st.floated)
+    r = hd2.track(dev, trajectory="hold", duration=0.01)
+    total += float(r.t[-1] + r.tracking_error.max() + r.closure_error.max()) + len(r.joint_names)
+    total += float(r.summary["steps"]) + len(r.warnings)
+    c = dev.handle_pose(0, home[0])[:3, 3]
+    ws = dev.workspace(c - 0.02, c + 0.02, 0.02)
+    total += float(ws.table.sum()) + len(ws.columns) + float(ws.summary["reachable_volume"])
+    s = dev.sensitivity(home, measures=False)
+    pos, rot = s.tolerance_bound(length=1e-4, angle=1e-3)
+    total += pos + rot + float(s["A.row2.a"][3])
+    scores = design.explore(None, {"l2": [0.215]}, resolution=0.08)
+    total += float(design.best(scores)["reachable_volume"]) + len(design.pareto(scores))
+    total += float(lie.log(lie.exp(np.zeros(6))).sum())
+    return total + len(record)
