@@ -193,3 +193,106 @@ fn trajectory_presets_validate_their_arguments() {
         other => panic!("{other:?}"),
     }
 }
+
+/// Four PHANToM arms on one handle: 9 internal wrenches, so assembly floats 9 actives (the old
+/// choice stopped silently at four and could not close such a loop).
+fn four_arms() -> DeviceModel {
+    use hd2::device::{DeviceArm, Hd2Dimensions};
+    use hd2::lie::{Se3, So3};
+    let dims = Hd2Dimensions::default();
+    let arm = |name: &str, sign: f64, base: Se3| DeviceArm {
+        arm: dims.arm(name, sign).unwrap(),
+        base,
+        handle: Se3::identity(),
+    };
+    let pi = std::f64::consts::PI;
+    DeviceModel::new(
+        "four",
+        vec![
+            arm("A", -1.0, Se3::identity()),
+            arm(
+                "B",
+                1.0,
+                Se3::from_translation(Vector3::new(0.0, -0.3, 0.0)),
+            ),
+            arm(
+                "C",
+                0.0,
+                Se3::new(So3::rz(pi), Vector3::new(0.45, -0.15, 0.0)),
+            ),
+            arm(
+                "D",
+                0.0,
+                Se3::new(So3::rz(pi), Vector3::new(0.45, -0.2, 0.05)),
+            ),
+        ],
+        Some(dims.l2),
+    )
+    .unwrap()
+}
+
+#[test]
+fn assembly_floats_as_many_actives_as_there_are_internal_wrenches() {
+    use hd2::device::{AssemblyOptions, Hd2Dimensions};
+    let dev = four_arms();
+    let dims = Hd2Dimensions::default();
+    let Ok(st) = dev.inverse(&dims.nominal_point(), &dims.nominal_axis(), 0.0, None) else {
+        // The fourth arm's base must reach the nominal pose for this test to mean anything.
+        panic!("the four-arm device cannot reach its nominal pose");
+    };
+    let mut data = DeviceData::new(&dev);
+    update(&dev, &mut data, &st.q).unwrap();
+    let n = data.internal_wrench_count();
+    assert!(n > 4, "{n} internal wrenches");
+    assert_eq!(data.choose_floated().len(), n);
+    // Incompatible actives (each moved a little): assembly floats n of them and closes the loop.
+    let mut a = dev.active_values(&st.q).unwrap();
+    for (i, x) in a.iter_mut().enumerate() {
+        *x += 1e-3 * (i as f64 + 1.0).sin();
+    }
+    let closed = dev
+        .assemble(&a, Some(&st.q), &AssemblyOptions::default())
+        .unwrap();
+    assert!(
+        closed.closure_residual < 1e-12,
+        "{}",
+        closed.closure_residual
+    );
+    assert_eq!(closed.floated.len(), n);
+}
+
+#[test]
+fn caller_data_is_checked_and_gives_the_allocating_results() {
+    let dev = hd2();
+    let other = four_arms();
+    let q = dev.home().unwrap().to_vec();
+    let mut wrong = DeviceData::new(&other);
+    let e = update(&dev, &mut wrong, &q).unwrap_err();
+    assert!(e.to_string().contains("another model"), "{e}");
+    assert!(dev.analyze_with(&mut wrong, &q).is_err());
+    assert!(dev.sensitivity_with(&mut wrong, &q).is_err());
+    let home = dev.home_handle().unwrap().unwrap();
+    let axis = hd2::device::handle_axis(&home);
+    assert!(
+        dev.inverse_with(&mut wrong, home.translation(), &axis, 0.0, None)
+            .is_err()
+    );
+    let mut data = DeviceData::new(&dev);
+    data.check(&dev).unwrap();
+    let a = dev.analyze_with(&mut data, &q).unwrap();
+    let b = dev.analyze(&q).unwrap();
+    assert_eq!(a.device_jacobian, b.device_jacobian);
+    assert_eq!(a.classification, b.classification);
+    assert_eq!(
+        dev.sensitivity_with(&mut data, &q).unwrap(),
+        dev.sensitivity(&q).unwrap()
+    );
+    let s1 = dev
+        .inverse_with(&mut data, home.translation(), &axis, 0.0, None)
+        .unwrap();
+    let s2 = dev.inverse(home.translation(), &axis, 0.0, None).unwrap();
+    assert_eq!(s1, s2);
+    // Afterwards the data holds the solution's update.
+    assert!(data.closure_residual() < 1e-12);
+    assert_eq!(data.handle_pose(0), &s1.handle_pose);
+}

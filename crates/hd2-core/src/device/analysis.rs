@@ -3,6 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::classify::{PassiveMotion, classify, columns_deficient, direction_lost};
 use super::model::{DependentTwist, DeviceModel};
 use super::update::{DeviceData, compute_system_jacobian, loop_sign, update};
 use crate::error::Result;
@@ -175,10 +176,15 @@ fn rank_of(s: &[f64]) -> usize {
 impl DeviceModel {
     /// Full analysis at the concatenated joint vector `q` (see [`Analysis`]).
     pub fn analyze(&self, q: &[f64]) -> Result<Analysis> {
-        let mut data = DeviceData::new(self);
-        update(self, &mut data, q)?;
+        self.analyze_with(&mut DeviceData::new(self), q)
+    }
+
+    /// [`DeviceModel::analyze`] in a caller's preallocated data (checked against the model);
+    /// the report itself still allocates its matrices.
+    pub fn analyze_with(&self, data: &mut DeviceData, q: &[f64]) -> Result<Analysis> {
+        update(self, data, q)?;
         for k in 1..self.arms.len() {
-            compute_system_jacobian(self, &mut data, k)?;
+            compute_system_jacobian(self, data, k)?;
         }
         let l = self.length_scale;
         let nk = self.arms.len();
@@ -288,8 +294,7 @@ impl DeviceModel {
         let jp_scaled = scale_rows(&jp, l);
         let psv = singular_values(&jp_scaled);
         let ptop = psv.first().copied().unwrap_or(0.0);
-        let passive_deficient = jp.ncols() > 0
-            && (psv.len() < jp.ncols() || psv.iter().any(|&x| x <= SINGULAR_TOLERANCE * ptop));
+        let passive_deficient = columns_deficient(&psv, jp.ncols());
         let mut moves_handle = false;
         if passive_deficient {
             let svd = jp_scaled.clone().svd(false, true);
@@ -321,17 +326,12 @@ impl DeviceModel {
                 moves_handle = true;
             }
         }
-        let device_deficient =
-            dev_sv.is_empty() || dmin <= SINGULAR_TOLERANCE * dmax.max(1e-300) || dmax == 0.0;
-        let classification = if passive_deficient && moves_handle {
-            Classification::Parallel
-        } else if device_deficient {
-            Classification::Serial
-        } else if passive_deficient {
-            Classification::IdlePassiveMotion
-        } else {
-            Classification::Regular
+        let passive = match (passive_deficient, moves_handle) {
+            (false, _) => PassiveMotion::None,
+            (true, false) => PassiveMotion::Idle,
+            (true, true) => PassiveMotion::MovesHandle,
         };
+        let classification = classify(passive, direction_lost(&dev_sv));
         // Dependent twists at q: every coincident pair of passive twists across arms.
         let mut dependent = Vec::new();
         for ka in 0..nk {

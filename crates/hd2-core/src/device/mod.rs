@@ -37,6 +37,7 @@
 //! rank-revealing QR and never allocates; [`DeviceModel::analyze`] adds SVD-based measures.
 
 mod analysis;
+pub(crate) mod classify;
 mod model;
 mod position;
 mod preset;

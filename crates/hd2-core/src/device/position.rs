@@ -88,28 +88,6 @@ pub fn handle_rotation(axis: &Vector3<f64>, spin: f64) -> Result<So3> {
     Ok(r0 * So3::rz(spin))
 }
 
-/// The active most coupled to compatibility row `row` (largest `|c_g|`), skipping `taken`.
-/// Near-ties (within 1e-4 relative, common on symmetric devices, where `|c|` of the two base
-/// yaws is equal whenever the handle axis has no component along the line of the bases'
-/// normal) go to the lower index, so the choice is stable under small perturbations.
-pub(crate) fn most_coupled(
-    data: &DeviceData,
-    row: usize,
-    taken: impl Fn(usize) -> bool,
-) -> Option<usize> {
-    let mut best: Option<(usize, f64)> = None;
-    for g in 0..data.ja.ncols() {
-        if taken(g) {
-            continue;
-        }
-        let v = data.qt_ja[(row, g)].abs();
-        if best.is_none_or(|(_, b)| v > b * (1.0 + 1e-4)) {
-            best = Some((g, v));
-        }
-    }
-    best.map(|(g, _)| g)
-}
-
 impl DeviceModel {
     /// Closed-chain forward kinematics: from the active angles (active order) find every
     /// passive angle and the handle pose, by Newton on the loop closure from `guess`
@@ -166,12 +144,13 @@ impl DeviceModel {
         for (g, &(k, j)) in self.active.iter().enumerate() {
             q[self.q_offsets[k] + j] = active[g];
         }
-        let (iterations, floated_idx) = self.close_loop(data, &mut q, options)?;
+        let iterations = self.close_loop(data, &mut q, options)?;
+        let floated_idx = data.floated_actives().to_vec();
         // Wrap the solved revolute joints (passives and floated actives) into (−π, π].
         for &(k, j) in self
             .passive
             .iter()
-            .chain(floated_idx.iter().flatten().map(|&g| &self.active[g]))
+            .chain(floated_idx.iter().map(|&g| &self.active[g]))
         {
             if self.arms[k].arm.joints()[j].kind == JointKind::Revolute {
                 let i = self.q_offsets[k] + j;
@@ -180,7 +159,6 @@ impl DeviceModel {
         }
         let floated: Vec<(usize, f64)> = floated_idx
             .iter()
-            .flatten()
             .map(|&g| {
                 let (k, j) = self.active[g];
                 (g, wrap(q[self.q_offsets[k] + j] - active[g]))
@@ -199,7 +177,8 @@ impl DeviceModel {
     /// Closes the loop in place: Newton on the passives (and, with
     /// [`AssemblyOptions::float_active`], on the actives most coupled to the loop) starting
     /// from `q`, whose actives are the targets. No angle wrapping, no allocation. Returns the
-    /// iterations and the floated active indices; afterwards `data` holds the kinematics (FK and
+    /// iterations; the floated actives are [`DeviceData::floated_actives`] (the elimination's
+    /// [`DeviceData::choose_floated`]). Afterwards `data` holds the kinematics (FK and
     /// arm Jacobians) at `q`, and the whole [`update`] there when no step was needed.
     ///
     /// It starts with only the first part of the update (kinematics and the QR of `J_p`, which
@@ -210,33 +189,17 @@ impl DeviceModel {
         data: &mut DeviceData,
         q: &mut [f64],
         options: &AssemblyOptions,
-    ) -> Result<(usize, [Option<usize>; 4])> {
+    ) -> Result<usize> {
+        data.check(self)?;
         update_head(self, data, q)?;
-        // Which actives float: the largest |c_g| of each compatibility row (at most one each).
-        let mut floated = [None; 4];
-        let mut n_float = 0;
+        // Which actives float: the elimination's choice (one per compatibility row).
         if options.float_active {
-            let ja_scale = data.ja.amax();
-            for i in 0..data.internal_wrench_count().min(floated.len()) {
-                let row = data.rank_p + i;
-                let best = most_coupled(data, row, |g| floated[..n_float].contains(&Some(g)));
-                if let Some(b) = best
-                    && data.qt_ja[(row, b)].abs() > RANK_TOL * ja_scale
-                {
-                    floated[n_float] = Some(b);
-                    n_float += 1;
-                }
-            }
+            data.choose_floated();
+        } else {
+            data.n_floated = 0;
         }
         let np = self.passive.len();
-        let nu = np + n_float;
-        let unknown = |c: usize| {
-            if c < np {
-                self.passive[c]
-            } else {
-                self.active[floated[c - np].expect("floated")]
-            }
-        };
+        let nu = np + data.n_floated;
         let (m, l) = (self.loop_equations(), self.length_scale);
         let mut iterations = 0;
         let mut residual;
@@ -255,7 +218,7 @@ impl DeviceModel {
                 break;
             }
             for c in 0..nu {
-                let (k, j) = unknown(c);
+                let (k, j) = self.unknown_joint(&data.floated[..data.n_floated], c);
                 let col = data.jw[k].column(j);
                 let w = Vector3::new(col[0], col[1], col[2]);
                 // v of the arm's own handle point: v(p_W) + ω × (p_k − p_W).
@@ -298,7 +261,7 @@ impl DeviceModel {
             limit_step(delta, options.max_step);
             let step = delta.iter().fold(0.0f64, |a, x| a.max(x.abs()));
             for (c, d) in delta.iter().enumerate() {
-                let (k, j) = unknown(c);
+                let (k, j) = self.unknown_joint(&data.floated[..data.n_floated], c);
                 q[self.q_offsets[k] + j] += d;
             }
             update_kinematics(self, data, q)?;
@@ -318,7 +281,17 @@ impl DeviceModel {
                 residual,
             });
         }
-        Ok((iterations, floated))
+        Ok(iterations)
+    }
+
+    /// `(arm, joint)` of unknown `c` of the closure Newton: the passives, then the floated actives.
+    fn unknown_joint(&self, floated: &[usize], c: usize) -> (usize, usize) {
+        let np = self.passive.len();
+        if c < np {
+            self.passive[c]
+        } else {
+            self.active[floated[c - np]]
+        }
     }
 
     /// Inverse kinematics: every joint of every arm for the handle frame at `point` with z
@@ -332,6 +305,20 @@ impl DeviceModel {
         spin: f64,
         guess: Option<&[f64]>,
     ) -> Result<DeviceState> {
+        self.inverse_with(&mut DeviceData::new(self), point, axis, spin, guess)
+    }
+
+    /// [`DeviceModel::inverse`] in a caller's preallocated data (checked against the model),
+    /// which holds the solution's update afterwards.
+    pub fn inverse_with(
+        &self,
+        data: &mut DeviceData,
+        point: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        spin: f64,
+        guess: Option<&[f64]>,
+    ) -> Result<DeviceState> {
+        data.check(self)?;
         if !point.iter().all(|x| x.is_finite()) {
             return Err(Error::NotFinite {
                 what: "handle point",
@@ -375,8 +362,7 @@ impl DeviceModel {
             fit_limits(self, k, &mut qk)?;
             q[range].copy_from_slice(&qk);
         }
-        let mut data = DeviceData::new(self);
-        update(self, &mut data, &q)?;
+        update(self, data, &q)?;
         let closure = data.closure_residual();
         Ok(DeviceState {
             handle_pose: data.handles[0],

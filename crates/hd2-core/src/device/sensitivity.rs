@@ -21,7 +21,9 @@ pub struct Sensitivity {
     /// The twists, one column per parameter.
     pub matrix: DMatrix<f64>,
     /// The active (index in active order) that floats to keep the loop closed, as in assembly
-    /// (the largest `|c_k|`; at a symmetric configuration two can tie).
+    /// (the largest `|c_k|`; at a symmetric configuration two can tie); with several internal
+    /// wrenches the first of [`DeviceData::choose_floated`](super::DeviceData::choose_floated)'s
+    /// choice (all of them float in the solve).
     pub floated: Option<usize>,
 }
 
@@ -160,8 +162,12 @@ impl DeviceModel {
     /// twist `g_k` on arm `k` read `J_p δθ_p − J_a[:, f] δθ_f = g_0 − g_k`, solved by QR with the
     /// floated active `f` of assembly; the handle twist is arm 0's `J^0 δθ^0 + g_0`.
     pub fn sensitivity(&self, q: &[f64]) -> Result<Sensitivity> {
-        let mut data = DeviceData::new(self);
-        update(self, &mut data, q)?;
+        self.sensitivity_with(&mut DeviceData::new(self), q)
+    }
+
+    /// [`DeviceModel::sensitivity`] in a caller's preallocated data (checked against the model).
+    pub fn sensitivity_with(&self, data: &mut DeviceData, q: &[f64]) -> Result<Sensitivity> {
+        update(self, data, q)?;
         let p_w = *data.handles[0].translation();
         let nk = self.arms.len();
         // Parameter twists g (6 × params) per arm, in {W}.
@@ -207,20 +213,16 @@ impl DeviceModel {
         });
         let names: Vec<String> = order.iter().map(|&i| names[i].clone()).collect();
         let cols: Vec<(usize, Vector6<f64>)> = order.iter().map(|&i| cols[i]).collect();
-        // The floated active, as in assembly: the largest |c_g|.
-        let floated = if data.internal_wrench_count() > 0 {
-            super::position::most_coupled(&data, data.rank_p, |_| false)
-                .filter(|&g| data.qt_ja[(data.rank_p, g)].abs() > RANK_TOL * data.ja.amax())
-        } else {
-            None
-        };
+        // The floated actives, as in assembly (the elimination's choice).
+        let floated_all = data.choose_floated().to_vec();
+        let floated = floated_all.first().copied();
         let np = self.passive.len();
-        let nu = np + usize::from(floated.is_some());
+        let nu = np + floated_all.len();
         let m = self.loop_equations();
         let mut a = DMatrix::zeros(m, nu);
         a.columns_mut(0, np).copy_from(&data.jp);
-        if let Some(f) = floated {
-            a.column_mut(np).copy_from(&(-data.ja.column(f)));
+        for (i, &f) in floated_all.iter().enumerate() {
+            a.column_mut(np + i).copy_from(&(-data.ja.column(f)));
         }
         let mut b = DMatrix::zeros(m, cols.len());
         for (c, (k, g)) in cols.iter().enumerate() {
@@ -249,10 +251,10 @@ impl DeviceModel {
                     t += data.jw[0].column(j) * x[(row, c)];
                 }
             }
-            if let Some(f) = floated {
+            for (i, &f) in floated_all.iter().enumerate() {
                 let (fk, fj) = self.active[f];
                 if fk == 0 {
-                    t += data.jw[0].column(fj) * x[(np, c)];
+                    t += data.jw[0].column(fj) * x[(np + i, c)];
                 }
             }
             out.column_mut(c).copy_from(&t);

@@ -15,44 +15,86 @@ pub(crate) use crate::linalg::RANK_TOL;
 /// document the layout of each matrix (rows and columns in the [orders](super#model-frames-and-orders)).
 #[derive(Clone, Debug)]
 pub struct DeviceData {
-    pub(crate) arms: Vec<ArmData>,
-    pub(crate) handles: Vec<Se3>,
-    pub(crate) jw: Vec<Matrix6xX<f64>>,
-    pub(crate) ja: DMatrix<f64>,
-    pub(crate) jp: DMatrix<f64>,
-    pub(crate) jp_qr: DMatrix<f64>,
-    pub(crate) jp_beta: Vec<f64>,
-    pub(crate) jp_perm: Vec<usize>,
-    pub(crate) rank_p: usize,
-    pub(crate) q_loop: DMatrix<f64>,
-    pub(crate) qt_ja: DMatrix<f64>,
-    pub(crate) s: DMatrix<f64>,
-    pub(crate) ct_qr: DMatrix<f64>,
-    pub(crate) ct_beta: Vec<f64>,
-    pub(crate) ct_perm: Vec<usize>,
-    pub(crate) rank_c: usize,
-    pub(crate) q_active: DMatrix<f64>,
-    pub(crate) jt: Vec<DMatrix<f64>>,
-    pub(crate) jtn: DMatrix<f64>,
-    pub(crate) idle_qr: DMatrix<f64>,
-    pub(crate) idle_beta: Vec<f64>,
-    pub(crate) idle_perm: Vec<usize>,
-    pub(crate) rank_idle: usize,
-    pub(crate) q_out: DMatrix<f64>,
-    pub(crate) d: DMatrix<f64>,
-    pub(crate) d_qr: DMatrix<f64>,
-    pub(crate) d_beta: Vec<f64>,
-    pub(crate) d_perm: Vec<usize>,
-    pub(crate) rhs: DMatrix<f64>,
-    pub(crate) sol: DMatrix<f64>,
-    pub(crate) tau_buf: DMatrix<f64>,
-    pub(crate) valid: bool,
-    // Newton buffers for assembly (m × (n_passive + n_active) at most).
-    pub(crate) newton_a: DMatrix<f64>,
-    pub(crate) newton_e: DMatrix<f64>,
-    pub(crate) newton_x: DMatrix<f64>,
-    pub(crate) newton_beta: Vec<f64>,
-    pub(crate) newton_perm: Vec<usize>,
+    /// Per arm: joint frames and tip pose in its base (serial FK data).
+    pub(super) arms: Vec<ArmData>,
+    /// Per arm: its view `H_k` of the handle frame, world.
+    pub(super) handles: Vec<Se3>,
+    /// Per arm: its 6 × n_k twist Jacobian in `{W}`.
+    pub(super) jw: Vec<Matrix6xX<f64>>,
+    /// `J_a` (Eq. 16), 6(N−1) × n_active.
+    pub(super) ja: DMatrix<f64>,
+    /// `J_p` (Eq. 16), 6(N−1) × n_passive.
+    pub(super) jp: DMatrix<f64>,
+    /// Pivoted Householder QR of `J_p` (R and the reflectors), its `β`, its column permutation.
+    pub(super) jp_qr: DMatrix<f64>,
+    /// See `jp_qr`.
+    pub(super) jp_beta: Vec<f64>,
+    /// See `jp_qr`.
+    pub(super) jp_perm: Vec<usize>,
+    /// Numerical rank of `J_p`.
+    pub(super) rank_p: usize,
+    /// The QR's full `Q` (6(N−1) × 6(N−1)); columns past `rank_p` are the internal wrenches.
+    pub(super) q_loop: DMatrix<f64>,
+    /// `Qᵀ J_a`; rows past `rank_p` are the compatibility rows.
+    pub(super) qt_ja: DMatrix<f64>,
+    /// `S = J_p⁺ J_a` (Eq. 18 as a left inverse), n_passive × n_active.
+    pub(super) s: DMatrix<f64>,
+    /// Pivoted QR of `Cᵀ` (the compatibility rows as columns), its `β`, permutation, rank.
+    pub(super) ct_qr: DMatrix<f64>,
+    /// See `ct_qr`.
+    pub(super) ct_beta: Vec<f64>,
+    /// See `ct_qr`.
+    pub(super) ct_perm: Vec<usize>,
+    /// Rank of `C`.
+    pub(super) rank_c: usize,
+    /// Full `Q` of `Cᵀ`'s QR (n_active × n_active); columns past `rank_c` are `N`.
+    pub(super) q_active: DMatrix<f64>,
+    /// Per arm: `J_t` (Eq. 21) through that arm, 6 × n_active.
+    pub(super) jt: Vec<DMatrix<f64>>,
+    /// `J_T N` through arm 0 (first `admissible_dim` columns used).
+    pub(super) jtn: DMatrix<f64>,
+    /// Pivoted QR of the idle twists (the dependent joints' columns), its `β`, permutation, rank.
+    pub(super) idle_qr: DMatrix<f64>,
+    /// See `idle_qr`.
+    pub(super) idle_beta: Vec<f64>,
+    /// See `idle_qr`.
+    pub(super) idle_perm: Vec<usize>,
+    /// Number of independent idle twists.
+    pub(super) rank_idle: usize,
+    /// Full 6 × 6 `Q` of the idle QR; columns past `rank_idle` are the controlled basis `B_c`.
+    pub(super) q_out: DMatrix<f64>,
+    /// `D = B_cᵀ J_T N` (n_controlled × admissible_dim used).
+    pub(super) d: DMatrix<f64>,
+    /// Pivoted QR of `D` for the statics, its `β`, permutation.
+    pub(super) d_qr: DMatrix<f64>,
+    /// See `d_qr`.
+    pub(super) d_beta: Vec<f64>,
+    /// See `d_qr`.
+    pub(super) d_perm: Vec<usize>,
+    /// Statics right-hand side and solution columns.
+    pub(super) rhs: DMatrix<f64>,
+    /// See `rhs`.
+    pub(super) sol: DMatrix<f64>,
+    /// Statics work column (n_active).
+    pub(super) tau_buf: DMatrix<f64>,
+    /// `true` after a successful [`update`]; the statics refuse stale data.
+    pub(super) valid: bool,
+    /// The floated actives chosen by [`DeviceData::choose_floated`] (capacity: one per loop
+    /// equation, the most there can be), and how many.
+    pub(super) floated: Vec<usize>,
+    /// See `floated`.
+    pub(super) n_floated: usize,
+    /// Newton buffers of assembly: the step matrix (6(N−1) × (n_passive + n_active) at most),
+    /// the error, the step, and the QR's `β` and permutation.
+    pub(super) newton_a: DMatrix<f64>,
+    /// See `newton_a`.
+    pub(super) newton_e: DMatrix<f64>,
+    /// See `newton_a`.
+    pub(super) newton_x: DMatrix<f64>,
+    /// See `newton_a`.
+    pub(super) newton_beta: Vec<f64>,
+    /// See `newton_a`.
+    pub(super) newton_perm: Vec<usize>,
 }
 
 impl DeviceData {
@@ -105,12 +147,79 @@ impl DeviceData {
             sol: DMatrix::zeros(na.max(6).max(m), 1),
             tau_buf: DMatrix::zeros(na, 1),
             valid: false,
+            floated: vec![0; m],
+            n_floated: 0,
             newton_a: DMatrix::zeros(m, np + na),
             newton_e: DMatrix::zeros(m, 1),
             newton_x: DMatrix::zeros(np + na, 1),
             newton_beta: vec![0.0; m.min(np + na).max(1)],
             newton_perm: vec![0; (np + na).max(1)],
         }
+    }
+
+    /// Checks that this data was made for `model` (as Pinocchio's `checkData`): one arm data of
+    /// each arm's size, and loop matrices of the model's loop, active and passive counts. Every
+    /// algorithm that takes a caller's data runs this first.
+    pub fn check(&self, model: &DeviceModel) -> Result<()> {
+        let arms_fit = self.arms.len() == model.arms().len()
+            && self
+                .jw
+                .iter()
+                .zip(model.arms())
+                .all(|(j, a)| j.ncols() == a.arm.dof());
+        let loops_fit = self.ja.nrows() == model.loop_equations()
+            && self.ja.ncols() == model.active_joints().len()
+            && self.jp.ncols() == model.passive_joints().len();
+        if arms_fit && loops_fit {
+            Ok(())
+        } else {
+            Err(Error::InvalidArgument {
+                reason: format!(
+                    "device data was made for another model than '{}' (make it with DeviceData::new)",
+                    model.name()
+                ),
+            })
+        }
+    }
+
+    /// Chooses the actives that float to make given actives compatible (assembly, design
+    /// sensitivities): for each compatibility row in turn, the active most coupled to it
+    /// (largest `|c_g|`; near-ties within 1e-4 relative go to the lower index, so the choice is
+    /// stable on symmetric devices) among those not chosen yet, when that coupling exceeds the
+    /// rank tolerance times `max |J_a|`. One per internal wrench at most, with no other cap.
+    /// Reads the QR of the last update's head; allocation-free. See
+    /// [`DeviceData::floated_actives`].
+    pub fn choose_floated(&mut self) -> &[usize] {
+        let ja_scale = self.ja.amax();
+        self.n_floated = 0;
+        for i in 0..self.internal_wrench_count() {
+            let row = self.rank_p + i;
+            let mut best: Option<(usize, f64)> = None;
+            for g in 0..self.ja.ncols() {
+                if self.floated[..self.n_floated].contains(&g) {
+                    continue;
+                }
+                let v = self.qt_ja[(row, g)].abs();
+                if best.is_none_or(|(_, b)| v > b * (1.0 + 1e-4)) {
+                    best = Some((g, v));
+                }
+            }
+            if let Some((g, v)) = best
+                && v > RANK_TOL * ja_scale
+                && self.n_floated < self.floated.len()
+            {
+                self.floated[self.n_floated] = g;
+                self.n_floated += 1;
+            }
+        }
+        self.floated_actives()
+    }
+
+    /// The floated actives (indices in active order) of the last
+    /// [`DeviceData::choose_floated`].
+    #[must_use]
+    pub fn floated_actives(&self) -> &[usize] {
+        &self.floated[..self.n_floated]
     }
 
     /// Arm `k`'s view of the handle frame `H_k` in the world.
@@ -331,8 +440,9 @@ pub(crate) fn update_jacobians(model: &DeviceModel, data: &mut DeviceData) -> Re
 /// Afterwards `data` holds every quantity of the [module docs](super) (`J_T` through arm 0
 /// only; see [`compute_system_jacobian`]); the loop need not be closed (use
 /// [`DeviceModel::assemble`] first), but the quantities are only meaningful near closure.
-/// Errors: `q` of the wrong length or non-finite.
+/// Errors: `q` of the wrong length or non-finite, or `data` made for another model.
 pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<()> {
+    data.check(model)?;
     update_head(model, data, q)?;
     update_tail(model, data);
     Ok(())

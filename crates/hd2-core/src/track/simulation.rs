@@ -508,7 +508,7 @@ impl<'m> Simulation<'m> {
         // (the usual case after an admissible RK4 step) that update is the current one.
         let mut fresh = false;
         if self.options.projects() {
-            let (iterations, _) = self
+            let iterations = self
                 .model
                 .close_loop(&mut self.data, &mut self.q, &self.assembly)
                 .map_err(|e| Error::NotConverged {

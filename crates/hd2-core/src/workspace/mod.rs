@@ -7,10 +7,8 @@ use nalgebra::{DMatrix, Vector3};
 use rayon::prelude::*;
 
 use crate::arm::ArmIk;
-use crate::device::{
-    Classification, DeviceData, DeviceModel, SINGULAR_TOLERANCE, fit_limits, handle_rotation,
-    update,
-};
+use crate::device::classify::{PassiveMotion, classify, columns_deficient, direction_lost};
+use crate::device::{Classification, DeviceData, DeviceModel, fit_limits, handle_rotation, update};
 use crate::error::{Error, Result};
 use crate::lie::Se3;
 
@@ -401,19 +399,17 @@ impl<'m> Evaluator<'m> {
         let l = model.length_scale;
         let scale = |r: usize| if r % 6 >= 3 { 1.0 / l } else { 1.0 };
         let (m, na, np) = (
-            self.data.ja.nrows(),
-            self.data.ja.ncols(),
-            self.data.jp.ncols(),
+            self.data.active_jacobian().nrows(),
+            self.data.active_jacobian().ncols(),
+            self.data.passive_jacobian().ncols(),
         );
-        let tol = SINGULAR_TOLERANCE;
         // Paper test 2 first: at a rank loss of J_p the class needs its null space (fallback).
-        let jp = &self.data.jp;
+        let jp = self.data.passive_jacobian();
         let k = singular_values_of(&mut self.work, &mut self.sv, m, np, |r, c| {
             jp[(r, c)] * scale(r)
         });
-        let ptop = if k > 0 { self.sv[0] } else { 0.0 };
         let passive_min = if k > 0 { self.sv[k - 1] } else { nan };
-        let passive_deficient = np > 0 && (k < np || self.sv[..k].iter().any(|&x| x <= tol * ptop));
+        let passive_deficient = columns_deficient(&self.sv[..k], np);
         if passive_deficient {
             return match model.analyze(&self.q) {
                 Ok(a) => measures_from_analysis(unreachable, reachable, closure_residual, &a),
@@ -421,22 +417,20 @@ impl<'m> Evaluator<'m> {
             };
         }
         // Paper test 1: J_a, rows scaled.
-        let ja = &self.data.ja;
+        let ja = self.data.active_jacobian();
         let k = singular_values_of(&mut self.work, &mut self.sv, m, na, |r, c| {
             ja[(r, c)] * scale(r)
         });
         let active_min = if k > 0 { self.sv[k - 1] } else { nan };
         // Paper test 3: S (np × na), dimensionless already.
-        let s_map = &self.data.s;
+        let s_map = self.data.passive_rate_map();
         let k = singular_values_of(&mut self.work, &mut self.sv, np, na, |r, c| s_map[(r, c)]);
         let rate_min = if k > 0 { self.sv[k - 1] } else { nan };
         // The controlled device Jacobian, v rows scaled before projecting: B_cᵀ diag(1, 1/l) J_T N.
-        let (nc, nd) = (6 - self.data.rank_idle, self.data.admissible_dim());
-        let (b, jtn, ri) = (&self.data.q_out, &self.data.jtn, self.data.rank_idle);
+        let (b, jtn) = (self.data.controlled_basis(), self.data.device_jacobian());
+        let (nc, nd) = (b.ncols(), jtn.ncols());
         let k = singular_values_of(&mut self.work, &mut self.sv, nc, nd, |r, c| {
-            (0..6)
-                .map(|i| b[(i, ri + r)] * jtn[(i, c)] * scale(i))
-                .sum()
+            (0..6).map(|i| b[(i, r)] * jtn[(i, c)] * scale(i)).sum()
         });
         let dev = &self.sv[..k];
         let (dmax, dmin) = if k > 0 {
@@ -444,7 +438,7 @@ impl<'m> Evaluator<'m> {
         } else {
             (0.0, 0.0)
         };
-        let deficient = k == 0 || dmin <= tol * dmax.max(1e-300) || dmax == 0.0;
+        let deficient = direction_lost(dev);
         PoseMeasures {
             reachable,
             closure_residual,
@@ -457,11 +451,7 @@ impl<'m> Evaluator<'m> {
             },
             manipulability: if k > 0 { dev.iter().product() } else { 0.0 },
             paper_minima: [active_min, passive_min, rate_min],
-            class: Some(if deficient {
-                Classification::Serial
-            } else {
-                Classification::Regular
-            }),
+            class: Some(classify(PassiveMotion::None, deficient)),
             ..unreachable
         }
     }

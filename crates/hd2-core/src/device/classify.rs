@@ -1,0 +1,74 @@
+//! The one singularity classifier, shared by [`DeviceModel::analyze`](super::DeviceModel::analyze)
+//! and the workspace evaluator: what counts as a lost direction, and which class a
+//! configuration is.
+
+use super::analysis::{Classification, SINGULAR_TOLERANCE};
+
+/// What the passive joints can do with the motors locked (the null space of `J_p`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum PassiveMotion {
+    /// `J_p` has full column rank: the motors hold every passive joint.
+    None,
+    /// Passives can move, but only idly (the controlled handle twist stays zero).
+    Idle,
+    /// Passives can move the handle: an uncontrolled motion.
+    MovesHandle,
+}
+
+/// The one rule for a lost direction of a map with the singular values `sv` (descending): none
+/// at all, all zero, or the smallest at or below [`SINGULAR_TOLERANCE`] times the largest.
+#[must_use]
+pub(crate) fn direction_lost(sv: &[f64]) -> bool {
+    match (sv.first(), sv.last()) {
+        (Some(&max), Some(&min)) => max == 0.0 || min <= SINGULAR_TOLERANCE * max.max(1e-300),
+        _ => true,
+    }
+}
+
+/// Whether a matrix with `cols` columns and the singular values `sv` (descending) loses a
+/// column: fewer values than columns, or one at or below [`SINGULAR_TOLERANCE`] times the
+/// largest. A matrix with no columns loses none.
+#[must_use]
+pub(crate) fn columns_deficient(sv: &[f64], cols: usize) -> bool {
+    let top = sv.first().copied().unwrap_or(0.0);
+    cols > 0 && (sv.len() < cols || sv.iter().any(|&x| x <= SINGULAR_TOLERANCE * top))
+}
+
+/// The class of a configuration: a passive motion that moves the handle is a parallel
+/// singularity; else a lost controlled direction is a serial one; else an idle passive motion
+/// is idle; else regular.
+#[must_use]
+pub(crate) fn classify(passive: PassiveMotion, device_direction_lost: bool) -> Classification {
+    match (passive, device_direction_lost) {
+        (PassiveMotion::MovesHandle, _) => Classification::Parallel,
+        (_, true) => Classification::Serial,
+        (PassiveMotion::Idle, false) => Classification::IdlePassiveMotion,
+        (PassiveMotion::None, false) => Classification::Regular,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rules_by_hand() {
+        assert!(direction_lost(&[]) && direction_lost(&[0.0, 0.0]));
+        assert!(direction_lost(&[1.0, 1e-7]) && !direction_lost(&[1.0, 1e-5]));
+        assert!(columns_deficient(&[1.0, 0.5], 3) && columns_deficient(&[1.0, 1e-9], 2));
+        assert!(!columns_deficient(&[1.0, 0.5], 2) && !columns_deficient(&[], 0));
+        assert_eq!(
+            classify(PassiveMotion::MovesHandle, false),
+            Classification::Parallel
+        );
+        assert_eq!(classify(PassiveMotion::Idle, true), Classification::Serial);
+        assert_eq!(
+            classify(PassiveMotion::Idle, false),
+            Classification::IdlePassiveMotion
+        );
+        assert_eq!(
+            classify(PassiveMotion::None, false),
+            Classification::Regular
+        );
+    }
+}
