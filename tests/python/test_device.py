@@ -22,7 +22,7 @@ def test_preset_info(dev):
     assert info["name"] == "HD2 reference"
     assert info["arms"] == ["A", "B"]
     assert info["mobility"]["controlled"] == 5 and info["mobility"]["redundancy"] == 1
-    assert ("A.q6", "B.q6", 1.0, True) in info["dependent_twists"]
+    assert {"first": "A.q6", "second": "B.q6", "sign": 1.0, "eliminated": True} in info["dependent_twists"]
     assert any("L7" in n for n in info["notes"])
     assert dev.active_names == ["A.q1", "A.q2", "A.q3", "B.q1", "B.q2", "B.q3"]
     assert [a.name for a in dev.arms] == ["A", "B"] and dev.arms[0].dof == 6

@@ -81,3 +81,12 @@ def test_workspace_summary_is_the_cli_summary():
     assert same(ws.summary, golden("workspace", "summary.json")) == []
     table = np.genfromtxt(os.path.join(GOLDEN, "workspace", "workspace.csv"), delimiter=",", skip_header=1)
     np.testing.assert_allclose(ws.table, table, rtol=1e-12, atol=1e-15, equal_nan=True)
+
+
+def test_info_is_the_cli_info_json():
+    cli = subprocess.run([HD2, "info", "--json"], capture_output=True, text=True, timeout=120)
+    assert cli.returncode == 0, cli.stderr
+    got = hd2.Device.hd2().info()
+    assert same(got, json.loads(cli.stdout)) == []
+    assert same(got, golden("info_json", "stdout.json")) == []
+    assert got["mobility"]["controlled"] == 5 and got["arms"] == ["A", "B"]

@@ -9,7 +9,11 @@ fn fmt_vec(v: &[f64]) -> String {
     format!("[{}]", parts.join(", "))
 }
 
-pub fn run(dev: &DeviceModel) -> anyhow::Result<ExitCode> {
+pub fn run(dev: &DeviceModel, json: bool) -> anyhow::Result<ExitCode> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(&dev.info()?)?);
+        return Ok(ExitCode::SUCCESS);
+    }
     println!("device: {}", dev.name());
     println!(
         "arms: {}   length scale: {} m",

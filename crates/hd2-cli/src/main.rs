@@ -28,7 +28,7 @@ struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// The device, its assumptions and its mobility report.
-    Info(DeviceArg),
+    Info(InfoArgs),
     /// Jacobians, elimination, singular values and class at one configuration.
     Analyze(analyze::AnalyzeArgs),
     /// Trajectory tracking (paper Section 5.1): MCAP log, SVG and PNG figures, summary.
@@ -41,12 +41,15 @@ enum Command {
     Design(design::DesignArgs),
 }
 
-/// `--device FILE` (default: the built-in HD² preset).
+/// `hd2 info`'s arguments.
 #[derive(Debug, Args)]
-struct DeviceArg {
+struct InfoArgs {
     /// Device file (TOML, see examples/hd2.toml); default: the built-in HD² preset.
     #[arg(long, value_name = "FILE")]
     device: Option<PathBuf>,
+    /// Print the report as JSON (the core's `DeviceInfo`, as Python's `Device.info()`).
+    #[arg(long)]
+    json: bool,
 }
 
 /// Writes a whole output file atomically (a temporary sibling renamed into place), so an
@@ -67,7 +70,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        Some(Command::Info(d)) => info::run(&device::load(d.device.as_deref())?),
+        Some(Command::Info(d)) => info::run(&device::load(d.device.as_deref())?, d.json),
         Some(Command::Analyze(a)) => analyze::run(a),
         Some(Command::Track(t)) => track::run(t),
         Some(Command::Workspace(w)) => workspace::run(w),

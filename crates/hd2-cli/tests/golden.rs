@@ -178,6 +178,12 @@ fn info() {
     run_case("info", &["info"], &[]);
 }
 
+/// Recorded with the typed `DeviceInfo` (issue 10); its numbers are those of `info`'s text.
+#[test]
+fn info_json() {
+    run_case("info_json", &["info", "--json"], &[]);
+}
+
 #[test]
 fn analyze_json() {
     run_case(

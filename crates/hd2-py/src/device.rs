@@ -83,25 +83,6 @@ impl NativeDevice {
         &self.model
     }
 
-    /// Dependent twists as `(first, second, sign, eliminated)` with `arm.joint` labels.
-    fn labelled(
-        &self,
-        twists: &[hd2_core::device::DependentTwist],
-    ) -> Vec<(String, String, f64, bool)> {
-        let m = &self.model;
-        twists
-            .iter()
-            .map(|t| {
-                (
-                    m.joint_label(t.first_arm, t.first_joint),
-                    m.joint_label(t.second_arm, t.second_joint),
-                    t.sign,
-                    t.eliminated,
-                )
-            })
-            .collect()
-    }
-
     /// Reads a list of per-arm joint vectors into the concatenated vector.
     fn read_q(&self, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
         let arms = self.model.arms();
@@ -278,43 +259,11 @@ impl NativeDevice {
             .collect()
     }
 
-    /// Name, arms, orders, dependent twists, notes, and the mobility report at home.
-    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let m = &self.model;
-        let d = PyDict::new(py);
-        d.set_item("name", m.name())?;
-        d.set_item(
-            "arms",
-            m.arms()
-                .iter()
-                .map(|a| a.arm.name().to_string())
-                .collect::<Vec<_>>(),
-        )?;
-        d.set_item("length_scale", m.length_scale())?;
-        d.set_item("active_names", m.active_names())?;
-        d.set_item("passive_names", m.passive_names())?;
-        d.set_item("dependent_twists", self.labelled(m.dependent_twists()))?;
-        d.set_item("notes", m.notes().to_vec())?;
-        if let Some(home) = m.home() {
-            d.set_item("home", self.per_arm(py, home)?)?;
-            let a = m.analyze(home).map_err(core_err("home"))?;
-            let mo = a.mobility;
-            let mob = PyDict::new(py);
-            for (k, v) in [
-                ("joints", mo.joints),
-                ("loop_equations", mo.loop_equations),
-                ("rank", mo.rank),
-                ("mobility", mo.mobility),
-                ("idle", mo.idle),
-                ("controlled", mo.controlled),
-                ("active", mo.active),
-                ("redundancy", mo.redundancy),
-            ] {
-                mob.set_item(k, v)?;
-            }
-            d.set_item("mobility", mob)?;
-        }
-        Ok(d)
+    /// Name, arms, orders, dependent twists, notes, home and the mobility report at home: the
+    /// core's `DeviceInfo` (the keys of `hd2 info --json`).
+    fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let info = self.model.info().map_err(core_err("home"))?;
+        Ok(pythonize::pythonize(py, &info)?)
     }
 
     /// The analysis at q (list of per-arm joint vectors): the core's `Analysis` serialised, so

@@ -4,7 +4,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::classify::{PassiveMotion, classify, columns_deficient, direction_lost};
-use super::model::{DependentTwist, DeviceModel};
+use super::model::{DependentTwist, DeviceModel, NamedTwist};
 use super::update::{DeviceData, compute_system_jacobian, loop_sign, update};
 use crate::error::Result;
 use crate::lie::Se3;
@@ -434,7 +434,7 @@ struct AnalysisWire<'a> {
     manipulability: f64,
     classification: Classification,
     serial_arms: &'a [usize],
-    dependent_twists: Vec<LabelledTwist<'a>>,
+    dependent_twists: Vec<NamedTwist>,
     closure_residual: f64,
     mobility: Mobility,
 }
@@ -447,15 +447,6 @@ struct ArmWire<'a> {
     jacobian: Rows<'a>,
 }
 
-/// A dependent twist named by its joints' `arm.joint` labels.
-#[derive(serde::Serialize)]
-struct LabelledTwist<'a> {
-    first: &'a str,
-    second: &'a str,
-    sign: f64,
-    eliminated: bool,
-}
-
 impl serde::Serialize for Analysis {
     fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
         let arms = (0..self.arm_names.len())
@@ -466,16 +457,10 @@ impl serde::Serialize for Analysis {
                 jacobian: Rows(&self.arm_jacobians[k]),
             })
             .collect();
-        let label = |arm: usize, joint: usize| self.joint_labels[arm][joint].as_str();
         let dependent_twists = self
             .dependent_twists
             .iter()
-            .map(|d| LabelledTwist {
-                first: label(d.first_arm, d.first_joint),
-                second: label(d.second_arm, d.second_joint),
-                sign: d.sign,
-                eliminated: d.eliminated,
-            })
+            .map(|d| NamedTwist::new(d, &self.joint_labels))
             .collect();
         AnalysisWire {
             device: &self.device,
@@ -504,5 +489,61 @@ impl serde::Serialize for Analysis {
             mobility: self.mobility,
         }
         .serialize(s)
+    }
+}
+
+/// What `hd2 info` reports and Python's `Device.info()` returns: the model's names, orders,
+/// structural dependent twists and assumptions, and the home analysis's mobility.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct DeviceInfo {
+    /// The device's name.
+    pub name: String,
+    /// The arms' names.
+    pub arms: Vec<String>,
+    /// Length scale (m) of the dimensionless singular values.
+    pub length_scale: f64,
+    /// Active joint labels, in active order.
+    pub active_names: Vec<String>,
+    /// Kept passive joint labels, in passive order.
+    pub passive_names: Vec<String>,
+    /// The structural dependent twists (equal or opposite at every configuration).
+    pub dependent_twists: Vec<NamedTwist>,
+    /// The model's stated assumptions.
+    pub notes: Vec<String>,
+    /// Per-arm home configuration, if the model has one.
+    pub home: Option<Vec<Vec<f64>>>,
+    /// Mobility by rank at home, if there is a home.
+    pub mobility: Option<Mobility>,
+}
+
+impl DeviceModel {
+    /// The model's [`DeviceInfo`] (analyses the home configuration for the mobility).
+    pub fn info(&self) -> Result<DeviceInfo> {
+        let labels: Vec<Vec<String>> = (0..self.arms.len())
+            .map(|k| {
+                (0..self.arms[k].arm.dof())
+                    .map(|j| self.joint_label(k, j))
+                    .collect()
+            })
+            .collect();
+        let (home, mobility) = match self.home() {
+            Some(h) => (Some(self.split_q(h)?), Some(self.analyze(h)?.mobility)),
+            None => (None, None),
+        };
+        Ok(DeviceInfo {
+            name: self.name.clone(),
+            arms: self.arms.iter().map(|a| a.arm.name().to_string()).collect(),
+            length_scale: self.length_scale,
+            active_names: self.active_names(),
+            passive_names: self.passive_names(),
+            dependent_twists: self
+                .dependent
+                .iter()
+                .map(|d| NamedTwist::new(d, &labels))
+                .collect(),
+            notes: self.notes.clone(),
+            home,
+            mobility,
+        })
     }
 }

@@ -45,8 +45,10 @@ mod sensitivity;
 mod statics;
 mod update;
 
-pub use analysis::{Analysis, Classification, Mobility, SINGULAR_TOLERANCE, SingularValues};
-pub use model::{DependentTwist, DeviceArm, DeviceModel, handle_axis};
+pub use analysis::{
+    Analysis, Classification, DeviceInfo, Mobility, SINGULAR_TOLERANCE, SingularValues,
+};
+pub use model::{DependentTwist, DeviceArm, DeviceModel, NamedTwist, handle_axis};
 pub(crate) use position::fit_limits;
 pub use position::{AssemblyOptions, DeviceState, handle_rotation};
 pub use preset::Hd2Dimensions;

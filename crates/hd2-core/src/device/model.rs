@@ -37,6 +37,36 @@ pub struct DependentTwist {
     pub eliminated: bool,
 }
 
+/// A dependent twist named by its joints' `arm.joint` labels: the form every report
+/// serialises (`first`, `second`, `sign`, `eliminated`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct NamedTwist {
+    /// Label of the first joint.
+    pub first: String,
+    /// Label of the second joint.
+    pub second: String,
+    /// `+1` equal, `−1` opposite.
+    pub sign: f64,
+    /// `true` when the second joint is the eliminated one.
+    pub eliminated: bool,
+}
+
+impl NamedTwist {
+    /// Names `d` from per-arm, per-joint labels.
+    ///
+    /// # Panics
+    /// When `labels` does not cover `d`'s joints (they come from the same model).
+    #[must_use]
+    pub fn new(d: &DependentTwist, labels: &[Vec<String>]) -> Self {
+        Self {
+            first: labels[d.first_arm][d.first_joint].clone(),
+            second: labels[d.second_arm][d.second_joint].clone(),
+            sign: d.sign,
+            eliminated: d.eliminated,
+        }
+    }
+}
+
 /// An in-parallel device: `N ≥ 2` arms holding one handle. See the [module docs](super).
 #[derive(Clone, Debug, PartialEq)]
 pub struct DeviceModel {

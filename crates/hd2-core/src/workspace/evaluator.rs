@@ -1,0 +1,374 @@
+//! One pose's measures: the lean, allocation-free evaluator (IK, update, Jacobi SVDs) and its fallback to the full analysis.
+
+use nalgebra::{DMatrix, Vector3};
+
+use crate::arm::ArmIk;
+use crate::device::classify::{PassiveMotion, classify, columns_deficient, direction_lost};
+use crate::device::{Classification, DeviceData, DeviceModel, fit_limits, handle_rotation, update};
+use crate::error::{Error, Result};
+use crate::lie::Se3;
+
+/// The measures at one pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseMeasures {
+    /// Handle point (m).
+    pub point: Vector3<f64>,
+    /// Handle axis.
+    pub axis: Vector3<f64>,
+    /// Every arm reached the pose (IK converged, limits respected, loop closed).
+    pub reachable: bool,
+    /// Closure residual after IK (rad, m).
+    pub closure_residual: f64,
+    /// Device σ_min, σ_max (dimensionless), condition and manipulability (NaN if unreachable).
+    pub sigma_min: f64,
+    /// See `sigma_min`.
+    pub sigma_max: f64,
+    /// `σ_max / σ_min`.
+    pub condition: f64,
+    /// Product of the device singular values.
+    pub manipulability: f64,
+    /// The paper's three measures: smallest singular values of `J_a`, `J_p`, `S`.
+    pub paper_minima: [f64; 3],
+    /// The class (`None` if unreachable).
+    pub class: Option<Classification>,
+}
+
+/// Columns of [`PoseMeasures::row`]: the layout of `hd2 workspace`'s table and of
+/// Python's `dev.workspace(...).table`.
+pub const COLUMNS: [&str; 16] = [
+    "x",
+    "y",
+    "z",
+    "ax",
+    "ay",
+    "az",
+    "reachable",
+    "closure_residual",
+    "sigma_min",
+    "sigma_max",
+    "condition",
+    "manipulability",
+    "paper_min_active",
+    "paper_min_passive",
+    "paper_min_rate_map",
+    "class",
+];
+
+/// Numeric class code of the table: 0 regular, 1 serial, 2 parallel, 3 idle, −1 unreachable.
+#[must_use]
+pub fn class_code(c: Option<Classification>) -> f64 {
+    match c {
+        Some(Classification::Regular) => 0.0,
+        Some(Classification::Serial) => 1.0,
+        Some(Classification::Parallel) => 2.0,
+        Some(Classification::IdlePassiveMotion) => 3.0,
+        None => -1.0,
+    }
+}
+
+impl PoseMeasures {
+    /// The measures as one table row, in [`COLUMNS`] order.
+    #[must_use]
+    pub fn row(&self) -> [f64; 16] {
+        [
+            self.point.x,
+            self.point.y,
+            self.point.z,
+            self.axis.x,
+            self.axis.y,
+            self.axis.z,
+            f64::from(u8::from(self.reachable)),
+            self.closure_residual,
+            self.sigma_min,
+            self.sigma_max,
+            self.condition,
+            self.manipulability,
+            self.paper_minima[0],
+            self.paper_minima[1],
+            self.paper_minima[2],
+            class_code(self.class),
+        ]
+    }
+}
+
+/// Newton steps without a 10 % gain after which the evaluator gives up on an arm (an
+/// unreachable pose). [`DeviceModel::inverse`] never gives up early; on a ±0.22 m box around
+/// the HD²'s nominal point with three handle axes, Newton from home with this rule reaches
+/// 22 386 of the 22 398 poses that 100 full iterations reach, at a third of the cost per
+/// unreachable pose.
+pub(super) const IK_STALL: usize = 12;
+
+/// Evaluates one pose: IK from the home configuration, then the measures (a fresh
+/// [`Evaluator`]; a sweep keeps one per worker).
+pub fn evaluate_pose(
+    model: &DeviceModel,
+    point: &Vector3<f64>,
+    axis: &Vector3<f64>,
+) -> PoseMeasures {
+    Evaluator::new(model).measure(point, axis, None)
+}
+
+/// Singular values (descending, `min(rows, cols)` of them) of the `rows × cols` matrix
+/// `entry(r, c)`, by one-sided Jacobi in `work`, into `sv`; returns how many.
+pub(super) fn singular_values_of(
+    work: &mut DMatrix<f64>,
+    sv: &mut [f64],
+    rows: usize,
+    cols: usize,
+    entry: impl Fn(usize, usize) -> f64,
+) -> usize {
+    if rows == 0 || cols == 0 {
+        return 0;
+    }
+    let tall = cols <= rows;
+    let (m, n) = if tall { (rows, cols) } else { (cols, rows) };
+    for c in 0..n {
+        for r in 0..m {
+            work[(r, c)] = if tall { entry(r, c) } else { entry(c, r) };
+        }
+    }
+    crate::linalg::singular_values_jacobi(work, m, n, sv);
+    n
+}
+
+/// The per-pose evaluation with preallocated memory: IK of every arm (the same Newton, seeds
+/// and limit handling as [`DeviceModel::inverse`], optionally seeded first by a neighbour's
+/// solution), the closure check, one allocation-free [`update`](crate::device::update) and
+/// one-sided Jacobi singular values of the four small matrices the measures need. Equal to
+/// [`DeviceModel::analyze`]'s values at the same joint vector (the tests check it); where the
+/// passive Jacobian loses rank (the classification then needs its null space) it falls back to
+/// `analyze` itself. Allocation-free except in that fallback.
+#[derive(Clone, Debug)]
+pub struct Evaluator<'m> {
+    model: &'m DeviceModel,
+    data: DeviceData,
+    ik: Vec<ArmIk>,
+    q: Vec<f64>,
+    best: Vec<f64>,
+    work: DMatrix<f64>,
+    sv: Vec<f64>,
+    /// Per arm: the largest distance from its base origin of its last joint's origin
+    /// (`Σ ‖placement translation‖`, revolute arms only; `None` with a prismatic joint).
+    pub(super) reach: Vec<Option<f64>>,
+}
+
+/// `Σ_i ‖t_i‖` over the joint placements of an all-revolute arm: every joint origin is
+/// `t_1 + R_1 (t_2 + R_2 (… + t_n))` with rotations `R_i`, so the last one lies within that
+/// distance of the base origin (triangle inequality). `None` if a joint is prismatic.
+pub(super) fn reach_bound(arm: &crate::arm::ArmModel) -> Option<f64> {
+    arm.joints()
+        .iter()
+        .map(|j| {
+            (j.kind == crate::arm::JointKind::Revolute).then(|| j.placement.translation().norm())
+        })
+        .sum()
+}
+
+impl<'m> Evaluator<'m> {
+    /// Allocates everything one evaluation needs.
+    #[must_use]
+    pub fn new(model: &'m DeviceModel) -> Self {
+        let dof = model.arms.iter().map(|a| a.arm.dof()).max().unwrap_or(0);
+        let m = model.loop_equations();
+        let side = m.max(6).max(model.active.len()).max(model.passive.len());
+        Self {
+            model,
+            data: DeviceData::new(model),
+            ik: model.arms.iter().map(|a| ArmIk::new(&a.arm)).collect(),
+            q: vec![0.0; model.joint_count()],
+            best: vec![0.0; dof],
+            work: DMatrix::zeros(side, side),
+            sv: vec![0.0; side],
+            reach: model.arms.iter().map(|a| reach_bound(&a.arm)).collect(),
+        }
+    }
+
+    /// The joint vector of the last reachable pose (concatenated, arm by arm).
+    #[must_use]
+    pub fn solution(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// IK of every arm into `self.q`; `false` if an arm cannot reach or violates a limit.
+    fn inverse(&mut self, point: &Vector3<f64>, axis: &Vector3<f64>, seed: Option<&[f64]>) -> bool {
+        let model = self.model;
+        let Ok(r) = handle_rotation(axis, 0.0) else {
+            return false;
+        };
+        if !point.iter().all(|x| x.is_finite()) {
+            return false;
+        }
+        let h = Se3::new(r, *point);
+        for (k, a) in model.arms.iter().enumerate() {
+            let target = a.base.inverse() * h * a.handle.inverse();
+            // A necessary condition, ~50 ns: the last joint's origin (fixed by the target, as
+            // the last motion turns about it) within the arm's reach.
+            if let Some(r) = self.reach[k] {
+                let origin = (target * a.arm.tip().inverse()).translation().norm();
+                if origin > r * (1.0 + 1e-9) + 1e-12 {
+                    return false;
+                }
+            }
+            let range = model.arm_range(k);
+            let n = a.arm.dof();
+            let seeds = [
+                seed.map(|s| &s[range.clone()]),
+                model.home.as_deref().map(|s| &s[range.clone()]),
+            ];
+            let Ok((best_res, _)) = self.ik[k].solve_seeded(
+                &a.arm,
+                &target,
+                &seeds,
+                &mut self.best[..n],
+                model.length_scale,
+                IK_STALL,
+                true,
+            ) else {
+                return false;
+            };
+            if best_res >= 1e-12 || fit_limits(model, k, &mut self.best[..n]).is_err() {
+                return false;
+            }
+            self.q[range].copy_from_slice(&self.best[..n]);
+        }
+        true
+    }
+
+    /// The measures at the handle pose `(point, axis)`; `seed` (a concatenated joint vector,
+    /// e.g. a neighbouring pose's [`Evaluator::solution`]) is tried before home and zeros.
+    /// Errors when the seed is not one value per joint or not finite; an unreachable pose is a
+    /// result (`reachable = false`), not an error.
+    pub fn evaluate(
+        &mut self,
+        point: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        seed: Option<&[f64]>,
+    ) -> Result<PoseMeasures> {
+        if let Some(s) = seed {
+            self.model.check_q(s).map_err(|e| match e {
+                Error::WrongLength { expected, got, .. } => Error::WrongLength {
+                    what: "evaluator seed",
+                    expected,
+                    got,
+                },
+                other => other,
+            })?;
+        }
+        Ok(self.measure(point, axis, seed))
+    }
+
+    /// [`Evaluator::evaluate`] with a seed known to fit (the sweep's own).
+    pub(super) fn measure(
+        &mut self,
+        point: &Vector3<f64>,
+        axis: &Vector3<f64>,
+        seed: Option<&[f64]>,
+    ) -> PoseMeasures {
+        let nan = f64::NAN;
+        let unreachable = PoseMeasures {
+            point: *point,
+            axis: *axis,
+            reachable: false,
+            closure_residual: nan,
+            sigma_min: nan,
+            sigma_max: nan,
+            condition: nan,
+            manipulability: nan,
+            paper_minima: [nan; 3],
+            class: None,
+        };
+        if !self.inverse(point, axis, seed) {
+            return unreachable;
+        }
+        let model = self.model;
+        if update(model, &mut self.data, &self.q).is_err() {
+            return unreachable;
+        }
+        let closure_residual = self.data.closure_residual();
+        let reachable = closure_residual < 1e-9;
+        let l = model.length_scale;
+        let scale = |r: usize| if r % 6 >= 3 { 1.0 / l } else { 1.0 };
+        let (m, na, np) = (
+            self.data.active_jacobian().nrows(),
+            self.data.active_jacobian().ncols(),
+            self.data.passive_jacobian().ncols(),
+        );
+        // Paper test 2 first: at a rank loss of J_p the class needs its null space (fallback).
+        let jp = self.data.passive_jacobian();
+        let k = singular_values_of(&mut self.work, &mut self.sv, m, np, |r, c| {
+            jp[(r, c)] * scale(r)
+        });
+        let passive_min = if k > 0 { self.sv[k - 1] } else { nan };
+        let passive_deficient = columns_deficient(&self.sv[..k], np);
+        if passive_deficient {
+            return match model.analyze(&self.q) {
+                Ok(a) => measures_from_analysis(unreachable, reachable, closure_residual, &a),
+                Err(_) => unreachable,
+            };
+        }
+        // Paper test 1: J_a, rows scaled.
+        let ja = self.data.active_jacobian();
+        let k = singular_values_of(&mut self.work, &mut self.sv, m, na, |r, c| {
+            ja[(r, c)] * scale(r)
+        });
+        let active_min = if k > 0 { self.sv[k - 1] } else { nan };
+        // Paper test 3: S (np × na), dimensionless already.
+        let s_map = self.data.passive_rate_map();
+        let k = singular_values_of(&mut self.work, &mut self.sv, np, na, |r, c| s_map[(r, c)]);
+        let rate_min = if k > 0 { self.sv[k - 1] } else { nan };
+        // The controlled device Jacobian, v rows scaled before projecting: B_cᵀ diag(1, 1/l) J_T N.
+        let (b, jtn) = (self.data.controlled_basis(), self.data.device_jacobian());
+        let (nc, nd) = (b.ncols(), jtn.ncols());
+        let k = singular_values_of(&mut self.work, &mut self.sv, nc, nd, |r, c| {
+            (0..6).map(|i| b[(i, r)] * jtn[(i, c)] * scale(i)).sum()
+        });
+        let dev = &self.sv[..k];
+        let (dmax, dmin) = if k > 0 {
+            (dev[0], dev[k - 1])
+        } else {
+            (0.0, 0.0)
+        };
+        let deficient = direction_lost(dev);
+        PoseMeasures {
+            reachable,
+            closure_residual,
+            sigma_min: dmin,
+            sigma_max: dmax,
+            condition: if dmin > 0.0 {
+                dmax / dmin
+            } else {
+                f64::INFINITY
+            },
+            manipulability: if k > 0 { dev.iter().product() } else { 0.0 },
+            paper_minima: [active_min, passive_min, rate_min],
+            class: Some(classify(PassiveMotion::None, deficient)),
+            ..unreachable
+        }
+    }
+}
+
+/// The measures of a full analysis (the evaluator's fallback).
+pub(super) fn measures_from_analysis(
+    base: PoseMeasures,
+    reachable: bool,
+    closure_residual: f64,
+    a: &crate::device::Analysis,
+) -> PoseMeasures {
+    let sv = &a.singular_values;
+    let last = |v: &[f64]| v.last().copied().unwrap_or(f64::NAN);
+    PoseMeasures {
+        reachable,
+        closure_residual,
+        sigma_min: last(&sv.device),
+        sigma_max: sv.device.first().copied().unwrap_or(f64::NAN),
+        condition: a.condition,
+        manipulability: a.manipulability,
+        paper_minima: [
+            last(&sv.active),
+            last(&sv.passive),
+            last(&sv.passive_rate_map),
+        ],
+        class: Some(a.classification),
+        ..base
+    }
+}

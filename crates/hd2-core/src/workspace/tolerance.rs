@@ -1,0 +1,106 @@
+//! The first-order tolerance bound over a grid, walked as the workspace sweep walks it.
+
+use nalgebra::Vector3;
+
+use super::{Grid, walk_lines};
+use crate::device::DeviceModel;
+use crate::error::{Error, Result};
+
+/// First-order tolerance bounds at one pose (see [`tolerance_sweep`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ToleranceAt {
+    /// Handle point (m).
+    pub point: Vector3<f64>,
+    /// Handle axis.
+    pub axis: Vector3<f64>,
+    /// The pose was reached (else the bounds are NaN).
+    pub reachable: bool,
+    /// Worst-case handle point error (m): `Σ_j |v_j| t_j`.
+    pub position: f64,
+    /// Worst-case handle orientation error (rad): `Σ_j |ω_j| t_j`.
+    pub orientation: f64,
+}
+
+/// Columns of the tolerance table (`hd2 sensitivity --workspace`).
+pub const TOLERANCE_COLUMNS: [&str; 9] = [
+    "x",
+    "y",
+    "z",
+    "ax",
+    "ay",
+    "az",
+    "reachable",
+    "position_bound",
+    "orientation_bound",
+];
+
+impl ToleranceAt {
+    /// The bounds as one row, in [`TOLERANCE_COLUMNS`] order.
+    #[must_use]
+    pub fn row(&self) -> [f64; 9] {
+        [
+            self.point.x,
+            self.point.y,
+            self.point.z,
+            self.axis.x,
+            self.axis.y,
+            self.axis.z,
+            f64::from(u8::from(self.reachable)),
+            self.position,
+            self.orientation,
+        ]
+    }
+}
+
+/// Tolerance analysis over the workspace: at every grid point × direction, the configuration
+/// [`sweep`] finds there (the same traversal and IK), the handle sensitivities
+/// ([`DeviceModel::sensitivity`]) and the first-order worst-case bounds for parameter
+/// tolerances `±tolerances[j]` (one per [`DeviceModel::parameter_names`] entry). Order as
+/// [`sweep`].
+pub fn tolerance_sweep(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    tolerances: &[f64],
+) -> Result<Vec<ToleranceAt>> {
+    let n = model.parameter_names().len();
+    if tolerances.len() != n {
+        return Err(Error::WrongLength {
+            what: "tolerances (one per parameter)",
+            expected: n,
+            got: tolerances.len(),
+        });
+    }
+    if let Some(j) = tolerances.iter().position(|t| !t.is_finite() || *t < 0.0) {
+        return Err(Error::InvalidArgument {
+            reason: format!(
+                "tolerance {j} must be finite and non-negative, got {}",
+                tolerances[j]
+            ),
+        });
+    }
+    Ok(walk_lines(model, grid, directions, &|_| {}, |ev, pm| {
+        let unreachable = ToleranceAt {
+            point: pm.point,
+            axis: pm.axis,
+            reachable: false,
+            position: f64::NAN,
+            orientation: f64::NAN,
+        };
+        if !pm.reachable {
+            return unreachable;
+        }
+        match model
+            .sensitivity(ev.solution())
+            .and_then(|s| s.tolerance_bound(tolerances))
+        {
+            Ok((position, orientation)) => ToleranceAt {
+                reachable: true,
+                position,
+                orientation,
+                ..unreachable
+            },
+            Err(_) => unreachable,
+        }
+    }))
+}
