@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, bail};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use hd2_core::device::DeviceModel;
 use hd2_core::track::{
     Controller, Integrator, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
@@ -18,18 +18,6 @@ use hd2_io::mcap_log::TrackLog;
 use serde_json::Value;
 
 use crate::plot::{COLORS, Panel, Series, render};
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum ControllerArg {
-    Admissible,
-    Paper,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-enum IntegratorArg {
-    Rk4,
-    Euler,
-}
 
 #[derive(Debug, Args)]
 pub struct TrackArgs {
@@ -46,12 +34,12 @@ pub struct TrackArgs {
     /// Paper path scale, metres per paper unit.
     #[arg(long, default_value_t = 0.05, allow_negative_numbers = true)]
     scale: f64,
-    /// Control law.
-    #[arg(long, value_enum, default_value = "admissible")]
-    controller: ControllerArg,
-    /// Integrator.
-    #[arg(long, value_enum, default_value = "rk4")]
-    integrator: IntegratorArg,
+    /// Control law: admissible or paper (Eq. 23 taken literally).
+    #[arg(long, default_value_t = Controller::Admissible)]
+    controller: Controller,
+    /// Integrator: rk4 or euler.
+    #[arg(long, default_value_t = Integrator::Rk4)]
+    integrator: Integrator,
     /// Step in seconds.
     #[arg(long, default_value_t = 1e-3, allow_negative_numbers = true)]
     dt: f64,
@@ -109,14 +97,8 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
         None
     };
     let base = TrackOptions {
-        controller: match args.controller {
-            ControllerArg::Admissible => Controller::Admissible,
-            ControllerArg::Paper => Controller::Paper,
-        },
-        integrator: match args.integrator {
-            IntegratorArg::Rk4 => Integrator::Rk4,
-            IntegratorArg::Euler => Integrator::Euler,
-        },
+        controller: args.controller,
+        integrator: args.integrator,
         dt: args.dt,
         gain: args.gain,
         project,

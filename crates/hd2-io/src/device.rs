@@ -165,29 +165,21 @@ pub fn device_from_toml_str(
                 if a.base_link.is_some() || a.tip_link.is_some() || a.active.is_some() {
                     return Err(err("`base_link`, `tip_link` and `active` belong to `urdf` arms; DH joints set `active` per joint".into()));
                 }
-                let convention = match a.dh.as_deref().unwrap_or("standard") {
-                    "standard" => DhConvention::Standard,
-                    "modified" => DhConvention::Modified,
-                    other => {
-                        return Err(err(format!(
-                            "key `dh`: expected \"standard\" or \"modified\", got \"{other}\""
-                        )));
-                    }
-                };
+                let convention: DhConvention =
+                    a.dh.as_deref()
+                        .unwrap_or("standard")
+                        .parse()
+                        .map_err(|e| err(format!("key `dh`: {e}")))?;
                 let mut rows = Vec::new();
                 for (i, j) in joints.iter().enumerate() {
                     let jl = line_of(text, j.span().start);
                     let js = j.get_ref();
-                    let kind = match js.kind.as_str() {
-                        "revolute" => JointKind::Revolute,
-                        "prismatic" => JointKind::Prismatic,
-                        other => {
-                            return Err(fail(format!(
-                                "line {jl}: arm '{}' joint {i}: key `kind`: expected \"revolute\" or \"prismatic\", got \"{other}\"",
-                                a.name
-                            )));
-                        }
-                    };
+                    let kind: JointKind = js.kind.parse().map_err(|e| {
+                        fail(format!(
+                            "line {jl}: arm '{}' joint {i}: key `kind`: {e}",
+                            a.name
+                        ))
+                    })?;
                     rows.push(DhRow {
                         alpha: js.alpha,
                         a: js.a,

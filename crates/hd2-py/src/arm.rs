@@ -81,15 +81,9 @@ impl Arm {
         tip: Option<&Bound<'_, PyAny>>,
         name: &str,
     ) -> PyResult<Self> {
-        let convention = match convention {
-            "standard" => DhConvention::Standard,
-            "modified" => DhConvention::Modified,
-            other => {
-                return Err(value_error(format!(
-                    "convention: expected 'standard' or 'modified', got '{other}'"
-                )));
-            }
-        };
+        let convention: DhConvention = convention
+            .parse()
+            .map_err(|e| value_error(format!("convention: {e}")))?;
         let n = rows.len().map_err(|_| {
             value_error("rows: expected an (n, 4) array of (alpha, a, d, theta)".into())
         })?;
@@ -105,12 +99,9 @@ impl Arm {
             Some(k) => k
                 .iter()
                 .enumerate()
-                .map(|(i, s)| match s.as_str() {
-                    "revolute" => Ok(JointKind::Revolute),
-                    "prismatic" => Ok(JointKind::Prismatic),
-                    other => Err(value_error(format!(
-                        "kinds[{i}]: expected 'revolute' or 'prismatic', got '{other}'"
-                    ))),
+                .map(|(i, s)| {
+                    s.parse::<JointKind>()
+                        .map_err(|e| value_error(format!("kinds[{i}]: {e}")))
                 })
                 .collect::<PyResult<_>>()?,
         };

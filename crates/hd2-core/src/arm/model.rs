@@ -14,6 +14,11 @@ pub enum JointKind {
     Prismatic,
 }
 
+crate::names::named_enum!(JointKind, "joint kind", {
+    Revolute => "revolute",
+    Prismatic => "prismatic",
+});
+
 /// One joint of an arm, in the [generic form](super#the-generic-joint-form).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Joint {
@@ -81,6 +86,11 @@ pub enum DhConvention {
     /// `A_i = Rx(α_{i−1}) Tx(a_{i−1}) Rz(θ_i) Tz(d_i)` (Craig; Robotics Toolbox `mDH`).
     Modified,
 }
+
+crate::names::named_enum!(DhConvention, "DH convention", {
+    Standard => "standard",
+    Modified => "modified",
+});
 
 /// An immutable serial arm. Build it once; run the algorithms on an [`ArmData`].
 #[derive(Clone, Debug, PartialEq)]

@@ -188,69 +188,16 @@ impl DeviceModel {
         }
         let l = self.length_scale;
         let nk = self.arms.len();
-        let ja = data.ja.clone();
-        let jp = data.jp.clone();
-        // S: with J_p of full column rank the least-squares solution is unique and the update's
-        // pivoted-QR one is the accurate one (an SVD pseudo-inverse of the unscaled J_p was
-        // measured 1e-7 off at some poses); at a rank loss, the minimum-norm one by SVD.
-        let s_map = if data.rank_p == jp.ncols() {
-            data.s.clone()
-        } else {
-            let svd = jp.clone().svd(true, true);
-            let smax = svd.singular_values.iter().copied().fold(0.0, f64::max);
-            let pinv = svd
-                .pseudo_inverse(1e-10 * smax.max(f64::MIN_POSITIVE))
-                .unwrap_or_else(|_| DMatrix::zeros(jp.ncols(), jp.nrows()));
-            &pinv * &ja
-        };
-        let internal = data.internal_wrenches().into_owned();
-        let compat = data.compatibilities().into_owned();
-        let nbasis = data.admissible_basis().into_owned();
+        let (ja, jp) = (data.ja.clone(), data.jp.clone());
+        let s_map = self.reported_rate_map(data);
         let device = data.device_jacobian().into_owned();
         let controlled_basis = data.controlled_basis().into_owned();
-        // Mobility by rank, without elimination.
-        let mut full_p = Vec::new();
-        for (k, a) in self.arms.iter().enumerate() {
-            for (j, joint) in a.arm.joints().iter().enumerate() {
-                if !joint.active {
-                    full_p.push((k, j));
-                }
-            }
-        }
-        let m = self.loop_equations();
-        let jp_full = DMatrix::from_fn(m, full_p.len(), |r, c| {
-            let (k, j) = full_p[c];
-            let b = r / 6;
-            loop_sign(k, b) * data.jw[k][(r % 6, j)]
-        });
-        let mut loop_j = DMatrix::zeros(m, ja.ncols() + full_p.len());
-        loop_j.columns_mut(0, ja.ncols()).copy_from(&ja);
-        loop_j
-            .columns_mut(ja.ncols(), full_p.len())
-            .copy_from(&jp_full);
-        let rank = rank_of(&singular_values(&scale_rows(&loop_j, l)));
-        let rank_pf = rank_of(&singular_values(&scale_rows(&jp_full, l)));
-        let joints = self.joint_count();
-        let mobility = joints - rank;
-        let idle = full_p.len() - rank_pf;
-        let controlled = mobility.saturating_sub(idle);
-        let mob = Mobility {
-            joints,
-            loop_equations: m,
-            rank,
-            mobility,
-            idle,
-            controlled,
-            active: self.active.len(),
-            redundancy: self.active.len().saturating_sub(controlled),
-        };
+        let mob = self.mobility_by_rank(data);
         // Scaled controlled device Jacobian D (n_controlled × n_admissible); its min(rows, cols)
         // singular values, so a lost controlled direction shows as a zero.
-        let scaled_device = scale_rows(&device, l);
-        let d_scaled = controlled_basis.transpose() * &scaled_device;
-        let expected = d_scaled.nrows().min(d_scaled.ncols());
+        let d_scaled = controlled_basis.transpose() * scale_rows(&device, l);
         let mut dev_sv = singular_values(&d_scaled);
-        dev_sv.resize(expected, 0.0);
+        dev_sv.resize(d_scaled.nrows().min(d_scaled.ncols()), 0.0);
         let arm_jacobians: Vec<DMatrix<f64>> = (0..nk)
             .map(|k| DMatrix::from_column_slice(6, self.arms[k].arm.dof(), data.jw[k].as_slice()))
             .collect();
@@ -258,13 +205,6 @@ impl DeviceModel {
             .iter()
             .map(|j| singular_values(&scale_rows(j, l)))
             .collect();
-        let sv = SingularValues {
-            active: singular_values(&scale_rows(&ja, l)),
-            passive: singular_values(&scale_rows(&jp, l)),
-            passive_rate_map: singular_values(&s_map),
-            device: dev_sv.clone(),
-            arms: arm_sv.clone(),
-        };
         let (dmax, dmin) = (
             dev_sv.first().copied().unwrap_or(0.0),
             dev_sv.last().copied().unwrap_or(0.0),
@@ -281,58 +221,173 @@ impl DeviceModel {
             .enumerate()
             .filter(|(k, s)| {
                 let full = s.len().min(self.arms[*k].arm.dof()).min(6);
-                let top = s.first().copied().unwrap_or(0.0);
-                s.iter()
-                    .take(full)
-                    .filter(|&&x| x > SINGULAR_TOLERANCE * top)
-                    .count()
-                    < full
+                columns_deficient(&s[..full], full)
             })
             .map(|(k, _)| k)
             .collect();
-        // Null passive motion with the motors locked: does it move the controlled handle?
-        let jp_scaled = scale_rows(&jp, l);
-        let psv = singular_values(&jp_scaled);
-        let ptop = psv.first().copied().unwrap_or(0.0);
-        let passive_deficient = columns_deficient(&psv, jp.ncols());
-        let mut moves_handle = false;
-        if passive_deficient {
-            let svd = jp_scaled.clone().svd(false, true);
-            let vt = svd.v_t.expect("requested");
-            let svals = &svd.singular_values;
-            for (i, &sval) in svals.iter().enumerate() {
-                if sval > SINGULAR_TOLERANCE * ptop {
-                    continue;
-                }
-                let dp = vt.row(i).transpose();
-                let mut t = nalgebra::Vector6::zeros();
-                for (row, &(k, j)) in self.passive.iter().enumerate() {
-                    if k == 0 {
-                        t += data.jw[0].column(j) * dp[row];
-                    }
-                }
-                for r in 3..6 {
-                    t[r] /= l;
-                }
-                let moved = (controlled_basis.transpose()
-                    * DVector::from_column_slice(t.as_slice()))
-                .amax();
-                if moved > SINGULAR_TOLERANCE.sqrt() {
-                    moves_handle = true;
-                }
-            }
-            // Columns beyond the SVD's rank count (more columns than rows) are null too.
-            if jp.ncols() > jp.nrows() {
-                moves_handle = true;
-            }
-        }
-        let passive = match (passive_deficient, moves_handle) {
-            (false, _) => PassiveMotion::None,
-            (true, false) => PassiveMotion::Idle,
-            (true, true) => PassiveMotion::MovesHandle,
-        };
+        let passive = self.passive_motion(data, &controlled_basis);
         let classification = classify(passive, direction_lost(&dev_sv));
-        // Dependent twists at q: every coincident pair of passive twists across arms.
+        let sv = SingularValues {
+            active: singular_values(&scale_rows(&ja, l)),
+            passive: singular_values(&scale_rows(&jp, l)),
+            passive_rate_map: singular_values(&s_map),
+            device: dev_sv,
+            arms: arm_sv,
+        };
+        let labels: Vec<Vec<String>> = (0..nk)
+            .map(|k| {
+                (0..self.arms[k].arm.dof())
+                    .map(|j| self.joint_label(k, j))
+                    .collect()
+            })
+            .collect();
+        Ok(Analysis {
+            device: self.name.clone(),
+            arm_names: self.arms.iter().map(|a| a.arm.name().to_string()).collect(),
+            joint_labels: labels,
+            active_names: self.active_names(),
+            passive_names: self.passive_names(),
+            q: self.split_q(q)?,
+            tip_poses: (0..nk)
+                .map(|k| self.arms[k].base * *data.arms[k].tip())
+                .collect(),
+            arm_jacobians,
+            passive_jacobian: jp,
+            active_jacobian: ja,
+            passive_rate_map: s_map,
+            internal_wrench: data.internal_wrenches().into_owned(),
+            compatibility: data.compatibilities().into_owned(),
+            admissible_basis: data.admissible_basis().into_owned(),
+            system_jacobian: data.jt[0].clone(),
+            system_jacobian_b: data.jt[nk - 1].clone(),
+            omega_jacobian: device.rows(0, 3).into_owned(),
+            velocity_jacobian: device.rows(3, 3).into_owned(),
+            device_jacobian: device,
+            controlled_basis,
+            singular_values: sv,
+            condition,
+            manipulability,
+            classification,
+            serial_arms,
+            dependent_twists: self.dependent_twists_at(data),
+            closure_residual: data.closure_residual(),
+            mobility: mob,
+        })
+    }
+
+    /// `S` as reported: with `J_p` of full column rank the least-squares solution is unique
+    /// and the update's pivoted-QR one is the accurate one (an SVD pseudo-inverse of the
+    /// unscaled `J_p` was measured 1e-7 off at some poses); at a rank loss, the minimum-norm
+    /// one by SVD.
+    fn reported_rate_map(&self, data: &DeviceData) -> DMatrix<f64> {
+        let (ja, jp) = (&data.ja, &data.jp);
+        if data.rank_p == jp.ncols() {
+            return data.s.clone();
+        }
+        let svd = jp.clone().svd(true, true);
+        let smax = svd.singular_values.iter().copied().fold(0.0, f64::max);
+        let pinv = svd
+            .pseudo_inverse(1e-10 * smax.max(f64::MIN_POSITIVE))
+            .unwrap_or_else(|_| DMatrix::zeros(jp.ncols(), jp.nrows()));
+        &pinv * ja
+    }
+
+    /// Mobility by rank of the loop equations without elimination: the rank of `[J_a, J_p]`
+    /// over every passive joint, and the idle motions from the rank of the passive part.
+    fn mobility_by_rank(&self, data: &DeviceData) -> Mobility {
+        let l = self.length_scale;
+        let ja = &data.ja;
+        let full_p: Vec<(usize, usize)> = self
+            .arms
+            .iter()
+            .enumerate()
+            .flat_map(|(k, a)| {
+                a.arm
+                    .joints()
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, joint)| !joint.active)
+                    .map(move |(j, _)| (k, j))
+            })
+            .collect();
+        let m = self.loop_equations();
+        let jp_full = DMatrix::from_fn(m, full_p.len(), |r, c| {
+            let (k, j) = full_p[c];
+            loop_sign(k, r / 6) * data.jw[k][(r % 6, j)]
+        });
+        let mut loop_j = DMatrix::zeros(m, ja.ncols() + full_p.len());
+        loop_j.columns_mut(0, ja.ncols()).copy_from(ja);
+        loop_j
+            .columns_mut(ja.ncols(), full_p.len())
+            .copy_from(&jp_full);
+        let rank = rank_of(&singular_values(&scale_rows(&loop_j, l)));
+        let rank_pf = rank_of(&singular_values(&scale_rows(&jp_full, l)));
+        let joints = self.joint_count();
+        let mobility = joints - rank;
+        let idle = full_p.len() - rank_pf;
+        let controlled = mobility.saturating_sub(idle);
+        Mobility {
+            joints,
+            loop_equations: m,
+            rank,
+            mobility,
+            idle,
+            controlled,
+            active: self.active.len(),
+            redundancy: self.active.len().saturating_sub(controlled),
+        }
+    }
+
+    /// What the passives can do with the motors locked: nothing, only idle motion, or move the
+    /// controlled handle (each null vector of the scaled `J_p` carried to arm 0's handle
+    /// twist and projected on the controlled basis).
+    fn passive_motion(&self, data: &DeviceData, controlled_basis: &DMatrix<f64>) -> PassiveMotion {
+        let l = self.length_scale;
+        let jp = &data.jp;
+        let jp_scaled = scale_rows(jp, l);
+        let psv = singular_values(&jp_scaled);
+        if !columns_deficient(&psv, jp.ncols()) {
+            return PassiveMotion::None;
+        }
+        // Columns beyond the SVD's rank count (more columns than rows) are null too.
+        if jp.ncols() > jp.nrows() {
+            return PassiveMotion::MovesHandle;
+        }
+        let ptop = psv.first().copied().unwrap_or(0.0);
+        let svd = jp_scaled.svd(false, true);
+        let Some(vt) = svd.v_t else {
+            return PassiveMotion::MovesHandle;
+        };
+        let mut moves_handle = false;
+        for (i, &sval) in svd.singular_values.iter().enumerate() {
+            if sval > SINGULAR_TOLERANCE * ptop {
+                continue;
+            }
+            let dp = vt.row(i).transpose();
+            let mut t = nalgebra::Vector6::zeros();
+            for (row, &(k, j)) in self.passive.iter().enumerate() {
+                if k == 0 {
+                    t += data.jw[0].column(j) * dp[row];
+                }
+            }
+            for r in 3..6 {
+                t[r] /= l;
+            }
+            let moved =
+                (controlled_basis.transpose() * DVector::from_column_slice(t.as_slice())).amax();
+            moves_handle |= moved > SINGULAR_TOLERANCE.sqrt();
+        }
+        if moves_handle {
+            PassiveMotion::MovesHandle
+        } else {
+            PassiveMotion::Idle
+        }
+    }
+
+    /// Every pair of passive twists of different arms that coincide at the data's
+    /// configuration (equal or opposite), the structural ones included.
+    fn dependent_twists_at(&self, data: &DeviceData) -> Vec<DependentTwist> {
+        let nk = self.arms.len();
         let mut dependent = Vec::new();
         for ka in 0..nk {
             for kb in ka + 1..nk {
@@ -366,47 +421,7 @@ impl DeviceModel {
                 }
             }
         }
-        let closure_residual = data.closure_residual();
-        let per_arm = self.split_q(q)?;
-        let tip_poses = (0..nk)
-            .map(|k| self.arms[k].base * *data.arms[k].tip())
-            .collect();
-        Ok(Analysis {
-            device: self.name.clone(),
-            arm_names: self.arms.iter().map(|a| a.arm.name().to_string()).collect(),
-            joint_labels: (0..nk)
-                .map(|k| {
-                    (0..self.arms[k].arm.dof())
-                        .map(|j| self.joint_label(k, j))
-                        .collect()
-                })
-                .collect(),
-            active_names: self.active_names(),
-            passive_names: self.passive_names(),
-            q: per_arm,
-            tip_poses,
-            arm_jacobians,
-            passive_jacobian: jp,
-            active_jacobian: ja,
-            passive_rate_map: s_map,
-            internal_wrench: internal,
-            compatibility: compat,
-            admissible_basis: nbasis,
-            system_jacobian: data.jt[0].clone(),
-            system_jacobian_b: data.jt[nk - 1].clone(),
-            omega_jacobian: device.rows(0, 3).into_owned(),
-            velocity_jacobian: device.rows(3, 3).into_owned(),
-            device_jacobian: device,
-            controlled_basis,
-            singular_values: sv,
-            condition,
-            manipulability,
-            classification,
-            serial_arms,
-            dependent_twists: dependent,
-            closure_residual,
-            mobility: mob,
-        })
+        dependent
     }
 }
 
