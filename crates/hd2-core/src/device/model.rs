@@ -114,122 +114,10 @@ impl DeviceModel {
         arms: Vec<DeviceArm>,
         length_scale: Option<f64>,
     ) -> Result<Self> {
-        if arms.len() < 2 {
-            return Err(Error::InvalidModel {
-                reason: format!("a device needs at least 2 arms, got {}", arms.len()),
-            });
-        }
-        let mut names = std::collections::HashSet::new();
-        for (k, a) in arms.iter().enumerate() {
-            if !names.insert(a.arm.name().to_string()) {
-                return Err(Error::InvalidModel {
-                    reason: format!("arm {k}: duplicate arm name '{}'", a.arm.name()),
-                });
-            }
-            if a.arm.dof() == 0 {
-                return Err(Error::InvalidModel {
-                    reason: format!("arm {k} ('{}') has no joints", a.arm.name()),
-                });
-            }
-            for (what, t) in [("base", &a.base), ("handle", &a.handle)] {
-                let finite = t
-                    .translation()
-                    .iter()
-                    .chain(t.rotation().matrix().iter())
-                    .all(|x| x.is_finite());
-                if !finite {
-                    return Err(Error::InvalidModel {
-                        reason: format!("arm {k} ('{}'): {what} pose is not finite", a.arm.name()),
-                    });
-                }
-            }
-        }
-        let length_scale = match length_scale {
-            Some(l) if l.is_finite() && l > 0.0 => l,
-            Some(l) => {
-                return Err(Error::InvalidModel {
-                    reason: format!("length_scale must be positive, got {l}"),
-                });
-            }
-            None => {
-                let longest = arms
-                    .iter()
-                    .flat_map(|a| {
-                        a.arm
-                            .joints()
-                            .iter()
-                            .map(|j| j.placement.translation().norm())
-                            .chain([a.arm.tip().translation().norm()])
-                    })
-                    .fold(0.0, f64::max);
-                if longest > 0.0 { longest } else { 1.0 }
-            }
-        };
-        // Structural dependent twists: last joints, in the handle frame.
-        let last_twist = |a: &DeviceArm| -> Option<Twist> {
-            let j = a.arm.joints().last()?;
-            if j.active {
-                return None;
-            }
-            let joint_from_handle = *a.arm.tip() * a.handle;
-            Some(
-                joint_from_handle
-                    .inverse()
-                    .act_twist(&unit_twist(j.kind, &j.axis)),
-            )
-        };
-        // Group arms whose last-joint twists coincide (±); one elimination per group.
-        let twists: Vec<Option<Twist>> = arms.iter().map(last_twist).collect();
-        let mut groups: Vec<Vec<(usize, f64)>> = Vec::new();
-        for (l, tl) in twists.iter().enumerate() {
-            let Some(sl) = tl else { continue };
-            let found = groups.iter_mut().find_map(|g| {
-                let sk = twists[g[0].0].expect("group roots have twists");
-                if (sk - *sl).to_vector().amax() < DEPENDENT_TOL {
-                    Some((g, 1.0))
-                } else if (sk + *sl).to_vector().amax() < DEPENDENT_TOL {
-                    Some((g, -1.0))
-                } else {
-                    None
-                }
-            });
-            match found {
-                Some((g, sign)) => g.push((l, sign)),
-                None => groups.push(vec![(l, 1.0)]),
-            }
-        }
-        let mut dependent = Vec::new();
-        for g in groups.iter().filter(|g| g.len() > 1) {
-            let root = g[0].0;
-            for (i, &(l, sign)) in g.iter().enumerate().skip(1) {
-                dependent.push(DependentTwist {
-                    first_arm: root,
-                    first_joint: arms[root].arm.dof() - 1,
-                    second_arm: l,
-                    second_joint: arms[l].arm.dof() - 1,
-                    sign,
-                    eliminated: i == g.len() - 1,
-                });
-            }
-        }
-        let mut active = Vec::new();
-        let mut passive = Vec::new();
-        let mut q_offsets = Vec::new();
-        let mut offset = 0;
-        for (k, a) in arms.iter().enumerate() {
-            q_offsets.push(offset);
-            offset += a.arm.dof();
-            for (j, joint) in a.arm.joints().iter().enumerate() {
-                if joint.active {
-                    active.push((k, j));
-                } else if !dependent
-                    .iter()
-                    .any(|d| d.eliminated && d.second_arm == k && d.second_joint == j)
-                {
-                    passive.push((k, j));
-                }
-            }
-        }
+        validate_arms(&arms)?;
+        let length_scale = resolve_length_scale(&arms, length_scale)?;
+        let dependent = structural_dependent_twists(&arms);
+        let (active, passive, q_offsets) = joint_orders(&arms, &dependent);
         if active.is_empty() {
             return Err(Error::InvalidModel {
                 reason: "the device has no active joint".into(),
@@ -451,4 +339,148 @@ impl DeviceModel {
         let a = self.arm(k)?;
         Ok(a.base * a.arm.forward(qk)? * a.handle)
     }
+}
+
+/// Checks the arms of a new device: at least two, unique names, joints, finite poses.
+fn validate_arms(arms: &[DeviceArm]) -> Result<()> {
+    if arms.len() < 2 {
+        return Err(Error::InvalidModel {
+            reason: format!("a device needs at least 2 arms, got {}", arms.len()),
+        });
+    }
+    let mut names = std::collections::HashSet::new();
+    for (k, a) in arms.iter().enumerate() {
+        if !names.insert(a.arm.name().to_string()) {
+            return Err(Error::InvalidModel {
+                reason: format!("arm {k}: duplicate arm name '{}'", a.arm.name()),
+            });
+        }
+        if a.arm.dof() == 0 {
+            return Err(Error::InvalidModel {
+                reason: format!("arm {k} ('{}') has no joints", a.arm.name()),
+            });
+        }
+        for (what, t) in [("base", &a.base), ("handle", &a.handle)] {
+            let finite = t
+                .translation()
+                .iter()
+                .chain(t.rotation().matrix().iter())
+                .all(|x| x.is_finite());
+            if !finite {
+                return Err(Error::InvalidModel {
+                    reason: format!("arm {k} ('{}'): {what} pose is not finite", a.arm.name()),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The length scale: the one given (positive, finite) or the longest link.
+fn resolve_length_scale(arms: &[DeviceArm], length_scale: Option<f64>) -> Result<f64> {
+    Ok(match length_scale {
+        Some(l) if l.is_finite() && l > 0.0 => l,
+        Some(l) => {
+            return Err(Error::InvalidModel {
+                reason: format!("length_scale must be positive, got {l}"),
+            });
+        }
+        None => {
+            let longest = arms
+                .iter()
+                .flat_map(|a| {
+                    a.arm
+                        .joints()
+                        .iter()
+                        .map(|j| j.placement.translation().norm())
+                        .chain([a.arm.tip().translation().norm()])
+                })
+                .fold(0.0, f64::max);
+            if longest > 0.0 { longest } else { 1.0 }
+        }
+    })
+}
+
+/// The structural dependent twists. A joint's twist seen from the handle is constant at every
+/// configuration exactly when no movable joint follows it, so the test compares each arm's
+/// **last** joint (when passive), expressed in the handle frame, across arms: equal *or
+/// opposite* (never assuming the sign). Each group sharing one line loses one joint: the last
+/// arm's.
+fn structural_dependent_twists(arms: &[DeviceArm]) -> Vec<DependentTwist> {
+    // Structural dependent twists: last joints, in the handle frame.
+    let last_twist = |a: &DeviceArm| -> Option<Twist> {
+        let j = a.arm.joints().last()?;
+        if j.active {
+            return None;
+        }
+        let joint_from_handle = *a.arm.tip() * a.handle;
+        Some(
+            joint_from_handle
+                .inverse()
+                .act_twist(&unit_twist(j.kind, &j.axis)),
+        )
+    };
+    // Group arms whose last-joint twists coincide (±); one elimination per group.
+    let twists: Vec<Option<Twist>> = arms.iter().map(last_twist).collect();
+    let mut groups: Vec<Vec<(usize, f64)>> = Vec::new();
+    for (l, tl) in twists.iter().enumerate() {
+        let Some(sl) = tl else { continue };
+        let found = groups.iter_mut().find_map(|g| {
+            let sk = twists[g[0].0].expect("group roots have twists");
+            if (sk - *sl).to_vector().amax() < DEPENDENT_TOL {
+                Some((g, 1.0))
+            } else if (sk + *sl).to_vector().amax() < DEPENDENT_TOL {
+                Some((g, -1.0))
+            } else {
+                None
+            }
+        });
+        match found {
+            Some((g, sign)) => g.push((l, sign)),
+            None => groups.push(vec![(l, 1.0)]),
+        }
+    }
+    let mut dependent = Vec::new();
+    for g in groups.iter().filter(|g| g.len() > 1) {
+        let root = g[0].0;
+        for (i, &(l, sign)) in g.iter().enumerate().skip(1) {
+            dependent.push(DependentTwist {
+                first_arm: root,
+                first_joint: arms[root].arm.dof() - 1,
+                second_arm: l,
+                second_joint: arms[l].arm.dof() - 1,
+                sign,
+                eliminated: i == g.len() - 1,
+            });
+        }
+    }
+    dependent
+}
+
+/// Active order, passive order (minus the eliminated joints) and each arm's offset in the
+/// concatenated joint vector.
+#[allow(clippy::type_complexity)]
+fn joint_orders(
+    arms: &[DeviceArm],
+    dependent: &[DependentTwist],
+) -> (Vec<(usize, usize)>, Vec<(usize, usize)>, Vec<usize>) {
+    let mut active = Vec::new();
+    let mut passive = Vec::new();
+    let mut q_offsets = Vec::new();
+    let mut offset = 0;
+    for (k, a) in arms.iter().enumerate() {
+        q_offsets.push(offset);
+        offset += a.arm.dof();
+        for (j, joint) in a.arm.joints().iter().enumerate() {
+            if joint.active {
+                active.push((k, j));
+            } else if !dependent
+                .iter()
+                .any(|d| d.eliminated && d.second_arm == k && d.second_joint == j)
+            {
+                passive.push((k, j));
+            }
+        }
+    }
+    (active, passive, q_offsets)
 }
