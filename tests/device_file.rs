@@ -32,6 +32,14 @@ fn example_file_is_the_preset() {
             preset.handle_pose(k, &qp[preset.arm_range(k)]).unwrap(),
         );
         assert!((hf.to_matrix() - hp.to_matrix()).amax() < 1e-14);
+        // The documented example is the one DH table (`Hd2Dimensions::dh_rows`), row by row.
+        let (jf, jp) = (file.arms()[k].arm.joints(), preset.arms()[k].arm.joints());
+        assert_eq!(jf.len(), jp.len());
+        for (a, b) in jf.iter().zip(jp) {
+            assert_eq!((&a.name, a.kind, a.active), (&b.name, b.kind, b.active));
+            assert!((a.placement.to_matrix() - b.placement.to_matrix()).amax() < 1e-15);
+            assert!((a.offset - b.offset).abs() < 1e-15);
+        }
     }
 }
 

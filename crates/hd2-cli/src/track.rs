@@ -291,13 +291,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
     // Fig. 6: every joint angle (first run).
     let r0 = &runs[0].result;
     let t = column(&r0.records, |s| s.t);
-    let names: Vec<String> = dev
-        .arms()
-        .iter()
-        .enumerate()
-        .flat_map(|(k, a)| (0..a.arm.dof()).map(move |j| (k, j)))
-        .map(|(k, j)| dev.joint_label(k, j))
-        .collect();
+    let names: Vec<String> = dev.joint_labels().concat();
     let mut panels = Vec::new();
     for (k, a) in dev.arms().iter().enumerate() {
         let range = dev.arm_range(k);

@@ -258,23 +258,19 @@ pub fn device_from_toml_file(path: &Path) -> Result<DeviceModel, DeviceFileError
 /// `examples/hd2.toml`), e.g. the best design of `hd2 design`.
 #[must_use]
 pub fn hd2_device_toml(name: &str, dims: &hd2_core::device::Hd2Dimensions) -> String {
-    let h = std::f64::consts::FRAC_PI_2;
-    let arm = |arm: &str, base_y: f64, d6: f64| {
-        let rows = [
-            (h, 0.0, dims.l1, 0.0, true),
-            (0.0, dims.l2, 0.0, 0.0, true),
-            (h, 0.0, 0.0, 0.0, true),
-            (-h, 0.0, dims.l3, h, false),
-            (h, dims.l6, 0.0, -h, false),
-            (0.0, 0.0, d6, 0.0, false),
-        ];
+    let arm = |arm: &str, base_y: f64, d6_sign: f64| {
         let mut s = format!(
             "[[arms]]\nname = \"{arm}\"\nbase = {{ xyz = [0.0, {base_y:?}, 0.0], rpy = [0.0, 0.0, 0.0] }}\ndh = \"standard\"\njoints = [\n"
         );
-        for (i, (alpha, a, d, theta, active)) in rows.iter().enumerate() {
+        for (i, r) in dims.dh_rows(d6_sign).iter().enumerate() {
             s.push_str(&format!(
-                "  {{ alpha = {alpha:?}, a = {a:?}, d = {d:?}, theta = {theta:?}, active = {active}, name = \"q{}\" }},\n",
-                i + 1
+                "  {{ alpha = {:?}, a = {:?}, d = {:?}, theta = {:?}, active = {}, name = \"{}\" }},\n",
+                r.alpha,
+                r.a,
+                r.d,
+                r.theta,
+                r.active,
+                r.name.clone().unwrap_or_else(|| format!("q{}", i + 1))
             ));
         }
         s.push_str("]\n\n");
@@ -294,7 +290,7 @@ pub fn hd2_device_toml(name: &str, dims: &hd2_core::device::Hd2Dimensions) -> St
         p.x,
         p.y,
         p.z,
-        arm("A", 0.0, -dims.l7),
-        arm("B", -dims.spacing, dims.l7),
+        arm("A", 0.0, -1.0),
+        arm("B", -dims.spacing, 1.0),
     )
 }

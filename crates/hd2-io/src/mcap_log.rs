@@ -220,13 +220,7 @@ impl<W: Write + Seek> TrackLog<W> {
                 metadata,
             })
             .map_err(err)?;
-        let joint_names = model
-            .arms()
-            .iter()
-            .enumerate()
-            .flat_map(|(k, a)| (0..a.arm.dof()).map(move |j| (k, j)))
-            .map(|(k, j)| model.joint_label(k, j))
-            .collect();
+        let joint_names = model.joint_labels().concat();
         Ok(Self {
             writer,
             channels,

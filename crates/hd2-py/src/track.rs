@@ -75,13 +75,7 @@ impl TrackRun {
             .map(|w| (w.t, w.message.clone()))
             .collect();
         d.set_item("warnings", warnings)?;
-        d.set_item(
-            "joint_names",
-            (0..self.model.arms().len())
-                .flat_map(|k| (0..self.model.arms()[k].arm.dof()).map(move |j| (k, j)))
-                .map(|(k, j)| self.model.joint_label(k, j))
-                .collect::<Vec<_>>(),
-        )?;
+        d.set_item("joint_names", self.model.joint_labels().concat())?;
         Ok(d)
     }
 

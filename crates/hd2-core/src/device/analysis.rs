@@ -234,17 +234,10 @@ impl DeviceModel {
             device: dev_sv,
             arms: arm_sv,
         };
-        let labels: Vec<Vec<String>> = (0..nk)
-            .map(|k| {
-                (0..self.arms[k].arm.dof())
-                    .map(|j| self.joint_label(k, j))
-                    .collect()
-            })
-            .collect();
         Ok(Analysis {
             device: self.name.clone(),
             arm_names: self.arms.iter().map(|a| a.arm.name().to_string()).collect(),
-            joint_labels: labels,
+            joint_labels: self.joint_labels(),
             active_names: self.active_names(),
             passive_names: self.passive_names(),
             q: self.split_q(q)?,
@@ -534,13 +527,7 @@ pub struct DeviceInfo {
 impl DeviceModel {
     /// The model's [`DeviceInfo`] (analyses the home configuration for the mobility).
     pub fn info(&self) -> Result<DeviceInfo> {
-        let labels: Vec<Vec<String>> = (0..self.arms.len())
-            .map(|k| {
-                (0..self.arms[k].arm.dof())
-                    .map(|j| self.joint_label(k, j))
-                    .collect()
-            })
-            .collect();
+        let labels = self.joint_labels();
         let (home, mobility) = match self.home() {
             Some(h) => (Some(self.split_q(h)?), Some(self.analyze(h)?.mobility)),
             None => (None, None),

@@ -327,6 +327,19 @@ impl DeviceModel {
         }
     }
 
+    /// Every joint's `arm.joint` label, per arm in joint order (the columns of a concatenated
+    /// joint vector, split by arm): the one naming of joints of every report and log.
+    #[must_use]
+    pub fn joint_labels(&self) -> Vec<Vec<String>> {
+        (0..self.arms.len())
+            .map(|k| {
+                (0..self.arms[k].arm.dof())
+                    .map(|j| self.joint_label(k, j))
+                    .collect()
+            })
+            .collect()
+    }
+
     /// The handle axis (arm 0's handle z axis, world) at the home configuration, if there is
     /// one: the default axis of sweeps, trajectories and tolerance maps. Every frontend takes
     /// it from here.

@@ -63,18 +63,27 @@ impl Hd2Dimensions {
     /// One arm of Table 1 (standard-DH reading; offsets `(0, 0, 0, π/2, −π/2, 0)`; joints 1–3
     /// active) with `d6 = d6_sign · L7`.
     pub fn arm(&self, name: &str, d6_sign: f64) -> Result<ArmModel> {
+        ArmModel::from_dh(name, &self.dh_rows(d6_sign), DhConvention::Standard, None)
+    }
+
+    /// The paper's Table 1 with these dimensions, read as standard DH (the one copy of the
+    /// table: the preset, the device-file writer and `examples/hd2.toml`'s test use it):
+    /// `α = (π/2, 0, π/2, −π/2, π/2, 0)`, `a = (0, L2, 0, 0, L6, 0)`,
+    /// `d = (L1, 0, 0, L3, 0, ±L7)`, `θ_ini = (0, 0, 0, π/2, −π/2, 0)`; joints 1–3 active,
+    /// named `q1` … `q6`. `d6_sign` is −1 for arm A, +1 for arm B.
+    #[must_use]
+    pub fn dh_rows(&self, d6_sign: f64) -> Vec<DhRow> {
         let alpha = [FRAC_PI_2, 0.0, FRAC_PI_2, -FRAC_PI_2, FRAC_PI_2, 0.0];
         let a = [0.0, self.l2, 0.0, 0.0, self.l6, 0.0];
         let d = [self.l1, 0.0, 0.0, self.l3, 0.0, d6_sign * self.l7];
         let theta = [0.0, 0.0, 0.0, FRAC_PI_2, -FRAC_PI_2, 0.0];
-        let rows: Vec<DhRow> = (0..6)
+        (0..6)
             .map(|i| DhRow {
                 active: i < 3,
                 name: Some(format!("q{}", i + 1)),
                 ..DhRow::revolute(alpha[i], a[i], d[i], theta[i])
             })
-            .collect();
-        ArmModel::from_dh(name, &rows, DhConvention::Standard, None)
+            .collect()
     }
 
     /// The assumptions, one sentence each (for `hd2 info`).
