@@ -2,7 +2,7 @@
 //! `Display`, `FromStr` (with an error that lists the choices), `ALL` and serde follow. The
 //! CLI, the Python binding and the JSON files all parse and print through these.
 
-/// The error of a `FromStr` of a [`named_enum`]: the unknown text and the choices.
+/// The error of a named enum's `FromStr`: the unknown text and the choices.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 #[error("unknown {what} '{got}': expected one of {}", .choices.join(", "))]
 pub struct UnknownChoice {

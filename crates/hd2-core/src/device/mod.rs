@@ -38,6 +38,7 @@
 
 mod analysis;
 pub(crate) mod classify;
+mod data;
 mod model;
 mod position;
 mod preset;

@@ -20,7 +20,7 @@ pub struct Statics {
 /// `n_i`: `τ = N Dᵀ B_cᵀ w + Σ squeeze_i c_iᵀ` — the minimum-norm solution of the virtual-work
 /// equation `τ · θ̇_a = w_c · (B_cᵀ J_T θ̇_a)` for every admissible `θ̇_a`, plus torques that do
 /// no work on any admissible motion. The idle component of `w` is reported in [`Statics`].
-/// Precondition: [`update`] ran at the configuration of interest. Allocation-free.
+/// Precondition: [`update`](super::update) ran at the configuration of interest. Allocation-free.
 pub fn torques(
     data: &mut DeviceData,
     w: &Wrench,

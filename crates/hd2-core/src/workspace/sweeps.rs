@@ -14,7 +14,7 @@ use crate::device::DeviceModel;
 /// previous points' solutions for the same direction, extrapolated linearly (continuation: the
 /// assembly mode is followed from point to point, and Newton needs two or three steps instead
 /// of a dozen from home),
-/// then by home and zeros as in [`evaluate_pose`]. The first point of every line starts from
+/// then by home and zeros as in [`evaluate_pose`](super::evaluate_pose). The first point of every line starts from
 /// home, so the result does not depend on how the lines are shared among threads.
 pub fn sweep(
     model: &DeviceModel,

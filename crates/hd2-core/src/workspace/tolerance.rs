@@ -53,10 +53,10 @@ impl ToleranceAt {
 }
 
 /// Tolerance analysis over the workspace: at every grid point × direction, the configuration
-/// [`sweep`] finds there (the same traversal and IK), the handle sensitivities
+/// [`sweep`](super::sweep) finds there (the same traversal and IK), the handle sensitivities
 /// ([`DeviceModel::sensitivity`]) and the first-order worst-case bounds for parameter
 /// tolerances `±tolerances[j]` (one per [`DeviceModel::parameter_names`] entry). Order as
-/// [`sweep`].
+/// [`sweep`](super::sweep).
 pub fn tolerance_sweep(
     model: &DeviceModel,
     grid: &Grid,

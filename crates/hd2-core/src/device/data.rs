@@ -1,0 +1,365 @@
+//! The device's preallocated data (as Pinocchio's `Data`): named, documented buffers that
+//! [`update`](super::update) fills, their accessors, the check against the model, and the
+//! elimination's choice of floated actives.
+
+use nalgebra::{DMatrix, Matrix6xX};
+
+use super::model::DeviceModel;
+use crate::arm::ArmData;
+use crate::error::{Error, Result};
+use crate::lie::Se3;
+use crate::linalg::RANK_TOL;
+
+/// Preallocated working memory for one [`DeviceModel`]; [`update`](super::update) fills it. Accessors
+/// document the layout of each matrix (rows and columns in the [orders](super#model-frames-and-orders)).
+#[derive(Clone, Debug)]
+pub struct DeviceData {
+    /// Per arm: joint frames and tip pose in its base (serial FK data).
+    pub(super) arms: Vec<ArmData>,
+    /// Per arm: its view `H_k` of the handle frame, world.
+    pub(super) handles: Vec<Se3>,
+    /// Per arm: its 6 × n_k twist Jacobian in `{W}`.
+    pub(super) jw: Vec<Matrix6xX<f64>>,
+    /// `J_a` (Eq. 16), 6(N−1) × n_active.
+    pub(super) ja: DMatrix<f64>,
+    /// `J_p` (Eq. 16), 6(N−1) × n_passive.
+    pub(super) jp: DMatrix<f64>,
+    /// Pivoted Householder QR of `J_p` (R and the reflectors), its `β`, its column permutation.
+    pub(super) jp_qr: DMatrix<f64>,
+    /// See `jp_qr`.
+    pub(super) jp_beta: Vec<f64>,
+    /// See `jp_qr`.
+    pub(super) jp_perm: Vec<usize>,
+    /// Numerical rank of `J_p`.
+    pub(super) rank_p: usize,
+    /// The QR's full `Q` (6(N−1) × 6(N−1)); columns past `rank_p` are the internal wrenches.
+    pub(super) q_loop: DMatrix<f64>,
+    /// `Qᵀ J_a`; rows past `rank_p` are the compatibility rows.
+    pub(super) qt_ja: DMatrix<f64>,
+    /// `S = J_p⁺ J_a` (Eq. 18 as a left inverse), n_passive × n_active.
+    pub(super) s: DMatrix<f64>,
+    /// Pivoted QR of `Cᵀ` (the compatibility rows as columns), its `β`, permutation, rank.
+    pub(super) ct_qr: DMatrix<f64>,
+    /// See `ct_qr`.
+    pub(super) ct_beta: Vec<f64>,
+    /// See `ct_qr`.
+    pub(super) ct_perm: Vec<usize>,
+    /// Rank of `C`.
+    pub(super) rank_c: usize,
+    /// Full `Q` of `Cᵀ`'s QR (n_active × n_active); columns past `rank_c` are `N`.
+    pub(super) q_active: DMatrix<f64>,
+    /// Per arm: `J_t` (Eq. 21) through that arm, 6 × n_active.
+    pub(super) jt: Vec<DMatrix<f64>>,
+    /// `J_T N` through arm 0 (first `admissible_dim` columns used).
+    pub(super) jtn: DMatrix<f64>,
+    /// Pivoted QR of the idle twists (the dependent joints' columns), its `β`, permutation, rank.
+    pub(super) idle_qr: DMatrix<f64>,
+    /// See `idle_qr`.
+    pub(super) idle_beta: Vec<f64>,
+    /// See `idle_qr`.
+    pub(super) idle_perm: Vec<usize>,
+    /// Number of independent idle twists.
+    pub(super) rank_idle: usize,
+    /// Full 6 × 6 `Q` of the idle QR; columns past `rank_idle` are the controlled basis `B_c`.
+    pub(super) q_out: DMatrix<f64>,
+    /// `D = B_cᵀ J_T N` (n_controlled × admissible_dim used).
+    pub(super) d: DMatrix<f64>,
+    /// Pivoted QR of `D` for the statics, its `β`, permutation.
+    pub(super) d_qr: DMatrix<f64>,
+    /// See `d_qr`.
+    pub(super) d_beta: Vec<f64>,
+    /// See `d_qr`.
+    pub(super) d_perm: Vec<usize>,
+    /// Statics right-hand side and solution columns.
+    pub(super) rhs: DMatrix<f64>,
+    /// See `rhs`.
+    pub(super) sol: DMatrix<f64>,
+    /// Statics work column (n_active).
+    pub(super) tau_buf: DMatrix<f64>,
+    /// `true` after a successful [`update`](super::update); the statics refuse stale data.
+    pub(super) valid: bool,
+    /// The floated actives chosen by [`DeviceData::choose_floated`] (capacity: one per loop
+    /// equation, the most there can be), and how many.
+    pub(super) floated: Vec<usize>,
+    /// See `floated`.
+    pub(super) n_floated: usize,
+    /// Newton buffers of assembly: the step matrix (6(N−1) × (n_passive + n_active) at most),
+    /// the error, the step, and the QR's `β` and permutation.
+    pub(super) newton_a: DMatrix<f64>,
+    /// See `newton_a`.
+    pub(super) newton_e: DMatrix<f64>,
+    /// See `newton_a`.
+    pub(super) newton_x: DMatrix<f64>,
+    /// See `newton_a`.
+    pub(super) newton_beta: Vec<f64>,
+    /// See `newton_a`.
+    pub(super) newton_perm: Vec<usize>,
+}
+
+impl DeviceData {
+    /// Allocates every buffer [`update`](super::update) and the statics need for `model`.
+    #[must_use]
+    pub fn new(model: &DeviceModel) -> Self {
+        let m = model.loop_equations();
+        let na = model.active.len();
+        let np = model.passive.len();
+        let ne = model
+            .dependent
+            .iter()
+            .filter(|d| d.eliminated)
+            .count()
+            .max(1);
+        Self {
+            arms: model.arms.iter().map(|a| ArmData::new(&a.arm)).collect(),
+            handles: vec![Se3::identity(); model.arms.len()],
+            jw: model
+                .arms
+                .iter()
+                .map(|a| Matrix6xX::zeros(a.arm.dof()))
+                .collect(),
+            ja: DMatrix::zeros(m, na),
+            jp: DMatrix::zeros(m, np),
+            jp_qr: DMatrix::zeros(m, np),
+            jp_beta: vec![0.0; m.min(np).max(1)],
+            jp_perm: vec![0; np.max(1)],
+            rank_p: 0,
+            q_loop: DMatrix::zeros(m, m),
+            qt_ja: DMatrix::zeros(m, na),
+            s: DMatrix::zeros(np, na),
+            ct_qr: DMatrix::zeros(na, m),
+            ct_beta: vec![0.0; na.min(m).max(1)],
+            ct_perm: vec![0; m.max(1)],
+            rank_c: 0,
+            q_active: DMatrix::zeros(na, na),
+            jt: model.arms.iter().map(|_| DMatrix::zeros(6, na)).collect(),
+            jtn: DMatrix::zeros(6, na),
+            idle_qr: DMatrix::zeros(6, ne),
+            idle_beta: vec![0.0; ne],
+            idle_perm: vec![0; ne],
+            rank_idle: 0,
+            q_out: DMatrix::zeros(6, 6),
+            d: DMatrix::zeros(6, na),
+            d_qr: DMatrix::zeros(na, 6),
+            d_beta: vec![0.0; na.clamp(1, 6)],
+            d_perm: vec![0; 6],
+            rhs: DMatrix::zeros(na.max(6).max(m), 1),
+            sol: DMatrix::zeros(na.max(6).max(m), 1),
+            tau_buf: DMatrix::zeros(na, 1),
+            valid: false,
+            floated: vec![0; m],
+            n_floated: 0,
+            newton_a: DMatrix::zeros(m, np + na),
+            newton_e: DMatrix::zeros(m, 1),
+            newton_x: DMatrix::zeros(np + na, 1),
+            newton_beta: vec![0.0; m.min(np + na).max(1)],
+            newton_perm: vec![0; (np + na).max(1)],
+        }
+    }
+
+    /// Checks that this data was made for `model` (as Pinocchio's `checkData`): one arm data of
+    /// each arm's size, and loop matrices of the model's loop, active and passive counts. Every
+    /// algorithm that takes a caller's data runs this first.
+    pub fn check(&self, model: &DeviceModel) -> Result<()> {
+        let arms_fit = self.arms.len() == model.arms().len()
+            && self
+                .jw
+                .iter()
+                .zip(model.arms())
+                .all(|(j, a)| j.ncols() == a.arm.dof());
+        let loops_fit = self.ja.nrows() == model.loop_equations()
+            && self.ja.ncols() == model.active_joints().len()
+            && self.jp.ncols() == model.passive_joints().len();
+        if arms_fit && loops_fit {
+            Ok(())
+        } else {
+            Err(Error::InvalidArgument {
+                reason: format!(
+                    "device data was made for another model than '{}' (make it with DeviceData::new)",
+                    model.name()
+                ),
+            })
+        }
+    }
+
+    /// Chooses the actives that float to make given actives compatible (assembly, design
+    /// sensitivities): for each compatibility row in turn, the active most coupled to it
+    /// (largest `|c_g|`; near-ties within 1e-4 relative go to the lower index, so the choice is
+    /// stable on symmetric devices) among those not chosen yet, when that coupling exceeds the
+    /// rank tolerance times `max |J_a|`. One per internal wrench at most, with no other cap.
+    /// Reads the QR of the last update's head; allocation-free. See
+    /// [`DeviceData::floated_actives`].
+    pub fn choose_floated(&mut self) -> &[usize] {
+        let ja_scale = self.ja.amax();
+        self.n_floated = 0;
+        for i in 0..self.internal_wrench_count() {
+            let row = self.rank_p + i;
+            let mut best: Option<(usize, f64)> = None;
+            for g in 0..self.ja.ncols() {
+                if self.floated[..self.n_floated].contains(&g) {
+                    continue;
+                }
+                let v = self.qt_ja[(row, g)].abs();
+                if best.is_none_or(|(_, b)| v > b * (1.0 + 1e-4)) {
+                    best = Some((g, v));
+                }
+            }
+            if let Some((g, v)) = best
+                && v > RANK_TOL * ja_scale
+                && self.n_floated < self.floated.len()
+            {
+                self.floated[self.n_floated] = g;
+                self.n_floated += 1;
+            }
+        }
+        self.floated_actives()
+    }
+
+    /// The floated actives (indices in active order) of the last
+    /// [`DeviceData::choose_floated`].
+    #[must_use]
+    pub fn floated_actives(&self) -> &[usize] {
+        &self.floated[..self.n_floated]
+    }
+
+    /// Arm `k`'s view of the handle frame `H_k` in the world.
+    #[must_use]
+    pub fn handle_pose(&self, k: usize) -> &Se3 {
+        &self.handles[k]
+    }
+
+    /// Max over arms `k ≥ 1` of `‖[log(R_k R_0ᵀ); p_k − p_0]‖_∞` (rad, m): how far the loop is
+    /// from closed at the last update.
+    #[must_use]
+    pub fn closure_residual(&self) -> f64 {
+        (1..self.handles.len())
+            .map(|k| self.handles[0].difference(&self.handles[k]).amax())
+            .fold(0.0, f64::max)
+    }
+
+    /// Arm `k`'s serial data (joint frames in its base, tip pose in its base).
+    #[must_use]
+    pub fn arm_data(&self, k: usize) -> &ArmData {
+        &self.arms[k]
+    }
+
+    /// Arm `k`'s twist Jacobian in `{W}` (6 × n_k, `[ω; v]`, `v` of the body point at
+    /// `{W}`'s origin).
+    #[must_use]
+    pub fn arm_jacobian(&self, k: usize) -> &Matrix6xX<f64> {
+        &self.jw[k]
+    }
+
+    /// `J_a = [J_a^0, −J_a^k]` (Eq. 16): 6(N−1) × n_active.
+    #[must_use]
+    pub fn active_jacobian(&self) -> &DMatrix<f64> {
+        &self.ja
+    }
+
+    /// `J_p = [−J_p^0, J_p^k]` without eliminated joints (Eq. 16): 6(N−1) × n_passive.
+    #[must_use]
+    pub fn passive_jacobian(&self) -> &DMatrix<f64> {
+        &self.jp
+    }
+
+    /// Numerical rank of `J_p`.
+    #[must_use]
+    pub fn passive_rank(&self) -> usize {
+        self.rank_p
+    }
+
+    /// `S = J_p⁺ J_a` (Eq. 18 read as a left inverse): n_passive × n_active. At a rank-deficient
+    /// `J_p` this is the basic (not minimum-norm) solution; [`DeviceModel::analyze`] gives
+    /// the SVD one.
+    #[must_use]
+    pub fn passive_rate_map(&self) -> &DMatrix<f64> {
+        &self.s
+    }
+
+    /// Number of independent internal wrenches (left null space of `J_p`): `6(N−1) − rank J_p`.
+    #[must_use]
+    pub fn internal_wrench_count(&self) -> usize {
+        self.ja.nrows() - self.rank_p
+    }
+
+    /// The `i`-th unit internal wrench `n_i` (a column of 6(N−1) entries; block `k−1` is the
+    /// wrench of loop `0–k`), sign chosen so that its largest entry is positive. Errors when
+    /// `i` is not below [`DeviceData::internal_wrench_count`].
+    pub fn internal_wrench(&self, i: usize) -> Result<nalgebra::DVectorView<'_, f64>> {
+        self.check_internal(i)?;
+        Ok(self.q_loop.column(self.rank_p + i))
+    }
+
+    /// The compatibility row `c_i = n_iᵀ J_a` (admissible rates satisfy `c θ̇_a = 0`). Errors
+    /// when `i` is not below [`DeviceData::internal_wrench_count`].
+    pub fn compatibility(&self, i: usize) -> Result<nalgebra::RowDVector<f64>> {
+        self.check_internal(i)?;
+        Ok(self.qt_ja.row(self.rank_p + i).into_owned())
+    }
+
+    /// Every internal wrench as a column: 6(N−1) × [`DeviceData::internal_wrench_count`].
+    #[must_use]
+    pub fn internal_wrenches(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.q_loop
+            .columns(self.rank_p, self.internal_wrench_count())
+    }
+
+    /// Every compatibility row `c_i`: [`DeviceData::internal_wrench_count`] × n_active.
+    #[must_use]
+    pub fn compatibilities(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.qt_ja.rows(self.rank_p, self.internal_wrench_count())
+    }
+
+    fn check_internal(&self, i: usize) -> Result<()> {
+        let n = self.internal_wrench_count();
+        if i < n {
+            Ok(())
+        } else {
+            Err(Error::InvalidArgument {
+                reason: format!(
+                    "internal wrench {i} does not exist: there are {n} at this configuration"
+                ),
+            })
+        }
+    }
+
+    /// Dimension of the admissible active rates: `n_active − rank C`.
+    #[must_use]
+    pub fn admissible_dim(&self) -> usize {
+        self.ja.ncols() - self.rank_c
+    }
+
+    /// Orthonormal basis `N` of admissible active rates (n_active × admissible_dim).
+    #[must_use]
+    pub fn admissible_basis(&self) -> nalgebra::DMatrixView<'_, f64> {
+        let na = self.ja.ncols();
+        self.q_active.view((0, self.rank_c), (na, na - self.rank_c))
+    }
+
+    /// `J_T` (Eq. 21) through arm `k`: 6 × n_active, maps active rates to the handle twist in
+    /// `{W}` with the passives from `S`. Only its restriction to admissible rates is physical.
+    /// [`update`](super::update) fills arm 0's; [`compute_system_jacobian`](super::compute_system_jacobian) fills any other arm's.
+    #[must_use]
+    pub fn system_jacobian(&self, k: usize) -> &DMatrix<f64> {
+        &self.jt[k]
+    }
+
+    /// The device Jacobian `J_T N` (through arm 0): 6 × admissible_dim.
+    #[must_use]
+    pub fn device_jacobian(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.jtn.columns(0, self.admissible_dim())
+    }
+
+    /// Orthonormal basis (6 × n_controlled, columns) of the controlled twist directions: the
+    /// complement of the idle (dependent-joint) twists.
+    #[must_use]
+    pub fn controlled_basis(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.q_out.columns(self.rank_idle, 6 - self.rank_idle)
+    }
+
+    /// The controlled device Jacobian `D = B_cᵀ J_T N` (n_controlled × admissible_dim).
+    #[must_use]
+    pub fn controlled_jacobian(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.d
+            .view((0, 0), (6 - self.rank_idle, self.admissible_dim()))
+    }
+}
