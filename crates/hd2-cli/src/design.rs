@@ -51,6 +51,9 @@ pub struct DesignArgs {
     /// No table on stdout.
     #[arg(long)]
     quiet: bool,
+    /// Print the summary record (the `summary.json` written) on stdout instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 /// `--l2` etc.: "v1,v2,…" values or "lo:hi" a range; `None` when the flag is absent.
@@ -198,11 +201,8 @@ pub fn run(args: DesignArgs) -> anyhow::Result<ExitCode> {
     )?;
     let summary = DesignSummary::new(&scored, args.samples.map(|_| args.seed))
         .context("no design reached its nominal pose")?;
-    crate::write_file(
-        args.out.join("summary.json"),
-        serde_json::to_string_pretty(&summary)? + "\n",
-    )?;
-    if !args.quiet {
+    crate::write_summary(&args.out.join("summary.json"), &summary, args.json)?;
+    if !(args.quiet || args.json) {
         println!(
             "{:>7} {:>7} {:>7} {:>8} {:>12} {:>12} {:>9}",
             "L2", "L3", "L7", "spacing", "reach m³", "well m³", "median κ"

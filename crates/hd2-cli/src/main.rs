@@ -61,6 +61,22 @@ pub(crate) fn write_file(
     hd2_io::table::atomic_write(path.as_ref(), contents.as_ref())
 }
 
+/// Writes a run's summary record to `path` (atomically) and, with `json`, prints the same
+/// record on stdout: the one writer of every `summary.json` and every `--json`.
+pub(crate) fn write_summary(
+    path: &std::path::Path,
+    record: &impl serde::Serialize,
+    json: bool,
+) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let text = serde_json::to_string_pretty(record)? + "\n";
+    write_file(path, &text).with_context(|| format!("writing {}", path.display()))?;
+    if json {
+        print!("{text}");
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         None => {

@@ -8,9 +8,8 @@ use std::process::ExitCode;
 use anyhow::{Context, bail};
 use clap::Args;
 use hd2_core::device::{DeviceModel, SensitivityReport, ToleranceSpec, is_length_parameter};
-use hd2_core::workspace::{TOLERANCE_COLUMNS, tolerance_sweep};
+use hd2_core::workspace::{TOLERANCE_COLUMNS, ToleranceSummary, tolerance_sweep};
 use nalgebra::Vector3;
-use serde_json::{Value, json};
 
 use crate::plot::render_heatmaps;
 use crate::workspace::{grid_from, parse3, xy_slices};
@@ -60,6 +59,9 @@ pub struct SensitivityArgs {
     /// Print nothing.
     #[arg(long)]
     quiet: bool,
+    /// Print the summary record (the `summary.json` written) on stdout instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 fn spec(args: &SensitivityArgs) -> anyhow::Result<ToleranceSpec> {
@@ -89,11 +91,6 @@ fn axis_of(dev: &DeviceModel, axis: Option<&str>) -> anyhow::Result<Vector3<f64>
         }
         None => dev.home_axis()?.unwrap_or_else(Vector3::z),
     })
-}
-
-fn num(x: Option<f64>) -> Value {
-    x.filter(|v| v.is_finite())
-        .map_or(Value::Null, |v| json!(v))
 }
 
 pub fn run(args: SensitivityArgs) -> anyhow::Result<ExitCode> {
@@ -152,11 +149,8 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<ExitCode> {
         ));
     }
     hd2_io::table::atomic_write(&args.out.join("sensitivity.csv"), csv.as_bytes())?;
-    hd2_io::table::atomic_write(
-        &args.out.join("summary.json"),
-        (serde_json::to_string_pretty(&report)? + "\n").as_bytes(),
-    )?;
-    if !args.quiet {
+    crate::write_summary(&args.out.join("summary.json"), &report, args.json)?;
+    if !(args.quiet || args.json) {
         let r = &report;
         println!(
             "device {}: σ_min {:.4}, condition {:.3}; {} parameters",
@@ -224,52 +218,28 @@ fn over_workspace(
             &slices,
         ),
     )?;
-    let reach: Vec<_> = out.iter().filter(|t| t.reachable).collect();
-    let stat = |f: &dyn Fn(&hd2_core::workspace::ToleranceAt) -> f64| {
-        let mut v: Vec<f64> = reach.iter().map(|t| f(t)).collect();
-        v.sort_by(f64::total_cmp);
-        (
-            v.first().copied(),
-            v.get(v.len() / 2).copied(),
-            v.last().copied(),
-        )
-    };
-    let (pmin, pmed, pmax) = stat(&|t| t.position);
-    let (omin, omed, omax) = stat(&|t| t.orientation);
-    let worst = reach
-        .iter()
-        .max_by(|a, b| a.position.total_cmp(&b.position))
-        .map(|t| vec![t.point.x, t.point.y, t.point.z]);
-    let summary = json!({
-        "device": dev.name(), "points": out.len(), "reachable": reach.len(),
-        "grid": grid.dims(), "resolution": grid.resolution, "axis": [axis.x, axis.y, axis.z],
-        "position_bound_m": {"min": num(pmin), "median": num(pmed), "max": num(pmax)},
-        "orientation_bound_rad": {"min": num(omin), "median": num(omed), "max": num(omax)},
-        "worst_point": worst, "wall_time_s": wall,
-    });
-    hd2_io::table::atomic_write(
-        &args.out.join("summary.json"),
-        (serde_json::to_string_pretty(&summary)? + "\n").as_bytes(),
-    )?;
-    if !args.quiet {
+    let mut summary = ToleranceSummary::new(dev, &grid, &axis, &out);
+    summary.wall_time_s = wall;
+    crate::write_summary(&args.out.join("summary.json"), &summary, args.json)?;
+    if !(args.quiet || args.json) {
         let mm = |x: Option<f64>| x.map_or("-".into(), |v| format!("{:.3}", v * 1e3));
         println!(
             "tolerance bound over {} points ({} reachable), {:.2} s",
             out.len(),
-            reach.len(),
+            summary.reachable,
             wall
         );
         println!(
             "handle point error (mm): min {} median {} max {}",
-            mm(pmin),
-            mm(pmed),
-            mm(pmax)
+            mm(summary.position_bound_m.min),
+            mm(summary.position_bound_m.median),
+            mm(summary.position_bound_m.max)
         );
         println!(
             "orientation error (mrad): min {} median {} max {}",
-            mm(omin),
-            mm(omed),
-            mm(omax)
+            mm(summary.orientation_bound_rad.min),
+            mm(summary.orientation_bound_rad.median),
+            mm(summary.orientation_bound_rad.max)
         );
         println!("wrote {}", args.out.display());
     }

@@ -61,6 +61,9 @@ pub struct TrackArgs {
     /// No progress bar and no table.
     #[arg(long)]
     quiet: bool,
+    /// Print the summary record (the `summary.json` written) on stdout instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 struct Plan {
@@ -69,6 +72,7 @@ struct Plan {
     runs: Vec<(String, TrackOptions)>,
     out: PathBuf,
     quiet: bool,
+    json: bool,
 }
 
 fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
@@ -130,7 +134,8 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
         trajectory,
         runs,
         out: args.out,
-        quiet: args.quiet,
+        quiet: args.quiet || args.json,
+        json: args.json,
     })
 }
 
@@ -418,13 +423,9 @@ pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
             .collect::<serde_json::Result<_>>()?,
     );
     let summary_path = plan.out.join("summary.json");
-    crate::write_file(
-        &summary_path,
-        serde_json::to_string_pretty(&summary)? + "\n",
-    )
-    .with_context(|| format!("writing {}", summary_path.display()))?;
+    crate::write_summary(&summary_path, &summary, plan.json)?;
     let plots = write_plots(&plan.device, &runs, &plan.out)?;
-    if !plan.quiet {
+    if !(plan.quiet || plan.json) {
         println!(
             "{:<34} {}",
             "",

@@ -8,10 +8,10 @@ use std::process::ExitCode;
 use anyhow::{Context, bail};
 use clap::Args;
 use hd2_core::workspace::{
-    COLUMNS, Grid, MAX_POSES, PoseMeasures, check_threshold, class_code, cone_directions, run_sweep,
+    COLUMNS, Grid, MAX_POSES, OrientationSummary, PoseMeasures, check_threshold, class_code,
+    cone_directions, run_sweep,
 };
 use nalgebra::Vector3;
-use serde_json::json;
 
 use crate::plot::{Slice, render_heatmaps};
 
@@ -51,6 +51,9 @@ pub struct WorkspaceArgs {
     /// No progress bar and no table.
     #[arg(long)]
     quiet: bool,
+    /// Print the summary record (the `summary.json` written) on stdout instead of the table.
+    #[arg(long)]
+    json: bool,
 }
 
 pub(crate) fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> {
@@ -153,7 +156,7 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
     }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
-    let bar = if args.quiet || !std::io::stderr().is_terminal() {
+    let bar = if args.quiet || args.json || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
         indicatif::ProgressBar::new(total as u64)
@@ -202,11 +205,8 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
         ),
     )?;
     let s = &summary;
-    crate::write_file(
-        args.out.join("summary.json"),
-        serde_json::to_string_pretty(s)? + "\n",
-    )?;
-    if !args.quiet {
+    crate::write_summary(&args.out.join("summary.json"), s, args.json)?;
+    if !(args.quiet || args.json) {
         println!(
             "poses {} ({} points × {} axes), reachable {}",
             s.poses,
@@ -250,42 +250,15 @@ fn orientation(
     let rows: Vec<Vec<f64>> = poses.iter().map(row).collect();
     hd2_io::table::write_csv(&args.out.join("orientation.csv"), &COLUMNS, &rows)?;
     hd2_io::table::write_npy(&args.out.join("orientation.npy"), &rows, COLUMNS.len())?;
-    let a = axis.normalize();
-    let tilts: Vec<(f64, bool, f64)> = poses
-        .iter()
-        .map(|p| {
-            (
-                p.axis.dot(&a).clamp(-1.0, 1.0).acos().to_degrees(),
-                p.reachable,
-                p.condition,
-            )
-        })
-        .collect();
-    let max_ok = tilts
-        .iter()
-        .filter(|t| t.1)
-        .map(|t| t.0)
-        .fold(0.0, f64::max);
-    let min_bad = tilts
-        .iter()
-        .filter(|t| !t.1)
-        .map(|t| t.0)
-        .fold(f64::INFINITY, f64::min);
-    let reachable = tilts.iter().filter(|t| t.1).count();
-    let json = json!({
-        "point": [point.x, point.y, point.z], "directions": dirs.len(), "reachable": reachable,
-        "max_reachable_tilt_deg": max_ok, "min_unreachable_tilt_deg": if min_bad.is_finite() { json!(min_bad) } else { serde_json::Value::Null },
-        "tilts": tilts.iter().map(|t| json!({"tilt_deg": t.0, "reachable": t.1, "condition": if t.2.is_finite() { json!(t.2) } else { serde_json::Value::Null }})).collect::<Vec<_>>(),
-    });
-    crate::write_file(
-        args.out.join("orientation.json"),
-        serde_json::to_string_pretty(&json)? + "\n",
-    )?;
-    if !args.quiet {
+    let summary = OrientationSummary::new(&point, axis, &poses);
+    crate::write_summary(&args.out.join("orientation.json"), &summary, args.json)?;
+    if !(args.quiet || args.json) {
         println!(
-            "orientation workspace at {:?}: {reachable} of {} axes reachable; largest reachable tilt {max_ok:.1}°",
+            "orientation workspace at {:?}: {} of {} axes reachable; largest reachable tilt {:.1}°",
             point.as_slice(),
-            dirs.len()
+            summary.reachable,
+            summary.directions,
+            summary.max_reachable_tilt_deg
         );
     }
     Ok(ExitCode::SUCCESS)

@@ -165,3 +165,48 @@ fn bad_arguments_fail_fast_with_a_message() {
         );
     }
 }
+
+/// `--json` on every subcommand prints exactly the summary record it writes (one writer).
+#[test]
+fn json_on_every_subcommand_is_its_summary() {
+    let dir = std::env::temp_dir().join(format!("hd2-cli-json-{}", std::process::id()));
+    let cases: [(&[&str], &str); 5] = [
+        (
+            &["track", "--trajectory", "hold", "--duration", "0.05"],
+            "summary.json",
+        ),
+        (&["workspace", "--resolution", "0.08"], "summary.json"),
+        (&["sensitivity"], "summary.json"),
+        (
+            &["design", "--l2", "0.2,0.215", "--resolution", "0.08"],
+            "summary.json",
+        ),
+        (
+            &[
+                "workspace",
+                "--point",
+                "0.2,-0.15,-0.05",
+                "--tilt",
+                "20",
+                "--directions",
+                "4",
+            ],
+            "orientation.json",
+        ),
+    ];
+    for (i, (args, file)) in cases.iter().enumerate() {
+        let out = dir.join(i.to_string());
+        let out_s = out.display().to_string();
+        let mut full: Vec<&str> = args.to_vec();
+        full.extend(["--json", "--out", &out_s]);
+        let o = hd2(&full);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        let printed: Value = serde_json::from_str(&stdout(&o))
+            .unwrap_or_else(|e| panic!("{args:?}: stdout is not JSON ({e}): {}", stdout(&o)));
+        let written: Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join(file)).unwrap()).unwrap();
+        assert_eq!(printed, written, "{args:?}");
+        assert!(printed.is_object());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -104,3 +104,66 @@ pub fn orientation_sweep(
         .map_init(|| Evaluator::new(model), |ev, d| ev.measure(point, d, None))
         .collect()
 }
+
+/// One handle axis of an orientation sweep: its tilt from the cone's axis, whether it is
+/// reachable, and the condition there.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct TiltResult {
+    /// Angle from the cone's axis (degrees).
+    pub tilt_deg: f64,
+    /// The pose was reached.
+    pub reachable: bool,
+    /// Condition number there (`null` in JSON when unreachable or singular).
+    pub condition: f64,
+}
+
+/// The aggregates of an orientation sweep at one point: `hd2 workspace --point`'s
+/// `orientation.json`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct OrientationSummary {
+    /// The handle point (m).
+    #[serde(serialize_with = "crate::serialize::vector3")]
+    pub point: Vector3<f64>,
+    /// Axes tried.
+    pub directions: usize,
+    /// Of which reachable.
+    pub reachable: usize,
+    /// The largest tilt reached (degrees; 0 when none).
+    pub max_reachable_tilt_deg: f64,
+    /// The smallest tilt not reached (degrees; `null` in JSON when every axis is reached).
+    pub min_unreachable_tilt_deg: f64,
+    /// Per axis, in sweep order.
+    pub tilts: Vec<TiltResult>,
+}
+
+impl OrientationSummary {
+    /// Aggregates the poses of [`orientation_sweep`] at `point` around the cone axis `axis`.
+    #[must_use]
+    pub fn new(point: &Vector3<f64>, axis: &Vector3<f64>, poses: &[PoseMeasures]) -> Self {
+        let a = axis.normalize();
+        let tilts: Vec<TiltResult> = poses
+            .iter()
+            .map(|p| TiltResult {
+                tilt_deg: p.axis.dot(&a).clamp(-1.0, 1.0).acos().to_degrees(),
+                reachable: p.reachable,
+                condition: p.condition,
+            })
+            .collect();
+        Self {
+            point: *point,
+            directions: poses.len(),
+            reachable: tilts.iter().filter(|t| t.reachable).count(),
+            max_reachable_tilt_deg: tilts
+                .iter()
+                .filter(|t| t.reachable)
+                .map(|t| t.tilt_deg)
+                .fold(0.0, f64::max),
+            min_unreachable_tilt_deg: tilts
+                .iter()
+                .filter(|t| !t.reachable)
+                .map(|t| t.tilt_deg)
+                .fold(f64::INFINITY, f64::min),
+            tilts,
+        }
+    }
+}

@@ -104,3 +104,76 @@ pub fn tolerance_sweep(
         }
     }))
 }
+
+/// Smallest, median and largest of a measure over the reachable poses (`None` when none is).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Spread {
+    /// Smallest.
+    pub min: Option<f64>,
+    /// Median (the upper one of an even count).
+    pub median: Option<f64>,
+    /// Largest.
+    pub max: Option<f64>,
+}
+
+impl Spread {
+    fn of(mut v: Vec<f64>) -> Self {
+        v.sort_by(f64::total_cmp);
+        Self {
+            min: v.first().copied(),
+            median: v.get(v.len() / 2).copied(),
+            max: v.last().copied(),
+        }
+    }
+}
+
+/// The aggregates of a tolerance sweep: `hd2 sensitivity --workspace`'s `summary.json`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct ToleranceSummary {
+    /// The device's name.
+    pub device: String,
+    /// Grid points evaluated.
+    pub points: usize,
+    /// Of which reachable.
+    pub reachable: usize,
+    /// Grid points along x, y, z.
+    #[serde(serialize_with = "crate::serialize::array_seq")]
+    pub grid: [usize; 3],
+    /// Grid spacing (m).
+    pub resolution: f64,
+    /// The handle axis.
+    #[serde(serialize_with = "crate::serialize::vector3")]
+    pub axis: Vector3<f64>,
+    /// The position bound (m) over the reachable points.
+    pub position_bound_m: Spread,
+    /// The orientation bound (rad) over the reachable points.
+    pub orientation_bound_rad: Spread,
+    /// Where the position bound is largest.
+    pub worst_point: Option<[f64; 3]>,
+    /// Wall-clock time of the sweep (s; 0 when not timed).
+    pub wall_time_s: f64,
+}
+
+impl ToleranceSummary {
+    /// Aggregates the bounds `out` of a tolerance sweep of `grid` along `axis`.
+    #[must_use]
+    pub fn new(model: &DeviceModel, grid: &Grid, axis: &Vector3<f64>, out: &[ToleranceAt]) -> Self {
+        let reach: Vec<&ToleranceAt> = out.iter().filter(|t| t.reachable).collect();
+        let worst = reach
+            .iter()
+            .max_by(|a, b| a.position.total_cmp(&b.position))
+            .map(|t| [t.point.x, t.point.y, t.point.z]);
+        Self {
+            device: model.name().to_string(),
+            points: out.len(),
+            reachable: reach.len(),
+            grid: grid.dims(),
+            resolution: grid.resolution,
+            axis: *axis,
+            position_bound_m: Spread::of(reach.iter().map(|t| t.position).collect()),
+            orientation_bound_rad: Spread::of(reach.iter().map(|t| t.orientation).collect()),
+            worst_point: worst,
+            wall_time_s: 0.0,
+        }
+    }
+}
