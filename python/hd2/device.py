@@ -310,12 +310,15 @@ class OrientationWorkspace:
     """Column names of ``table``."""
     tilt: F64
     """Each axis's angle from the cone's axis (rad)."""
+    summary: dict[str, Any]
+    """The core's ``OrientationSummary`` (as ``hd2 workspace --point``'s orientation.json)."""
 
-    def __init__(self, fields: Mapping[str, Any], tilt: F64):
+    def __init__(self, fields: Mapping[str, Any]):
         self.axes = fields["axes"]
         self.table = fields["table"]
         self.columns = list(fields["columns"])
-        self.tilt = tilt
+        self.summary = dict(fields["summary"])
+        self.tilt = np.radians(np.asarray([t["tilt_deg"] for t in self.summary["tilts"]], dtype=float))
 
     def __repr__(self) -> str:
         return f"OrientationWorkspace(axes={len(self.axes)})"
@@ -534,9 +537,7 @@ class Device:
         if not (np.isfinite(tilt) and 0 <= tilt <= np.pi) or int(count) < 1:
             raise ValueError(f"tilt must be in [0, π] and count ≥ 1, got {tilt}, {count}")
         fields = self._native.orientation_workspace(point, a, float(tilt), int(count))
-        unit = a / float(np.linalg.norm(a))
-        tilts: F64 = np.arccos(np.clip(fields["axes"] @ unit, -1.0, 1.0))
-        return OrientationWorkspace(fields, tilts)
+        return OrientationWorkspace(fields)
 
     def _default_axes(self, axes: Optional[Sequence[npt.ArrayLike]]) -> F64:
         """The given handle axes as an (m, 3) array, or the home handle axis."""

@@ -15,13 +15,13 @@ use crate::workspace::{Grid, summarize, sweep};
 /// A named dimension of the HD² family ([`Hd2Dimensions`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum DesignParameter {
-    /// `L1`: shoulder height (m, may be 0).
+    /// `L1`: shoulder height (m, a signed offset).
     L1,
     /// `L2`: upper arm (m).
     L2,
     /// `L3`: forearm (m).
     L3,
-    /// `L6`: handle-axis offset from the U-joint centre (m, may be 0).
+    /// `L6`: handle-axis offset from the U-joint centre (m, a signed offset).
     L6,
     /// `L7`: half handle length (m).
     L7,
@@ -64,15 +64,16 @@ impl DesignParameter {
         } = value;
     }
 
-    /// `true` where 0 is a valid value (`l1`, `l6`); the others must be positive.
+    /// `true` for the signed offsets `l1`, `l6` (any finite value, 0 included); the lengths
+    /// `l2`, `l3`, `l7` and the spacing must be positive.
     #[must_use]
-    pub fn may_be_zero(self) -> bool {
+    pub fn is_offset(self) -> bool {
         matches!(self, Self::L1 | Self::L6)
     }
 
-    /// Checks one value: finite, and positive (non-negative for `l1`, `l6`).
+    /// Checks one value: finite, and positive unless the parameter is an offset.
     pub fn check(self, value: f64) -> Result<f64> {
-        let ok = value.is_finite() && (value > 0.0 || (self.may_be_zero() && value == 0.0));
+        let ok = value.is_finite() && (value > 0.0 || self.is_offset());
         if ok {
             Ok(value)
         } else {

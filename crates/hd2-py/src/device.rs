@@ -166,20 +166,18 @@ impl NativeDevice {
         l7: Option<f64>,
         spacing: Option<f64>,
     ) -> PyResult<Self> {
+        use hd2_core::design::DesignParameter::{L1, L2, L3, L6, L7, Spacing};
         let mut d = hd2_core::device::Hd2Dimensions::default();
-        for (name, value, slot) in [
-            ("l1", l1, &mut d.l1),
-            ("l2", l2, &mut d.l2),
-            ("l3", l3, &mut d.l3),
-            ("l6", l6, &mut d.l6),
-            ("l7", l7, &mut d.l7),
-            ("spacing", spacing, &mut d.spacing),
+        for (p, value) in [
+            (L1, l1),
+            (L2, l2),
+            (L3, l3),
+            (L6, l6),
+            (L7, l7),
+            (Spacing, spacing),
         ] {
             if let Some(v) = value {
-                if !v.is_finite() || (name != "l1" && name != "l6" && v <= 0.0) {
-                    return Err(value_error(format!("{name}: {v} is not a valid length")));
-                }
-                *slot = v;
+                p.set(&mut d, p.check(v).map_err(|e| value_error(e.to_string()))?);
             }
         }
         let model = DeviceModel::hd2_with(&d).map_err(core_err("dimensions"))?;
@@ -411,10 +409,12 @@ impl NativeDevice {
         let table =
             Array2::from_shape_vec((poses.len(), COLUMNS.len()), flat).expect("poses × columns");
         let axes = Array2::from_shape_fn((dirs.len(), 3), |(i, j)| dirs[i][j]);
+        let summary = hd2_core::workspace::OrientationSummary::new(&point, &axis, &poses);
         let d = PyDict::new(py);
         d.set_item("axes", axes.into_pyarray(py))?;
         d.set_item("table", table.into_pyarray(py))?;
         d.set_item("columns", COLUMNS.to_vec())?;
+        d.set_item("summary", pythonize::pythonize(py, &summary)?)?;
         Ok(d)
     }
 
