@@ -51,6 +51,22 @@ def _numeric(v: Any) -> Any:
     return v
 
 
+def _plain_dict(d: Mapping[str, Any]) -> dict[str, Any]:
+    """A record of arrays as plain Python values (what ``to_dict`` returns)."""
+    return {k: _plain(v) for k, v in d.items()}
+
+
+def _plain(v: Any) -> Any:
+    """Numpy arrays and tuples as plain lists, recursively."""
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, dict):
+        return {k: _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    return v
+
+
 class Result:
     """Base of the typed results. Each is built from the core's serialised record, so its keys
     are the core's one key list (the same as the CLI's JSON); every key is a declared, typed
@@ -259,6 +275,11 @@ class State:
         self.floated = [(str(n), float(m)) for n, m in fields["floated"]]
         self.iterations = int(fields["iterations"])
 
+    def to_dict(self) -> dict[str, Any]:
+        """The state as plain Python values."""
+        return _plain_dict({"q": self.q, "handle_pose": self.handle_pose, "closure_residual": self.closure_residual,
+                       "floated": self.floated, "iterations": self.iterations})
+
     def __repr__(self) -> str:
         return f"State(closure_residual={self.closure_residual:.2e}, iterations={self.iterations})"
 
@@ -279,6 +300,10 @@ class WorkspaceResult:
         self.columns = list(fields["columns"])
         self.summary = dict(fields["summary"])
 
+    def to_dict(self) -> dict[str, Any]:
+        """The table (list of rows), columns and summary as plain Python values."""
+        return _plain_dict({"table": self.table, "columns": self.columns, "summary": self.summary})
+
     def __repr__(self) -> str:
         return f"WorkspaceResult(poses={len(self.table)}, reachable={self.summary.get('reachable_poses')})"
 
@@ -294,6 +319,16 @@ class ToleranceWorkspace:
     def __init__(self, fields: Mapping[str, Any]):
         self.table = fields["table"]
         self.columns = list(fields["columns"])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The table (list of rows) and columns as plain Python values."""
+        return _plain_dict({"table": self.table, "columns": self.columns})
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, ToleranceWorkspace) and self.columns == other.columns
+                and np.array_equal(self.table, other.table, equal_nan=True))
+
+    __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         return f"ToleranceWorkspace(poses={len(self.table)})"
@@ -319,6 +354,15 @@ class OrientationWorkspace:
         self.columns = list(fields["columns"])
         self.summary = dict(fields["summary"])
         self.tilt = np.radians(np.asarray([t["tilt_deg"] for t in self.summary["tilts"]], dtype=float))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Axes, table, columns and summary as plain Python values."""
+        return _plain_dict({"axes": self.axes, "table": self.table, "columns": self.columns, "summary": self.summary})
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, OrientationWorkspace) and self.to_dict() == other.to_dict()
+
+    __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         return f"OrientationWorkspace(axes={len(self.axes)})"
@@ -356,13 +400,13 @@ class Sensitivity:
     def __init__(self, device: "Device", fields: Mapping[str, Any]):
         self._device = device
         self.names = list(fields["names"])
-        self.matrix = fields["matrix"]
+        self.matrix = np.asarray(fields["matrix"], dtype=float).reshape(6, len(self.names))
         self.floated = fields["floated"]
-        self.sigma_min = fields.get("sigma_min")
-        self.condition = fields.get("condition")
-        self.d_sigma_min = dict(fields.get("d_sigma_min", {}))
-        self.d_condition = dict(fields.get("d_condition", {}))
-        self.structural = list(fields.get("structural", []))
+        self.sigma_min = fields["sigma_min"]
+        self.condition = fields["condition"]
+        self.d_sigma_min = dict(fields["d_sigma_min"])
+        self.d_condition = dict(fields["d_condition"])
+        self.structural = list(fields["structural"])
         self._index = {n: i for i, n in enumerate(self.names)}
 
     def __getitem__(self, name: str) -> F64:

@@ -52,6 +52,14 @@ class TrackResult:
         self.warnings = [(float(t), str(m)) for t, m in a["warnings"]]
         self.joint_names = list(a["joint_names"])
 
+    def to_dict(self) -> dict[str, Any]:
+        """Every array (as lists), the summary, warnings and joint names as plain Python values."""
+        from .device import _plain_dict
+
+        keys = ("t", "q", "x", "x_desired", "axis", "tracking_error", "closure_error", "condition",
+                "sigma_min", "sigma_max", "summary", "warnings", "joint_names")
+        return _plain_dict({k: getattr(self, k) for k in keys})
+
     def write_mcap(self, path: PathLike) -> None:
         """Writes the same MCAP log as ``hd2 track`` (Foxglove opens it)."""
         self._native.write_mcap(os.fspath(path))

@@ -41,3 +41,25 @@ def test_analysis_is_a_declared_typed_record():
     with pytest.raises(TypeError, match="undeclared \\['extra'\\]"):
         Mobility({**a.mobility.to_dict(), "extra": 1})
     assert issubclass(Analysis, Result)
+
+
+def test_every_result_has_to_dict_and_the_tables_pickle():
+    dev = hd2.Device.hd2()
+    c = dev.handle_pose(0, dev.home[0])[:3, 3]
+    ws = dev.workspace(c - 0.04, c + 0.04, 0.04)
+    d = ws.to_dict()
+    assert d["columns"] == ws.columns and len(d["table"]) == len(ws.table) and d["summary"] == ws.summary
+    back = pickle.loads(pickle.dumps(ws))
+    np.testing.assert_array_equal(back.table, ws.table)
+    tol = dev.tolerance_workspace(c - 0.03, c + 0.03, 0.03)
+    assert pickle.loads(pickle.dumps(tol)) == tol and len(tol.to_dict()["table"]) == 27
+    ori = dev.orientation_workspace(c, tilt=0.3, count=5)
+    assert pickle.loads(pickle.dumps(ori)) == ori
+    np.testing.assert_allclose(np.degrees(ori.tilt), [t["tilt_deg"] for t in ori.summary["tilts"]])
+    st = dev.inverse(c, dev.handle_pose(0, dev.home[0])[:3, 2])
+    assert st.to_dict()["iterations"] == st.iterations and len(st.to_dict()["q"]) == 2
+    r = hd2.track(dev, trajectory="hold", duration=0.01)
+    rd = r.to_dict()
+    assert rd["summary"] == r.summary and len(rd["t"]) == len(r.t) and rd["joint_names"] == r.joint_names
+    s = dev.sensitivity(dev.home, measures=True)
+    assert s.matrix.shape == (6, 60) and set(s.d_sigma_min) == set(s.names) - set(s.structural)

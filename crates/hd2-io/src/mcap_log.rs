@@ -92,6 +92,26 @@ pub const TOPICS: [(&str, &str); 6] = [
     ("/log", "foxglove.Log"),
 ];
 
+/// The `device` metadata record of a log: the core's `DeviceInfo`, one entry per key (strings
+/// as they are, every other value as its JSON text), so a log names its device with the same
+/// keys as `hd2 info --json`.
+fn device_metadata(model: &DeviceModel) -> Result<BTreeMap<String, String>, String> {
+    let info = model.info().map_err(|e| e.to_string())?;
+    let Value::Object(map) = serde_json::to_value(&info).map_err(|e| e.to_string())? else {
+        return Err("the device info is not a record".into());
+    };
+    Ok(map
+        .into_iter()
+        .map(|(k, v)| {
+            let text = match v {
+                Value::String(s) => s,
+                other => other.to_string(),
+            };
+            (k, text)
+        })
+        .collect())
+}
+
 fn stamp(t_ns: u64) -> Value {
     json!({ "sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000 })
 }
@@ -193,21 +213,10 @@ impl<W: Write + Seek> TrackLog<W> {
                 })
                 .map_err(err)?;
         }
-        let mut device = BTreeMap::new();
-        device.insert("name".to_string(), model.name().to_string());
-        device.insert(
-            "arms".to_string(),
-            model
-                .arms()
-                .iter()
-                .map(|a| a.arm.name().to_string())
-                .collect::<Vec<_>>()
-                .join(","),
-        );
-        device.insert("length_scale".to_string(), model.length_scale().to_string());
-        for (i, n) in model.notes().iter().enumerate() {
-            device.insert(format!("note{i}"), n.clone());
-        }
+        let device = device_metadata(model).map_err(|message| LogError {
+            path: path.to_string(),
+            message,
+        })?;
         writer
             .write_metadata(&mcap::records::Metadata {
                 name: "device".into(),
@@ -458,8 +467,10 @@ pub fn write_point_cloud(
         &data,
     )
     .map_err(err)?;
-    let mut device = BTreeMap::new();
-    device.insert("name".to_string(), model.name().to_string());
+    let device = device_metadata(model).map_err(|message| LogError {
+        path: path.display().to_string(),
+        message,
+    })?;
     w.write_metadata(&mcap::records::Metadata {
         name: "device".into(),
         metadata: device,

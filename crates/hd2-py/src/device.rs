@@ -20,10 +20,6 @@ fn value_error(msg: String) -> PyErr {
     PyValueError::new_err(msg)
 }
 
-fn dmat<'py>(py: Python<'py>, m: &DMatrix<f64>) -> Bound<'py, PyArray2<f64>> {
-    Array2::from_shape_fn((m.nrows(), m.ncols()), |(r, c)| m[(r, c)]).into_pyarray(py)
-}
-
 fn vec1<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v)
 }
@@ -434,7 +430,7 @@ impl NativeDevice {
         q: &Bound<'py, PyAny>,
         measures: bool,
         step: f64,
-    ) -> PyResult<Bound<'py, PyDict>> {
+    ) -> PyResult<Bound<'py, PyAny>> {
         let q = self.read_q(q, "q")?;
         let (s, ms) = py.detach(|| {
             let s = self.model.sensitivity(&q);
@@ -442,31 +438,9 @@ impl NativeDevice {
             (s, ms)
         });
         let s = s.map_err(core_err("sensitivity"))?;
-        let d = PyDict::new(py);
-        d.set_item("names", s.names.clone())?;
-        d.set_item("matrix", dmat(py, &s.matrix))?;
-        d.set_item(
-            "floated",
-            s.floated.map(|g| self.model.active_names()[g].clone()),
-        )?;
-        if let Some(ms) = ms {
-            let ms = ms.map_err(core_err("measure sensitivity"))?;
-            let named = |v: &[Option<f64>]| -> PyResult<Bound<'py, PyDict>> {
-                let out = PyDict::new(py);
-                for (n, x) in ms.names.iter().zip(v) {
-                    if let Some(x) = x {
-                        out.set_item(n, *x)?;
-                    }
-                }
-                Ok(out)
-            };
-            d.set_item("sigma_min", ms.sigma_min)?;
-            d.set_item("condition", ms.condition)?;
-            d.set_item("d_sigma_min", named(&ms.d_sigma_min)?)?;
-            d.set_item("d_condition", named(&ms.d_condition)?)?;
-            d.set_item("structural", ms.structural())?;
-        }
-        Ok(d)
+        let ms = ms.transpose().map_err(core_err("measure sensitivity"))?;
+        let record = hd2_core::device::SensitivityRecord::new(&self.model, &s, ms.as_ref());
+        Ok(pythonize::pythonize(py, &record)?)
     }
 
     /// One tolerance per parameter from defaults and `overrides` (list of (name or `*`

@@ -222,6 +222,10 @@ impl DeviceData {
     }
 
     /// Arm `k`'s view of the handle frame `H_k` in the world.
+    ///
+    /// # Panics
+    /// When `k` is not an arm index (an index, like a slice's; see
+    /// [`DeviceModel::arm`](super::DeviceModel::arm) to check one).
     #[must_use]
     pub fn handle_pose(&self, k: usize) -> &Se3 {
         &self.handles[k]
@@ -237,6 +241,10 @@ impl DeviceData {
     }
 
     /// Arm `k`'s serial data (joint frames in its base, tip pose in its base).
+    ///
+    /// # Panics
+    /// When `k` is not an arm index (an index, like a slice's; see
+    /// [`DeviceModel::arm`](super::DeviceModel::arm) to check one).
     #[must_use]
     pub fn arm_data(&self, k: usize) -> &ArmData {
         &self.arms[k]
@@ -244,6 +252,10 @@ impl DeviceData {
 
     /// Arm `k`'s twist Jacobian in `{W}` (6 × n_k, `[ω; v]`, `v` of the body point at
     /// `{W}`'s origin).
+    ///
+    /// # Panics
+    /// When `k` is not an arm index (an index, like a slice's; see
+    /// [`DeviceModel::arm`](super::DeviceModel::arm) to check one).
     #[must_use]
     pub fn arm_jacobian(&self, k: usize) -> &Matrix6xX<f64> {
         &self.jw[k]
@@ -338,6 +350,10 @@ impl DeviceData {
     /// `J_T` (Eq. 21) through arm `k`: 6 × n_active, maps active rates to the handle twist in
     /// `{W}` with the passives from `S`. Only its restriction to admissible rates is physical.
     /// [`update`](super::update) fills arm 0's; [`compute_system_jacobian`](super::compute_system_jacobian) fills any other arm's.
+    ///
+    /// # Panics
+    /// When `k` is not an arm index (an index, like a slice's; see
+    /// [`DeviceModel::arm`](super::DeviceModel::arm) to check one).
     #[must_use]
     pub fn system_jacobian(&self, k: usize) -> &DMatrix<f64> {
         &self.jt[k]

@@ -54,8 +54,8 @@ pub(crate) use position::fit_limits;
 pub use position::{AssemblyOptions, DeviceState, handle_rotation};
 pub use preset::Hd2Dimensions;
 pub use sensitivity::{
-    MeasureSensitivity, Sensitivity, SensitivityReport, ToleranceContribution, ToleranceSpec,
-    is_length_parameter,
+    MeasureSensitivity, Sensitivity, SensitivityRecord, SensitivityReport, ToleranceContribution,
+    ToleranceSpec, is_length_parameter,
 };
 pub use statics::{Statics, torques, wrench};
 pub use update::{DeviceData, compute_system_jacobian, update};

@@ -71,6 +71,75 @@ impl Sensitivity {
     }
 }
 
+/// The design sensitivities at one configuration as one record (Python's `Sensitivity`):
+/// the named matrix and, when measured, the device measures and their derivatives by name
+/// (structural parameters have none and are listed instead).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SensitivityRecord {
+    /// Parameter names (the columns of `matrix`).
+    pub names: Vec<String>,
+    /// 6 × P handle twists per unit parameter change, as rows.
+    #[serde(serialize_with = "rows")]
+    pub matrix: DMatrix<f64>,
+    /// The (first) floated active's name.
+    pub floated: Option<String>,
+    /// Device `σ_min` (with measures).
+    pub sigma_min: Option<f64>,
+    /// Device condition number (with measures).
+    pub condition: Option<f64>,
+    /// `∂σ_min/∂p` of each non-structural parameter, in parameter order.
+    #[serde(serialize_with = "named_values")]
+    pub d_sigma_min: Vec<(String, f64)>,
+    /// `∂κ/∂p`, as `d_sigma_min`.
+    #[serde(serialize_with = "named_values")]
+    pub d_condition: Vec<(String, f64)>,
+    /// Parameters whose change makes another mechanism (no derivative).
+    pub structural: Vec<String>,
+}
+
+fn rows<S: serde::Serializer>(m: &DMatrix<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&crate::serialize::Rows(m), s)
+}
+
+/// `[(name, value)]` as a map in the given order.
+fn named_values<S: serde::Serializer>(
+    v: &[(String, f64)],
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut m = s.serialize_map(Some(v.len()))?;
+    for (k, x) in v {
+        m.serialize_entry(k, x)?;
+    }
+    m.end()
+}
+
+impl SensitivityRecord {
+    /// The record of `s`, with the measures `ms` when given.
+    #[must_use]
+    pub fn new(model: &DeviceModel, s: &Sensitivity, ms: Option<&MeasureSensitivity>) -> Self {
+        let named = |v: &[Option<f64>], names: &[String]| -> Vec<(String, f64)> {
+            names
+                .iter()
+                .zip(v)
+                .filter_map(|(n, x)| x.map(|x| (n.clone(), x)))
+                .collect()
+        };
+        Self {
+            names: s.names.clone(),
+            matrix: s.matrix.clone(),
+            floated: s.floated.map(|g| model.active_names()[g].clone()),
+            sigma_min: ms.map(|m| m.sigma_min),
+            condition: ms.map(|m| m.condition),
+            d_sigma_min: ms.map_or_else(Vec::new, |m| named(&m.d_sigma_min, &m.names)),
+            d_condition: ms.map_or_else(Vec::new, |m| named(&m.d_condition, &m.names)),
+            structural: ms.map_or_else(Vec::new, |m| {
+                m.structural().iter().map(|n| (*n).to_string()).collect()
+            }),
+        }
+    }
+}
+
 /// One parameter's share of the tolerance bound (a row of `top_contributors`).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ToleranceContribution {
