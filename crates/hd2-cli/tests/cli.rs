@@ -210,3 +210,39 @@ fn json_on_every_subcommand_is_its_summary() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 14's hang: a path that stays at one point made the figures' tick loop spin (and
+/// allocate) forever after the simulation. It must finish, and the figures must be written.
+#[test]
+fn a_constant_trajectory_finishes_with_its_figures() {
+    let dir = std::env::temp_dir().join(format!("hd2-cli-const-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("const.csv");
+    std::fs::write(&csv, "t,x,y,z\n0,0.2,-0.15,-0.05\n0.5,0.2,-0.15,-0.05\n").unwrap();
+    let out = dir.join("out");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hd2"))
+        .args(["track", "--quiet", "--trajectory"])
+        .arg(&csv)
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if std::time::Instant::now() > deadline {
+            child.kill().unwrap();
+            panic!("hd2 track on a constant path did not finish in 120 s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    };
+    assert!(status.success());
+    for f in ["fig5_trajectory.svg", "fig8_closure.svg", "summary.json"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -50,6 +50,34 @@ fn nice_step(span: f64, target: usize) -> f64 {
     nice * mag
 }
 
+/// 1-2-5 ticks covering `[lo, hi]`: each one computed from its index (no running sum, so a
+/// step below an ulp of the values cannot stall the loop) and at most 64 of them.
+fn ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, f64) {
+    let step = nice_step(hi - lo, target);
+    if !(step.is_finite() && step > 0.0) {
+        return (vec![lo], 1.0);
+    }
+    let first = (lo / step).ceil();
+    let count = ((hi + 1e-12 * step) / step).floor() - first + 1.0;
+    if !count.is_finite() || count < 1.0 {
+        return (vec![lo], step);
+    }
+    let n = count.min(64.0) as usize;
+    ((0..n).map(|i| (first + i as f64) * step).collect(), step)
+}
+
+/// Widens a degenerate span (equal ends, or a few ulps apart) to a visible one around its
+/// centre, so the axis has ticks and the data a line.
+fn widen(lo: f64, hi: f64) -> (f64, f64) {
+    let scale = lo.abs().max(hi.abs());
+    if hi - lo > 1e-9 * scale && hi > lo {
+        return (lo, hi);
+    }
+    let c = 0.5 * (lo + hi);
+    let half = 1e-3f64.max(c.abs() * 0.1);
+    (c - half, c + half)
+}
+
 fn fmt_tick(v: f64, step: f64) -> String {
     if v.abs() < 1e-9 * step {
         "0".into()
@@ -110,15 +138,12 @@ pub fn render(title: &str, panels: &[Panel]) -> Figure {
         if xmax <= xmin {
             xmax = xmin + 1.0;
         }
+        (xmin, xmax) = widen(xmin, xmax);
         if p.log_y {
             ymin = ymin.floor();
             ymax = ymax.ceil().max(ymin + 1.0);
         } else {
-            if ymax <= ymin {
-                let c = ymin;
-                ymin = c - 1e-3f64.max(c.abs() * 0.1);
-                ymax = c + 1e-3f64.max(c.abs() * 0.1);
-            }
+            (ymin, ymax) = widen(ymin, ymax);
             let pad = 0.05 * (ymax - ymin);
             ymin -= pad;
             ymax += pad;
@@ -133,13 +158,11 @@ pub fn render(title: &str, panels: &[Panel]) -> Figure {
             13.0,
         );
         // x ticks
-        let step = nice_step(xmax - xmin, 6);
-        let mut t = (xmin / step).ceil() * step;
-        while t <= xmax + 1e-12 * step {
+        let (xt, step) = ticks(xmin, xmax, 6);
+        for t in xt {
             let x = sx(t);
             f.line((x, y0), (x, y0 + h), grid, 1.0);
             f.text(x, y0 + h + 16.0, fmt_tick(t, step), Anchor::Middle, 12.0);
-            t += step;
         }
         // y ticks: decades on a log axis, 1-2-5 steps on a linear one
         let ticks: Vec<(f64, String)> = if p.log_y {
@@ -155,14 +178,8 @@ pub fn render(title: &str, panels: &[Panel]) -> Figure {
             }
             v
         } else {
-            let step = nice_step(ymax - ymin, 6);
-            let mut t = (ymin / step).ceil() * step;
-            let mut v = Vec::new();
-            while t <= ymax + 1e-12 * step {
-                v.push((sy(t), fmt_tick(t, step)));
-                t += step;
-            }
-            v
+            let (yt, step) = ticks(ymin, ymax, 6);
+            yt.into_iter().map(|t| (sy(t), fmt_tick(t, step))).collect()
         };
         for (y, label) in ticks {
             f.line((x0, y), (x0 + w, y), grid, 1.0);
@@ -324,4 +341,31 @@ pub fn save(path: &Path, fig: &Figure) -> std::io::Result<[PathBuf; 2]> {
     crate::write_file(&svg, fig.svg())?;
     crate::write_file(&png, raster::png(fig))?;
     Ok([svg, png])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue 14's hang: a data span of one ulp gave a step below half an ulp, and the running
+    /// sum `t += step` never passed the end. Ticks now come from their index, at most 64.
+    #[test]
+    fn ticks_terminate_on_degenerate_and_huge_spans() {
+        let x = 0.2_f64;
+        let next = f64::from_bits(x.to_bits() + 1);
+        let (t, _) = ticks(x, next, 6);
+        assert!(!t.is_empty() && t.len() <= 64);
+        let (lo, hi) = widen(x, next);
+        assert!(hi - lo > 1e-4, "{lo} {hi}");
+        let (t, step) = ticks(lo, hi, 6);
+        assert!((2..=12).contains(&t.len()), "{t:?}");
+        assert!(t.iter().all(|v| (lo..=hi + 1e-12 * step).contains(v)));
+        // Ordinary spans keep their 1-2-5 ticks.
+        assert_eq!(
+            ticks(0.0, 1.0, 6).0,
+            vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]
+        );
+        assert!(ticks(-1e300, 1e300, 6).0.len() <= 64);
+        assert_eq!(widen(1.0, 1.0), (0.9, 1.1));
+    }
 }
