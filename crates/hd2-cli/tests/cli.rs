@@ -246,3 +246,21 @@ fn a_constant_trajectory_finishes_with_its_figures() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `hd2 info | head -1`: a closed stdout ends the process quietly with status 0, not a panic
+/// (exit 101) on the broken pipe.
+#[test]
+fn a_closed_pipe_ends_quietly() {
+    // A pipe whose reading end is closed before the child starts: its first write fails.
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = Command::new(env!("CARGO_BIN_EXE_hd2"))
+        .arg("info")
+        .stdout(writer)
+        .stderr(std::process::Stdio::piped())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(o.status.code(), Some(0), "{err}");
+}
