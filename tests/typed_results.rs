@@ -296,3 +296,19 @@ fn caller_data_is_checked_and_gives_the_allocating_results() {
     assert!(data.closure_residual() < 1e-12);
     assert_eq!(data.handle_pose(0), &s1.handle_pose);
 }
+
+/// Issue 14: a resolution of 1e-20 overflowed the point count, wrapped to an empty grid, and
+/// the sweep "succeeded" with no pose (and `hd2 design` picked that design as best).
+#[test]
+fn a_resolution_far_below_the_box_is_an_error_not_an_empty_grid() {
+    use hd2::workspace::Grid;
+    let (lo, hi) = (Vector3::repeat(-0.16), Vector3::repeat(0.16));
+    let e = Grid::new(lo, hi, 1e-20).unwrap_err();
+    assert!(e.to_string().contains("coarsen"), "{e}");
+    assert!(Grid::new(lo, hi, 1e-10).is_err());
+    // 3.2e8 points per axis is a valid grid (the sweeps then refuse its size, see MAX_POSES).
+    assert!(Grid::new(lo, hi, 1e-9).is_ok());
+    let g = Grid::new(lo, hi, 0.04).unwrap();
+    assert_eq!(g.dims(), [9, 9, 9]);
+    assert!(!g.is_empty());
+}

@@ -71,6 +71,9 @@ pub(crate) fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> 
             v.len()
         );
     }
+    if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+        bail!("{what}: {x} is not a finite number");
+    }
     Ok(v)
 }
 

@@ -264,3 +264,27 @@ fn a_closed_pipe_ends_quietly() {
     assert!(!err.contains("panicked"), "{err}");
     assert_eq!(o.status.code(), Some(0), "{err}");
 }
+
+/// Issue 14: `--point nan,0,0` exited 0 with a NaN row; `--resolution 1e-20` exited 0 with an
+/// empty sweep. Both are errors naming the flag.
+#[test]
+fn non_finite_points_and_absurd_resolutions_are_errors() {
+    let dir = std::env::temp_dir().join(format!("hd2-cli-bad-{}", std::process::id()));
+    let out = dir.display().to_string();
+    for (args, needle) in [
+        (&["workspace", "--point", "nan,0,0"][..], "--point"),
+        (&["workspace", "--bounds", "0,0,0,inf,1,1"][..], "--bounds"),
+        (&["workspace", "--resolution", "1e-20"][..], "coarsen"),
+        (
+            &["design", "--l2", "0.2", "--resolution", "1e-20"][..],
+            "resolution",
+        ),
+    ] {
+        let mut full = args.to_vec();
+        full.extend(["--quiet", "--out", &out]);
+        let o = hd2(&full);
+        assert!(!o.status.success(), "{args:?} succeeded");
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -265,6 +265,15 @@ impl ScoreOptions {
                 ),
             });
         }
+        let count = (2.0 * self.half_extent / self.resolution).floor() + 1.0;
+        if count > crate::workspace::MAX_POINTS_PER_AXIS {
+            return Err(Error::InvalidArgument {
+                reason: format!(
+                    "resolution {:e} m gives {count:.3e} points along each axis of the ±{} m box: coarsen it",
+                    self.resolution, self.half_extent
+                ),
+            });
+        }
         crate::workspace::check_threshold(self.threshold)
     }
 }

@@ -4,6 +4,10 @@ use nalgebra::Vector3;
 
 use crate::error::{Error, Result};
 
+/// The most grid points along one axis (1e9: far past any sweep this machine can hold, and
+/// small enough that the counts never overflow).
+pub const MAX_POINTS_PER_AXIS: f64 = 1e9;
+
 /// A regular grid of points, inclusive of both bounds.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Grid {
@@ -34,6 +38,16 @@ impl Grid {
             return bad(format!(
                 "workspace resolution must be positive, got {resolution}"
             ));
+        }
+        // Points per axis, counted in floating point first: a resolution far below the box
+        // (1e-20 m) would overflow the integer count and wrap to an empty grid.
+        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+            let count = ((max[i] - min[i]) / resolution).floor() + 1.0;
+            if !(count.is_finite() && count <= MAX_POINTS_PER_AXIS) {
+                return bad(format!(
+                    "workspace resolution {resolution:e} m gives {count:.3e} points along {axis} (at most {MAX_POINTS_PER_AXIS:.0e}): coarsen it"
+                ));
+            }
         }
         Ok(Self {
             min,
