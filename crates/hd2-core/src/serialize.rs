@@ -34,6 +34,11 @@ impl serde::Serialize for Rows<'_> {
     }
 }
 
+/// `serialize_with` for a matrix field: the matrix as a list of rows.
+pub(crate) fn rows<S: Serializer>(m: &DMatrix<f64>, s: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&Rows(m), s)
+}
+
 /// A rigid transform as its 4 × 4 homogeneous matrix, row by row.
 pub(crate) struct Pose<'a>(pub(crate) &'a Se3);
 

@@ -79,7 +79,7 @@ pub struct SensitivityRecord {
     /// Parameter names (the columns of `matrix`).
     pub names: Vec<String>,
     /// 6 × P handle twists per unit parameter change, as rows.
-    #[serde(serialize_with = "rows")]
+    #[serde(serialize_with = "crate::serialize::rows")]
     pub matrix: DMatrix<f64>,
     /// The (first) floated active's name.
     pub floated: Option<String>,
@@ -95,10 +95,6 @@ pub struct SensitivityRecord {
     pub d_condition: Vec<(String, f64)>,
     /// Parameters whose change makes another mechanism (no derivative).
     pub structural: Vec<String>,
-}
-
-fn rows<S: serde::Serializer>(m: &DMatrix<f64>, s: S) -> std::result::Result<S::Ok, S::Error> {
-    serde::Serialize::serialize(&crate::serialize::Rows(m), s)
 }
 
 /// `[(name, value)]` as a map in the given order.
