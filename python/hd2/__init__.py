@@ -2,11 +2,15 @@
 
 Conventions: twists are ``[ω; v]`` and wrenches ``[m; f]``, so ``wrench @ twist`` is power.
 All arrays are float64 numpy arrays; rigid transforms are 4×4 homogeneous matrices.
+
+Errors: every failure is an ``hd2.Error`` (a ``ValueError``) naming the argument, or one of its
+subclasses ``UnreachableError``, ``NotConvergedError``, ``SingularError``; a missing or
+unreadable file is ``FileNotFoundError``/``OSError``. Paths are ``str`` or ``os.PathLike``.
 """
 
 from . import design, lie
-from ._hd2 import Arm, __version__
+from ._hd2 import Arm, Error, NotConvergedError, SingularError, UnreachableError, __version__
 from .device import Analysis, Device, Sensitivity, State
 from .track import TrackResult, track
 
-__all__ = ["__version__", "design", "lie", "Arm", "Device", "Analysis", "State", "Sensitivity", "track", "TrackResult"]
+__all__ = ["__version__", "Error", "UnreachableError", "NotConvergedError", "SingularError", "design", "lie", "Arm", "Device", "Analysis", "State", "Sensitivity", "track", "TrackResult"]

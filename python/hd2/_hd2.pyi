@@ -1,8 +1,9 @@
 """The native extension module (PyO3); use the ``hd2`` package instead. Argument names here are
 the runtime's (``mypy.stubtest hd2`` checks them)."""
 
+import os
 from types import ModuleType
-from typing import Any, Optional, Sequence
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -10,6 +11,10 @@ from typing_extensions import final
 
 __all__ = [
     "__version__",
+    "Error",
+    "UnreachableError",
+    "NotConvergedError",
+    "SingularError",
     "lie",
     "Arm",
     "Device",
@@ -20,12 +25,27 @@ __all__ = [
     "design_score",
     "pareto_front",
     "tolerance_bound",
+    "cli_main",
 ]
 
 _F64 = npt.NDArray[np.float64]
 
 __version__: str
 lie: ModuleType
+
+_Path = Union[str, "os.PathLike[str]"]
+
+class Error(ValueError):
+    """Base class of every hd2 error."""
+
+class UnreachableError(Error):
+    """A requested pose is outside the reach of an arm or of the device."""
+
+class NotConvergedError(Error):
+    """An iterative solve stopped before meeting its tolerance."""
+
+class SingularError(Error):
+    """A matrix the computation must invert is singular."""
 
 @final
 class Arm:
@@ -43,7 +63,7 @@ class Arm:
         """rows: (n, 4) of (alpha, a, d, theta); kinds: "revolute"/"prismatic"."""
     @staticmethod
     def from_urdf(
-        path_or_text: str, base_link: str, tip_link: str, active: Optional[Sequence[str]] = None
+        path_or_text: _Path, base_link: str, tip_link: str, active: Optional[Sequence[str]] = None
     ) -> "Arm":
         """The chain base_link -> tip_link of a URDF file or text."""
     @property
@@ -86,7 +106,7 @@ class Device:
         spacing: Optional[float] = None,
     ) -> "Device": ...
     @staticmethod
-    def from_toml(path: str) -> "Device": ...
+    def from_toml(path: _Path) -> "Device": ...
     @staticmethod
     def from_toml_text(text: str, file: str, dir: str) -> "Device": ...
     def __reduce__(self) -> tuple[Any, Any]: ...
@@ -136,7 +156,7 @@ class TrackRun:
     """A finished tracking run (native); ``hd2.TrackResult`` wraps it."""
 
     def arrays(self) -> dict[str, Any]: ...
-    def write_mcap(self, path: str) -> None: ...
+    def write_mcap(self, path: _Path) -> None: ...
 
 def track_native(
     device: Device,
@@ -156,3 +176,6 @@ def design_score(
 ) -> dict[str, Any]: ...
 def pareto_front(points: Sequence[tuple[float, float]]) -> list[int]: ...
 def tolerance_bound(names: Sequence[str], matrix: npt.ArrayLike, tolerances: npt.ArrayLike) -> tuple[float, float]: ...
+
+def cli_main(argv: Sequence[str]) -> int:
+    """Runs the ``hd2`` command line on ``argv`` (program name first); returns its exit status."""

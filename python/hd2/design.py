@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any, Dict, List, Optional, Sequence
 
 from . import _hd2
+from ._hd2 import Error
 from .device import Device
 
 __all__ = ["PARAMETERS", "designs", "samples", "evaluate", "explore", "best", "pareto"]
@@ -30,9 +31,9 @@ def samples(ranges: Dict[str, Any], n: int, seed: int = 0) -> List[Dict[str, flo
     order of ``PARAMETERS``), so ``samples(ranges, n, seed)`` gives exactly the designs of
     ``hd2 design --samples n --seed seed`` with the same ranges."""
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"n: need at least one sample, got {n!r}")
+        raise Error(f"n: need at least one sample, got {n!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ValueError(f"seed: a non-negative integer, got {seed!r}")
+        raise Error(f"seed: a non-negative integer, got {seed!r}")
     return [dict(d) for d in _hd2.design_samples(list(ranges.items()), n, seed)]
 
 
@@ -44,7 +45,7 @@ def evaluate(design: Dict[str, float], half_extent: float = 0.16, resolution: fl
     in ``error``). The dict holds every dimension (``l1`` … ``spacing``) and the score."""
     unknown = sorted(set(design) - set(PARAMETERS))
     if unknown:
-        raise ValueError(f"unknown design parameter(s) {unknown}: use {', '.join(PARAMETERS)}")
+        raise Error(f"unknown design parameter(s) {unknown}: use {', '.join(PARAMETERS)}")
     score: Dict[str, Any] = _hd2.design_score(
         [(k, float(v)) for k, v in design.items()], float(half_extent), float(resolution), float(threshold))
     return score
@@ -63,7 +64,7 @@ def explore(base_device: Optional[Device] = None, parameters: Optional[Dict[str,
     the same numbers either way.
     """
     if base_device is not None and base_device.name != "HD2 reference":
-        raise ValueError("base_device: named parameters apply to the HD² preset family (Device.hd2())")
+        raise Error("base_device: named parameters apply to the HD² preset family (Device.hd2())")
     if n_samples is None:
         grid = designs(parameters or {"l2": [0.215]})
     else:
@@ -83,7 +84,7 @@ def best(results: List[Dict[str, Any]], key: str = "well_conditioned_volume") ->
     """The feasible result with the largest ``key`` (default: well-conditioned volume)."""
     ok = [r for r in results if r.get("feasible", True)]
     if not ok:
-        raise ValueError("best: no feasible design")
+        raise Error("best: no feasible design")
     return max(ok, key=lambda r: r[key] if r[key] == r[key] else float("-inf"))
 
 

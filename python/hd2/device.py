@@ -11,7 +11,7 @@ from typing import Any, Callable, ClassVar, Mapping, Optional, Sequence, Union
 import numpy as np
 import numpy.typing as npt
 
-from ._hd2 import Arm
+from ._hd2 import Arm, Error
 from ._hd2 import Device as _NativeDevice
 from ._hd2 import tolerance_bound as _tolerance_bound
 
@@ -427,7 +427,7 @@ class Sensitivity:
                    overrides: Optional[Mapping[str, float]] = None) -> F64:
         """One tolerance per parameter: ``length`` (m) for a, d and base x/y/z, ``angle`` (rad)
         for α, θ and base rotations, then ``overrides`` {name or ``*`` pattern: tolerance} in
-        order. Unknown names raise ValueError."""
+        order. Unknown names raise hd2.Error (a ValueError)."""
         items = list((overrides or {}).items())
         return np.asarray(self._device._native.resolve_tolerances(float(length), float(angle), items), dtype=float)
 
@@ -460,14 +460,15 @@ class Device:
         if dimensions:
             unknown = sorted(set(dimensions) - {"l1", "l2", "l3", "l6", "l7", "spacing"})
             if unknown:
-                raise ValueError(f"unknown HD² dimension(s) {unknown}: use l1, l2, l3, l6, l7, spacing")
+                raise Error(f"unknown HD² dimension(s) {unknown}: use l1, l2, l3, l6, l7, spacing")
             return Device(_NativeDevice.hd2_with(**dimensions))
         return Device(_NativeDevice.hd2())
 
     @staticmethod
     def from_toml(path: PathLike) -> "Device":
-        """A device file (see examples/hd2.toml); ValueError names file, line and key."""
-        return Device(_NativeDevice.from_toml(os.fspath(path)))
+        """A device file (see examples/hd2.toml); hd2.Error names file, line and key;
+        FileNotFoundError if it does not exist."""
+        return Device(_NativeDevice.from_toml(path))
 
     @property
     def name(self) -> str:
@@ -579,7 +580,7 @@ class Device:
         ``workspace``) and ``tilt`` (each axis's angle from ``axis``, rad)."""
         a = self._default_axes(None if axis is None else [axis])[0]
         if not (np.isfinite(tilt) and 0 <= tilt <= np.pi) or int(count) < 1:
-            raise ValueError(f"tilt must be in [0, π] and count ≥ 1, got {tilt}, {count}")
+            raise Error(f"tilt must be in [0, π] and count ≥ 1, got {tilt}, {count}")
         fields = self._native.orientation_workspace(point, a, float(tilt), int(count))
         return OrientationWorkspace(fields)
 
@@ -588,7 +589,7 @@ class Device:
         if axes is None:
             home = self.home
             if home is None:
-                raise ValueError("axes: the device has no home configuration; give the axes")
+                raise Error("axes: the device has no home configuration; give the axes")
             return np.asarray([self.handle_pose(0, home[0])[:3, 2]], dtype=float)
         return np.asarray(axes, dtype=float)
 

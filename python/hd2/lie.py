@@ -2,7 +2,7 @@
 
 Twists are ``[ω; v]`` (angular first), wrenches ``[m; f]``. ``exp``/``log`` are closed-form and
 exact near 0 and at π. Wrong shapes, NaN/inf, non-convertible dtypes and non-rigid matrices
-raise ``ValueError`` naming the argument.
+raise ``hd2.Error`` (a ``ValueError``) naming the argument.
 """
 
 from ._hd2 import lie as _lie

@@ -62,7 +62,7 @@ class TrackResult:
 
     def write_mcap(self, path: PathLike) -> None:
         """Writes the same MCAP log as ``hd2 track`` (Foxglove opens it)."""
-        self._native.write_mcap(os.fspath(path))
+        self._native.write_mcap(path)
 
     def __repr__(self) -> str:
         return f"TrackResult(steps={self.summary['steps']}, loop_opened={self.summary['loop_opened']})"

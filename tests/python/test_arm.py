@@ -140,6 +140,9 @@ def test_urdf_round_trip(arm, tmp_path):
     ],
 )
 def test_bad_input_raises_value_error(arm, call, needle):
-    with pytest.raises(ValueError) as info:
+    # A missing file is FileNotFoundError (an OSError); every other bad input is an hd2.Error,
+    # which is a ValueError.
+    expected = FileNotFoundError if needle.startswith("cannot read") else hd2.Error
+    with pytest.raises(expected) as info:
         call(arm)
     assert needle in str(info.value)

@@ -108,7 +108,10 @@ def test_statics_virtual_work_and_round_trip(dev):
     ],
 )
 def test_bad_input(dev, call, needle):
-    with pytest.raises(ValueError) as info:
+    # A missing file is FileNotFoundError (an OSError); every other bad input is an hd2.Error,
+    # which is a ValueError.
+    expected = FileNotFoundError if needle.startswith("cannot read") else hd2.Error
+    with pytest.raises(expected) as info:
         call(dev)
     assert needle in str(info.value)
 

@@ -7,7 +7,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
+from mcap_check import read_all
 
 import hd2
 
@@ -53,13 +53,11 @@ def test_write_mcap(tmp_path):
     r = hd2.track(trajectory="hold", duration=0.2)
     path = tmp_path / "run.mcap"
     r.write_mcap(path)
-    with open(path, "rb") as f:
-        reader = make_reader(f)
-        counts = {}
-        for schema, channel, message in reader.iter_messages():
-            json.loads(message.data)
-            counts[channel.topic] = counts.get(channel.topic, 0) + 1
-    assert counts["/metrics"] == 201 and counts["/tf"] == 201
+    counts = {}
+    for topic, _, decoded, _ in read_all(path):
+        assert decoded is not None
+        counts[topic] = counts.get(topic, 0) + 1
+    assert counts["/metrics"] == 201 and counts["/tf"] == 201 and counts["/scene"] == 1
 
 
 def test_array_trajectory_and_euler():
@@ -84,6 +82,9 @@ def test_array_trajectory_and_euler():
     ],
 )
 def test_errors(kwargs, needle):
-    with pytest.raises(ValueError) as info:
+    # A missing file is FileNotFoundError (an OSError); every other bad input is an hd2.Error,
+    # which is a ValueError.
+    expected = FileNotFoundError if needle.startswith("cannot read") else hd2.Error
+    with pytest.raises(expected) as info:
         hd2.track(**kwargs)
     assert needle in str(info.value)

@@ -13,8 +13,9 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from mcap.records import Channel, Message
+from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
+from mcap_check import JsonDecoders, ProtobufDecoders, check_json_message, check_json_schema, read_all
 
 HD2 = os.environ.get("HD2_BIN") or os.path.join(
     os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "target", "release", "hd2"
@@ -22,12 +23,17 @@ HD2 = os.environ.get("HD2_BIN") or os.path.join(
 
 EXPECTED = {
     "/tf": "foxglove.FrameTransforms",
+    "/scene": "foxglove.SceneUpdate",
+    "/handle/trail": "foxglove.SceneUpdate",
     "/handle/desired": "foxglove.PoseInFrame",
     "/handle/actual": "foxglove.PoseInFrame",
-    "/joints": "hd2.JointStates",
+    "/joints": "foxglove.JointStates",
     "/metrics": "hd2.TrackMetrics",
     "/log": "foxglove.Log",
+    "/A/robot_description": "std_msgs/String",
+    "/B/robot_description": "std_msgs/String",
 }
+PER_STEP = ("/tf", "/handle/desired", "/handle/actual", "/joints", "/metrics")
 
 
 def run(*args, **kw):
@@ -44,45 +50,43 @@ def compare_run(tmp_path_factory):
 
 
 def read_mcap(path, allow_truncated=False):
-    counts, last_time, schemas, attachments, metadata = {}, {}, {}, [], {}
+    """Counts per topic, schema names, attachments and metadata; every message decoded (and
+    every schema checked) by mcap_check.read_all."""
     if allow_truncated:
         return read_truncated(path)
+    counts, last_time, schemas = {}, {}, {}
+    for topic, schema, decoded, log_time in read_all(path):
+        schemas[topic] = schema
+        assert decoded is not None
+        assert log_time >= last_time.get(topic, -1)
+        if topic in PER_STEP:
+            assert log_time > last_time.get(topic, -1), "timestamps increase"
+        last_time[topic] = log_time
+        counts[topic] = counts.get(topic, 0) + 1
     with open(path, "rb") as f:
         reader = make_reader(f)
-        try:
-            for schema, channel, message in reader.iter_messages():
-                schemas[channel.topic] = (schema.name, schema.encoding, channel.message_encoding)
-                json.loads(schema.data)  # the JSON schema parses
-                decoded = json.loads(message.data)  # every message decodes
-                assert isinstance(decoded, dict)
-                assert message.log_time >= last_time.get(channel.topic, -1)
-                if channel.topic != "/log":
-                    assert message.log_time > last_time.get(channel.topic, -1), "timestamps increase"
-                last_time[channel.topic] = message.log_time
-                counts[channel.topic] = counts.get(channel.topic, 0) + 1
-            if not allow_truncated:
-                f.seek(0)
-                reader = make_reader(f)
-                attachments = [a.name for a in reader.iter_attachments()]
-                metadata = {m.name: m.metadata for m in reader.iter_metadata()}
-        except Exception:
-            if not allow_truncated:
-                raise
+        attachments = [a.name for a in reader.iter_attachments()]
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
     return counts, schemas, attachments, metadata
 
 
 def read_truncated(path):
     """A killed run's file has no footer and an unfinished last chunk: read it as a stream of
     records up to where it stops; every message before that must decode."""
-    counts, topics = {}, {}
+    counts, channels, schemas = {}, {}, {}
+    factories = [ProtobufDecoders(), JsonDecoders()]
     with open(path, "rb") as f:
         try:
             for rec in StreamReader(f).records:
-                if isinstance(rec, Channel):
-                    topics[rec.id] = rec.topic
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
                 elif isinstance(rec, Message):
-                    assert isinstance(json.loads(rec.data), dict)
-                    counts[topics[rec.channel_id]] = counts.get(topics[rec.channel_id], 0) + 1
+                    ch = channels[rec.channel_id]
+                    decode = next(d for d in (fa.decoder_for(ch.message_encoding, schemas[ch.schema_id]) for fa in factories) if d)
+                    assert decode(rec.data) is not None
+                    counts[ch.topic] = counts.get(ch.topic, 0) + 1
         except Exception:
             pass  # the unfinished tail
     return counts, {}, [], {}
@@ -94,32 +98,73 @@ def test_mcap_topics_schemas_and_counts(compare_run):
     for topic, name in EXPECTED.items():
         if topic == "/log":
             continue  # no warnings on the default run
-        assert schemas[topic][0] == name, topic
-        assert schemas[topic][1] == "jsonschema" and schemas[topic][2] == "json"
+        assert schemas[topic] == name, topic
+    for topic in PER_STEP:
         assert counts[topic] == steps + 1, (topic, counts[topic])  # the start pose, then every step
+    assert counts["/scene"] == 1 and counts["/A/robot_description"] == 1
+    assert counts["/handle/trail"] == (steps + 1 + 49) // 50
     assert sorted(attachments) == ["A.urdf", "B.urdf"]
     assert metadata["device"]["name"] == "HD2 reference"
     assert metadata["track"]["controller"] == "admissible"
 
 
+def first_messages(path, topics):
+    out = {}
+    for topic, _, decoded, _ in read_all(path):
+        if topic in topics and topic not in out:
+            out[topic] = decoded
+    return out
+
+
 def test_tf_has_every_frame_and_metrics_are_plottable(compare_run):
-    with open(compare_run / "track.mcap", "rb") as f:
-        for schema, channel, message in make_reader(f).iter_messages(topics=["/tf", "/metrics", "/joints"]):
-            m = json.loads(message.data)
-            if channel.topic == "/tf":
-                children = {t["child_frame_id"] for t in m["transforms"]}
-                for arm in "AB":
-                    assert {f"{arm}/base", f"{arm}/tip"} | {f"{arm}/q{i}" for i in range(1, 7)} <= children
-                assert "handle" in children
-                q = m["transforms"][0]["rotation"]
-                assert abs(q["x"] ** 2 + q["y"] ** 2 + q["z"] ** 2 + q["w"] ** 2 - 1) < 1e-12
-            elif channel.topic == "/metrics":
-                for key in ("tracking_error", "closure_error_midpoint", "closure_error_axis_angle",
-                            "closure_error_attachment", "sigma_min", "condition"):
-                    assert isinstance(m[key], float), key
-            else:
-                assert len(m["names"]) == len(m["positions"]) == 12
-            break
+    m = first_messages(compare_run / "track.mcap", {"/tf", "/metrics", "/joints", "/A/robot_description", "/scene"})
+    children = {t.child_frame_id: t.parent_frame_id for t in m["/tf"].transforms}
+    for arm in "AB":
+        assert {f"{arm}/base", f"{arm}/tip"} | {f"{arm}/q{i}_link" for i in range(1, 7)} <= set(children)
+        # One tree: each link's parent is the previous link, as in the URDF.
+        assert children[f"{arm}/base"] == "world" and children[f"{arm}/q1_link"] == f"{arm}/base"
+        assert children[f"{arm}/tip"] == f"{arm}/q6_link"
+    assert "handle" in children
+    q = m["/tf"].transforms[0].rotation
+    assert abs(q.x**2 + q.y**2 + q.z**2 + q.w**2 - 1) < 1e-12
+    for key in ("tracking_error", "closure_error_midpoint", "closure_error_axis_angle",
+                "closure_error_attachment", "sigma_min", "condition"):
+        assert isinstance(m["/metrics"][key], float), key
+    assert len(m["/joints"].joints) == 12 and all(j.HasField("position") for j in m["/joints"].joints)
+    # The URDF on the topic names its links as the /tf frames and has visuals.
+    urdf = ET.fromstring(m["/A/robot_description"]["data"])
+    links = {link.get("name") for link in urdf.iter("link")}
+    assert links == {"A/base", "A/tip"} | {f"A/q{i}_link" for i in range(1, 7)}
+    assert len(list(urdf.iter("visual"))) >= 6
+    # The scene draws every link of both arms on its /tf frame, the handle and the desired path.
+    frames = {e.frame_id for e in m["/scene"].entities}
+    drawn = {link.get("name") for link in urdf.iter("link") if link.find("visual") is not None}
+    assert len(drawn) >= 6 and drawn <= frames and "handle" in frames
+    path = next(e for e in m["/scene"].entities if e.id == "desired_path")
+    assert len(path.lines[0].points) > 100
+
+
+def test_desired_is_the_desired_pose(compare_run):
+    """`/handle/desired` carries the trajectory's point (identity orientation), not the actual pose."""
+    desired = [d for t, _, d, _ in read_all(compare_run / "track.mcap") if t == "/handle/desired"]
+    metrics = [d for t, _, d, _ in read_all(compare_run / "track.mcap") if t == "/metrics"]
+    for d, m in zip(desired[::500], metrics[::500]):
+        p = d.pose.position
+        assert (p.x, p.y, p.z) == (m["x_desired"]["x"], m["x_desired"]["y"], m["x_desired"]["z"])
+        assert d.pose.orientation.w == 1.0
+
+
+def test_paper_run_logs_the_loop_opening(compare_run):
+    logs = [d for t, _, d, _ in read_all(compare_run / "track_paper.mcap") if t == "/log"]
+    assert any("loop opened" in d.message and d.level == 3 for d in logs), logs  # 3 = WARNING
+
+
+def test_schema_check_can_fail():
+    """The checkers reject what Foxglove rejects: a type list, a null."""
+    with pytest.raises(AssertionError):
+        check_json_schema({"type": "object", "properties": {"c": {"type": ["number", "null"]}}})
+    with pytest.raises(AssertionError):
+        check_json_message({"c": None}, {"type": "object", "properties": {"c": {"type": "number"}}})
 
 
 def test_summary_and_compare(compare_run):
@@ -201,3 +246,27 @@ def test_csv_trajectory(tmp_path):
     assert r.returncode == 0, r.stderr
     s = json.loads((tmp_path / "o" / "summary.json").read_text())["admissible"]
     assert s["steps"] == 1000 and s["max_closure_error_midpoint"] < 1e-12
+
+
+def test_foxglove_layout_names_what_the_logs_have(compare_run, tmp_path):
+    """examples/foxglove_layout.json: every panel of the layout tree is configured, every topic
+    it shows is in a log, and every plotted /metrics field is in the metrics schema."""
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    layout = json.load(open(os.path.join(root, "examples", "foxglove_layout.json")))
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert set(leaves(layout["layout"])) == set(layout["configById"])
+    r = run("workspace", "--resolution", "0.08", "--quiet", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    topics = {t for t, *_ in read_all(compare_run / "track.mcap")} | {t for t, *_ in read_all(tmp_path / "workspace.mcap")}
+    scene = layout["configById"]["3D!hd2scene"]
+    assert set(scene["topics"]) <= topics
+    assert layout["configById"]["RosOut!log"]["topicToRender"] == "/log"
+    with open(compare_run / "track.mcap", "rb") as f:
+        schema = next(json.loads(s.data) for s in make_reader(f).get_summary().schemas.values() if s.name == "hd2.TrackMetrics")
+    for key, cfg in layout["configById"].items():
+        for p in cfg.get("paths", []):
+            topic, field = p["value"].split(".", 1)
+            assert topic == "/metrics" and field in schema["properties"], p["value"]

@@ -1,7 +1,6 @@
 """`hd2 workspace` end to end: NPY and CSV tables agree, the point cloud decodes with its
 fields, the summary has the volumes and class counts, heat maps are valid SVG, bad bounds fail."""
 
-import base64
 import json
 import os
 import struct
@@ -10,7 +9,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
+from mcap_check import read_all
 
 HD2 = os.environ.get("HD2_BIN") or os.path.join(
     os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "target", "release", "hd2"
@@ -46,20 +45,24 @@ def test_tables_agree_and_summary(sweep):
 
 
 def test_point_cloud_decodes(sweep):
-    with open(sweep / "workspace.mcap", "rb") as f:
-        msgs = [(s, c, json.loads(m.data)) for s, c, m in make_reader(f).iter_messages()]
-    assert len(msgs) == 1
-    schema, channel, cloud = msgs[0]
-    assert schema.name == "foxglove.PointCloud" and channel.topic == "/workspace"
-    names = [f["name"] for f in cloud["fields"]]
+    msgs = read_all(sweep / "workspace.mcap")
+    clouds = [(t, s, m) for t, s, m, _ in msgs if t == "/workspace"]
+    assert len(clouds) == 1
+    topic, schema, cloud = clouds[0]
+    assert schema == "foxglove.PointCloud"
+    names = [f.name for f in cloud.fields]
     assert names == ["x", "y", "z", "condition", "sigma_min", "class"]
-    data = base64.b64decode(cloud["data"])
-    n = len(data) // cloud["point_stride"]
+    assert all(f.type == 8 for f in cloud.fields)  # FLOAT64
+    data = cloud.data
+    n = len(data) // cloud.point_stride
     table = np.load(sweep / "workspace.npy")
     assert n == int((table[:, 6] == 1).sum())
     x, y, z, cond = struct.unpack_from("<4d", data, 0)
     first = table[table[:, 6] == 1][0]
     assert (x, y, z, cond) == tuple(first[[0, 1, 2, 10]])
+    # The device at home beside the cloud: its frames, its scene and its URDFs.
+    topics = {t for t, *_ in msgs}
+    assert {"/tf", "/scene", "/A/robot_description", "/B/robot_description"} <= topics
 
 
 def test_heat_map_is_valid_svg(sweep):

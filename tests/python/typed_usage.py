@@ -1,6 +1,9 @@
 """Checked by `mypy --strict` in the test command (not collected by pytest): user code that
 touches the documented attributes of every result type must type-check."""
 
+import os
+import pathlib
+
 import numpy as np
 
 import hd2
@@ -34,4 +37,15 @@ def use_everything() -> float:
     scores = design.explore(None, {"l2": [0.215]}, resolution=0.08)
     total += float(design.best(scores)["reachable_volume"]) + len(design.pareto(scores))
     total += float(lie.log(lie.exp(np.zeros(6))).sum())
+    try:
+        dev.inverse([5.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    except hd2.UnreachableError as e:
+        total += len(str(e))
+    except (hd2.NotConvergedError, hd2.SingularError, hd2.Error):
+        total -= 1.0
+    arm2: hd2.Arm = hd2.Arm.from_urdf(dev.arms[0].to_urdf(), "base", "tip")
+    try:
+        hd2.Arm.from_urdf(pathlib.Path(os.devnull).parent / "no-such.urdf", "base", "tip")
+    except FileNotFoundError:
+        total += arm2.dof
     return total + len(record)

@@ -1,7 +1,6 @@
 //! `hd2 analyze`: the device analysis at one configuration, as a table or JSON.
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::Args;
@@ -96,7 +95,7 @@ pub(crate) fn configuration(
     }
 }
 
-pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: AnalyzeArgs) -> anyhow::Result<u8> {
     let dev = crate::device::load(args.device.as_deref())?;
     let q = configuration(&dev, args.joints.as_deref(), args.active.as_deref())?;
     let a = dev.analyze(&q)?;
@@ -108,7 +107,7 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&a)?);
-        return Ok(ExitCode::SUCCESS);
+        return Ok(0);
     }
     let sv = &a.singular_values;
     println!(
@@ -145,5 +144,5 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<ExitCode> {
         "compatibility c:     {}",
         fmt(a.compatibility.transpose().as_slice())
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

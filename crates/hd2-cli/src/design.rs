@@ -3,7 +3,6 @@
 //! (Past one machine, the Python API `hd2.design.explore` runs the same evaluation on Dask.)
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::Args;
@@ -77,7 +76,7 @@ fn spec(
     Ok(Some((p, spec)))
 }
 
-pub fn run(args: DesignArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
     use DesignParameter::{L2, L3, L7, Spacing};
     let specs: Vec<_> = [
         spec(args.l2.as_deref(), L2)?,
@@ -229,5 +228,5 @@ pub fn run(args: DesignArgs) -> anyhow::Result<ExitCode> {
             args.out.join("best.toml").display()
         );
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

@@ -1,7 +1,5 @@
 //! `hd2 info`: the device, its assumptions and its mobility report.
 
-use std::process::ExitCode;
-
 use hd2_core::device::DeviceModel;
 
 fn fmt_vec(v: &[f64]) -> String {
@@ -9,10 +7,10 @@ fn fmt_vec(v: &[f64]) -> String {
     format!("[{}]", parts.join(", "))
 }
 
-pub fn run(dev: &DeviceModel, json: bool) -> anyhow::Result<ExitCode> {
+pub fn run(dev: &DeviceModel, json: bool) -> anyhow::Result<u8> {
     if json {
         println!("{}", serde_json::to_string_pretty(&dev.info()?)?);
-        return Ok(ExitCode::SUCCESS);
+        return Ok(0);
     }
     println!("device: {}", dev.name());
     println!(
@@ -95,5 +93,5 @@ pub fn run(dev: &DeviceModel, json: bool) -> anyhow::Result<ExitCode> {
             println!("  - {n}");
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

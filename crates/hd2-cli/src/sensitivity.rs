@@ -3,7 +3,6 @@
 //! contributors), or with `--workspace` the tolerance bound over a grid of handle points.
 
 use std::path::PathBuf;
-use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::Args;
@@ -93,7 +92,7 @@ fn axis_of(dev: &DeviceModel, axis: Option<&str>) -> anyhow::Result<Vector3<f64>
     })
 }
 
-pub fn run(args: SensitivityArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: SensitivityArgs) -> anyhow::Result<u8> {
     let dev = crate::device::load(args.device.as_deref())?;
     let names = dev.parameter_names();
     let tol = spec(&args)?.resolve(&names).context("tolerances")?;
@@ -185,15 +184,11 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<ExitCode> {
         }
         println!("wrote {}", args.out.display());
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }
 
 /// `--workspace`: the bound at every grid point (one handle axis).
-fn over_workspace(
-    dev: &DeviceModel,
-    args: &SensitivityArgs,
-    tol: &[f64],
-) -> anyhow::Result<ExitCode> {
+fn over_workspace(dev: &DeviceModel, args: &SensitivityArgs, tol: &[f64]) -> anyhow::Result<u8> {
     let grid = grid_from(dev, args.bounds.as_deref(), args.resolution, 0.12)?;
     if grid.len() > 10_000_000 {
         bail!("--workspace: {} points; coarsen --resolution", grid.len());
@@ -243,5 +238,5 @@ fn over_workspace(
         );
         println!("wrote {}", args.out.display());
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

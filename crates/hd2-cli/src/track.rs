@@ -3,7 +3,6 @@
 use std::io::IsTerminal;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -14,7 +13,7 @@ use hd2_core::track::{
     Controller, Integrator, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
     TrackResult, TrackRun, TrackWarning, Trajectory, TrajectoryKind,
 };
-use hd2_io::mcap_log::TrackLog;
+use hd2_io::mcap_log::{Level, TrackLog};
 use serde_json::Value;
 
 use crate::plot::{COLORS, Panel, Series, render};
@@ -162,7 +161,7 @@ impl TrackObserver for Observer<'_> {
             .and_then(|()| {
                 if self.stop.load(Ordering::Relaxed) {
                     let msg = format!("interrupted by the user at t = {:.4} s", rec.t);
-                    self.log.write_log(rec.t, 3, &msg)?;
+                    self.log.write_log(rec.t, Level::Warning, &msg)?;
                     return Ok(false);
                 }
                 Ok(true)
@@ -183,10 +182,18 @@ impl TrackObserver for Observer<'_> {
     fn on_warning(&mut self, w: &TrackWarning) {
         self.bar
             .println(format!("hd2: warning at t = {:.4} s: {}", w.t, w.message));
-        if let Err(e) = self.log.write_log(w.t, 3, &w.message) {
+        if let Err(e) = self.log.write_log(w.t, Level::Warning, &w.message) {
             self.error.get_or_insert(e);
         }
     }
+}
+
+/// The desired path sampled for the 3D scene: 2000 points over the trajectory's span.
+fn desired_path(trajectory: &Trajectory) -> Vec<nalgebra::Vector3<f64>> {
+    let (t0, d) = (trajectory.start(), trajectory.duration());
+    (0..=2000)
+        .map(|i| trajectory.desired(t0 + d * f64::from(i) / 2000.0).0)
+        .collect()
 }
 
 fn simulate(
@@ -197,7 +204,12 @@ fn simulate(
     stop: &AtomicBool,
 ) -> anyhow::Result<Run> {
     let dev = &plan.device;
-    let log = TrackLog::create(mcap_path, dev, options.metadata(), 250)?;
+    let mut log = TrackLog::create(mcap_path, dev, options.metadata(), 250)?;
+    log.write_scene(
+        dev,
+        plan.trajectory.start(),
+        &desired_path(&plan.trajectory),
+    )?;
     let bar = if plan.quiet || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
@@ -227,7 +239,7 @@ fn simulate(
     }
     if let TrackEnd::Failed(e) = end {
         let t = result.records.last().map_or(0.0, |r| r.t);
-        log.write_log(t, 4, &e.to_string())?;
+        log.write_log(t, Level::Error, &e.to_string())?;
         log.finish()?;
         return Err(anyhow::Error::new(e).context(format!(
             "{name} run stopped (log up to there in {})",
@@ -393,7 +405,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
     Ok(written)
 }
 
-pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
     let plan = plan(args)?;
     std::fs::create_dir_all(&plan.out)
         .with_context(|| format!("creating {}", plan.out.display()))?;
@@ -480,7 +492,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<ExitCode> {
     }
     if runs.iter().any(|r| r.result.interrupted) {
         eprintln!("hd2: interrupted; the files hold the run up to the interruption");
-        return Ok(ExitCode::from(130));
+        return Ok(130);
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

@@ -3,7 +3,6 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::process::ExitCode;
 
 use anyhow::{Context, bail};
 use clap::Args;
@@ -132,7 +131,7 @@ fn row(p: &PoseMeasures) -> Vec<f64> {
     p.row().to_vec()
 }
 
-pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
+pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
     let dev = crate::device::load(args.device.as_deref())?;
     let grid = grid_from(&dev, args.bounds.as_deref(), args.resolution, 0.16)?;
     let axis = match &args.axis {
@@ -236,7 +235,7 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<ExitCode> {
             args.out.display()
         );
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }
 
 /// `--point`: the orientation workspace at one point.
@@ -246,7 +245,7 @@ fn orientation(
     axis: &Vector3<f64>,
     dirs: &[Vector3<f64>],
     args: &WorkspaceArgs,
-) -> anyhow::Result<ExitCode> {
+) -> anyhow::Result<u8> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let poses = hd2_core::workspace::orientation_sweep(dev, &point, dirs);
@@ -264,5 +263,5 @@ fn orientation(
             summary.max_reachable_tilt_deg
         );
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(0)
 }

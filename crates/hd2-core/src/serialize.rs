@@ -60,6 +60,14 @@ pub(crate) fn vector3<S: Serializer>(v: &nalgebra::Vector3<f64>, s: S) -> Result
     serde::Serialize::serialize(&[v.x, v.y, v.z][..], s)
 }
 
+/// `deserialize_with` for a [`vector3`]-serialised field: `[x, y, z]` back to a vector.
+pub(crate) fn vector3_from<'de, D: serde::Deserializer<'de>>(
+    d: D,
+) -> Result<nalgebra::Vector3<f64>, D::Error> {
+    let [x, y, z] = <[f64; 3] as serde::Deserialize>::deserialize(d)?;
+    Ok(nalgebra::Vector3::new(x, y, z))
+}
+
 /// `serialize_with` for a fixed-size array field, as a sequence (not a tuple: Python readers
 /// get a list, as from JSON).
 pub(crate) fn array_seq<S: Serializer, T: serde::Serialize, const N: usize>(

@@ -123,11 +123,22 @@ fn line_of(text: &str, offset: usize) -> usize {
 }
 
 /// Reads a device from TOML text. `file` names it in messages; `base_dir` resolves relative
-/// `urdf` paths.
+/// `urdf` paths, which are read from disk.
 pub fn device_from_toml_str(
     text: &str,
     file: &str,
     base_dir: &Path,
+) -> Result<DeviceModel, DeviceFileError> {
+    device_from_toml_with(text, file, base_dir, &mut |p| std::fs::read_to_string(p))
+}
+
+/// [`device_from_toml_str`] with the URDF files read by `read_urdf` (given the resolved
+/// path): Python records them so a pickled device carries its URDFs and unpickles anywhere.
+pub fn device_from_toml_with(
+    text: &str,
+    file: &str,
+    base_dir: &Path,
+    read_urdf: &mut dyn FnMut(&Path) -> std::io::Result<String>,
 ) -> Result<DeviceModel, DeviceFileError> {
     let fail = |message: String| DeviceFileError {
         file: file.to_string(),
@@ -205,7 +216,7 @@ pub fn device_from_toml_str(
                     return Err(err("a `urdf` arm needs `base_link` and `tip_link`".into()));
                 };
                 let full: PathBuf = base_dir.join(path);
-                let urdf = std::fs::read_to_string(&full).map_err(|e| {
+                let urdf = read_urdf(&full).map_err(|e| {
                     err(format!("key `urdf`: cannot read '{}': {e}", full.display()))
                 })?;
                 let names: Option<Vec<&str>> = a

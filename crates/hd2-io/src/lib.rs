@@ -5,6 +5,7 @@
 //! - [`mcap_log`]: the tracking log as MCAP that Foxglove displays.
 //! - [`trajectory`]: trajectories from CSV files.
 //! - [`table`]: tables as CSV and NPY.
+//! - [`visual`]: simple link visuals shared by the URDF writer and the MCAP scene.
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
@@ -13,3 +14,4 @@ pub mod mcap_log;
 pub mod table;
 pub mod trajectory;
 pub mod urdf;
+pub mod visual;

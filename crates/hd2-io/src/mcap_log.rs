@@ -1,30 +1,47 @@
-//! The tracking log as MCAP (zstd chunks, JSON messages with JSON schemas), which Foxglove
-//! opens without set-up:
+//! The tracking log and the workspace cloud as MCAP files that Foxglove opens without set-up.
+//!
+//! Every well-known message is one of Foxglove's own schemas, taken from the `foxglove` crate
+//! (Foxglove's SDK: the official `.proto` definitions, protobuf-encoded) rather than typed
+//! here; the two custom messages are JSON with schemas that use only what Foxglove's
+//! JSON-schema parser accepts (one `type` per field, no `null`: a non-finite number is left
+//! out of its message).
 //!
 //! | topic | schema | content |
 //! |---|---|---|
-//! | `/tf` | `foxglove.FrameTransforms` | every arm base, joint frame and tip, and `handle` |
-//! | `/handle/desired`, `/handle/actual` | `foxglove.PoseInFrame` | the desired and actual handle (frame `world`) |
-//! | `/joints` | `hd2.JointStates` | `names`, `positions` of every joint of every arm |
-//! | `/metrics` | `hd2.TrackMetrics` | the per-step numbers (plottable fields) |
-//! | `/log` | `foxglove.Log` | warnings, with their times |
+//! | `/tf` | `foxglove.FrameTransforms` | the tree `world → <arm>/base → <arm>/<joint>_link … → <arm>/tip`, and `world → handle` |
+//! | `/scene` | `foxglove.SceneUpdate` | once: every link as cylinders and spheres locked to its `/tf` frame, the handle, the desired path |
+//! | `/handle/trail` | `foxglove.SceneUpdate` | the actual path so far (a line strip, every 50 steps) |
+//! | `/handle/desired`, `/handle/actual` | `foxglove.PoseInFrame` | the desired point (identity orientation: the task prescribes none) and the actual handle pose |
+//! | `/joints` | `foxglove.JointStates` | every joint of every arm |
+//! | `/metrics` | `hd2.TrackMetrics` (JSON) | the per-step numbers, plottable |
+//! | `/log` | `foxglove.Log` | warnings as they happen (singularity damping, loop opened, a failure) |
+//! | `/<arm>/robot_description` | `std_msgs/String` (JSON `{"data": …}`) | once: the arm's URDF, link names as the `/tf` frames, with visuals |
 //!
-//! Each arm's URDF is attached (`<arm>.urdf`); the device and the options are metadata. The
-//! writer finishes a chunk every `flush_every` steps, so a killed run loses at most that
-//! tail and the file stays readable up to there.
+//! Each arm's URDF is also an attachment (`<arm>.urdf`); the device and the options are
+//! metadata. The writer finishes a chunk every `flush_every` steps, so a killed run loses at
+//! most that tail and the file stays readable up to there.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
 
+use foxglove::Encode;
+use foxglove::schemas::{
+    Color, CylinderPrimitive, FrameTransform, FrameTransforms, JointState, JointStates,
+    LinePrimitive, Log, PackedElementField, Point3, PointCloud, Pose, PoseInFrame, Quaternion,
+    SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, line_primitive, log,
+    packed_element_field,
+};
 use hd2_core::device::DeviceModel;
 use hd2_core::lie::Se3;
 use hd2_core::track::StepRecord;
 use mcap::records::MessageHeader;
-use serde_json::{Value, json};
+use nalgebra::Vector3;
+use serde_json::{Map, Value, json};
 
-use crate::urdf::arm_to_urdf;
+use crate::urdf::arm_to_urdf_with_prefix;
+use crate::visual::{Shape, arm_visuals, link_names, link_radius};
 
 /// A failed write.
 #[derive(Debug, thiserror::Error)]
@@ -36,61 +53,297 @@ pub struct LogError {
     pub message: String,
 }
 
-const TIME: &str = r#"{"type":"object","title":"time","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#;
-const VEC3: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}}"#;
-const QUAT: &str = r#"{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}"#;
-
-fn frame_transform_schema() -> String {
-    format!(
-        r#"{{"type":"object","title":"foxglove.FrameTransform","properties":{{"timestamp":{TIME},"parent_frame_id":{{"type":"string"}},"child_frame_id":{{"type":"string"}},"translation":{VEC3},"rotation":{QUAT}}}}}"#
-    )
+/// Severity of a `/log` message (`foxglove.Log.Level`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Level {
+    /// Information.
+    Info,
+    /// Something the user should look at (the run goes on).
+    Warning,
+    /// The run failed.
+    Error,
 }
 
-fn schemas() -> Vec<(&'static str, String)> {
-    vec![
-        (
-            "foxglove.FrameTransforms",
-            format!(
-                r#"{{"type":"object","title":"foxglove.FrameTransforms","properties":{{"transforms":{{"type":"array","items":{}}}}}}}"#,
-                frame_transform_schema()
-            ),
-        ),
-        (
-            "foxglove.PoseInFrame",
-            format!(
-                r#"{{"type":"object","title":"foxglove.PoseInFrame","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"pose":{{"type":"object","properties":{{"position":{VEC3},"orientation":{QUAT}}}}}}}}}"#
-            ),
-        ),
-        (
-            "hd2.JointStates",
-            format!(
-                r#"{{"type":"object","title":"hd2.JointStates","description":"Every joint of every arm, radians (metres for prismatic joints)","properties":{{"timestamp":{TIME},"names":{{"type":"array","items":{{"type":"string"}}}},"positions":{{"type":"array","items":{{"type":"number"}}}}}}}}"#
-            ),
-        ),
-        (
-            "hd2.TrackMetrics",
-            format!(
-                r#"{{"type":"object","title":"hd2.TrackMetrics","description":"Per-step tracking measures; lengths in m, angles in rad","properties":{{"timestamp":{TIME},"t":{{"type":"number"}},"x":{VEC3},"x_desired":{VEC3},"axis":{VEC3},"tracking_error":{{"type":"number"}},"closure_error_midpoint":{{"type":"number"}},"closure_error_axis_angle":{{"type":"number"}},"closure_error_attachment":{{"type":"number"}},"sigma_min":{{"type":"number"}},"sigma_max":{{"type":"number"}},"condition":{{"type":["number","null"]}}}}}}"#
-            ),
-        ),
-        (
-            "foxglove.Log",
-            format!(
-                r#"{{"type":"object","title":"foxglove.Log","properties":{{"timestamp":{TIME},"level":{{"type":"integer","description":"0 UNKNOWN, 1 DEBUG, 2 INFO, 3 WARNING, 4 ERROR, 5 FATAL"}},"message":{{"type":"string"}},"name":{{"type":"string"}},"file":{{"type":"string"}},"line":{{"type":"integer","minimum":0}}}}}}"#
-            ),
-        ),
-    ]
+impl Level {
+    fn code(self) -> i32 {
+        (match self {
+            Self::Info => log::Level::Info,
+            Self::Warning => log::Level::Warning,
+            Self::Error => log::Level::Error,
+        }) as i32
+    }
 }
 
-/// Topic → schema name, in the order the channels are created.
-pub const TOPICS: [(&str, &str); 6] = [
+/// Topic → schema name of a tracking log, in the order the channels are created (the arms'
+/// `/<arm>/robot_description` topics follow).
+pub const TOPICS: [(&str, &str); 8] = [
     ("/tf", "foxglove.FrameTransforms"),
+    ("/scene", "foxglove.SceneUpdate"),
+    ("/handle/trail", "foxglove.SceneUpdate"),
     ("/handle/desired", "foxglove.PoseInFrame"),
     ("/handle/actual", "foxglove.PoseInFrame"),
-    ("/joints", "hd2.JointStates"),
+    ("/joints", "foxglove.JointStates"),
     ("/metrics", "hd2.TrackMetrics"),
     ("/log", "foxglove.Log"),
 ];
+
+/// The plotted numbers of `/metrics`, in order (each a JSON number; omitted when not finite).
+pub const METRICS: [&str; 8] = [
+    "t",
+    "tracking_error",
+    "closure_error_midpoint",
+    "closure_error_axis_angle",
+    "closure_error_attachment",
+    "sigma_min",
+    "sigma_max",
+    "condition",
+];
+
+/// How often (in steps) the actual trail is republished, and at most how many points it has.
+const TRAIL_EVERY: usize = 50;
+const TRAIL_POINTS: usize = 1000;
+
+/// Okabe–Ito colours (colour-blind safe): one per arm, then the handle and the paths.
+const PALETTE: [[f64; 3]; 6] = [
+    [0.0, 0.447, 0.698],   // blue
+    [0.902, 0.624, 0.0],   // orange
+    [0.0, 0.620, 0.451],   // bluish green
+    [0.800, 0.475, 0.655], // reddish purple
+    [0.337, 0.706, 0.914], // sky blue
+    [0.941, 0.894, 0.259], // yellow
+];
+const HANDLE: [f64; 3] = [0.835, 0.369, 0.0]; // vermillion
+const DESIRED: [f64; 3] = [0.0, 0.0, 0.0];
+
+fn color(c: [f64; 3], a: f64) -> Option<Color> {
+    Some(Color {
+        r: c[0],
+        g: c[1],
+        b: c[2],
+        a,
+    })
+}
+
+const STRING_SCHEMA: &str =
+    r#"{"type":"object","title":"std_msgs/String","properties":{"data":{"type":"string"}}}"#;
+
+fn time_schema() -> Value {
+    json!({"type": "object", "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999}}})
+}
+
+fn vec3_schema() -> Value {
+    let n = json!({"type": "number"});
+    json!({"type": "object", "properties": {"x": n, "y": n, "z": n}})
+}
+
+/// The JSON schema of `hd2.TrackMetrics`: numbers only, one type each.
+#[must_use]
+pub fn metrics_schema() -> Value {
+    let mut props = Map::new();
+    props.insert("timestamp".into(), time_schema());
+    for k in METRICS {
+        props.insert(k.into(), json!({"type": "number"}));
+    }
+    for k in ["x", "x_desired", "axis"] {
+        props.insert(k.into(), vec3_schema());
+    }
+    json!({"type": "object", "title": "hd2.TrackMetrics",
+        "description": "Per-step tracking measures; lengths in m, angles in rad. A non-finite value (a singular step's condition) is omitted.",
+        "properties": props})
+}
+
+fn stamp(t_ns: u64) -> Option<Timestamp> {
+    Some(Timestamp::new(
+        u32::try_from(t_ns / 1_000_000_000).unwrap_or(u32::MAX),
+        (t_ns % 1_000_000_000) as u32,
+    ))
+}
+
+fn nanos(t: f64) -> u64 {
+    (t.max(0.0) * 1e9).round() as u64
+}
+
+fn fvec(v: &Vector3<f64>) -> Option<foxglove::schemas::Vector3> {
+    Some(foxglove::schemas::Vector3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    })
+}
+
+fn quat(t: &Se3) -> Option<Quaternion> {
+    let [w, x, y, z] = t.rotation().to_quaternion();
+    Some(Quaternion { x, y, z, w })
+}
+
+fn pose(t: &Se3) -> Option<Pose> {
+    Some(Pose {
+        position: fvec(t.translation()),
+        orientation: quat(t),
+    })
+}
+
+fn vec_json(v: &Vector3<f64>) -> Value {
+    json!({"x": v.x, "y": v.y, "z": v.z})
+}
+
+/// The channels of one MCAP file and the buffer messages are encoded into.
+struct Sink<W: Write + Seek> {
+    writer: mcap::Writer<W>,
+    schemas: BTreeMap<String, u16>,
+    channels: BTreeMap<String, u16>,
+    sequence: u32,
+    path: String,
+    buf: Vec<u8>,
+}
+
+impl<W: Write + Seek> Sink<W> {
+    fn new(w: W, path: &str) -> Result<Self, LogError> {
+        let writer = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(1 << 20))
+            .profile("")
+            .library(format!("hd2 {}", env!("CARGO_PKG_VERSION")))
+            .create(w)
+            .map_err(|e| LogError {
+                path: path.to_string(),
+                message: e.to_string(),
+            })?;
+        Ok(Self {
+            writer,
+            schemas: BTreeMap::new(),
+            channels: BTreeMap::new(),
+            sequence: 0,
+            path: path.to_string(),
+            buf: Vec::new(),
+        })
+    }
+
+    fn err(&self, e: impl std::fmt::Display) -> LogError {
+        LogError {
+            path: self.path.clone(),
+            message: e.to_string(),
+        }
+    }
+
+    fn add(
+        &mut self,
+        topic: &str,
+        schema: &str,
+        schema_encoding: &str,
+        data: &[u8],
+        encoding: &str,
+    ) -> Result<(), LogError> {
+        let sid = match self.schemas.get(schema) {
+            Some(&id) => id,
+            None => {
+                let id = self
+                    .writer
+                    .add_schema(schema, schema_encoding, data)
+                    .map_err(|e| self.err(e))?;
+                self.schemas.insert(schema.to_string(), id);
+                id
+            }
+        };
+        let cid = self
+            .writer
+            .add_channel(sid, topic, encoding, &BTreeMap::new())
+            .map_err(|e| self.err(e))?;
+        self.channels.insert(topic.to_string(), cid);
+        Ok(())
+    }
+
+    /// A channel of one of Foxglove's schemas.
+    fn add_foxglove<T: Encode>(&mut self, topic: &str) -> Result<(), LogError> {
+        let s = T::get_schema().ok_or_else(|| self.err("a Foxglove type without a schema"))?;
+        self.add(
+            topic,
+            &s.name,
+            &s.encoding,
+            &s.data,
+            &T::get_message_encoding(),
+        )
+    }
+
+    fn add_json(&mut self, topic: &str, name: &str, schema: &str) -> Result<(), LogError> {
+        self.add(topic, name, "jsonschema", schema.as_bytes(), "json")
+    }
+
+    fn write_bytes(&mut self, topic: &str, t_ns: u64) -> Result<(), LogError> {
+        let channel_id = *self
+            .channels
+            .get(topic)
+            .ok_or_else(|| self.err(format!("no channel {topic}")))?;
+        let header = MessageHeader {
+            channel_id,
+            sequence: self.sequence,
+            log_time: t_ns,
+            publish_time: t_ns,
+        };
+        self.sequence = self.sequence.wrapping_add(1);
+        self.writer
+            .write_to_known_channel(&header, &self.buf)
+            .map_err(|e| LogError {
+                path: self.path.clone(),
+                message: e.to_string(),
+            })
+    }
+
+    fn send<T: Encode>(&mut self, topic: &str, t_ns: u64, msg: &T) -> Result<(), LogError> {
+        self.buf.clear();
+        msg.encode(&mut self.buf).map_err(|e| self.err(e))?;
+        self.write_bytes(topic, t_ns)
+    }
+
+    fn send_json(&mut self, topic: &str, t_ns: u64, value: &Value) -> Result<(), LogError> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, value).map_err(|e| self.err(e))?;
+        self.write_bytes(topic, t_ns)
+    }
+
+    /// `/<arm>/robot_description` channels with their URDFs, the URDF attachments and the
+    /// `device` metadata: everything a file says about the device before its first step.
+    fn describe_device(&mut self, model: &DeviceModel) -> Result<(), LogError> {
+        for a in model.arms() {
+            let name = a.arm.name();
+            let urdf = arm_to_urdf_with_prefix(&a.arm, &format!("{name}/"));
+            let topic = format!("/{name}/robot_description");
+            self.add_json(&topic, "std_msgs/String", STRING_SCHEMA)?;
+            self.send_json(&topic, 0, &json!({ "data": urdf }))?;
+            self.writer
+                .attach(&mcap::Attachment {
+                    log_time: 0,
+                    create_time: 0,
+                    name: format!("{name}.urdf"),
+                    media_type: "application/xml".into(),
+                    data: std::borrow::Cow::Owned(urdf.into_bytes()),
+                })
+                .map_err(|e| self.err(e))?;
+        }
+        let device = device_metadata(model).map_err(|m| self.err(m))?;
+        self.metadata("device", device)
+    }
+
+    fn metadata(&mut self, name: &str, metadata: BTreeMap<String, String>) -> Result<(), LogError> {
+        self.writer
+            .write_metadata(&mcap::records::Metadata {
+                name: name.into(),
+                metadata,
+            })
+            .map_err(|e| self.err(e))
+    }
+
+    fn flush(&mut self) -> Result<(), LogError> {
+        self.writer.flush().map_err(|e| self.err(e))
+    }
+
+    fn finish(mut self) -> Result<(), LogError> {
+        self.writer.finish().map_err(|e| self.err(e))?;
+        Ok(())
+    }
+}
 
 /// The `device` metadata record of a log: the core's `DeviceInfo`, one entry per key (strings
 /// as they are, every other value as its JSON text), so a log names its device with the same
@@ -112,40 +365,168 @@ fn device_metadata(model: &DeviceModel) -> Result<BTreeMap<String, String>, Stri
         .collect())
 }
 
-fn stamp(t_ns: u64) -> Value {
-    json!({ "sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000 })
+/// `/tf` for one configuration: each arm's chain of link frames (each relative to its parent
+/// link, as the URDF's joints place them) and `world → handle` from arm 0.
+fn frame_transforms(model: &DeviceModel, arm_frames: &[&[Se3]], t_ns: u64) -> FrameTransforms {
+    let mut transforms = Vec::new();
+    let mut push = |parent: &str, child: &str, pose: &Se3| {
+        transforms.push(FrameTransform {
+            timestamp: stamp(t_ns),
+            parent_frame_id: parent.to_string(),
+            child_frame_id: child.to_string(),
+            translation: fvec(pose.translation()),
+            rotation: quat(pose),
+        });
+    };
+    let mut handle = Se3::identity();
+    for (k, a) in model.arms().iter().enumerate() {
+        let links = link_names(&a.arm, &format!("{}/", a.arm.name()));
+        let frames = arm_frames[k];
+        push("world", &links[0], &a.base);
+        for j in 1..frames.len() {
+            push(
+                &links[j - 1],
+                &links[j],
+                &(frames[j - 1].inverse() * frames[j]),
+            );
+        }
+        push(&links[frames.len() - 1], &links[frames.len()], a.arm.tip());
+        if k == 0 {
+            handle = a.base * frames[frames.len() - 1] * *a.arm.tip() * a.handle;
+        }
+    }
+    push("world", "handle", &handle);
+    FrameTransforms { transforms }
 }
 
-fn pose_json(t: &Se3) -> (Value, Value) {
-    let p = t.translation();
-    let [w, x, y, z] = t.rotation().to_quaternion();
-    (
-        json!({"x": p.x, "y": p.y, "z": p.z}),
-        json!({"x": x, "y": y, "z": z, "w": w}),
-    )
+/// The handle's length: the distance between the arms' attachment points (the origins of
+/// their last joint frames) at home, or 10 % of the length scale without a home.
+fn handle_length(model: &DeviceModel) -> f64 {
+    let attach = |k: usize, q: &[f64]| -> Option<Vector3<f64>> {
+        let a = &model.arms()[k];
+        let frames = a.arm.frames(&q[model.arm_range(k)]).ok()?;
+        Some(a.base.transform_point(frames.last()?.translation()))
+    };
+    let fallback = 0.1 * model.length_scale();
+    let Some(q) = model.home() else {
+        return fallback;
+    };
+    if model.arms().len() < 2 {
+        return fallback;
+    }
+    match (attach(0, q), attach(1, q)) {
+        (Some(a), Some(b)) if (a - b).norm() > 1e-9 => (a - b).norm(),
+        _ => fallback,
+    }
 }
 
-fn vec_json(v: &nalgebra::Vector3<f64>) -> Value {
-    json!({"x": v.x, "y": v.y, "z": v.z})
+/// `/scene`: every link's visuals locked to its frame, the handle, and the desired path.
+fn scene(model: &DeviceModel, desired: &[Vector3<f64>], t_ns: u64) -> SceneUpdate {
+    let mut entities = Vec::new();
+    let entity = |frame: &str, id: &str| SceneEntity {
+        timestamp: stamp(t_ns),
+        frame_id: frame.to_string(),
+        id: id.to_string(),
+        frame_locked: true,
+        ..Default::default()
+    };
+    let mut radius = 0.0f64;
+    for (k, a) in model.arms().iter().enumerate() {
+        let links = link_names(&a.arm, &format!("{}/", a.arm.name()));
+        let c = PALETTE[k % PALETTE.len()];
+        radius = radius.max(link_radius(&a.arm));
+        let mut per_link: BTreeMap<usize, SceneEntity> = BTreeMap::new();
+        for v in arm_visuals(&a.arm) {
+            let e = per_link
+                .entry(v.link)
+                .or_insert_with(|| entity(&links[v.link], &links[v.link]));
+            match v.shape {
+                Shape::Cylinder { radius, length } => e.cylinders.push(CylinderPrimitive {
+                    pose: pose(&v.origin),
+                    size: fvec(&Vector3::new(2.0 * radius, 2.0 * radius, length)),
+                    bottom_scale: 1.0,
+                    top_scale: 1.0,
+                    color: color(c, 1.0),
+                }),
+                Shape::Sphere { radius } => e.spheres.push(SpherePrimitive {
+                    pose: pose(&v.origin),
+                    size: fvec(&Vector3::repeat(2.0 * radius)),
+                    color: color([0.35, 0.35, 0.35], 1.0),
+                }),
+            }
+        }
+        entities.extend(per_link.into_values());
+    }
+    let mut handle = entity("handle", "handle");
+    handle.cylinders.push(CylinderPrimitive {
+        pose: pose(&Se3::identity()),
+        size: fvec(&Vector3::new(
+            1.5 * radius,
+            1.5 * radius,
+            handle_length(model),
+        )),
+        bottom_scale: 1.0,
+        top_scale: 1.0,
+        color: color(HANDLE, 1.0),
+    });
+    entities.push(handle);
+    if desired.len() >= 2 {
+        let mut path = entity("world", "desired_path");
+        path.frame_locked = false;
+        path.lines.push(line(desired, DESIRED, radius));
+        entities.push(path);
+    }
+    SceneUpdate {
+        deletions: Vec::new(),
+        entities,
+    }
 }
 
-fn finite_or_null(x: f64) -> Value {
-    if x.is_finite() { json!(x) } else { Value::Null }
+fn line(points: &[Vector3<f64>], c: [f64; 3], radius: f64) -> LinePrimitive {
+    LinePrimitive {
+        r#type: line_primitive::Type::LineStrip as i32,
+        pose: pose(&Se3::identity()),
+        thickness: 0.4 * radius,
+        scale_invariant: false,
+        points: points
+            .iter()
+            .map(|p| Point3 {
+                x: p.x,
+                y: p.y,
+                z: p.z,
+            })
+            .collect(),
+        color: color(c, 1.0),
+        colors: Vec::new(),
+        indices: Vec::new(),
+    }
+}
+
+/// At most `max` of `points`, evenly strided, always with the last one.
+fn decimate(points: &[Vector3<f64>], max: usize) -> Vec<Vector3<f64>> {
+    let stride = points.len().div_ceil(max.max(2)).max(1);
+    let mut out: Vec<_> = points.iter().step_by(stride).copied().collect();
+    if let Some(last) = points.last()
+        && out.last() != Some(last)
+    {
+        out.push(*last);
+    }
+    out
 }
 
 /// An MCAP tracking log being written.
 pub struct TrackLog<W: Write + Seek> {
-    writer: mcap::Writer<W>,
-    channels: BTreeMap<&'static str, u16>,
-    sequence: u32,
-    path: String,
+    sink: Sink<W>,
     flush_every: usize,
     since_flush: usize,
     joint_names: Vec<String>,
+    trail: Vec<Vector3<f64>>,
+    described: bool,
+    radius: f64,
 }
 
 impl TrackLog<BufWriter<File>> {
-    /// Creates `path` and writes the schemas, channels, URDF attachments and metadata.
+    /// Creates `path` and writes the schemas, channels, URDFs and metadata.
     pub fn create(
         path: &Path,
         model: &DeviceModel,
@@ -175,90 +556,48 @@ impl<W: Write + Seek> TrackLog<W> {
         metadata: BTreeMap<String, String>,
         flush_every: usize,
     ) -> Result<Self, LogError> {
-        let err = |e: mcap::McapError| LogError {
-            path: path.to_string(),
-            message: e.to_string(),
-        };
-        let opts = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .chunk_size(Some(1 << 20))
-            .profile("")
-            .library(format!("hd2 {}", env!("CARGO_PKG_VERSION")));
-        let mut writer = opts.create(w).map_err(err)?;
-        let mut schema_ids = BTreeMap::new();
-        for (name, schema) in schemas() {
-            schema_ids.insert(
-                name,
-                writer
-                    .add_schema(name, "jsonschema", schema.as_bytes())
-                    .map_err(err)?,
-            );
-        }
-        let mut channels = BTreeMap::new();
-        for (topic, schema) in TOPICS {
-            let id = writer
-                .add_channel(schema_ids[schema], topic, "json", &BTreeMap::new())
-                .map_err(err)?;
-            channels.insert(topic, id);
-        }
-        for a in model.arms() {
-            let urdf = arm_to_urdf(&a.arm);
-            writer
-                .attach(&mcap::Attachment {
-                    log_time: 0,
-                    create_time: 0,
-                    name: format!("{}.urdf", a.arm.name()),
-                    media_type: "application/xml".into(),
-                    data: std::borrow::Cow::Owned(urdf.into_bytes()),
-                })
-                .map_err(err)?;
-        }
-        let device = device_metadata(model).map_err(|message| LogError {
-            path: path.to_string(),
-            message,
-        })?;
-        writer
-            .write_metadata(&mcap::records::Metadata {
-                name: "device".into(),
-                metadata: device,
-            })
-            .map_err(err)?;
-        writer
-            .write_metadata(&mcap::records::Metadata {
-                name: "track".into(),
-                metadata,
-            })
-            .map_err(err)?;
-        let joint_names = model.joint_labels().concat();
+        let mut sink = Sink::new(w, path)?;
+        sink.add_foxglove::<FrameTransforms>("/tf")?;
+        sink.add_foxglove::<SceneUpdate>("/scene")?;
+        sink.add_foxglove::<SceneUpdate>("/handle/trail")?;
+        sink.add_foxglove::<PoseInFrame>("/handle/desired")?;
+        sink.add_foxglove::<PoseInFrame>("/handle/actual")?;
+        sink.add_foxglove::<JointStates>("/joints")?;
+        sink.add_json(
+            "/metrics",
+            "hd2.TrackMetrics",
+            &metrics_schema().to_string(),
+        )?;
+        sink.add_foxglove::<Log>("/log")?;
+        sink.describe_device(model)?;
+        sink.metadata("track", metadata)?;
+        let radius = model
+            .arms()
+            .iter()
+            .map(|a| link_radius(&a.arm))
+            .fold(0.0, f64::max);
         Ok(Self {
-            writer,
-            channels,
-            sequence: 0,
-            path: path.to_string(),
+            sink,
             flush_every: flush_every.max(1),
             since_flush: 0,
-            joint_names,
+            joint_names: model.joint_labels().concat(),
+            trail: Vec::new(),
+            described: false,
+            radius,
         })
     }
 
-    fn write(&mut self, topic: &str, t_ns: u64, value: &Value) -> Result<(), LogError> {
-        let header = MessageHeader {
-            channel_id: self.channels[topic],
-            sequence: self.sequence,
-            log_time: t_ns,
-            publish_time: t_ns,
-        };
-        self.sequence = self.sequence.wrapping_add(1);
-        let bytes = serde_json::to_vec(value).map_err(|e| LogError {
-            path: self.path.clone(),
-            message: e.to_string(),
-        })?;
-        self.writer
-            .write_to_known_channel(&header, &bytes)
-            .map_err(|e| LogError {
-                path: self.path.clone(),
-                message: e.to_string(),
-            })
+    /// Publishes `/scene` (the mechanism and, when given, the desired path) at time `t`.
+    /// Called by the first step if not before; call it first to show the desired path.
+    pub fn write_scene(
+        &mut self,
+        model: &DeviceModel,
+        t: f64,
+        desired_path: &[Vector3<f64>],
+    ) -> Result<(), LogError> {
+        let msg = scene(model, &decimate(desired_path, 4 * TRAIL_POINTS), nanos(t));
+        self.described = true;
+        self.sink.send("/scene", nanos(t), &msg)
     }
 
     /// Writes one step from a stored joint vector: the frames come from `q` by forward
@@ -270,22 +609,16 @@ impl<W: Write + Seek> TrackLog<W> {
         q: &[f64],
     ) -> Result<(), LogError> {
         if q.len() != model.joint_count() {
-            return Err(LogError {
-                path: self.path.clone(),
-                message: format!(
-                    "a step needs {} joint values, got {}",
-                    model.joint_count(),
-                    q.len()
-                ),
-            });
+            return Err(self.sink.err(format!(
+                "a step needs {} joint values, got {}",
+                model.joint_count(),
+                q.len()
+            )));
         }
         let frames = (0..model.arms().len())
             .map(|k| model.arms()[k].arm.frames(&q[model.arm_range(k)]))
             .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| LogError {
-                path: self.path.clone(),
-                message: e.to_string(),
-            })?;
+            .map_err(|e| self.sink.err(e))?;
         let views: Vec<&[Se3]> = frames.iter().map(Vec::as_slice).collect();
         self.write_frames(model, rec, q, &views)
     }
@@ -306,7 +639,7 @@ impl<W: Write + Seek> TrackLog<W> {
     }
 
     /// Writes one step: `/tf` from each arm's `[base, joint 1, …, joint n]` frames (in its
-    /// base), the handle poses, the joints and the metrics.
+    /// base), the handle poses, the joints, the metrics and (every 50 steps) the trail.
     fn write_frames(
         &mut self,
         model: &DeviceModel,
@@ -315,62 +648,74 @@ impl<W: Write + Seek> TrackLog<W> {
         arm_frames: &[&[Se3]],
     ) -> Result<(), LogError> {
         if q.len() != model.joint_count() || arm_frames.len() != model.arms().len() {
-            return Err(LogError {
-                path: self.path.clone(),
-                message: format!(
-                    "a step needs {} joint values and {} arms' frames, got {} and {}",
-                    model.joint_count(),
-                    model.arms().len(),
-                    q.len(),
-                    arm_frames.len()
-                ),
+            return Err(self.sink.err(format!(
+                "a step needs {} joint values and {} arms' frames, got {} and {}",
+                model.joint_count(),
+                model.arms().len(),
+                q.len(),
+                arm_frames.len()
+            )));
+        }
+        if !self.described {
+            self.write_scene(model, rec.t, &[])?;
+        }
+        let t_ns = nanos(rec.t);
+        let tf = frame_transforms(model, arm_frames, t_ns);
+        let handle = tf
+            .transforms
+            .last()
+            .and_then(|f| f.translation.zip(f.rotation))
+            .map(|(p, r)| Pose {
+                position: Some(p),
+                orientation: Some(r),
             });
-        }
-        let t_ns = (rec.t.max(0.0) * 1e9).round() as u64;
-        let ts = stamp(t_ns);
-        let mut transforms = Vec::new();
-        let mut push = |parent: String, child: String, pose: &Se3| {
-            let (translation, rotation) = pose_json(pose);
-            transforms.push(json!({"timestamp": ts, "parent_frame_id": parent, "child_frame_id": child, "translation": translation, "rotation": rotation}));
+        self.sink.send("/tf", t_ns, &tf)?;
+        let in_world = |pose: Option<Pose>| PoseInFrame {
+            timestamp: stamp(t_ns),
+            frame_id: "world".into(),
+            pose,
         };
-        let mut handle = Se3::identity();
-        for (k, a) in model.arms().iter().enumerate() {
-            let name = a.arm.name();
-            push("world".into(), format!("{name}/base"), &a.base);
-            let frames = arm_frames[k];
-            for (j, f) in frames.iter().enumerate().skip(1) {
-                push(
-                    format!("{name}/base"),
-                    format!("{name}/{}", a.arm.joints()[j - 1].name),
-                    f,
-                );
-            }
-            let tip = frames[frames.len() - 1] * *a.arm.tip();
-            push(format!("{name}/base"), format!("{name}/tip"), &tip);
-            if k == 0 {
-                handle = a.base * tip * a.handle;
-            }
+        let desired = Pose {
+            position: fvec(&rec.x_desired),
+            orientation: quat(&Se3::identity()),
+        };
+        self.sink
+            .send("/handle/desired", t_ns, &in_world(Some(desired)))?;
+        self.sink.send("/handle/actual", t_ns, &in_world(handle))?;
+        let joints = JointStates {
+            timestamp: stamp(t_ns),
+            joints: self
+                .joint_names
+                .iter()
+                .zip(q)
+                .map(|(name, &position)| JointState {
+                    name: name.clone(),
+                    position: Some(position),
+                    ..Default::default()
+                })
+                .collect(),
+        };
+        self.sink.send("/joints", t_ns, &joints)?;
+        self.sink.send_json("/metrics", t_ns, &metrics(rec, t_ns))?;
+        self.trail.push(rec.x);
+        if self.trail.len() % TRAIL_EVERY == 1 {
+            let mut e = SceneEntity {
+                timestamp: stamp(t_ns),
+                frame_id: "world".into(),
+                id: "trail".into(),
+                ..Default::default()
+            };
+            e.lines.push(line(
+                &decimate(&self.trail, TRAIL_POINTS),
+                PALETTE[2],
+                self.radius,
+            ));
+            let update = SceneUpdate {
+                deletions: Vec::new(),
+                entities: vec![e],
+            };
+            self.sink.send("/handle/trail", t_ns, &update)?;
         }
-        push("world".into(), "handle".into(), &handle);
-        self.write("/tf", t_ns, &json!({ "transforms": transforms }))?;
-        let (_, orientation) = pose_json(&handle);
-        let pose = |p: &nalgebra::Vector3<f64>| json!({"timestamp": ts, "frame_id": "world", "pose": {"position": vec_json(p), "orientation": orientation}});
-        self.write("/handle/desired", t_ns, &pose(&rec.x_desired))?;
-        self.write("/handle/actual", t_ns, &pose(&rec.x))?;
-        self.write(
-            "/joints",
-            t_ns,
-            &json!({"timestamp": ts, "names": self.joint_names, "positions": q}),
-        )?;
-        let metrics = json!({
-            "timestamp": ts, "t": rec.t, "x": vec_json(&rec.x), "x_desired": vec_json(&rec.x_desired), "axis": vec_json(&rec.axis),
-            "tracking_error": rec.tracking_error,
-            "closure_error_midpoint": rec.closure_error_midpoint,
-            "closure_error_axis_angle": rec.closure_error_axis_angle,
-            "closure_error_attachment": rec.closure_error_attachment,
-            "sigma_min": rec.sigma_min, "sigma_max": rec.sigma_max, "condition": finite_or_null(rec.condition),
-        });
-        self.write("/metrics", t_ns, &metrics)?;
         self.since_flush += 1;
         if self.since_flush >= self.flush_every {
             self.flush()?;
@@ -378,64 +723,93 @@ impl<W: Write + Seek> TrackLog<W> {
         Ok(())
     }
 
-    /// A `foxglove.Log` message (level 3 = WARNING, 4 = ERROR, 2 = INFO) at time `t`.
-    pub fn write_log(&mut self, t: f64, level: u8, message: &str) -> Result<(), LogError> {
-        let t_ns = (t.max(0.0) * 1e9).round() as u64;
-        let v = json!({"timestamp": stamp(t_ns), "level": level, "message": message, "name": "hd2", "file": "", "line": 0});
-        self.write("/log", t_ns, &v)
+    /// A `foxglove.Log` message at time `t`.
+    pub fn write_log(&mut self, t: f64, level: Level, message: &str) -> Result<(), LogError> {
+        let t_ns = nanos(t);
+        let msg = Log {
+            timestamp: stamp(t_ns),
+            level: level.code(),
+            message: message.to_string(),
+            name: "hd2".into(),
+            file: String::new(),
+            line: 0,
+        };
+        self.sink.send("/log", t_ns, &msg)
     }
 
     /// Finishes the current chunk and flushes it to the file.
     pub fn flush(&mut self) -> Result<(), LogError> {
         self.since_flush = 0;
-        self.writer.flush().map_err(|e| LogError {
-            path: self.path.clone(),
-            message: e.to_string(),
-        })
+        self.sink.flush()
     }
 
     /// Writes the summary and footer; the file is complete.
-    pub fn finish(mut self) -> Result<(), LogError> {
-        self.writer.finish().map_err(|e| LogError {
-            path: self.path.clone(),
-            message: e.to_string(),
-        })?;
-        Ok(())
+    pub fn finish(self) -> Result<(), LogError> {
+        self.sink.finish()
     }
 }
 
-/// Writes a workspace sweep as one `foxglove.PointCloud` message on `/workspace` (frame
-/// `world`): float64 fields `x, y, z, condition, sigma_min, class` per reachable pose, so the
-/// 3D panel colours the points by any of them.
+/// One `/metrics` message: every finite number of the record (a non-finite one is left out,
+/// which Foxglove plots as a gap).
+fn metrics(rec: &StepRecord, t_ns: u64) -> Value {
+    let values = [
+        rec.t,
+        rec.tracking_error,
+        rec.closure_error_midpoint,
+        rec.closure_error_axis_angle,
+        rec.closure_error_attachment,
+        rec.sigma_min,
+        rec.sigma_max,
+        rec.condition,
+    ];
+    let mut m = Map::new();
+    m.insert(
+        "timestamp".into(),
+        json!({"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000}),
+    );
+    for (k, v) in METRICS.iter().zip(values) {
+        if v.is_finite() {
+            m.insert((*k).into(), json!(v));
+        }
+    }
+    for (k, v) in [
+        ("x", &rec.x),
+        ("x_desired", &rec.x_desired),
+        ("axis", &rec.axis),
+    ] {
+        m.insert(k.into(), vec_json(v));
+    }
+    Value::Object(m)
+}
+
+/// Writes a workspace sweep: one `foxglove.PointCloud` on `/workspace` (frame `world`: float64
+/// fields `x, y, z, condition, sigma_min, class` per reachable pose; the shipped Foxglove
+/// layout colours it by `condition`), with the device at home on `/tf` and `/scene` and its
+/// arms' URDFs, so the 3D panel shows the cloud around the mechanism.
 pub fn write_point_cloud(
     path: &Path,
     model: &DeviceModel,
     points: &[[f64; 6]],
 ) -> Result<(), LogError> {
     let p = path.display().to_string();
-    let err = |e: mcap::McapError| LogError {
-        path: p.clone(),
-        message: e.to_string(),
-    };
     let file = File::create(path).map_err(|e| LogError {
         path: p.clone(),
         message: format!("cannot create: {e}"),
     })?;
-    let mut w = mcap::WriteOptions::new()
-        .compression(Some(mcap::Compression::Zstd))
-        .profile("")
-        .library(format!("hd2 {}", env!("CARGO_PKG_VERSION")))
-        .create(BufWriter::new(file))
-        .map_err(err)?;
-    let schema = format!(
-        r#"{{"type":"object","title":"foxglove.PointCloud","properties":{{"timestamp":{TIME},"frame_id":{{"type":"string"}},"pose":{{"type":"object","properties":{{"position":{VEC3},"orientation":{QUAT}}}}},"point_stride":{{"type":"integer","minimum":0}},"fields":{{"type":"array","items":{{"type":"object","properties":{{"name":{{"type":"string"}},"offset":{{"type":"integer","minimum":0}},"type":{{"type":"integer","description":"1 UINT8 … 7 FLOAT32, 8 FLOAT64"}}}}}}}},"data":{{"type":"string","contentEncoding":"base64"}}}}}}"#
-    );
-    let sid = w
-        .add_schema("foxglove.PointCloud", "jsonschema", schema.as_bytes())
-        .map_err(err)?;
-    let cid = w
-        .add_channel(sid, "/workspace", "json", &BTreeMap::new())
-        .map_err(err)?;
+    let mut sink = Sink::new(BufWriter::new(file), &p)?;
+    sink.add_foxglove::<PointCloud>("/workspace")?;
+    sink.add_foxglove::<FrameTransforms>("/tf")?;
+    sink.add_foxglove::<SceneUpdate>("/scene")?;
+    sink.describe_device(model)?;
+    if let Some(q) = model.home() {
+        let frames = (0..model.arms().len())
+            .map(|k| model.arms()[k].arm.frames(&q[model.arm_range(k)]))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| sink.err(e))?;
+        let views: Vec<&[Se3]> = frames.iter().map(Vec::as_slice).collect();
+        sink.send("/tf", 0, &frame_transforms(model, &views, 0))?;
+        sink.send("/scene", 0, &scene(model, &[], 0))?;
+    }
     let mut bytes = Vec::with_capacity(points.len() * 48);
     for pt in points {
         for v in pt {
@@ -443,39 +817,74 @@ pub fn write_point_cloud(
         }
     }
     let names = ["x", "y", "z", "condition", "sigma_min", "class"];
-    let fields: Vec<Value> = names
+    let fields = names
         .iter()
-        .enumerate()
-        .map(|(i, n)| json!({"name": n, "offset": 8 * i, "type": 8}))
+        .zip(0u32..)
+        .map(|(n, i)| PackedElementField {
+            name: (*n).into(),
+            offset: 8 * i,
+            r#type: packed_element_field::NumericType::Float64 as i32,
+        })
         .collect();
-    let msg = json!({
-        "timestamp": stamp(0), "frame_id": "world",
-        "pose": {"position": {"x": 0.0, "y": 0.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
-        "point_stride": 48, "fields": fields, "data": crate::table::base64(&bytes),
-    });
-    let data = serde_json::to_vec(&msg).map_err(|e| LogError {
-        path: p.clone(),
-        message: e.to_string(),
-    })?;
-    w.write_to_known_channel(
-        &MessageHeader {
-            channel_id: cid,
-            sequence: 0,
-            log_time: 0,
-            publish_time: 0,
-        },
-        &data,
-    )
-    .map_err(err)?;
-    let device = device_metadata(model).map_err(|message| LogError {
-        path: path.display().to_string(),
-        message,
-    })?;
-    w.write_metadata(&mcap::records::Metadata {
-        name: "device".into(),
-        metadata: device,
-    })
-    .map_err(err)?;
-    w.finish().map_err(err)?;
-    Ok(())
+    let cloud = PointCloud {
+        timestamp: stamp(0),
+        frame_id: "world".into(),
+        pose: pose(&Se3::identity()),
+        point_stride: 48,
+        fields,
+        data: bytes.into(),
+    };
+    sink.send("/workspace", 0, &cloud)?;
+    sink.finish()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every JSON schema written uses one `type` string per field (Foxglove's parser rejects a
+    /// type list) and no `null`.
+    fn single_typed(v: &Value) -> bool {
+        match v {
+            Value::Object(m) => m.iter().all(|(k, v)| {
+                (k != "type" || v.is_string()) && v != &Value::Null && single_typed(v)
+            }),
+            Value::Array(a) => a.iter().all(single_typed),
+            _ => true,
+        }
+    }
+
+    #[test]
+    fn custom_schemas_are_single_typed() {
+        assert!(single_typed(&metrics_schema()));
+        assert!(single_typed(&serde_json::from_str(STRING_SCHEMA).unwrap()));
+        let mut rec = hd2_core::track::StepRecord {
+            index: 0,
+            t: 0.5,
+            x: Vector3::zeros(),
+            x_desired: Vector3::zeros(),
+            axis: Vector3::z(),
+            tracking_error: 0.0,
+            closure_error_midpoint: 0.0,
+            closure_error_axis_angle: 0.0,
+            closure_error_attachment: 0.0,
+            sigma_min: 0.0,
+            sigma_max: 1.0,
+            condition: f64::INFINITY,
+        };
+        let m = metrics(&rec, 500_000_000);
+        assert!(m.get("condition").is_none() && m["sigma_max"] == json!(1.0));
+        rec.condition = 3.0;
+        assert_eq!(metrics(&rec, 0)["condition"], json!(3.0));
+    }
+
+    #[test]
+    fn decimate_keeps_the_ends_and_the_bound() {
+        let pts: Vec<_> = (0..2501)
+            .map(|i| Vector3::new(f64::from(i), 0.0, 0.0))
+            .collect();
+        let d = decimate(&pts, 1000);
+        assert!(d.len() <= 1001 && d[0] == pts[0] && d.last() == pts.last());
+        assert_eq!(decimate(&pts[..3], 1000).len(), 3);
+    }
 }

@@ -1,5 +1,10 @@
 //! Trajectories from CSV: rows `t, x, y, z` or `t, x, y, z, ax, ay, az` (seconds, metres, a
-//! handle axis); an optional header line; `#` comments and blank lines are skipped.
+//! handle axis), read with the `csv` crate (quoted fields, surrounding spaces); a UTF-8
+//! byte-order mark (Excel's "CSV UTF-8") is dropped; `#` comments and blank lines are skipped.
+//!
+//! **Header detection**: the first record is a header when *none* of its fields is a number,
+//! data when *all* are; a first record with some numbers and some text is an error naming the
+//! line, so a data row is never taken for a header (and lost) silently.
 
 use std::path::Path;
 
@@ -22,33 +27,50 @@ pub fn trajectory_from_csv_str(text: &str, file: &str) -> Result<Trajectory, Csv
         file: file.into(),
         message,
     };
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
     let (mut t, mut x, mut axis) = (Vec::new(), Vec::new(), Vec::new());
     let mut columns = None;
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
+    let mut first = true;
+    for record in reader.records() {
+        let record = record.map_err(|e| fail(format!("not valid CSV: {e}")))?;
+        let line = record.position().map_or(0, csv::Position::line);
+        if record.iter().all(str::is_empty) {
             continue;
         }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let parsed: Result<Vec<f64>, _> = fields.iter().map(|f| f.parse::<f64>()).collect();
-        let Ok(values) = parsed else {
-            if t.is_empty() && columns.is_none() {
-                columns = Some(fields.len()); // a header
+        let joined = || record.iter().collect::<Vec<_>>().join(",");
+        let parsed: Vec<Option<f64>> = record.iter().map(|f| f.parse::<f64>().ok()).collect();
+        let numbers = parsed.iter().filter(|v| v.is_some()).count();
+        if first {
+            first = false;
+            if numbers == 0 {
+                columns = Some(parsed.len()); // a header
                 continue;
             }
-            return Err(fail(format!("line {}: not a number in '{line}'", i + 1)));
+            if numbers < parsed.len() {
+                return Err(fail(format!(
+                    "line {line}: mixes numbers and text ('{}'): neither a header (no numbers) nor a data row",
+                    joined()
+                )));
+            }
+        }
+        let Some(values) = parsed.into_iter().collect::<Option<Vec<f64>>>() else {
+            return Err(fail(format!("line {line}: not a number in '{}'", joined())));
         };
         if values.len() != 4 && values.len() != 7 {
             return Err(fail(format!(
-                "line {}: expected 4 (t,x,y,z) or 7 (t,x,y,z,ax,ay,az) columns, got {}",
-                i + 1,
+                "line {line}: expected 4 (t,x,y,z) or 7 (t,x,y,z,ax,ay,az) columns, got {}",
                 values.len()
             )));
         }
         if let Some(c) = columns.filter(|&c| c != values.len()) {
             return Err(fail(format!(
-                "line {}: {} columns, the header has {c}",
-                i + 1,
+                "line {line}: {} columns, the header has {c}",
                 values.len()
             )));
         }
@@ -97,5 +119,32 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("line 2") && e.contains("not a number"), "{e}");
+    }
+
+    #[test]
+    fn bom_quotes_and_headerless_excel_files_keep_every_row() {
+        // Excel's "CSV UTF-8": a byte-order mark, no header, CRLF line ends.
+        let t = trajectory_from_csv_str(
+            "\u{feff}0,0.2,-0.15,-0.05\r\n1,0.21,-0.15,-0.05\r\n",
+            "e.csv",
+        )
+        .unwrap();
+        assert_eq!(t.duration(), 1.0);
+        assert_eq!(t.desired(0.0).0, Vector3::new(0.2, -0.15, -0.05));
+        // A quoted header and quoted numbers.
+        let t = trajectory_from_csv_str(
+            "\"t\",\"x\",\"y\",\"z\"\n\"0\",0,0,0\n\"2\",0,0,1\n",
+            "f.csv",
+        )
+        .unwrap();
+        assert_eq!(t.duration(), 2.0);
+        // A first row that is half numbers is neither header nor data: an error, not a lost row.
+        let e = trajectory_from_csv_str("0,0.2,abc,0.1\n1,0,0,0\n", "g.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("line 1") && e.contains("mixes numbers and text"),
+            "{e}"
+        );
     }
 }

@@ -207,9 +207,41 @@ fn origin_tag(t: &Se3) -> String {
 
 /// Writes `arm` as a URDF document: links `base`, `<joint>_link` per joint, and `tip`, joined
 /// by the arm's joints and a fixed joint `tip_joint`. Load it in RViz, Foxglove or Pinocchio,
-/// or read it back with [`arm_from_urdf`]`(text, "base", "tip", …)`.
+/// or read it back with [`arm_from_urdf`]`(text, "base", "tip", …)`. Same as
+/// [`arm_to_urdf_with_prefix`] with no prefix.
 #[must_use]
 pub fn arm_to_urdf(arm: &ArmModel) -> String {
+    arm_to_urdf_with_prefix(arm, "")
+}
+
+/// Velocity and effort limits written for joints (URDF requires them on bounded joints; the
+/// model has none): one turn per second and 1 N·m for revolute joints, 1 m/s and 10 N for
+/// prismatic ones — a desk-top haptic device's order of magnitude, to be replaced by the
+/// real actuator data.
+const REVOLUTE_LIMITS: (f64, f64) = (std::f64::consts::TAU, 1.0);
+const PRISMATIC_LIMITS: (f64, f64) = (1.0, 10.0);
+
+fn visual_tag(v: &crate::visual::LinkVisual) -> String {
+    let geometry = match v.shape {
+        crate::visual::Shape::Cylinder { radius, length } => {
+            format!("<cylinder radius=\"{radius:?}\" length=\"{length:?}\"/>")
+        }
+        crate::visual::Shape::Sphere { radius } => format!("<sphere radius=\"{radius:?}\"/>"),
+    };
+    format!(
+        "    <visual>\n      {}\n      <geometry>{geometry}</geometry>\n    </visual>\n",
+        origin_tag(&v.origin)
+    )
+}
+
+/// Writes `arm` as URDF with every link name after `prefix` (the MCAP logs use `"<arm>/"`, the
+/// names of their `/tf` frames). Revolute joints with limits are `revolute`, without limits
+/// `continuous`; bounded joints carry the model's limits with the velocity and effort of
+/// `REVOLUTE_LIMITS`/`PRISMATIC_LIMITS`. Every link has simple visuals (cylinders along the
+/// links, spheres at the joints: [`crate::visual`]). Passive joints are listed in a top-level
+/// `<hd2 passive_joints="…"/>` element, which urdfdom, Pinocchio and urdf-rs ignore.
+#[must_use]
+pub fn arm_to_urdf_with_prefix(arm: &ArmModel, prefix: &str) -> String {
     let mut s = String::new();
     let name = if arm.name().is_empty() {
         "arm"
@@ -221,10 +253,26 @@ pub fn arm_to_urdf(arm: &ArmModel) -> String {
         "<?xml version=\"1.0\"?>\n<robot name=\"{}\">",
         escape(name)
     );
-    let _ = writeln!(s, "  <link name=\"base\"/>");
-    let mut parent = "base".to_string();
-    for j in arm.joints() {
-        let child = format!("{}_link", j.name);
+    let links = crate::visual::link_names(arm, prefix);
+    let visuals = crate::visual::arm_visuals(arm);
+    let link = |s: &mut String, i: usize| {
+        let body: String = visuals
+            .iter()
+            .filter(|v| v.link == i)
+            .map(visual_tag)
+            .collect();
+        if body.is_empty() {
+            let _ = writeln!(s, "  <link name=\"{}\"/>", escape(&links[i]));
+        } else {
+            let _ = write!(
+                s,
+                "  <link name=\"{}\">\n{body}  </link>\n",
+                escape(&links[i])
+            );
+        }
+    };
+    link(&mut s, 0);
+    for (i, j) in arm.joints().iter().enumerate() {
         let motion = match j.kind {
             JointKind::Revolute => Se3::new(So3::exp(&(j.axis * j.offset)), Vector3::zeros()),
             JointKind::Prismatic => Se3::from_translation(j.axis * j.offset),
@@ -234,36 +282,56 @@ pub fn arm_to_urdf(arm: &ArmModel) -> String {
             (JointKind::Revolute, Some(_)) => "revolute",
             (JointKind::Prismatic, _) => "prismatic",
         };
-        let limit = match (j.kind, j.limits) {
-            (_, Some([lo, hi])) => {
-                format!("<limit lower=\"{lo:?}\" upper=\"{hi:?}\" effort=\"0\" velocity=\"0\"/>")
-            }
-            // URDF requires a <limit> on prismatic joints; write an unbounded one.
-            (JointKind::Prismatic, None) => {
-                "<limit lower=\"-1e9\" upper=\"1e9\" effort=\"0\" velocity=\"0\"/>".into()
-            }
-            _ => String::new(),
+        let (velocity, effort) = match j.kind {
+            JointKind::Revolute => REVOLUTE_LIMITS,
+            JointKind::Prismatic => PRISMATIC_LIMITS,
         };
-        let _ = writeln!(s, "  <link name=\"{}\"/>", escape(&child));
+        let limit = match (j.kind, j.limits) {
+            (_, Some([lo, hi])) => format!(
+                "<limit lower=\"{lo:?}\" upper=\"{hi:?}\" effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>"
+            ),
+            // URDF requires a <limit> on prismatic joints; write an unbounded one.
+            (JointKind::Prismatic, None) => format!(
+                "<limit lower=\"-1e9\" upper=\"1e9\" effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>"
+            ),
+            // A continuous joint: velocity and effort only.
+            _ => format!("<limit effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>"),
+        };
+        link(&mut s, i + 1);
         let _ = writeln!(
             s,
             "  <joint name=\"{}\" type=\"{kind}\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    {}\n    <axis xyz=\"{:?} {:?} {:?}\"/>\n    {limit}\n  </joint>",
             escape(&j.name),
-            escape(&parent),
-            escape(&child),
+            escape(&links[i]),
+            escape(&links[i + 1]),
             origin_tag(&(j.placement * motion)),
             j.axis.x,
             j.axis.y,
             j.axis.z,
         );
-        parent = child;
     }
-    let _ = writeln!(s, "  <link name=\"tip\"/>");
+    let n = arm.joints().len();
+    link(&mut s, n + 1);
     let _ = writeln!(
         s,
-        "  <joint name=\"tip_joint\" type=\"fixed\">\n    <parent link=\"{}\"/>\n    <child link=\"tip\"/>\n    {}\n  </joint>\n</robot>",
-        escape(&parent),
+        "  <joint name=\"tip_joint\" type=\"fixed\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    {}\n  </joint>",
+        escape(&links[n]),
+        escape(&links[n + 1]),
         origin_tag(arm.tip())
     );
+    let passive: Vec<&str> = arm
+        .joints()
+        .iter()
+        .filter(|j| !j.active)
+        .map(|j| j.name.as_str())
+        .collect();
+    if !passive.is_empty() {
+        let _ = writeln!(
+            s,
+            "  <hd2 passive_joints=\"{}\"/>",
+            escape(&passive.join(" "))
+        );
+    }
+    s.push_str("</robot>\n");
     s
 }

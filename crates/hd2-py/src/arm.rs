@@ -9,13 +9,12 @@ use hd2_io::urdf::{arm_from_urdf, arm_to_urdf};
 use nalgebra::{Matrix4, Vector3};
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyArray3};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use crate::convert::{core_err, mat_out, read, read_mat, read_vec3};
 
 fn value_error(msg: String) -> PyErr {
-    PyValueError::new_err(msg)
+    crate::errors::invalid(msg)
 }
 
 /// A serial arm. Build with `Arm.from_dh` or `Arm.from_urdf`.
@@ -137,30 +136,38 @@ impl Arm {
 
     /// Arm.from_urdf(path_or_text, base_link, tip_link, active=None)
     ///
-    /// Reads the chain base_link -> tip_link. path_or_text: URDF text (anything containing
-    /// "<robot") or a file path. active: names of the active joints (default: all).
+    /// Reads the chain base_link -> tip_link. path_or_text: URDF text (a str containing
+    /// "<robot") or a file path (str or os.PathLike). active: names of the active joints
+    /// (default: all). A missing file raises FileNotFoundError.
     #[staticmethod]
     #[pyo3(signature = (path_or_text, base_link, tip_link, active = None))]
     fn from_urdf(
-        path_or_text: &str,
+        path_or_text: &Bound<'_, PyAny>,
         base_link: &str,
         tip_link: &str,
         active: Option<Vec<String>>,
     ) -> PyResult<Self> {
-        let text = if path_or_text.contains("<robot") {
-            path_or_text.to_string()
-        } else {
-            std::fs::read_to_string(path_or_text).map_err(|e| {
-                value_error(format!(
-                    "path_or_text: cannot read URDF file '{path_or_text}': {e}"
-                ))
-            })?
+        let text = match path_or_text.extract::<String>() {
+            Ok(s) if s.contains("<robot") => s,
+            _ => {
+                let path: std::path::PathBuf = path_or_text.extract().map_err(|_| {
+                    value_error(
+                        "path_or_text: expected URDF text, a str path or an os.PathLike".into(),
+                    )
+                })?;
+                std::fs::read_to_string(&path).map_err(|e| {
+                    crate::errors::from_io(&path.display().to_string(), "cannot read URDF file", &e)
+                })?
+            }
         };
         let names: Option<Vec<&str>> = active
             .as_ref()
             .map(|v| v.iter().map(String::as_str).collect());
-        let model = arm_from_urdf(&text, base_link, tip_link, names.as_deref())
-            .map_err(|e| value_error(e.to_string()))?;
+        let model =
+            arm_from_urdf(&text, base_link, tip_link, names.as_deref()).map_err(|e| match &e {
+                hd2_io::urdf::UrdfError::Model(core) => crate::errors::from_core("URDF", core),
+                _ => value_error(e.to_string()),
+            })?;
         Ok(Self { model })
     }
 
@@ -236,6 +243,24 @@ impl Arm {
     /// to_urdf() -> str: the arm as URDF (links "base", "<joint>_link", "tip").
     fn to_urdf(&self) -> String {
         arm_to_urdf(&self.model)
+    }
+
+    /// Pickle support: the arm as its own URDF text (self-contained: no file is needed to
+    /// unpickle; the forward kinematics and Jacobians are the same functions of `q`).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let active: Vec<String> = self
+            .model
+            .joints()
+            .iter()
+            .filter(|j| j.active)
+            .map(|j| j.name.clone())
+            .collect();
+        Ok((
+            py.get_type::<Self>().getattr("from_urdf")?,
+            (arm_to_urdf(&self.model), "base", "tip", active)
+                .into_pyobject(py)?
+                .into_any(),
+        ))
     }
 
     /// forward_batch(Q) -> (m, 4, 4) for an (m, n) batch; releases the GIL.

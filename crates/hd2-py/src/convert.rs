@@ -8,22 +8,21 @@ use numpy::ndarray::Array2;
 use numpy::{
     AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 /// Reads `obj` as a float64 array of exactly `shape`, row-major, all finite.
 pub(crate) fn read(obj: &Bound<'_, PyAny>, name: &str, shape: &[usize]) -> PyResult<Vec<f64>> {
     if obj.is_none() {
-        return Err(PyValueError::new_err(format!(
+        return Err(crate::errors::invalid(format!(
             "{name}: expected a float64 array of shape {}, got None",
             fmt_shape(shape)
         )));
     }
     let arr: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj.extract().map_err(|e| {
-        PyValueError::new_err(format!("{name}: cannot be read as a float64 array ({e})"))
+        crate::errors::invalid(format!("{name}: cannot be read as a float64 array ({e})"))
     })?;
     if arr.shape() != shape {
-        return Err(PyValueError::new_err(format!(
+        return Err(crate::errors::invalid(format!(
             "{name}: expected shape {}, got {}",
             fmt_shape(shape),
             fmt_shape(arr.shape())
@@ -39,7 +38,7 @@ pub(crate) fn read(obj: &Bound<'_, PyAny>, name: &str, shape: &[usize]) -> PyRes
             rest /= d;
         }
         let index: Vec<String> = index.iter().map(|d| d.to_string()).collect();
-        return Err(PyValueError::new_err(format!(
+        return Err(crate::errors::invalid(format!(
             "{name}: contains a non-finite value ({}) at index ({})",
             values[i],
             index.join(", ")
@@ -81,7 +80,7 @@ pub(crate) fn read_mat<const N: usize>(
 }
 
 pub(crate) fn core_err(name: &str) -> impl Fn(hd2_core::Error) -> PyErr + '_ {
-    move |e| PyValueError::new_err(format!("{name}: {e}"))
+    move |e| crate::errors::from_core(name, &e)
 }
 
 pub(crate) fn vec_out<'py, const N: usize>(

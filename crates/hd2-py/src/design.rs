@@ -3,7 +3,6 @@
 
 use hd2_core::design::{self, DesignParameter, DesignSpace, ParameterSpec, ScoreOptions};
 use hd2_core::device::Hd2Dimensions;
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 /// One parameter's spec from Python: a `(lo, hi)` tuple is a range, anything else a list of
@@ -11,16 +10,16 @@ use pyo3::prelude::*;
 fn spec(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<(DesignParameter, ParameterSpec)> {
     let p: DesignParameter = name
         .parse()
-        .map_err(|e| PyValueError::new_err(format!("{e}")))?;
+        .map_err(|e| crate::errors::invalid(format!("{e}")))?;
     let is_tuple = obj.is_instance_of::<pyo3::types::PyTuple>();
     let spec = if is_tuple && obj.len().ok() == Some(2) {
         let (lo, hi): (f64, f64) = obj.extract().map_err(|_| {
-            PyValueError::new_err(format!("{name}: a range is a (lo, hi) pair of numbers"))
+            crate::errors::invalid(format!("{name}: a range is a (lo, hi) pair of numbers"))
         })?;
         ParameterSpec::Range { lo, hi }
     } else {
         let values: Vec<f64> = obj.extract().map_err(|_| {
-            PyValueError::new_err(format!("{name}: give a (lo, hi) range or a list of values"))
+            crate::errors::invalid(format!("{name}: give a (lo, hi) range or a list of values"))
         })?;
         ParameterSpec::Values(values)
     };
@@ -33,7 +32,7 @@ fn space(parameters: Vec<(String, Bound<'_, PyAny>)>) -> PyResult<DesignSpace> {
         .map(|(n, o)| spec(n, o))
         .collect::<PyResult<_>>()?;
     DesignSpace::new(Hd2Dimensions::default(), specs)
-        .map_err(|e| PyValueError::new_err(e.to_string()))
+        .map_err(|e| crate::errors::invalid(e.to_string()))
 }
 
 /// The varied parameters of each design, as `{name: value}` in the order given.
@@ -56,7 +55,9 @@ pub fn design_grid(
     parameters: Vec<(String, Bound<'_, PyAny>)>,
 ) -> PyResult<Vec<Vec<(String, f64)>>> {
     let s = space(parameters)?;
-    let g = s.grid().map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let g = s
+        .grid()
+        .map_err(|e| crate::errors::invalid(e.to_string()))?;
     Ok(named(&s, &g))
 }
 
@@ -70,7 +71,7 @@ pub fn design_samples(
     let s = space(parameters)?;
     let d = s
         .samples(n, seed)
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        .map_err(|e| crate::errors::invalid(e.to_string()))?;
     Ok(named(&s, &d))
 }
 
@@ -88,7 +89,7 @@ pub fn design_score<'py>(
     for (name, value) in &design {
         let p: DesignParameter = name
             .parse()
-            .map_err(|e| PyValueError::new_err(format!("{e}")))?;
+            .map_err(|e| crate::errors::invalid(format!("{e}")))?;
         p.set(&mut d, *value);
     }
     let options = ScoreOptions {
@@ -98,7 +99,7 @@ pub fn design_score<'py>(
     };
     options
         .validate()
-        .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        .map_err(|e| crate::errors::invalid(e.to_string()))?;
     let s = py.detach(|| design::score(d, &options));
     Ok(pythonize::pythonize(py, &s)?)
 }

@@ -6,7 +6,6 @@ use hd2_core::lie::Wrench;
 use nalgebra::{DMatrix, Vector6};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -17,7 +16,7 @@ use crate::convert::{core_err, mat_out, read, read_vec3};
 type VectorPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
 fn value_error(msg: String) -> PyErr {
-    PyValueError::new_err(msg)
+    crate::errors::invalid(msg)
 }
 
 fn vec1<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
@@ -63,17 +62,60 @@ enum Origin {
         text: String,
         file: String,
         dir: String,
+        /// Every URDF the file named, `(resolved path, text)`: a pickle carries them.
+        urdfs: Vec<(String, String)>,
     },
 }
 
 /// The native in-parallel device. Use `hd2.Device`.
 #[pyclass(module = "hd2._hd2", name = "Device", frozen)]
+#[derive(Clone)]
 pub struct NativeDevice {
     model: DeviceModel,
     origin: Origin,
 }
 
 impl NativeDevice {
+    /// A TOML device; `urdfs`: the URDF texts by resolved path (a pickle's), else from disk.
+    fn from_toml_parts(
+        text: &str,
+        file: &str,
+        dir: &str,
+        urdfs: Option<Vec<(String, String)>>,
+    ) -> PyResult<Self> {
+        let mut read: Vec<(String, String)> = Vec::new();
+        let model = hd2_io::device::device_from_toml_with(
+            text,
+            file,
+            std::path::Path::new(dir),
+            &mut |p| {
+                let key = p.display().to_string();
+                let got = match &urdfs {
+                    Some(u) => u
+                        .iter()
+                        .find(|(k, _)| *k == key)
+                        .map(|(_, t)| t.clone())
+                        .ok_or_else(|| {
+                            std::io::Error::new(std::io::ErrorKind::NotFound, "not in the pickle")
+                        }),
+                    None => std::fs::read_to_string(p),
+                }?;
+                read.push((key, got.clone()));
+                Ok(got)
+            },
+        )
+        .map_err(|e| value_error(e.to_string()))?;
+        Ok(Self {
+            model,
+            origin: Origin::Toml {
+                text: text.to_string(),
+                file: file.to_string(),
+                dir: dir.to_string(),
+                urdfs: read,
+            },
+        })
+    }
+
     /// The core model.
     pub(crate) fn model(&self) -> &DeviceModel {
         &self.model
@@ -185,10 +227,12 @@ impl NativeDevice {
 
     /// Reads a device file (TOML).
     #[staticmethod]
-    fn from_toml(path: &str) -> PyResult<Self> {
-        let p = std::path::Path::new(path);
+    fn from_toml(path: std::path::PathBuf) -> PyResult<Self> {
+        let p = path.as_path();
+        let path = p.display().to_string();
+        let path = path.as_str();
         let text = std::fs::read_to_string(p)
-            .map_err(|e| value_error(format!("{path}: cannot read: {e}")))?;
+            .map_err(|e| crate::errors::from_io(path, "cannot read device file", &e))?;
         let dir = p
             .parent()
             .unwrap_or(std::path::Path::new("."))
@@ -200,16 +244,18 @@ impl NativeDevice {
     /// Builds a device from TOML text (`file` names it in messages, `dir` resolves `urdf` paths).
     #[staticmethod]
     fn from_toml_text(text: &str, file: &str, dir: &str) -> PyResult<Self> {
-        let model = hd2_io::device::device_from_toml_str(text, file, std::path::Path::new(dir))
-            .map_err(|e| value_error(e.to_string()))?;
-        Ok(Self {
-            model,
-            origin: Origin::Toml {
-                text: text.to_string(),
-                file: file.to_string(),
-                dir: dir.to_string(),
-            },
-        })
+        Self::from_toml_parts(text, file, dir, None)
+    }
+
+    /// Rebuilds a pickled TOML device from its text and the URDF texts it read (no disk).
+    #[staticmethod]
+    fn _from_toml_parts(
+        text: &str,
+        file: &str,
+        dir: &str,
+        urdfs: Vec<(String, String)>,
+    ) -> PyResult<Self> {
+        Self::from_toml_parts(text, file, dir, Some(urdfs))
     }
 
     /// Pickle support: the constructor and arguments that rebuild this device.
@@ -225,9 +271,15 @@ impl NativeDevice {
                 pyo3::types::PyTuple::new(py, [d.l1, d.l2, d.l3, d.l6, d.l7, d.spacing])?
                     .into_any(),
             )),
-            Origin::Toml { text, file, dir } => Ok((
-                cls.getattr("from_toml_text")?,
-                pyo3::types::PyTuple::new(py, [text.as_str(), file.as_str(), dir.as_str()])?
+            Origin::Toml {
+                text,
+                file,
+                dir,
+                urdfs,
+            } => Ok((
+                cls.getattr("_from_toml_parts")?,
+                (text.as_str(), file.as_str(), dir.as_str(), urdfs.clone())
+                    .into_pyobject(py)?
                     .into_any(),
             )),
         }

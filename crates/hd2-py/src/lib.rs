@@ -1,5 +1,5 @@
 //! Python bindings of hd2: conversion only. Each wrapper borrows its arrays, validates shape
-//! and finiteness, calls `hd2-core`, and maps errors to `ValueError` naming the argument.
+//! and finiteness, calls `hd2-core`, and maps errors to the `hd2.Error` hierarchy (`errors`) naming the argument.
 //! The Lie functions are ~100 ns, far below the cost of releasing the GIL, so they keep it;
 //! batched calls release it with `py.detach`.
 
@@ -7,15 +7,24 @@ mod arm;
 mod convert;
 mod design;
 mod device;
+mod errors;
 mod lie;
 mod track;
 
 use pyo3::prelude::*;
 
+/// Runs the `hd2` command line (the cargo binary's, `hd2_cli::main_from`) on `argv` (program
+/// name first) and returns its exit status; the GIL is released while it runs.
+#[pyfunction]
+fn cli_main(py: Python<'_>, argv: Vec<std::ffi::OsString>) -> u8 {
+    py.detach(|| hd2_cli::main_from(argv))
+}
+
 /// The native module `hd2._hd2`; the public Python API is the `hd2` package around it.
 #[pymodule]
 fn _hd2(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    errors::register(m)?;
     let l = PyModule::new(m.py(), "lie")?;
     lie::register(&l)?;
     m.add_submodule(&l)?;
@@ -28,5 +37,6 @@ fn _hd2(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(design::design_score, m)?)?;
     m.add_function(wrap_pyfunction!(design::pareto_front, m)?)?;
     m.add_function(wrap_pyfunction!(device::tolerance_bound, m)?)?;
+    m.add_function(wrap_pyfunction!(cli_main, m)?)?;
     Ok(())
 }

@@ -8,7 +8,6 @@ use hd2_io::mcap_log::TrackLog;
 use nalgebra::Vector3;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -16,18 +15,42 @@ use crate::convert::read;
 use crate::device::NativeDevice;
 
 fn value_error(msg: String) -> PyErr {
-    PyValueError::new_err(msg)
+    crate::errors::invalid(msg)
 }
 
 /// A finished tracking run (native). Use `hd2.track`.
 #[pyclass(module = "hd2._hd2", name = "TrackRun", frozen)]
 pub struct TrackRun {
+    device: NativeDevice,
     model: DeviceModel,
     result: TrackResult,
 }
 
 #[pymethods]
 impl TrackRun {
+    /// Pickle support: the device (which pickles itself) and the whole core result, as
+    /// Python values (floats keep their infinities).
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+        let state = pythonize::pythonize(py, &self.result)?;
+        let device = Bound::new(py, self.device.clone())?;
+        Ok((
+            py.get_type::<Self>().getattr("_from_state")?,
+            (device, state).into_pyobject(py)?.into_any(),
+        ))
+    }
+
+    /// Rebuilds a pickled run.
+    #[staticmethod]
+    fn _from_state(device: &NativeDevice, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let result: TrackResult = pythonize::depythonize(state)
+            .map_err(|e| value_error(format!("not a pickled TrackRun: {e}")))?;
+        Ok(Self {
+            device: device.clone(),
+            model: device.model().clone(),
+            result,
+        })
+    }
+
     /// Per-record arrays and the summary, as a dict.
     fn arrays<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let r = &self.result.records;
@@ -80,19 +103,22 @@ impl TrackRun {
     }
 
     /// Writes the run as the same MCAP log `hd2 track` writes.
-    fn write_mcap(&self, py: Python<'_>, path: &str) -> PyResult<()> {
+    fn write_mcap(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
         py.detach(|| -> Result<(), hd2_io::mcap_log::LogError> {
             let meta = self.result.options.metadata();
-            let mut log = TrackLog::create(std::path::Path::new(path), &self.model, meta, 250)?;
+            let mut log = TrackLog::create(&path, &self.model, meta, 250)?;
+            let desired: Vec<_> = self.result.records.iter().map(|r| r.x_desired).collect();
+            let t0 = self.result.records.first().map_or(0.0, |r| r.t);
+            log.write_scene(&self.model, t0, &desired)?;
             for (i, rec) in self.result.records.iter().enumerate() {
                 log.write_step(&self.model, rec, self.result.q_at(i))?;
             }
             for w in &self.result.warnings {
-                log.write_log(w.t, 3, &w.message)?;
+                log.write_log(w.t, hd2_io::mcap_log::Level::Warning, &w.message)?;
             }
             log.finish()
         })
-        .map_err(|e| value_error(e.to_string()))
+        .map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))
     }
 }
 
@@ -127,12 +153,24 @@ pub fn track_native(
     let traj = match trajectory {
         None => preset(TrajectoryKind::Paper)?,
         Some(t) => {
-            if let Ok(s) = t.extract::<String>() {
-                match s.parse::<TrajectoryKind>() {
-                    Ok(kind) => preset(kind)?,
-                    Err(_) => hd2_io::trajectory::trajectory_from_csv(std::path::Path::new(&s))
-                        .map_err(|e| value_error(format!("trajectory: {e}")))?,
-                }
+            let kind = t
+                .extract::<String>()
+                .ok()
+                .and_then(|s| s.parse::<TrajectoryKind>().ok());
+            let path = if t.is_instance_of::<pyo3::types::PyString>() || t.hasattr("__fspath__")? {
+                Some(t.extract::<std::path::PathBuf>()?)
+            } else {
+                None
+            };
+            if let Some(kind) = kind {
+                preset(kind)?
+            } else if let Some(path) = path {
+                let name = path.display().to_string();
+                let text = std::fs::read_to_string(&path).map_err(|e| {
+                    crate::errors::from_io(&name, "cannot read trajectory file", &e)
+                })?;
+                hd2_io::trajectory::trajectory_from_csv_str(&text, &name)
+                    .map_err(|e| value_error(format!("trajectory: {e}")))?
             } else {
                 let rows = t.len().map_err(|_| value_error("trajectory: expected None, 'paper', 'hold', a CSV path or an (m, 4|7) array".into()))?;
                 let cols = t.get_item(0).and_then(|r| r.len()).unwrap_or(0);
@@ -167,6 +205,10 @@ pub fn track_native(
     };
     let (result, _) = py
         .detach(|| track(&model, traj, options))
-        .map_err(|e| value_error(e.to_string()))?;
-    Ok(TrackRun { model, result })
+        .map_err(|e| crate::errors::from_core("", &e))?;
+    Ok(TrackRun {
+        device: device.clone(),
+        model,
+        result,
+    })
 }

@@ -39,7 +39,7 @@ crate::names::named_enum!(Integrator, "integrator", {
 });
 
 /// Settings of a tracking run.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrackOptions {
     /// The control law.
     pub controller: Controller,
@@ -98,6 +98,10 @@ impl TrackOptions {
     }
 }
 
+/// "The loop opened": a closure error (midpoint or attachment distance) over this fraction of
+/// the handle length, both for the run's warning and for [`TrackSummary::loop_opened`].
+pub const LOOP_OPEN_FRACTION: f64 = 0.01;
+
 /// A warning raised during the run, with the time it happened.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrackWarning {
@@ -109,20 +113,29 @@ pub struct TrackWarning {
 
 /// The measures of one step. Serialises with vectors as `[x, y, z]` (the `/metrics` topic's
 /// fields).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepRecord {
     /// Step index (0: the start pose).
     pub index: usize,
     /// Time (s).
     pub t: f64,
     /// Handle point of arm 0 (m).
-    #[serde(serialize_with = "crate::serialize::vector3")]
+    #[serde(
+        serialize_with = "crate::serialize::vector3",
+        deserialize_with = "crate::serialize::vector3_from"
+    )]
     pub x: Vector3<f64>,
     /// Desired point (m).
-    #[serde(serialize_with = "crate::serialize::vector3")]
+    #[serde(
+        serialize_with = "crate::serialize::vector3",
+        deserialize_with = "crate::serialize::vector3_from"
+    )]
     pub x_desired: Vector3<f64>,
     /// Handle axis (arm 0's handle z axis).
-    #[serde(serialize_with = "crate::serialize::vector3")]
+    #[serde(
+        serialize_with = "crate::serialize::vector3",
+        deserialize_with = "crate::serialize::vector3_from"
+    )]
     pub axis: Vector3<f64>,
     /// `|x_d − x|` (m).
     pub tracking_error: f64,
@@ -160,6 +173,7 @@ pub struct Simulation<'m> {
     sv: Vec<f64>,
     a_buf: DMatrix<f64>,
     damping: bool,
+    loop_warned: bool,
     warnings: Vec<TrackWarning>,
     assembly: AssemblyOptions,
 }
@@ -266,6 +280,7 @@ impl<'m> Simulation<'m> {
             sv: vec![0.0; na.max(6)],
             a_buf: DMatrix::zeros(3, na),
             damping: false,
+            loop_warned: false,
             warnings: Vec::new(),
             assembly: AssemblyOptions {
                 max_iterations: 20,
@@ -424,6 +439,20 @@ impl<'m> Simulation<'m> {
             att = att
                 .max(((attachment(model, data, k) - att0).norm() - self.attachment_ref[k]).abs());
         }
+        let open = mid.max(att);
+        let length = self.handle_length();
+        if !self.loop_warned && open > LOOP_OPEN_FRACTION * length {
+            self.loop_warned = true;
+            self.warnings.push(TrackWarning {
+                t,
+                message: format!(
+                    "the loop opened: the arms' handle points are {:.1} mm apart (over {:.0} % of the {:.0} mm handle); the rates are not admissible",
+                    open * 1e3,
+                    LOOP_OPEN_FRACTION * 100.0,
+                    length * 1e3
+                ),
+            });
+        }
         // Controlled device Jacobian, v rows scaled by 1/L: D_s = B_cᵀ W J_T N.
         let b = data.controlled_basis();
         let dj = data.device_jacobian();
@@ -525,8 +554,9 @@ impl<'m> Simulation<'m> {
     }
 }
 
-/// A finished run: one row per record (the start pose, then every step).
-#[derive(Clone, Debug, PartialEq)]
+/// A finished run: one row per record (the start pose, then every step). Serialises whole
+/// (Python pickles a run through it; a non-finite condition needs a format with infinities).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TrackResult {
     /// Per-record measures.
     pub records: Vec<StepRecord>,
@@ -597,7 +627,7 @@ impl TrackResult {
         let max_mid = max(|s| s.closure_error_midpoint);
         let max_att = max(|s| s.closure_error_attachment);
         let worst_open = max_mid.max(max_att);
-        let loop_opened = worst_open > 0.01 * handle_length;
+        let loop_opened = worst_open > LOOP_OPEN_FRACTION * handle_length;
         let second = r[half..]
             .iter()
             .map(|s| s.tracking_error)

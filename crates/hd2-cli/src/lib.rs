@@ -1,0 +1,138 @@
+//! The `hd2` command line, as a library: the cargo binary (`src/main.rs`) and the `hd2`
+//! command that `pip install` puts on the PATH (through the Python module) both call
+//! [`main_from`], so they are one CLI. It only maps `run`'s result to an exit code and prints
+//! the error chain; arguments become a validated plan before any work starts.
+
+#![forbid(unsafe_code)]
+
+mod analyze;
+mod design;
+mod device;
+mod info;
+mod plot;
+mod sensitivity;
+mod track;
+mod workspace;
+
+use std::ffi::OsString;
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+/// Kinematics of in-parallel haptic devices (the Quanser HD² and its kin).
+#[derive(Debug, Parser)]
+#[command(name = "hd2", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// The device, its assumptions and its mobility report.
+    Info(InfoArgs),
+    /// Jacobians, elimination, singular values and class at one configuration.
+    Analyze(analyze::AnalyzeArgs),
+    /// Trajectory tracking (paper Section 5.1): MCAP log, SVG and PNG figures, summary.
+    Track(track::TrackArgs),
+    /// Workspace sweep: reachability, conditioning and singularity class over a grid.
+    Workspace(workspace::WorkspaceArgs),
+    /// Design sensitivities: handle pose and measures per geometric parameter, tolerance bounds.
+    Sensitivity(sensitivity::SensitivityArgs),
+    /// Design exploration of the HD² family: score variants of named dimensions.
+    Design(design::DesignArgs),
+}
+
+/// `hd2 info`'s arguments.
+#[derive(Debug, Args)]
+struct InfoArgs {
+    /// Device file (TOML, see examples/hd2.toml); default: the built-in HD² preset.
+    #[arg(long, value_name = "FILE")]
+    device: Option<PathBuf>,
+    /// Print the report as JSON (the core's `DeviceInfo`, as Python's `Device.info()`).
+    #[arg(long)]
+    json: bool,
+}
+
+/// Writes a whole output file atomically (a temporary sibling renamed into place), so an
+/// interrupted run never leaves a half-written SVG, PNG, JSON or TOML under the final name.
+pub(crate) fn write_file(
+    path: impl AsRef<std::path::Path>,
+    contents: impl AsRef<[u8]>,
+) -> std::io::Result<()> {
+    hd2_io::table::atomic_write(path.as_ref(), contents.as_ref())
+}
+
+/// Writes a run's summary record to `path` (atomically) and, with `json`, prints the same
+/// record on stdout: the one writer of every `summary.json` and every `--json`.
+pub(crate) fn write_summary(
+    path: &std::path::Path,
+    record: &impl serde::Serialize,
+    json: bool,
+) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let text = serde_json::to_string_pretty(record)? + "\n";
+    write_file(path, &text).with_context(|| format!("writing {}", path.display()))?;
+    if json {
+        print!("{text}");
+    }
+    Ok(())
+}
+
+fn run(cli: Cli) -> anyhow::Result<u8> {
+    match cli.command {
+        None => {
+            println!(
+                "hd2 {}: see `hd2 --help` for the commands.",
+                env!("CARGO_PKG_VERSION")
+            );
+            Ok(0)
+        }
+        Some(Command::Info(d)) => info::run(&device::load(d.device.as_deref())?, d.json),
+        Some(Command::Analyze(a)) => analyze::run(a),
+        Some(Command::Track(t)) => track::run(t),
+        Some(Command::Workspace(w)) => workspace::run(w),
+        Some(Command::Sensitivity(s)) => sensitivity::run(s),
+        Some(Command::Design(d)) => design::run(d),
+    }
+}
+
+/// A closed stdout (`hd2 info | head -1`) ends the process quietly with status 0, as other
+/// Unix tools do, instead of the panic `println!` raises on a broken pipe. Every other panic
+/// keeps the default report.
+fn quiet_on_broken_pipe() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.contains("failed printing to stdout") && message.contains("Broken pipe") {
+            std::process::exit(0);
+        }
+        default(info);
+    }));
+}
+
+/// Runs the command line on `args` (the program name first, as `std::env::args_os`) and
+/// returns the exit status: 0 on success (and for `--help`), 1 on an error (printed to stderr
+/// as `hd2: error: …` with its causes), 2 on a usage error, 130 when interrupted.
+pub fn main_from(args: Vec<OsString>) -> u8 {
+    quiet_on_broken_pipe();
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return u8::try_from(e.exit_code()).unwrap_or(2);
+        }
+    };
+    match run(cli) {
+        Ok(code) => code,
+        Err(err) => {
+            eprintln!("hd2: error: {err:#}");
+            1
+        }
+    }
+}

@@ -1,0 +1,23 @@
+"""The ``hd2`` command that ``pip install`` puts on the PATH: the cargo binary's CLI, run in
+process through the native module (``hd2 --help`` lists the subcommands)."""
+
+from __future__ import annotations
+
+import sys
+from typing import Optional, Sequence
+
+from ._hd2 import cli_main
+
+__all__ = ["main"]
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    """Runs ``hd2`` with ``argv`` (default: this process's arguments) and exits with its status."""
+    args = ["hd2", *(sys.argv[1:] if argv is None else argv)]
+    sys.stdout.flush()
+    code = cli_main(args)
+    raise SystemExit(code)
+
+
+if __name__ == "__main__":  # python -m hd2.cli
+    main()

@@ -1,0 +1,45 @@
+"""The installed distribution: an abi3 wheel, its licence files and metadata, and an ``hd2``
+command on the PATH that is the cargo binary's CLI (same output, same exit codes)."""
+
+import importlib.metadata as md
+import os
+import shutil
+import subprocess
+import sys
+
+import hd2
+
+HD2_BIN = os.environ.get("HD2_BIN") or os.path.join(
+    os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "target", "release", "hd2"
+)
+
+
+def test_wheel_is_abi3_with_licences_and_metadata():
+    dist = md.distribution("hd2")
+    wheel = dist.read_text("WHEEL")
+    assert wheel is not None and "-abi3-" in wheel, wheel
+    files = {str(f) for f in dist.files or []}
+    assert any(f.endswith("licenses/LICENSE-MIT") for f in files), files
+    assert any(f.endswith("licenses/LICENSE-APACHE") for f in files)
+    meta = dist.metadata
+    assert meta["License-Expression"] == "MIT OR Apache-2.0"
+    classifiers = meta.get_all("Classifier") or []
+    assert "Typing :: Typed" in classifiers and any("3.11" in c for c in classifiers)
+    assert "hd2" in (meta["Description"] or dist.read_text("METADATA") or "")
+    assert hd2._hd2.__file__.endswith(".abi3.so")
+
+
+def test_pip_installs_the_same_cli():
+    eps = [e for e in md.entry_points(group="console_scripts") if e.name == "hd2"]
+    assert eps and eps[0].value == "hd2.cli:main"
+    script = os.path.join(os.path.dirname(sys.executable), "hd2")
+    assert os.path.exists(script), script
+    pip_cli = subprocess.run([script, "info", "--json"], capture_output=True, text=True, timeout=120)
+    cargo_cli = subprocess.run([HD2_BIN, "info", "--json"], capture_output=True, text=True, timeout=120)
+    assert pip_cli.returncode == cargo_cli.returncode == 0, pip_cli.stderr
+    assert pip_cli.stdout == cargo_cli.stdout
+    bad = subprocess.run([script, "track", "--dt", "0"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 1 and "--dt" in bad.stderr
+    usage = subprocess.run([script, "no-such-command"], capture_output=True, text=True, timeout=120)
+    assert usage.returncode == 2
+    assert shutil.which("hd2", path=os.path.dirname(sys.executable)) == script
