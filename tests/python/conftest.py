@@ -1,73 +1,66 @@
-"""Shared checks for the tests: an independent PNG reader (zlib and numpy), used to verify the
-PNG plots the CLI writes beside its SVG ones."""
+"""Shared checks for the tests: the PNG figures against their SVGs, read with Pillow and
+rendered independently with CairoSVG (cairo + the system's DejaVu Sans; hd2 renders with resvg
+and the DejaVu Sans the `dejavu` crate bundles)."""
 
-import struct
+import io
+import re
 import xml.etree.ElementTree as ET
-import zlib
 
+import cairosvg
 import numpy as np
 import pytest
-
-
-def _unfilter(raw, width, height, bpp=3):
-    """Undoes the PNG row filters; Sub and Up (the encoder's usual ones) vectorised."""
-    stride = width * bpp
-    out = np.zeros((height, stride), dtype=np.uint8)
-    prev = np.zeros(stride, dtype=np.int64)
-    for y in range(height):
-        i = y * (stride + 1)
-        ftype = raw[i]
-        line = np.frombuffer(raw, dtype=np.uint8, count=stride, offset=i + 1).astype(np.int64)
-        if ftype == 1:
-            line = np.cumsum(line.reshape(width, bpp), axis=0).reshape(-1) % 256
-        elif ftype == 2:
-            line = (line + prev) % 256
-        elif ftype in (3, 4):
-            line = line.copy()
-            for x in range(stride):
-                a = int(line[x - bpp]) if x >= bpp else 0
-                b = int(prev[x])
-                c = int(prev[x - bpp]) if x >= bpp else 0
-                if ftype == 3:
-                    pred = (a + b) // 2
-                else:
-                    p = a + b - c
-                    pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-                    pred = a if pa <= pb and pa <= pc else (b if pb <= pc else c)
-                line[x] = (line[x] + pred) % 256
-        elif ftype != 0:
-            raise ValueError(f"bad PNG filter {ftype}")
-        out[y] = line
-        prev = line
-    return out.reshape(height, width, bpp)
+from PIL import Image
 
 
 def read_png(path):
-    """The pixels, an (height, width, 3) uint8 array, of an 8-bit RGB PNG; checks signature and CRCs."""
-    data = path.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path}: not a PNG"
-    i, idat, header, chunks = 8, b"", None, []
-    while i < len(data):
-        (n,) = struct.unpack(">I", data[i : i + 4])
-        kind, body = data[i + 4 : i + 8], data[i + 8 : i + 8 + n]
-        (crc,) = struct.unpack(">I", data[i + 8 + n : i + 12 + n])
-        assert zlib.crc32(kind + body) == crc, f"{path}: bad CRC in {kind}"
-        chunks.append(kind)
-        if kind == b"IHDR":
-            header = struct.unpack(">IIBBBBB", body)
-        elif kind == b"IDAT":
-            idat += body
-        i += 12 + n
-    assert chunks[0] == b"IHDR" and chunks[-1] == b"IEND", chunks
-    width, height, depth, color, _, _, interlace = header
-    assert (depth, color, interlace) == (8, 2, 0), "8-bit RGB, not interlaced"
-    return _unfilter(zlib.decompress(idat), width, height)
+    """The pixels of a PNG as an (height, width, 3) uint8 array (opaque: alpha must be 255)."""
+    with Image.open(path) as im:
+        im.verify()
+    with Image.open(path) as im:
+        assert im.format == "PNG", path
+        rgba = np.asarray(im.convert("RGBA"))
+    assert (rgba[..., 3] == 255).all(), f"{path}: not opaque"
+    return rgba[..., :3].copy()
+
+
+def _render(svg_text, width, height):
+    png = cairosvg.svg2png(bytestring=svg_text.encode(), output_width=width, output_height=height,
+                           background_color="white")
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(np.int16)
+
+
+def _dilate(mask, r):
+    out = mask.copy()
+    for axis in (0, 1):
+        acc = out.copy()
+        for s in range(1, r + 1):
+            acc |= np.roll(out, s, axis=axis) | np.roll(out, -s, axis=axis)
+        out = acc
+    return out
+
+
+def compare_with_svg(svg_path, px):
+    """(fraction of non-text pixels that differ by more than 64 levels, ink ratio in the text
+    areas) between the PNG pixels `px` and CairoSVG's rendering of the SVG at the PNG's size.
+    Text is compared by its ink only: two renderers place glyphs a little differently."""
+    text = svg_path.read_text(encoding="utf-8")
+    h, w = px.shape[:2]
+    full = _render(text, w, h)
+    bare = _render(re.sub(r"<text\b[^>]*>.*?</text>", "", text, flags=re.S), w, h)
+    text_mask = _dilate(np.abs(full - bare).max(axis=2) > 0, 12)
+    png = px.astype(np.int16)
+    outside = float((np.abs(png - full).max(axis=2)[~text_mask] > 64).mean())
+
+    def ink(a):
+        return float((255 - a[text_mask].mean(axis=1)).sum())
+
+    return outside, ink(png) / max(ink(full), 1.0)
 
 
 @pytest.fixture
 def png_beside_svg():
-    """Reads `name.png` beside `name.svg`, checks it is the SVG page at 2 px per unit and not
-    blank, and returns its pixels ((height, width, 3) uint8)."""
+    """Reads `name.png` beside `name.svg`, checks it is the SVG page at 2 px per unit, not blank,
+    and the same figure as the SVG rendered by an independent renderer; returns its pixels."""
 
     def check(svg_path):
         root = ET.parse(svg_path).getroot()
@@ -75,6 +68,9 @@ def png_beside_svg():
         size = (round(2 * float(root.get("height"))), round(2 * float(root.get("width"))))
         assert px.shape[:2] == size, (px.shape, size)
         assert (px != 255).any(axis=2).mean() > 0.01, "the PNG is (almost) blank"
+        outside, ink = compare_with_svg(svg_path, px)
+        assert outside < 1e-3, f"{svg_path.name}: {outside:.2%} of the graphics differ from the SVG"
+        assert 0.9 < ink < 1.1, f"{svg_path.name}: text ink {ink:.2f}× the SVG's"
         return px
 
     return check

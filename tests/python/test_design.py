@@ -112,11 +112,11 @@ def test_cli_design_random_samples(tmp_path, png_beside_svg):
     assert s["sampled"] and s["seed"] == 5 and 1 <= s["pareto_front"] <= 8
     svg = (tmp_path / "a" / "tradeoff.svg").read_text()
     assert svg.count("<circle") >= 8 + 1
-    # The PNG has the scatter's markers (palette blue at 0.75 over white), the Pareto line
-    # (orange) and the best design's legend dot (red).
+    # The PNG has the scatter's markers (Okabe–Ito blue at 0.8 over white), the Pareto line
+    # (vermillion) and the best design's legend dot (orange).
     px = png_beside_svg(tmp_path / "a" / "tradeoff.svg").reshape(-1, 3).astype(int)
-    marker = np.round(0.75 * np.array((0x1F, 0x77, 0xB4)) + 0.25 * 255)
-    for rgb, least in ((marker, 20), ((0xFF, 0x7F, 0x0E), 10), ((0xD6, 0x27, 0x28), 10)):
+    marker = np.round(0.8 * np.array((0x00, 0x72, 0xB2)) + 0.2 * 255)
+    for rgb, least in ((marker, 20), ((0xD5, 0x5E, 0x00), 10), ((0xE6, 0x9F, 0x00), 10)):
         assert (np.abs(px - rgb).max(axis=1) <= 1).sum() >= least, rgb
     bad = subprocess.run([hd2_bin, "design", "--l2", "0.19:0.24", "--quiet", "--out", str(tmp_path / "c")],
                          capture_output=True, text=True)

@@ -13,3 +13,26 @@ def test_readme_python_block_runs():
     env: dict = {}
     exec(compile(blocks[0], "README.md", "exec"), env)
     assert env["ws"].table.shape[1] == 16 and env["s"].matrix.shape == (6, 60)
+
+
+def test_readme_figures_exist_and_are_current(tmp_path):
+    """Every image the README shows is in docs/ and equals what the CLI draws now (run
+    ./scripts/figures after a change to the figures)."""
+    import subprocess
+
+    import numpy as np
+    from PIL import Image
+
+    text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+    images = re.findall(r"!\[[^\]]*\]\((docs/[^)]+\.png)\)", text)
+    assert len(images) >= 4
+    hd2_bin = os.environ.get("HD2_BIN") or os.path.join(ROOT, "target", "release", "hd2")
+    for cmd in (["track", "--compare"], ["workspace"]):
+        r = subprocess.run([hd2_bin, *cmd, "--quiet", "--out", str(tmp_path / cmd[0])], capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr
+    for rel in images:
+        name = os.path.basename(rel)
+        fresh = next(p for p in (tmp_path / "track" / name, tmp_path / "workspace" / name) if p.exists())
+        a = np.asarray(Image.open(os.path.join(ROOT, rel)).convert("RGB"))
+        b = np.asarray(Image.open(fresh).convert("RGB"))
+        assert a.shape == b.shape and np.array_equal(a, b), f"{rel} is stale: run ./scripts/figures"

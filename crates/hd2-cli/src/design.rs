@@ -12,7 +12,7 @@ use hd2_core::design::{
 };
 use hd2_core::device::Hd2Dimensions;
 
-use crate::plot::{COLORS, Panel, Series, render};
+use crate::plot::{COLORS, Panel, Series, Style, render};
 
 #[derive(Debug, Args)]
 pub struct DesignArgs {
@@ -156,20 +156,31 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
             )
         })
         .collect();
-    let series = |name: String, pts: &[(f64, f64)], color, markers| Series {
-        name,
-        x: pts.iter().map(|p| p.0).collect(),
-        y: pts.iter().map(|p| p.1).collect(),
-        color,
-        dashed: false,
-        markers,
+    let mut front = front;
+    front.sort_by(|a, b| a.0.total_cmp(&b.0)); // the front as a line, left to right
+    let series = |name: String, pts: &[(f64, f64)], color, markers: bool| {
+        Series::line(
+            name,
+            pts.iter().map(|p| p.0).collect(),
+            pts.iter().map(|p| p.1).collect(),
+            color,
+        )
+        .styled(if markers {
+            Style::Markers
+        } else {
+            Style::Line {
+                width: 2.5,
+                dashed: false,
+            }
+        })
     };
     let d = &best.dimensions;
     let panel = Panel {
         title: "designs: well-conditioned vs reachable volume".into(),
         x_label: "reachable volume (m³)".into(),
-        y_label: format!("volume with condition < {} (m³)", args.threshold),
+        y_label: format!("condition < {} (m³)", args.threshold),
         log_y: false,
+        equal_aspect: false,
         series: vec![
             series(
                 format!("{} feasible designs", points.len()),

@@ -16,7 +16,7 @@ use hd2_core::track::{
 use hd2_io::mcap_log::{Level, TrackLog};
 use serde_json::Value;
 
-use crate::plot::{COLORS, Panel, Series, render};
+use crate::plot::{COLORS, Panel, Series, Style, render};
 
 #[derive(Debug, Args)]
 pub struct TrackArgs {
@@ -266,37 +266,49 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
         written.extend(paths);
         Ok(())
     };
-    // Fig. 5: desired vs actual, three projections.
+    // Fig. 5: desired vs actual, three projections at equal aspect. The actual paths are
+    // thick and drawn first, the desired path thin, dashed and on top, so all stay visible
+    // where they coincide.
     let proj = [("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2)];
+    let widths = [5.0, 2.5, 1.8];
+    let actual_colors = [COLORS[5], COLORS[3], COLORS[2]];
     let panels: Vec<Panel> = proj
         .iter()
         .map(|&(a, b, i, j)| {
-            let mut series = Vec::new();
             let r0 = &runs[0].result.records;
-            series.push(Series {
-                name: "desired".into(),
-                x: column(r0, |s| s.x_desired[i]),
-                y: column(r0, |s| s.x_desired[j]),
-                color: "#000000",
-                dashed: true,
-                markers: false,
-            });
+            let mut series = vec![
+                Series::line(
+                    "desired",
+                    column(r0, |s| s.x_desired[i]),
+                    column(r0, |s| s.x_desired[j]),
+                    COLORS[6],
+                )
+                .styled(Style::Line {
+                    width: 1.4,
+                    dashed: true,
+                }),
+            ];
             for (k, run) in runs.iter().enumerate() {
                 let r = &run.result.records;
-                series.push(Series {
-                    name: format!("actual ({})", run.name),
-                    x: column(r, |s| s.x[i]),
-                    y: column(r, |s| s.x[j]),
-                    color: COLORS[k + 1],
-                    dashed: false,
-                    markers: false,
-                });
+                series.push(
+                    Series::line(
+                        format!("actual ({})", run.name),
+                        column(r, |s| s.x[i]),
+                        column(r, |s| s.x[j]),
+                        actual_colors[k % 3],
+                    )
+                    .styled(Style::Line {
+                        width: widths[k % 3],
+                        dashed: false,
+                    }),
+                );
             }
             Panel {
                 title: format!("{a}–{b}"),
                 x_label: format!("{a} (m)"),
                 y_label: format!("{b} (m)"),
                 log_y: false,
+                equal_aspect: true,
                 series,
             }
         })
@@ -315,13 +327,17 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
         let series = range
             .clone()
             .enumerate()
-            .map(|(c, i)| Series {
-                name: names[i].clone(),
-                x: t.clone(),
-                y: (0..r0.records.len()).map(|n| r0.q_at(n)[i]).collect(),
-                color: COLORS[c % COLORS.len()],
-                dashed: !a.arm.joints()[c].active,
-                markers: false,
+            .map(|(c, i)| {
+                Series::line(
+                    names[i].clone(),
+                    t.clone(),
+                    (0..r0.records.len()).map(|n| r0.q_at(n)[i]).collect(),
+                    COLORS[c % COLORS.len()],
+                )
+                .styled(Style::Line {
+                    width: 2.0,
+                    dashed: !a.arm.joints()[c].active,
+                })
             })
             .collect();
         panels.push(Panel {
@@ -329,6 +345,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
             x_label: "t (s)".into(),
             y_label: "joint angle (rad)".into(),
             log_y: false,
+            equal_aspect: false,
             series,
         });
     }
@@ -336,47 +353,65 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
         "fig6_joints.svg",
         render("Fig. 6: joint angles (dashed: passive)", &panels),
     )?;
-    // Fig. 8: closure errors, log axis.
-    let mut series = Vec::new();
+    // Fig. 8: closure errors on log axes, lengths and angles on separate panels.
+    let floor = |v: f64| v.max(1e-17);
+    let style = |k: usize| Style::Line {
+        width: if k == 0 { 3.0 } else { 2.0 },
+        dashed: k > 0,
+    };
+    let (mut metres, mut radians) = (Vec::new(), Vec::new());
     for (k, run) in runs.iter().enumerate() {
         let r = &run.result.records;
         let tt = column(r, |s| s.t);
-        let floor = |v: f64| v.max(1e-17);
-        series.push(Series {
-            name: format!("mid-point (m), {}", run.name),
-            x: tt.clone(),
-            y: column(r, |s| floor(s.closure_error_midpoint)),
-            color: COLORS[3 * k],
-            dashed: k > 0,
-            markers: false,
-        });
-        series.push(Series {
-            name: format!("axis angle (rad), {}", run.name),
-            x: tt.clone(),
-            y: column(r, |s| floor(s.closure_error_axis_angle)),
-            color: COLORS[3 * k + 1],
-            dashed: k > 0,
-            markers: false,
-        });
-        series.push(Series {
-            name: format!("attachment (m), {}", run.name),
-            x: tt,
-            y: column(r, |s| floor(s.closure_error_attachment)),
-            color: COLORS[3 * k + 2],
-            dashed: k > 0,
-            markers: false,
-        });
+        metres.push(
+            Series::line(
+                format!("mid-point, {}", run.name),
+                tt.clone(),
+                column(r, |s| floor(s.closure_error_midpoint)),
+                COLORS[0],
+            )
+            .styled(style(k)),
+        );
+        metres.push(
+            Series::line(
+                format!("attachment, {}", run.name),
+                tt.clone(),
+                column(r, |s| floor(s.closure_error_attachment)),
+                COLORS[1],
+            )
+            .styled(style(k)),
+        );
+        radians.push(
+            Series::line(
+                format!("axis angle, {}", run.name),
+                tt,
+                column(r, |s| floor(s.closure_error_axis_angle)),
+                COLORS[2],
+            )
+            .styled(style(k)),
+        );
     }
-    let p = Panel {
-        title: "loop-closure errors from both arms' FK".into(),
-        x_label: "t (s)".into(),
-        y_label: "error".into(),
-        log_y: true,
-        series,
-    };
+    let panels = [
+        Panel {
+            title: "positions, from both arms' FK".into(),
+            x_label: "t (s)".into(),
+            y_label: "closure error (m)".into(),
+            log_y: true,
+            equal_aspect: false,
+            series: metres,
+        },
+        Panel {
+            title: "handle axes".into(),
+            x_label: "t (s)".into(),
+            y_label: "closure error (rad)".into(),
+            log_y: true,
+            equal_aspect: false,
+            series: radians,
+        },
+    ];
     save(
         "fig8_closure.svg",
-        render("Fig. 8: loop-closure error", &[p]),
+        render("Fig. 8: loop-closure error", &panels),
     )?;
     // Tracking error over time.
     let series = runs
@@ -384,14 +419,13 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
         .enumerate()
         .map(|(k, run)| {
             let r = &run.result.records;
-            Series {
-                name: run.name.clone(),
-                x: column(r, |s| s.t),
-                y: column(r, |s| s.tracking_error.max(1e-17)),
-                color: COLORS[k],
-                dashed: k > 0,
-                markers: false,
-            }
+            Series::line(
+                run.name.clone(),
+                column(r, |s| s.t),
+                column(r, |s| s.tracking_error.max(1e-17)),
+                COLORS[k],
+            )
+            .styled(style(k))
         })
         .collect();
     let p = Panel {
@@ -399,6 +433,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
         x_label: "t (s)".into(),
         y_label: "tracking error (m)".into(),
         log_y: true,
+        equal_aspect: false,
         series,
     };
     save("tracking_error.svg", render("Tracking error", &[p]))?;

@@ -1,5 +1,5 @@
-//! A figure as a display list in SVG user units (y down), serialised to SVG text here and
-//! rasterised to PNG in [`super::raster`]: both files come from the same list, so they agree.
+//! A figure as a display list in SVG user units (y down), serialised to SVG text here; the PNG
+//! is that SVG rendered by resvg ([`super::png`]), so the two files are one figure.
 
 use std::fmt::Write as _;
 
@@ -61,6 +61,16 @@ pub enum Item {
         color: Rgb,
         opacity: f64,
     },
+    /// Starts an SVG group `<g class="…" data-…>` (a panel, its ticks, its series), so tests
+    /// and readers can find what the figure shows; ends at the matching [`Item::End`].
+    Group {
+        /// The group's class (`panel`, `ticks`, `minor-ticks`, `series`, `legend`, `colorbar`).
+        class: &'static str,
+        /// `data-<name>` attributes.
+        data: Vec<(&'static str, String)>,
+    },
+    /// Ends the innermost group.
+    End,
     /// A text whose baseline passes through (x, y); `vertical` reads bottom to top (rotated −90°
     /// about the anchor point).
     Text {
@@ -84,10 +94,15 @@ pub struct Figure {
     pub items: Vec<Item>,
 }
 
+/// The one font of every figure: DejaVu Sans (Bitstream Vera licence), bundled by the `dejavu`
+/// crate for the PNG and named in the SVG (installed on most systems).
+pub const FONT_FAMILY: &str = "DejaVu Sans";
+
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
+        .replace('"', "&quot;")
 }
 
 impl Figure {
@@ -138,6 +153,16 @@ impl Figure {
         });
     }
 
+    /// Opens a group (see [`Item::Group`]); close it with [`Figure::end`].
+    pub fn group(&mut self, class: &'static str, data: Vec<(&'static str, String)>) {
+        self.items.push(Item::Group { class, data });
+    }
+
+    /// Closes the innermost group.
+    pub fn end(&mut self) {
+        self.items.push(Item::End);
+    }
+
     /// Adds a horizontal text.
     pub fn text(&mut self, x: f64, y: f64, text: impl Into<String>, anchor: Anchor, size: f64) {
         self.items.push(Item::Text {
@@ -169,7 +194,7 @@ impl Figure {
         let _ = writeln!(s, r#"<?xml version="1.0" encoding="UTF-8"?>"#);
         let _ = writeln!(
             s,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif">"#
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="{FONT_FAMILY}, sans-serif">"#
         );
         let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
         for item in &self.items {
@@ -232,6 +257,14 @@ impl Figure {
                         color.css()
                     );
                 }
+                Item::Group { class, data } => {
+                    let mut attrs = String::new();
+                    for (k, v) in data {
+                        let _ = write!(attrs, r#" data-{k}="{}""#, escape(v));
+                    }
+                    let _ = writeln!(s, r#"<g class="{class}"{attrs}>"#);
+                }
+                Item::End => s.push_str("</g>\n"),
                 Item::Text {
                     x,
                     y,
