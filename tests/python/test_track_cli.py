@@ -270,3 +270,21 @@ def test_foxglove_layout_names_what_the_logs_have(compare_run, tmp_path):
         for p in cfg.get("paths", []):
             topic, field = p["value"].split(".", 1)
             assert topic == "/metrics" and field in schema["properties"], p["value"]
+
+
+def test_an_output_folder_holds_one_run(tmp_path):
+    """A re-run removes what the earlier run wrote (the stale track_paper.mcap of a --compare
+    run), keeps the user's own files, and its last line names every file it wrote."""
+    (tmp_path / "notes.txt").write_text("mine")
+    r = run("track", "--trajectory", "hold", "--duration", "0.05", "--compare", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "track_paper.mcap").exists()
+    r = run("track", "--trajectory", "hold", "--duration", "0.05", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert not (tmp_path / "track_paper.mcap").exists()
+    assert (tmp_path / "notes.txt").read_text() == "mine"
+    last = r.stdout.strip().splitlines()[-1]
+    assert last.startswith("wrote ")
+    listed = last.split(": ", 1)[1].split(", ")
+    on_disk = sorted(p.name for p in tmp_path.iterdir() if p.name not in ("notes.txt", ".hd2-run"))
+    assert sorted(listed) == on_disk and "track.mcap" in listed and "fig5_trajectory.png" in listed

@@ -106,8 +106,7 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
             .context("the grid takes listed values (a range lo:hi needs --samples N)")?,
         Some(n) => space.samples(n, args.seed).context("--samples")?,
     };
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    let mut out = crate::outdir::OutDir::open(&args.out)?;
     let scored = score_all(&variants, &options);
     let columns = [
         "l2",
@@ -136,10 +135,10 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
             ]
         })
         .collect();
-    hd2_io::table::write_csv(&args.out.join("designs.csv"), &columns, &rows)?;
+    hd2_io::table::write_csv(&out.file("designs.csv")?, &columns, &rows)?;
     let best = &scored[design::best(&scored).context("no design reached its nominal pose")?];
     crate::write_file(
-        args.out.join("best.toml"),
+        out.file("best.toml")?,
         hd2_io::device::hd2_device_toml("HD2 best design", &best.dimensions),
     )?;
     let feasible: Vec<&DesignScore> = scored.iter().filter(|s| s.feasible).collect();
@@ -205,13 +204,10 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
             ),
         ],
     };
-    crate::plot::save(
-        &args.out.join("tradeoff.svg"),
-        &render("Design trade-off", &[panel]),
-    )?;
+    out.figure("tradeoff", &render("Design trade-off", &[panel]))?;
     let summary = DesignSummary::new(&scored, args.samples.map(|_| args.seed))
         .context("no design reached its nominal pose")?;
-    crate::write_summary(&args.out.join("summary.json"), &summary, args.json)?;
+    crate::write_summary(&out.file("summary.json")?, &summary, args.json)?;
     if !(args.quiet || args.json) {
         println!(
             "{:>7} {:>7} {:>7} {:>8} {:>12} {:>12} {:>9}",
@@ -238,6 +234,7 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
             d.spacing,
             args.out.join("best.toml").display()
         );
+        println!("{}", out.wrote_line());
     }
     Ok(0)
 }

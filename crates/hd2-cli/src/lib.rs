@@ -9,6 +9,7 @@ mod analyze;
 mod design;
 mod device;
 mod info;
+mod outdir;
 mod plot;
 mod sensitivity;
 mod track;
@@ -52,6 +53,20 @@ struct InfoArgs {
     /// Print the report as JSON (the core's `DeviceInfo`, as Python's `Device.info()`).
     #[arg(long)]
     json: bool,
+}
+
+/// The progress bar's layout.
+const PROGRESS: &str = "{msg} [{wide_bar}] {pos}/{len}  {elapsed_precise} elapsed, ETA {eta}";
+
+/// A progress bar on stderr of `len` steps: what it does, a bar, the count, the elapsed time
+/// and an estimate of the time left.
+pub(crate) fn progress_bar(len: u64, message: &str) -> indicatif::ProgressBar {
+    let style = indicatif::ProgressStyle::with_template(PROGRESS)
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> ");
+    let bar = indicatif::ProgressBar::new(len).with_style(style);
+    bar.set_message(message.to_string());
+    bar
 }
 
 /// Writes a whole output file atomically (a temporary sibling renamed into place), so an
@@ -134,5 +149,14 @@ pub fn main_from(args: Vec<OsString>) -> u8 {
             eprintln!("hd2: error: {err:#}");
             1
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_progress_bar_shows_an_eta() {
+        assert!(super::PROGRESS.contains("{eta}"));
+        assert!(indicatif::ProgressStyle::with_template(super::PROGRESS).is_ok());
     }
 }

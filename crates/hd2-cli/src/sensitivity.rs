@@ -99,10 +99,9 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<u8> {
     if args.top == 0 {
         bail!("--top must be at least 1");
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    let mut out = crate::outdir::OutDir::open(&args.out)?;
     if args.workspace {
-        return over_workspace(&dev, &args, &tol);
+        return over_workspace(&dev, &args, &tol, &mut out);
     }
     let q = if let Some(p) = &args.point {
         let v = parse3(p, "--point", 3)?;
@@ -147,8 +146,8 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<u8> {
             tol[c]
         ));
     }
-    hd2_io::table::atomic_write(&args.out.join("sensitivity.csv"), csv.as_bytes())?;
-    crate::write_summary(&args.out.join("summary.json"), &report, args.json)?;
+    hd2_io::table::atomic_write(&out.file("sensitivity.csv")?, csv.as_bytes())?;
+    crate::write_summary(&out.file("summary.json")?, &report, args.json)?;
     if !(args.quiet || args.json) {
         let r = &report;
         println!(
@@ -182,13 +181,18 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<u8> {
                 r.structural_parameters.join(", ")
             );
         }
-        println!("wrote {}", args.out.display());
+        println!("{}", out.wrote_line());
     }
     Ok(0)
 }
 
 /// `--workspace`: the bound at every grid point (one handle axis).
-fn over_workspace(dev: &DeviceModel, args: &SensitivityArgs, tol: &[f64]) -> anyhow::Result<u8> {
+fn over_workspace(
+    dev: &DeviceModel,
+    args: &SensitivityArgs,
+    tol: &[f64],
+    dir: &mut crate::outdir::OutDir,
+) -> anyhow::Result<u8> {
     let grid = grid_from(dev, args.bounds.as_deref(), args.resolution, 0.12)?;
     if grid.len() > 10_000_000 {
         bail!("--workspace: {} points; coarsen --resolution", grid.len());
@@ -198,15 +202,11 @@ fn over_workspace(dev: &DeviceModel, args: &SensitivityArgs, tol: &[f64]) -> any
     let out = tolerance_sweep(dev, &grid, &[axis], tol)?;
     let wall = start.elapsed().as_secs_f64();
     let rows: Vec<Vec<f64>> = out.iter().map(|t| t.row().to_vec()).collect();
-    hd2_io::table::write_csv(&args.out.join("tolerance.csv"), &TOLERANCE_COLUMNS, &rows)?;
-    hd2_io::table::write_npy(
-        &args.out.join("tolerance.npy"),
-        &rows,
-        TOLERANCE_COLUMNS.len(),
-    )?;
+    hd2_io::table::write_csv(&dir.file("tolerance.csv")?, &TOLERANCE_COLUMNS, &rows)?;
+    hd2_io::table::write_npy(&dir.file("tolerance.npy")?, &rows, TOLERANCE_COLUMNS.len())?;
     let slices = xy_slices(&grid, |i| out[i].position * 1e3);
-    crate::plot::save(
-        &args.out.join("tolerance_slices.svg"),
+    dir.figure(
+        "tolerance_slices",
         &render_heatmaps(
             "First-order worst-case handle position error (mm) for the given tolerances (grey: unreachable)",
             "mm (log)",
@@ -215,7 +215,7 @@ fn over_workspace(dev: &DeviceModel, args: &SensitivityArgs, tol: &[f64]) -> any
     )?;
     let mut summary = ToleranceSummary::new(dev, &grid, &axis, &out);
     summary.wall_time_s = wall;
-    crate::write_summary(&args.out.join("summary.json"), &summary, args.json)?;
+    crate::write_summary(&dir.file("summary.json")?, &summary, args.json)?;
     if !(args.quiet || args.json) {
         let mm = |x: Option<f64>| x.map_or("-".into(), |v| format!("{:.3}", v * 1e3));
         println!(
@@ -236,7 +236,7 @@ fn over_workspace(dev: &DeviceModel, args: &SensitivityArgs, tol: &[f64]) -> any
             mm(summary.orientation_bound_rad.median),
             mm(summary.orientation_bound_rad.max)
         );
-        println!("wrote {}", args.out.display());
+        println!("{}", dir.wrote_line());
     }
     Ok(0)
 }

@@ -16,6 +16,7 @@ use hd2_core::track::{
 use hd2_io::mcap_log::{Level, TrackLog};
 use serde_json::Value;
 
+use crate::outdir::OutDir;
 use crate::plot::{COLORS, Panel, Series, Style, render};
 
 #[derive(Debug, Args)]
@@ -214,9 +215,7 @@ fn simulate(
         indicatif::ProgressBar::hidden()
     } else {
         let steps = plan.trajectory.duration() / options.dt;
-        let b = indicatif::ProgressBar::new(steps.round() as u64);
-        b.set_message(name.to_string());
-        b
+        crate::progress_bar(steps.round() as u64, name)
     };
     let mut observer = Observer {
         log,
@@ -257,14 +256,9 @@ fn column(r: &[StepRecord], f: impl Fn(&StepRecord) -> f64) -> Vec<f64> {
     r.iter().map(f).collect()
 }
 
-fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let mut written = Vec::new();
+fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Result<()> {
     let mut save = |name: &str, fig: crate::plot::Figure| -> anyhow::Result<()> {
-        let p = out.join(name);
-        let paths =
-            crate::plot::save(&p, &fig).with_context(|| format!("writing {}", p.display()))?;
-        written.extend(paths);
-        Ok(())
+        out.figure(name.trim_end_matches(".svg"), &fig)
     };
     // Fig. 5: desired vs actual, three projections at equal aspect. The actual paths are
     // thick and drawn first, the desired path thin, dashed and on top, so all stay visible
@@ -437,13 +431,12 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &Path) -> anyhow::Result<Ve
         series,
     };
     save("tracking_error.svg", render("Tracking error", &[p]))?;
-    Ok(written)
+    Ok(())
 }
 
 pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
     let plan = plan(args)?;
-    std::fs::create_dir_all(&plan.out)
-        .with_context(|| format!("creating {}", plan.out.display()))?;
+    let mut out = OutDir::open(&plan.out)?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
@@ -457,7 +450,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
         } else {
             format!("track_{name}.mcap")
         };
-        let run = simulate(&plan, name, *options, &plan.out.join(&file), &stop)?;
+        let run = simulate(&plan, name, *options, &out.file(&file)?, &stop)?;
         let interrupted = run.result.interrupted;
         runs.push(run);
         if interrupted {
@@ -469,9 +462,8 @@ pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
             .map(|r| Ok((r.name.clone(), serde_json::to_value(r.result.summarize())?)))
             .collect::<serde_json::Result<_>>()?,
     );
-    let summary_path = plan.out.join("summary.json");
-    crate::write_summary(&summary_path, &summary, plan.json)?;
-    let plots = write_plots(&plan.device, &runs, &plan.out)?;
+    crate::write_summary(&out.file("summary.json")?, &summary, plan.json)?;
+    write_plots(&plan.device, &runs, &mut out)?;
     if !(plan.quiet || plan.json) {
         println!(
             "{:<34} {}",
@@ -518,12 +510,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
         for (r, sm) in runs.iter().zip(&s) {
             println!("{}: {}", r.name, sm.verdict);
         }
-        println!(
-            "wrote {} and {} plot files (SVG and PNG) to {}",
-            summary_path.display(),
-            plots.len(),
-            plan.out.display()
-        );
+        println!("{}", out.wrote_line());
     }
     if runs.iter().any(|r| r.result.interrupted) {
         eprintln!("hd2: interrupted; the files hold the run up to the interruption");

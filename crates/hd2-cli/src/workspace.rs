@@ -150,18 +150,25 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
     .context("--axis/--tilt/--directions")?;
     if let Some(p) = &args.point {
         let v = parse3(p, "--point", 3)?;
-        return orientation(&dev, Vector3::new(v[0], v[1], v[2]), &axis, &dirs, &args);
+        let mut out = crate::outdir::OutDir::open(&args.out)?;
+        return orientation(
+            &dev,
+            Vector3::new(v[0], v[1], v[2]),
+            &axis,
+            &dirs,
+            &args,
+            &mut out,
+        );
     }
     let total = grid.len().saturating_mul(dirs.len());
     if total > MAX_POSES && !args.force {
         bail!("the sweep has {total} poses (> {MAX_POSES}); coarsen --resolution or pass --force");
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    let mut out = crate::outdir::OutDir::open(&args.out)?;
     let bar = if args.quiet || args.json || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
-        indicatif::ProgressBar::new(total as u64)
+        crate::progress_bar(total as u64, "workspace")
     };
     let (poses, summary) = run_sweep(&dev, &grid, &dirs, args.threshold, args.force, &|n| {
         bar.set_position(n as u64)
@@ -170,8 +177,8 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
     bar.finish_and_clear();
     // Table.
     let rows: Vec<Vec<f64>> = poses.iter().map(row).collect();
-    hd2_io::table::write_csv(&args.out.join("workspace.csv"), &COLUMNS, &rows)?;
-    hd2_io::table::write_npy(&args.out.join("workspace.npy"), &rows, COLUMNS.len())?;
+    hd2_io::table::write_csv(&out.file("workspace.csv")?, &COLUMNS, &rows)?;
+    hd2_io::table::write_npy(&out.file("workspace.npy")?, &rows, COLUMNS.len())?;
     // Point cloud of reachable poses.
     let cloud: Vec<[f64; 6]> = poses
         .iter()
@@ -187,7 +194,7 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
             ]
         })
         .collect();
-    hd2_io::mcap_log::write_point_cloud(&args.out.join("workspace.mcap"), &dev, &cloud)?;
+    hd2_io::mcap_log::write_point_cloud(&out.file("workspace.mcap")?, &dev, &cloud)?;
     // Heat maps: best condition over the directions, x-y slices at up to four heights.
 
     let nd = dirs.len();
@@ -198,8 +205,8 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
             .map(|p| p.condition)
             .fold(f64::NAN, f64::min)
     });
-    crate::plot::save(
-        &args.out.join("condition_slices.svg"),
+    out.figure(
+        "condition_slices",
         &render_heatmaps(
             "Condition number of the device Jacobian (grey: unreachable)",
             "condition (log)",
@@ -207,7 +214,7 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
         ),
     )?;
     let s = &summary;
-    crate::write_summary(&args.out.join("summary.json"), s, args.json)?;
+    crate::write_summary(&out.file("summary.json")?, s, args.json)?;
     if !(args.quiet || args.json) {
         println!(
             "poses {} ({} points × {} axes), reachable {}",
@@ -228,12 +235,8 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
             "classes: regular {}, serial {}, parallel {}, idle {}",
             s.class_counts[0], s.class_counts[1], s.class_counts[2], s.class_counts[3]
         );
-        println!(
-            "{:.3} s, {:.0} poses/s; wrote {}",
-            s.wall_time_s,
-            s.poses_per_second,
-            args.out.display()
-        );
+        println!("{:.3} s, {:.0} poses/s", s.wall_time_s, s.poses_per_second);
+        println!("{}", out.wrote_line());
     }
     Ok(0)
 }
@@ -245,15 +248,14 @@ fn orientation(
     axis: &Vector3<f64>,
     dirs: &[Vector3<f64>],
     args: &WorkspaceArgs,
+    out: &mut crate::outdir::OutDir,
 ) -> anyhow::Result<u8> {
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
     let poses = hd2_core::workspace::orientation_sweep(dev, &point, dirs);
     let rows: Vec<Vec<f64>> = poses.iter().map(row).collect();
-    hd2_io::table::write_csv(&args.out.join("orientation.csv"), &COLUMNS, &rows)?;
-    hd2_io::table::write_npy(&args.out.join("orientation.npy"), &rows, COLUMNS.len())?;
+    hd2_io::table::write_csv(&out.file("orientation.csv")?, &COLUMNS, &rows)?;
+    hd2_io::table::write_npy(&out.file("orientation.npy")?, &rows, COLUMNS.len())?;
     let summary = OrientationSummary::new(&point, axis, &poses);
-    crate::write_summary(&args.out.join("orientation.json"), &summary, args.json)?;
+    crate::write_summary(&out.file("orientation.json")?, &summary, args.json)?;
     if !(args.quiet || args.json) {
         println!(
             "orientation workspace at {:?}: {} of {} axes reachable; largest reachable tilt {:.1}°",

@@ -130,7 +130,11 @@ mod tests {
         {
             use std::os::unix::fs::PermissionsExt;
             let mode = std::fs::metadata(&csv).unwrap().permissions().mode();
-            assert_ne!(mode & 0o044, 0, "readable by others (umask permitting): {mode:o}");
+            assert_ne!(
+                mode & 0o044,
+                0,
+                "readable by others (umask permitting): {mode:o}"
+            );
         }
     }
 
