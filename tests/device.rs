@@ -794,3 +794,65 @@ fn arm_jacobians_in_w_match_differences_with_rotated_bases() {
         }
     }
 }
+
+/// A device whose arm has a mimic joint (issue 11): arm A's first joint split into two
+/// coaxial halves, the second mimicking the first (`q1b = q1`), so the new arm at `q1/2` is
+/// the old one at `q1`. Handle poses agree, the active Jacobian's `q1` column doubles (the
+/// chain rule of the substitution) and every other column, the passive rate map and the
+/// mobility are unchanged.
+#[test]
+fn a_device_takes_an_arm_with_a_mimic_joint() {
+    use hd2::arm::{Joint, Mimic};
+    let dev = hd2();
+    let a = &dev.arms()[0];
+    let j1 = a.arm.joints()[0].clone();
+    let mut joints = vec![Joint {
+        offset: 0.5 * j1.offset,
+        ..j1.clone()
+    }];
+    joints.push(Joint {
+        name: "q1b".into(),
+        offset: 0.5 * j1.offset,
+        placement: Se3::identity(),
+        limits: None,
+        ..j1.clone()
+    });
+    joints.extend(a.arm.joints()[1..].iter().cloned());
+    let mut mimic = vec![None; joints.len()];
+    mimic[1] = Some(Mimic {
+        master: j1.name.clone(),
+        multiplier: 1.0,
+        offset: 0.0,
+    });
+    let arm = ArmModel::with_mimic("A", joints, *a.arm.tip(), mimic).unwrap();
+    assert_eq!(
+        (arm.dof(), arm.joint_count()),
+        (a.arm.dof(), a.arm.dof() + 1)
+    );
+    let arms = vec![
+        DeviceArm {
+            arm,
+            base: a.base,
+            handle: a.handle,
+        },
+        dev.arms()[1].clone(),
+    ];
+    let split = DeviceModel::new("split", arms, Some(dev.length_scale())).unwrap();
+    let q = dev.home().unwrap().to_vec();
+    let mut q2 = q.clone();
+    q2[0] *= 0.5;
+    for k in 0..2 {
+        let (p, p2) = (
+            dev.handle_pose(k, &q[dev.arm_range(k)]).unwrap(),
+            split.handle_pose(k, &q2[split.arm_range(k)]).unwrap(),
+        );
+        assert!((p.to_matrix() - p2.to_matrix()).amax() < 1e-13);
+    }
+    let (x, y) = (dev.analyze(&q).unwrap(), split.analyze(&q2).unwrap());
+    assert_eq!(x.active_names, y.active_names);
+    assert_eq!(x.mobility, y.mobility);
+    let (ja, jb) = (&x.active_jacobian, &y.active_jacobian);
+    assert!((jb.column(0) - ja.column(0) * 2.0).amax() < 1e-12);
+    assert!((jb.columns(1, ja.ncols() - 1) - ja.columns(1, ja.ncols() - 1)).amax() < 1e-12);
+    assert!((&x.passive_jacobian - &y.passive_jacobian).amax() < 1e-12);
+}

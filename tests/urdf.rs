@@ -153,19 +153,15 @@ fn bad_urdf_is_an_error_naming_the_joint_or_link() {
         r#"name="slide" type="planar""#,
     );
     expect_err(&planar, "base", "tool", None, "unsupported type planar");
+    // Mimic joints are supported (see `mimic_joints_follow_their_master`); a joint that
+    // mimics itself is still an error naming it.
     let mimic = TWO_LINK.replace(
         r#"<axis xyz="1 0 0"/>
     <limit lower="-0.1""#,
-        r#"<axis xyz="1 0 0"/><mimic joint="shoulder"/>
+        r#"<axis xyz="1 0 0"/><mimic joint="slide"/>
     <limit lower="-0.1""#,
     );
-    expect_err(
-        &mimic,
-        "base",
-        "tool",
-        None,
-        "joint 'slide' is a mimic joint",
-    );
+    expect_err(&mimic, "base", "tool", None, "('slide') mimics itself");
     let missing = TWO_LINK.replace(r#"<link name="mount"/>"#, "");
     expect_err(
         &missing,
@@ -187,4 +183,77 @@ fn bad_urdf_is_an_error_naming_the_joint_or_link() {
         None,
         "joint 0 ('shoulder'): joint axis has zero length",
     );
+}
+
+/// A `<mimic>` joint has no entry of its own in `q`: the arm with `slide = 0.5·shoulder + 0.1`
+/// is the plain arm at `[θ, 0.5θ + 0.1]`, and its one Jacobian column is the chain rule
+/// `J[:, shoulder] + 0.5 · J[:, slide]` — checked against central differences of the FK too.
+#[test]
+fn mimic_joints_follow_their_master() {
+    let text = TWO_LINK.replace(
+        r#"<axis xyz="1 0 0"/>
+    <limit lower="-0.1""#,
+        r#"<axis xyz="1 0 0"/><mimic joint="shoulder" multiplier="0.5" offset="0.1"/>
+    <limit lower="-0.1""#,
+    );
+    assert_ne!(text, TWO_LINK);
+    let plain = arm_from_urdf(TWO_LINK, "base", "tool", None).unwrap();
+    let arm = arm_from_urdf(&text, "base", "tool", None).unwrap();
+    assert_eq!((arm.dof(), arm.joint_count(), plain.dof()), (1, 2, 2));
+    assert!(arm.has_mimic() && arm.coordinate_names() == ["shoulder"]);
+    for theta in [-1.3, 0.0, 0.4, 2.9] {
+        let full = [theta, 0.5 * theta + 0.1];
+        let (a, b) = (
+            arm.forward(&[theta]).unwrap(),
+            plain.forward(&full).unwrap(),
+        );
+        assert!((a.to_matrix() - b.to_matrix()).amax() < 1e-15);
+        for frame in [
+            JacobianFrame::Spatial,
+            JacobianFrame::Aligned,
+            JacobianFrame::Body,
+        ] {
+            let j = arm.jacobian_at(&[theta], frame).unwrap();
+            let jp = plain.jacobian_at(&full, frame).unwrap();
+            let folded = jp.column(0) + jp.column(1) * 0.5;
+            assert!((j.column(0) - folded).amax() < 1e-15, "{frame:?}");
+        }
+        // Central differences of the tip position against the aligned Jacobian's v rows.
+        let h = 1e-6;
+        let p = |t: f64| *arm.forward(&[t]).unwrap().translation();
+        let fd = (p(theta + h) - p(theta - h)) / (2.0 * h);
+        let j = arm.jacobian_at(&[theta], JacobianFrame::Aligned).unwrap();
+        assert!((j.fixed_view::<3, 1>(3, 0) - fd).amax() < 1e-8);
+    }
+    // Written back, the relation survives.
+    let back = arm_from_urdf(&arm_to_urdf(&arm), "base", "tip", None).unwrap();
+    assert_eq!(back.dof(), 1);
+    let (a, b) = (arm.forward(&[0.7]).unwrap(), back.forward(&[0.7]).unwrap());
+    assert!((a.to_matrix() - b.to_matrix()).amax() < 1e-12);
+    // A mimic whose master is outside the chain is a coordinate of its own.
+    let outside = text.replace(r#"<mimic joint="shoulder""#, r#"<mimic joint="gripper""#);
+    let arm = arm_from_urdf(&outside, "base", "tool", None).unwrap();
+    assert_eq!(arm.coordinate_names(), ["shoulder", "gripper"]);
+    let (a, b) = (
+        arm.forward(&[0.3, 2.0]).unwrap(),
+        plain.forward(&[0.3, 1.1]).unwrap(),
+    );
+    assert!((a.to_matrix() - b.to_matrix()).amax() < 1e-15);
+}
+
+/// Everything but links, joints, limits and mimic relations is ignored: a texture without a
+/// file name (which urdf-rs alone rejects), gazebo and transmission blocks, sensors.
+#[test]
+fn a_real_files_extras_are_ignored() {
+    let noisy = TWO_LINK.replace(
+        r#"<link name="world"/>"#,
+        r#"<link name="world"><visual><geometry><box size="1 1 1"/></geometry>
+      <material name="m"><texture/></material></visual></link>
+  <material name="top"><color rgba="1 0 0 1"/><texture/></material>
+  <gazebo reference="world"><sensor type="camera" name="c"/></gazebo>
+  <transmission name="t"><type>transmission_interface/SimpleTransmission</type></transmission>"#,
+    );
+    let a = arm_from_urdf(&noisy, "base", "tool", None).unwrap();
+    let b = arm_from_urdf(TWO_LINK, "base", "tool", None).unwrap();
+    assert_eq!(a, b);
 }

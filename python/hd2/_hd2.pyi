@@ -65,7 +65,8 @@ class Arm:
     def from_urdf(
         path_or_text: _Path, base_link: str, tip_link: str, active: Optional[Sequence[str]] = None
     ) -> "Arm":
-        """The chain base_link -> tip_link of a URDF file or text."""
+        """The chain base_link -> tip_link of a URDF file (str or os.PathLike) or text; mimic
+        joints follow their masters (q holds the independent coordinates only)."""
     @property
     def dof(self) -> int: ...
     @property
@@ -74,6 +75,8 @@ class Arm:
     def joint_names(self) -> list[str]: ...
     @property
     def active(self) -> list[bool]: ...
+    @property
+    def mimic_joints(self) -> list[tuple[str, str, float, float]]: ...
     def forward(self, q: npt.ArrayLike) -> _F64:
         """(n,) -> (4, 4) tip pose in the base frame."""
     def frames(self, q: npt.ArrayLike) -> _F64:

@@ -226,7 +226,8 @@ pub fn device_from_toml_with(
                 let m = arm_from_urdf(&urdf, base_link, tip_link, names.as_deref())
                     .map_err(|e| err(e.to_string()))?;
                 // Name the arm as the file says, not as the URDF robot.
-                ArmModel::new(a.name.clone(), m.joints().to_vec(), *m.tip())
+                let mimic = (0..m.joint_count()).map(|i| m.mimic(i).cloned()).collect();
+                ArmModel::with_mimic(a.name.clone(), m.joints().to_vec(), *m.tip(), mimic)
                     .map_err(|e| err(e.to_string()))?
             }
         };

@@ -3,9 +3,14 @@
 //! **Reading** (`arm_from_urdf`): the chain from `base_link` down to `tip_link`. Fixed joints are
 //! folded into the next movable joint's placement (trailing ones into the tip transform);
 //! `continuous` is a revolute joint without limits; origins (`xyz`, `rpy` = `Rz(y) Ry(p) Rx(r)`),
-//! axes and limits are honoured. Floating, planar, spherical and mimic joints, links that are
-//! missing or have two parents, loops, and a tip that is not below the base are errors naming
-//! the joint or link. Every joint is active unless `active` names a subset.
+//! axes and limits are honoured; a `<mimic>` joint follows its master (`q = m·q_master +
+//! offset`, [`ArmModel::with_mimic`]: no entry of its own in `q`, its Jacobian column folded
+//! into the master's). Only links, joints, limits and mimic relations are read
+//! ([`kinematic_core`]): materials, textures, visuals, collisions, inertials, transmissions,
+//! sensors and gazebo tags are ignored. Floating and planar joints, links that are missing or
+//! have two parents, loops, and a tip that is not below the base are errors naming the joint
+//! or link. Every joint is active unless `active` names a subset (a mimic joint takes its
+//! master's role).
 //!
 //! **Writing** (`arm_to_urdf`): one link per joint frame, each joint's constant offset folded
 //! into its origin (URDF has no joint offsets), so reading the text back gives the same forward
@@ -15,7 +20,7 @@
 use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
 
-use hd2_core::arm::{ArmModel, Joint, JointKind};
+use hd2_core::arm::{ArmModel, Joint, JointKind, Mimic};
 use hd2_core::lie::{Se3, So3};
 use nalgebra::Vector3;
 
@@ -58,12 +63,6 @@ pub enum UrdfError {
         /// Its type.
         kind: String,
     },
-    /// A mimic joint (its variable is not independent).
-    #[error("URDF: joint '{joint}' is a mimic joint, which hd2 does not support")]
-    Mimic {
-        /// The joint.
-        joint: String,
-    },
     /// `active` names a joint that is not a movable joint of the chain.
     #[error("URDF: active joint '{joint}' is not a movable joint between the base and the tip")]
     UnknownActive {
@@ -73,6 +72,58 @@ pub enum UrdfError {
     /// The chain was read but does not make a valid model (e.g. a zero axis).
     #[error("URDF: {0}")]
     Model(#[from] hd2_core::Error),
+}
+
+/// The elements of a `<joint>` that kinematics reads; everything else (dynamics, calibration,
+/// safety controllers, transmissions, gazebo tags, sensors, materials, visuals, collisions,
+/// inertials, meshes) is ignored, as urdfdom ignores what it does not model.
+const JOINT_PARTS: [&str; 6] = ["origin", "parent", "child", "axis", "limit", "mimic"];
+
+/// The kinematic core of a URDF document, as URDF text: the robot's name, its links (names
+/// only) and its joints with only their `origin`, `parent`, `child`, `axis`, `limit` and
+/// `mimic` elements. Parsed with roxmltree, so any well-formed
+/// file that urdfdom or Pinocchio loads gets this far whatever else it holds (a `<texture/>`
+/// without a file name, a `<gazebo>` block); urdf-rs then reads the core.
+pub fn kinematic_core(text: &str) -> Result<String, UrdfError> {
+    let options = roxmltree::ParsingOptions {
+        allow_dtd: true,
+        ..Default::default()
+    };
+    let doc = roxmltree::Document::parse_with_options(text, options)
+        .map_err(|e| UrdfError::Parse(e.to_string()))?;
+    let robot = doc.root_element();
+    if robot.tag_name().name() != "robot" {
+        return Err(UrdfError::Parse(format!(
+            "the root element is <{}>, not <robot>",
+            robot.tag_name().name()
+        )));
+    }
+    let attrs = |n: roxmltree::Node<'_, '_>| -> String {
+        n.attributes()
+            .filter(|a| a.namespace().is_none())
+            .map(|a| format!(" {}=\"{}\"", a.name(), escape(a.value())))
+            .collect()
+    };
+    let mut out = format!("<robot{}>\n", attrs(robot));
+    for child in robot.children().filter(roxmltree::Node::is_element) {
+        match child.tag_name().name() {
+            "link" => {
+                let _ = writeln!(out, "  <link{}/>", attrs(child));
+            }
+            "joint" => {
+                let _ = writeln!(out, "  <joint{}>", attrs(child));
+                for part in child.children().filter(roxmltree::Node::is_element) {
+                    if JOINT_PARTS.contains(&part.tag_name().name()) {
+                        let _ = writeln!(out, "    <{}{}/>", part.tag_name().name(), attrs(part));
+                    }
+                }
+                out.push_str("  </joint>\n");
+            }
+            _ => {}
+        }
+    }
+    out.push_str("</robot>\n");
+    Ok(out)
 }
 
 fn pose(xyz: &[f64; 3], rpy: &[f64; 3]) -> Se3 {
@@ -87,7 +138,8 @@ pub fn arm_from_urdf(
     tip_link: &str,
     active: Option<&[&str]>,
 ) -> Result<ArmModel, UrdfError> {
-    let robot = urdf_rs::read_from_string(text).map_err(|e| UrdfError::Parse(e.to_string()))?;
+    let core = kinematic_core(text)?;
+    let robot = urdf_rs::read_from_string(&core).map_err(|e| UrdfError::Parse(e.to_string()))?;
     let links: HashSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
     for (link, context) in [(base_link, "(the base)"), (tip_link, "(the tip)")] {
         if !links.contains(link) {
@@ -137,13 +189,9 @@ pub fn arm_from_urdf(
     chain.reverse();
 
     let mut joints = Vec::new();
+    let mut mimics = Vec::new();
     let mut carry = Se3::identity();
     for j in chain {
-        if j.mimic.is_some() {
-            return Err(UrdfError::Mimic {
-                joint: j.name.clone(),
-            });
-        }
         let origin = pose(&j.origin.xyz, &j.origin.rpy);
         let kind = match j.joint_type {
             urdf_rs::JointType::Fixed => {
@@ -167,10 +215,18 @@ pub fn arm_from_urdf(
                 (lo.is_finite() && hi.is_finite() && lo < hi).then_some([lo, hi])
             }
         };
+        let mimic = j.mimic.as_ref().map(|m| Mimic {
+            master: m.joint.clone(),
+            multiplier: m.multiplier.unwrap_or(1.0),
+            offset: m.offset.unwrap_or(0.0),
+        });
+        // A mimic joint takes the role of the coordinate it follows.
+        let role = mimic.as_ref().map_or(j.name.clone(), |m| m.master.clone());
+        mimics.push(mimic);
         joints.push(Joint {
             name: j.name.clone(),
             kind,
-            active: active.is_none_or(|names| names.contains(&j.name.as_str())),
+            active: active.is_none_or(|names| names.contains(&role.as_str())),
             offset: 0.0,
             limits,
             placement: carry * origin,
@@ -179,13 +235,16 @@ pub fn arm_from_urdf(
         carry = Se3::identity();
     }
     if let Some(names) = active
-        && let Some(bad) = names.iter().find(|n| !joints.iter().any(|j| j.name == **n))
+        && let Some(bad) = names.iter().find(|n| {
+            !joints.iter().any(|j| j.name == **n)
+                && !mimics.iter().flatten().any(|m| m.master == **n)
+        })
     {
         return Err(UrdfError::UnknownActive {
             joint: (*bad).into(),
         });
     }
-    Ok(ArmModel::new(robot.name, joints, carry)?)
+    Ok(ArmModel::with_mimic(robot.name, joints, carry, mimics)?)
 }
 
 fn escape(s: &str) -> String {
@@ -296,6 +355,15 @@ pub fn arm_to_urdf_with_prefix(arm: &ArmModel, prefix: &str) -> String {
             ),
             // A continuous joint: velocity and effort only.
             _ => format!("<limit effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>"),
+        };
+        let limit = match arm.mimic(i) {
+            Some(m) => format!(
+                "{limit}\n    <mimic joint=\"{}\" multiplier=\"{:?}\" offset=\"{:?}\"/>",
+                escape(&m.master),
+                m.multiplier,
+                m.offset
+            ),
+            None => limit,
         };
         link(&mut s, i + 1);
         let _ = writeln!(

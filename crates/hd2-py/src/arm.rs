@@ -183,16 +183,36 @@ impl Arm {
         self.model.name()
     }
 
-    /// Joint names, in chain order.
+    /// The names of the entries of q, in chain order (the joints, less the mimic joints).
     #[getter]
     fn joint_names(&self) -> Vec<String> {
-        self.model.joints().iter().map(|j| j.name.clone()).collect()
+        self.model.coordinate_names().to_vec()
     }
 
-    /// Per joint: True when motor-driven.
+    /// Per entry of q: True when motor-driven.
     #[getter]
     fn active(&self) -> Vec<bool> {
-        self.model.joints().iter().map(|j| j.active).collect()
+        (0..self.model.dof())
+            .map(|c| self.model.coordinate_joint(c).active)
+            .collect()
+    }
+
+    /// The mimic joints: (name, master, multiplier, offset) for each joint whose variable is
+    /// multiplier · q[master] + offset.
+    #[getter]
+    fn mimic_joints(&self) -> Vec<(String, String, f64, f64)> {
+        (0..self.model.joint_count())
+            .filter_map(|i| {
+                self.model.mimic(i).map(|m| {
+                    (
+                        self.model.joints()[i].name.clone(),
+                        m.master.clone(),
+                        m.multiplier,
+                        m.offset,
+                    )
+                })
+            })
+            .collect()
     }
 
     /// forward(q) -> (4, 4): the tip pose in the arm's base frame.
@@ -248,12 +268,9 @@ impl Arm {
     /// Pickle support: the arm as its own URDF text (self-contained: no file is needed to
     /// unpickle; the forward kinematics and Jacobians are the same functions of `q`).
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let active: Vec<String> = self
-            .model
-            .joints()
-            .iter()
-            .filter(|j| j.active)
-            .map(|j| j.name.clone())
+        let active: Vec<String> = (0..self.model.dof())
+            .filter(|&c| self.model.coordinate_joint(c).active)
+            .map(|c| self.model.coordinate_names()[c].clone())
             .collect();
         Ok((
             py.get_type::<Self>().getattr("from_urdf")?,

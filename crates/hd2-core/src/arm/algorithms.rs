@@ -34,7 +34,8 @@ pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> Re
     data.frames[0] = current;
     for (i, joint) in model.joints().iter().enumerate() {
         let pre = current * joint.placement;
-        let x = q[i] + joint.offset;
+        let (c, m, b) = model.coupling(i);
+        let x = q[c] * m + b + joint.offset;
         current = match joint.kind {
             JointKind::Revolute if model.axis_is_z(i) => {
                 // R · Rz(x): rotate the first two columns; the translation is unchanged.
@@ -62,7 +63,7 @@ pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> Re
 }
 
 fn check_data(model: &ArmModel, data: &ArmData) -> Result<()> {
-    if data.frames.len() != model.dof() + 1 || data.jacobian.ncols() != model.dof() {
+    if data.frames.len() != model.joint_count() + 1 || data.jacobian.ncols() != model.dof() {
         return Err(Error::WrongLength {
             what: "arm data (built for another model)",
             expected: model.dof(),
@@ -74,7 +75,8 @@ fn check_data(model: &ArmModel, data: &ArmData) -> Result<()> {
 
 /// Assembles the Jacobian in `frame` from the joint frames of the last
 /// [`forward_kinematics`] (precondition: it ran on this `data` with the `q` of interest).
-/// Column `i` is the unit twist of joint `i` (paper Eq. 6–9: the joint's twist matrix
+/// Column `i` is the unit twist of joint `i` (for a mimic joint, its twist times its multiplier
+/// is added to its master's column instead) (paper Eq. 6–9: the joint's twist matrix
 /// transported by the similarity transform of the frames before it, then unskewed):
 /// revolute `[z_i; p_i × z_i]`, prismatic `[0; z_i]` in the spatial frame, with `z_i` the
 /// joint axis and `p_i` the joint origin in the base frame. Allocation-free.
@@ -95,6 +97,10 @@ pub fn compute_jacobian<'d>(
         JacobianFrame::Body => (Some(*data.tip.translation()), true),
     };
     let tip_rot_t = data.tip.rotation().matrix().transpose();
+    let folded = model.has_mimic();
+    if folded {
+        data.jacobian.fill(0.0);
+    }
     for (i, joint) in model.joints().iter().enumerate() {
         let f = &data.frames[i + 1];
         let z = f.rotation().rotate(&joint.axis);
@@ -113,9 +119,21 @@ pub fn compute_jacobian<'d>(
             w = tip_rot_t * w;
             v = tip_rot_t * v;
         }
-        let mut col = data.jacobian.column_mut(i);
-        col.fixed_rows_mut::<3>(0).copy_from(&w);
-        col.fixed_rows_mut::<3>(3).copy_from(&v);
+        if folded {
+            // q_i = m q_c + b: the joint's twist enters its coordinate's column times m.
+            let (c, m, _) = model.coupling(i);
+            let mut col = data.jacobian.column_mut(c);
+            let (top, bottom) = (
+                col.fixed_rows::<3>(0) + w * m,
+                col.fixed_rows::<3>(3) + v * m,
+            );
+            col.fixed_rows_mut::<3>(0).copy_from(&top);
+            col.fixed_rows_mut::<3>(3).copy_from(&bottom);
+        } else {
+            let mut col = data.jacobian.column_mut(i);
+            col.fixed_rows_mut::<3>(0).copy_from(&w);
+            col.fixed_rows_mut::<3>(3).copy_from(&v);
+        }
     }
     Ok(&data.jacobian)
 }

@@ -145,9 +145,9 @@ impl ArmIk {
         if !converged && forward_kinematics(arm, &mut self.data, q).is_ok() {
             residual = scaled_norm(&self.data.tip().difference(target), l);
         }
-        for (i, joint) in arm.joints().iter().enumerate() {
-            if joint.kind == JointKind::Revolute {
-                q[i] = wrap(q[i]);
+        for (c, v) in q.iter_mut().enumerate() {
+            if arm.coordinate_joint(c).kind == JointKind::Revolute {
+                *v = wrap(*v);
             }
         }
         Ok((residual, it))

@@ -39,6 +39,19 @@ pub struct Joint {
     pub axis: Vector3<f64>,
 }
 
+/// A URDF `<mimic>` relation: the joint's variable is `multiplier · q_master + offset`, where
+/// `master` names the coordinate it follows — an independent joint of the chain, or a joint
+/// outside it (then `master` is a coordinate of its own, driven through its mimic joints only).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mimic {
+    /// The joint (coordinate) this one follows.
+    pub master: String,
+    /// `m` in `q = m · q_master + offset`.
+    pub multiplier: f64,
+    /// The constant term (rad or m).
+    pub offset: f64,
+}
+
 /// A DH row `(α, a, d, θ)` with the joint's kind and role. In the modified convention the
 /// row's `alpha` and `a` are `α_{i−1}`, `a_{i−1}`.
 #[derive(Clone, Debug, PartialEq)]
@@ -102,6 +115,16 @@ pub struct ArmModel {
     axis_is_z: Vec<bool>,
     /// The DH table the arm was built from, if any (for parameter sensitivities).
     dh: Option<DhDescription>,
+    /// Per joint: `(coordinate, multiplier, offset)`, its variable `m · q[c] + b` (an
+    /// independent joint is `(its coordinate, 1, 0)`).
+    coupling: Vec<(usize, f64, f64)>,
+    /// The coordinates' names (the entries of `q`), in order of first use along the chain.
+    coordinates: Vec<String>,
+    /// Per coordinate: the joint that carries its kind, role and limits (the master itself
+    /// when it is in the chain, else the first joint that mimics it).
+    coordinate_joint: Vec<usize>,
+    /// The `<mimic>` relations as given, per joint.
+    mimic: Vec<Option<Mimic>>,
 }
 
 /// The DH table an arm was built from: rows, convention and the extra tip transform.
@@ -140,11 +163,90 @@ fn check_finite(x: f64, what: impl Fn() -> String) -> Result<()> {
     }
 }
 
+/// Resolves mimic relations into per-joint couplings and the coordinate list.
+#[allow(clippy::type_complexity)]
+fn couple(
+    joints: &[Joint],
+    mimic: &[Option<Mimic>],
+) -> Result<(Vec<(usize, f64, f64)>, Vec<String>, Vec<usize>)> {
+    let mut names: Vec<String> = Vec::new();
+    let mut carrier: Vec<Option<usize>> = Vec::new();
+    let mut first_user: Vec<usize> = Vec::new();
+    let mut coupling = Vec::with_capacity(joints.len());
+    for (i, (j, m)) in joints.iter().zip(mimic).enumerate() {
+        let (key, mult, off) = match m {
+            None => (j.name.as_str(), 1.0, 0.0),
+            Some(m) => {
+                let label = format!("joint {i} ('{}')", j.name);
+                if m.master == j.name {
+                    return Err(Error::InvalidModel {
+                        reason: format!("{label} mimics itself"),
+                    });
+                }
+                check_finite(m.multiplier, || format!("{label} mimic multiplier"))?;
+                check_finite(m.offset, || format!("{label} mimic offset"))?;
+                if let Some(k) = joints.iter().position(|o| o.name == m.master)
+                    && mimic[k].is_some()
+                {
+                    return Err(Error::InvalidModel {
+                        reason: format!(
+                            "{label} mimics '{}', itself a mimic joint (chained mimic relations are not supported)",
+                            m.master
+                        ),
+                    });
+                }
+                (m.master.as_str(), m.multiplier, m.offset)
+            }
+        };
+        let c = match names.iter().position(|n| n == key) {
+            Some(c) => c,
+            None => {
+                names.push(key.to_string());
+                carrier.push(None);
+                first_user.push(i);
+                names.len() - 1
+            }
+        };
+        if m.is_none() {
+            carrier[c] = Some(i);
+        }
+        coupling.push((c, mult, off));
+    }
+    let carriers = carrier
+        .iter()
+        .zip(&first_user)
+        .map(|(c, f)| c.unwrap_or(*f))
+        .collect();
+    Ok((coupling, names, carriers))
+}
+
 impl ArmModel {
     /// Builds an arm from joints in the generic form and a constant `tip` transform
     /// (`joint[n]_from_tip`). Validates everything: finite placements, offsets and axes,
     /// non-zero axes (normalised here), ordered non-NaN limits, unique non-empty names.
-    pub fn new(name: impl Into<String>, mut joints: Vec<Joint>, tip: Se3) -> Result<Self> {
+    pub fn new(name: impl Into<String>, joints: Vec<Joint>, tip: Se3) -> Result<Self> {
+        let n = joints.len();
+        Self::with_mimic(name, joints, tip, vec![None; n])
+    }
+
+    /// [`ArmModel::new`] with mimic relations, one entry per joint (`None`: independent). A
+    /// mimic joint has no entry of its own in `q`; its Jacobian column is folded into its
+    /// master's: `J[:, c] = Σ_{i → c} m_i · s_i` (the chain rule of `q_i = m_i q_c + b_i`).
+    /// Errors: a master that is itself a mimic joint, a joint that mimics itself, non-finite
+    /// multipliers or offsets, or a list of the wrong length.
+    pub fn with_mimic(
+        name: impl Into<String>,
+        mut joints: Vec<Joint>,
+        tip: Se3,
+        mimic: Vec<Option<Mimic>>,
+    ) -> Result<Self> {
+        if mimic.len() != joints.len() {
+            return Err(Error::WrongLength {
+                what: "mimic relations (one per joint)",
+                expected: joints.len(),
+                got: mimic.len(),
+            });
+        }
         let mut seen = std::collections::HashSet::new();
         for (i, j) in joints.iter_mut().enumerate() {
             if j.name.is_empty() {
@@ -178,12 +280,17 @@ impl ArmModel {
         }
         check_se3(&tip, || "tip transform".to_string())?;
         let axis_is_z = joints.iter().map(|j| j.axis == Vector3::z()).collect();
+        let (coupling, coordinates, coordinate_joint) = couple(&joints, &mimic)?;
         Ok(Self {
             dh: None,
             name: name.into(),
             joints,
             tip,
             axis_is_z,
+            coupling,
+            coordinates,
+            coordinate_joint,
+            mimic,
         })
     }
 
@@ -273,10 +380,50 @@ impl ArmModel {
         &self.name
     }
 
-    /// Number of joints (the length of `q`).
+    /// Number of coordinates, the length of `q` and the Jacobian's columns: the joints, less
+    /// the mimic ones (equal to [`ArmModel::joint_count`] for an arm without mimic joints).
     #[must_use]
     pub fn dof(&self) -> usize {
+        self.coordinates.len()
+    }
+
+    /// Number of joints (and of joint frames after the base).
+    #[must_use]
+    pub fn joint_count(&self) -> usize {
         self.joints.len()
+    }
+
+    /// `true` when some joint mimics another (then `q` is shorter than the joint list).
+    #[must_use]
+    pub fn has_mimic(&self) -> bool {
+        self.mimic.iter().any(Option::is_some)
+    }
+
+    /// The mimic relation of joint `i`, if any.
+    #[must_use]
+    pub fn mimic(&self, i: usize) -> Option<&Mimic> {
+        self.mimic.get(i).and_then(Option::as_ref)
+    }
+
+    /// The names of the coordinates (the entries of `q`).
+    #[must_use]
+    pub fn coordinate_names(&self) -> &[String] {
+        &self.coordinates
+    }
+
+    /// The joint that carries coordinate `c`'s kind, role and limits.
+    ///
+    /// # Panics
+    /// If `c ≥ dof()`.
+    #[must_use]
+    pub fn coordinate_joint(&self, c: usize) -> &Joint {
+        &self.joints[self.coordinate_joint[c]]
+    }
+
+    /// Joint `i`'s `(coordinate, multiplier, offset)`: its variable is `m · q[c] + b`.
+    #[must_use]
+    pub fn coupling(&self, i: usize) -> (usize, f64, f64) {
+        self.coupling[i]
     }
 
     /// The joints, in chain order.
@@ -306,10 +453,10 @@ impl ArmModel {
 
     /// Checks `q`'s length and finiteness (no allocation on success).
     pub fn check_q(&self, q: &[f64]) -> Result<()> {
-        if q.len() != self.joints.len() {
+        if q.len() != self.coordinates.len() {
             return Err(Error::WrongLength {
                 what: "joint vector q",
-                expected: self.joints.len(),
+                expected: self.coordinates.len(),
                 got: q.len(),
             });
         }
@@ -317,7 +464,7 @@ impl ArmModel {
             return Err(Error::NotFiniteJoint {
                 what: "joint vector q",
                 index: i,
-                joint: self.joints[i].name.clone(),
+                joint: self.coordinates[i].clone(),
                 value: q[i],
             });
         }
@@ -359,7 +506,7 @@ impl ArmData {
     #[must_use]
     pub fn new(model: &ArmModel) -> Self {
         Self {
-            frames: vec![Se3::identity(); model.dof() + 1],
+            frames: vec![Se3::identity(); model.joint_count() + 1],
             tip: Se3::identity(),
             jacobian: Matrix6xX::zeros(model.dof()),
         }

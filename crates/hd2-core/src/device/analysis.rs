@@ -295,10 +295,8 @@ impl DeviceModel {
             .iter()
             .enumerate()
             .flat_map(|(k, a)| {
-                a.arm
-                    .joints()
-                    .iter()
-                    .enumerate()
+                (0..a.arm.dof())
+                    .map(|c| (c, a.arm.coordinate_joint(c)))
                     .filter(|(_, joint)| !joint.active)
                     .map(move |(j, _)| (k, j))
             })
@@ -384,8 +382,9 @@ impl DeviceModel {
         let mut dependent = Vec::new();
         for ka in 0..nk {
             for kb in ka + 1..nk {
-                for (ja_i, jna) in self.arms[ka].arm.joints().iter().enumerate() {
-                    for (jb_i, jnb) in self.arms[kb].arm.joints().iter().enumerate() {
+                let (arm_a, arm_b) = (&self.arms[ka].arm, &self.arms[kb].arm);
+                for (ja_i, jna) in (0..arm_a.dof()).map(|c| (c, arm_a.coordinate_joint(c))) {
+                    for (jb_i, jnb) in (0..arm_b.dof()).map(|c| (c, arm_b.coordinate_joint(c))) {
                         if jna.active || jnb.active {
                             continue;
                         }

@@ -315,7 +315,7 @@ impl DeviceModel {
         format!(
             "{}.{}",
             self.arms[arm].arm.name(),
-            self.arms[arm].arm.joints()[joint].name
+            self.arms[arm].arm.coordinate_names()[joint]
         )
     }
 
@@ -423,7 +423,8 @@ fn structural_dependent_twists(arms: &[DeviceArm]) -> Vec<DependentTwist> {
     // Structural dependent twists: last joints, in the handle frame.
     let last_twist = |a: &DeviceArm| -> Option<Twist> {
         let j = a.arm.joints().last()?;
-        if j.active {
+        // A mimic last joint moves with its master: its twist is not an idle motion alone.
+        if j.active || a.arm.mimic(a.arm.joint_count() - 1).is_some() {
             return None;
         }
         let joint_from_handle = *a.arm.tip() * a.handle;
@@ -484,7 +485,7 @@ fn joint_orders(
     for (k, a) in arms.iter().enumerate() {
         q_offsets.push(offset);
         offset += a.arm.dof();
-        for (j, joint) in a.arm.joints().iter().enumerate() {
+        for (j, joint) in (0..a.arm.dof()).map(|c| (c, a.arm.coordinate_joint(c))) {
             if joint.active {
                 active.push((k, j));
             } else if !dependent

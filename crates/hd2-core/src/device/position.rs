@@ -152,7 +152,7 @@ impl DeviceModel {
             .iter()
             .chain(floated_idx.iter().map(|&g| &self.active[g]))
         {
-            if self.arms[k].arm.joints()[j].kind == JointKind::Revolute {
+            if self.arms[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
                 let i = self.q_offsets[k] + j;
                 q[i] = wrap(q[i]);
             }
@@ -377,7 +377,8 @@ impl DeviceModel {
 /// Moves each revolute joint of arm `k` by ±2π into its limits where that helps, then checks
 /// every limit. `qk` is the arm's slice.
 pub(crate) fn fit_limits(model: &DeviceModel, k: usize, qk: &mut [f64]) -> Result<()> {
-    for (j, joint) in model.arms[k].arm.joints().iter().enumerate() {
+    let arm = &model.arms[k].arm;
+    for (j, joint) in (0..arm.dof()).map(|c| (c, arm.coordinate_joint(c))) {
         let mut x = qk[j];
         if let Some([lo, hi]) = joint.limits {
             if joint.kind == JointKind::Revolute {
