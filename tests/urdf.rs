@@ -257,3 +257,47 @@ fn a_real_files_extras_are_ignored() {
     let b = arm_from_urdf(TWO_LINK, "base", "tool", None).unwrap();
     assert_eq!(a, b);
 }
+
+/// Issue 14's URDF defects: a file nested 15 000 elements deep (a stack overflow in the
+/// recursive XML reader before the kinematic pre-pass) loads; duplicate links or joints,
+/// `active` naming a joint twice, and reversed or NaN limits are errors naming them instead
+/// of being accepted or read as "no limits".
+#[test]
+fn hostile_urdfs_fail_cleanly() {
+    let deep = TWO_LINK.replace(
+        "</robot>",
+        &format!("{}{}</robot>", "<x>".repeat(15_000), "</x>".repeat(15_000)),
+    );
+    assert!(arm_from_urdf(&deep, "base", "tool", None).is_ok());
+    let dup_link = TWO_LINK.replace(
+        r#"<link name="tool"/>"#,
+        r#"<link name="tool"/><link name="tool"/>"#,
+    );
+    expect_err(&dup_link, "base", "tool", None, "link 'tool' appears twice");
+    let dup_joint = TWO_LINK.replace(r#"name="slide""#, r#"name="shoulder""#);
+    expect_err(
+        &dup_joint,
+        "base",
+        "tool",
+        None,
+        "joint 'shoulder' appears twice",
+    );
+    expect_err(
+        TWO_LINK,
+        "base",
+        "tool",
+        Some(&["shoulder", "shoulder"]),
+        "active joint 'shoulder' appears twice",
+    );
+    let reversed = TWO_LINK.replace(r#"lower="-0.1""#, r#"lower="5""#);
+    assert_ne!(reversed, TWO_LINK);
+    expect_err(
+        &reversed,
+        "base",
+        "tool",
+        None,
+        "joint 'slide' has limits [5",
+    );
+    let nan = TWO_LINK.replace(r#"lower="-0.1""#, r#"lower="nan""#);
+    expect_err(&nan, "base", "tool", None, "joint 'slide' has limits [NaN");
+}

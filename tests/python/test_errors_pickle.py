@@ -99,3 +99,14 @@ def test_track_result_pickles():
         assert path.stat().st_size > 0
     finally:
         path.unlink(missing_ok=True)
+
+
+def test_a_deeply_nested_urdf_does_not_crash_the_interpreter():
+    """Issue 14: ~15 000 nested elements crashed Python with SIGSEGV in the recursive reader;
+    the kinematic pre-pass reads only what kinematics needs."""
+    joint = '<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>'
+    text = f'<robot name="r"><link name="a"/><link name="b"/>{joint}{"<x>" * 15000}{"</x>" * 15000}</robot>'
+    arm = hd2.Arm.from_urdf(text, "a", "b")
+    assert arm.dof == 1
+    with pytest.raises(hd2.Error, match="appears twice"):
+        hd2.Arm.from_urdf(text.replace('<link name="b"/>', '<link name="b"/><link name="b"/>'), "a", "b")

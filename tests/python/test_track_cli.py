@@ -217,6 +217,21 @@ def test_sigint_finishes_the_file(tmp_path):
     assert s["admissible"]["interrupted"] is True
 
 
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_and_sighup_finish_the_file_too(tmp_path, sig):
+    """Issue 14: only SIGINT was handled; a service manager's SIGTERM or a closed terminal's
+    SIGHUP left a file without its footer. Now they end the run as Ctrl-C does."""
+    p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", "3600", "--quiet", "--out", str(tmp_path)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(1.5)
+    p.send_signal(sig)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    counts, *_ = read_mcap(tmp_path / "track.mcap")  # complete: summary and footer
+    assert counts["/metrics"] > 100
+    assert json.loads((tmp_path / "summary.json").read_text())["admissible"]["interrupted"] is True
+
+
 def test_killed_run_stays_readable_up_to_the_last_chunk(tmp_path):
     p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", "3600", "--quiet", "--out", str(tmp_path)],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

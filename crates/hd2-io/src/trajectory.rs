@@ -1,6 +1,9 @@
 //! Trajectories from CSV: rows `t, x, y, z` or `t, x, y, z, ax, ay, az` (seconds, metres, a
 //! handle axis), read with the `csv` crate (quoted fields, surrounding spaces); a UTF-8
 //! byte-order mark (Excel's "CSV UTF-8") is dropped; `#` comments and blank lines are skipped.
+//! The tracking controller drives the handle *point*; the axis columns set the handle's axis
+//! at the start pose (the first row's), and the later rows' axes are read, validated and kept
+//! but do not steer the run.
 //!
 //! **Header detection**: the first record is a header when *none* of its fields is a number,
 //! data when *all* are; a first record with some numbers and some text is an error naming the

@@ -69,6 +69,26 @@ pub enum UrdfError {
         /// The name given.
         joint: String,
     },
+    /// Two links or two joints share a name, or `active` names a joint twice.
+    #[error("URDF: {what} '{name}' appears twice")]
+    Duplicate {
+        /// `"link"`, `"joint"` or `"active joint"`.
+        what: &'static str,
+        /// The repeated name.
+        name: String,
+    },
+    /// A joint's `<limit>` is not an ordered pair of numbers.
+    #[error(
+        "URDF: joint '{joint}' has limits [{lower}, {upper}] (lower must not exceed upper, both numbers)"
+    )]
+    BadLimits {
+        /// The joint.
+        joint: String,
+        /// `lower` as read.
+        lower: f64,
+        /// `upper` as read.
+        upper: f64,
+    },
     /// The chain was read but does not make a valid model (e.g. a zero axis).
     #[error("URDF: {0}")]
     Model(#[from] hd2_core::Error),
@@ -140,7 +160,33 @@ pub fn arm_from_urdf(
 ) -> Result<ArmModel, UrdfError> {
     let core = kinematic_core(text)?;
     let robot = urdf_rs::read_from_string(&core).map_err(|e| UrdfError::Parse(e.to_string()))?;
-    let links: HashSet<&str> = robot.links.iter().map(|l| l.name.as_str()).collect();
+    let mut links: HashSet<&str> = HashSet::new();
+    for l in &robot.links {
+        if !links.insert(l.name.as_str()) {
+            return Err(UrdfError::Duplicate {
+                what: "link",
+                name: l.name.clone(),
+            });
+        }
+    }
+    let mut joint_names: HashSet<&str> = HashSet::new();
+    for j in &robot.joints {
+        if !joint_names.insert(j.name.as_str()) {
+            return Err(UrdfError::Duplicate {
+                what: "joint",
+                name: j.name.clone(),
+            });
+        }
+    }
+    if let Some(names) = active {
+        let mut seen = HashSet::new();
+        if let Some(twice) = names.iter().find(|n| !seen.insert(**n)) {
+            return Err(UrdfError::Duplicate {
+                what: "active joint",
+                name: (*twice).into(),
+            });
+        }
+    }
     for (link, context) in [(base_link, "(the base)"), (tip_link, "(the tip)")] {
         if !links.contains(link) {
             return Err(UrdfError::MissingLink {
@@ -211,7 +257,15 @@ pub fn arm_from_urdf(
             urdf_rs::JointType::Continuous => None,
             _ => {
                 let (lo, hi) = (j.limit.lower, j.limit.upper);
-                // An omitted <limit> reads as [0, 0] (URDF < 1.2) or [−inf, inf] (1.2).
+                if lo.is_nan() || hi.is_nan() || lo > hi {
+                    return Err(UrdfError::BadLimits {
+                        joint: j.name.clone(),
+                        lower: lo,
+                        upper: hi,
+                    });
+                }
+                // An omitted <limit> reads as [0, 0] (URDF < 1.2) or [−inf, inf] (1.2): both
+                // mean "no limits"; so does an infinite bound.
                 (lo.is_finite() && hi.is_finite() && lo < hi).then_some([lo, hi])
             }
         };
