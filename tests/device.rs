@@ -856,3 +856,23 @@ fn a_device_takes_an_arm_with_a_mimic_joint() {
     assert!((jb.columns(1, ja.ncols() - 1) - ja.columns(1, ja.ncols() - 1)).amax() < 1e-12);
     assert!((&x.passive_jacobian - &y.passive_jacobian).amax() < 1e-12);
 }
+
+/// Issue 14: a finite but enormous wrench (1e308) gave inf/NaN torques; now both directions of
+/// the statics refuse what overflows, and an ordinary wrench still works in the same data.
+#[test]
+fn statics_refuse_what_overflows() {
+    let dev = hd2();
+    let mut data = DeviceData::new(&dev);
+    update(&dev, &mut data, dev.home().unwrap()).unwrap();
+    let mut tau = [0.0; 6];
+    let huge = Wrench::from_vector(&Vector6::repeat(1e308));
+    let e = torques(&mut data, &huge, &[], &mut tau).unwrap_err();
+    assert!(matches!(e, Error::NotFinite { .. }), "{e}");
+    assert!(tau.iter().all(|t| t.is_finite()));
+    let mut squeeze = [0.0; 1];
+    let e = wrench(&mut data, &[1e308; 6], &mut squeeze).unwrap_err();
+    assert!(matches!(e, Error::NotFinite { .. }), "{e}");
+    let w = Wrench::from_vector(&Vector6::new(0.0, 0.0, 0.0, 1.0, -2.0, 0.5));
+    torques(&mut data, &w, &[], &mut tau).unwrap();
+    assert!(tau.iter().all(|t| t.is_finite()) && tau.iter().any(|t| *t != 0.0));
+}

@@ -77,6 +77,14 @@ pub fn torques(
             *t += s * data.qt_ja[(data.rank_p + i, g)];
         }
     }
+    // Finite inputs near f64's range (a 1e308 wrench) can overflow on the way: an error, not
+    // inf/NaN torques.
+    if !tau.iter().chain(kept.iter()).all(|x| x.is_finite()) {
+        tau.fill(0.0);
+        return Err(Error::NotFinite {
+            what: "motor torques (the wrench or squeeze is too large: they overflow f64)",
+        });
+    }
     Ok(Statics {
         dropped: Wrench::from_vector(&(wv - kept)),
     })
@@ -168,6 +176,12 @@ pub fn wrench(data: &mut DeviceData, tau: &[f64], squeeze: &mut [f64]) -> Result
     let ni = data.internal_wrench_count();
     for (i, sq) in squeeze.iter_mut().enumerate().take(ni) {
         *sq = data.sol[(i, 0)];
+    }
+    if !w.iter().chain(squeeze.iter()).all(|x| x.is_finite()) {
+        squeeze.fill(0.0);
+        return Err(Error::NotFinite {
+            what: "handle wrench (the torques are too large: it overflows f64)",
+        });
     }
     Ok(Wrench::from_vector(&w))
 }
