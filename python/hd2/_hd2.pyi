@@ -77,14 +77,26 @@ class Arm:
     def active(self) -> list[bool]: ...
     @property
     def mimic_joints(self) -> list[tuple[str, str, float, float]]: ...
-    def forward(self, q: npt.ArrayLike) -> _F64:
-        """(n,) -> (4, 4) tip pose in the base frame."""
+    def forward(self, q: npt.ArrayLike, out: Optional[_F64] = None) -> _F64:
+        """(n,) -> (4, 4) tip pose in the base frame; out: a (4, 4) array to write into."""
+    def kinematics(
+        self,
+        q: npt.ArrayLike,
+        frame: str = "aligned",
+        point: Optional[npt.ArrayLike] = None,
+        out: Optional[tuple[_F64, _F64]] = None,
+    ) -> tuple[_F64, _F64]:
+        """(n,) -> (T (4, 4), J (6, n)) from one FK pass; out: (T_out, J_out) to write into."""
     def frames(self, q: npt.ArrayLike) -> _F64:
         """(n,) -> (n + 1, 4, 4): base, then each joint frame."""
     def jacobian(
-        self, q: npt.ArrayLike, frame: str = "aligned", point: Optional[npt.ArrayLike] = None
+        self,
+        q: npt.ArrayLike,
+        frame: str = "aligned",
+        point: Optional[npt.ArrayLike] = None,
+        out: Optional[_F64] = None,
     ) -> _F64:
-        """(n,) -> (6, n), rows [w; v]; frame "spatial" | "aligned" | "body"."""
+        """(n,) -> (6, n), rows [w; v]; frame "spatial" | "aligned" | "body"; out: (6, n)."""
     def to_urdf(self) -> str: ...
     def forward_batch(self, q: npt.ArrayLike) -> _F64:
         """(m, n) -> (m, 4, 4); releases the GIL."""
@@ -92,6 +104,10 @@ class Arm:
         self, q: npt.ArrayLike, frame: str = "aligned", point: Optional[npt.ArrayLike] = None
     ) -> _F64:
         """(m, n) -> (m, 6, n); releases the GIL."""
+    def kinematics_batch(
+        self, q: npt.ArrayLike, frame: str = "aligned", point: Optional[npt.ArrayLike] = None
+    ) -> tuple[_F64, _F64]:
+        """(m, n) -> (T (m, 4, 4), J (m, 6, n)); releases the GIL."""
 
 @final
 class Device:

@@ -146,3 +146,117 @@ def test_bad_input_raises_value_error(arm, call, needle):
     with pytest.raises(expected) as info:
         call(arm)
     assert needle in str(info.value)
+
+
+# --- the fused per-call path (issue 12) -------------------------------------------------------
+
+@pytest.mark.parametrize("frame,point", [("aligned", None), ("spatial", None), ("body", None),
+                                         ("aligned", [0.1, -0.2, 0.3])])
+def test_kinematics_is_forward_and_jacobian(arm, frame, point):
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = rng.uniform(-3, 3, 6)
+        T, J = arm.kinematics(q, frame=frame, point=point)
+        assert T.shape == (4, 4) and J.shape == (6, 6)
+        np.testing.assert_array_equal(T, arm.forward(q))
+        np.testing.assert_array_equal(J, arm.jacobian(q, frame=frame, point=point))
+
+
+def test_kinematics_jacobian_matches_finite_differences(arm):
+    # An independent check of the fused path: the aligned Jacobian's v rows are dp/dq.
+    q = np.array([0.3, -0.4, 0.7, 0.2, -1.1, 0.5])
+    _, J = arm.kinematics(q)
+    h = 1e-6
+    for i in range(6):
+        dq = np.zeros(6)
+        dq[i] = h
+        dp = (arm.kinematics(q + dq)[0][:3, 3] - arm.kinematics(q - dq)[0][:3, 3]) / (2 * h)
+        np.testing.assert_allclose(J[3:, i], dp, atol=1e-8)
+
+
+def test_out_arrays_are_written_and_returned(arm):
+    q = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    T_out, J_out = np.full((4, 4), np.nan), np.full((6, 6), np.nan)
+    T, J = arm.kinematics(q, out=(T_out, J_out))
+    assert T is T_out and J is J_out
+    np.testing.assert_array_equal(T_out, arm.forward(q))
+    np.testing.assert_array_equal(J_out, arm.jacobian(q))
+    F = np.zeros((4, 4))
+    assert arm.forward(q, out=F) is F
+    np.testing.assert_array_equal(F, T_out)
+    G = np.zeros((6, 6))
+    assert arm.jacobian(q, frame="body", out=G) is G
+    np.testing.assert_array_equal(G, arm.jacobian(q, frame="body"))
+
+
+@pytest.mark.parametrize("bad,match", [
+    ((np.zeros((4, 4)), np.zeros((6, 5))), r"out\[1\]: expected shape \(6, 6\), got \(6, 5\)"),
+    ((np.zeros((3, 4)), np.zeros((6, 6))), r"out\[0\]: expected shape \(4, 4\)"),
+    ((np.zeros((4, 4), dtype=np.float32), np.zeros((6, 6))), r"out\[0\]: expected a float64"),
+    ((np.zeros((4, 8))[:, ::2], np.zeros((6, 6))), r"out\[0\]: must be a C-contiguous"),
+])
+def test_bad_out_arrays_are_named(arm, bad, match):
+    with pytest.raises(hd2.Error, match=match):
+        arm.kinematics(np.zeros(6), out=bad)
+
+
+def test_read_only_out_is_refused(arm):
+    T = np.zeros((4, 4))
+    T.flags.writeable = False
+    with pytest.raises(hd2.Error, match="out: cannot be written"):
+        arm.forward(np.zeros(6), out=T)
+
+
+def test_kinematics_reads_any_array_like(arm):
+    q = np.array([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    T, J = arm.kinematics(q)
+    for like in (list(q), tuple(q), q.astype(">f8"),
+                 np.repeat(q, 2)[::2], q.astype(np.int64) * 0 + q):
+        T2, J2 = arm.kinematics(like)
+        np.testing.assert_array_equal(T2, T)
+        np.testing.assert_array_equal(J2, J)
+    with pytest.raises(hd2.Error, match=r"q: contains a non-finite value \(NaN\) at index \(2\)"):
+        arm.kinematics([0, 0, np.nan, 0, 0, 0])
+    with pytest.raises(hd2.Error, match=r"q: expected shape \(6,\), got \(5,\)"):
+        arm.kinematics(np.zeros(5))
+
+
+def test_kinematics_batch_equals_rows(arm):
+    rng = np.random.default_rng(5)
+    Q = rng.uniform(-3, 3, (50, 6))
+    T, J = arm.kinematics_batch(Q, frame="body")
+    assert T.shape == (50, 4, 4) and J.shape == (50, 6, 6)
+    for i in range(50):
+        Ti, Ji = arm.kinematics(Q[i], frame="body")
+        np.testing.assert_array_equal(T[i], Ti)
+        np.testing.assert_array_equal(J[i], Ji)
+    np.testing.assert_array_equal(arm.jacobian_batch(Q, frame="body"), J)
+    np.testing.assert_array_equal(arm.forward_batch(Q), T)
+    # A strided (non-contiguous) batch reads the same values.
+    wide = np.repeat(Q, 2, axis=0)[::2]
+    np.testing.assert_array_equal(arm.kinematics_batch(wide, frame="body")[1], J)
+    bad = Q.copy()
+    bad[7, 3] = np.inf
+    with pytest.raises(hd2.Error, match=r"Q: contains a non-finite value \(inf\) at index \(7, 3\)"):
+        arm.kinematics_batch(bad)
+
+
+def test_kinematics_from_threads_share_no_state(arm):
+    # The arm's reused working memory is locked per call; concurrent callers get their own.
+    rng = np.random.default_rng(9)
+    Q = rng.uniform(-3, 3, (200, 6))
+    expected = [arm.kinematics(q) for q in Q]
+    errors = []
+
+    def run():
+        for q, (T, J) in zip(Q, expected):
+            T2, J2 = arm.kinematics(q)
+            if not (np.array_equal(T, T2) and np.array_equal(J, J2)):
+                errors.append("mismatch")
+
+    threads = [threading.Thread(target=run) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors

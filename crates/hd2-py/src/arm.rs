@@ -7,11 +7,17 @@ use hd2_core::arm::{
 use hd2_core::lie::Se3;
 use hd2_io::urdf::{arm_from_urdf, arm_to_urdf};
 use nalgebra::{Matrix4, Vector3};
-use numpy::ndarray::{Array2, Array3};
+use numpy::ndarray::Array3;
 use numpy::{IntoPyArray, PyArray2, PyArray3};
 use pyo3::prelude::*;
 
-use crate::convert::{core_err, mat_out, read, read_mat, read_vec3};
+use std::sync::Mutex;
+
+use crate::convert::{check_out, core_err, read, read_into, read_mat, read_vec3, write_into};
+use nalgebra::Matrix6xX;
+use numpy::Ix2;
+use numpy::PyArrayMethods;
+use numpy::PyUntypedArrayMethods;
 
 fn value_error(msg: String) -> PyErr {
     crate::errors::invalid(msg)
@@ -21,6 +27,119 @@ fn value_error(msg: String) -> PyErr {
 #[pyclass(module = "hd2", frozen)]
 pub struct Arm {
     pub(crate) model: ArmModel,
+    /// Working memory reused by the per-call methods (a fresh one when another thread holds it).
+    data: Mutex<ArmData>,
+}
+
+impl Arm {
+    pub(crate) fn new(model: ArmModel) -> Self {
+        let data = Mutex::new(ArmData::new(&model));
+        Self { model, data }
+    }
+
+    /// Runs `f` on this arm's reused data, or on fresh data when it is in use elsewhere.
+    fn with_data<R>(&self, f: impl FnOnce(&mut ArmData) -> R) -> R {
+        match self.data.try_lock() {
+            Ok(mut d) => f(&mut d),
+            Err(_) => f(&mut ArmData::new(&self.model)),
+        }
+    }
+
+    /// Reads `q` (length dof) into a stack buffer and runs FK on the reused data.
+    fn fk_then<R>(
+        &self,
+        q: &Bound<'_, PyAny>,
+        f: impl FnOnce(&mut ArmData) -> PyResult<R>,
+    ) -> PyResult<R> {
+        let n = self.model.dof();
+        let mut buf = [0.0; 16];
+        let mut heap = Vec::new();
+        let q_slice: &mut [f64] = if n <= buf.len() {
+            &mut buf[..n]
+        } else {
+            heap.resize(n, 0.0);
+            &mut heap
+        };
+        read_into(q, "q", q_slice)?;
+        let model = &self.model;
+        self.with_data(|data| {
+            forward_kinematics(model, data, q_slice).map_err(core_err("q"))?;
+            f(data)
+        })
+    }
+}
+
+/// `(T, J)` as numpy arrays (single, or batched).
+type PoseJacobian<'py, A> = (Bound<'py, A>, Bound<'py, A>);
+
+/// A tip pose as a new (4, 4) array, or written into `out`.
+fn pose_out<'py>(
+    py: Python<'py>,
+    t: &Se3,
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let arr = match out {
+        Some(o) => check_out::<Ix2>(o, "out[0]", &[4, 4])?,
+        None => PyArray2::zeros(py, [4, 4], false),
+    };
+    let m: Matrix4<f64> = t.to_matrix();
+    write_into(&arr, (0..16).map(|k| m[(k / 4, k % 4)]))?;
+    Ok(arr)
+}
+
+/// A 6×n Jacobian as a new (6, n) array, or written into `out`.
+fn jacobian_out<'py>(
+    py: Python<'py>,
+    j: &Matrix6xX<f64>,
+    out: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let n = j.ncols();
+    let arr = match out {
+        Some(o) => check_out::<Ix2>(o, "out[1]", &[6, n])?,
+        None => PyArray2::zeros(py, [6, n], false),
+    };
+    write_into(&arr, (0..6 * n).map(|k| j[(k / n, k % n)]))?;
+    Ok(arr)
+}
+
+/// Writes the Jacobian (column-major 6×n) into the row-major block `dst` (length 6n).
+#[inline]
+fn jacobian_rows(j: &Matrix6xX<f64>, dst: &mut [f64]) {
+    let n = j.ncols();
+    for (c, col) in j.as_slice().chunks_exact(6).enumerate() {
+        for (r, &x) in col.iter().enumerate() {
+            dst[r * n + c] = x;
+        }
+    }
+}
+
+/// Writes a pose row-major into `dst` (length 16).
+#[inline]
+fn pose_rows(t: &Se3, dst: &mut [f64]) {
+    let m: Matrix4<f64> = t.to_matrix();
+    for (c, col) in m.as_slice().chunks_exact(4).enumerate() {
+        for (r, &x) in col.iter().enumerate() {
+            dst[r * 4 + c] = x;
+        }
+    }
+}
+
+/// Borrows an (m, n) float64 C-contiguous batch without copying, or reads any other array-like.
+fn with_batch<R>(
+    obj: &Bound<'_, PyAny>,
+    n: usize,
+    f: impl FnOnce(usize, &[f64]) -> PyResult<R>,
+) -> PyResult<R> {
+    if let Ok(arr) = obj.cast::<PyArray2<f64>>()
+        && arr.shape()[1] == n
+        && let Ok(ro) = arr.try_readonly()
+        && let Ok(s) = ro.as_slice()
+        && s.iter().all(|x| x.is_finite())
+    {
+        return f(arr.shape()[0], s);
+    }
+    let (m, values) = read_batch(obj, n)?;
+    f(m, &values)
 }
 
 fn parse_frame(frame: &str, point: Option<Vector3<f64>>) -> PyResult<JacobianFrame> {
@@ -60,6 +179,50 @@ fn read_batch(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<(usize, Vec<f64>)> {
 impl Arm {
     fn q(&self, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         read(obj, "q", &[self.model.dof()])
+    }
+}
+
+impl Arm {
+    /// The batched FK + Jacobian behind `jacobian_batch` and `kinematics_batch`.
+    #[allow(clippy::type_complexity)]
+    fn kinematics_batch_impl<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        frame: &str,
+        point: Option<&Bound<'py, PyAny>>,
+        poses: bool,
+    ) -> PyResult<(Option<Bound<'py, PyArray3<f64>>>, Bound<'py, PyArray3<f64>>)> {
+        let n = self.model.dof();
+        let point = point.map(|p| read_vec3(p, "point")).transpose()?;
+        let frame = parse_frame(frame, point)?;
+        let model = &self.model;
+        with_batch(q, n, |m, values| {
+            let jout = PyArray3::<f64>::zeros(py, [m, 6, n], false);
+            let tout = poses.then(|| PyArray3::<f64>::zeros(py, [m, 4, 4], false));
+            {
+                let mut jrw = jout.readwrite();
+                let jdst = jrw.as_slice_mut().expect("a new array is contiguous");
+                let mut trw = tout.as_ref().map(|t| t.readwrite());
+                let mut tdst = trw
+                    .as_mut()
+                    .map(|t| t.as_slice_mut().expect("a new array is contiguous"));
+                py.detach(|| -> Result<(), hd2_core::Error> {
+                    let mut data = ArmData::new(model);
+                    for (i, row) in values.chunks_exact(n.max(1)).take(m).enumerate() {
+                        forward_kinematics(model, &mut data, row)?;
+                        if let Some(t) = tdst.as_mut() {
+                            pose_rows(data.tip(), &mut t[16 * i..16 * i + 16]);
+                        }
+                        let j = compute_jacobian(model, &mut data, frame)?;
+                        jacobian_rows(j, &mut jdst[6 * n * i..6 * n * (i + 1)]);
+                    }
+                    Ok(())
+                })
+                .map_err(core_err("Q"))?;
+            }
+            Ok((tout, jout))
+        })
     }
 }
 
@@ -131,7 +294,7 @@ impl Arm {
             })
             .collect();
         let model = ArmModel::from_dh(name, &rows, convention, tip).map_err(core_err("rows"))?;
-        Ok(Self { model })
+        Ok(Self::new(model))
     }
 
     /// Arm.from_urdf(path_or_text, base_link, tip_link, active=None)
@@ -168,7 +331,7 @@ impl Arm {
                 hd2_io::urdf::UrdfError::Model(core) => crate::errors::from_core("URDF", core),
                 _ => value_error(e.to_string()),
             })?;
-        Ok(Self { model })
+        Ok(Self::new(model))
     }
 
     /// Number of joints (the length of q).
@@ -215,14 +378,43 @@ impl Arm {
             .collect()
     }
 
-    /// forward(q) -> (4, 4): the tip pose in the arm's base frame.
+    /// forward(q, out=None) -> (4, 4): the tip pose in the arm's base frame.
+    ///
+    /// out: an optional (4, 4) float64 C-contiguous array to write into (returned).
+    #[pyo3(signature = (q, out = None))]
     fn forward<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let t = self.model.forward(&self.q(q)?).map_err(core_err("q"))?;
-        Ok(mat_out(py, &t.to_matrix()))
+        self.fk_then(q, |data| pose_out(py, data.tip(), out))
+    }
+
+    /// kinematics(q, frame="aligned", point=None, out=None) -> (T, J): the tip pose (4, 4) and
+    /// the Jacobian (6, n) in `frame` (as `jacobian`), from one FK pass.
+    ///
+    /// The per-cycle call of a control loop: `T == forward(q)` and `J == jacobian(q, frame,
+    /// point)`. out: an optional pair (T_out, J_out) of float64 C-contiguous arrays of those
+    /// shapes to write into (returned), so a loop allocates nothing.
+    #[pyo3(signature = (q, frame = "aligned", point = None, out = None))]
+    fn kinematics<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        frame: &str,
+        point: Option<&Bound<'py, PyAny>>,
+        out: Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>,
+    ) -> PyResult<PoseJacobian<'py, PyArray2<f64>>> {
+        let point = point.map(|p| read_vec3(p, "point")).transpose()?;
+        let frame = parse_frame(frame, point)?;
+        let model = &self.model;
+        self.fk_then(q, |data| {
+            let t = pose_out(py, data.tip(), out.as_ref().map(|o| &o.0))?;
+            let j = compute_jacobian(model, data, frame).map_err(core_err("q"))?;
+            let j = jacobian_out(py, j, out.as_ref().map(|o| &o.1))?;
+            Ok((t, j))
+        })
     }
 
     /// frames(q) -> (n + 1, 4, 4): the base, then each joint's frame after its motion.
@@ -238,26 +430,27 @@ impl Arm {
         Ok(out.into_pyarray(py))
     }
 
-    /// jacobian(q, frame="aligned", point=None) -> (6, n), rows [w; v].
+    /// jacobian(q, frame="aligned", point=None, out=None) -> (6, n), rows [w; v].
     ///
     /// frame: "spatial" (v of the body point at the base origin), "aligned" (base axes, v of
     /// the tip origin, or of `point` given in base coordinates), "body" (tip axes and origin).
-    #[pyo3(signature = (q, frame = "aligned", point = None))]
+    /// out: an optional (6, n) float64 C-contiguous array to write into (returned).
+    #[pyo3(signature = (q, frame = "aligned", point = None, out = None))]
     fn jacobian<'py>(
         &self,
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
         frame: &str,
         point: Option<&Bound<'py, PyAny>>,
+        out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let point = point.map(|p| read_vec3(p, "point")).transpose()?;
         let frame = parse_frame(frame, point)?;
-        let j = self
-            .model
-            .jacobian_at(&self.q(q)?, frame)
-            .map_err(core_err("q"))?;
-        let n = self.model.dof();
-        Ok(Array2::from_shape_fn((6, n), |(r, c)| j[(r, c)]).into_pyarray(py))
+        let model = &self.model;
+        self.fk_then(q, |data| {
+            let j = compute_jacobian(model, data, frame).map_err(core_err("q"))?;
+            jacobian_out(py, j, out)
+        })
     }
 
     /// to_urdf() -> str: the arm as URDF (links "base", "<joint>_link", "tip").
@@ -287,22 +480,24 @@ impl Arm {
         q: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let n = self.model.dof();
-        let (m, values) = read_batch(q, n)?;
         let model = &self.model;
-        let out = py.detach(|| -> Result<Vec<f64>, hd2_core::Error> {
-            let mut data = ArmData::new(model);
-            let mut out = Vec::with_capacity(m * 16);
-            for row in values.chunks_exact(n) {
-                forward_kinematics(model, &mut data, row)?;
-                let t: Matrix4<f64> = data.tip().to_matrix();
-                out.extend((0..16).map(|k| t[(k / 4, k % 4)]));
+        with_batch(q, n, |m, values| {
+            let out = PyArray3::<f64>::zeros(py, [m, 4, 4], false);
+            {
+                let mut rw = out.readwrite();
+                let dst = rw.as_slice_mut().expect("a new array is contiguous");
+                py.detach(|| -> Result<(), hd2_core::Error> {
+                    let mut data = ArmData::new(model);
+                    for (row, t) in values.chunks_exact(n.max(1)).zip(dst.chunks_exact_mut(16)) {
+                        forward_kinematics(model, &mut data, row)?;
+                        pose_rows(data.tip(), t);
+                    }
+                    Ok(())
+                })
+                .map_err(core_err("Q"))?;
             }
             Ok(out)
-        });
-        let out = out.map_err(core_err("Q"))?;
-        Ok(Array3::from_shape_vec((m, 4, 4), out)
-            .expect("m * 16 values")
-            .into_pyarray(py))
+        })
     }
 
     /// jacobian_batch(Q, frame="aligned", point=None) -> (m, 6, n); releases the GIL.
@@ -314,25 +509,21 @@ impl Arm {
         frame: &str,
         point: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let n = self.model.dof();
-        let point = point.map(|p| read_vec3(p, "point")).transpose()?;
-        let frame = parse_frame(frame, point)?;
-        let (m, values) = read_batch(q, n)?;
-        let model = &self.model;
-        let out = py.detach(|| -> Result<Vec<f64>, hd2_core::Error> {
-            let mut data = ArmData::new(model);
-            let mut out = Vec::with_capacity(m * 6 * n);
-            for row in values.chunks_exact(n) {
-                forward_kinematics(model, &mut data, row)?;
-                let j = compute_jacobian(model, &mut data, frame)?;
-                out.extend((0..6 * n).map(|k| j[(k / n, k % n)]));
-            }
-            Ok(out)
-        });
-        let out = out.map_err(core_err("Q"))?;
-        Ok(Array3::from_shape_vec((m, 6, n), out)
-            .expect("m * 6n values")
-            .into_pyarray(py))
+        Ok(self.kinematics_batch_impl(py, q, frame, point, false)?.1)
+    }
+
+    /// kinematics_batch(Q, frame="aligned", point=None) -> (T (m, 4, 4), J (m, 6, n)): the
+    /// poses and Jacobians of an (m, n) batch from one FK pass per row; releases the GIL.
+    #[pyo3(signature = (q, frame = "aligned", point = None))]
+    fn kinematics_batch<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        frame: &str,
+        point: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<PoseJacobian<'py, PyArray3<f64>>> {
+        let (t, j) = self.kinematics_batch_impl(py, q, frame, point, true)?;
+        Ok((t.expect("poses were asked for"), j))
     }
 
     fn __repr__(&self) -> String {

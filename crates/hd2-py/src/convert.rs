@@ -6,7 +6,8 @@ use hd2_core::lie::{Se3, Twist};
 use nalgebra::{SMatrix, Vector3, Vector6};
 use numpy::ndarray::Array2;
 use numpy::{
-    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyUntypedArrayMethods,
+    AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLikeDyn, PyArrayMethods,
+    PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 
@@ -103,4 +104,69 @@ pub(crate) fn read_se3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Se3> {
 
 pub(crate) fn read_twist(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Twist> {
     Ok(Twist::from_vector(&read_vec6(obj, name)?))
+}
+
+/// Copies the 1-D float64 argument `obj` of length `out.len()` into `out`, all finite.
+///
+/// The hot path of per-call bindings (`Arm.kinematics`, `Servo.step`): a C-contiguous float64
+/// numpy array is read straight from its buffer (no `asarray`, no intermediate `Vec`); anything
+/// else (lists, other dtypes, strided views) goes through [`read`], which also words every error.
+pub(crate) fn read_into(obj: &Bound<'_, PyAny>, name: &str, out: &mut [f64]) -> PyResult<()> {
+    if let Ok(arr) = obj.cast::<PyArray1<f64>>()
+        && let Ok(ro) = arr.try_readonly()
+        && let Ok(s) = ro.as_slice()
+        && s.len() == out.len()
+        && s.iter().all(|x| x.is_finite())
+    {
+        out.copy_from_slice(s);
+        return Ok(());
+    }
+    let v = read(obj, name, &[out.len()])?;
+    out.copy_from_slice(&v);
+    Ok(())
+}
+
+/// Checks that `out` is a writeable, C-contiguous float64 array of exactly `shape` and returns
+/// it, so a loop can reuse its output arrays (`out=` arguments).
+pub(crate) fn check_out<'py, D: numpy::ndarray::Dimension>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    shape: &[usize],
+) -> PyResult<Bound<'py, numpy::PyArray<f64, D>>> {
+    let arr = obj.cast::<numpy::PyArray<f64, D>>().map_err(|_| {
+        crate::errors::invalid(format!(
+            "{name}: expected a float64 numpy array of shape {}",
+            fmt_shape(shape)
+        ))
+    })?;
+    if arr.shape() != shape {
+        return Err(crate::errors::invalid(format!(
+            "{name}: expected shape {}, got {}",
+            fmt_shape(shape),
+            fmt_shape(arr.shape())
+        )));
+    }
+    if !arr.is_c_contiguous() {
+        return Err(crate::errors::invalid(format!(
+            "{name}: must be a C-contiguous array"
+        )));
+    }
+    Ok(arr.clone())
+}
+
+/// Writes `values` (row-major) into the C-contiguous float64 array `arr` of the same size.
+pub(crate) fn write_into<D: numpy::ndarray::Dimension>(
+    arr: &Bound<'_, numpy::PyArray<f64, D>>,
+    values: impl Iterator<Item = f64>,
+) -> PyResult<()> {
+    let mut rw = arr
+        .try_readwrite()
+        .map_err(|e| crate::errors::invalid(format!("out: cannot be written ({e})")))?;
+    let dst = rw
+        .as_slice_mut()
+        .map_err(|e| crate::errors::invalid(format!("out: not contiguous ({e})")))?;
+    for (d, v) in dst.iter_mut().zip(values) {
+        *d = v;
+    }
+    Ok(())
 }

@@ -290,9 +290,7 @@ impl NativeDevice {
         self.model
             .arms()
             .iter()
-            .map(|a| Arm {
-                model: a.arm.clone(),
-            })
+            .map(|a| Arm::new(a.arm.clone()))
             .collect()
     }
 
