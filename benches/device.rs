@@ -43,6 +43,22 @@ fn bench_device(c: &mut Criterion) {
                 .unwrap()
         })
     });
+    // The haptic servo cycle: warm closed-chain FK from motor angles a servo tick apart (a
+    // 1 mm-per-cycle sweep, back and forth), the update and the torques.
+    let mut servo = hd2::device::Servo::new(dev.clone(), None).unwrap();
+    let base = dev.active_values(&home).unwrap();
+    let mut active = base.clone();
+    let mut k = 0u64;
+    c.bench_function("hd2_servo_step", |b| {
+        b.iter(|| {
+            k += 1;
+            let s = ((k % 200) as f64 * 0.0314).sin() * 0.02;
+            active[0] = base[0] + s;
+            active[2] = base[2] - 0.5 * s;
+            servo.step(black_box(&active), black_box(&w)).unwrap();
+            black_box(servo.torques());
+        })
+    });
     c.bench_function("hd2_analyze", |b| {
         b.iter(|| dev.analyze(black_box(&home)).unwrap())
     });

@@ -163,3 +163,28 @@ fn workspace_evaluation_does_not_allocate() {
     assert_eq!(n, 0, "{n} allocations in 102 workspace evaluations");
     assert_eq!(reached, 100);
 }
+
+/// The haptic servo cycle (warm closed-chain FK from the motor angles, the update, the
+/// torques), along a moving path and through a failed cycle: no allocation on the good path.
+#[test]
+fn servo_steps_do_not_allocate() {
+    use hd2::device::Servo;
+    let dev = DeviceModel::hd2().unwrap();
+    let home = dev.home().unwrap().to_vec();
+    let base = dev.active_values(&home).unwrap();
+    let mut servo = Servo::new(dev, None).unwrap();
+    let w = Wrench::new(Vector3::new(0.0, 0.01, 0.0), Vector3::new(0.5, -1.0, 2.0));
+    servo.step(&base, &w).unwrap(); // warm-up
+    let mut active = base.clone();
+    let n = allocations_during(|| {
+        for k in 0..200 {
+            let s = (k as f64 * 0.05).sin() * 2e-3;
+            active[0] = base[0] + s;
+            active[2] = base[2] - s;
+            active[4] = base[4] + 0.5 * s;
+            std::hint::black_box(servo.step(&active, &w).unwrap());
+            std::hint::black_box(servo.torques());
+        }
+    });
+    assert_eq!(n, 0, "{n} allocations in 200 servo steps");
+}

@@ -43,6 +43,7 @@ mod model;
 mod position;
 mod preset;
 mod sensitivity;
+mod servo;
 mod statics;
 mod update;
 
@@ -57,5 +58,6 @@ pub use sensitivity::{
     MeasureSensitivity, Sensitivity, SensitivityRecord, SensitivityReport, ToleranceContribution,
     ToleranceSpec, is_length_parameter,
 };
+pub use servo::{Servo, ServoStep};
 pub use statics::{Statics, torques, wrench};
 pub use update::{DeviceData, compute_system_jacobian, update};

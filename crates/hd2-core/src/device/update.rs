@@ -99,6 +99,13 @@ pub fn update(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<(
 /// the floated actives of an assembly needs.
 pub(crate) fn update_head(model: &DeviceModel, data: &mut DeviceData, q: &[f64]) -> Result<()> {
     update_kinematics(model, data, q)?;
+    update_elimination_head(model, data);
+    Ok(())
+}
+
+/// [`update_head`] after the kinematics: `J_a`, `J_p`, the QR of `J_p` and `Qᵀ J_a` from the
+/// arm Jacobians already in `data` (as a converged Newton step leaves them).
+pub(crate) fn update_elimination_head(model: &DeviceModel, data: &mut DeviceData) {
     let nk = model.arms.len();
     let (m, na, np) = (data.ja.nrows(), data.ja.ncols(), data.jp.ncols());
     // J_a and J_p (Eq. 16), block row b ↔ loop 0–(b+1).
@@ -138,7 +145,6 @@ pub(crate) fn update_head(model: &DeviceModel, data: &mut DeviceData, q: &[f64])
     );
     data.qt_ja.copy_from(&data.ja);
     apply_qt(&data.jp_qr, m, np, &data.jp_beta, &mut data.qt_ja, na);
-    Ok(())
 }
 
 /// The rest of [`update`] after [`update_head`]: internal wrenches, `S`, the admissible basis,

@@ -1,0 +1,219 @@
+//! The per-cycle computation of a haptic controller, allocation-free: from the measured motor
+//! angles to the handle pose and the motor torques that render a wanted handle wrench.
+
+use super::model::DeviceModel;
+use super::position::AssemblyOptions;
+use super::statics::torques;
+use super::update::{DeviceData, update_elimination_head, update_tail};
+use crate::arm::JointKind;
+use crate::arm::ik::wrap;
+use crate::error::{Error, Result};
+use crate::lie::{Se3, Wrench};
+
+/// What one [`Servo::step`] reports besides the torques ([`Servo::torques`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoStep {
+    /// The handle frame in the world (arm 0's view; the loop is closed to the tolerance).
+    pub handle_pose: Se3,
+    /// Newton iterations of the warm-started closed-chain FK (2–3 for 1 mm between cycles).
+    pub iterations: usize,
+    /// Max over arms of the closure error left (rad, m).
+    pub closure_residual: f64,
+    /// How far the floated active (the one redundant motor of the HD²) had to move from its
+    /// measured angle for the loop to close (rad): the encoders' inconsistency. `0` when no
+    /// active floats.
+    pub floated_motion: f64,
+    /// The part of the wrench the device cannot render (for the HD²: the moment about the
+    /// handle axis).
+    pub dropped: Wrench,
+}
+
+/// A haptic servo loop's state for one device: the model, preallocated [`DeviceData`], the
+/// last configuration (the next cycle's warm start), the squeeze choice and the torque output.
+///
+/// Each [`Servo::step`] does what a haptic controller does each cycle, with no allocation:
+/// 1. closed-chain FK from the measured motor angles, by Newton from the previous cycle's
+///    configuration ([`DeviceModel::close_loop`]; with a redundant motor, the one most coupled to
+///    the loop floats, as in [`AssemblyOptions::float_active`]);
+/// 2. the per-cycle update at the closed configuration: the admissible device Jacobian `J_T N`
+///    ([`Servo::device_jacobian`]);
+/// 3. the motor torques `τ = N Dᵀ B_cᵀ w + Σ s_i c_iᵀ` for the handle wrench `w` plus the chosen
+///    internal squeezes `s` ([`torques`]).
+///
+/// On an error (a NaN angle, a non-converging or unreachable configuration) the servo keeps the
+/// last good configuration, so the next good cycle starts from it.
+#[derive(Clone, Debug)]
+pub struct Servo {
+    model: DeviceModel,
+    data: DeviceData,
+    q: Vec<f64>,
+    q_good: Vec<f64>,
+    squeeze: Vec<f64>,
+    tau: Vec<f64>,
+    options: AssemblyOptions,
+}
+
+impl Servo {
+    /// A servo for `model` starting from `start` (a concatenated joint vector near the first
+    /// cycle's configuration; default: the model's home, else zeros). Allocates everything.
+    pub fn new(model: DeviceModel, start: Option<&[f64]>) -> Result<Self> {
+        let q = match start.or(model.home()) {
+            Some(q) => {
+                model.check_q(q)?;
+                q.to_vec()
+            }
+            None => vec![0.0; model.joint_count()],
+        };
+        let data = DeviceData::new(&model);
+        let na = model.active_joints().len();
+        let ni = model.loop_equations();
+        Ok(Self {
+            q_good: q.clone(),
+            q,
+            data,
+            squeeze: vec![0.0; ni],
+            tau: vec![0.0; na],
+            options: AssemblyOptions {
+                max_iterations: 20,
+                tolerance: 1e-12,
+                ..AssemblyOptions::default()
+            },
+            model,
+        })
+    }
+
+    /// The device model.
+    #[must_use]
+    pub fn model(&self) -> &DeviceModel {
+        &self.model
+    }
+
+    /// The Newton settings of the closed-chain FK (default: 20 iterations, tolerance 1e-12,
+    /// floating the redundant actives).
+    #[must_use]
+    pub fn options(&self) -> &AssemblyOptions {
+        &self.options
+    }
+
+    /// Replaces the Newton settings.
+    pub fn set_options(&mut self, options: AssemblyOptions) {
+        self.options = options;
+    }
+
+    /// Sets the internal squeezes (one value per internal wrench, N; fewer entries leave the
+    /// rest at zero; entries past a configuration's internal-wrench count are not used there). Errors: more values than loop equations, or a non-finite value.
+    pub fn set_squeeze(&mut self, squeeze: &[f64]) -> Result<()> {
+        if squeeze.len() > self.squeeze.len() {
+            return Err(Error::WrongLength {
+                what: "squeeze (one per internal wrench)",
+                expected: self.squeeze.len(),
+                got: squeeze.len(),
+            });
+        }
+        if !squeeze.iter().all(|x| x.is_finite()) {
+            return Err(Error::NotFinite { what: "squeeze" });
+        }
+        self.squeeze.fill(0.0);
+        self.squeeze[..squeeze.len()].copy_from_slice(squeeze);
+        Ok(())
+    }
+
+    /// One servo cycle at the measured motor angles `active` (active order) for the handle
+    /// wrench `w` (`[m; f]` at the handle origin, world axes). Allocation-free (an error
+    /// allocates its message). Afterwards [`Servo::torques`], [`Servo::q`],
+    /// [`Servo::device_jacobian`] and [`Servo::data`] hold this cycle's values.
+    pub fn step(&mut self, active: &[f64], w: &Wrench) -> Result<ServoStep> {
+        let r = self.step_inner(active, w);
+        match r {
+            Ok(_) => self.q_good.copy_from_slice(&self.q),
+            Err(_) => {
+                self.q.copy_from_slice(&self.q_good);
+                self.tau.fill(0.0);
+            }
+        }
+        r
+    }
+
+    fn step_inner(&mut self, active: &[f64], w: &Wrench) -> Result<ServoStep> {
+        let model = &self.model;
+        let actives = model.active_joints();
+        if active.len() != actives.len() {
+            return Err(Error::WrongLength {
+                what: "active joint vector",
+                expected: actives.len(),
+                got: active.len(),
+            });
+        }
+        if let Some(i) = active.iter().position(|x| !x.is_finite()) {
+            let (k, j) = actives[i];
+            return Err(Error::NotFiniteJoint {
+                what: "active joint vector",
+                index: i,
+                joint: model.joint_label(k, j),
+                value: active[i],
+            });
+        }
+        for (g, &(k, j)) in actives.iter().enumerate() {
+            self.q[model.arm_range(k).start + j] = active[g];
+        }
+        let iterations = model.close_loop(&mut self.data, &mut self.q, &self.options)?;
+        // Keep the solved revolute angles in (−π, π] so a long run cannot drift in turns.
+        for &(k, j) in model.passive_joints() {
+            if model.arms()[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
+                let i = model.arm_range(k).start + j;
+                self.q[i] = wrap(self.q[i]);
+            }
+        }
+        let mut floated_motion: f64 = 0.0;
+        for &g in self.data.floated_actives() {
+            let (k, j) = actives[g];
+            floated_motion =
+                floated_motion.max(wrap(self.q[model.arm_range(k).start + j] - active[g]).abs());
+        }
+        if iterations > 0 || !self.data.valid {
+            // The last Newton step left FK and arm Jacobians at q (wrapping moved no joint):
+            // finish the elimination there without a second FK pass.
+            update_elimination_head(model, &mut self.data);
+            update_tail(model, &mut self.data);
+        }
+        let ni = self.data.internal_wrench_count();
+        let statics = torques(
+            &mut self.data,
+            w,
+            &self.squeeze[..ni.min(self.squeeze.len())],
+            &mut self.tau,
+        )?;
+        Ok(ServoStep {
+            handle_pose: *self.data.handle_pose(0),
+            iterations,
+            closure_residual: self.data.closure_residual(),
+            floated_motion,
+            dropped: statics.dropped,
+        })
+    }
+
+    /// The motor torques of the last [`Servo::step`] (active order; zeros after an error).
+    #[must_use]
+    pub fn torques(&self) -> &[f64] {
+        &self.tau
+    }
+
+    /// The configuration of the last good step (concatenated, arm by arm).
+    #[must_use]
+    pub fn q(&self) -> &[f64] {
+        &self.q_good
+    }
+
+    /// The admissible device Jacobian `J_T N` of the last step: 6 × admissible_dim, mapping
+    /// admissible-rate coordinates to the handle twist in `{W}` ([`DeviceData::device_jacobian`]).
+    #[must_use]
+    pub fn device_jacobian(&self) -> nalgebra::DMatrixView<'_, f64> {
+        self.data.device_jacobian()
+    }
+
+    /// The device data of the last step (every quantity of the [update](super::update)).
+    #[must_use]
+    pub fn data(&self) -> &DeviceData {
+        &self.data
+    }
+}

@@ -1,0 +1,146 @@
+//! The haptic servo cycle (issue 12): closed-chain FK from the motor angles along a path,
+//! torques by virtual work against the independent SVD analysis, recovery after bad input.
+
+use hd2::Error;
+use hd2::device::{DeviceModel, Hd2Dimensions, Servo, torques, update};
+use hd2::lie::Wrench;
+use nalgebra::{DVector, Vector3, Vector6};
+
+/// Handle points on a 2 cm circle about the nominal point, 1 mm apart, with the nominal axis;
+/// every joint from the device's IK (warm-started), so the motor angles are consistent.
+fn path(dev: &DeviceModel) -> Vec<(Vector3<f64>, Vec<f64>)> {
+    let dims = Hd2Dimensions::default();
+    let (c, axis) = (dims.nominal_point(), dims.nominal_axis());
+    let mut guess = dev.home().unwrap().to_vec();
+    (0..126)
+        .map(|i| {
+            let t = i as f64 * 0.05;
+            let p = c + 0.02 * Vector3::new(t.cos() - 1.0, t.sin(), 0.3 * t.sin());
+            let s = dev.inverse(&p, &axis, 0.0, Some(&guess)).unwrap();
+            guess = s.q.clone();
+            (p, s.q)
+        })
+        .collect()
+}
+
+#[test]
+fn servo_follows_the_motor_angles_and_renders_the_wrench() {
+    let dev = DeviceModel::hd2().unwrap();
+    let dims = Hd2Dimensions::default();
+    let mut servo = Servo::new(dev.clone(), None).unwrap();
+    servo.set_squeeze(&[1.5]).unwrap();
+    for (i, (p, q)) in path(&dev).into_iter().enumerate() {
+        let active = dev.active_values(&q).unwrap();
+        // A spring to the circle's centre, and a moment with a component about the handle.
+        let f = 200.0 * (dims.nominal_point() - p);
+        let w = Wrench::new(Vector3::new(0.01, -0.02, 0.03), f);
+        let step = servo.step(&active, &w).unwrap();
+        // The handle where the IK put it (point and axis; the spin about it is idle).
+        assert!(
+            (step.handle_pose.translation() - p).norm() < 1e-10,
+            "step {i}"
+        );
+        let axis = step.handle_pose.rotation().rotate(&Vector3::z());
+        assert!(
+            (axis - dims.nominal_axis().normalize()).norm() < 1e-10,
+            "step {i}"
+        );
+        assert!(step.closure_residual < 1e-12);
+        assert!(
+            step.floated_motion < 1e-9,
+            "consistent encoders float nothing"
+        );
+        if i > 0 {
+            // Newton from the last cycle, 1 mm away: quadratic convergence to 1e-12.
+            assert!(
+                step.iterations <= 3,
+                "warm start: {} iterations",
+                step.iterations
+            );
+        }
+        // Torques by virtual work on every admissible rate, against the SVD analysis.
+        let an = dev.analyze(servo.q()).unwrap();
+        let wv = w.to_vector();
+        let bc = &an.controlled_basis;
+        let w_kept = bc * (bc.transpose() * DVector::from_column_slice(wv.as_slice()));
+        let tau = DVector::from_column_slice(servo.torques());
+        for k in 0..an.admissible_basis.ncols() {
+            let rate = an.admissible_basis.column(k);
+            let twist = &an.system_jacobian * rate;
+            assert!(
+                (tau.dot(&rate) - w_kept.dot(&twist)).abs() < 1e-10,
+                "step {i}"
+            );
+        }
+        // The squeeze: the torques' part along the compatibility row is 1.5.
+        let c = an.compatibility.row(0).transpose();
+        assert!((tau.dot(&c) / c.norm_squared() - 1.5).abs() < 1e-9);
+        // The dropped part is the moment about the handle axis.
+        assert!(step.dropped.force.amax() < 1e-12);
+        assert!(step.dropped.moment.cross(&axis).norm() < 1e-12);
+        // The device Jacobian has the admissible dimension and equals update()'s.
+        let mut data = hd2::device::DeviceData::new(&dev);
+        update(&dev, &mut data, servo.q()).unwrap();
+        assert_eq!(servo.device_jacobian().shape(), (6, 5));
+        assert!((servo.device_jacobian() - data.device_jacobian()).amax() < 1e-12);
+        let mut tau2 = [0.0; 6];
+        torques(&mut data, &w, &[1.5], &mut tau2).unwrap();
+        assert!((tau - DVector::from_column_slice(&tau2)).amax() < 1e-10);
+    }
+}
+
+#[test]
+fn inconsistent_encoders_float_the_redundant_motor() {
+    let dev = DeviceModel::hd2().unwrap();
+    let q = dev.home().unwrap().to_vec();
+    let mut active = dev.active_values(&q).unwrap();
+    active[1] += 1e-4;
+    let mut servo = Servo::new(dev, None).unwrap();
+    let step = servo.step(&active, &Wrench::default()).unwrap();
+    assert!(step.closure_residual < 1e-12);
+    assert!(step.floated_motion > 1e-6 && step.floated_motion < 1e-3);
+}
+
+#[test]
+fn bad_input_is_an_error_and_the_servo_recovers() {
+    let dev = DeviceModel::hd2().unwrap();
+    let home = dev.home().unwrap().to_vec();
+    let active = dev.active_values(&home).unwrap();
+    let mut servo = Servo::new(dev.clone(), None).unwrap();
+    let w = Wrench::new(Vector3::zeros(), Vector3::new(1.0, 0.0, 0.0));
+    servo.step(&active, &w).unwrap();
+    let good_q = servo.q().to_vec();
+    let mut bad = active.clone();
+    bad[2] = f64::NAN;
+    match servo.step(&bad, &w) {
+        Err(Error::NotFiniteJoint { index: 2, .. }) => {}
+        other => panic!("expected NotFiniteJoint, got {other:?}"),
+    }
+    assert_eq!(servo.q(), &good_q[..]);
+    assert!(
+        servo.torques().iter().all(|&t| t == 0.0),
+        "no torque from a failed cycle"
+    );
+    assert!(matches!(
+        servo.step(&active[..5], &w),
+        Err(Error::WrongLength { .. })
+    ));
+    // Far off any reachable configuration: no convergence, then recovery.
+    let mut wild = active.clone();
+    wild[0] += 3.0;
+    wild[3] -= 3.0;
+    if servo.step(&wild, &w).is_err() {
+        assert_eq!(servo.q(), &good_q[..]);
+    }
+    let again = servo.step(&active, &w).unwrap();
+    assert!(again.closure_residual < 1e-12);
+    let nan_w = Wrench::from_vector(&Vector6::new(0.0, 0.0, 0.0, f64::NAN, 0.0, 0.0));
+    assert!(servo.step(&active, &nan_w).is_err());
+    assert!(
+        servo
+            .set_squeeze(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
+            .is_err()
+    );
+    assert!(servo.set_squeeze(&[f64::INFINITY]).is_err());
+    assert!(Servo::new(dev, Some(&[0.0; 3])).is_err());
+}
