@@ -46,8 +46,10 @@ pub struct ServoStep {
 pub struct Servo {
     model: DeviceModel,
     data: DeviceData,
+    /// The configuration being solved this cycle.
+    trial: Vec<f64>,
+    /// The last good configuration.
     q: Vec<f64>,
-    q_good: Vec<f64>,
     squeeze: Vec<f64>,
     tau: Vec<f64>,
     options: AssemblyOptions,
@@ -68,7 +70,7 @@ impl Servo {
         let na = model.active_joints().len();
         let ni = model.loop_equations();
         Ok(Self {
-            q_good: q.clone(),
+            trial: q.clone(),
             q,
             data,
             squeeze: vec![0.0; ni],
@@ -125,9 +127,9 @@ impl Servo {
     pub fn step(&mut self, active: &[f64], w: &Wrench) -> Result<ServoStep> {
         let r = self.step_inner(active, w);
         match r {
-            Ok(_) => self.q_good.copy_from_slice(&self.q),
+            Ok(_) => self.q.copy_from_slice(&self.trial),
             Err(_) => {
-                self.q.copy_from_slice(&self.q_good);
+                self.trial.copy_from_slice(&self.q);
                 self.tau.fill(0.0);
             }
         }
@@ -154,21 +156,21 @@ impl Servo {
             });
         }
         for (g, &(k, j)) in actives.iter().enumerate() {
-            self.q[model.arm_range(k).start + j] = active[g];
+            self.trial[model.arm_range(k).start + j] = active[g];
         }
-        let iterations = model.close_loop(&mut self.data, &mut self.q, &self.options)?;
+        let iterations = model.close_loop(&mut self.data, &mut self.trial, &self.options)?;
         // Keep the solved revolute angles in (−π, π] so a long run cannot drift in turns.
         for &(k, j) in model.passive_joints() {
             if model.arms()[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
                 let i = model.arm_range(k).start + j;
-                self.q[i] = wrap(self.q[i]);
+                self.trial[i] = wrap(self.trial[i]);
             }
         }
         let mut floated_motion: f64 = 0.0;
         for &g in self.data.floated_actives() {
             let (k, j) = actives[g];
-            floated_motion =
-                floated_motion.max(wrap(self.q[model.arm_range(k).start + j] - active[g]).abs());
+            floated_motion = floated_motion
+                .max(wrap(self.trial[model.arm_range(k).start + j] - active[g]).abs());
         }
         if iterations > 0 || !self.data.valid {
             // The last Newton step left FK and arm Jacobians at q (wrapping moved no joint):
@@ -201,7 +203,7 @@ impl Servo {
     /// The configuration of the last good step (concatenated, arm by arm).
     #[must_use]
     pub fn q(&self) -> &[f64] {
-        &self.q_good
+        &self.q
     }
 
     /// The admissible device Jacobian `J_T N` of the last step: 6 × admissible_dim, mapping
