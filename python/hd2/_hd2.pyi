@@ -18,6 +18,7 @@ __all__ = [
     "lie",
     "Arm",
     "Device",
+    "Servo",
     "TrackRun",
     "track_native",
     "design_grid",
@@ -108,6 +109,37 @@ class Arm:
         self, q: npt.ArrayLike, frame: str = "aligned", point: Optional[npt.ArrayLike] = None
     ) -> tuple[_F64, _F64]:
         """(m, n) -> (T (m, 4, 4), J (m, 6, n)); releases the GIL."""
+
+@final
+class Servo:
+    """A haptic servo loop's state: warm closed-chain FK, device Jacobian, torques per step."""
+
+    def __new__(
+        cls, device: Any, start: Optional[Sequence[npt.ArrayLike]] = None, squeeze: float = 0.0
+    ) -> "Servo": ...
+    def step(
+        self,
+        active: npt.ArrayLike,
+        wrench: npt.ArrayLike,
+        out: Optional[tuple[_F64, _F64]] = None,
+    ) -> tuple[_F64, _F64]:
+        """Motor angles (n_active,) and wrench [m; f] (6,) -> (handle pose (4, 4), torques)."""
+    @property
+    def squeeze(self) -> float: ...
+    @squeeze.setter
+    def squeeze(self, value: float) -> None: ...
+    @property
+    def q(self) -> list[_F64]: ...
+    @property
+    def device_jacobian(self) -> _F64: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def closure_residual(self) -> float: ...
+    @property
+    def floated_motion(self) -> float: ...
+    @property
+    def dropped(self) -> _F64: ...
 
 @final
 class Device:

@@ -122,7 +122,7 @@ impl NativeDevice {
     }
 
     /// Reads a list of per-arm joint vectors into the concatenated vector.
-    fn read_q(&self, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+    pub(crate) fn read_q(&self, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
         let arms = self.model.arms();
         let list: Vec<Bound<'_, PyAny>> = obj
             .try_iter()
@@ -148,7 +148,8 @@ impl NativeDevice {
         Ok(q)
     }
 
-    fn per_arm<'py>(&self, py: Python<'py>, q: &[f64]) -> PyResult<Bound<'py, PyList>> {
+    /// The concatenated `q` as a list of per-arm arrays.
+    pub(crate) fn per_arm<'py>(&self, py: Python<'py>, q: &[f64]) -> PyResult<Bound<'py, PyList>> {
         let items: Vec<Bound<'py, PyArray1<f64>>> = (0..self.model.arms().len())
             .map(|k| vec1(py, &q[self.model.arm_range(k)]))
             .collect();

@@ -9,6 +9,7 @@ mod design;
 mod device;
 mod errors;
 mod lie;
+mod servo;
 mod track;
 
 use pyo3::prelude::*;
@@ -31,6 +32,7 @@ fn _hd2(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<arm::Arm>()?;
     m.add_class::<device::NativeDevice>()?;
     m.add_class::<track::TrackRun>()?;
+    m.add_class::<servo::Servo>()?;
     m.add_function(wrap_pyfunction!(track::track_native, m)?)?;
     m.add_function(wrap_pyfunction!(design::design_grid, m)?)?;
     m.add_function(wrap_pyfunction!(design::design_samples, m)?)?;

@@ -120,6 +120,12 @@ impl Servo {
         Ok(())
     }
 
+    /// The internal squeezes in use (one slot per loop equation; see [`Servo::set_squeeze`]).
+    #[must_use]
+    pub fn squeeze(&self) -> &[f64] {
+        &self.squeeze
+    }
+
     /// One servo cycle at the measured motor angles `active` (active order) for the handle
     /// wrench `w` (`[m; f]` at the handle origin, world axes). Allocation-free (an error
     /// allocates its message). Afterwards [`Servo::torques`], [`Servo::q`],

@@ -1,0 +1,183 @@
+//! `hd2.Servo`: the haptic servo cycle (`hd2_core::device::Servo`) with per-call overhead kept
+//! to reading two small arrays and writing two.
+
+use hd2_core::device::{Servo as CoreServo, ServoStep};
+use hd2_core::lie::Wrench;
+use nalgebra::Vector6;
+use numpy::{Ix1, Ix2, PyArray1, PyArray2};
+use pyo3::prelude::*;
+
+use pyo3::types::PyList;
+
+use crate::convert::{check_out, core_err, read_into, write_into};
+use crate::device::NativeDevice;
+
+/// Servo(device, start=None, squeeze=0.0): a haptic servo loop's state for `device`.
+///
+/// (In Rust: `hd2::device::Servo`.)
+///
+/// `step(active, wrench)` does one controller cycle with no allocation in the core: the
+/// closed-chain FK from the motor angles (Newton warm-started from the previous cycle; the
+/// redundant motor floats), the admissible device Jacobian, and the motor torques for the
+/// handle wrench `[m; f]` (at the handle point, world axes) plus `squeeze` along the internal
+/// wrench. start: per-arm joint vectors near the first cycle (default: the device's home).
+/// After a failed step (NaN angles, no convergence) the servo keeps its last good
+/// configuration and the torques are zero.
+#[pyclass(module = "hd2")]
+pub struct Servo {
+    servo: CoreServo,
+    /// The device, for per-arm views of `q`.
+    device: NativeDevice,
+    last: Option<ServoStep>,
+    active: Vec<f64>,
+}
+
+fn native_of<'py>(device: &Bound<'py, PyAny>) -> PyResult<Bound<'py, NativeDevice>> {
+    let obj = match device.getattr("_native") {
+        Ok(n) => n,
+        Err(_) => device.clone(),
+    };
+    Ok(obj
+        .cast::<NativeDevice>()
+        .map_err(|_| crate::errors::invalid("device: expected an hd2.Device"))?
+        .clone())
+}
+
+impl Servo {
+    fn last(&self) -> PyResult<&ServoStep> {
+        self.last.as_ref().ok_or_else(|| {
+            crate::errors::invalid("the servo has not completed a step yet: call step() first")
+        })
+    }
+}
+
+#[pymethods]
+impl Servo {
+    #[new]
+    #[pyo3(signature = (device, start = None, squeeze = 0.0))]
+    fn new(
+        device: &Bound<'_, PyAny>,
+        start: Option<&Bound<'_, PyAny>>,
+        squeeze: f64,
+    ) -> PyResult<Self> {
+        let native = native_of(device)?;
+        let native = native.get();
+        let model = native.model().clone();
+        let start = start.map(|s| native.read_q(s, "start")).transpose()?;
+        let na = model.active_joints().len();
+        let mut servo = CoreServo::new(model, start.as_deref()).map_err(core_err("start"))?;
+        servo
+            .set_squeeze(std::slice::from_ref(&squeeze))
+            .map_err(core_err("squeeze"))?;
+        Ok(Self {
+            device: native.clone(),
+            servo,
+            last: None,
+            active: vec![0.0; na],
+        })
+    }
+
+    /// step(active, wrench, out=None) -> (handle_pose (4, 4), torques (n_active,)).
+    ///
+    /// active: the measured motor angles (active order); wrench: (6,) `[m; f]`. out: an
+    /// optional pair (pose_out (4, 4), torques_out (n_active,)) to write into (returned).
+    #[pyo3(signature = (active, wrench, out = None))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        active: &Bound<'py, PyAny>,
+        wrench: &Bound<'py, PyAny>,
+        out: Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+        read_into(active, "active", &mut self.active)?;
+        let mut w = [0.0; 6];
+        read_into(wrench, "wrench", &mut w)?;
+        let w = Wrench::from_vector(&Vector6::from_column_slice(&w));
+        let (pose, tau) = match &out {
+            Some((p, t)) => (
+                check_out::<Ix2>(p, "out[0]", &[4, 4])?,
+                check_out::<Ix1>(t, "out[1]", &[self.active.len()])?,
+            ),
+            None => (
+                PyArray2::zeros(py, [4, 4], false),
+                PyArray1::zeros(py, [self.active.len()], false),
+            ),
+        };
+        self.last = None;
+        let step = self
+            .servo
+            .step(&self.active, &w)
+            .map_err(core_err("active"))?;
+        let m = step.handle_pose.to_matrix();
+        write_into(&pose, (0..16).map(|k| m[(k / 4, k % 4)]))?;
+        write_into(&tau, self.servo.torques().iter().copied())?;
+        self.last = Some(step);
+        Ok((pose, tau))
+    }
+
+    /// The internal squeeze (N) added to every step's torques.
+    #[getter]
+    fn squeeze(&self) -> f64 {
+        self.servo.squeeze().first().copied().unwrap_or(0.0)
+    }
+
+    #[setter]
+    fn set_squeeze(&mut self, value: f64) -> PyResult<()> {
+        self.servo
+            .set_squeeze(std::slice::from_ref(&value))
+            .map_err(core_err("squeeze"))
+    }
+
+    /// The per-arm joint vectors of the last good step (as `Device.assemble`'s `q`).
+    #[getter]
+    fn q<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        self.device.per_arm(py, self.servo.q())
+    }
+
+    /// The admissible device Jacobian `J_T N` (6, admissible_dim) of the last step.
+    #[getter]
+    fn device_jacobian<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        self.last()?;
+        let j = self.servo.device_jacobian();
+        let (r, c) = j.shape();
+        let out = PyArray2::zeros(py, [r, c], false);
+        write_into(&out, (0..r * c).map(|k| j[(k / c, k % c)]))?;
+        Ok(out)
+    }
+
+    /// Newton iterations of the last step's closed-chain FK.
+    #[getter]
+    fn iterations(&self) -> PyResult<usize> {
+        Ok(self.last()?.iterations)
+    }
+
+    /// Closure error left by the last step (rad, m).
+    #[getter]
+    fn closure_residual(&self) -> PyResult<f64> {
+        Ok(self.last()?.closure_residual)
+    }
+
+    /// How far the floated (redundant) motor moved from its measured angle in the last step
+    /// (rad): the encoders' inconsistency.
+    #[getter]
+    fn floated_motion(&self) -> PyResult<f64> {
+        Ok(self.last()?.floated_motion)
+    }
+
+    /// The part of the last wrench the device cannot render, (6,) `[m; f]`.
+    #[getter]
+    fn dropped<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_slice(
+            py,
+            self.last()?.dropped.to_vector().as_slice(),
+        ))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Servo(device={:?}, squeeze={})",
+            self.servo.model().name(),
+            self.squeeze()
+        )
+    }
+}
