@@ -32,6 +32,9 @@ pub struct Servo {
     active: Vec<f64>,
 }
 
+/// A handle pose (4, 4) and motor torques (n_active,).
+type PoseTorques<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+
 fn native_of<'py>(device: &Bound<'py, PyAny>) -> PyResult<Bound<'py, NativeDevice>> {
     let obj = match device.getattr("_native") {
         Ok(n) => n,
@@ -88,7 +91,7 @@ impl Servo {
         active: &Bound<'py, PyAny>,
         wrench: &Bound<'py, PyAny>,
         out: Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+    ) -> PyResult<PoseTorques<'py>> {
         read_into(active, "active", &mut self.active)?;
         let mut w = [0.0; 6];
         read_into(wrench, "wrench", &mut w)?;
