@@ -182,3 +182,43 @@ fn lean_evaluator_equals_the_full_analysis() {
     assert!(same as f64 >= 0.9 * both as f64, "{same} of {both}");
     assert!((reach(&swept) as f64 - fresh_reach as f64).abs() <= 0.02 * fresh_reach as f64);
 }
+
+/// Slabs of grid lines (issue 12's distributed sweep) concatenate to exactly the full sweep,
+/// and every row survives the table round trip `row` → `from_row`.
+#[test]
+fn slabs_of_lines_concatenate_to_the_sweep() {
+    use hd2::workspace::{PoseMeasures, sweep_lines};
+    let dev = hd2();
+    let c = *dev.home_handle().unwrap().unwrap().translation();
+    // Far enough out that some poses are unreachable.
+    let d = Vector3::new(0.3, 0.2, 0.2);
+    let grid = Grid::new(c - d, c + d, 0.05).unwrap();
+    let dirs = [Vector3::y(), Vector3::new(0.0, 0.8, 0.6)];
+    let full = sweep(&dev, &grid, &dirs, &|_| {});
+    let [_, ny, nz] = grid.dims();
+    let lines = ny * nz;
+    for cuts in [
+        vec![0, lines],
+        vec![0, 1, 5, lines],
+        vec![0, 3, 3, lines - 1, lines],
+    ] {
+        let mut joined = Vec::new();
+        for w in cuts.windows(2) {
+            joined.extend(sweep_lines(&dev, &grid, &dirs, w[0]..w[1], &|_| {}).unwrap());
+        }
+        assert_eq!(joined.len(), full.len());
+        for (a, b) in joined.iter().zip(&full) {
+            assert_eq!(a.row().map(f64::to_bits), b.row().map(f64::to_bits));
+        }
+    }
+    assert!(sweep_lines(&dev, &grid, &dirs, 0..lines + 1, &|_| {}).is_err());
+    for p in &full {
+        let back = PoseMeasures::from_row(&p.row()).unwrap();
+        assert_eq!(back.row().map(f64::to_bits), p.row().map(f64::to_bits));
+        assert_eq!(back.class, p.class);
+    }
+    assert!(full.iter().any(|p| p.reachable) && full.iter().any(|p| !p.reachable));
+    let mut bad = full[0].row();
+    bad[6] = 0.5;
+    assert!(PoseMeasures::from_row(&bad).is_err());
+}

@@ -11,6 +11,7 @@ from typing_extensions import final
 
 __all__ = [
     "__version__",
+    "WORKSPACE_COLUMNS",
     "Error",
     "UnreachableError",
     "NotConvergedError",
@@ -30,6 +31,8 @@ __all__ = [
 ]
 
 _F64 = npt.NDArray[np.float64]
+
+WORKSPACE_COLUMNS: list[str]
 
 __version__: str
 lie: ModuleType
@@ -181,6 +184,28 @@ class Device:
     def wrench(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike) -> tuple[_F64, float]: ...
     def workspace(
         self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float, axes: npt.ArrayLike, threshold: float = 20.0
+    ) -> dict[str, Any]: ...
+    def workspace_slab(
+        self,
+        lo: npt.ArrayLike,
+        hi: npt.ArrayLike,
+        resolution: float,
+        axes: npt.ArrayLike,
+        start: int,
+        stop: int,
+    ) -> _F64: ...
+    def workspace_lines(
+        self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float, axes: npt.ArrayLike
+    ) -> int: ...
+    def workspace_summary(
+        self,
+        lo: npt.ArrayLike,
+        hi: npt.ArrayLike,
+        resolution: float,
+        axes: npt.ArrayLike,
+        threshold: float,
+        table: npt.ArrayLike,
+        wall_time: float,
     ) -> dict[str, Any]: ...
     def orientation_workspace(
         self, point: npt.ArrayLike, axis: npt.ArrayLike, tilt: float, count: int

@@ -11,6 +11,7 @@ from typing import Any, Callable, ClassVar, Mapping, Optional, Sequence, Union
 import numpy as np
 import numpy.typing as npt
 
+from ._hd2 import WORKSPACE_COLUMNS as _WORKSPACE_COLUMNS
 from ._hd2 import Arm, Error
 from ._hd2 import Device as _NativeDevice
 from ._hd2 import tolerance_bound as _tolerance_bound
@@ -594,12 +595,23 @@ class Device:
         return np.asarray(axes, dtype=float)
 
     def workspace(self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float,
-                  axes: Optional[Sequence[npt.ArrayLike]] = None, threshold: float = 20.0) -> WorkspaceResult:
+                  axes: Optional[Sequence[npt.ArrayLike]] = None, threshold: float = 20.0,
+                  client: Any = None, slabs: Optional[int] = None) -> WorkspaceResult:
         """Sweep the grid ``lo``..``hi`` (m) at ``resolution`` × handle ``axes`` (default: the
         home handle axis) on all cores. Returns ``table`` (poses × 16, see ``columns``: the
         layout of ``hd2 workspace``'s workspace.npy), ``columns`` and ``summary`` (volumes in m³,
-        min/median measures, class counts regular/serial/parallel/idle)."""
-        return WorkspaceResult(self._native.workspace(lo, hi, resolution, self._default_axes(axes), threshold))
+        min/median measures, class counts regular/serial/parallel/idle).
+
+        ``client`` spreads the sweep over a ``dask.distributed`` cluster: a ``Client``, a
+        scheduler address (``"tcp://host:8786"``), or ``"local"`` for an embedded
+        ``LocalCluster`` (one worker process per core, shut down afterwards). The grid is split
+        into ``slabs`` runs of whole grid lines (default: four per worker); every line starts
+        from home, so the table and summary equal the single-process ones exactly (only the
+        summary's timing differs)."""
+        dirs = self._default_axes(axes)
+        if client is None:
+            return WorkspaceResult(self._native.workspace(lo, hi, resolution, dirs, threshold))
+        return _distributed_workspace(self, lo, hi, resolution, dirs, threshold, client, slabs)
 
     def handle_pose(self, k: int, qk: npt.ArrayLike) -> F64:
         """Arm ``k``'s view of the handle frame (4×4, world) at its joint vector ``qk``."""
@@ -612,3 +624,50 @@ class Device:
 
     def __repr__(self) -> str:
         return f"Device(name={self.name!r}, arms={[a.name for a in self.arms]})"
+
+
+def _workspace_slab(device: "Device", lo: Any, hi: Any, resolution: float, axes: Any,
+                    start: int, stop: int) -> F64:
+    """One slab of a distributed sweep (runs on a worker; the device arrives pickled)."""
+    slab: F64 = device._native.workspace_slab(lo, hi, resolution, axes, start, stop)
+    return slab
+
+
+def _distributed_workspace(device: Device, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float,
+                           axes: F64, threshold: float, client: Any,
+                           slabs: Optional[int]) -> WorkspaceResult:
+    import time
+
+    lo_a, hi_a = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+    lines = int(device._native.workspace_lines(lo_a, hi_a, resolution, axes))
+    if slabs is not None and (not isinstance(slabs, int) or slabs < 1):
+        raise Error(f"slabs: expected a positive integer, got {slabs!r}")
+    cluster = None
+    owned = False
+    if isinstance(client, str):
+        from dask.distributed import Client, LocalCluster
+
+        if client == "local":
+            cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1,
+                                   processes=True, dashboard_address=None)  # type: ignore[no-untyped-call]
+            client = Client(cluster)  # type: ignore[no-untyped-call]
+        else:
+            client = Client(client)  # type: ignore[no-untyped-call]
+        owned = True
+    try:
+        workers = max(1, len(client.scheduler_info().get("workers", {})))
+        n = max(1, min(lines, slabs or 4 * workers))
+        bounds = [(lines * i // n, lines * (i + 1) // n) for i in range(n)]
+        start = time.perf_counter()
+        futures = [client.submit(_workspace_slab, device, lo_a, hi_a, resolution, axes, a, b, pure=False)
+                   for a, b in bounds]
+        parts: list[F64] = client.gather(futures)
+        wall = time.perf_counter() - start
+    finally:
+        if owned:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    table = np.concatenate(parts, axis=0) if parts else np.zeros((0, 16))
+    summary = device._native.workspace_summary(lo_a, hi_a, resolution, axes, threshold, table, wall)
+    return WorkspaceResult({"table": table, "columns": list(_WORKSPACE_COLUMNS), "summary": summary})

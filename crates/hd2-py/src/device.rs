@@ -435,6 +435,92 @@ impl NativeDevice {
         Ok(d)
     }
 
+    /// The rows of `workspace(lo, hi, resolution, axes)` on grid lines `start..stop` (a line:
+    /// the points along x at one (y, z); `ny · nz` lines), computed on all cores with the GIL
+    /// released: one slab of a sweep split over processes (`Device.workspace(client=...)`).
+    #[allow(clippy::too_many_arguments)]
+    fn workspace_slab<'py>(
+        &self,
+        py: Python<'py>,
+        lo: &Bound<'py, PyAny>,
+        hi: &Bound<'py, PyAny>,
+        resolution: f64,
+        axes: &Bound<'py, PyAny>,
+        start: usize,
+        stop: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        use hd2_core::workspace::{COLUMNS, MAX_POSES, sweep_lines};
+        let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, MAX_POSES)?;
+        let poses = py
+            .detach(|| sweep_lines(&self.model, &grid, &dirs, start..stop, &|_| {}))
+            .map_err(core_err("lines"))?;
+        let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
+        Ok(Array2::from_shape_vec((poses.len(), COLUMNS.len()), flat)
+            .expect("poses × columns")
+            .into_pyarray(py))
+    }
+
+    /// The number of grid lines (`ny · nz`) of the sweep grid `lo`..`hi` at `resolution`.
+    fn workspace_lines(
+        &self,
+        lo: &Bound<'_, PyAny>,
+        hi: &Bound<'_, PyAny>,
+        resolution: f64,
+        axes: &Bound<'_, PyAny>,
+    ) -> PyResult<usize> {
+        let (grid, _) = grid_and_axes(lo, hi, resolution, axes, hd2_core::workspace::MAX_POSES)?;
+        let [_, ny, nz] = grid.dims();
+        Ok(ny * nz)
+    }
+
+    /// The summary `workspace` reports, of a full table (rows in sweep order, e.g. the slabs
+    /// of `workspace_slab` concatenated), with the given wall time (s).
+    #[allow(clippy::too_many_arguments)]
+    fn workspace_summary<'py>(
+        &self,
+        py: Python<'py>,
+        lo: &Bound<'py, PyAny>,
+        hi: &Bound<'py, PyAny>,
+        resolution: f64,
+        axes: &Bound<'py, PyAny>,
+        threshold: f64,
+        table: &Bound<'py, PyAny>,
+        wall_time: f64,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        use hd2_core::workspace::{COLUMNS, MAX_POSES, PoseMeasures, check_threshold, summarize};
+        check_threshold(threshold).map_err(core_err("threshold"))?;
+        let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, MAX_POSES)?;
+        let n = grid.len() * dirs.len();
+        let values = {
+            // NaN measures (unreachable poses) are valid table entries: read without the
+            // finiteness check.
+            let arr: numpy::PyReadonlyArray2<'_, f64> = table.extract().map_err(|e| {
+                value_error(format!("table: expected a float64 (poses, 16) array ({e})"))
+            })?;
+            if arr.as_array().shape() != [n, COLUMNS.len()] {
+                return Err(value_error(format!(
+                    "table: expected shape ({n}, {}) for this grid, got {:?}",
+                    COLUMNS.len(),
+                    arr.as_array().shape()
+                )));
+            }
+            arr.as_array().iter().copied().collect::<Vec<f64>>()
+        };
+        let poses: Vec<PoseMeasures> = values
+            .chunks_exact(COLUMNS.len())
+            .map(|r| PoseMeasures::from_row(r.try_into().expect("16 columns")))
+            .collect::<Result<_, _>>()
+            .map_err(core_err("table"))?;
+        let mut summary = summarize(&grid, dirs.len(), &poses, threshold);
+        summary.wall_time_s = wall_time;
+        summary.poses_per_second = if wall_time > 0.0 {
+            poses.len() as f64 / wall_time
+        } else {
+            0.0
+        };
+        Ok(pythonize::pythonize(py, &summary)?)
+    }
+
     /// Orientation workspace at `point` ((3,), m): `count` handle axes spread over the cone of
     /// half-angle `tilt` (rad) around `axis`, each evaluated from home. Dict "axes" (count × 3),
     /// "table" (count × 16, the workspace columns), "columns". GIL released.

@@ -25,6 +25,8 @@ fn cli_main(py: Python<'_>, argv: Vec<std::ffi::OsString>) -> u8 {
 #[pymodule]
 fn _hd2(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The column names of every workspace table (`hd2_core::workspace::COLUMNS`).
+    m.add("WORKSPACE_COLUMNS", hd2_core::workspace::COLUMNS.to_vec())?;
     errors::register(m)?;
     let l = PyModule::new(m.py(), "lie")?;
     lie::register(&l)?;

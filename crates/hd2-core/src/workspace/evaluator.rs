@@ -67,6 +67,45 @@ pub fn class_code(c: Option<Classification>) -> f64 {
 }
 
 impl PoseMeasures {
+    /// The inverse of [`PoseMeasures::row`]: the measures from one table row (e.g. rows of
+    /// slabs computed elsewhere). Errors: a class code other than −1, 0, 1, 2, 3, or a
+    /// reachable flag other than 0 or 1.
+    pub fn from_row(r: &[f64; 16]) -> crate::Result<Self> {
+        let class = match r[15] {
+            -1.0 => None,
+            0.0 => Some(Classification::Regular),
+            1.0 => Some(Classification::Serial),
+            2.0 => Some(Classification::Parallel),
+            3.0 => Some(Classification::IdlePassiveMotion),
+            c => {
+                return Err(crate::Error::InvalidArgument {
+                    reason: format!("workspace row: class code {c} is not -1, 0, 1, 2 or 3"),
+                });
+            }
+        };
+        let reachable = match r[6] {
+            0.0 => false,
+            1.0 => true,
+            x => {
+                return Err(crate::Error::InvalidArgument {
+                    reason: format!("workspace row: reachable flag {x} is not 0 or 1"),
+                });
+            }
+        };
+        Ok(Self {
+            point: Vector3::new(r[0], r[1], r[2]),
+            axis: Vector3::new(r[3], r[4], r[5]),
+            reachable,
+            closure_residual: r[7],
+            sigma_min: r[8],
+            sigma_max: r[9],
+            condition: r[10],
+            manipulability: r[11],
+            paper_minima: [r[12], r[13], r[14]],
+            class,
+        })
+    }
+
     /// The measures as one table row, in [`COLUMNS`] order.
     #[must_use]
     pub fn row(&self) -> [f64; 16] {

@@ -25,6 +25,39 @@ pub fn sweep(
     walk_lines(model, grid, directions, progress, |_, pm| pm)
 }
 
+/// The part of [`sweep`] on grid lines `lines` (a line is the points along x at one `(y, z)`;
+/// line `iy + ny·iz`, `0..ny·nz`): exactly those rows of [`sweep`]'s result, since every line
+/// starts from home. Splitting a sweep into slabs of lines (one per worker process or
+/// machine) and concatenating their results in order gives the single-process table.
+/// Errors: a range past the grid's lines.
+pub fn sweep_lines(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    lines: std::ops::Range<usize>,
+    progress: &(dyn Fn(usize) + Sync),
+) -> crate::Result<Vec<PoseMeasures>> {
+    let [_, ny, nz] = grid.dims();
+    if lines.start > lines.end || lines.end > ny * nz {
+        return Err(crate::Error::InvalidArgument {
+            reason: format!(
+                "grid lines {}..{}: the grid has {} lines (ny · nz)",
+                lines.start,
+                lines.end,
+                ny * nz
+            ),
+        });
+    }
+    Ok(walk_line_range(
+        model,
+        grid,
+        directions,
+        lines,
+        progress,
+        |_, pm| pm,
+    ))
+}
+
 /// The traversal of [`sweep`]: lines along x in parallel, continuation seeds along each line;
 /// `each` maps the evaluator (holding the pose's joint vector in
 /// [`Evaluator::solution`] when reachable) and the pose's measures to the output.
@@ -35,10 +68,23 @@ pub(super) fn walk_lines<T: Send>(
     progress: &(dyn Fn(usize) + Sync),
     each: impl Fn(&Evaluator<'_>, PoseMeasures) -> T + Sync,
 ) -> Vec<T> {
+    let [_, ny, nz] = grid.dims();
+    walk_line_range(model, grid, directions, 0..ny * nz, progress, each)
+}
+
+/// [`walk_lines`] on the lines `lines` only.
+fn walk_line_range<T: Send>(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    lines: std::ops::Range<usize>,
+    progress: &(dyn Fn(usize) + Sync),
+    each: impl Fn(&Evaluator<'_>, PoseMeasures) -> T + Sync,
+) -> Vec<T> {
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let [nx, ny, nz] = grid.dims();
+    let [nx, _, _] = grid.dims();
     let nd = directions.len();
-    (0..ny * nz)
+    lines
         .into_par_iter()
         .map_init(
             || {
