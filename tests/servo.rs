@@ -144,3 +144,117 @@ fn bad_input_is_an_error_and_the_servo_recovers() {
     assert!(servo.set_squeeze(&[f64::INFINITY]).is_err());
     assert!(Servo::new(dev, Some(&[0.0; 3])).is_err());
 }
+
+/// The `hd2 servo` workflow on a short run: the servo's FK tracks the simulated device, the
+/// rendered force is the scene's at that point, the wall is touched, the records add up.
+/// (No timing is asserted: speed lives in the benchmarks.)
+#[test]
+fn servo_loop_renders_the_scene_along_the_paper_path() {
+    use hd2::haptic::{HapticScene, ServoLoopOptions, Wait, run_servo};
+    use hd2::track::Trajectory;
+    use std::sync::atomic::AtomicBool;
+    let dev = DeviceModel::hd2().unwrap();
+    let c = *dev.home_handle().unwrap().unwrap().translation();
+    let scene = HapticScene {
+        wall_point: c - Vector3::new(0.0, 0.0, 0.025),
+        wall_normal: Vector3::new(0.0, 0.0, 2.0),
+        wall_stiffness: 2000.0,
+        spring_anchor: c,
+        spring_stiffness: 50.0,
+    };
+    let trajectory = Trajectory::paper(c);
+    for (unthrottled, wait) in [(true, Wait::Hybrid), (false, Wait::Spin)] {
+        let options = ServoLoopOptions {
+            rate_hz: 500.0,
+            duration: 1.6,
+            wait,
+            unthrottled,
+            squeeze: 0.5,
+        };
+        let run = run_servo(&dev, &trajectory, scene, options, &AtomicBool::new(false)).unwrap();
+        let r = &run.report;
+        assert_eq!(r.cycles, 800);
+        assert_eq!(run.cycles.len(), 800);
+        assert_eq!(run.q.len(), 800 * dev.joint_count());
+        assert_eq!(run.torques.len(), 800 * 6);
+        assert!(r.max_pose_error < 1e-9, "{}", r.max_pose_error);
+        assert!(r.max_closure_residual < 1e-12);
+        assert!(
+            r.contact_cycles > 0 && r.contact_cycles < 800,
+            "{}",
+            r.contact_cycles
+        );
+        assert!(!r.interrupted);
+        assert!(r.compute_us.p50 > 0.0 && r.compute_us.p50 <= r.compute_us.p99);
+        assert!(r.compute_us.p99 <= r.compute_us.max);
+        assert_eq!(
+            r.scene.wall_normal,
+            Vector3::z(),
+            "the normal is normalised"
+        );
+        for (i, cyc) in run.cycles.iter().enumerate().step_by(37) {
+            // The force, recomputed by hand from the scene's definition.
+            let depth = (scene.wall_point.z - cyc.x.z).max(0.0);
+            let f = Vector3::new(0.0, 0.0, 2000.0 * depth) + 50.0 * (c - cyc.x);
+            assert!((cyc.force - f).norm() < 1e-9, "cycle {i}");
+            assert_eq!(cyc.in_contact, depth > 0.0);
+            // The torques are the statics of that wrench at the recorded configuration.
+            let q = &run.q[i * 12..(i + 1) * 12];
+            let mut data = hd2::device::DeviceData::new(&dev);
+            update(&dev, &mut data, q).unwrap();
+            let mut tau = [0.0; 6];
+            torques(
+                &mut data,
+                &Wrench::new(Vector3::zeros(), f),
+                &[0.5],
+                &mut tau,
+            )
+            .unwrap();
+            for (a, b) in tau.iter().zip(&run.torques[i * 6..(i + 1) * 6]) {
+                assert!((a - b).abs() < 1e-9, "cycle {i}: {a} vs {b}");
+            }
+        }
+        if unthrottled {
+            assert_eq!(r.deadline_misses, 0);
+            assert!(run.cycles.iter().all(|c| c.lateness_ns == 0));
+        }
+    }
+    // Bad settings are errors naming them.
+    let stop = AtomicBool::new(false);
+    let bad = |o: ServoLoopOptions, s: HapticScene| run_servo(&dev, &trajectory, s, o, &stop);
+    let ok = ServoLoopOptions::default();
+    assert!(bad(ServoLoopOptions { rate_hz: 0.0, ..ok }, scene).is_err());
+    assert!(
+        bad(
+            ServoLoopOptions {
+                duration: f64::NAN,
+                ..ok
+            },
+            scene
+        )
+        .is_err()
+    );
+    assert!(
+        bad(
+            ServoLoopOptions {
+                duration: 1e5,
+                ..ok
+            },
+            scene
+        )
+        .is_err()
+    );
+    let zero = HapticScene {
+        wall_normal: Vector3::zeros(),
+        ..scene
+    };
+    assert!(bad(ok, zero).is_err());
+    let neg = HapticScene {
+        spring_stiffness: -1.0,
+        ..scene
+    };
+    assert!(bad(ok, neg).is_err());
+    // A stop request ends the run at once, marked interrupted.
+    let stopped = run_servo(&dev, &trajectory, scene, ok, &AtomicBool::new(true)).unwrap();
+    assert!(stopped.report.interrupted && stopped.cycles.is_empty());
+}

@@ -12,6 +12,7 @@ mod info;
 mod outdir;
 mod plot;
 mod sensitivity;
+mod servo;
 mod track;
 mod workspace;
 
@@ -42,6 +43,9 @@ enum Command {
     Sensitivity(sensitivity::SensitivityArgs),
     /// Design exploration of the HD² family: score variants of named dimensions.
     Design(design::DesignArgs),
+    /// Haptic servo loop at a fixed rate (default 1 kHz) against a simulated device: a virtual
+    /// wall and a spring rendered as motor torques; compute per cycle, misses, jitter.
+    Servo(servo::ServoArgs),
 }
 
 /// `hd2 info`'s arguments.
@@ -109,6 +113,7 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         Some(Command::Workspace(w)) => workspace::run(w),
         Some(Command::Sensitivity(s)) => sensitivity::run(s),
         Some(Command::Design(d)) => design::run(d),
+        Some(Command::Servo(s)) => servo::run(s),
     }
 }
 

@@ -75,6 +75,26 @@ struct Plan {
     json: bool,
 }
 
+/// The `--trajectory` argument: a preset name (`paper`, `hold`, with `--scale` and
+/// `--duration`) or a CSV file.
+pub(crate) fn trajectory_arg(
+    device: &DeviceModel,
+    arg: &str,
+    scale: f64,
+    duration: Option<f64>,
+) -> anyhow::Result<Trajectory> {
+    Ok(match arg.parse::<TrajectoryKind>() {
+        Ok(kind) => Trajectory::preset(device, kind, scale, duration)
+            .with_context(|| format!("--trajectory {kind} / --scale / --duration"))?,
+        Err(_) => {
+            if duration.is_some() {
+                bail!("--duration applies to the paper and hold trajectories, not to a CSV file");
+            }
+            hd2_io::trajectory::trajectory_from_csv(Path::new(arg))?
+        }
+    })
+}
+
 fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     let device = crate::device::load(args.device.as_deref())?;
     if !(args.dt.is_finite() && args.dt > 0.0) {
@@ -83,16 +103,7 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     if !(args.gain.is_finite() && args.gain >= 0.0) {
         bail!("--gain must be non-negative, got {}", args.gain);
     }
-    let trajectory = match args.trajectory.parse::<TrajectoryKind>() {
-        Ok(kind) => Trajectory::preset(&device, kind, args.scale, args.duration)
-            .with_context(|| format!("--trajectory {kind} / --scale / --duration"))?,
-        Err(_) => {
-            if args.duration.is_some() {
-                bail!("--duration applies to the paper and hold trajectories, not to a CSV file");
-            }
-            hd2_io::trajectory::trajectory_from_csv(Path::new(&args.trajectory))?
-        }
-    };
+    let trajectory = trajectory_arg(&device, &args.trajectory, args.scale, args.duration)?;
     let project = if args.project {
         Some(true)
     } else if args.no_project {
@@ -190,7 +201,7 @@ impl TrackObserver for Observer<'_> {
 }
 
 /// The desired path sampled for the 3D scene: 2000 points over the trajectory's span.
-fn desired_path(trajectory: &Trajectory) -> Vec<nalgebra::Vector3<f64>> {
+pub(crate) fn desired_path(trajectory: &Trajectory) -> Vec<nalgebra::Vector3<f64>> {
     let (t0, d) = (trajectory.start(), trajectory.duration());
     (0..=2000)
         .map(|i| trajectory.desired(t0 + d * f64::from(i) / 2000.0).0)

@@ -64,6 +64,7 @@ pub mod arm;
 pub mod design;
 pub mod device;
 pub mod error;
+pub mod haptic;
 pub mod lie;
 mod linalg;
 pub mod names;

@@ -723,6 +723,22 @@ impl<W: Write + Seek> TrackLog<W> {
         Ok(())
     }
 
+    /// Adds a JSON channel of the caller's own (e.g. `hd2 servo`'s `/servo` timings) with a
+    /// JSON Schema titled `schema_name`; write to it with [`TrackLog::write_json`].
+    pub fn add_json_topic(
+        &mut self,
+        topic: &str,
+        schema_name: &str,
+        schema: &Value,
+    ) -> Result<(), LogError> {
+        self.sink.add_json(topic, schema_name, &schema.to_string())
+    }
+
+    /// One message on a channel added by [`TrackLog::add_json_topic`], at time `t`.
+    pub fn write_json(&mut self, topic: &str, t: f64, value: &Value) -> Result<(), LogError> {
+        self.sink.send_json(topic, nanos(t), value)
+    }
+
     /// A `foxglove.Log` message at time `t`.
     pub fn write_log(&mut self, t: f64, level: Level, message: &str) -> Result<(), LogError> {
         let t_ns = nanos(t);

@@ -131,7 +131,18 @@ impl Servo {
     /// allocates its message). Afterwards [`Servo::torques`], [`Servo::q`],
     /// [`Servo::device_jacobian`] and [`Servo::data`] hold this cycle's values.
     pub fn step(&mut self, active: &[f64], w: &Wrench) -> Result<ServoStep> {
-        let r = self.step_inner(active, w);
+        self.step_with(active, |_| *w)
+    }
+
+    /// [`Servo::step`] with the wrench computed from this cycle's handle pose, as a haptic
+    /// renderer does (a virtual wall needs the pose the FK just found): `wrench_at(handle_pose)`
+    /// runs between the closed-chain FK and the statics. Allocation-free.
+    pub fn step_with(
+        &mut self,
+        active: &[f64],
+        wrench_at: impl FnOnce(&Se3) -> Wrench,
+    ) -> Result<ServoStep> {
+        let r = self.step_inner(active, wrench_at);
         match r {
             Ok(_) => self.q.copy_from_slice(&self.trial),
             Err(_) => {
@@ -142,7 +153,11 @@ impl Servo {
         r
     }
 
-    fn step_inner(&mut self, active: &[f64], w: &Wrench) -> Result<ServoStep> {
+    fn step_inner(
+        &mut self,
+        active: &[f64],
+        wrench_at: impl FnOnce(&Se3) -> Wrench,
+    ) -> Result<ServoStep> {
         let model = &self.model;
         let actives = model.active_joints();
         if active.len() != actives.len() {
@@ -184,10 +199,11 @@ impl Servo {
             update_elimination_head(model, &mut self.data);
             update_tail(model, &mut self.data);
         }
+        let w = wrench_at(self.data.handle_pose(0));
         let ni = self.data.internal_wrench_count();
         let statics = torques(
             &mut self.data,
-            w,
+            &w,
             &self.squeeze[..ni.min(self.squeeze.len())],
             &mut self.tau,
         )?;

@@ -1,0 +1,88 @@
+"""`hd2 servo` end to end (issue 12): the summary, the MCAP log read back and checked against
+its schemas (every /servo message, the mechanism on /tf), the latency figure, --unthrottled,
+and bad arguments. No timing is asserted (that is the benchmarks' job)."""
+
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+from mcap_check import read_all
+
+HD2 = os.environ.get("HD2_BIN") or os.path.join(
+    os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), "target", "release", "hd2"
+)
+
+
+def run(*args):
+    assert os.path.exists(HD2), f"build the CLI first (cargo build --release -p hd2-cli): {HD2}"
+    return subprocess.run([HD2, *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def servo_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("servo")
+    r = run("servo", "--duration", "1.6", "--wait", "spin", "--squeeze", "1.5", "--json", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    return out, json.loads(r.stdout)
+
+
+def test_summary(servo_run):
+    out, s = servo_run
+    assert s == json.loads((out / "summary.json").read_text())
+    assert s["cycles"] == 1600 and not s["interrupted"]
+    assert s["options"] == {"rate_hz": 1000.0, "duration": 1.6, "wait": "spin", "unthrottled": False,
+                            "squeeze": 1.5}
+    c = s["compute_us"]
+    assert 0 < c["p50"] <= c["p99"] <= c["max"]
+    assert s["max_pose_error"] < 1e-9 and s["max_closure_residual"] < 1e-12
+    assert 0 < s["contact_cycles"] < 1600
+    assert s["sustainable_rate_hz"] > 0 and s["achieved_rate_hz"] > 0
+    assert s["scene"]["wall_normal"] == [0.0, 0.0, 1.0]
+    assert sorted(p.name for p in out.iterdir()) == [".hd2-run", "latency.png", "latency.svg", "servo.mcap",
+                                                      "summary.json"]
+
+
+def test_mcap_log(servo_run):
+    out, s = servo_run
+    msgs = read_all(out / "servo.mcap")
+    servo = [d for topic, _, d, _ in msgs if topic == "/servo"]
+    assert len(servo) == 1600
+    tf = [d for topic, _, d, _ in msgs if topic == "/tf"]
+    assert 390 <= len(tf) <= 410  # the mechanism at 250 Hz
+    schemas = {topic: name for topic, name, _, _ in msgs}
+    assert schemas["/servo"] == "hd2.ServoCycle" and schemas["/tf"] == "foxglove.FrameTransforms"
+    # The logged force is the wall + spring at the logged point: contacts push up (+z).
+    contacts = [m for m in servo if m["in_contact"]]
+    assert len(contacts) == s["contact_cycles"]
+    assert all(m["force"]["z"] > 0 for m in contacts)
+    assert all(len(m["torques"]) == 6 and all(np.isfinite(m["torques"])) for m in servo)
+    times = [m["compute_us"] for m in servo]
+    assert max(times) == pytest.approx(s["compute_us"]["max"], rel=1e-9)
+
+
+def test_unthrottled(tmp_path):
+    r = run("servo", "--duration", "0.3", "--unthrottled", "--quiet", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["options"]["unthrottled"] and s["deadline_misses"] == 0
+    assert s["lateness_us"]["max"] == 0.0
+    assert s["sustainable_rate_hz"] == s["achieved_rate_hz"]
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--rate", "0"], "--rate must be in"),
+    (["--duration", "nan"], "--duration must be a positive"),
+    (["--duration", "1e6"], "cycles: at most 1e7"),
+    (["--spring-stiffness", "-1"], "stiffnesses must be non-negative"),
+    (["--trajectory", "/nonexistent.csv"], "nonexistent.csv"),
+])
+def test_bad_arguments(tmp_path, args, message):
+    r = run("servo", "--quiet", "--out", str(tmp_path), *args)
+    assert r.returncode == 1 and message in r.stderr, r.stderr
+
+
+def test_unknown_wait_is_a_usage_error(tmp_path):
+    r = run("servo", "--wait", "nap", "--out", str(tmp_path))
+    assert r.returncode == 2 and "unknown wait 'nap'" in r.stderr, r.stderr
