@@ -43,19 +43,27 @@ fn bench_device(c: &mut Criterion) {
                 .unwrap()
         })
     });
-    // The haptic servo cycle: warm closed-chain FK from motor angles a servo tick apart (a
-    // 1 mm-per-cycle sweep, back and forth), the update and the torques.
+    // The haptic servo cycle on consistent encoder readings: the device's IK around a 3 cm
+    // circle, 942 cycles a lap (0.2 mm per cycle: 0.2 m/s at 1 kHz); warm closed-chain FK,
+    // the update and the torques.
+    let c0 = *dev.home_handle().unwrap().unwrap().translation();
+    let axis = dev.home_axis().unwrap().unwrap();
+    let mut g = home.clone();
+    let lap: Vec<Vec<f64>> = (0..942)
+        .map(|i| {
+            let t = f64::from(i) * std::f64::consts::TAU / 942.0;
+            let p = c0 + 0.03 * Vector3::new(t.cos() - 1.0, t.sin(), 0.0);
+            let st = dev.inverse(&p, &axis, 0.0, Some(&g)).unwrap();
+            g = st.q.clone();
+            dev.active_values(&st.q).unwrap()
+        })
+        .collect();
     let mut servo = hd2::device::Servo::new(dev.clone(), None).unwrap();
-    let base = dev.active_values(&home).unwrap();
-    let mut active = base.clone();
-    let mut k = 0u64;
+    let mut k = 0usize;
     c.bench_function("hd2_servo_step", |b| {
         b.iter(|| {
-            k += 1;
-            let s = ((k % 200) as f64 * 0.0314).sin() * 0.02;
-            active[0] = base[0] + s;
-            active[2] = base[2] - 0.5 * s;
-            servo.step(black_box(&active), black_box(&w)).unwrap();
+            k = (k + 1) % lap.len();
+            servo.step(black_box(&lap[k]), black_box(&w)).unwrap();
             black_box(servo.torques());
         })
     });

@@ -31,6 +31,9 @@ pub(crate) fn qr_col_piv(
 ) -> usize {
     let ld = a.nrows();
     debug_assert!(m <= ld && n <= a.ncols() && beta.len() >= m.min(n) && perm.len() >= n);
+    if m == 6 && n <= 8 {
+        return qr_col_piv6(a, n, beta, perm, tol);
+    }
     let s = a.as_mut_slice();
     let kmax = m.min(n);
     for (j, p) in perm.iter_mut().enumerate().take(n) {
@@ -81,6 +84,84 @@ pub(crate) fn qr_col_piv(
     let threshold = tol * r00.max(f64::MIN_POSITIVE);
     (0..kmax)
         .take_while(|&k| s[k * ld + k].abs() > threshold)
+        .count()
+}
+
+/// [`qr_col_piv`] of a six-row block of at most eight columns (every two-arm device's `J_p`,
+/// `Cᵀ`, idle twists and Newton matrix) on fixed-size stack columns: the same algorithm and
+/// the same operation order per entry, with loops the compiler unrolls and no bounds checks.
+fn qr_col_piv6(
+    a: &mut DMatrix<f64>,
+    n: usize,
+    beta: &mut [f64],
+    perm: &mut [usize],
+    tol: f64,
+) -> usize {
+    let ld = a.nrows();
+    let s = a.as_mut_slice();
+    let mut cols = [[0.0f64; 6]; 8];
+    for (j, c) in cols.iter_mut().enumerate().take(n) {
+        c.copy_from_slice(&s[j * ld..j * ld + 6]);
+    }
+    for (j, p) in perm.iter_mut().enumerate().take(n) {
+        *p = j;
+    }
+    let kmax = n.min(6);
+    for k in 0..kmax {
+        let mut best = k;
+        let mut best_norm = -1.0;
+        for (j, c) in cols.iter().enumerate().take(n).skip(k) {
+            let norm: f64 = c[k..].iter().map(|x| x * x).sum();
+            if norm > best_norm {
+                best_norm = norm;
+                best = j;
+            }
+        }
+        if best != k {
+            cols.swap(k, best);
+            perm.swap(k, best);
+        }
+        let norm = best_norm.sqrt();
+        if norm == 0.0 {
+            beta[k] = 0.0;
+            continue;
+        }
+        let x0 = cols[k][k];
+        let alpha = if x0 >= 0.0 { -norm } else { norm };
+        let inv_v0 = 1.0 / (x0 - alpha);
+        let mut vtv = 1.0;
+        for x in &mut cols[k][k + 1..] {
+            *x *= inv_v0;
+            vtv += *x * *x;
+        }
+        let b = 2.0 / vtv;
+        beta[k] = b;
+        cols[k][k] = alpha;
+        let mut v = [0.0; 6];
+        v[k] = 1.0;
+        v[k + 1..].copy_from_slice(&cols[k][k + 1..]);
+        let (head, rest) = cols.split_at_mut(k + 1);
+        let _ = head;
+        for c in rest.iter_mut().take(n - k - 1) {
+            // w = vᵀ c over rows k.. (v is zero above k), in row order as `reflect`.
+            let mut w = c[k];
+            for i in k + 1..6 {
+                w += v[i] * c[i];
+            }
+            let bw = b * w;
+            c[k] -= bw;
+            for i in k + 1..6 {
+                c[i] -= bw * v[i];
+            }
+        }
+    }
+    for (j, c) in cols.iter().enumerate().take(n) {
+        s[j * ld..j * ld + 6].copy_from_slice(c);
+    }
+    let r00 = if kmax > 0 { cols[0][0].abs() } else { 0.0 };
+    let threshold = tol * r00.max(f64::MIN_POSITIVE);
+    (0..kmax)
+        .take_while(|&k| cols[k][k].abs() > threshold)
         .count()
 }
 

@@ -7,7 +7,8 @@ use nalgebra::Vector3;
 
 use super::model::DeviceModel;
 use super::update::{
-    DeviceData, RANK_TOL, loop_sign, update, update_head, update_kinematics, update_tail,
+    DeviceData, RANK_TOL, loop_sign, update, update_elimination_head, update_head,
+    update_kinematics, update_tail,
 };
 use crate::arm::ik::{limit_step, scaled_norm, wrap};
 use crate::arm::{ArmIk, JointKind};
@@ -198,6 +199,38 @@ impl DeviceModel {
         } else {
             data.n_floated = 0;
         }
+        self.newton_closure(data, q, options, true)
+    }
+
+    /// [`DeviceModel::close_loop`] for a servo cycle: the floated actives are chosen from the
+    /// elimination `data` holds from the previous cycle (a neighbouring configuration), so the
+    /// cycle starts with the kinematics only, not the first part of the update. Precondition:
+    /// `data` holds a valid [`update`] (callers check `data.valid`).
+    pub(crate) fn close_loop_warm(
+        &self,
+        data: &mut DeviceData,
+        q: &mut [f64],
+        options: &AssemblyOptions,
+    ) -> Result<usize> {
+        data.check(self)?;
+        if options.float_active {
+            data.choose_floated();
+        } else {
+            data.n_floated = 0;
+        }
+        update_kinematics(self, data, q)?;
+        self.newton_closure(data, q, options, false)
+    }
+
+    /// The Newton iterations of [`DeviceModel::close_loop`] from the kinematics in `data`
+    /// (`head_done`: the first part of the update is there too).
+    fn newton_closure(
+        &self,
+        data: &mut DeviceData,
+        q: &mut [f64],
+        options: &AssemblyOptions,
+        head_done: bool,
+    ) -> Result<usize> {
         let np = self.passive.len();
         let nu = np + data.n_floated;
         let (m, l) = (self.loop_equations(), self.length_scale);
@@ -272,6 +305,9 @@ impl DeviceModel {
         }
         if iterations == 0 {
             // No step was needed: finish the update begun at q, so `data` holds all of it.
+            if !head_done {
+                update_elimination_head(self, data);
+            }
             update_tail(self, data);
         }
         if options.float_active && residual >= options.tolerance {

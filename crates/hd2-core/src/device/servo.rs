@@ -176,10 +176,28 @@ impl Servo {
                 value: active[i],
             });
         }
+        // First-order predictor: the passives move by S Δθ_a (S = J_p⁺ J_a of the last cycle,
+        // Eq. 18), so Newton starts with an error of second order in the step and needs one
+        // iteration where it needed two.
+        if self.data.valid {
+            let passives = model.passive_joints();
+            for (r, &(pk, pj)) in passives.iter().enumerate() {
+                let mut d = 0.0;
+                for (g, &(k, j)) in actives.iter().enumerate() {
+                    d += self.data.s[(r, g)]
+                        * (active[g] - self.trial[model.arm_range(k).start + j]);
+                }
+                self.trial[model.arm_range(pk).start + pj] += d;
+            }
+        }
         for (g, &(k, j)) in actives.iter().enumerate() {
             self.trial[model.arm_range(k).start + j] = active[g];
         }
-        let iterations = model.close_loop(&mut self.data, &mut self.trial, &self.options)?;
+        let iterations = if self.data.valid {
+            model.close_loop_warm(&mut self.data, &mut self.trial, &self.options)?
+        } else {
+            model.close_loop(&mut self.data, &mut self.trial, &self.options)?
+        };
         // Keep the solved revolute angles in (−π, π] so a long run cannot drift in turns.
         for &(k, j) in model.passive_joints() {
             if model.arms()[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
