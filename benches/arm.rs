@@ -4,6 +4,12 @@
 #[path = "../tests/common/k_chain.rs"]
 mod k_chain;
 
+#[path = "alloc_count.rs"]
+mod alloc_count;
+
+#[global_allocator]
+static ALLOC: alloc_count::Counting = alloc_count::Counting;
+
 use std::f64::consts::FRAC_PI_2;
 use std::hint::black_box;
 
@@ -28,8 +34,15 @@ fn bench_arm(c: &mut Criterion) {
     let arm = phantom();
     let mut data = ArmData::new(&arm);
     let q = [0.1, 0.3, -0.2, 0.4, -0.3, 0.6];
+    alloc_count::report("arm6_fk", || {
+        forward_kinematics(&arm, &mut data, black_box(&q)).unwrap();
+    });
     c.bench_function("arm6_fk", |b| {
         b.iter(|| forward_kinematics(&arm, &mut data, black_box(&q)).unwrap())
+    });
+    alloc_count::report("arm6_fk_aligned_jacobian", || {
+        forward_kinematics(&arm, &mut data, black_box(&q)).unwrap();
+        black_box(compute_jacobian(&arm, &mut data, JacobianFrame::Aligned).unwrap());
     });
     c.bench_function("arm6_fk_aligned_jacobian", |b| {
         b.iter(|| {
@@ -39,6 +52,11 @@ fn bench_arm(c: &mut Criterion) {
     });
     let chain = k_chain::to_k(&arm);
     let qk = k_chain::k_positions(&arm, &q);
+    alloc_count::report("k_arm6_fk_jacobian", || {
+        chain.set_joint_positions_unchecked(black_box(&qk));
+        chain.update_transforms();
+        black_box(k::jacobian(&chain));
+    });
     c.bench_function("k_arm6_fk_jacobian", |b| {
         b.iter(|| {
             chain.set_joint_positions_unchecked(black_box(&qk));

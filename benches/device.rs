@@ -1,6 +1,12 @@
 //! The HD² per-cycle update (FK of both arms, Jacobians in {W}, elimination, N, J_T, J_T N),
 //! statics, and a warm-started assembly (issue 4). Numbers live in BENCHMARKS.md.
 
+#[path = "alloc_count.rs"]
+mod alloc_count;
+
+#[global_allocator]
+static ALLOC: alloc_count::Counting = alloc_count::Counting;
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -12,11 +18,18 @@ fn bench_device(c: &mut Criterion) {
     let dev = DeviceModel::hd2().unwrap();
     let mut data = DeviceData::new(&dev);
     let home = dev.home().unwrap().to_vec();
+    alloc_count::report("hd2_update", || {
+        update(&dev, &mut data, black_box(&home)).unwrap();
+    });
     c.bench_function("hd2_update", |b| {
         b.iter(|| update(&dev, &mut data, black_box(&home)).unwrap())
     });
     let w = Wrench::new(Vector3::new(0.01, 0.0, 0.02), Vector3::new(1.0, -0.5, 2.0));
     let mut tau = [0.0; 6];
+    alloc_count::report("hd2_update_and_torques", || {
+        update(&dev, &mut data, black_box(&home)).unwrap();
+        torques(&mut data, black_box(&w), &[0.5], &mut tau).unwrap();
+    });
     c.bench_function("hd2_update_and_torques", |b| {
         b.iter(|| {
             update(&dev, &mut data, black_box(&home)).unwrap();
@@ -31,11 +44,23 @@ fn bench_device(c: &mut Criterion) {
         .map(|a| a + 1e-3)
         .collect();
     let opts = AssemblyOptions::default();
+    alloc_count::report("hd2_assemble_warm", || {
+        black_box(
+            dev.assemble_with(&mut data, black_box(&actives), Some(&home), &opts)
+                .unwrap(),
+        );
+    });
     c.bench_function("hd2_assemble_warm", |b| {
         b.iter(|| {
             dev.assemble_with(&mut data, black_box(&actives), Some(&home), &opts)
                 .unwrap()
         })
+    });
+    alloc_count::report("hd2_assemble_allocating", || {
+        black_box(
+            dev.assemble(black_box(&actives), Some(&home), &opts)
+                .unwrap(),
+        );
     });
     c.bench_function("hd2_assemble_allocating", |b| {
         b.iter(|| {
@@ -60,12 +85,20 @@ fn bench_device(c: &mut Criterion) {
         .collect();
     let mut servo = hd2::device::Servo::new(dev.clone(), None).unwrap();
     let mut k = 0usize;
+    alloc_count::report("hd2_servo_step", || {
+        k = (k + 1) % lap.len();
+        servo.step(black_box(&lap[k]), black_box(&w)).unwrap();
+        black_box(servo.torques());
+    });
     c.bench_function("hd2_servo_step", |b| {
         b.iter(|| {
             k = (k + 1) % lap.len();
             servo.step(black_box(&lap[k]), black_box(&w)).unwrap();
             black_box(servo.torques());
         })
+    });
+    alloc_count::report("hd2_analyze", || {
+        let _ = dev.analyze(black_box(&home)).unwrap();
     });
     c.bench_function("hd2_analyze", |b| {
         b.iter(|| dev.analyze(black_box(&home)).unwrap())
@@ -84,6 +117,9 @@ fn bench_sensitivity(c: &mut Criterion) {
         .assemble(&a, Some(&home), &hd2::device::AssemblyOptions::default())
         .unwrap()
         .q;
+    alloc_count::report("hd2_sensitivity_60_parameters", || {
+        let _ = dev.sensitivity(&q).unwrap();
+    });
     c.bench_function("hd2_sensitivity_60_parameters", |b| {
         b.iter(|| dev.sensitivity(&q).unwrap())
     });

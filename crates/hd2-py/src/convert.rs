@@ -113,8 +113,11 @@ pub(crate) fn read_twist(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Twist> 
 /// else (lists, other dtypes, strided views) goes through [`read`], which also words every error.
 pub(crate) fn read_into(obj: &Bound<'_, PyAny>, name: &str, out: &mut [f64]) -> PyResult<()> {
     if let Ok(arr) = obj.cast::<PyArray1<f64>>()
-        && let Ok(ro) = arr.try_readonly()
-        && let Ok(s) = ro.as_slice()
+        // SAFETY: the GIL is held from here to the copy and no Python code runs in between, so
+        // nothing else can resize or free the buffer; the values are copied out at once (an
+        // output array aliasing this input is only written after the copy). This skips
+        // rust-numpy's dynamic borrow tracking, a third of the call's cost at servo rates.
+        && let Ok(s) = unsafe { arr.as_slice() }
         && s.len() == out.len()
         && s.iter().all(|x| x.is_finite())
     {
@@ -159,11 +162,18 @@ pub(crate) fn write_into<D: numpy::ndarray::Dimension>(
     arr: &Bound<'_, numpy::PyArray<f64, D>>,
     values: impl Iterator<Item = f64>,
 ) -> PyResult<()> {
-    let mut rw = arr
-        .try_readwrite()
-        .map_err(|e| crate::errors::invalid(format!("out: cannot be written ({e})")))?;
-    let dst = rw
-        .as_slice_mut()
+    // SAFETY: `arr` is a live array object (the GIL is held for the whole write and no Python
+    // code runs during it); its flags and data pointer are read through numpy's C struct.
+    let writeable =
+        unsafe { (*arr.as_array_ptr()).fields.flags & numpy::npyffi::NPY_ARRAY_WRITEABLE != 0 };
+    if !writeable {
+        return Err(crate::errors::invalid(
+            "out: cannot be written (a read-only array)",
+        ));
+    }
+    // SAFETY: as above, and the array is C-contiguous (new, or checked by `check_out`); no
+    // Rust borrow of it is alive (`check_out` returns the object, not a view).
+    let dst = unsafe { arr.as_slice_mut() }
         .map_err(|e| crate::errors::invalid(format!("out: not contiguous ({e})")))?;
     for (d, v) in dst.iter_mut().zip(values) {
         *d = v;
