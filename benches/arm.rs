@@ -4,7 +4,7 @@
 #[path = "../tests/common/k_chain.rs"]
 mod k_chain;
 
-#[path = "alloc_count.rs"]
+#[path = "common/alloc_count.rs"]
 mod alloc_count;
 
 #[global_allocator]
