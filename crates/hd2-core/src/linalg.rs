@@ -326,6 +326,28 @@ pub(crate) fn solve_r(
     let r = qr.as_slice();
     let b = qtb.as_slice();
     let xs = x.as_mut_slice();
+    if rank <= 8 {
+        // Small systems (every device's): back-substitute in pivoted order into a stack
+        // buffer, then scatter — the same operations in the same order, without the
+        // permutation lookups in the inner loop.
+        let mut y = [0.0f64; 8];
+        for c in 0..ncols {
+            let bc = &b[c * ldb..c * ldb + rank];
+            for j in (0..rank).rev() {
+                let mut s = bc[j];
+                for l in j + 1..rank {
+                    s -= r[l * ld + j] * y[l];
+                }
+                y[j] = s / r[j * ld + j];
+            }
+            let xc = &mut xs[c * ldx..c * ldx + n];
+            xc.fill(0.0);
+            for j in 0..rank {
+                xc[perm[j]] = y[j];
+            }
+        }
+        return;
+    }
     for c in 0..ncols {
         let xc = &mut xs[c * ldx..c * ldx + n];
         xc.fill(0.0);

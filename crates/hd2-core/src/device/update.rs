@@ -109,8 +109,8 @@ pub(crate) fn update_elimination_head(model: &DeviceModel, data: &mut DeviceData
     let nk = model.arms.len();
     let (m, na, np) = (data.ja.nrows(), data.ja.ncols(), data.jp.ncols());
     // J_a and J_p (Eq. 16), block row b ↔ loop 0–(b+1).
-    data.ja.fill(0.0);
-    data.jp.fill(0.0);
+    data.ja.as_mut_slice().fill(0.0);
+    data.jp.as_mut_slice().fill(0.0);
     for (g, &(k, j)) in model.active.iter().enumerate() {
         for b in 0..nk - 1 {
             let sign = -loop_sign(k, b);
@@ -134,7 +134,9 @@ pub(crate) fn update_elimination_head(model: &DeviceModel, data: &mut DeviceData
         }
     }
     // Rank-revealing QR of J_p: rank, left null space (internal wrenches), S.
-    data.jp_qr.copy_from(&data.jp);
+    data.jp_qr
+        .as_mut_slice()
+        .copy_from_slice(data.jp.as_slice());
     data.rank_p = qr_col_piv(
         &mut data.jp_qr,
         m,
@@ -143,7 +145,9 @@ pub(crate) fn update_elimination_head(model: &DeviceModel, data: &mut DeviceData
         &mut data.jp_perm,
         RANK_TOL,
     );
-    data.qt_ja.copy_from(&data.ja);
+    data.qt_ja
+        .as_mut_slice()
+        .copy_from_slice(data.ja.as_slice());
     apply_qt(&data.jp_qr, m, np, &data.jp_beta, &mut data.qt_ja, na);
 }
 
@@ -269,23 +273,27 @@ pub(crate) fn update_tail(model: &DeviceModel, data: &mut DeviceData) {
 /// `J_T` through arm `k`: `E_k + Σ_passive J^k[:, j] S[row, :]`.
 fn fill_system_jacobian(model: &DeviceModel, data: &mut DeviceData, k: usize) {
     let na = data.ja.ncols();
-    let jt = &mut data.jt[k];
+    let ls = data.s.nrows();
+    let jw = data.jw[k].as_slice();
+    let s = data.s.as_slice();
+    let jt = data.jt[k].as_mut_slice();
     jt.fill(0.0);
     for (g, &(ak, j)) in model.active.iter().enumerate() {
         if ak == k {
-            jt.fixed_view_mut::<6, 1>(0, g)
-                .copy_from(&data.jw[k].column(j));
+            jt[6 * g..6 * g + 6].copy_from_slice(&jw[6 * j..6 * j + 6]);
         }
     }
     for (row, &(pk, j)) in model.passive.iter().enumerate() {
         if pk != k {
             continue;
         }
-        let col = data.jw[k].column(j).into_owned();
+        let col: &[f64; 6] = jw[6 * j..6 * j + 6].try_into().expect("six rows");
         for g in 0..na {
-            let sg = data.s[(row, g)];
-            let mut out = jt.fixed_view_mut::<6, 1>(0, g);
-            out += col * sg;
+            let sg = s[g * ls + row];
+            let out: &mut [f64; 6] = (&mut jt[6 * g..6 * g + 6]).try_into().expect("six rows");
+            for r in 0..6 {
+                out[r] += col[r] * sg;
+            }
         }
     }
 }
