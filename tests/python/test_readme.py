@@ -15,6 +15,17 @@ def test_readme_python_block_runs():
     assert env["ws"].table.shape[1] == 16 and env["s"].matrix.shape == (6, 60)
 
 
+def test_readme_servo_block_runs():
+    text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 2, "the README has the servo example"
+    env: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), env)
+    exec(compile(blocks[1], "README.md", "exec"), env)
+    assert env["pose"].shape == (4, 4) and env["tau"].shape == (6,)
+    assert env["J"].shape == (6, 6) and env["servo"].closure_residual < 1e-12
+
+
 def test_readme_figures_exist_and_are_current(tmp_path):
     """Every image the README shows is in docs/ and equals what the CLI draws now (run
     ./scripts/figures after a change to the figures)."""

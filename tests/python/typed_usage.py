@@ -48,4 +48,12 @@ def use_everything() -> float:
         hd2.Arm.from_urdf(pathlib.Path(os.devnull).parent / "no-such.urdf", "base", "tip")
     except FileNotFoundError:
         total += arm2.dof
+    # The per-cycle paths (issue 12).
+    T, J = arm2.kinematics(home[0], frame="aligned")
+    Tb, Jb = arm2.kinematics_batch(np.zeros((3, arm2.dof)))
+    servo: hd2.Servo = hd2.Servo(dev, squeeze=0.5)
+    angles = np.concatenate([np.asarray(qk)[a.active] for a, qk in zip(dev.arms, home)])
+    pose, tau = servo.step(angles, np.zeros(6), out=(np.zeros((4, 4)), np.zeros(6)))
+    total += float(T.sum() + J.sum() + Tb.sum() + Jb.sum() + pose.sum() + tau.sum())
+    total += servo.iterations + servo.closure_residual + float(servo.device_jacobian.sum())
     return total + len(record)

@@ -34,8 +34,9 @@ pub struct ServoArgs {
     /// Run length (s).
     #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
     duration: f64,
-    /// How to wait for each deadline: hybrid (sleep, then spin the last 200 µs), sleep or spin.
-    #[arg(long, default_value_t = Wait::Hybrid)]
+    /// How to wait for each deadline: spin (busy-wait: least jitter, one core used), hybrid
+    /// (sleep, then spin the last 200 µs) or sleep.
+    #[arg(long, default_value_t = Wait::Spin)]
     wait: Wait,
     /// Run the cycles back to back and report the highest sustainable rate.
     #[arg(long)]

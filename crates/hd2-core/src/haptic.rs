@@ -97,9 +97,11 @@ impl HapticScene {
 pub enum Wait {
     /// `thread::sleep` to the deadline (the scheduler's wake-up latency is the jitter).
     Sleep,
-    /// Busy-wait to the deadline (least jitter; one core fully used).
+    /// Busy-wait to the deadline (the default: least jitter and warm caches, as a haptic
+    /// servo thread given its own core runs; one core fully used).
     Spin,
-    /// Sleep to 200 µs before the deadline, then spin (the default).
+    /// Sleep to 200 µs before the deadline, then spin (frees the core between cycles; on a
+    /// virtual machine a sleeping thread wakes with cold caches and is descheduled more).
     Hybrid,
 }
 
@@ -129,7 +131,7 @@ impl Default for ServoLoopOptions {
         Self {
             rate_hz: 1000.0,
             duration: 10.0,
-            wait: Wait::Hybrid,
+            wait: Wait::Spin,
             unthrottled: false,
             squeeze: 0.0,
         }
