@@ -34,6 +34,19 @@ pub(crate) fn qr_col_piv(
     if m == 6 && n <= 8 {
         return qr_col_piv6(a, n, beta, perm, tol);
     }
+    qr_col_piv_general(a, m, n, beta, perm, tol)
+}
+
+/// [`qr_col_piv`] for any block shape (the reference the six-row kernel must match bit for bit).
+fn qr_col_piv_general(
+    a: &mut DMatrix<f64>,
+    m: usize,
+    n: usize,
+    beta: &mut [f64],
+    perm: &mut [usize],
+    tol: f64,
+) -> usize {
+    let ld = a.nrows();
     let s = a.as_mut_slice();
     let kmax = m.min(n);
     for (j, p) in perm.iter_mut().enumerate().take(n) {
@@ -107,11 +120,29 @@ fn qr_col_piv6(
         *p = j;
     }
     let kmax = n.min(6);
+    // Every loop runs over all six rows so that it unrolls: rows above k enter with weight 0
+    // (or reflector entry 0), and the sums run in row order from 0, so each result is exactly
+    // the general kernel's (adding leading zeros, or subtracting `bw · 0`, changes no bit).
+    let dot6 = |x: &[f64; 6], y: &[f64; 6]| -> f64 {
+        let mut acc = 0.0;
+        for i in 0..6 {
+            acc += x[i] * y[i];
+        }
+        acc
+    };
     for k in 0..kmax {
+        let mut mask = [0.0; 6];
+        for (i, m) in mask.iter_mut().enumerate() {
+            *m = if i >= k { 1.0 } else { 0.0 };
+        }
         let mut best = k;
         let mut best_norm = -1.0;
         for (j, c) in cols.iter().enumerate().take(n).skip(k) {
-            let norm: f64 = c[k..].iter().map(|x| x * x).sum();
+            let mut sq = [0.0; 6];
+            for i in 0..6 {
+                sq[i] = mask[i] * c[i];
+            }
+            let norm = dot6(&sq, &sq);
             if norm > best_norm {
                 best_norm = norm;
                 best = j;
@@ -129,28 +160,24 @@ fn qr_col_piv6(
         let x0 = cols[k][k];
         let alpha = if x0 >= 0.0 { -norm } else { norm };
         let inv_v0 = 1.0 / (x0 - alpha);
+        // v = (x − alpha e_k) / (x_k − alpha): zero above k, one at k; vᵀv from 1 in row order.
+        let mut v = [0.0; 6];
+        for i in 0..6 {
+            v[i] = if i > k { cols[k][i] * inv_v0 } else { 0.0 };
+        }
+        v[k] = 1.0;
         let mut vtv = 1.0;
-        for x in &mut cols[k][k + 1..] {
-            *x *= inv_v0;
-            vtv += *x * *x;
+        for (i, vi) in v.iter().enumerate() {
+            vtv += if i > k { vi * vi } else { 0.0 };
         }
         let b = 2.0 / vtv;
         beta[k] = b;
+        cols[k][k + 1..].copy_from_slice(&v[k + 1..]);
         cols[k][k] = alpha;
-        let mut v = [0.0; 6];
-        v[k] = 1.0;
-        v[k + 1..].copy_from_slice(&cols[k][k + 1..]);
-        let (head, rest) = cols.split_at_mut(k + 1);
-        let _ = head;
+        let (_, rest) = cols.split_at_mut(k + 1);
         for c in rest.iter_mut().take(n - k - 1) {
-            // w = vᵀ c over rows k.. (v is zero above k), in row order as `reflect`.
-            let mut w = c[k];
-            for i in k + 1..6 {
-                w += v[i] * c[i];
-            }
-            let bw = b * w;
-            c[k] -= bw;
-            for i in k + 1..6 {
+            let bw = b * dot6(&v, c);
+            for i in 0..6 {
                 c[i] -= bw * v[i];
             }
         }
@@ -575,6 +602,35 @@ mod tests {
                 for i in j + 1..m {
                     assert!(b[(i, pj)].abs() < 1e-14);
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn six_row_kernel_matches_the_general_one_bit_for_bit() {
+        // Full rank, a repeated column, a zero column, and a block of a wider buffer.
+        for n in 1..=8 {
+            for case in 0..4 {
+                let mut a = sample(6, n, (n * 7 + case) as u64);
+                if case == 1 && n > 1 {
+                    let c = a.column(0) * 3.0;
+                    a.set_column(n - 1, &c);
+                }
+                if case == 2 {
+                    a.column_mut(n / 2).fill(0.0);
+                }
+                let mut big = DMatrix::from_element(6, n + case, 0.25);
+                big.view_mut((0, 0), (6, n)).copy_from(&a);
+                let (mut g, mut f) = (big.clone(), big.clone());
+                let (mut bg, mut bf) = (vec![0.0; 6], vec![0.0; 6]);
+                let (mut pg, mut pf) = (vec![0; n], vec![0; n]);
+                let rg = qr_col_piv_general(&mut g, 6, n, &mut bg, &mut pg, 1e-10);
+                let rf = qr_col_piv(&mut f, 6, n, &mut bf, &mut pf, 1e-10);
+                assert_eq!((rg, &pg), (rf, &pf), "n = {n}, case {case}");
+                let bits = |m: &DMatrix<f64>| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&g), bits(&f), "n = {n}, case {case}");
+                let bb = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bb(&bg), bb(&bf), "n = {n}, case {case}");
             }
         }
     }
