@@ -402,3 +402,71 @@ proptest! {
         power_is_invariant(&t, &xi, &w).map_err(TestCaseError::fail)?;
     }
 }
+
+/// Issue 14's overflow cases: a rotation vector past 1.3e154 (|ω|² overflows) still gives a
+/// rotation — the one of the unit axis and θ mod 2π — and a finite SE(3) transform; directions
+/// of any finite size normalise; the inverse Jacobians refuse |ω| = 2πk instead of returning
+/// 1e16-sized entries.
+#[test]
+fn huge_rotation_vectors_and_singular_jacobians() {
+    for &scale in &[1e100, 1.3e154, 1e200, 1e307] {
+        let axis = Vector3::new(1.0, -2.0, 2.0) / 3.0;
+        let w = axis * scale;
+        let r = So3::exp(&w);
+        assert!(r.matrix().iter().all(|x| x.is_finite()), "scale {scale}");
+        assert!(
+            (r.matrix() * r.matrix().transpose() - nalgebra::Matrix3::identity()).amax() < 1e-14
+        );
+        // It is the rotation about the axis by θ mod 2π, θ = max|w_i| · |w / max|w_i|| (the
+        // documented rounding of |w|; past 1e16 rad the mod-2π part is the rounding's).
+        let m = w.amax();
+        let theta = m * (w / m).norm();
+        let expected = So3::exp(&(axis * (theta % (2.0 * PI))));
+        assert!(
+            (r.matrix() - expected.matrix()).amax() < 1e-12,
+            "scale {scale}"
+        );
+        assert!((r.rotate(&axis) - axis).amax() < 1e-12, "the axis is fixed");
+        let t = Se3::exp(&Twist::new(w, Vector3::new(0.3, 0.1, -0.2)));
+        assert!(t.to_matrix().iter().all(|x| x.is_finite()), "scale {scale}");
+        // Far past any physical angle the translation is the part of v along the axis, plus
+        // (1 − sin θ/θ) u × (u × v) ≈ −(v − (u·v) u): v's component along u.
+        let v = Vector3::new(0.3, 0.1, -0.2);
+        let along = axis * axis.dot(&v);
+        assert!((t.translation() - along).amax() < 1e-12, "scale {scale}");
+    }
+    // Directions.
+    let big = Vector3::new(1e308, -1e308, 0.0);
+    let u = hd2::lie::unit_direction(&big).unwrap();
+    assert!((u - Vector3::new(1.0, -1.0, 0.0) / 2f64.sqrt()).amax() < 1e-15);
+    assert!(hd2::lie::unit_direction(&Vector3::new(1e-13, 0.0, 0.0)).is_none());
+    assert!(hd2::lie::unit_direction(&Vector3::new(f64::NAN, 1.0, 0.0)).is_none());
+    assert_eq!(
+        hd2::lie::unit_direction(&Vector3::new(0.0, 3.0, 4.0)),
+        Some(Vector3::new(0.0, 0.6, 0.8))
+    );
+    let r = hd2::device::handle_rotation(&Vector3::new(0.0, 1e200, 0.0), 0.0).unwrap();
+    assert!(
+        (r.rotate(&Vector3::z()) - Vector3::y()).amax() < 1e-15,
+        "not −z"
+    );
+    // Inverse Jacobians at |ω| = 2πk: refused; just off it and below 2π: returned and right.
+    for k in 1..=3 {
+        let w = Vector3::new(0.0, 0.6, 0.8) * (2.0 * PI * f64::from(k));
+        assert!(matches!(
+            So3::try_left_jacobian_inverse(&w),
+            Err(hd2::Error::Singular { .. })
+        ));
+        let xi = Twist::new(w, Vector3::new(1.0, 0.0, 0.0));
+        assert!(Se3::try_left_jacobian_inverse(&xi).is_err());
+        assert!(Se3::try_right_jacobian_inverse(&xi).is_err());
+    }
+    for w in [
+        Vector3::zeros(),
+        Vector3::new(0.1, -0.2, 3.0),
+        Vector3::new(0.0, 0.0, 2.0 * PI - 1e-3),
+    ] {
+        let ji = So3::try_left_jacobian_inverse(&w).unwrap();
+        assert!((So3::left_jacobian(&w) * ji - nalgebra::Matrix3::identity()).amax() < 1e-9);
+    }
+}

@@ -60,6 +60,13 @@ fn parameter_names_are_the_sensitivity_columns_and_bad_names_are_errors() {
     assert!((a1 - a0 - 0.01).abs() < 1e-15);
     assert_eq!(m.arms()[1], dev.arms()[1]);
     assert!(dev.measure_sensitivity(&q, 0.0).is_err());
+    // Steps that measure round-off (or nothing: 1e-300 changes no parameter) are refused.
+    for tiny in [1e-300, 1e-12, 9.9e-9] {
+        match dev.measure_sensitivity(&q, tiny) {
+            Err(hd2::Error::InvalidArgument { reason }) => assert!(reason.contains("[1e-8, 0.1)")),
+            other => panic!("step {tiny}: expected an error, got {other:?}"),
+        }
+    }
 }
 
 #[test]

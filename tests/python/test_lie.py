@@ -122,3 +122,32 @@ def test_bad_input_raises_value_error_naming_the_problem(func, arg, needle):
     with pytest.raises(ValueError) as info:
         func(arg)
     assert needle in str(info.value)
+
+
+def test_huge_rotation_vectors_and_singular_jacobians():
+    # Issue 14: |ω| > 1.3e154 gave NaN; the inverse Jacobians at |ω| = 2πk gave 1e16-sized
+    # entries instead of an error.
+    for scale in (1e100, 1e200, 1e307):
+        T = lie.exp(np.array([0.0, 0.6, 0.8, 0.3, 0.1, -0.2]) * np.array([scale] * 3 + [1.0] * 3))
+        assert np.isfinite(T).all()
+        R = T[:3, :3]
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-14)
+        np.testing.assert_allclose(R @ [0.0, 0.6, 0.8], [0.0, 0.6, 0.8], atol=1e-12)
+    for k in (1, 2):
+        xi = np.array([0.0, 0.0, 2 * np.pi * k, 1.0, 0.0, 0.0])
+        with pytest.raises(hd2.SingularError, match="multiple of 2π"):
+            lie.left_jacobian_inverse(xi)
+        with pytest.raises(hd2.SingularError):
+            lie.right_jacobian_inverse(xi)
+    xi = np.array([0.1, -0.2, 3.0, 1.0, 0.5, 0.0])
+    np.testing.assert_allclose(lie.left_jacobian(xi) @ lie.left_jacobian_inverse(xi), np.eye(6), atol=1e-9)
+
+
+def test_huge_handle_axis_is_a_direction():
+    dev = hd2.Device.hd2()
+    home = dev.home
+    h = dev.handle_pose(0, home[0])
+    axis = h[:3, 2]
+    a = dev.inverse(h[:3, 3], axis, guess=home)
+    b = dev.inverse(h[:3, 3], axis * 1e300, guess=home)
+    np.testing.assert_allclose(b.handle_pose, a.handle_pose, atol=1e-12)

@@ -194,3 +194,11 @@ def test_orientation_workspace(dev):
     np.testing.assert_allclose(r.table[:, 3:6], r.axes)
     with pytest.raises(ValueError, match="tilt"):
         dev.orientation_workspace(home[:3, 3], tilt=4.0)
+
+
+def test_a_step_that_measures_round_off_is_refused():
+    # Issue 14: step=1e-300 returned zeros (no parameter changes by 1e-300).
+    dev = hd2.Device.hd2()
+    for step in (1e-300, 1e-12):
+        with pytest.raises(hd2.Error, match=r"\[1e-8, 0.1\)"):
+            dev.sensitivity(dev.home, step=step)

@@ -58,13 +58,10 @@ impl HapticScene {
                 what: "haptic scene",
             });
         }
-        let n = self.wall_normal.norm();
-        if n < 1e-12 {
-            return Err(Error::ZeroVector {
+        self.wall_normal =
+            crate::lie::unit_direction(&self.wall_normal).ok_or(Error::ZeroVector {
                 what: "wall normal",
-            });
-        }
-        self.wall_normal /= n;
+            })?;
         if self.wall_stiffness < 0.0 || self.spring_stiffness < 0.0 {
             return Err(Error::InvalidArgument {
                 reason: format!(

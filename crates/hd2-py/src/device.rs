@@ -42,7 +42,11 @@ fn grid_and_axes(
         .chunks_exact(3)
         .map(|a| nalgebra::Vector3::new(a[0], a[1], a[2]))
         .collect();
-    if dirs.is_empty() || dirs.iter().any(|d| d.norm() < 1e-12) {
+    if dirs.is_empty()
+        || dirs
+            .iter()
+            .any(|d| hd2_core::lie::unit_direction(d).is_none())
+    {
         return Err(value_error("axes: need at least one non-zero axis".into()));
     }
     if grid.len().saturating_mul(dirs.len()) > limit {
@@ -50,7 +54,12 @@ fn grid_and_axes(
             "the sweep exceeds {limit:.0e} poses: coarsen the resolution"
         )));
     }
-    Ok((grid, dirs.iter().map(|d| d.normalize()).collect()))
+    Ok((
+        grid,
+        dirs.iter()
+            .filter_map(hd2_core::lie::unit_direction)
+            .collect(),
+    ))
 }
 
 /// Where a device came from, so that it can be rebuilt (pickling, Dask workers).

@@ -101,28 +101,26 @@ fn right_jacobian<'py>(
     Ok(mat_out(py, &Se3::right_jacobian(&read_twist(xi, "xi")?)))
 }
 
-/// left_jacobian_inverse(xi) -> (6, 6): the inverse of left_jacobian(xi).
+/// left_jacobian_inverse(xi) -> (6, 6): the inverse of left_jacobian(xi); SingularError at
+/// |ω| = 2πk (k ≥ 1), where it has none.
 #[pyfunction]
 fn left_jacobian_inverse<'py>(
     py: Python<'py>,
     xi: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    Ok(mat_out(
-        py,
-        &Se3::left_jacobian_inverse(&read_twist(xi, "xi")?),
-    ))
+    let j = Se3::try_left_jacobian_inverse(&read_twist(xi, "xi")?).map_err(core_err("xi"))?;
+    Ok(mat_out(py, &j))
 }
 
-/// right_jacobian_inverse(xi) -> (6, 6): the inverse of right_jacobian(xi).
+/// right_jacobian_inverse(xi) -> (6, 6): the inverse of right_jacobian(xi); SingularError at
+/// |ω| = 2πk (k ≥ 1).
 #[pyfunction]
 fn right_jacobian_inverse<'py>(
     py: Python<'py>,
     xi: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    Ok(mat_out(
-        py,
-        &Se3::right_jacobian_inverse(&read_twist(xi, "xi")?),
-    ))
+    let j = Se3::try_right_jacobian_inverse(&read_twist(xi, "xi")?).map_err(core_err("xi"))?;
+    Ok(mat_out(py, &j))
 }
 
 /// Registers the functions on the submodule `lie`.

@@ -263,13 +263,9 @@ impl ArmModel {
             for x in j.axis.iter() {
                 check_finite(*x, || format!("{label} axis component"))?;
             }
-            let n = j.axis.norm();
-            if n < 1e-12 {
-                return Err(Error::InvalidModel {
-                    reason: format!("{label}: joint axis has zero length"),
-                });
-            }
-            j.axis /= n;
+            j.axis = crate::lie::unit_direction(&j.axis).ok_or_else(|| Error::InvalidModel {
+                reason: format!("{label}: joint axis has zero length"),
+            })?;
             if let Some([lo, hi]) = j.limits
                 && (lo.is_nan() || hi.is_nan() || lo > hi)
             {

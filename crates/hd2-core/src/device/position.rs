@@ -66,13 +66,11 @@ pub fn handle_rotation(axis: &Vector3<f64>, spin: f64) -> Result<So3> {
             what: "handle axis or spin",
         });
     }
-    let n = axis.norm();
-    if n < 1e-12 {
+    let Some(a) = crate::lie::unit_direction(axis) else {
         return Err(Error::ZeroVector {
             what: "handle axis",
         });
-    }
-    let a = axis / n;
+    };
     let z = Vector3::z();
     let cross = z.cross(&a);
     let s = cross.norm();

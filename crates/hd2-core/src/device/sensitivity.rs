@@ -589,9 +589,14 @@ impl DeviceModel {
     /// Errors: a singular configuration (`σ_min = 0`: no derivative of κ), a perturbed device
     /// that cannot be assembled.
     pub fn measure_sensitivity(&self, q: &[f64], step: f64) -> Result<MeasureSensitivity> {
-        if !(step.is_finite() && step > 0.0 && step < 0.1) {
+        // Below 1e-8 the central difference drowns in the assemblies' 1e-13 round-off (and
+        // below the parameters' ulp, e.g. 1e-300, it is exactly zero): refused, not answered.
+        if !(step.is_finite() && (1e-8..0.1).contains(&step)) {
             return Err(Error::InvalidArgument {
-                reason: format!("measure sensitivity step must be in (0, 0.1), got {step}"),
+                reason: format!(
+                    "measure sensitivity step must be in [1e-8, 0.1) (relative to the length \
+                     scale for lengths; smaller steps measure round-off), got {step}"
+                ),
             });
         }
         let (sigma_min, condition) = device_measures(self, q)?;

@@ -31,6 +31,27 @@ pub use se3::Se3;
 pub use so3::{So3, skew, try_unskew, unskew};
 pub use twist::{Twist, Wrench};
 
+/// `v / |v|` for a direction given by the user (a handle axis, a joint axis, a wall normal),
+/// computed without overflow or underflow: `|v|` is taken of `v` scaled by its largest entry,
+/// so entries up to `f64::MAX` give the right unit vector (a plain `v.normalize()` turns
+/// `|v| > 1.3e154` into zero or NaN). `None` for a non-finite vector or `|v| < 1e-12` (taken as
+/// zero, as everywhere in hd2).
+///
+/// Identity: `|unit_direction(v)| = 1` and `unit_direction(s v) = unit_direction(v)`, `s > 0`.
+#[must_use]
+pub fn unit_direction(v: &nalgebra::Vector3<f64>) -> Option<nalgebra::Vector3<f64>> {
+    if !v.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    let n = v.norm();
+    if n.is_finite() {
+        // The ordinary range: exactly `v / |v|`.
+        return (n >= 1e-12).then(|| v / n);
+    }
+    // |v| overflowed: scale first.
+    series::axis_angle_scaled(v).map(|(u, _)| u)
+}
+
 /// Default tolerance on `max |RᵀR − I|` (and on skew-symmetry) used by the validating
 /// constructors. Matrices computed in `f64` from exact rotations pass with a wide margin;
 /// matrices rounded to ~9 significant digits do not, by design: use

@@ -216,6 +216,20 @@ impl Se3 {
     pub fn exp(xi: &Twist) -> Self {
         let w = &xi.angular;
         let theta = w.norm();
+        if (theta >= super::series::HUGE_ANGLE || theta.is_nan())
+            && let Some((u, t)) = super::series::axis_angle_scaled(w)
+        {
+            // Past |ω| ≈ 1e100 (ω ω̂ would overflow by 1.3e154): with ω = θ u,
+            // p = v + ((1 − cos θ)/θ) u × v + (1 − sin θ/θ) u × (u × v), trig of θ mod 2π.
+            let phi = t % std::f64::consts::TAU;
+            let (s, c) = phi.sin_cos();
+            let uv = u.cross(&xi.linear);
+            let p = xi.linear + uv * ((1.0 - c) / t) + u.cross(&uv) * (1.0 - s / t);
+            return Self {
+                rotation: So3::exp(&(u * phi)),
+                translation: p,
+            };
+        }
         let a = sinc(theta);
         let b = one_minus_cos_over_t2(theta);
         let c = t_minus_sin_over_t3(theta);
@@ -284,6 +298,22 @@ impl Se3 {
     #[must_use]
     pub fn right_jacobian(xi: &Twist) -> Matrix6<f64> {
         Self::left_jacobian(&-*xi)
+    }
+
+    /// [`Se3::left_jacobian_inverse`] where it exists: errors ([`Error::Singular`]) where the
+    /// left Jacobian is singular or nearly so — `|ω|` within a relative 1e-8 of a non-zero
+    /// multiple of 2π (its smallest singular value `2|sin(θ/2)|/θ` below 1e-8), where the
+    /// closed form would return entries of 1e8 and beyond instead of failing.
+    ///
+    /// Identity: `J_l(ξ) J_l⁻¹(ξ) = I` wherever it returns.
+    pub fn try_left_jacobian_inverse(xi: &Twist) -> Result<Matrix6<f64>> {
+        So3::check_jacobian_invertible(&xi.angular, 6)?;
+        Ok(Self::left_jacobian_inverse(xi))
+    }
+
+    /// [`Se3::right_jacobian_inverse`] where it exists (see [`Se3::try_left_jacobian_inverse`]).
+    pub fn try_right_jacobian_inverse(xi: &Twist) -> Result<Matrix6<f64>> {
+        Self::try_left_jacobian_inverse(&-*xi)
     }
 
     /// Inverse of the left Jacobian, in closed form:

@@ -129,6 +129,26 @@ pub(crate) fn atan_over_x(n: f64, w: f64) -> f64 {
     }
 }
 
+/// Rotation angles from here on are past any physical meaning (`ulp(θ) > 1e84` rad) and their
+/// squares near `f64`'s range: `exp` takes them through the unit axis and `θ mod 2π` instead of
+/// `W` and `W²`, which overflow past `|ω| ≈ 1.3e154`.
+pub(crate) const HUGE_ANGLE: f64 = 1e100;
+
+/// `(unit axis, θ)` of a finite rotation vector of any magnitude: scaled by its largest entry
+/// first, so `|w|` does not overflow (entries up to `f64::MAX`). `None` for a zero or
+/// non-finite vector.
+pub(crate) fn axis_angle_scaled(
+    w: &nalgebra::Vector3<f64>,
+) -> Option<(nalgebra::Vector3<f64>, f64)> {
+    let m = w.amax();
+    if !(m > 0.0 && m.is_finite()) {
+        return None;
+    }
+    let u = w / m;
+    let n = u.norm();
+    Some((u / n, m * n))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

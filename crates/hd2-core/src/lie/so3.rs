@@ -257,6 +257,13 @@ impl So3 {
     #[must_use]
     pub fn exp(w: &Vector3<f64>) -> Self {
         let theta = w.norm();
+        if (theta >= super::series::HUGE_ANGLE || theta.is_nan())
+            && let Some((u, t)) = super::series::axis_angle_scaled(w)
+        {
+            // Past |w| ≈ 1e100 (W² would overflow by 1.3e154): the same rotation from the unit
+            // axis and θ mod 2π (exact for the given floating-point θ).
+            return Self::exp(&(u * (t % std::f64::consts::TAU)));
+        }
         let a = sinc(theta);
         let b = one_minus_cos_over_t2(theta);
         let k = skew(w);
@@ -380,8 +387,41 @@ impl So3 {
         Self::left_jacobian(&-w)
     }
 
+    /// Errors ([`Error::Singular`]) when the left Jacobian at `w` is singular to 1e-8: its
+    /// singular values are 1 (along the axis) and `2|sin(θ/2)|/θ` (twice), zero at `θ = 2πk`,
+    /// `k ≥ 1`. `dim`: the reported full rank (3 for SO(3), 6 for SE(3)).
+    pub(crate) fn check_jacobian_invertible(w: &Vector3<f64>, dim: usize) -> Result<()> {
+        let Some((_, theta)) = super::series::axis_angle_scaled(w) else {
+            return if w.iter().all(|x| x.is_finite()) {
+                Ok(()) // w = 0: J = I
+            } else {
+                Err(Error::NotFinite {
+                    what: "rotation vector",
+                })
+            };
+        };
+        let sigma = 2.0 * (0.5 * theta).sin().abs() / theta;
+        if sigma < 1e-8 {
+            return Err(Error::Singular {
+                what: "left Jacobian of the exponential (|ω| is a multiple of 2π: no inverse)",
+                rank: dim / 3,
+                expected: dim,
+            });
+        }
+        Ok(())
+    }
+
+    /// [`So3::left_jacobian_inverse`] where it exists: errors ([`Error::Singular`]) within a
+    /// relative 1e-8 of `|w| = 2πk`, `k ≥ 1`, where the Jacobian has no inverse.
+    ///
+    /// Identity: `J_l(w) J_l⁻¹(w) = I` wherever it returns.
+    pub fn try_left_jacobian_inverse(w: &Vector3<f64>) -> Result<Matrix3<f64>> {
+        Self::check_jacobian_invertible(w, 3)?;
+        Ok(Self::left_jacobian_inverse(w))
+    }
+
     /// Inverse of the left Jacobian: `J_l⁻¹(w) = I − W/2 + (1/θ² − cot(θ/2)/(2θ)) W²`
-    /// (valid for `|w| < 2π`).
+    /// (valid for `|w| < 2π`; [`So3::try_left_jacobian_inverse`] refuses the singular `2πk`).
     ///
     /// Identity: `J_l(w) J_l⁻¹(w) = I`.
     #[must_use]

@@ -184,14 +184,18 @@ impl Trajectory {
         if let Some(a) = &axis
             && let Some(i) = a
                 .iter()
-                .position(|v| !v.iter().all(|c| c.is_finite()) || v.norm() < 1e-12)
+                .position(|v| crate::lie::unit_direction(v).is_none())
         {
             return bad(format!("axis of row {i} is not a finite non-zero vector"));
         }
         Ok(Self::Samples {
             t,
             x,
-            axis: axis.map(|a| a.into_iter().map(|v| v.normalize()).collect()),
+            axis: axis.map(|a| {
+                a.into_iter()
+                    .map(|v| crate::lie::unit_direction(&v).unwrap_or(v))
+                    .collect()
+            }),
         })
     }
 

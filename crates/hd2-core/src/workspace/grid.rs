@@ -95,18 +95,16 @@ impl Grid {
 /// Handle-axis directions: `count` directions spread (Fibonacci lattice) over the cone of
 /// half-angle `tilt` around `axis` (`tilt = 0` or `count = 1`: the axis alone).
 pub fn cone_directions(axis: &Vector3<f64>, tilt: f64, count: usize) -> Result<Vec<Vector3<f64>>> {
-    let n = axis.norm();
-    if !(n.is_finite() && n > 1e-12) {
+    let Some(a) = crate::lie::unit_direction(axis) else {
         return Err(Error::ZeroVector {
             what: "workspace handle axis",
         });
-    }
+    };
     if !(tilt.is_finite() && (0.0..=std::f64::consts::PI).contains(&tilt)) || count == 0 {
         return Err(Error::InvalidModel {
             reason: format!("cone: tilt must be in [0, π] and count ≥ 1, got {tilt}, {count}"),
         });
     }
-    let a = axis / n;
     if count == 1 || tilt == 0.0 {
         return Ok(vec![a]);
     }

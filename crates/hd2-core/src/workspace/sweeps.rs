@@ -186,7 +186,7 @@ impl OrientationSummary {
     /// Aggregates the poses of [`orientation_sweep`] at `point` around the cone axis `axis`.
     #[must_use]
     pub fn new(point: &Vector3<f64>, axis: &Vector3<f64>, poses: &[PoseMeasures]) -> Self {
-        let a = axis.normalize();
+        let a = crate::lie::unit_direction(axis).unwrap_or_else(Vector3::z);
         let tilts: Vec<TiltResult> = poses
             .iter()
             .map(|p| TiltResult {
