@@ -58,17 +58,24 @@ def explore(base_device: Optional[Device] = None, parameters: Optional[Dict[str,
     with ``n_samples`` that many random designs (``parameters``: name → ``(lo, hi)`` range or
     values; see ``samples``).
 
-    ``base_device``: None or the HD² preset (the named parameters vary its dimensions).
-    ``client``: None runs in this process; a ``dask.distributed.Client`` or a scheduler address
-    (string) maps the evaluations over that cluster. Results come back in design order, with
-    the same numbers either way.
+    ``base_device``: None (the HD² preset) or a device of the HD² family
+    (``Device.hd2(l2=…, …)``): the named parameters vary its dimensions, the others keep its
+    values. ``client``: None runs in this process; a ``dask.distributed.Client`` or a scheduler
+    address (string) maps the evaluations over that cluster. Results come back in design order,
+    with the same numbers either way.
     """
-    if base_device is not None and base_device.name != "HD2 reference":
-        raise Error("base_device: named parameters apply to the HD² preset family (Device.hd2())")
+    base: Dict[str, float] = {}
+    if base_device is not None:
+        dims = base_device._native.dimensions()
+        if dims is None:
+            raise Error("base_device: named parameters apply to the HD² family (Device.hd2(...)); "
+                        "a device read from a file has no named dimensions")
+        base = dict(dims)
     if n_samples is None:
         grid = designs(parameters or {"l2": [0.215]})
     else:
         grid = samples(parameters or {"l2": (0.19, 0.24)}, n_samples, seed)
+    grid = [{**base, **d} for d in grid]
     if client is None:
         return [evaluate(d, **evaluate_options) for d in grid]
     if isinstance(client, str):

@@ -1,6 +1,7 @@
 """hd2.design: the design grid, picklable evaluations, and a Dask LocalCluster run equal to the
 single-process run."""
 
+import os
 import pickle
 
 import numpy as np
@@ -148,3 +149,17 @@ def test_cli_and_python_draw_and_score_the_same_designs(tmp_path):
     front = design.pareto(scores)
     import json
     assert len(front) == json.loads((tmp_path / "summary.json").read_text())["pareto_front"]
+
+
+def test_explore_varies_the_base_devices_dimensions():
+    # Issue 14: explore(base, ...) ignored the base device's dimensions.
+    base = hd2.Device.hd2(l3=0.19, spacing=0.28)
+    [r] = design.explore(base, {"l2": [0.2]}, resolution=0.08)
+    assert (r["l2"], r["l3"], r["spacing"]) == (0.2, 0.19, 0.28)
+    assert r == design.evaluate({"l2": 0.2, "l3": 0.19, "spacing": 0.28}, resolution=0.08)
+    [d] = design.explore(None, {"l2": [0.2]}, resolution=0.08)
+    assert d["l3"] != 0.19
+    toml = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                        "examples", "hd2.toml")
+    with pytest.raises(hd2.Error, match="no named dimensions"):
+        design.explore(hd2.Device.from_toml(toml), {"l2": [0.2]})

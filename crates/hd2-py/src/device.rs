@@ -295,6 +295,22 @@ impl NativeDevice {
         }
     }
 
+    /// The HD² family dimensions this device was built from (`{"l1": …, …, "spacing": …}`,
+    /// metres), or None for a device read from a file (which has no named dimensions).
+    fn dimensions(&self) -> Option<Vec<(String, f64)>> {
+        let d = match &self.origin {
+            Origin::Preset => hd2_core::device::Hd2Dimensions::default(),
+            Origin::Dims(d) => *d,
+            Origin::Toml { .. } => return None,
+        };
+        Some(
+            hd2_core::design::DesignParameter::ALL
+                .iter()
+                .map(|p| (p.as_str().to_string(), p.get(&d)))
+                .collect(),
+        )
+    }
+
     /// The arms, as `hd2.Arm` objects (their own base frames).
     fn arms(&self) -> Vec<Arm> {
         self.model
