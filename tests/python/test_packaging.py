@@ -39,7 +39,7 @@ def test_pip_installs_the_same_cli():
     assert pip_cli.returncode == cargo_cli.returncode == 0, pip_cli.stderr
     assert pip_cli.stdout == cargo_cli.stdout
     bad = subprocess.run([script, "track", "--dt", "0"], capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 1 and "--dt" in bad.stderr
+    assert bad.returncode == 2 and "--dt" in bad.stderr  # a bad argument value: 2 (issue 14)
     usage = subprocess.run([script, "no-such-command"], capture_output=True, text=True, timeout=120)
     assert usage.returncode == 2
     assert shutil.which("hd2", path=os.path.dirname(sys.executable)) == script

@@ -71,16 +71,16 @@ def test_unthrottled(tmp_path):
     assert s["sustainable_rate_hz"] == s["achieved_rate_hz"]
 
 
-@pytest.mark.parametrize("args,message", [
-    (["--rate", "0"], "--rate must be in"),
-    (["--duration", "nan"], "--duration must be a positive"),
-    (["--duration", "1e6"], "cycles: at most 1e7"),
-    (["--spring-stiffness", "-1"], "stiffnesses must be non-negative"),
-    (["--trajectory", "/nonexistent.csv"], "nonexistent.csv"),
+@pytest.mark.parametrize("args,message,code", [
+    (["--rate", "0"], "--rate must be in", 2),
+    (["--duration", "nan"], "--duration must be a positive", 2),
+    (["--duration", "1e6"], "cycles: at most 1e7", 2),
+    (["--spring-stiffness", "-1"], "stiffnesses must be non-negative", 1),
+    (["--trajectory", "/nonexistent.csv"], "nonexistent.csv", 1),
 ])
-def test_bad_arguments(tmp_path, args, message):
+def test_bad_arguments(tmp_path, args, message, code):
     r = run("servo", "--quiet", "--out", str(tmp_path), *args)
-    assert r.returncode == 1 and message in r.stderr, r.stderr
+    assert r.returncode == code and message in r.stderr, r.stderr
 
 
 def test_unknown_wait_is_a_usage_error(tmp_path):

@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Args;
 use hd2_core::device::{AssemblyOptions, DeviceModel};
 
@@ -29,9 +29,9 @@ pub(crate) fn parse_list(s: &str, what: &str) -> anyhow::Result<Vec<f64>> {
             let t = t.trim();
             let x: f64 = t
                 .parse()
-                .with_context(|| format!("{what}: '{t}' is not a number"))?;
+                .map_err(|_| crate::bad_argument(format!("{what}: '{t}' is not a number")))?;
             if !x.is_finite() {
-                bail!("{what}: '{t}' is not finite");
+                crate::bail_arg!("{what}: '{t}' is not finite");
             }
             Ok(x)
         })
@@ -61,7 +61,7 @@ pub(crate) fn configuration(
     if let Some(j) = joints {
         let parts: Vec<&str> = j.split(';').collect();
         if parts.len() != dev.arms().len() {
-            bail!(
+            crate::bail_arg!(
                 "--joints: expected {} ';'-separated arms, got {}",
                 dev.arms().len(),
                 parts.len()
@@ -77,9 +77,14 @@ pub(crate) fn configuration(
                 )
             })
             .collect::<anyhow::Result<_>>()?;
-        dev.concat_q(&per_arm).context("--joints")
+        dev.concat_q(&per_arm)
+            .map_err(|e| crate::bad_argument(format!("--joints: {e}")))
     } else {
         let a = parse_list(active.unwrap_or_default(), "--active")?;
+        let na = dev.active_joints().len();
+        if a.len() != na {
+            crate::bail_arg!("--active: expected {na} values, got {}", a.len());
+        }
         let st = dev
             .assemble(&a, None, &AssemblyOptions::default())
             .context("--active: assembling the device")?;

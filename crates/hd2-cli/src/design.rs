@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Args;
 use hd2_core::design::{
     self, DesignParameter, DesignScore, DesignSpace, DesignSummary, ParameterSpec, ScoreOptions,
@@ -64,7 +64,7 @@ fn spec(
     let number = |t: &str| -> anyhow::Result<f64> {
         t.trim()
             .parse()
-            .with_context(|| format!("--{p}: '{t}' is not a number"))
+            .map_err(|_| crate::bad_argument(format!("--{p}: '{t}' is not a number")))
     };
     let spec = match s.split_once(':') {
         Some((lo, hi)) => ParameterSpec::Range {
@@ -88,7 +88,9 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
     .flatten()
     .collect();
     if specs.is_empty() {
-        bail!("give at least one of --l2, --l3, --l7, --spacing (comma-separated values to try)");
+        crate::bail_arg!(
+            "give at least one of --l2, --l3, --l7, --spacing (comma-separated values to try)"
+        );
     }
     let space = DesignSpace::new(Hd2Dimensions::default(), specs)
         .map_err(|e| anyhow::anyhow!("--l2/--l3/--l7/--spacing: {e}"))?;
@@ -97,9 +99,9 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
         resolution: args.resolution,
         threshold: args.threshold,
     };
-    options
-        .validate()
-        .context("--half-extent / --resolution / --threshold")?;
+    options.validate().map_err(|e| {
+        crate::bad_argument(format!("--half-extent / --resolution / --threshold: {e}"))
+    })?;
     let variants = match args.samples {
         None => space
             .grid()

@@ -59,6 +59,33 @@ struct InfoArgs {
     json: bool,
 }
 
+/// An error in the command line's own arguments — a list option that does not parse, a value
+/// out of its range, a size the arguments make too large: exit status 2, as clap's usage
+/// errors. Errors of the run itself (a device file, a non-converging solve, I/O) exit with 1.
+#[derive(Debug)]
+pub(crate) struct BadArgument(pub(crate) String);
+
+impl std::fmt::Display for BadArgument {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BadArgument {}
+
+/// Returns early with a [`BadArgument`] (exit status 2) built like `format!`.
+macro_rules! bail_arg {
+    ($($t:tt)*) => {
+        return Err(anyhow::Error::new($crate::BadArgument(format!($($t)*))))
+    };
+}
+pub(crate) use bail_arg;
+
+/// A [`BadArgument`] built like `format!` (for `map_err` and `ok_or_else`).
+pub(crate) fn bad_argument(msg: String) -> anyhow::Error {
+    anyhow::Error::new(BadArgument(msg))
+}
+
 /// The progress bar's layout.
 const PROGRESS: &str = "{msg} [{wide_bar}] {pos}/{len}  {elapsed_precise} elapsed, ETA {eta}";
 
@@ -137,8 +164,10 @@ fn quiet_on_broken_pipe() {
 }
 
 /// Runs the command line on `args` (the program name first, as `std::env::args_os`) and
-/// returns the exit status: 0 on success (and for `--help`), 1 on an error (printed to stderr
-/// as `hd2: error: …` with its causes), 2 on a usage error, 130 when interrupted.
+/// returns the exit status: 0 on success (and for `--help`), 1 when the run failed (the error
+/// printed to stderr as `hd2: error: …` with its causes), 2 on a usage error or bad argument
+/// value ([`BadArgument`]: a list that does not parse, a value out of range), 130 when
+/// interrupted.
 pub fn main_from(args: Vec<OsString>) -> u8 {
     quiet_on_broken_pipe();
     let cli = match Cli::try_parse_from(args) {
@@ -152,7 +181,11 @@ pub fn main_from(args: Vec<OsString>) -> u8 {
         Ok(code) => code,
         Err(err) => {
             eprintln!("hd2: error: {err:#}");
-            1
+            if err.chain().any(|c| c.is::<BadArgument>()) {
+                2
+            } else {
+                1
+            }
         }
     }
 }

@@ -4,7 +4,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Args;
 use hd2_core::device::{DeviceModel, SensitivityReport, ToleranceSpec, is_length_parameter};
 use hd2_core::workspace::{TOLERANCE_COLUMNS, ToleranceSummary, tolerance_sweep};
@@ -97,7 +97,7 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<u8> {
     let names = dev.parameter_names();
     let tol = spec(&args)?.resolve(&names).context("tolerances")?;
     if args.top == 0 {
-        bail!("--top must be at least 1");
+        crate::bail_arg!("--top must be at least 1");
     }
     let mut out = crate::outdir::OutDir::open(&args.out)?;
     if args.workspace {
@@ -114,7 +114,7 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<u8> {
     };
     let closure = dev.analyze(&q)?.closure_residual;
     if closure > 1e-9 {
-        bail!(
+        crate::bail_arg!(
             "the loop is not closed at this configuration (residual {closure:.3e}): give --active or --point, or a closed --joints"
         );
     }
@@ -195,7 +195,7 @@ fn over_workspace(
 ) -> anyhow::Result<u8> {
     let grid = grid_from(dev, args.bounds.as_deref(), args.resolution, 0.12)?;
     if grid.len() > 10_000_000 {
-        bail!("--workspace: {} points; coarsen --resolution", grid.len());
+        crate::bail_arg!("--workspace: {} points; coarsen --resolution", grid.len());
     }
     let axis = axis_of(dev, args.axis.as_deref())?;
     let start = std::time::Instant::now();

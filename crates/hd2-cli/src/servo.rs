@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Args;
 use hd2_core::haptic::{HapticScene, ServoLoopOptions, ServoRun, Wait, run_servo};
 use hd2_core::track::StepRecord;
@@ -237,16 +237,16 @@ fn latency_figure(run: &ServoRun) -> crate::plot::Figure {
 pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
     let dev = crate::device::load(args.device.as_deref())?;
     if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 1e6) {
-        bail!("--rate must be in (0, 1e6] Hz, got {}", args.rate);
+        crate::bail_arg!("--rate must be in (0, 1e6] Hz, got {}", args.rate);
     }
     if !(args.duration.is_finite() && args.duration > 0.0) {
-        bail!(
+        crate::bail_arg!(
             "--duration must be a positive number of seconds, got {}",
             args.duration
         );
     }
     if args.duration * args.rate > 1e7 {
-        bail!(
+        crate::bail_arg!(
             "{:.0} cycles: at most 1e7 (shorten --duration)",
             args.duration * args.rate
         );

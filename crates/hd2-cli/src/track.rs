@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Args;
 use hd2_core::device::DeviceModel;
 use hd2_core::track::{
@@ -88,7 +88,9 @@ pub(crate) fn trajectory_arg(
             .with_context(|| format!("--trajectory {kind} / --scale / --duration"))?,
         Err(_) => {
             if duration.is_some() {
-                bail!("--duration applies to the paper and hold trajectories, not to a CSV file");
+                crate::bail_arg!(
+                    "--duration applies to the paper and hold trajectories, not to a CSV file"
+                );
             }
             hd2_io::trajectory::trajectory_from_csv(Path::new(arg))?
         }
@@ -98,10 +100,10 @@ pub(crate) fn trajectory_arg(
 fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     let device = crate::device::load(args.device.as_deref())?;
     if !(args.dt.is_finite() && args.dt > 0.0) {
-        bail!("--dt must be a positive number of seconds, got {}", args.dt);
+        crate::bail_arg!("--dt must be a positive number of seconds, got {}", args.dt);
     }
     if !(args.gain.is_finite() && args.gain >= 0.0) {
-        bail!("--gain must be non-negative, got {}", args.gain);
+        crate::bail_arg!("--gain must be non-negative, got {}", args.gain);
     }
     let trajectory = trajectory_arg(&device, &args.trajectory, args.scale, args.duration)?;
     let project = if args.project {
@@ -121,7 +123,7 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     };
     let steps = trajectory.duration() / args.dt;
     if steps > 1e8 {
-        bail!("{steps:.0} steps: reduce --duration or increase --dt");
+        crate::bail_arg!("{steps:.0} steps: reduce --duration or increase --dt");
     }
     let name = |c: Controller| c.to_string();
     let mut runs = vec![(name(base.controller), base)];

@@ -4,7 +4,7 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use anyhow::{Context, bail};
+use anyhow::Context;
 use clap::Args;
 use hd2_core::workspace::{
     COLUMNS, Grid, MAX_POSES, OrientationSummary, PoseMeasures, check_threshold, class_code,
@@ -61,17 +61,17 @@ pub(crate) fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> 
         .map(|t| {
             t.trim()
                 .parse::<f64>()
-                .with_context(|| format!("{what}: '{t}' is not a number"))
+                .map_err(|_| crate::bad_argument(format!("{what}: '{t}' is not a number")))
         })
         .collect::<anyhow::Result<_>>()?;
     if v.len() != n {
-        bail!(
+        crate::bail_arg!(
             "{what}: expected {n} comma-separated numbers, got {}",
             v.len()
         );
     }
     if let Some(x) = v.iter().find(|x| !x.is_finite()) {
-        bail!("{what}: {x} is not a finite number");
+        crate::bail_arg!("{what}: {x} is not a finite number");
     }
     Ok(v)
 }
@@ -124,7 +124,8 @@ pub(crate) fn grid_from(
             (c - Vector3::repeat(half), c + Vector3::repeat(half))
         }
     };
-    Grid::new(lo, hi, resolution).context("--bounds/--resolution")
+    Grid::new(lo, hi, resolution)
+        .map_err(|e| crate::bad_argument(format!("--bounds/--resolution: {e}")))
 }
 
 fn row(p: &PoseMeasures) -> Vec<f64> {
@@ -162,7 +163,9 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
     }
     let total = grid.len().saturating_mul(dirs.len());
     if total > MAX_POSES && !args.force {
-        bail!("the sweep has {total} poses (> {MAX_POSES}); coarsen --resolution or pass --force");
+        crate::bail_arg!(
+            "the sweep has {total} poses (> {MAX_POSES}); coarsen --resolution or pass --force"
+        );
     }
     let mut out = crate::outdir::OutDir::open(&args.out)?;
     let bar = if args.quiet || args.json || !std::io::stderr().is_terminal() {

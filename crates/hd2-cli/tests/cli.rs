@@ -158,6 +158,9 @@ fn bad_arguments_fail_fast_with_a_message() {
     for (args, needle) in cases {
         let o = hd2(args);
         assert!(!o.status.success(), "{args:?} should fail");
+        // Exit codes (issue 14): 2 for a bad argument value, 1 for a failed run (a file).
+        let expected = if args.contains(&"--device") { 1 } else { 2 };
+        assert_eq!(o.status.code(), Some(expected), "{args:?}: {}", stderr(&o));
         assert!(
             stderr(&o).contains(needle),
             "{args:?}: '{}' should contain '{needle}'",
@@ -285,6 +288,7 @@ fn non_finite_points_and_absurd_resolutions_are_errors() {
         let o = hd2(&full);
         assert!(!o.status.success(), "{args:?} succeeded");
         assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+        assert_eq!(o.status.code(), Some(2), "{args:?}: a bad argument exits 2");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
