@@ -12,6 +12,7 @@ from typing_extensions import final
 __all__ = [
     "__version__",
     "WORKSPACE_COLUMNS",
+    "CLOSURE_TOLERANCE",
     "Error",
     "UnreachableError",
     "NotConvergedError",
@@ -33,6 +34,7 @@ __all__ = [
 _F64 = npt.NDArray[np.float64]
 
 WORKSPACE_COLUMNS: list[str]
+CLOSURE_TOLERANCE: float
 
 __version__: str
 lie: ModuleType
@@ -166,6 +168,7 @@ class Device:
     def __reduce__(self) -> tuple[Any, Any]: ...
     def arms(self) -> list[Arm]: ...
     def dimensions(self) -> Optional[list[tuple[str, float]]]: ...
+    def closure_residual(self, q: Sequence[npt.ArrayLike]) -> float: ...
     def base_poses(self) -> list[_F64]: ...
     def info(self) -> dict[str, Any]: ...
     def analyze(self, q: Sequence[npt.ArrayLike]) -> dict[str, Any]: ...

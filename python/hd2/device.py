@@ -11,6 +11,7 @@ from typing import Any, Callable, ClassVar, Mapping, Optional, Sequence, Union
 import numpy as np
 import numpy.typing as npt
 
+from ._hd2 import CLOSURE_TOLERANCE as _CLOSURE_TOLERANCE
 from ._hd2 import WORKSPACE_COLUMNS as _WORKSPACE_COLUMNS
 from ._hd2 import Arm, Error
 from ._hd2 import Device as _NativeDevice
@@ -443,6 +444,27 @@ class Sensitivity:
         return f"Sensitivity({len(self.names)} parameters, floated={self.floated!r})"
 
 
+class OpenLoopWarning(UserWarning):
+    """A velocity or static quantity was asked for at a configuration whose loop is open (the
+    arms' handle frames differ by more than ``CLOSURE_TOLERANCE``): the result assumes a closed
+    loop and describes no physical configuration. Pass ``allow_open=True`` to silence it."""
+
+
+def _warn_if_open(device: "Device", q: Sequence[npt.ArrayLike], allow_open: bool, what: str,
+                  residual: Optional[float] = None) -> None:
+    if allow_open:
+        return
+    r = device._native.closure_residual(q) if residual is None else residual
+    if r > _CLOSURE_TOLERANCE:
+        warnings.warn(
+            f"hd2: {what} at an open loop (closure residual {r:.3e} > {_CLOSURE_TOLERANCE:g}): the "
+            "result assumes closure; assemble() or inverse() give a closed configuration "
+            "(allow_open=True silences this)",
+            OpenLoopWarning,
+            stacklevel=3,
+        )
+
+
 class Device:
     """An in-parallel device: several arms holding one handle.
 
@@ -510,9 +532,12 @@ class Device:
         """Name, arms, orders, dependent twists, assumptions and the mobility report at home."""
         return self._native.info()
 
-    def analyze(self, q: Sequence[npt.ArrayLike]) -> Analysis:
-        """Jacobians, elimination, singular values and class at ``q`` (per-arm vectors)."""
-        return Analysis(self._native.analyze(q))
+    def analyze(self, q: Sequence[npt.ArrayLike], allow_open: bool = False) -> Analysis:
+        """Jacobians, elimination, singular values and class at ``q`` (per-arm vectors). An open
+        loop (see ``closure_residual``) warns with ``OpenLoopWarning`` unless ``allow_open``."""
+        a = Analysis(self._native.analyze(q))
+        _warn_if_open(self, q, allow_open, "analyze()", a.closure_residual)
+        return a
 
     def assemble(self, active: npt.ArrayLike, guess: Optional[Sequence[npt.ArrayLike]] = None,
                  float_active: bool = True) -> State:
@@ -526,11 +551,14 @@ class Device:
         """Inverse kinematics of every arm for the handle at ``point`` with z axis ``axis``."""
         return State(self._native.inverse(point, axis, spin, guess))
 
-    def torques(self, q: Sequence[npt.ArrayLike], wrench: npt.ArrayLike, squeeze: float = 0.0) -> F64:
+    def torques(self, q: Sequence[npt.ArrayLike], wrench: npt.ArrayLike, squeeze: float = 0.0,
+                allow_open: bool = False) -> F64:
         """Motor torques (active order) rendering ``wrench`` ``[m; f]`` at the handle point
         (world axes), plus ``squeeze`` along the internal wrench. The moment about the handle
-        axis cannot be rendered: it is dropped with a ``RuntimeWarning`` naming it."""
+        axis cannot be rendered: it is dropped with a ``RuntimeWarning`` naming it. An open loop
+        warns with ``OpenLoopWarning`` unless ``allow_open``."""
         tau, dropped = self._native.torques(q, wrench, squeeze)
+        _warn_if_open(self, q, allow_open, "torques()")
         size = float(np.max(np.abs(np.asarray(wrench, dtype=float))))
         if np.max(np.abs(dropped)) > 1e-12 * max(size, 1.0):
             warnings.warn(
@@ -541,25 +569,33 @@ class Device:
             )
         return tau
 
-    def wrench(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike) -> F64:
-        """The handle wrench ``[m; f]`` (controlled part) that motor ``torques`` produce."""
+    def wrench(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike, allow_open: bool = False) -> F64:
+        """The handle wrench ``[m; f]`` (controlled part) that motor ``torques`` produce (an open
+        loop warns unless ``allow_open``)."""
         w, _squeeze = self._native.wrench(q, torques)
+        _warn_if_open(self, q, allow_open, "wrench()")
         return w
 
-    def squeeze(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike) -> float:
-        """The internal squeeze (along the internal wrench) in motor ``torques``."""
-        return self._native.wrench(q, torques)[1]
+    def squeeze(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike, allow_open: bool = False) -> float:
+        """The internal squeeze (along the internal wrench) in motor ``torques`` (an open loop
+        warns unless ``allow_open``)."""
+        s: float = self._native.wrench(q, torques)[1]
+        _warn_if_open(self, q, allow_open, "squeeze()")
+        return s
 
     @property
     def parameter_names(self) -> list[str]:
         """Every geometric parameter: ``"<arm>.row<i>.<alpha|a|d|theta>"``, ``"<arm>.base.<x|y|z|rx|ry|rz>"``."""
         return self._native.parameter_names()
 
-    def sensitivity(self, q: Sequence[npt.ArrayLike], measures: bool = True, step: float = 1e-5) -> Sensitivity:
+    def sensitivity(self, q: Sequence[npt.ArrayLike], measures: bool = True, step: float = 1e-5,
+                    allow_open: bool = False) -> Sensitivity:
         """Design sensitivities at the closed configuration ``q`` (per-arm vectors): the handle
         twist per geometric parameter (exact, from the twist machinery) and, with ``measures``,
         the derivatives of the device σ_min and condition number (central differences of
-        re-assembled devices, relative step ``step``). Returns a ``Sensitivity``."""
+        re-assembled devices, relative step ``step``). Returns a ``Sensitivity``. An open loop
+        warns with ``OpenLoopWarning`` unless ``allow_open``."""
+        _warn_if_open(self, q, allow_open, "sensitivity()")
         return Sensitivity(self, self._native.sensitivity(q, measures, step))
 
     def tolerance_workspace(self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float,
@@ -612,6 +648,12 @@ class Device:
         if client is None:
             return WorkspaceResult(self._native.workspace(lo, hi, resolution, dirs, threshold))
         return _distributed_workspace(self, lo, hi, resolution, dirs, threshold, client, slabs)
+
+    def closure_residual(self, q: Sequence[npt.ArrayLike]) -> float:
+        """How far the loop is from closed at ``q`` (per-arm vectors): the max over arms of the
+        difference between each arm's handle frame and arm 0's (rad, m); closed below
+        ``hd2.CLOSURE_TOLERANCE``."""
+        return float(self._native.closure_residual(q))
 
     def handle_pose(self, k: int, qk: npt.ArrayLike) -> F64:
         """Arm ``k``'s view of the handle frame (4×4, world) at its joint vector ``qk``."""

@@ -104,7 +104,7 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<u8> {
     let dev = crate::device::load(args.device.as_deref())?;
     let q = configuration(&dev, args.joints.as_deref(), args.active.as_deref())?;
     let a = dev.analyze(&q)?;
-    if a.closure_residual > 1e-9 {
+    if a.closure_residual > hd2_core::device::CLOSURE_TOLERANCE {
         eprintln!(
             "hd2: warning: the loop is not closed (residual {:.3e}); the analysis assumes closure",
             a.closure_residual

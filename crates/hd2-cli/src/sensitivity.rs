@@ -113,7 +113,7 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<u8> {
         crate::analyze::configuration(&dev, args.joints.as_deref(), args.active.as_deref())?
     };
     let closure = dev.analyze(&q)?.closure_residual;
-    if closure > 1e-9 {
+    if closure > hd2_core::device::CLOSURE_TOLERANCE {
         crate::bail_arg!(
             "the loop is not closed at this configuration (residual {closure:.3e}): give --active or --point, or a closed --joints"
         );

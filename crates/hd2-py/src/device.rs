@@ -311,6 +311,25 @@ impl NativeDevice {
         )
     }
 
+    /// The loop-closure residual at `q` (per-arm vectors): max over arms of the difference
+    /// between arm k's and arm 0's handle frames (rad, m). Forward kinematics only.
+    fn closure_residual(&self, q: &Bound<'_, PyAny>) -> PyResult<f64> {
+        let q = self.read_q(q, "q")?;
+        let h0 = self
+            .model
+            .handle_pose(0, &q[self.model.arm_range(0)])
+            .map_err(core_err("q"))?;
+        let mut worst: f64 = 0.0;
+        for k in 1..self.model.arms().len() {
+            let hk = self
+                .model
+                .handle_pose(k, &q[self.model.arm_range(k)])
+                .map_err(core_err("q"))?;
+            worst = worst.max(h0.difference(&hk).amax());
+        }
+        Ok(worst)
+    }
+
     /// The arms, as `hd2.Arm` objects (their own base frames).
     fn arms(&self) -> Vec<Arm> {
         self.model

@@ -27,6 +27,8 @@ fn _hd2(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     // The column names of every workspace table (`hd2_core::workspace::COLUMNS`).
     m.add("WORKSPACE_COLUMNS", hd2_core::workspace::COLUMNS.to_vec())?;
+    // The one closure rule (`hd2_core::device::CLOSURE_TOLERANCE`, rad and m).
+    m.add("CLOSURE_TOLERANCE", hd2_core::device::CLOSURE_TOLERANCE)?;
     errors::register(m)?;
     let l = PyModule::new(m.py(), "lie")?;
     lie::register(&l)?;

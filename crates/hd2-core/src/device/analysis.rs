@@ -14,6 +14,12 @@ use crate::serialize::{Pose, Rows};
 /// classification and the mobility ranks.
 pub const SINGULAR_TOLERANCE: f64 = 1e-6;
 
+/// The loop counts as closed when every arm's view of the handle frame is within this of arm
+/// 0's (rad, and m; max norm of [`Se3::difference`](crate::lie::Se3::difference)). Past it,
+/// velocity and static quantities (which assume closure) describe no physical configuration:
+/// the CLI and Python warn (`hd2.OpenLoopWarning`), the sensitivity refuses.
+pub const CLOSURE_TOLERANCE: f64 = 1e-9;
+
 /// Singular values (descending), all dimensionless: `v` rows divided by the length scale.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SingularValues {

@@ -48,7 +48,8 @@ mod statics;
 mod update;
 
 pub use analysis::{
-    Analysis, Classification, DeviceInfo, Mobility, SINGULAR_TOLERANCE, SingularValues,
+    Analysis, CLOSURE_TOLERANCE, Classification, DeviceInfo, Mobility, SINGULAR_TOLERANCE,
+    SingularValues,
 };
 pub use model::{DependentTwist, DeviceArm, DeviceModel, NamedTwist, handle_axis};
 pub(crate) use position::fit_limits;
