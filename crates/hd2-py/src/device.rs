@@ -464,11 +464,17 @@ impl NativeDevice {
         axes: &Bound<'py, PyAny>,
         threshold: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{COLUMNS, MAX_POSES, run_sweep};
+        use hd2_core::workspace::{COLUMNS, MAX_POSES, run_sweep_until};
         let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, MAX_POSES)?;
-        let (poses, summary) = py
-            .detach(|| run_sweep(&self.model, &grid, &dirs, threshold, false, &|_| {}))
-            .map_err(core_err("workspace"))?;
+        // On a helper thread, with this one watching for Ctrl-C (KeyboardInterrupt within
+        // ~20 ms plus one grid line).
+        let model = &self.model;
+        let swept = crate::interrupt::run_interruptible(py, |stop| {
+            run_sweep_until(model, &grid, &dirs, threshold, false, &|_| {}, stop)
+        })?;
+        let (poses, summary) = swept.map_err(core_err("workspace"))?.ok_or_else(|| {
+            pyo3::exceptions::PyKeyboardInterrupt::new_err("workspace sweep stopped")
+        })?;
         let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
         let table =
             Array2::from_shape_vec((poses.len(), COLUMNS.len()), flat).expect("poses × columns");

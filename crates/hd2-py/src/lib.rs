@@ -8,6 +8,7 @@ mod convert;
 mod design;
 mod device;
 mod errors;
+mod interrupt;
 mod lie;
 mod servo;
 mod track;

@@ -2,7 +2,7 @@
 
 use hd2_core::device::DeviceModel;
 use hd2_core::track::{
-    Controller, Integrator, TrackOptions, TrackResult, Trajectory, TrajectoryKind, track,
+    Controller, Integrator, TrackOptions, TrackResult, Trajectory, TrajectoryKind,
 };
 use hd2_io::mcap_log::TrackLog;
 use nalgebra::Vector3;
@@ -203,9 +203,19 @@ pub fn track_native(
         project,
         ..TrackOptions::default()
     };
-    let (result, _) = py
-        .detach(|| track(&model, traj, options))
-        .map_err(|e| crate::errors::from_core("", &e))?;
+    // The run releases the GIL and, every 256 records, takes it back for a moment to run
+    // Python's signal handlers: Ctrl-C raises KeyboardInterrupt within ~10 ms instead of
+    // after the whole run.
+    let mut watcher = crate::interrupt::SignalWatcher::default();
+    let run = py.detach(|| hd2_core::track::run(&model, traj, options, &mut watcher));
+    if let Some(e) = watcher.error {
+        return Err(e);
+    }
+    let hd2_core::track::TrackRun { result, end } =
+        run.map_err(|e| crate::errors::from_core("", &e))?;
+    if let hd2_core::track::TrackEnd::Failed(e) = end {
+        return Err(crate::errors::from_core("", &e));
+    }
     Ok(TrackRun {
         device: device.clone(),
         model,

@@ -2,7 +2,7 @@
 
 use nalgebra::Vector3;
 
-use super::{Grid, PoseMeasures, sweep};
+use super::{Grid, PoseMeasures};
 use crate::device::{Classification, DeviceModel};
 use crate::error::{Error, Result};
 
@@ -101,6 +101,24 @@ pub fn run_sweep(
     force: bool,
     progress: &(dyn Fn(usize) + Sync),
 ) -> Result<(Vec<PoseMeasures>, WorkspaceSummary)> {
+    let never = std::sync::atomic::AtomicBool::new(false);
+    run_sweep_until(model, grid, directions, threshold, force, progress, &never)?.ok_or_else(|| {
+        Error::InvalidArgument {
+            reason: "the sweep was stopped".into(),
+        }
+    })
+}
+
+/// [`run_sweep`] that gives up (`Ok(None)`) when `stop` is set, checked before each grid line.
+pub fn run_sweep_until(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    threshold: f64,
+    force: bool,
+    progress: &(dyn Fn(usize) + Sync),
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<Option<(Vec<PoseMeasures>, WorkspaceSummary)>> {
     check_threshold(threshold)?;
     if directions.is_empty() {
         return Err(Error::InvalidArgument {
@@ -111,7 +129,9 @@ pub fn run_sweep(
         check_size(grid.len().saturating_mul(directions.len()), MAX_POSES)?;
     }
     let start = std::time::Instant::now();
-    let poses = sweep(model, grid, directions, progress);
+    let Some(poses) = super::sweep_until(model, grid, directions, progress, stop) else {
+        return Ok(None);
+    };
     let wall = start.elapsed().as_secs_f64();
     let mut summary = summarize(grid, directions.len(), &poses, threshold);
     summary.wall_time_s = wall;
@@ -120,7 +140,7 @@ pub fn run_sweep(
     } else {
         0.0
     };
-    Ok((poses, summary))
+    Ok(Some((poses, summary)))
 }
 
 pub(super) fn median(mut v: Vec<f64>) -> f64 {

@@ -54,6 +54,7 @@ pub fn sweep_lines(
         directions,
         lines,
         progress,
+        None,
         |_, pm| pm,
     ))
 }
@@ -69,7 +70,29 @@ pub(super) fn walk_lines<T: Send>(
     each: impl Fn(&Evaluator<'_>, PoseMeasures) -> T + Sync,
 ) -> Vec<T> {
     let [_, ny, nz] = grid.dims();
-    walk_line_range(model, grid, directions, 0..ny * nz, progress, each)
+    walk_line_range(model, grid, directions, 0..ny * nz, progress, None, each)
+}
+
+/// [`sweep`] that gives up when `stop` is set (checked before each grid line): `None` then,
+/// the full result otherwise. For callers that must stay interruptible (Python's Ctrl-C).
+pub fn sweep_until(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    progress: &(dyn Fn(usize) + Sync),
+    stop: &std::sync::atomic::AtomicBool,
+) -> Option<Vec<PoseMeasures>> {
+    let [_, ny, nz] = grid.dims();
+    let out = walk_line_range(
+        model,
+        grid,
+        directions,
+        0..ny * nz,
+        progress,
+        Some(stop),
+        |_, pm| pm,
+    );
+    (!stop.load(std::sync::atomic::Ordering::Relaxed)).then_some(out)
 }
 
 /// [`walk_lines`] on the lines `lines` only.
@@ -79,6 +102,7 @@ fn walk_line_range<T: Send>(
     directions: &[Vector3<f64>],
     lines: std::ops::Range<usize>,
     progress: &(dyn Fn(usize) + Sync),
+    stop: Option<&std::sync::atomic::AtomicBool>,
     each: impl Fn(&Evaluator<'_>, PoseMeasures) -> T + Sync,
 ) -> Vec<T> {
     let done = std::sync::atomic::AtomicUsize::new(0);
@@ -99,6 +123,9 @@ fn walk_line_range<T: Send>(
                 )
             },
             |(ev, last, run, seed), line| {
+                if stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed)) {
+                    return Vec::new();
+                }
                 run.iter_mut().for_each(|r| *r = 0);
                 let mut out = Vec::with_capacity(nx * nd);
                 for ix in 0..nx {
