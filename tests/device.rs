@@ -876,3 +876,34 @@ fn statics_refuse_what_overflows() {
     torques(&mut data, &w, &[], &mut tau).unwrap();
     assert!(tau.iter().all(|t| t.is_finite()) && tau.iter().any(|t| *t != 0.0));
 }
+
+/// Issue 14: `assemble` failed for motor angles 1 000 turns away (6.3e3 rad: one ulp is 9e-13,
+/// above the 1e-13 closure tolerance). The angles are solved wrapped and returned as given.
+#[test]
+fn assembly_a_thousand_turns_away() {
+    let dev = hd2();
+    let home = dev.home().unwrap().to_vec();
+    let mut a = actives(&dev, &home);
+    a[0] += 0.05;
+    let near = dev
+        .assemble(&a, Some(&home), &AssemblyOptions::default())
+        .unwrap();
+    let turns = 1000.0 * 2.0 * PI;
+    let far_a: Vec<f64> = a.iter().map(|x| x + turns).collect();
+    let far = dev
+        .assemble(&far_a, Some(&home), &AssemblyOptions::default())
+        .unwrap();
+    assert!(far.closure_residual < 1e-12, "{}", far.closure_residual);
+    assert!((far.handle_pose.translation() - near.handle_pose.translation()).amax() < 1e-9);
+    assert_eq!(passives(&dev, &far.q).len(), passives(&dev, &near.q).len());
+    for (x, y) in passives(&dev, &far.q).iter().zip(passives(&dev, &near.q)) {
+        assert!((x - y).abs() < 1e-9, "{x} vs {y}");
+    }
+    // The actives come back as given (the floated one moved by what it had to, if at all).
+    let floated: Vec<usize> = far.floated.iter().map(|(g, _)| *g).collect();
+    for (g, (x, y)) in actives(&dev, &far.q).iter().zip(&far_a).enumerate() {
+        if !floated.contains(&g) {
+            assert_eq!(x, y);
+        }
+    }
+}

@@ -140,11 +140,26 @@ impl DeviceModel {
             }
             None => vec![0.0; self.joint_count()],
         };
+        // Revolute actives beyond (−π, π] (a motor 1 000 turns on: 6.3e3 rad) are solved at
+        // their wrapped angle, where sin/cos keep full precision (at 6.3e3 rad one ulp is
+        // 9e-13, above the closure tolerance); the result carries the given angles again.
+        let revolute =
+            |k: usize, j: usize| self.arms[k].arm.coordinate_joint(j).kind == JointKind::Revolute;
         for (g, &(k, j)) in self.active.iter().enumerate() {
-            q[self.q_offsets[k] + j] = active[g];
+            let a = active[g];
+            q[self.q_offsets[k] + j] = if revolute(k, j) && a.abs() > PI {
+                wrap(a)
+            } else {
+                a
+            };
         }
         let iterations = self.close_loop(data, &mut q, options)?;
         let floated_idx = data.floated_actives().to_vec();
+        for (g, &(k, j)) in self.active.iter().enumerate() {
+            if !floated_idx.contains(&g) {
+                q[self.q_offsets[k] + j] = active[g];
+            }
+        }
         // Wrap the solved revolute joints (passives and floated actives) into (−π, π].
         for &(k, j) in self
             .passive
