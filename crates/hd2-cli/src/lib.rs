@@ -166,7 +166,7 @@ fn quiet_on_broken_pipe() {
 /// Runs the command line on `args` (the program name first, as `std::env::args_os`) and
 /// returns the exit status: 0 on success (and for `--help`), 1 when the run failed (the error
 /// printed to stderr as `hd2: error: …` with its causes), 2 on a usage error or bad argument
-/// value ([`BadArgument`]: a list that does not parse, a value out of range), 130 when
+/// value (a list that does not parse, a value out of range), 130 when
 /// interrupted.
 pub fn main_from(args: Vec<OsString>) -> u8 {
     quiet_on_broken_pipe();

@@ -90,7 +90,7 @@ pub fn check_threshold(threshold: f64) -> Result<()> {
     }
 }
 
-/// [`sweep`] then [`summarize`], timed: the workflow `hd2 workspace` and Python's
+/// [`sweep`](super::sweep) then [`summarize`], timed: the workflow `hd2 workspace` and Python's
 /// `dev.workspace` both run. Checks the threshold (a condition number above 1) and the size
 /// ([`MAX_POSES`] unless `force`) before any work.
 pub fn run_sweep(
@@ -151,7 +151,7 @@ pub(super) fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Summarises poses in the order [`sweep`] returns them.
+/// Summarises poses in the order [`sweep`](super::sweep) returns them.
 #[must_use]
 pub fn summarize(
     grid: &Grid,
