@@ -258,3 +258,26 @@ fn servo_loop_renders_the_scene_along_the_paper_path() {
     let stopped = run_servo(&dev, &trajectory, scene, ok, &AtomicBool::new(true)).unwrap();
     assert!(stopped.report.interrupted && stopped.cycles.is_empty());
 }
+
+/// Multi-turn encoder readings (issue 14's precision floor, as `assemble` had): the servo
+/// gives the same handle pose and torques 1 000 turns on, and follows a path across ±π of a
+/// motor's wrapped angle.
+#[test]
+fn multi_turn_readings_give_the_same_cycle() {
+    let dev = DeviceModel::hd2().unwrap();
+    let w = Wrench::new(Vector3::zeros(), Vector3::new(0.0, 0.0, 1.0));
+    let mut near = Servo::new(dev.clone(), None).unwrap();
+    let mut far = Servo::new(dev.clone(), None).unwrap();
+    let turns = 1000.0 * std::f64::consts::TAU;
+    for (_, q) in path(&dev).into_iter().take(40) {
+        let a = dev.active_values(&q).unwrap();
+        let a_far: Vec<f64> = a.iter().map(|x| x + turns).collect();
+        let s1 = near.step(&a, &w).unwrap();
+        let s2 = far.step(&a_far, &w).unwrap();
+        assert!(s2.closure_residual < 1e-12);
+        assert!((s1.handle_pose.translation() - s2.handle_pose.translation()).amax() < 1e-9);
+        for (x, y) in near.torques().iter().zip(far.torques()) {
+            assert!((x - y).abs() < 1e-6, "{x} vs {y}");
+        }
+    }
+}

@@ -51,6 +51,8 @@ pub struct Servo {
     /// The last good configuration.
     q: Vec<f64>,
     squeeze: Vec<f64>,
+    /// This cycle's motor angles, revolute ones beyond (−π, π] wrapped (multi-turn encoders).
+    measured: Vec<f64>,
     tau: Vec<f64>,
     options: AssemblyOptions,
 }
@@ -74,6 +76,7 @@ impl Servo {
             q,
             data,
             squeeze: vec![0.0; ni],
+            measured: vec![0.0; na],
             tau: vec![0.0; na],
             options: AssemblyOptions {
                 max_iterations: 20,
@@ -176,6 +179,17 @@ impl Servo {
                 value: active[i],
             });
         }
+        // Multi-turn readings (1 000 turns: 6.3e3 rad, where one ulp exceeds the closure
+        // tolerance) are solved at their wrapped angle; readings in (−π, π] are used as given.
+        for (g, &(k, j)) in actives.iter().enumerate() {
+            let a = active[g];
+            let revolute = model.arms()[k].arm.coordinate_joint(j).kind == JointKind::Revolute;
+            self.measured[g] = if revolute && a.abs() > std::f64::consts::PI {
+                wrap(a)
+            } else {
+                a
+            };
+        }
         // First-order predictor: the passives move by S Δθ_a (S = J_p⁺ J_a of the last cycle,
         // Eq. 18), so Newton starts with an error of second order in the step and needs one
         // iteration where it needed two.
@@ -184,14 +198,17 @@ impl Servo {
             for (r, &(pk, pj)) in passives.iter().enumerate() {
                 let mut d = 0.0;
                 for (g, &(k, j)) in actives.iter().enumerate() {
-                    d += self.data.s[(r, g)]
-                        * (active[g] - self.trial[model.arm_range(k).start + j]);
+                    let mut delta = self.measured[g] - self.trial[model.arm_range(k).start + j];
+                    if delta.abs() > std::f64::consts::PI {
+                        delta = wrap(delta); // a wrapped reading crossed ±π
+                    }
+                    d += self.data.s[(r, g)] * delta;
                 }
                 self.trial[model.arm_range(pk).start + pj] += d;
             }
         }
         for (g, &(k, j)) in actives.iter().enumerate() {
-            self.trial[model.arm_range(k).start + j] = active[g];
+            self.trial[model.arm_range(k).start + j] = self.measured[g];
         }
         let iterations = if self.data.valid {
             model.close_loop_warm(&mut self.data, &mut self.trial, &self.options)?
@@ -209,7 +226,7 @@ impl Servo {
         for &g in self.data.floated_actives() {
             let (k, j) = actives[g];
             floated_motion = floated_motion
-                .max(wrap(self.trial[model.arm_range(k).start + j] - active[g]).abs());
+                .max(wrap(self.trial[model.arm_range(k).start + j] - self.measured[g]).abs());
         }
         if iterations > 0 || !self.data.valid {
             // The last Newton step left FK and arm Jacobians at q (wrapping moved no joint):
