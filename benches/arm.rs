@@ -4,7 +4,7 @@
 #[path = "../tests/common/k_chain.rs"]
 mod k_chain;
 
-#[path = "common/alloc_count.rs"]
+#[path = "../tests/common/alloc_count.rs"]
 mod alloc_count;
 
 #[global_allocator]

@@ -1,7 +1,7 @@
 //! The HD² per-cycle update (FK of both arms, Jacobians in {W}, elimination, N, J_T, J_T N),
 //! statics, and a warm-started assembly (issue 4). Numbers live in BENCHMARKS.md.
 
-#[path = "common/alloc_count.rs"]
+#[path = "../tests/common/alloc_count.rs"]
 mod alloc_count;
 
 #[global_allocator]

@@ -1,9 +1,6 @@
 //! Forward kinematics and Jacobians with reused data do not allocate (issue 3). A counting
 //! global allocator, per thread so that the harness's other threads do not interfere.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use hd2::arm::{
     ArmData, ArmModel, DhConvention, DhRow, JacobianFrame, JointKind, compute_jacobian,
     forward_kinematics,
@@ -13,34 +10,13 @@ use hd2::lie::Wrench;
 use hd2::track::{Simulation, TrackOptions, Trajectory};
 use nalgebra::Vector3;
 
-struct Counting;
+#[path = "common/alloc_count.rs"]
+mod alloc_count;
 
-thread_local! {
-    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.with(|c| c.set(c.get() + 1));
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
+use alloc_count::allocations_during;
 
 #[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations_during(f: impl FnOnce()) -> usize {
-    let before = ALLOCATIONS.with(Cell::get);
-    f();
-    ALLOCATIONS.with(Cell::get) - before
-}
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 #[test]
 fn fk_and_jacobians_do_not_allocate() {

@@ -62,6 +62,17 @@ fn grid_and_axes(
     ))
 }
 
+/// The workspace table of `poses` (poses × 16, [`hd2_core::workspace::COLUMNS`]).
+fn poses_table<'py>(
+    py: Python<'py>,
+    poses: &[hd2_core::workspace::PoseMeasures],
+) -> Bound<'py, PyArray2<f64>> {
+    let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
+    Array2::from_shape_vec((poses.len(), hd2_core::workspace::COLUMNS.len()), flat)
+        .expect("poses × columns")
+        .into_pyarray(py)
+}
+
 /// Where a device came from, so that it can be rebuilt (pickling, Dask workers).
 #[derive(Clone)]
 enum Origin {
@@ -475,11 +486,8 @@ impl NativeDevice {
         let (poses, summary) = swept.map_err(core_err("workspace"))?.ok_or_else(|| {
             pyo3::exceptions::PyKeyboardInterrupt::new_err("workspace sweep stopped")
         })?;
-        let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
-        let table =
-            Array2::from_shape_vec((poses.len(), COLUMNS.len()), flat).expect("poses × columns");
         let d = PyDict::new(py);
-        d.set_item("table", table.into_pyarray(py))?;
+        d.set_item("table", poses_table(py, &poses))?;
         d.set_item("columns", COLUMNS.to_vec())?;
         d.set_item("summary", pythonize::pythonize(py, &summary)?)?;
         Ok(d)
@@ -499,15 +507,12 @@ impl NativeDevice {
         start: usize,
         stop: usize,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        use hd2_core::workspace::{COLUMNS, MAX_POSES, sweep_lines};
+        use hd2_core::workspace::{MAX_POSES, sweep_lines};
         let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, MAX_POSES)?;
         let poses = py
             .detach(|| sweep_lines(&self.model, &grid, &dirs, start..stop, &|_| {}))
             .map_err(core_err("lines"))?;
-        let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
-        Ok(Array2::from_shape_vec((poses.len(), COLUMNS.len()), flat)
-            .expect("poses × columns")
-            .into_pyarray(py))
+        Ok(poses_table(py, &poses))
     }
 
     /// The number of grid lines (`ny · nz`) of the sweep grid `lo`..`hi` at `resolution`.
@@ -588,14 +593,12 @@ impl NativeDevice {
         hd2_core::workspace::check_size(dirs.len(), hd2_core::workspace::MAX_TOLERANCE_POSES)
             .map_err(core_err("count"))?;
         let poses = py.detach(|| orientation_sweep(&self.model, &point, &dirs));
-        let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
-        let table =
-            Array2::from_shape_vec((poses.len(), COLUMNS.len()), flat).expect("poses × columns");
+        let table = poses_table(py, &poses);
         let axes = Array2::from_shape_fn((dirs.len(), 3), |(i, j)| dirs[i][j]);
         let summary = hd2_core::workspace::OrientationSummary::new(&point, &axis, &poses);
         let d = PyDict::new(py);
         d.set_item("axes", axes.into_pyarray(py))?;
-        d.set_item("table", table.into_pyarray(py))?;
+        d.set_item("table", table)?;
         d.set_item("columns", COLUMNS.to_vec())?;
         d.set_item("summary", pythonize::pythonize(py, &summary)?)?;
         Ok(d)

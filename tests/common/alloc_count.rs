@@ -1,7 +1,8 @@
-//! A counting global allocator for the benchmarks, so each benchmark prints how many heap
-//! allocations one iteration of its routine makes beside criterion's time (issue 12: the
-//! per-cycle paths must make none). Counting is per thread; it costs one thread-local add per
-//! allocation, nothing for the routines that do not allocate.
+//! A counting global allocator, shared by `tests/no_alloc.rs` (the per-cycle paths make no
+//! allocation) and the benchmarks (each prints its allocations per iteration beside
+//! criterion's time, issue 12). Counting is per thread, so the harness's other threads do not
+//! interfere; it costs one thread-local add per allocation, nothing for the routines that do
+//! not allocate. Each user installs it with `#[global_allocator]`.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -28,15 +29,23 @@ unsafe impl GlobalAlloc for Counting {
     }
 }
 
+/// Allocations (and reallocations) this thread makes while `f` runs.
+pub fn allocations_during(f: impl FnOnce()) -> u64 {
+    let before = ALLOCATIONS.with(Cell::get);
+    f();
+    ALLOCATIONS.with(Cell::get) - before
+}
+
 /// Runs `routine` 100 times after one warm-up call and prints the allocations per call as
 /// `alloc: <name>: <n> allocations per iteration`.
+#[allow(dead_code)] // the benchmarks use it, the tests do not
 pub fn report(name: &str, mut routine: impl FnMut()) {
     routine();
-    let before = ALLOCATIONS.with(Cell::get);
-    for _ in 0..100 {
-        routine();
-    }
-    let n = ALLOCATIONS.with(Cell::get) - before;
+    let n = allocations_during(|| {
+        for _ in 0..100 {
+            routine();
+        }
+    });
     println!(
         "alloc: {name}: {} allocations per iteration",
         n as f64 / 100.0
