@@ -509,6 +509,12 @@ class Device:
         return self._native.base_poses()
 
     @property
+    def handle_poses(self) -> list[F64]:
+        """Per arm ``tip_from_handle`` (4×4): the handle frame seen from the arm's tip frame
+        (identity for the HD² preset, whose tip frames are the handle frame)."""
+        return self._native.handle_poses()
+
+    @property
     def active_names(self) -> list[str]:
         """Active joint labels ``arm.joint``, in active order."""
         return self._native.active_names

@@ -453,6 +453,70 @@ impl Arm {
         })
     }
 
+    /// structure() -> dict: the arm's model as plain values, for tools that rebuild it (e.g.
+    /// `hd2.symbolic`). Keys: `name`; `joints` (per joint, chain order: `name`, `kind`
+    /// "revolute"/"prismatic", `active`, `offset`, `limits` or None, `placement` — the 4 × 4
+    /// `joint[i−1]_from_joint[i]` at zero motion — and the unit `axis` in the joint's frame);
+    /// `tip` (4 × 4 `joint[n]_from_tip`); `coupling` (per joint `(coordinate, multiplier,
+    /// offset)`: its variable is `multiplier · q[coordinate] + offset`); `coordinates` (the
+    /// names of the entries of q); `dh` (None, or `convention`, `rows` — per row `alpha`, `a`,
+    /// `d`, `theta`, `kind`, `active`, `name` — and `extra_tip`, when the arm was built from a
+    /// DH table). The generic joint's transform is `placement · motion(axis, offset + variable)`,
+    /// and the tip pose the product of those times `tip`.
+    fn structure<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        use pyo3::types::PyDict;
+        let m = &self.model;
+        let out = PyDict::new(py);
+        out.set_item("name", m.name())?;
+        let mut joints = Vec::new();
+        for j in m.joints() {
+            let d = PyDict::new(py);
+            d.set_item("name", &j.name)?;
+            d.set_item("kind", j.kind.as_str())?;
+            d.set_item("active", j.active)?;
+            d.set_item("offset", j.offset)?;
+            d.set_item("limits", j.limits.map(|l| l.to_vec()))?;
+            d.set_item(
+                "placement",
+                crate::convert::mat_out(py, &j.placement.to_matrix()),
+            )?;
+            d.set_item("axis", j.axis.as_slice().to_vec())?;
+            joints.push(d);
+        }
+        out.set_item("joints", joints)?;
+        out.set_item("tip", crate::convert::mat_out(py, &m.tip().to_matrix()))?;
+        let coupling: Vec<(usize, f64, f64)> =
+            (0..m.joint_count()).map(|i| m.coupling(i)).collect();
+        out.set_item("coupling", coupling)?;
+        out.set_item("coordinates", m.coordinate_names().to_vec())?;
+        match m.dh() {
+            None => out.set_item("dh", py.None())?,
+            Some(dh) => {
+                let d = PyDict::new(py);
+                d.set_item("convention", dh.convention.as_str())?;
+                let mut rows = Vec::new();
+                for (i, r) in dh.rows.iter().enumerate() {
+                    let row = PyDict::new(py);
+                    row.set_item("alpha", r.alpha)?;
+                    row.set_item("a", r.a)?;
+                    row.set_item("d", r.d)?;
+                    row.set_item("theta", r.theta)?;
+                    row.set_item("kind", r.kind.as_str())?;
+                    row.set_item("active", r.active)?;
+                    row.set_item("name", &m.joints()[i].name)?;
+                    rows.push(row);
+                }
+                d.set_item("rows", rows)?;
+                d.set_item(
+                    "extra_tip",
+                    crate::convert::mat_out(py, &dh.extra_tip.to_matrix()),
+                )?;
+                out.set_item("dh", d)?;
+            }
+        }
+        Ok(out)
+    }
+
     /// to_urdf() -> str: the arm as URDF (links "base", "<joint>_link", "tip").
     fn to_urdf(&self) -> String {
         arm_to_urdf(&self.model)

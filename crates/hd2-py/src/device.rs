@@ -359,6 +359,16 @@ impl NativeDevice {
             .collect()
     }
 
+    /// Per arm `tip_from_handle` (4, 4): the handle frame seen from the arm's tip frame
+    /// (identity when the tip frame is the handle frame, as for the HD² preset).
+    fn handle_poses<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
+        self.model
+            .arms()
+            .iter()
+            .map(|a| mat_out(py, &a.handle.to_matrix()))
+            .collect()
+    }
+
     /// Name, arms, orders, dependent twists, notes, home and the mobility report at home: the
     /// core's `DeviceInfo` (the keys of `hd2 info --json`).
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
