@@ -469,3 +469,23 @@ def test_command(tmp_path):
     assert r.returncode == 0 and "identically" in r.stdout and "sin(A.q1 - B.q1)" in r.stdout
     r = _cli("--symbols", "A.row9.a")
     assert r.returncode == 2 and "unknown parameter" in r.stderr
+    # The pip-installed `hd2` command dispatches `hd2 symbolic`.
+    r = subprocess.run([sys.executable, "-c", "import sys; from hd2.cli import main; main(sys.argv[1:])",
+                        "symbolic", "--value", "L6=0", "--code", "python"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "def compatibility(q, p=()):" in r.stdout
+
+
+def test_benchmark_kernels_are_current():
+    # benches/generated/hd2_kernels.rs is hd2.symbolic's output, committed for the criterion
+    # bench: regenerating it must give the same text (else rerun symbolic_kernels.py --write).
+    import importlib.util
+
+    path = os.path.join(ROOT, "benches", "python", "symbolic_kernels.py")
+    spec = importlib.util.spec_from_file_location("symbolic_kernels", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    src, info = mod.generated("rust")
+    with open(mod.RUST_FILE, encoding="utf-8") as f:
+        assert f.read() == src, "benches/generated/hd2_kernels.rs is stale: run benches/python/symbolic_kernels.py --write"
+    assert info["arm_fk_jacobian"]["out"] == 52 and info["hd2_compatibility"]["out"] == 6

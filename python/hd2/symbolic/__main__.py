@@ -110,7 +110,7 @@ def report(m: Model, classify: bool, lang: str = "rust") -> str:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Runs the command; returns the exit status."""
-    p = argparse.ArgumentParser(prog="python -m hd2.symbolic", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m hd2.symbolic", description=(__doc__ or "").split("\n\n")[0])
     p.add_argument("--device", help="device file (TOML); default: the HD² preset with the paper's L1..L7")
     p.add_argument("--symbols", nargs="*", default=[], metavar="NAME",
                    help="symbolic parameters: L1 L2 L3 L6 L7 for the preset, or names/globs of Device.parameter_names")

@@ -154,7 +154,9 @@ def generate(model: "Model", exprs: Any, lang: str = "rust", name: str = "hd2_ke
             extra = e.free_symbols - set(rename)
             if extra:
                 raise Error(f"code(): output '{n}' has symbols the model does not know: {sorted(map(str, extra))}")
-            flat.append(e.xreplace(rename))
+            # Exact constants (43/200, √2/2, π/2) become f64 literals: no division or sqrt at
+            # run time, the same doubles the core holds.
+            flat.append(e.xreplace(rename).evalf(17))
     replacements, reduced = sp.cse(flat, symbols=sp.numbered_symbols("t"), optimizations="basic")
     used: set[sp.Basic] = set()
     for e in [v for _, v in replacements] + list(reduced):
