@@ -47,3 +47,13 @@ def test_readme_figures_exist_and_are_current(tmp_path):
         a = np.asarray(Image.open(os.path.join(ROOT, rel)).convert("RGB"))
         b = np.asarray(Image.open(fresh).convert("RGB"))
         assert a.shape == b.shape and np.array_equal(a, b), f"{rel} is stale: run ./scripts/figures"
+
+
+def test_readme_symbolic_block_runs():
+    text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    block = next(b for b in blocks if "from hd2 import symbolic" in b)
+    env: dict = {}
+    exec(compile(block, "README.md", "exec"), env)
+    assert env["T"].shape == (4, 4) and env["J"].shape == (6, 6) and env["sign"] == 1
+    assert env["c"].shape == (1, 6) and "pub fn hd2_kernel" in env["rust"].source
