@@ -140,6 +140,28 @@ def test_compatibility_equals_the_core_up_to_sign(m0, dev):
         np.testing.assert_allclose(np.ravel(m0.evaluate(m0.compatibility(exact_norm=True), q)), c_sym, atol=TOL)
 
 
+def test_compatibility_at_random_parameters(m0):
+    # c with L1, L2, L3, L7 symbolic, at other link lengths: the preset rebuilt with them,
+    # assembled at a random closed configuration, gives the same row (up to sign).
+    rng = np.random.default_rng(21)
+    c = m0.lambdify(m0.compatibility())
+    for _ in range(3):
+        p = {"L1": rng.uniform(-0.02, 0.02), "L2": rng.uniform(0.19, 0.24), "L3": rng.uniform(0.15, 0.19),
+             "L7": rng.uniform(0.035, 0.065)}
+        num = hd2.Device.hd2(**{k.lower(): v for k, v in p.items()})
+        q = num.inverse(num.handle_pose(0, num.home[0])[:3, 3] + rng.uniform(-0.02, 0.02, 3), [0.1, 1.0, 0.05]).q
+        c_core = np.ravel(num.analyze(q).compatibility)
+        c_sym = np.ravel(c(q, [p[n] for n in m0.parameters]))
+        np.testing.assert_allclose(np.sign(c_core @ c_sym) * c_sym, c_core, atol=TOL)
+
+
+def test_cse(m):
+    repl, reduced = m.cse([m.forward("A")[0, 3], m.forward("A")[1, 3]])
+    assert repl and len(reduced) == 2
+    back = [e.subs(list(reversed(repl))) for e in reduced]
+    assert sp.expand(back[0] - m.forward("A")[0, 3]) == 0
+
+
 def test_compatibility_has_no_closed_form_with_l6(m):
     # L6 symbolic: the U-joint axes miss the handle axis, the centre is not fixed to the handle.
     assert m.handle_length_condition() is None
@@ -241,6 +263,7 @@ def test_serial_and_wrist_lock_conditions(m, dev):
     f = m.singularity_factors()
     qa3, qa5 = m.joints("A")[2], m.joints("A")[4]
     assert any(sp.simplify(e - sp.cos(qa3)) == 0 for e, _ in f["A.serial"])
+    assert f["A.stretched"] == [(sp.cos(qa3), 1)]
     assert [e for e, _ in f["A.wrist_lock"]] == [sp.cos(qa5)]
     # On the stretched elbow the arm's own Jacobian loses rank and the classifier says serial;
     # on the wrist lock J_p loses rank but the motion is idle.
@@ -255,7 +278,7 @@ def test_serial_and_wrist_lock_conditions(m, dev):
 @pytest.mark.slow
 def test_classify_every_factor(m):
     report = symbolic.classify(m, samples=1)
-    assert set(report) == {"det_Ja", "A.serial", "B.serial", "A.wrist_lock", "B.wrist_lock"}
+    assert set(report) == {"det_Ja", "A.serial", "B.serial", "A.stretched", "B.stretched", "A.wrist_lock", "B.wrist_lock"}
     classes = {str(r["factor"]): set(r["classes"]) for rows in report.values() for r in rows}
     assert classes["cos(A.q3)"] == {"serial"}
     assert classes["cos(B.q5)"] == {"idle"}
@@ -489,3 +512,28 @@ def test_benchmark_kernels_are_current():
     with open(mod.RUST_FILE, encoding="utf-8") as f:
         assert f.read() == src, "benches/generated/hd2_kernels.rs is stale: run benches/python/symbolic_kernels.py --write"
     assert info["arm_fk_jacobian"]["out"] == 52 and info["hd2_compatibility"]["out"] == 6
+
+
+@pytest.mark.slow
+def test_device_of_urdf_arms(tmp_path, dev):
+    # The preset's arms exported as URDF and read back as a device: the generic joint form
+    # gives the same Jacobians, the same dependency and the same factors as the DH tables.
+    for a in dev.arms:
+        (tmp_path / f"{a.name}.urdf").write_text(a.to_urdf())
+    arms = "\n".join(
+        f'[[arms]]\nname = "{a}"\nbase = {{ xyz = [0.0, {y}, 0.0], rpy = [0.0, 0.0, 0.0] }}\n'
+        f'urdf = "{a}.urdf"\nbase_link = "base"\ntip_link = "tip"\nactive = ["q1", "q2", "q3"]'
+        for a, y in (("A", 0.0), ("B", -0.3)))
+    (tmp_path / "dev.toml").write_text('name = "urdf"\nnominal = { point = [0.20, -0.15, -0.05], axis = [0.0, 1.0, 0.0] }\n' + arms)
+    u = hd2.Device.from_toml(str(tmp_path / "dev.toml"))
+    m = symbolic.model(u)
+    assert m.dependency().sign == 1
+    q = u.home
+    a = u.analyze(q)
+    for k, arm in enumerate(("A", "B")):
+        np.testing.assert_allclose(m.evaluate(m.jacobian(arm), q), a.arms[k].jacobian, atol=TOL)
+    f = m.singularity_factors()
+    assert f["A.stretched"] == [(sp.cos(m.joints("A")[2]), 1)]
+    assert any(sp.simplify(e + sp.sin(m.joints("A")[0] - m.joints("B")[0])) == 0 for e, _ in f["det_Ja"])
+    c = np.ravel(m.evaluate(m.compatibility(), q))
+    np.testing.assert_allclose(np.sign(c @ np.ravel(a.compatibility)) * c, np.ravel(a.compatibility), atol=TOL)

@@ -624,7 +624,10 @@ class Model:
 
         - ``"det_Ja"``: ``det J_a`` (square ``J_a`` only; the paper's first test);
         - ``"<arm>.serial"``: the determinant of the wrist centre's Jacobian with respect to the
-          arm's active joints (3 actives; the stretched elbow is one factor);
+          arm's active joints (3 actives; the stretched elbow is one factor, the wrist centre on
+          the first joint's axis another);
+        - ``"<arm>.stretched"``: the factors of ``"<arm>.serial"`` that depend on the last active
+          joint alone (the elbow: ``cos q3`` for a PHANToM);
         - ``"<arm>.wrist_lock"``: ``det[z_a z_b z_c]`` of the arm's first three passive revolute
           axes (the U-joint's gimbal lock: the handle axis in line with the first U-joint axis).
         """
@@ -645,7 +648,13 @@ class Model:
                     z, o = a.axis_line(i)
                     cols.append(z if a.joints[i].kind == "prismatic" else simplify(_cross(z, w - o)))
                 vars_ = [a.coordinates[a.joints[i].coordinate] for i in act]
-                out[f"{a.name}.serial"] = _factored_det(sp.Matrix.hstack(*cols), vars_)
+                serial = _factored_det(sp.Matrix.hstack(*cols), vars_)
+                out[f"{a.name}.serial"] = serial
+                # The stretched (or folded) elbow: the factors that depend on the last active
+                # joint alone — the angle between upper arm and forearm.
+                elbow = [(f, k) for f, k in serial if f.free_symbols & set(a.coordinates) == {vars_[-1]}]
+                if elbow:
+                    out[f"{a.name}.stretched"] = elbow
             passive = [i for i in self._passive_indices(a) if a.joints[i].kind == "revolute"]
             if len(passive) >= 3:
                 i0 = passive[0]
@@ -673,11 +682,16 @@ class Model:
 
     def singularities(self) -> dict[str, sp.Expr]:
         """``{name: factored expression}`` of :meth:`singularity_factors` (``"det_Ja"``,
-        ``"<arm>.serial"``, ``"<arm>.wrist_lock"``): each vanishes exactly on its singular set.
+        ``"<arm>.serial"``, ``"<arm>.stretched"``, ``"<arm>.wrist_lock"``): each vanishes exactly on its singular set.
         For the HD², ``det_Ja`` has the factor ``sin(A.q1 − B.q1)`` (equal base yaws) up to sign."""
         return {name: sp.Mul(*[f ** m for f, m in fs]) for name, fs in self.singularity_factors().items()}
 
     # -- numbers ---------------------------------------------------------------------------
+
+    def cse(self, exprs: Any) -> tuple[list[tuple[sp.Symbol, sp.Expr]], list[Any]]:
+        """Common subexpressions of ``exprs`` (``sympy.cse``): ``(replacements, reduced)``, the
+        shared terms ``t0, t1, …`` and the expressions rewritten with them."""
+        return sp.cse(exprs, symbols=sp.numbered_symbols("t"), optimizations="basic")  # type: ignore[no-any-return]
 
     def symbols(self) -> list[sp.Symbol]:
         """Every free symbol's order for evaluation: the joints (core order), then the parameters."""
