@@ -265,14 +265,40 @@ def test_serial_and_wrist_lock_conditions(m, dev):
     assert any(sp.simplify(e - sp.cos(qa3)) == 0 for e, _ in f["A.serial"])
     assert f["A.stretched"] == [(sp.cos(qa3), 1)]
     assert [e for e, _ in f["A.wrist_lock"]] == [sp.cos(qa5)]
-    # On the stretched elbow the arm's own Jacobian loses rank and the classifier says serial;
-    # on the wrist lock J_p loses rank but the motion is idle.
+    # On the stretched elbow the arm's own Jacobian loses rank and the classifier says serial.
     for q in _on_zero_set(m, sp.cos(qa3), n=1):
         a = dev.analyze(q)
         assert np.min(a.singular_values.arms[0]) < 1e-10 and a.classification == "serial"
-    for q in _on_zero_set(m, sp.cos(qa5), n=1):
+    # On the U-joint lock (forearm along the handle) J_p loses rank with an idle null motion,
+    # but the handle loses a controlled direction: four admissible rates for five controlled
+    # directions. The class is serial, σ_min 0, and an independent count — the handle twists of
+    # the null space of [J_A, −J_B], less the idle spin — agrees with the mobility by rank.
+    for q in _on_zero_set(m, sp.cos(qa5), n=2):
         a = dev.analyze(q)
-        assert np.min(a.singular_values.passive) < 1e-10 and a.classification == "idle"
+        assert np.min(a.singular_values.passive) < 1e-10
+        assert a.classification == "serial" and a.condition == np.inf
+        assert a.singular_values.device.shape == (5,) and a.singular_values.device[-1] == 0.0
+        assert a.mobility.controlled == 4 == _independent_controlled(dev, q, a)
+        with pytest.raises(hd2.SingularError, match="controlled direction is lost"):
+            dev.torques(q, [0, 0, 0, 0, 0, 1.0])
+        with pytest.raises(hd2.SingularError):
+            dev.wrench(q, np.ones(6))
+    for q in closed(m, 3, seed=30):
+        a = dev.analyze(q)
+        assert a.classification == "regular" and a.mobility.controlled == 5 == _independent_controlled(dev, q, a)
+
+
+def _independent_controlled(dev, q, a):
+    """Controlled handle directions by an independent count: the rank of arm A's handle twists
+    over the null space of the loop Jacobian [J_A, −J_B], less the idle spin about the handle
+    axis (which lies in that range)."""
+    loop = np.hstack([a.arms[0].jacobian, -a.arms[1].jacobian])
+    _, s, vt = np.linalg.svd(loop)
+    null = vt[np.sum(s > 1e-9 * s[0]):].T
+    twists = a.arms[0].jacobian @ null[:a.arms[0].jacobian.shape[1]]
+    axis = dev.handle_pose(0, q[0])[:3, 2]
+    spin = np.concatenate([axis, np.zeros(3)])[:, None]
+    return np.linalg.matrix_rank(np.hstack([twists, spin]), 1e-9) - 1
 
 
 @pytest.mark.slow
@@ -281,7 +307,7 @@ def test_classify_every_factor(m):
     assert set(report) == {"det_Ja", "A.serial", "B.serial", "A.stretched", "B.stretched", "A.wrist_lock", "B.wrist_lock"}
     classes = {str(r["factor"]): set(r["classes"]) for rows in report.values() for r in rows}
     assert classes["cos(A.q3)"] == {"serial"}
-    assert classes["cos(B.q5)"] == {"idle"}
+    assert classes["cos(B.q5)"] == {"serial"}
     assert classes["-sin(A.q1 - B.q1)"] <= {"regular", "unreached"}
 
 
@@ -537,3 +563,12 @@ def test_device_of_urdf_arms(tmp_path, dev):
     assert any(sp.simplify(e + sp.sin(m.joints("A")[0] - m.joints("B")[0])) == 0 for e, _ in f["det_Ja"])
     c = np.ravel(m.evaluate(m.compatibility(), q))
     np.testing.assert_allclose(np.sign(c @ np.ravel(a.compatibility)) * c, np.ravel(a.compatibility), atol=TOL)
+
+
+def test_symbolic_extra_is_declared():
+    # `pip install 'hd2[symbolic]'` pulls SymPy: the installed metadata declares the extra.
+    from importlib.metadata import metadata
+
+    meta = metadata("hd2")
+    assert "symbolic" in (meta.get_all("Provides-Extra") or [])
+    assert any(r.startswith("sympy") and "symbolic" in r for r in meta.get_all("Requires-Dist") or [])
