@@ -540,9 +540,13 @@ fn stretched_arm_is_serial_and_the_paper_tests_miss_it() {
 }
 
 /// Forearm A along the handle axis (L6 = 0): J_p loses rank (the paper's second test fires)
-/// but the null passive motion only spins passives: idle, not a parallel singularity.
+/// and its null passive motion only spins passives (idle, not a parallel singularity) — but the
+/// lost passive rank takes a compatibility row with it: four admissible rates for five
+/// controlled directions, so the handle has lost one. Issue 14 found the old answer ("idle",
+/// condition 6.4) silently wrong: the class is serial, σ_min 0, condition ∞, and an independent
+/// count (the handle twists over the null space of [J_A, −J_B], less the spin) agrees.
 #[test]
-fn forearm_along_handle_is_idle() {
+fn forearm_along_handle_loses_a_controlled_direction() {
     let dev = hd2();
     let home = dev.home().unwrap().to_vec();
     let frames = dev.arms()[0].arm.frames(&home[dev.arm_range(0)]).unwrap();
@@ -553,12 +557,72 @@ fn forearm_along_handle_is_idle() {
     let st = dev.inverse(&mid, &axis, 0.0, Some(&home)).unwrap();
     assert!(st.closure_residual < 1e-12);
     let a = dev.analyze(&st.q).unwrap();
-    assert_eq!(a.classification, Classification::IdlePassiveMotion);
+    assert_eq!(a.classification, Classification::Serial);
     assert!(
         a.singular_values.passive.last().unwrap() < &1e-8,
         "paper's J_p test fires"
     );
     assert_eq!(a.mobility.idle, 2);
+    assert_eq!(
+        (a.mobility.controlled, dev.generic_controlled()),
+        (4, Some(5))
+    );
+    assert_eq!(a.singular_values.device.len(), 5);
+    assert_eq!(*a.singular_values.device.last().unwrap(), 0.0);
+    assert!(a.condition.is_infinite());
+    assert_eq!(independent_controlled(&a, &dev, &st.q), 4);
+    // Both statics refuse here (a wrench along the lost direction cannot be rendered).
+    let mut data = hd2::device::DeviceData::new(&dev);
+    hd2::device::update(&dev, &mut data, &st.q).unwrap();
+    let mut tau = [0.0; 6];
+    let w = hd2::lie::Wrench::new(Vector3::zeros(), Vector3::z());
+    assert!(matches!(
+        hd2::device::torques(&mut data, &w, &[], &mut tau),
+        Err(hd2::Error::Singular {
+            rank: 4,
+            expected: 5,
+            ..
+        })
+    ));
+    assert!(hd2::device::wrench(&mut data, &tau, &mut [0.0; 2]).is_err());
+    // Home: five by both counts, regular.
+    let h = dev.analyze(&home).unwrap();
+    assert_eq!(h.classification, Classification::Regular);
+    assert_eq!(
+        (
+            h.mobility.controlled,
+            independent_controlled(&h, &dev, &home)
+        ),
+        (5, 5)
+    );
+}
+
+/// Controlled handle directions by an independent count: the rank of arm 0's handle twists
+/// over the null space of the loop Jacobian `[J_A, −J_B]` (full SVD), less the idle spin about
+/// the handle axis, which lies in that range.
+fn independent_controlled(a: &hd2::device::Analysis, dev: &DeviceModel, q: &[f64]) -> usize {
+    let (ja, jb) = (&a.arm_jacobians[0], &a.arm_jacobians[1]);
+    let (na, nb) = (ja.ncols(), jb.ncols());
+    let mut lp = nalgebra::DMatrix::zeros(6, na + nb);
+    lp.view_mut((0, 0), (6, na)).copy_from(ja);
+    lp.view_mut((0, na), (6, nb)).copy_from(&(-jb));
+    // Null space from the eigenvectors of LᵀL with (near-)zero eigenvalues.
+    let eig = (lp.transpose() * &lp).symmetric_eigen();
+    let top = eig.eigenvalues.amax();
+    // Eigenvalues are σ², accurate to ε·top: the null ones come out near 1e-16·top.
+    let null: Vec<usize> = (0..na + nb)
+        .filter(|&i| eig.eigenvalues[i] <= 1e-10 * top)
+        .collect();
+    let h = dev.handle_pose(0, &q[dev.arm_range(0)]).unwrap();
+    let axis = h.rotation().rotate(&Vector3::z());
+    let mut t = nalgebra::DMatrix::zeros(6, null.len() + 1);
+    for (c, &i) in null.iter().enumerate() {
+        let v = eig.eigenvectors.column(i);
+        t.set_column(c, &(ja * v.rows(0, na)));
+    }
+    t.view_mut((0, null.len()), (3, 1)).copy_from(&axis);
+    let sv = t.singular_values();
+    sv.iter().filter(|&&s| s > 1e-9 * sv.amax()).count() - 1
 }
 
 /// Both base yaws equal (the arms' planes parallel): J_a loses rank on this whole hypersurface

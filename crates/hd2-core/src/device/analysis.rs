@@ -40,7 +40,10 @@ pub struct SingularValues {
 pub enum Classification {
     /// Every controlled direction can be produced and the actives hold the handle.
     Regular,
-    /// The device loses a controlled handle direction (e.g. an arm stretched): `D` singular.
+    /// The device loses a controlled handle direction: `D` singular (an arm stretched), or
+    /// fewer admissible rates than the device's generic controlled count (a U-joint locked with
+    /// the forearm along the handle: `J_p`'s null motion is idle, but it takes a compatibility
+    /// row and so a controlled direction with it).
     Serial,
     /// Passive joints can move the handle with the motors locked (uncontrolled motion).
     Parallel,
@@ -199,11 +202,16 @@ impl DeviceModel {
         let device = data.device_jacobian().into_owned();
         let controlled_basis = data.controlled_basis().into_owned();
         let mob = self.mobility_by_rank(data);
-        // Scaled controlled device Jacobian D (n_controlled × n_admissible); its min(rows, cols)
-        // singular values, so a lost controlled direction shows as a zero.
+        // Scaled controlled device Jacobian D (n_controlled × n_admissible), its min(rows,
+        // cols) singular values, so a lost controlled direction shows as a zero. And the one
+        // controlled-rank rule: fewer admissible rates than the device's generic controlled
+        // count (a passive rank loss that takes a compatibility row with it, e.g. a U-joint
+        // locked with the forearm along the handle) is a lost direction too, shown as zeros up
+        // to that count (the mobility by rank and an independent null-space count agree).
         let d_scaled = controlled_basis.transpose() * scale_rows(&device, l);
         let mut dev_sv = singular_values(&d_scaled);
-        dev_sv.resize(d_scaled.nrows().min(d_scaled.ncols()), 0.0);
+        let full = d_scaled.nrows().min(d_scaled.ncols());
+        dev_sv.resize(full.max(self.controlled_expected(d_scaled.nrows())), 0.0);
         let arm_jacobians: Vec<DMatrix<f64>> = (0..nk)
             .map(|k| DMatrix::from_column_slice(6, self.arms[k].arm.dof(), data.jw[k].as_slice()))
             .collect();
@@ -293,7 +301,13 @@ impl DeviceModel {
 
     /// Mobility by rank of the loop equations without elimination: the rank of `[J_a, J_p]`
     /// over every passive joint, and the idle motions from the rank of the passive part.
-    fn mobility_by_rank(&self, data: &DeviceData) -> Mobility {
+    /// The controlled directions a regular configuration has, at most `nc` (the structural
+    /// controlled rows): the generic count from home, or 0 (no check) without a home.
+    pub(crate) fn controlled_expected(&self, nc: usize) -> usize {
+        self.generic_controlled.unwrap_or(0).min(nc)
+    }
+
+    pub(crate) fn mobility_by_rank(&self, data: &DeviceData) -> Mobility {
         let l = self.length_scale;
         let ja = &data.ja;
         let full_p: Vec<(usize, usize)> = self

@@ -14,6 +14,8 @@ use crate::linalg::RANK_TOL;
 /// document the layout of each matrix (rows and columns in the [orders](super#model-frames-and-orders)).
 #[derive(Clone, Debug)]
 pub struct DeviceData {
+    /// The model's generic controlled count (0 without a home): the statics refuse below it.
+    pub(super) generic_controlled: usize,
     /// Per arm: joint frames and tip pose in its base (serial FK data).
     pub(super) arms: Vec<ArmData>,
     /// Per arm: its view `H_k` of the handle frame, world.
@@ -110,6 +112,7 @@ impl DeviceData {
             .count()
             .max(1);
         Self {
+            generic_controlled: model.generic_controlled.unwrap_or(0),
             arms: model.arms.iter().map(|a| ArmData::new(&a.arm)).collect(),
             handles: vec![Se3::identity(); model.arms.len()],
             jw: model

@@ -81,6 +81,9 @@ pub struct DeviceModel {
     /// Offset of each arm's joints in the concatenated joint vector.
     pub(crate) q_offsets: Vec<usize>,
     pub(crate) home: Option<Vec<f64>>,
+    /// Controlled handle directions at home (the mobility by rank there): the count a
+    /// configuration must keep to be regular. `None` without a home.
+    pub(crate) generic_controlled: Option<usize>,
     pub(crate) notes: Vec<String>,
 }
 
@@ -132,16 +135,31 @@ impl DeviceModel {
             passive,
             q_offsets,
             home: None,
+            generic_controlled: None,
             notes: Vec::new(),
         })
     }
 
     /// Sets the home configuration (concatenated joint vector): the default starting guess of
     /// assembly and inverse kinematics.
+    ///
+    /// It also fixes the device's generic controlled count (the mobility by rank at home, 5 for
+    /// the HD²): a configuration with fewer controlled directions has lost one, and
+    /// [`analyze`](Self::analyze) reports it with zero singular values and class serial.
     pub fn with_home(mut self, q: Vec<f64>) -> Result<Self> {
         self.check_q(&q)?;
+        let mut data = super::DeviceData::new(&self);
+        super::update(&self, &mut data, &q)?;
+        self.generic_controlled = Some(self.mobility_by_rank(&data).controlled);
         self.home = Some(q);
         Ok(self)
+    }
+
+    /// The controlled directions a regular configuration has: the mobility by rank at home,
+    /// `None` for a device without a home.
+    #[must_use]
+    pub fn generic_controlled(&self) -> Option<usize> {
+        self.generic_controlled
     }
 
     /// Adds human-readable notes (assumptions) shown by `info`.

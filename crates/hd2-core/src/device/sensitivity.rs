@@ -576,6 +576,7 @@ impl DeviceModel {
         let mut model = DeviceModel::new(self.name.clone(), arms, Some(self.length_scale))?
             .with_notes(self.notes.clone());
         model.home = self.home.clone();
+        model.generic_controlled = self.generic_controlled;
         Ok(model)
     }
 

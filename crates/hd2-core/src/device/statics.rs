@@ -21,6 +21,9 @@ pub struct Statics {
 /// equation `τ · θ̇_a = w_c · (B_cᵀ J_T θ̇_a)` for every admissible `θ̇_a`, plus torques that do
 /// no work on any admissible motion. The idle component of `w` is reported in [`Statics`].
 /// Precondition: [`update`](super::update) ran at the configuration of interest. Allocation-free.
+///
+/// Errors ([`Error::Singular`]) where fewer admissible rates remain than controlled directions
+/// (the class is serial: a controlled direction is lost, and [`wrench`] refuses there too).
 pub fn torques(
     data: &mut DeviceData,
     w: &Wrench,
@@ -51,6 +54,17 @@ pub fn torques(
         });
     }
     let (nc, nd) = (6 - data.rank_idle, data.admissible_dim());
+    // Fewer admissible rates than controlled directions (a U-joint locked with the forearm
+    // along the handle): a direction is lost and no torque renders a wrench along it — the
+    // same configurations where `wrench` refuses, so both refuse.
+    if nd < nc.min(data.generic_controlled) {
+        tau.fill(0.0);
+        return Err(Error::Singular {
+            what: "controlled device Jacobian D (a controlled direction is lost: no torque renders a wrench along it)",
+            rank: nd,
+            expected: nc,
+        });
+    }
     // w_c = B_cᵀ w, dropped = w − B_c w_c.
     let mut kept = nalgebra::Vector6::zeros();
     for r in 0..nc {

@@ -362,12 +362,15 @@ impl<'m> Evaluator<'m> {
             (0..6).map(|i| b[(i, r)] * jtn[(i, c)] * scale(i)).sum()
         });
         let dev = &self.sv[..k];
+        // As in `analyze`: fewer admissible rates than the generic controlled count is a lost
+        // direction.
+        let short = k < model.controlled_expected(nc);
         let (dmax, dmin) = if k > 0 {
-            (dev[0], dev[k - 1])
+            (dev[0], if short { 0.0 } else { dev[k - 1] })
         } else {
             (0.0, 0.0)
         };
-        let deficient = direction_lost(dev);
+        let deficient = direction_lost(dev) || short;
         PoseMeasures {
             reachable,
             closure_residual,
@@ -378,7 +381,11 @@ impl<'m> Evaluator<'m> {
             } else {
                 f64::INFINITY
             },
-            manipulability: if k > 0 { dev.iter().product() } else { 0.0 },
+            manipulability: if k > 0 && !short {
+                dev.iter().product()
+            } else {
+                0.0
+            },
             paper_minima: [active_min, passive_min, rate_min],
             class: Some(classify(PassiveMotion::None, deficient)),
             ..unreachable
