@@ -11,6 +11,10 @@ use crate::error::{Error, Result};
 use crate::lie::Se3;
 use crate::linalg::{RANK_TOL, apply_qt, qr_col_piv, solve_r};
 
+/// The rank tolerance of a Newton step that stalled near a rank-deficient Jacobian: only
+/// directions at round-off level (relative to the largest) stay out of the step.
+const NEAR_SINGULAR_TOL: f64 = 1e-14;
+
 /// Wraps an angle into (−π, π].
 pub(crate) fn wrap(x: f64) -> f64 {
     let y = (x + PI).rem_euclid(2.0 * PI) - PI;
@@ -97,6 +101,12 @@ impl ArmIk {
         let (mut best, mut since_best) = (f64::INFINITY, 0);
         // The residual at the last factorisation's step and whether the factor may be reused.
         let (mut previous, mut factored, mut rank) = (f64::INFINITY, false, 0);
+        // Near a rank-deficient Jacobian (a wrist 1e-10 rad from gimbal lock) the truncated
+        // step cannot remove the residual's component along the near-null direction, and Newton
+        // stalls just short of the target. Stalled three times close to it (scaled residual below
+        // 1e-6, far below any unreachable target's), the rank test drops to `NEAR_SINGULAR_TOL`
+        // and the ill-conditioned but full step finishes (limited to 0.3 rad like every step).
+        let (mut stalled, mut full_rank) = (0, false);
         while it < IK_MAX_ITERATIONS {
             let reuse = chord && factored;
             if reuse {
@@ -113,19 +123,28 @@ impl ArmIk {
                 break;
             }
             if residual < 0.9 * best {
-                (best, since_best) = (residual, 0);
+                (best, since_best, stalled) = (residual, 0, 0);
             } else {
                 since_best += 1;
+                stalled += 1;
                 if since_best >= stall {
                     break;
                 }
+            }
+            if !full_rank && stalled >= 3 && rank < n && residual < 1e-6 {
+                (full_rank, factored, stalled) = (true, false, 0);
             }
             if !(reuse && residual < 0.1 * previous) {
                 if reuse && compute_jacobian(arm, &mut self.data, JacobianFrame::Aligned).is_err() {
                     break;
                 }
                 self.j.copy_from(self.data.jacobian());
-                rank = qr_col_piv(&mut self.j, 6, n, &mut self.beta, &mut self.perm, RANK_TOL);
+                let tol = if full_rank {
+                    NEAR_SINGULAR_TOL
+                } else {
+                    RANK_TOL
+                };
+                rank = qr_col_piv(&mut self.j, 6, n, &mut self.beta, &mut self.perm, tol);
                 factored = false;
             }
             for r in 0..6 {
