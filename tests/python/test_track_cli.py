@@ -233,13 +233,26 @@ def test_sigterm_and_sighup_finish_the_file_too(tmp_path, sig):
 
 
 def test_killed_run_stays_readable_up_to_the_last_chunk(tmp_path):
+    """Issue 14: after SIGKILL the standard reader (make_reader(...).iter_messages(), summary
+    first) yielded 0 messages. A log is now written as `track.mcap.partial`, a valid MCAP after
+    every finished chunk (a provisional footer the next chunk overwrites), renamed to
+    `track.mcap` only when complete; the next run into the folder removes the leftover."""
     p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", "3600", "--quiet", "--out", str(tmp_path)],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(1.5)
     p.kill()
     p.wait(timeout=30)
-    counts, *_ = read_mcap(tmp_path / "track.mcap", allow_truncated=True)
+    assert not (tmp_path / "track.mcap").exists()  # the final name only for a complete file
+    partial = tmp_path / "track.mcap.partial"
+    counts, schemas, attachments, metadata = read_mcap(partial)  # the standard reader, every message decoded
     assert counts.get("/metrics", 0) >= 250  # at least one flushed chunk (every 250 steps)
+    assert {"A.urdf", "B.urdf"} <= set(attachments) and "device" in metadata
+    with open(partial, "rb") as f:
+        assert sum(1 for _ in make_reader(f).iter_messages()) == sum(counts.values())
+    r = run("track", "--trajectory", "hold", "--duration", "0.3", "--quiet", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert not partial.exists()
+    assert read_mcap(tmp_path / "track.mcap")[0]["/metrics"] > 100
 
 
 def test_bad_flags_fail_fast(tmp_path):

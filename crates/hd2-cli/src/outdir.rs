@@ -30,14 +30,18 @@ impl OutDir {
         let manifest = dir.join(MANIFEST);
         match std::fs::read_to_string(&manifest) {
             Ok(text) => {
+                // Each listed file, and the `.partial` a killed run left for it (a log is
+                // written as `<name>.partial` until complete).
                 for name in text.lines().filter(|n| is_plain_name(n)) {
-                    match std::fs::remove_file(dir.join(name)) {
-                        Ok(()) => {}
-                        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                        Err(e) => {
-                            return Err(e).with_context(|| {
-                                format!("removing {} of the previous run", dir.join(name).display())
-                            });
+                    for path in [dir.join(name), dir.join(format!("{name}.partial"))] {
+                        match std::fs::remove_file(&path) {
+                            Ok(()) => {}
+                            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                            Err(e) => {
+                                return Err(e).with_context(|| {
+                                    format!("removing {} of the previous run", path.display())
+                                });
+                            }
                         }
                     }
                 }

@@ -160,7 +160,7 @@ struct Run {
 /// The CLI's view of a run: every record into the MCAP log (from the live frames), the
 /// progress bar, warnings on stderr and in `/log`, and Ctrl-C as a stop.
 struct Observer<'a> {
-    log: TrackLog<std::io::BufWriter<std::fs::File>>,
+    log: TrackLog<hd2_io::mcap_log::DurableFile>,
     model: &'a DeviceModel,
     bar: indicatif::ProgressBar,
     stop: &'a AtomicBool,
@@ -247,6 +247,7 @@ fn simulate(
     } = observer;
     bar.finish_and_clear();
     if let Some(e) = error {
+        log.abandon();
         return Err(anyhow::Error::new(e).context(format!("{name} run: writing its log")));
     }
     if let TrackEnd::Failed(e) = end {

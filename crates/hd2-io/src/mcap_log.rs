@@ -18,8 +18,16 @@
 //! | `/<arm>/robot_description` | `std_msgs/String` (JSON `{"data": …}`) | once: the arm's URDF, link names as the `/tf` frames, with visuals |
 //!
 //! Each arm's URDF is also an attachment (`<arm>.urdf`); the device and the options are
-//! metadata. The writer finishes a chunk every `flush_every` steps, so a killed run loses at
-//! most that tail and the file stays readable up to there.
+//! metadata.
+//!
+//! **Crash safety.** A log is written as `<name>.partial` and renamed to its final name only
+//! when complete (summary and footer written). Underneath is a [`DurableFile`]: the writer
+//! finishes a chunk every `flush_every` steps, and only then do the bytes reach the file,
+//! followed by a provisional Data End and Footer (no summary) that the next chunk overwrites —
+//! so at every moment, even after `SIGKILL`, the `.partial` file is a valid MCAP holding every
+//! finished chunk: the standard reader (`mcap.reader.make_reader(f).iter_messages()`, which
+//! falls back to a linear scan without a summary) and Foxglove open it, and
+//! `mcap recover track.mcap.partial -o track.mcap` rebuilds its index.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -189,6 +197,155 @@ fn vec_json(v: &Vector3<f64>) -> Value {
     json!({"x": v.x, "y": v.y, "z": v.z})
 }
 
+/// The MCAP magic, at both ends of a file.
+const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// The provisional end of a file between chunks: Data End (CRC 0: not computed), Footer with
+/// no summary (`summary_start = 0`, readers scan the data section), the magic.
+fn provisional_trailer() -> Vec<u8> {
+    let mut t = Vec::with_capacity(50);
+    t.push(0x0F); // Data End
+    t.extend_from_slice(&4u64.to_le_bytes());
+    t.extend_from_slice(&0u32.to_le_bytes());
+    t.push(0x02); // Footer
+    t.extend_from_slice(&20u64.to_le_bytes());
+    t.extend_from_slice(&[0u8; 20]);
+    t.extend_from_slice(MAGIC);
+    t
+}
+
+/// A file that is a valid MCAP whenever a reader can see it (see the [module docs](self)):
+/// bytes written since the last [`Write::flush`] stay in memory (the MCAP writer seeks back
+/// into them to patch a chunk's length), and each flush — the writer flushes after finishing a
+/// chunk — appends them followed by the provisional trailer, which the next flush overwrites.
+/// [`DurableFile::complete`] drops the trailer once the real summary and footer are written.
+pub struct DurableFile {
+    file: File,
+    /// File offset where `tail` starts (everything before it is on disk).
+    committed: u64,
+    tail: Vec<u8>,
+    /// The writer's position (absolute).
+    pos: u64,
+}
+
+impl DurableFile {
+    /// Wraps a new, empty file.
+    #[must_use]
+    pub fn new(file: File) -> Self {
+        Self {
+            file,
+            committed: 0,
+            tail: Vec::new(),
+            pos: 0,
+        }
+    }
+
+    fn commit(&mut self, trailer: bool) -> std::io::Result<()> {
+        use std::io::SeekFrom;
+        self.file.seek(SeekFrom::Start(self.committed))?;
+        self.file.write_all(&self.tail)?;
+        self.committed += self.tail.len() as u64;
+        self.tail.clear();
+        if trailer {
+            self.file.write_all(&provisional_trailer())?;
+        }
+        Ok(())
+    }
+
+    /// Writes what is left and cuts the provisional trailer: call after the MCAP writer's
+    /// `finish` (the file then ends with the real footer), before renaming the file.
+    pub fn complete(&mut self) -> std::io::Result<()> {
+        self.commit(false)?;
+        self.file.set_len(self.committed)?;
+        self.file.sync_all()
+    }
+}
+
+impl Write for DurableFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let off = (self.pos - self.committed) as usize;
+        if off > self.tail.len() {
+            self.tail.resize(off, 0);
+        }
+        let overlap = (self.tail.len() - off).min(buf.len());
+        self.tail[off..off + overlap].copy_from_slice(&buf[..overlap]);
+        self.tail.extend_from_slice(&buf[overlap..]);
+        self.pos += buf.len() as u64;
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.commit(true)
+    }
+}
+
+impl Seek for DurableFile {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        use std::io::SeekFrom;
+        let end = self.committed + self.tail.len() as u64;
+        let target = match to {
+            SeekFrom::Start(x) => Some(x),
+            SeekFrom::End(d) => end.checked_add_signed(d),
+            SeekFrom::Current(d) => self.pos.checked_add_signed(d),
+        };
+        match target {
+            Some(t) if t >= self.committed => {
+                self.pos = t;
+                Ok(t)
+            }
+            _ => Err(std::io::Error::new(
+                std::io::ErrorKind::Unsupported,
+                "seek before the last finished chunk",
+            )),
+        }
+    }
+}
+
+/// The stream under a log: [`DurableFile`] completes its file, other streams need nothing.
+pub trait LogStream: Write + Seek {
+    /// Called once the MCAP is finished.
+    fn complete(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl LogStream for DurableFile {
+    fn complete(&mut self) -> std::io::Result<()> {
+        DurableFile::complete(self)
+    }
+}
+
+impl LogStream for std::io::Cursor<Vec<u8>> {}
+
+impl LogStream for BufWriter<File> {}
+
+/// Where a log is written until it is complete: `<path>.partial`.
+#[must_use]
+pub fn partial_path(path: &Path) -> std::path::PathBuf {
+    let mut name = path.file_name().unwrap_or_default().to_os_string();
+    name.push(".partial");
+    path.with_file_name(name)
+}
+
+/// Creates `<path>.partial` for a log.
+fn create_partial(path: &Path) -> Result<DurableFile, LogError> {
+    let partial = partial_path(path);
+    File::create(&partial)
+        .map(DurableFile::new)
+        .map_err(|e| LogError {
+            path: partial.display().to_string(),
+            message: format!("cannot create: {e}"),
+        })
+}
+
+/// Renames a completed `<path>.partial` to `path`.
+fn publish(path: &Path) -> Result<(), LogError> {
+    std::fs::rename(partial_path(path), path).map_err(|e| LogError {
+        path: path.display().to_string(),
+        message: format!("cannot rename the finished log into place: {e}"),
+    })
+}
+
 /// The channels of one MCAP file and the buffer messages are encoded into.
 struct Sink<W: Write + Seek> {
     writer: mcap::Writer<W>,
@@ -339,9 +496,17 @@ impl<W: Write + Seek> Sink<W> {
         self.writer.flush().map_err(|e| self.err(e))
     }
 
-    fn finish(mut self) -> Result<(), LogError> {
+    fn finish(mut self) -> Result<(), LogError>
+    where
+        W: LogStream,
+    {
         self.writer.finish().map_err(|e| self.err(e))?;
-        Ok(())
+        let path = self.path.clone();
+        let mut w = self.writer.into_inner();
+        w.complete().map_err(|e| LogError {
+            path,
+            message: e.to_string(),
+        })
     }
 }
 
@@ -515,8 +680,10 @@ fn decimate(points: &[Vector3<f64>], max: usize) -> Vec<Vector3<f64>> {
 }
 
 /// An MCAP tracking log being written.
-pub struct TrackLog<W: Write + Seek> {
+pub struct TrackLog<W: LogStream> {
     sink: Sink<W>,
+    /// The final path, for logs made by [`TrackLog::create`] (written as `.partial` until then).
+    publish: Option<std::path::PathBuf>,
     flush_every: usize,
     since_flush: usize,
     joint_names: Vec<String>,
@@ -525,29 +692,31 @@ pub struct TrackLog<W: Write + Seek> {
     radius: f64,
 }
 
-impl TrackLog<BufWriter<File>> {
-    /// Creates `path` and writes the schemas, channels, URDFs and metadata.
+impl TrackLog<DurableFile> {
+    /// Creates `<path>.partial` (renamed to `path` by [`TrackLog::finish`]) and writes the
+    /// schemas, channels, URDFs and metadata. See the [module docs](self) on crash safety.
     pub fn create(
         path: &Path,
         model: &DeviceModel,
         metadata: BTreeMap<String, String>,
         flush_every: usize,
     ) -> Result<Self, LogError> {
-        let file = File::create(path).map_err(|e| LogError {
-            path: path.display().to_string(),
-            message: format!("cannot create: {e}"),
-        })?;
-        Self::new(
-            BufWriter::new(file),
-            &path.display().to_string(),
+        let file = create_partial(path)?;
+        let mut log = Self::new(
+            file,
+            &partial_path(path).display().to_string(),
             model,
             metadata,
             flush_every,
-        )
+        )?;
+        // The header, schemas and metadata on disk now: a valid file from the start.
+        log.flush()?;
+        log.publish = Some(path.to_path_buf());
+        Ok(log)
     }
 }
 
-impl<W: Write + Seek> TrackLog<W> {
+impl<W: LogStream> TrackLog<W> {
     /// Starts a log on any seekable writer.
     pub fn new(
         w: W,
@@ -578,6 +747,7 @@ impl<W: Write + Seek> TrackLog<W> {
             .fold(0.0, f64::max);
         Ok(Self {
             sink,
+            publish: None,
             flush_every: flush_every.max(1),
             since_flush: 0,
             joint_names: model.joint_labels().concat(),
@@ -759,9 +929,24 @@ impl<W: Write + Seek> TrackLog<W> {
         self.sink.flush()
     }
 
-    /// Writes the summary and footer; the file is complete.
+    /// Gives the log up after a write error: a log made by [`TrackLog::create`] removes its
+    /// `.partial` file (an incomplete log never survives a failed run).
+    pub fn abandon(self) {
+        let path = self.publish.clone();
+        drop(self);
+        if let Some(p) = path {
+            let _ = std::fs::remove_file(partial_path(&p));
+        }
+    }
+
+    /// Writes the summary and footer; the file is complete (and, made by
+    /// [`TrackLog::create`], renamed from `.partial` to its final name).
     pub fn finish(self) -> Result<(), LogError> {
-        self.sink.finish()
+        self.sink.finish()?;
+        match &self.publish {
+            Some(path) => publish(path),
+            None => Ok(()),
+        }
     }
 }
 
@@ -807,12 +992,8 @@ pub fn write_point_cloud(
     model: &DeviceModel,
     points: &[[f64; 6]],
 ) -> Result<(), LogError> {
-    let p = path.display().to_string();
-    let file = File::create(path).map_err(|e| LogError {
-        path: p.clone(),
-        message: format!("cannot create: {e}"),
-    })?;
-    let mut sink = Sink::new(BufWriter::new(file), &p)?;
+    let p = partial_path(path).display().to_string();
+    let mut sink = Sink::new(create_partial(path)?, &p)?;
     sink.add_foxglove::<PointCloud>("/workspace")?;
     sink.add_foxglove::<FrameTransforms>("/tf")?;
     sink.add_foxglove::<SceneUpdate>("/scene")?;
@@ -851,7 +1032,8 @@ pub fn write_point_cloud(
         data: bytes.into(),
     };
     sink.send("/workspace", 0, &cloud)?;
-    sink.finish()
+    sink.finish()?;
+    publish(path)
 }
 
 #[cfg(test)]
@@ -902,5 +1084,64 @@ mod tests {
         let d = decimate(&pts, 1000);
         assert!(d.len() <= 1001 && d[0] == pts[0] && d.last() == pts.last());
         assert_eq!(decimate(&pts[..3], 1000).len(), 3);
+    }
+
+    /// What a SIGKILL leaves is what is on disk at that moment: after every finished chunk a
+    /// valid MCAP (every flushed message reads, no summary), never the chunk in progress; after
+    /// `complete` the real summary.
+    #[test]
+    fn durable_file_is_valid_between_chunks() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.mcap");
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .create(DurableFile::new(File::create(&path).unwrap()))
+            .unwrap();
+        let ch = w.add_channel(0, "/x", "json", &BTreeMap::new()).unwrap();
+        let send = |w: &mut mcap::Writer<DurableFile>, i: u32| {
+            let header = MessageHeader {
+                channel_id: ch,
+                sequence: i,
+                log_time: u64::from(i),
+                publish_time: u64::from(i),
+            };
+            w.write_to_known_channel(&header, b"{}").unwrap();
+        };
+        let on_disk = || {
+            let bytes = std::fs::read(&path).unwrap();
+            let mut n = 0;
+            for m in mcap::MessageStream::new(&bytes).unwrap() {
+                m.unwrap();
+                n += 1;
+            }
+            (n, mcap::Summary::read(&bytes).unwrap().is_none())
+        };
+        for i in 0..10 {
+            send(&mut w, i);
+        }
+        w.flush().unwrap();
+        assert_eq!(on_disk(), (10, true));
+        for i in 10..15 {
+            send(&mut w, i); // the chunk in progress stays in memory
+        }
+        assert_eq!(on_disk(), (10, true));
+        w.flush().unwrap();
+        assert_eq!(on_disk(), (15, true));
+        w.finish().unwrap();
+        let mut file = w.into_inner();
+        file.complete().unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert!(bytes.ends_with(MAGIC));
+        assert_eq!(
+            mcap::Summary::read(&bytes)
+                .unwrap()
+                .unwrap()
+                .stats
+                .unwrap()
+                .message_count,
+            15
+        );
+        // The writer may only seek within what is not on disk yet.
+        assert!(file.seek(std::io::SeekFrom::Start(0)).is_err());
     }
 }
