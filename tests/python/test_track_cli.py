@@ -316,3 +316,24 @@ def test_an_output_folder_holds_one_run(tmp_path):
     listed = last.split(": ", 1)[1].split(", ")
     on_disk = sorted(p.name for p in tmp_path.iterdir() if p.name not in ("notes.txt", ".hd2-run"))
     assert sorted(listed) == on_disk and "track.mcap" in listed and "fig5_trajectory.png" in listed
+
+
+def test_memory_budget_is_checked_before_the_run(tmp_path):
+    """Issue 14: a run too large for the machine aborted on allocation (or was OOM-killed); its
+    memory is now estimated from its size first and refused with exit 2, naming the estimate,
+    the limit and the escape (--max-memory)."""
+    r = run("track", "--quiet", "--out", str(tmp_path), "--max-memory", "0.001")
+    assert r.returncode == 2 and "exceeds the --max-memory limit" in r.stderr and "GiB" in r.stderr, r.stderr
+    assert not (tmp_path / "track.mcap").exists() and not (tmp_path / "track.mcap.partial").exists()
+    r = run("workspace", "--quiet", "--out", str(tmp_path / "w"), "--max-memory", "0.0001")
+    assert r.returncode == 2 and "the sweep's poses" in r.stderr, r.stderr
+    r = run("track", "--quiet", "--out", str(tmp_path), "--max-memory", "nan")
+    assert r.returncode == 2 and "--max-memory" in r.stderr
+    # A run far beyond this machine (1.8e8 steps, ~100 GB) is refused by default, before any
+    # allocation (checked where the machine has less than 60 GiB available).
+    with open("/proc/meminfo") as f:
+        avail = next(int(l.split()[1]) for l in f if l.startswith("MemAvailable:")) * 1024
+    if avail > 60 * 2**30:
+        return
+    r = run("track", "--trajectory", "hold", "--duration", "90000", "--compare", "--quiet", "--out", str(tmp_path))
+    assert r.returncode == 2 and "available memory" in r.stderr, r.stderr

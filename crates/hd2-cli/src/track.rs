@@ -64,6 +64,9 @@ pub struct TrackArgs {
     /// Print the summary record (the `summary.json` written) on stdout instead of the table.
     #[arg(long)]
     json: bool,
+    /// Memory (GiB) the records may take; default: 80 % of what this machine has available.
+    #[arg(long, value_name = "GIB", allow_negative_numbers = true)]
+    max_memory: Option<f64>,
 }
 
 struct Plan {
@@ -124,6 +127,21 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     let steps = trajectory.duration() / args.dt;
     if steps > 1e8 {
         crate::bail_arg!("{steps:.0} steps: reduce --duration or increase --dt");
+    }
+    // Every run keeps its records (and joint vectors) for the figures and summary; the MCAP
+    // log streams to disk. Refused before anything is allocated when it cannot fit. Measured
+    // peak memory grows by ~590 B a step (records, joint vectors, the figures' columns and SVG
+    // text: 31 MB at the default 6 283 steps, 60 MB at 10×, 392 MB at 100×), 2.5 × the record
+    // and joint vector alone, hence the factor.
+    let per_step = (std::mem::size_of::<StepRecord>() + 8 * device.joint_count()) * 5 / 2;
+    let runs_n = if args.compare { 2 } else { 1 };
+    if let Err(e) = hd2_io::memory::check(
+        "the track runs' records (steps × bytes per step)",
+        (steps as u128 + 1) * runs_n,
+        per_step as u128,
+        hd2_io::memory::limit_from_gib(args.max_memory).map_err(crate::bad_argument)?,
+    ) {
+        crate::bail_arg!("{e}");
     }
     let name = |c: Controller| c.to_string();
     let mut runs = vec![(name(base.controller), base)];

@@ -47,6 +47,9 @@ pub struct WorkspaceArgs {
     /// Allow sweeps above 1e8 poses.
     #[arg(long)]
     force: bool,
+    /// Memory (GiB) the sweep may take; default: 80 % of what this machine has available.
+    #[arg(long, value_name = "GIB", allow_negative_numbers = true)]
+    max_memory: Option<f64>,
     /// No progress bar and no table.
     #[arg(long)]
     quiet: bool,
@@ -166,6 +169,18 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
         crate::bail_arg!(
             "the sweep has {total} poses (> {MAX_POSES}); coarsen --resolution or pass --force"
         );
+    }
+    // Per pose: its measures, its table row (CSV and NPY are built from it) and a cloud point,
+    // × 1.25 for the rest (measured: ~500 B a pose; 28 MB at the default 4 913 poses, 45 MB at
+    // 10×, 235 MB at 100×).
+    let per_pose = (std::mem::size_of::<PoseMeasures>() + 8 * (2 * COLUMNS.len() + 6)) * 5 / 4;
+    if let Err(e) = hd2_io::memory::check(
+        "the sweep's poses (poses × bytes per pose)",
+        total as u128,
+        per_pose as u128,
+        hd2_io::memory::limit_from_gib(args.max_memory).map_err(crate::bad_argument)?,
+    ) {
+        crate::bail_arg!("{e}");
     }
     let mut out = crate::outdir::OutDir::open(&args.out)?;
     let bar = if args.quiet || args.json || !std::io::stderr().is_terminal() {

@@ -11,6 +11,7 @@
 
 pub mod device;
 pub mod mcap_log;
+pub mod memory;
 pub mod table;
 pub mod trajectory;
 pub mod urdf;

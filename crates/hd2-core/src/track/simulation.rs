@@ -745,8 +745,21 @@ pub fn run<O: TrackObserver + ?Sized>(
     let mut sim = Simulation::new(model, trajectory, options)?;
     let n = sim.steps() + 1;
     let nq = model.joint_count();
-    let mut records = Vec::with_capacity(n);
-    let mut q = Vec::with_capacity(n * nq);
+    // Reserved up front, fallibly: a run too large for the machine is an error, not an abort.
+    let mut records: Vec<StepRecord> = Vec::new();
+    let mut q: Vec<f64> = Vec::new();
+    let too_large = |what: &str| Error::InvalidArgument {
+        reason: format!(
+            "cannot allocate the {what} of {n} steps ({:.2} GiB): shorten the run or increase dt",
+            (n as f64) * (std::mem::size_of::<StepRecord>() + 8 * nq) as f64
+                / f64::from(1u32 << 30)
+        ),
+    };
+    records
+        .try_reserve_exact(n)
+        .map_err(|_| too_large("records"))?;
+    q.try_reserve_exact(n.saturating_mul(nq))
+        .map_err(|_| too_large("joint vectors"))?;
     let start = Instant::now();
     let mut record = sim.record();
     let mut warned = 0;
