@@ -7,12 +7,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
-import sympy as sp
-from sympy.printing.c import ccode
-from sympy.printing.codeprinter import CodePrinter
-from sympy.printing.precedence import PRECEDENCE
-from sympy.printing.pycode import pycode
-from sympy.printing.rust import RustCodePrinter
+import sympy as sp  # type: ignore[import-untyped]
+from sympy.printing.c import ccode  # type: ignore[import-untyped]
+from sympy.printing.codeprinter import CodePrinter  # type: ignore[import-untyped]
+from sympy.printing.precedence import PRECEDENCE  # type: ignore[import-untyped]
+from sympy.printing.pycode import pycode  # type: ignore[import-untyped]
+from sympy.printing.rust import RustCodePrinter  # type: ignore[import-untyped]
 
 from .._hd2 import Error
 

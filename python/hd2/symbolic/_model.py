@@ -8,8 +8,8 @@ from functools import cached_property
 from typing import Any, Iterable, Iterator, Mapping, Optional, Sequence, Union
 
 import numpy as np
-import sympy as sp
-from sympy.simplify.fu import TR10i
+import sympy as sp  # type: ignore[import-untyped]
+from sympy.simplify.fu import TR10i  # type: ignore[import-untyped]
 
 from .._hd2 import Arm, Error
 from ..device import Device
