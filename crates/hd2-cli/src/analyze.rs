@@ -23,7 +23,8 @@ pub struct AnalyzeArgs {
     json: bool,
 }
 
-pub(crate) fn parse_list(s: &str, what: &str) -> anyhow::Result<Vec<f64>> {
+/// A comma-separated list of finite numbers (`--active`, `--joints`), `what` naming the flag.
+pub fn parse_list(s: &str, what: &str) -> anyhow::Result<Vec<f64>> {
     s.split(',')
         .map(|t| {
             let t = t.trim();

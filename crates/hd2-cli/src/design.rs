@@ -56,7 +56,7 @@ pub struct DesignArgs {
 }
 
 /// `--l2` etc.: "v1,v2,…" values or "lo:hi" a range; `None` when the flag is absent.
-fn spec(
+pub fn spec(
     s: Option<&str>,
     p: DesignParameter,
 ) -> anyhow::Result<Option<(DesignParameter, ParameterSpec)>> {

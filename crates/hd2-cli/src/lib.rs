@@ -16,6 +16,15 @@ mod servo;
 mod track;
 mod workspace;
 
+/// The CLI's list-option parsers, public for the fuzz targets (`fuzz/`) and their corpus replay
+/// in the tests: each returns a clear error for bad text, never panics.
+pub mod options {
+    pub use crate::analyze::parse_list;
+    pub use crate::design::spec as parse_design_values;
+    pub use crate::sensitivity::parse_tol;
+    pub use crate::workspace::parse3;
+}
+
 use std::ffi::OsString;
 use std::path::PathBuf;
 

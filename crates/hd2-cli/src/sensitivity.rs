@@ -63,17 +63,22 @@ pub struct SensitivityArgs {
     json: bool,
 }
 
+/// One `--tol NAME=VALUE` override (the name may be a `*` pattern; checked by the core).
+pub fn parse_tol(t: &str) -> anyhow::Result<(String, f64)> {
+    let (name, value) = t
+        .split_once('=')
+        .with_context(|| format!("--tol '{t}': expected NAME=VALUE"))?;
+    let v: f64 = value
+        .trim()
+        .parse()
+        .with_context(|| format!("--tol '{t}': '{value}' is not a number"))?;
+    Ok((name.trim().to_string(), v))
+}
+
 fn spec(args: &SensitivityArgs) -> anyhow::Result<ToleranceSpec> {
     let mut overrides = Vec::new();
     for t in &args.tol {
-        let (name, value) = t
-            .split_once('=')
-            .with_context(|| format!("--tol '{t}': expected NAME=VALUE"))?;
-        let v: f64 = value
-            .trim()
-            .parse()
-            .with_context(|| format!("--tol '{t}': '{value}' is not a number"))?;
-        overrides.push((name.trim().to_string(), v));
+        overrides.push(parse_tol(t)?);
     }
     Ok(ToleranceSpec {
         length: args.tol_length,

@@ -58,7 +58,8 @@ pub struct WorkspaceArgs {
     json: bool,
 }
 
-pub(crate) fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> {
+/// Exactly `n` comma-separated numbers (`--point`, `--axis`, `--lo`, …), `what` naming the flag.
+pub fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> {
     let v: Vec<f64> = s
         .split(',')
         .map(|t| {
