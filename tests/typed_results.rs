@@ -6,8 +6,8 @@ use std::ops::ControlFlow;
 
 use hd2::device::{Classification, DeviceData, DeviceModel, update};
 use hd2::track::{
-    Controller, Integrator, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
-    Trajectory, TrajectoryKind, run, track,
+    Controller, Integrator, Keep, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
+    TrackTotals, Trajectory, TrajectoryKind, run, run_keeping, track,
 };
 use hd2::workspace::Evaluator;
 use nalgebra::Vector3;
@@ -155,6 +155,86 @@ fn one_run_loop_feeds_observers_and_stops_on_request() {
     assert_eq!(r.result.records.len(), 7);
     assert_eq!(r.result.q.len(), 7 * dev.joint_count());
     assert_eq!(r.result.records[..], plain.records[..7]);
+}
+
+/// Issue 14: a run that keeps at most a few records (the CLI's long runs, so memory stays
+/// flat) shows the observer every record, keeps every stride-th and the last, and summarises
+/// exactly what the full run summarises, its second half and the interrupted case included.
+#[test]
+fn a_decimated_run_keeps_a_stride_and_summarises_every_record() {
+    let dev = hd2();
+    let traj = Trajectory::preset(&dev, TrajectoryKind::Paper, 0.05, Some(0.5)).unwrap();
+    let full = run(&dev, traj.clone(), TrackOptions::default(), &mut ())
+        .unwrap()
+        .result;
+    let n = full.records.len();
+    assert_eq!(n, 501);
+    assert_eq!(full.stride, 1);
+    let mut seen = Counter {
+        seen: vec![],
+        stop_after: usize::MAX,
+        frames_match: true,
+    };
+    let few = run_keeping(
+        &dev,
+        traj.clone(),
+        TrackOptions::default(),
+        &mut seen,
+        Keep::AtMost(40),
+    )
+    .unwrap()
+    .result;
+    assert_eq!(seen.seen, full.records, "the observer sees every record");
+    assert_eq!(few.stride, 13); // ⌈501 / 39⌉
+    let expect: Vec<usize> = (0..n).filter(|i| i % 13 == 0 || *i == n - 1).collect();
+    assert!(expect.len() <= 41);
+    assert_eq!(
+        few.records.iter().map(|r| r.index).collect::<Vec<_>>(),
+        expect
+    );
+    for (k, &i) in expect.iter().enumerate() {
+        assert_eq!(few.records[k], full.records[i]);
+        assert_eq!(few.q_at(k), full.q_at(i));
+    }
+    // The totals cover every record: equal to the totals of the full list, computed apart.
+    assert_eq!(few.totals, TrackTotals::of(&full.records));
+    let (mut a, mut b) = (full.summarize(), few.summarize());
+    (
+        a.wall_time_s,
+        a.steps_per_second,
+        b.wall_time_s,
+        b.steps_per_second,
+    ) = (0.0, 0.0, 0.0, 0.0);
+    assert_eq!(a, b);
+    assert_eq!(b.steps, 500);
+    // The second half is from record 250 on; the worst error there, found independently.
+    let second = full.records[250..]
+        .iter()
+        .map(|r| r.tracking_error)
+        .fold(0.0, f64::max);
+    assert_eq!(b.max_tracking_error_second_half, second);
+    assert!(
+        second < b.max_tracking_error,
+        "{second} vs {}",
+        b.max_tracking_error
+    );
+    // Stopped after 100 records: the second half is that of those 100 (records 50–99).
+    let mut stop = Counter {
+        seen: vec![],
+        stop_after: 100,
+        frames_match: true,
+    };
+    let cut = run(&dev, traj, TrackOptions::default(), &mut stop)
+        .unwrap()
+        .result;
+    let s = cut.summarize();
+    assert_eq!(s.steps, 99);
+    let second = full.records[50..100]
+        .iter()
+        .map(|r| r.tracking_error)
+        .fold(0.0, f64::max);
+    assert_eq!(s.max_tracking_error_second_half, second);
+    assert!(second > 0.0);
 }
 
 #[test]

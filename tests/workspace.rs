@@ -222,3 +222,97 @@ fn slabs_of_lines_concatenate_to_the_sweep() {
     bad[6] = 0.5;
     assert!(PoseMeasures::from_row(&bad).is_err());
 }
+
+/// Issue 14: the streaming sweep `hd2 workspace` runs hands out slabs that concatenate to
+/// exactly the whole sweep's table, with the whole sweep's summary (but timing), whatever the
+/// slab size; a stop gives `None`; a sink error ends the sweep with that error.
+#[test]
+fn streamed_slabs_are_the_whole_sweep() {
+    use hd2::workspace::{PoseMeasures, run_sweep, run_sweep_streaming, select_ranks, slab_lines};
+    use std::sync::atomic::AtomicBool;
+    let dev = hd2();
+    let c = *dev.home_handle().unwrap().unwrap().translation();
+    let grid = Grid::new(c - Vector3::repeat(0.08), c + Vector3::repeat(0.08), 0.04).unwrap();
+    let axis = dev.home_axis().unwrap().unwrap();
+    let dirs = cone_directions(&axis, 0.3, 3).unwrap();
+    let (whole, mut expect) = run_sweep(&dev, &grid, &dirs, 20.0, false, &|_| {}).unwrap();
+    assert_eq!(whole.len(), 125 * 3);
+    let go = AtomicBool::new(false);
+    for lines in [1, 2, 7, 25, 100] {
+        let mut rows: Vec<PoseMeasures> = Vec::new();
+        let mut slabs = 0;
+        let mut got = run_sweep_streaming::<hd2::Error>(
+            &dev,
+            &grid,
+            &dirs,
+            20.0,
+            false,
+            lines,
+            &|_| {},
+            &go,
+            &mut |p| {
+                slabs += 1;
+                rows.extend_from_slice(p);
+                Ok(())
+            },
+        )
+        .unwrap()
+        .unwrap();
+        assert_eq!(slabs, 25usize.div_ceil(lines));
+        assert_eq!(rows, whole, "{lines} lines a slab");
+        // The medians are left to the caller (NaN), which finds them from its rows by radix
+        // selection: then the summary is the whole sweep's.
+        assert!(got.median_condition.is_nan() && got.median_sigma_min.is_nan());
+        let k = got.reachable_poses / 2;
+        let [s, c] = select_ranks::<(), 2>([k, k], &mut |visit| {
+            for p in rows.iter().filter(|p| p.reachable) {
+                visit(0, p.sigma_min);
+                visit(1, p.condition);
+            }
+            Ok(())
+        })
+        .unwrap();
+        (got.median_sigma_min, got.median_condition) = (s.unwrap(), c.unwrap());
+        (got.wall_time_s, got.poses_per_second) = (0.0, 0.0);
+        (expect.wall_time_s, expect.poses_per_second) = (0.0, 0.0);
+        assert_eq!(got, expect);
+    }
+    assert_eq!(slab_lines(&grid, 3, 15), 1);
+    assert_eq!(slab_lines(&grid, 3, 100), 6);
+    let stopped = AtomicBool::new(true);
+    let r = run_sweep_streaming::<hd2::Error>(
+        &dev,
+        &grid,
+        &dirs,
+        20.0,
+        false,
+        1,
+        &|_| {},
+        &stopped,
+        &mut |_| Ok(()),
+    );
+    assert_eq!(r.unwrap(), None);
+    let mut n = 0;
+    let r = run_sweep_streaming::<hd2::Error>(
+        &dev,
+        &grid,
+        &dirs,
+        20.0,
+        false,
+        1,
+        &|_| {},
+        &go,
+        &mut |_| {
+            n += 1;
+            if n == 3 {
+                Err(hd2::Error::InvalidArgument {
+                    reason: "disk full".into(),
+                })
+            } else {
+                Ok(())
+            }
+        },
+    );
+    assert!(r.unwrap_err().to_string().contains("disk full"));
+    assert_eq!(n, 3);
+}

@@ -5,6 +5,7 @@ summary, --compare, and SIGINT leaving a readable file. Uses the CLI that script
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import time
@@ -329,11 +330,12 @@ def test_memory_budget_is_checked_before_the_run(tmp_path):
     assert r.returncode == 2 and "the sweep's poses" in r.stderr, r.stderr
     r = run("track", "--quiet", "--out", str(tmp_path), "--max-memory", "nan")
     assert r.returncode == 2 and "--max-memory" in r.stderr
-    # A run far beyond this machine (1.8e8 steps, ~100 GB) is refused by default, before any
-    # allocation (checked where the machine has less than 60 GiB available).
-    with open("/proc/meminfo") as f:
-        avail = next(int(l.split()[1]) for l in f if l.startswith("MemAvailable:")) * 1024
-    if avail > 60 * 2**30:
+    # A run far beyond this machine (1.8e8 steps) is refused before it starts. Its memory is
+    # flat now (the log streams, the figures keep at most 20 000 records a run), so what it
+    # cannot have is the ~180 GB of log: refused naming the disk's free space and the folder
+    # (checked where the disk has less than that free).
+    if shutil.disk_usage(tmp_path).free > 180e9:
         return
-    r = run("track", "--trajectory", "hold", "--duration", "90000", "--compare", "--quiet", "--out", str(tmp_path))
-    assert r.returncode == 2 and "available memory" in r.stderr, r.stderr
+    r = run("track", "--trajectory", "hold", "--duration", "90000", "--compare", "--quiet", "--out", str(tmp_path / "big"))
+    assert r.returncode == 2 and "free on the disk of" in r.stderr and str(tmp_path) in r.stderr, r.stderr
+    assert not (tmp_path / "big").exists()

@@ -111,3 +111,59 @@ def test_orientation_workspace(tmp_path):
     assert abs(max(t["tilt_deg"] for t in o["tilts"]) - 60.0) < 1e-6
     table = np.load(tmp_path / "orientation.npy")
     assert table.shape == (12, 16) and int(table[:, 6].sum()) == o["reachable"]
+
+
+def test_streamed_sweep_equals_the_python_table(tmp_path):
+    """Issue 14: `hd2 workspace` streams its sweep a slab of grid lines (65 536 poses) at a
+    time into the tables instead of holding every pose; over several slabs the tables, the
+    summary and the cloud equal the whole sweep Python's `dev.workspace` returns."""
+    import hd2
+
+    out = tmp_path / "big"
+    r = run("workspace", "--resolution", "0.01", "--tilt", "20", "--directions", "3", "--quiet", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    table = np.load(out / "workspace.npy")
+    assert table.shape == (33**3 * 3, 16)  # 107 811 poses: two slabs
+    dev = hd2.Device.hd2()
+    lo = table[:, :3].min(axis=0)  # the default box: the home handle point ± 0.16 m
+    axes = table[:3, 3:6]
+    ws = dev.workspace(lo, lo + 0.32, 0.01, axes=list(axes))
+    # The axes read back from the table are normalised again on the way in (an ulp apart), so
+    # the tables agree to round-off rather than bit for bit (tests/workspace.rs checks that the
+    # slabs are exactly the whole sweep); the same rows, reachability and classes exactly.
+    assert ws.table.shape == table.shape
+    np.testing.assert_array_equal(table[:, [0, 1, 2, 6, 15]], ws.table[:, [0, 1, 2, 6, 15]])
+    np.testing.assert_allclose(table, ws.table, rtol=1e-9, atol=1e-12)
+    csv = np.genfromtxt(out / "workspace.csv", delimiter=",", skip_header=1)
+    np.testing.assert_array_equal(csv, table)
+    s = json.loads((out / "summary.json").read_text())
+    for k, v in ws.summary.items():
+        if k in ("wall_time_s", "poses_per_second"):
+            continue
+        if isinstance(v, float):
+            assert abs(s[k] - v) <= 1e-9 * abs(v), k
+        else:
+            assert s[k] == v, k
+    (_, _, cloud, _), = [m for m in read_all(out / "workspace.mcap") if m[0] == "/workspace"]
+    pts = np.frombuffer(cloud.data, dtype="<f8").reshape(-1, 6)
+    np.testing.assert_array_equal(pts[:, [0, 1, 2, 3]], table[table[:, 6] == 1][:, [0, 1, 2, 10]])
+
+
+def test_interrupted_sweep_leaves_no_tables(tmp_path):
+    """Issue 14: SIGINT/SIGTERM stop the sweep between grid lines; the half-written tables are
+    discarded (no file under its final name, no temporary), exit 130."""
+    import signal
+    import time
+
+    p = subprocess.Popen(
+        [HD2, "workspace", "--resolution", "0.004", "--quiet", "--out", str(tmp_path)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(1.5)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "interrupted" in err
+    left = sorted(f.name for f in tmp_path.iterdir())
+    assert left == [".hd2-run"], left

@@ -31,9 +31,26 @@ impl OutDir {
         match std::fs::read_to_string(&manifest) {
             Ok(text) => {
                 // Each listed file, and the `.partial` a killed run left for it (a log is
-                // written as `<name>.partial` until complete).
-                for name in text.lines().filter(|n| is_plain_name(n)) {
-                    for path in [dir.join(name), dir.join(format!("{name}.partial"))] {
+                // written as `<name>.partial` until complete, a table or figure as
+                // `.<name>.XXXXXX.partial`).
+                let names: Vec<&str> = text.lines().filter(|n| is_plain_name(n)).collect();
+                let mut stale: Vec<PathBuf> = Vec::new();
+                if let Ok(entries) = std::fs::read_dir(dir) {
+                    for e in entries.flatten() {
+                        let f = e.file_name();
+                        let f = f.to_string_lossy();
+                        if f.ends_with(".partial")
+                            && names.iter().any(|n| f.starts_with(&format!(".{n}.")))
+                        {
+                            stale.push(e.path());
+                        }
+                    }
+                }
+                for name in names {
+                    for path in [dir.join(name), dir.join(format!("{name}.partial"))]
+                        .into_iter()
+                        .chain(std::mem::take(&mut stale))
+                    {
                         match std::fs::remove_file(&path) {
                             Ok(()) => {}
                             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
@@ -127,5 +144,21 @@ mod tests {
         std::fs::write(dir.join(MANIFEST), "../outside\n/etc/passwd\ntrack.mcap\n").unwrap();
         OutDir::open(dir).unwrap();
         assert!(!dir.join("track.mcap").exists() && dir.join("mine.txt").exists());
+        // A killed run's temporaries of its files go too (a streamed table is written as
+        // `.<name>.XXXXXX.partial`), and a user's look-alike of another name stays.
+        let mut out = OutDir::open(dir).unwrap();
+        out.file("workspace.csv").unwrap();
+        for f in [
+            ".workspace.csv.a1B2c3.partial",
+            "workspace.csv.partial",
+            ".mine.txt.x.partial",
+        ] {
+            std::fs::write(dir.join(f), "half").unwrap();
+        }
+        drop(out);
+        OutDir::open(dir).unwrap();
+        assert!(!dir.join(".workspace.csv.a1B2c3.partial").exists());
+        assert!(!dir.join("workspace.csv.partial").exists());
+        assert!(dir.join(".mine.txt.x.partial").exists());
     }
 }

@@ -10,7 +10,7 @@ use anyhow::Context;
 use clap::Args;
 use hd2_core::device::DeviceModel;
 use hd2_core::track::{
-    Controller, Integrator, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
+    Controller, Integrator, Keep, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
     TrackResult, TrackRun, TrackWarning, Trajectory, TrajectoryKind,
 };
 use hd2_io::mcap_log::{Level, TrackLog};
@@ -80,6 +80,14 @@ struct Plan {
 
 /// The `--trajectory` argument: a preset name (`paper`, `hold`, with `--scale` and
 /// `--duration`) or a CSV file.
+/// Records a run keeps for its figures (every `⌈steps / FIGURE_RECORDS⌉`-th, and the last): the
+/// default run (6 284 records) keeps all of them; a longer one is decimated for the figures
+/// only, while `track.mcap` and `summary.json` cover every step.
+const FIGURE_RECORDS: usize = 20_000;
+
+/// Bytes a step adds to `track.mcap`, measured (940 B; rounded up).
+const LOG_BYTES_PER_STEP: u128 = 1000;
+
 pub(crate) fn trajectory_arg(
     device: &DeviceModel,
     arg: &str,
@@ -128,18 +136,27 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     if steps > 1e8 {
         crate::bail_arg!("{steps:.0} steps: reduce --duration or increase --dt");
     }
-    // Every run keeps its records (and joint vectors) for the figures and summary; the MCAP
-    // log streams to disk. Refused before anything is allocated when it cannot fit. Measured
-    // peak memory grows by ~590 B a step (records, joint vectors, the figures' columns and SVG
-    // text: 31 MB at the default 6 283 steps, 60 MB at 10×, 392 MB at 100×), 2.5 × the record
-    // and joint vector alone, hence the factor.
+    // The MCAP log streams every record to disk, the summary accumulates over all of them, and
+    // the figures need no more than FIGURE_RECORDS points a run, so each run keeps at most that
+    // many records: memory is flat in the run's length. Still checked, for a machine too small
+    // for even that.
     let per_step = (std::mem::size_of::<StepRecord>() + 8 * device.joint_count()) * 5 / 2;
     let runs_n = if args.compare { 2 } else { 1 };
     if let Err(e) = hd2_io::memory::check(
-        "the track runs' records (steps × bytes per step)",
-        (steps as u128 + 1) * runs_n,
+        "the track runs' kept records (records × bytes per record)",
+        (steps.min(FIGURE_RECORDS as f64) as u128 + 2) * runs_n,
         per_step as u128,
         hd2_io::memory::limit_from_gib(args.max_memory).map_err(crate::bad_argument)?,
+    ) {
+        crate::bail_arg!("{e}");
+    }
+    // What does grow with the run is its log: measured 940 B a step in track.mcap (zstd chunks
+    // of the joint frames, handle poses and metrics; 5.9 MB for the default 6 283 steps).
+    if let Err(e) = hd2_io::memory::check_disk(
+        "the track logs (steps × bytes per step)",
+        (steps as u128 + 1) * runs_n,
+        LOG_BYTES_PER_STEP,
+        &args.out,
     ) {
         crate::bail_arg!("{e}");
     }
@@ -255,8 +272,13 @@ fn simulate(
         stop,
         error: None,
     };
-    let TrackRun { result, end } =
-        hd2_core::track::run(dev, plan.trajectory.clone(), options, &mut observer)?;
+    let TrackRun { result, end } = hd2_core::track::run_keeping(
+        dev,
+        plan.trajectory.clone(),
+        options,
+        &mut observer,
+        Keep::AtMost(FIGURE_RECORDS),
+    )?;
     let Observer {
         mut log,
         bar,

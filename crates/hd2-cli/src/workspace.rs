@@ -8,7 +8,7 @@ use anyhow::Context;
 use clap::Args;
 use hd2_core::workspace::{
     COLUMNS, Grid, MAX_POSES, OrientationSummary, PoseMeasures, check_threshold, class_code,
-    cone_directions, run_sweep,
+    cone_directions,
 };
 use nalgebra::Vector3;
 
@@ -80,15 +80,21 @@ pub fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> {
     Ok(v)
 }
 
-/// x-y heat-map slices at up to four heights; `value(i)` is the value at grid point `i`.
-pub(crate) fn xy_slices(grid: &Grid, value: impl Fn(usize) -> f64) -> Vec<Slice> {
-    let [nx, ny, nz] = grid.dims();
-    let picks: Vec<usize> = if nz <= 4 {
+/// The grid heights (z indices) of the heat-map slices: all of them up to four, else four
+/// spread evenly from bottom to top.
+pub(crate) fn slice_heights(grid: &Grid) -> Vec<usize> {
+    let nz = grid.dims()[2];
+    if nz <= 4 {
         (0..nz).collect()
     } else {
         (0..4).map(|k| k * (nz - 1) / 3).collect()
-    };
-    picks
+    }
+}
+
+/// x-y heat-map slices at [`slice_heights`]; `value(i)` is the value at grid point `i`.
+pub(crate) fn xy_slices(grid: &Grid, value: impl Fn(usize) -> f64) -> Vec<Slice> {
+    let [nx, ny, _] = grid.dims();
+    slice_heights(grid)
         .iter()
         .map(|&iz| Slice {
             title: format!("z = {:.3} m", grid.min.z + iz as f64 * grid.resolution),
@@ -101,6 +107,18 @@ pub(crate) fn xy_slices(grid: &Grid, value: impl Fn(usize) -> f64) -> Vec<Slice>
         })
         .collect()
 }
+
+/// Poses a workspace sweep holds at a time (a slab of grid lines), written to the tables
+/// before the next slab is swept.
+const SLAB_POSES: usize = 65_536;
+
+/// The most cells a side of a heat-map slice: a finer grid is drawn in blocks of
+/// `⌈points / MAP_CELLS⌉²` points, each the block's best condition.
+const MAP_CELLS: usize = 100;
+
+/// The most points of the Foxglove point cloud: a larger sweep puts every
+/// `⌈poses / CLOUD_POINTS⌉`-th pose in it (the tables keep every pose).
+const CLOUD_POINTS: usize = 250_000;
 
 /// The grid from `--bounds` (default: ±`half` m around the home handle point) and
 /// `--resolution`.
@@ -171,59 +189,152 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
             "the sweep has {total} poses (> {MAX_POSES}); coarsen --resolution or pass --force"
         );
     }
-    // Per pose: its measures, its table row (CSV and NPY are built from it) and a cloud point,
-    // × 1.25 for the rest (measured: ~500 B a pose; 28 MB at the default 4 913 poses, 45 MB at
-    // 10×, 235 MB at 100×).
-    let per_pose = (std::mem::size_of::<PoseMeasures>() + 8 * (2 * COLUMNS.len() + 6)) * 5 / 4;
+    // The sweep streams a slab of lines at a time into the tables, so its memory does not grow
+    // with its size but for the heat-map slices (a value per point of four x-y layers) and the
+    // point cloud (at most CLOUD_POINTS); the medians are found from the table on disk. Slabs
+    // of SLAB_POSES poses are held while they are written.
+    let [nx, ny, _] = grid.dims();
+    // Heat-map cells: a block of `f × f` grid points each above MAP_CELLS points a side (the
+    // figure's size, and its rendering's memory, stop growing with the grid).
+    let f = nx.max(ny).div_ceil(MAP_CELLS).max(1);
+    let (cx, cy) = (nx.div_ceil(f), ny.div_ceil(f));
+    let slice_points = slice_heights(&grid).len() * cx * cy;
+    let cloud_stride = total.div_ceil(CLOUD_POINTS).max(1);
+    let held = 8 * slice_points as u128
+        + 48 * total.div_ceil(cloud_stride) as u128
+        + (SLAB_POSES.min(total) * (std::mem::size_of::<PoseMeasures>() + 8 * COLUMNS.len()))
+            as u128;
     if let Err(e) = hd2_io::memory::check(
-        "the sweep's poses (poses × bytes per pose)",
+        "the sweep's poses (poses × bytes held a pose: cloud, slices, one slab)",
         total as u128,
-        per_pose as u128,
+        held.div_ceil(total.max(1) as u128),
         hd2_io::memory::limit_from_gib(args.max_memory).map_err(crate::bad_argument)?,
     ) {
         crate::bail_arg!("{e}");
     }
+    // On disk: the CSV (measured 255 B a pose), the NPY rows (8 B a column) and the cloud (48
+    // B a reachable pose, 16 B a pose measured after compression).
+    let per_pose_disk = (8 * COLUMNS.len() + 260 + 48) as u128;
+    if let Err(e) = hd2_io::memory::check_disk(
+        "the sweep's tables (poses × bytes per pose)",
+        total as u128,
+        per_pose_disk,
+        &args.out,
+    ) {
+        crate::bail_arg!("{e}");
+    }
     let mut out = crate::outdir::OutDir::open(&args.out)?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // SIGINT, SIGTERM and SIGHUP stop the sweep between lines; its tables are then
+        // discarded (they would be partial) and nothing else is written.
+        let _ = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::Relaxed));
+    }
     let bar = if args.quiet || args.json || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
         crate::progress_bar(total as u64, "workspace")
     };
-    let (poses, summary) = run_sweep(&dev, &grid, &dirs, args.threshold, args.force, &|n| {
-        bar.set_position(n as u64)
-    })
+    let mut csv = hd2_io::table::CsvStream::create(&out.file("workspace.csv")?, &COLUMNS)?;
+    let mut npy =
+        hd2_io::table::NpyStream::create(&out.file("workspace.npy")?, total, COLUMNS.len())?;
+    let heights = slice_heights(&grid);
+    let layer = nx * ny;
+    // Best (smallest) condition over the directions at each point of the slices.
+    let mut best = vec![f64::NAN; slice_points];
+    let mut cloud: Vec<[f64; 6]> = Vec::new();
+    let nd = dirs.len();
+    let mut index = 0usize;
+    let summary = hd2_core::workspace::run_sweep_streaming(
+        &dev,
+        &grid,
+        &dirs,
+        args.threshold,
+        args.force,
+        hd2_core::workspace::slab_lines(&grid, nd, SLAB_POSES),
+        &|n| bar.set_position(n as u64),
+        &stop,
+        &mut |poses: &[PoseMeasures]| -> anyhow::Result<()> {
+            for p in poses {
+                let r = p.row();
+                csv.row(&r)?;
+                npy.row(&r)?;
+                if p.reachable {
+                    if index.is_multiple_of(cloud_stride) {
+                        cloud.push([
+                            p.point.x,
+                            p.point.y,
+                            p.point.z,
+                            p.condition,
+                            p.sigma_min,
+                            class_code(p.class),
+                        ]);
+                    }
+                    let point = index / nd;
+                    if let Some(k) = heights.iter().position(|&iz| iz == point / layer) {
+                        let (ix, iy) = ((point % layer) % nx / f, (point % layer) / nx / f);
+                        let b = &mut best[k * cx * cy + iy * cx + ix];
+                        *b = b.min(p.condition);
+                    }
+                }
+                index += 1;
+            }
+            Ok(())
+        },
+    )
     .context("--threshold")?;
     bar.finish_and_clear();
-    // Table.
-    let rows: Vec<Vec<f64>> = poses.iter().map(row).collect();
-    hd2_io::table::write_csv(&out.file("workspace.csv")?, &COLUMNS, &rows)?;
-    hd2_io::table::write_npy(&out.file("workspace.npy")?, &rows, COLUMNS.len())?;
-    // Point cloud of reachable poses.
-    let cloud: Vec<[f64; 6]> = poses
+    let Some(summary) = summary else {
+        drop((csv, npy));
+        eprintln!("hd2: interrupted; the sweep's tables were discarded (nothing written)");
+        return Ok(130);
+    };
+    csv.commit()?;
+    let npy_path = out.file("workspace.npy")?;
+    npy.commit()?;
+    // The exact medians (rank ⌊reachable / 2⌋, as the core's summarize), from the table just
+    // written: four reads of it, nothing held per pose.
+    let (sigma_col, cond_col) = (8, 10);
+    debug_assert_eq!(
+        (COLUMNS[sigma_col], COLUMNS[cond_col]),
+        ("sigma_min", "condition")
+    );
+    let k = summary.reachable_poses / 2;
+    let [m_sigma, m_cond] = hd2_core::workspace::select_ranks([k, k], &mut |visit| {
+        hd2_io::table::for_each_npy_row(&npy_path, COLUMNS.len(), &mut |r| {
+            if r[6] == 1.0 {
+                visit(0, r[sigma_col]);
+                visit(1, r[cond_col]);
+            }
+        })
+    })?;
+    let mut summary = summary;
+    summary.median_sigma_min = m_sigma.unwrap_or(f64::NAN);
+    summary.median_condition = m_cond.unwrap_or(f64::NAN);
+    hd2_io::mcap_log::write_point_cloud(&out.file("workspace.mcap")?, &dev, &cloud)?;
+    if cloud_stride > 1 && !(args.quiet || args.json) {
+        println!(
+            "point cloud: every {cloud_stride}th pose's point ({} points; the tables hold all)",
+            cloud.len()
+        );
+    }
+    // Heat maps: best condition over the directions (and over each cell's block of points),
+    // x-y slices at up to four heights.
+    let slices: Vec<Slice> = heights
         .iter()
-        .filter(|p| p.reachable)
-        .map(|p| {
-            [
-                p.point.x,
-                p.point.y,
-                p.point.z,
-                p.condition,
-                p.sigma_min,
-                class_code(p.class),
-            ]
+        .enumerate()
+        .map(|(k, &iz)| Slice {
+            title: format!("z = {:.3} m", grid.min.z + iz as f64 * grid.resolution),
+            nx: cx,
+            ny: cy,
+            // Centre of the first cell: the middle of its block of points.
+            x0: grid.min.x + (f - 1) as f64 * grid.resolution / 2.0,
+            y0: grid.min.y + (f - 1) as f64 * grid.resolution / 2.0,
+            step: f as f64 * grid.resolution,
+            values: best[k * cx * cy..(k + 1) * cx * cy].to_vec(),
         })
         .collect();
-    hd2_io::mcap_log::write_point_cloud(&out.file("workspace.mcap")?, &dev, &cloud)?;
-    // Heat maps: best condition over the directions, x-y slices at up to four heights.
-
-    let nd = dirs.len();
-    let slices = xy_slices(&grid, |i| {
-        poses[i * nd..(i + 1) * nd]
-            .iter()
-            .filter(|p| p.reachable)
-            .map(|p| p.condition)
-            .fold(f64::NAN, f64::min)
-    });
     out.figure(
         "condition_slices",
         &render_heatmaps(

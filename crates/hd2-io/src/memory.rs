@@ -1,6 +1,6 @@
-//! Memory budgets: a run's memory need, estimated from its size before anything is allocated,
-//! against what the machine has available, refused with a message that names both and the
-//! escape (`--max-memory`).
+//! Memory and disk budgets: a run's memory need, estimated from its size before anything is
+//! allocated, against what the machine has available, refused with a message that names both
+//! and the escape (`--max-memory`); and its files' size against the free space where they go.
 
 /// Bytes the machine can give a new run without swapping: Linux's `MemAvailable` (from
 /// `/proc/meminfo`); `None` where it cannot be read (another OS), and then no check is made.
@@ -16,25 +16,34 @@ pub fn available() -> Option<u64> {
 /// `limit` bytes when given (a user's `--max-memory`), else in 80 % of the available memory.
 /// The error names the estimate, the limit, and the escape.
 pub fn check(what: &str, count: u128, bytes_each: u128, limit: Option<u64>) -> Result<(), String> {
-    match limit {
-        Some(l) => check_against(
-            what,
-            count,
-            bytes_each,
-            u128::from(l),
-            "the --max-memory limit",
-        ),
+    check_with(what, count, bytes_each, limit, "--max-memory")
+}
+
+/// [`check`] with the escape named `option`: a command-line flag (`--max-memory`, offered as
+/// `--max-memory GIB`) or a keyword argument (`max_memory`, offered as `max_memory=GIB`).
+pub fn check_with(
+    what: &str,
+    count: u128,
+    bytes_each: u128,
+    limit: Option<u64>,
+    option: &str,
+) -> Result<(), String> {
+    let (limit, limit_name) = match limit {
+        Some(l) => (u128::from(l), format!("the {option} limit")),
         None => match available() {
-            Some(a) => check_against(
-                what,
-                count,
-                bytes_each,
+            Some(a) => (
                 u128::from(a) / 5 * 4,
-                "80 % of this machine's available memory",
+                "80 % of this machine's available memory".to_string(),
             ),
-            None => Ok(()),
+            None => return Ok(()),
         },
-    }
+    };
+    let escape = if option.starts_with("--") {
+        format!("{option} GIB")
+    } else {
+        format!("{option}=GIB")
+    };
+    check_against_with(what, count, bytes_each, limit, &limit_name, &escape)
 }
 
 /// [`check`] against `limit` bytes, described as `limit_name`.
@@ -45,10 +54,28 @@ pub fn check_against(
     limit: u128,
     limit_name: &str,
 ) -> Result<(), String> {
+    check_against_with(
+        what,
+        count,
+        bytes_each,
+        limit,
+        limit_name,
+        "--max-memory GIB",
+    )
+}
+
+fn check_against_with(
+    what: &str,
+    count: u128,
+    bytes_each: u128,
+    limit: u128,
+    limit_name: &str,
+    escape: &str,
+) -> Result<(), String> {
     let need = count.saturating_mul(bytes_each);
     if need > limit {
         Err(format!(
-            "{what}: {count} × {bytes_each} B ≈ {} exceeds {limit_name} ({}); make the run smaller, or pass --max-memory GIB to allow more",
+            "{what}: {count} × {bytes_each} B ≈ {} exceeds {limit_name} ({}); make the run smaller, or pass {escape} to allow more",
             gib(need),
             gib(limit)
         ))
@@ -70,8 +97,55 @@ pub fn limit_from_gib(gib: Option<f64>) -> Result<Option<u64>, String> {
     }
 }
 
+/// Bytes an unprivileged process may still write on the file system that holds `dir`, or
+/// would hold it once created (its nearest existing ancestor; a relative path from the working
+/// folder); `statvfs`: available blocks × fragment size. `None` where that cannot be asked.
+#[must_use]
+pub fn disk_available(dir: &std::path::Path) -> Option<u64> {
+    let cwd = std::path::Path::new(".");
+    let existing = dir
+        .ancestors()
+        .find(|p| p.as_os_str().is_empty() || p.exists())
+        .map(|p| if p.as_os_str().is_empty() { cwd } else { p })?;
+    let st = rustix::fs::statvfs(existing).ok()?;
+    st.f_bavail.checked_mul(st.f_frsize)
+}
+
+/// Checks that files of `count` records × `bytes_each` bytes (`what`: "the track logs") fit in
+/// the free space of the file system holding `dir`; no check where that is unknown. The error
+/// names the estimate, the free space and the folder.
+pub fn check_disk(
+    what: &str,
+    count: u128,
+    bytes_each: u128,
+    dir: &std::path::Path,
+) -> Result<(), String> {
+    let Some(free) = disk_available(dir) else {
+        return Ok(());
+    };
+    let need = count.saturating_mul(bytes_each);
+    if need > u128::from(free) {
+        Err(format!(
+            "{what}: {count} × {bytes_each} B ≈ {} exceeds the {} free on the disk of {}; make the run smaller or write it elsewhere (--out)",
+            gib(need),
+            gib(u128::from(free)),
+            dir.display()
+        ))
+    } else {
+        Ok(())
+    }
+}
+
+/// GiB with two decimals, or with two significant digits below a hundredth of a GiB (where
+/// "0.00 GiB" says nothing); always in GiB, the unit of `--max-memory`.
 fn gib(bytes: u128) -> String {
-    format!("{:.2} GiB", bytes as f64 / f64::from(1u32 << 30))
+    let g = bytes as f64 / f64::from(1u32 << 30);
+    if g >= 0.01 || g == 0.0 {
+        format!("{g:.2} GiB")
+    } else {
+        let decimals = (2.0 - g.log10().floor()) as usize - 1;
+        format!("{g:.decimals$} GiB")
+    }
 }
 
 #[cfg(test)]
@@ -90,8 +164,32 @@ mod tests {
         );
         assert!(check("x", 100_000_000, 460, Some(50 << 30)).is_ok());
         assert!(check("x", 100_000_000, 460, Some(1 << 30)).is_err());
+        let e = check_with("x", 100_000_000, 460, Some(1 << 30), "max_memory").unwrap_err();
+        assert!(
+            e.contains("the max_memory limit (1.00 GiB)") && e.contains("pass max_memory=GIB"),
+            "{e}"
+        );
         assert!(available().is_some_and(|a| a > 0));
+        let e = check_against("x", 2000, 1000, 1 << 20, "1 MiB").unwrap_err();
+        assert!(e.contains("0.0019 GiB exceeds 1 MiB (0.00098 GiB)"), "{e}");
         assert_eq!(limit_from_gib(Some(2.0)), Ok(Some(2 << 30)));
         assert!(limit_from_gib(Some(-1.0)).is_err() && limit_from_gib(Some(f64::NAN)).is_err());
+    }
+
+    #[test]
+    fn disk_budget_names_the_folder() {
+        let dir = std::env::temp_dir();
+        let free = disk_available(&dir).expect("statvfs of the temp folder");
+        assert!(free > 0);
+        assert!(check_disk("logs", 1, 1, &dir).is_ok());
+        let e = check_disk("the track logs", u128::from(free) + 1, 1, &dir).unwrap_err();
+        assert!(
+            e.contains("the track logs")
+                && e.contains(&dir.display().to_string())
+                && e.contains("--out"),
+            "{e}"
+        );
+        // A folder not made yet: the free space where it will be.
+        assert!(disk_available(&dir.join("not/made/yet")).is_some());
     }
 }

@@ -20,7 +20,7 @@ mod simulation;
 mod trajectory;
 
 pub use simulation::{
-    Controller, Integrator, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
-    TrackResult, TrackRun, TrackSummary, TrackWarning, run, track,
+    Controller, Integrator, Keep, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
+    TrackResult, TrackRun, TrackSummary, TrackTotals, TrackWarning, run, run_keeping, track,
 };
 pub use trajectory::{Trajectory, TrajectoryKind};

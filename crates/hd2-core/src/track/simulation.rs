@@ -574,6 +574,103 @@ pub struct TrackResult {
     pub interrupted: bool,
     /// Wall-clock time of the step loop (s).
     pub wall_time_s: f64,
+    /// Every `stride`-th record is kept in [`TrackResult::records`] (1: all of them), and the
+    /// last one always ([`Keep`]).
+    pub stride: usize,
+    /// The extremes over *every* record of the run, kept or not: what
+    /// [`TrackResult::summary`] reports.
+    pub totals: TrackTotals,
+}
+
+/// Which records a run keeps in its [`TrackResult`]. Every record is still shown to the
+/// observer (the CLI's MCAP log streams them all) and counted in [`TrackResult::totals`], so
+/// with [`Keep::AtMost`] a run's memory stays flat however long it is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Keep {
+    /// Every record (the default; Python's arrays).
+    #[default]
+    All,
+    /// At most about this many (at least 2): every `⌈records / n⌉`-th one, and the last.
+    AtMost(usize),
+}
+
+/// Running extremes of a run's records, accumulated record by record (so they cover records
+/// that were not kept). The "second half" starts at record `⌊records / 2⌋`, the run's
+/// planned length (a run stopped early has a shorter second half, or none).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrackTotals {
+    /// Records seen (the start pose included).
+    pub records: usize,
+    /// Largest tracking error (m).
+    pub max_tracking_error: f64,
+    /// Tracking error of the last record (m).
+    pub final_tracking_error: f64,
+    /// Largest tracking error from the planned half-way record on (m).
+    pub max_tracking_error_second_half: f64,
+    /// Largest mid-point closure error (m).
+    pub max_closure_error_midpoint: f64,
+    /// Largest axis-angle closure error (rad).
+    pub max_closure_error_axis_angle: f64,
+    /// Largest attachment closure error (m).
+    pub max_closure_error_attachment: f64,
+    /// Smallest condition number (∞ before any record).
+    pub min_condition: f64,
+    /// Largest condition number.
+    pub max_condition: f64,
+    /// Index of the planned half-way record.
+    pub half: usize,
+}
+
+impl TrackTotals {
+    /// Nothing seen yet; the second half starts at record `half`.
+    #[must_use]
+    pub fn new(half: usize) -> Self {
+        Self {
+            records: 0,
+            max_tracking_error: 0.0,
+            final_tracking_error: 0.0,
+            max_tracking_error_second_half: 0.0,
+            max_closure_error_midpoint: 0.0,
+            max_closure_error_axis_angle: 0.0,
+            max_closure_error_attachment: 0.0,
+            min_condition: f64::INFINITY,
+            max_condition: 0.0,
+            half,
+        }
+    }
+
+    /// Counts record `r` (records arrive in index order). `f64::max` ignores NaN, as the
+    /// summary always has.
+    pub fn push(&mut self, r: &StepRecord) {
+        self.max_tracking_error = self.max_tracking_error.max(r.tracking_error);
+        self.final_tracking_error = r.tracking_error;
+        if self.records >= self.half {
+            self.max_tracking_error_second_half =
+                self.max_tracking_error_second_half.max(r.tracking_error);
+        }
+        self.max_closure_error_midpoint = self
+            .max_closure_error_midpoint
+            .max(r.closure_error_midpoint);
+        self.max_closure_error_axis_angle = self
+            .max_closure_error_axis_angle
+            .max(r.closure_error_axis_angle);
+        self.max_closure_error_attachment = self
+            .max_closure_error_attachment
+            .max(r.closure_error_attachment);
+        self.min_condition = self.min_condition.min(r.condition);
+        self.max_condition = self.max_condition.max(r.condition);
+        self.records += 1;
+    }
+
+    /// The totals of a complete list of records, second half from `⌊len / 2⌋`.
+    #[must_use]
+    pub fn of(records: &[StepRecord]) -> Self {
+        let mut t = Self::new(records.len() / 2);
+        for r in records {
+            t.push(r);
+        }
+        t
+    }
 }
 
 /// The numbers a user reads first; serialised, it is one run's entry of `hd2 track`'s
@@ -621,17 +718,11 @@ impl TrackResult {
     /// (normally [`TrackResult::handle_length`]; see [`TrackResult::summarize`]).
     #[must_use]
     pub fn summary(&self, handle_length: f64) -> TrackSummary {
-        let r = &self.records;
-        let max = |f: fn(&StepRecord) -> f64| r.iter().map(f).fold(0.0, f64::max);
-        let half = r.len() / 2;
-        let max_mid = max(|s| s.closure_error_midpoint);
-        let max_att = max(|s| s.closure_error_attachment);
-        let worst_open = max_mid.max(max_att);
+        let t = &self.totals;
+        let max_mid = t.max_closure_error_midpoint;
+        let worst_open = max_mid.max(t.max_closure_error_attachment);
         let loop_opened = worst_open > LOOP_OPEN_FRACTION * handle_length;
-        let second = r[half..]
-            .iter()
-            .map(|s| s.tracking_error)
-            .fold(0.0, f64::max);
+        let second = t.max_tracking_error_second_half;
         let verdict = if loop_opened {
             format!(
                 "The loop opened: the arms' handle points drifted apart by up to {:.1} mm ({:.0} % of the {:.0} mm handle) \
@@ -645,22 +736,22 @@ impl TrackResult {
             format!(
                 "The loop stayed closed (mid-point mismatch ≤ {max_mid:.1e} m, axis angle ≤ {:.1e} rad) and tracking \
                  converged to {second:.2e} m.",
-                max(|s| s.closure_error_axis_angle)
+                t.max_closure_error_axis_angle
             )
         };
-        let steps = r.len().saturating_sub(1);
+        let steps = t.records.saturating_sub(1);
         TrackSummary {
             controller: self.options.controller,
             steps,
             interrupted: self.interrupted,
-            max_tracking_error: max(|s| s.tracking_error),
-            final_tracking_error: r.last().map_or(0.0, |s| s.tracking_error),
+            max_tracking_error: t.max_tracking_error,
+            final_tracking_error: t.final_tracking_error,
             max_tracking_error_second_half: second,
             max_closure_error_midpoint: max_mid,
-            max_closure_error_axis_angle: max(|s| s.closure_error_axis_angle),
-            max_closure_error_attachment: max_att,
-            min_condition: r.iter().map(|s| s.condition).fold(f64::INFINITY, f64::min),
-            max_condition: max(|s| s.condition),
+            max_closure_error_axis_angle: t.max_closure_error_axis_angle,
+            max_closure_error_attachment: t.max_closure_error_attachment,
+            min_condition: t.min_condition,
+            max_condition: t.max_condition,
             handle_length,
             loop_opened,
             verdict,
@@ -735,37 +826,67 @@ pub struct TrackRun {
 /// The one run loop: sets the simulation up, shows the observer every record and warning, and
 /// collects every record (preallocated: the loop itself does not allocate). Errors only when
 /// the run cannot start (bad options, an unreachable start pose); a failure later is
-/// [`TrackEnd::Failed`] with the records up to it.
+/// [`TrackEnd::Failed`] with the records up to it. [`run_keeping`] keeps fewer records.
 pub fn run<O: TrackObserver + ?Sized>(
     model: &DeviceModel,
     trajectory: Trajectory,
     options: TrackOptions,
     observer: &mut O,
 ) -> Result<TrackRun> {
+    run_keeping(model, trajectory, options, observer, Keep::All)
+}
+
+/// [`run`], keeping only the records `keep` asks for in the result: with [`Keep::AtMost`]
+/// the memory of a run is bounded whatever its length, while the observer still sees every
+/// record and [`TrackResult::totals`] (the summary) still covers all of them.
+pub fn run_keeping<O: TrackObserver + ?Sized>(
+    model: &DeviceModel,
+    trajectory: Trajectory,
+    options: TrackOptions,
+    observer: &mut O,
+    keep: Keep,
+) -> Result<TrackRun> {
     let mut sim = Simulation::new(model, trajectory, options)?;
     let n = sim.steps() + 1;
     let nq = model.joint_count();
+    let stride = match keep {
+        Keep::All => 1,
+        Keep::AtMost(m) => n.div_ceil(m.max(2) - 1).max(1),
+    };
+    // Kept: records 0, stride, 2·stride, … and the last one.
+    let kept = (n - 1) / stride + 2;
     // Reserved up front, fallibly: a run too large for the machine is an error, not an abort.
     let mut records: Vec<StepRecord> = Vec::new();
     let mut q: Vec<f64> = Vec::new();
     let too_large = |what: &str| Error::InvalidArgument {
         reason: format!(
             "cannot allocate the {what} of {n} steps ({:.2} GiB): shorten the run or increase dt",
-            (n as f64) * (std::mem::size_of::<StepRecord>() + 8 * nq) as f64
+            (kept as f64) * (std::mem::size_of::<StepRecord>() + 8 * nq) as f64
                 / f64::from(1u32 << 30)
         ),
     };
     records
-        .try_reserve_exact(n)
+        .try_reserve_exact(kept)
         .map_err(|_| too_large("records"))?;
-    q.try_reserve_exact(n.saturating_mul(nq))
+    q.try_reserve_exact(kept.saturating_mul(nq))
         .map_err(|_| too_large("joint vectors"))?;
+    let mut totals = TrackTotals::new(n / 2);
+    // The latest record not kept, and its joint vector, so the last one can be kept at the end.
+    let mut pending: Option<StepRecord>;
+    let mut pending_q = vec![0.0; nq];
     let start = Instant::now();
     let mut record = sim.record();
     let mut warned = 0;
     let end = loop {
-        records.push(record);
-        q.extend_from_slice(sim.q());
+        totals.push(&record);
+        if record.index.is_multiple_of(stride) {
+            records.push(record);
+            q.extend_from_slice(sim.q());
+            pending = None;
+        } else {
+            pending = Some(record);
+            pending_q.copy_from_slice(sim.q());
+        }
         let flow = observer.on_record(&sim, &record);
         for w in &sim.warnings[warned..] {
             observer.on_warning(w);
@@ -781,6 +902,20 @@ pub fn run<O: TrackObserver + ?Sized>(
         }
     };
     let wall_time_s = start.elapsed().as_secs_f64();
+    if let Some(last) = pending {
+        records.push(last);
+        q.extend_from_slice(&pending_q);
+    }
+    if totals.records < n {
+        // Stopped early: the second half is that of the records the run made (exact when
+        // every record was kept; from the kept ones otherwise).
+        let from = totals.records / 2;
+        totals.max_tracking_error_second_half = records
+            .iter()
+            .filter(|r| r.index >= from)
+            .map(|r| r.tracking_error)
+            .fold(0.0, f64::max);
+    }
     Ok(TrackRun {
         result: TrackResult {
             records,
@@ -791,6 +926,8 @@ pub fn run<O: TrackObserver + ?Sized>(
             handle_length: sim.handle_length(),
             interrupted: end == TrackEnd::Interrupted,
             wall_time_s,
+            stride,
+            totals,
         },
         end,
     })

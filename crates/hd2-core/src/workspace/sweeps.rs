@@ -95,6 +95,27 @@ pub fn sweep_until(
     (!stop.load(std::sync::atomic::Ordering::Relaxed)).then_some(out)
 }
 
+/// [`sweep_lines`] that returns early (with fewer rows) when `stop` is set, checked before each
+/// line; its caller must then discard the rows.
+pub(super) fn sweep_line_range_until(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    lines: std::ops::Range<usize>,
+    progress: &(dyn Fn(usize) + Sync),
+    stop: &std::sync::atomic::AtomicBool,
+) -> Vec<PoseMeasures> {
+    walk_line_range(
+        model,
+        grid,
+        directions,
+        lines,
+        progress,
+        Some(stop),
+        |_, pm| pm,
+    )
+}
+
 /// [`walk_lines`] on the lines `lines` only.
 fn walk_line_range<T: Send>(
     model: &DeviceModel,
