@@ -189,7 +189,13 @@ class Device:
     ) -> tuple[_F64, _F64]: ...
     def wrench(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike) -> tuple[_F64, float]: ...
     def workspace(
-        self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float, axes: npt.ArrayLike, threshold: float = 20.0
+        self,
+        lo: npt.ArrayLike,
+        hi: npt.ArrayLike,
+        resolution: float,
+        axes: npt.ArrayLike,
+        threshold: float = 20.0,
+        max_memory: Optional[float] = None,
     ) -> dict[str, Any]: ...
     def workspace_slab(
         self,
@@ -250,6 +256,7 @@ def track_native(
     project: Optional[bool] = None,
     duration: Optional[float] = None,
     scale: float = 0.05,
+    max_memory: Optional[float] = None,
 ) -> TrackRun: ...
 def design_grid(parameters: Sequence[tuple[str, Any]]) -> list[list[tuple[str, float]]]: ...
 def design_samples(parameters: Sequence[tuple[str, Any]], n: int, seed: int) -> list[list[tuple[str, float]]]: ...

@@ -638,7 +638,8 @@ class Device:
 
     def workspace(self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float,
                   axes: Optional[Sequence[npt.ArrayLike]] = None, threshold: float = 20.0,
-                  client: Any = None, slabs: Optional[int] = None) -> WorkspaceResult:
+                  client: Any = None, slabs: Optional[int] = None,
+                  max_memory: Optional[float] = None) -> WorkspaceResult:
         """Sweep the grid ``lo``..``hi`` (m) at ``resolution`` × handle ``axes`` (default: the
         home handle axis) on all cores. Returns ``table`` (poses × 16, see ``columns``: the
         layout of ``hd2 workspace``'s workspace.npy), ``columns`` and ``summary`` (volumes in m³,
@@ -649,10 +650,14 @@ class Device:
         ``LocalCluster`` (one worker process per core, shut down afterwards). The grid is split
         into ``slabs`` runs of whole grid lines (default: four per worker); every line starts
         from home, so the table and summary equal the single-process ones exactly (only the
-        summary's timing differs)."""
+        summary's timing differs).
+
+        The table is held in memory, so a single-process sweep estimates its memory first and
+        raises ``MemoryError`` (naming the estimate and the limit) above ``max_memory`` GiB,
+        by default 80 % of the machine's available memory."""
         dirs = self._default_axes(axes)
         if client is None:
-            return WorkspaceResult(self._native.workspace(lo, hi, resolution, dirs, threshold))
+            return WorkspaceResult(self._native.workspace(lo, hi, resolution, dirs, threshold, max_memory))
         return _distributed_workspace(self, lo, hi, resolution, dirs, threshold, client, slabs)
 
     def closure_residual(self, q: Sequence[npt.ArrayLike]) -> float:

@@ -78,6 +78,7 @@ def track(
     project: Optional[bool] = None,
     duration: Optional[float] = None,
     scale: float = 0.05,
+    max_memory: Optional[float] = None,
 ) -> TrackResult:
     """Runs the tracking simulation (the GIL is released while it runs).
 
@@ -86,7 +87,12 @@ def track(
     of ``t, x, y, z[, ax, ay, az]``. controller: "admissible" or "paper" (Eq. 23 literally).
     integrator: "rk4" or "euler". project: Newton projection onto the closure manifold each
     step; None means on for "admissible" and off for "paper", as in ``hd2 track``.
+    max_memory: GiB the run's records may take (every record is kept); by default 80 % of the
+    machine's available memory. A run estimated above it raises ``MemoryError`` before it
+    starts, naming the estimate and the limit.
     """
     dev = device if device is not None else Device.hd2()
-    native = _track_native(dev._native, trajectory, controller, integrator, dt, gain, project, duration, scale)
+    native = _track_native(
+        dev._native, trajectory, controller, integrator, dt, gain, project, duration, scale, max_memory
+    )
     return TrackResult(native)

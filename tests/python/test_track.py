@@ -88,3 +88,23 @@ def test_errors(kwargs, needle):
     with pytest.raises(expected) as info:
         hd2.track(**kwargs)
     assert needle in str(info.value)
+
+
+def test_python_runs_check_their_memory_first():
+    """Issue 14: Python keeps every record of a run and every pose of a sweep, so a run too
+    large for the machine died (OOM) instead of erroring; now its memory is estimated first
+    and refused with MemoryError naming the estimate, the limit and the escape (max_memory)."""
+    dev = hd2.Device.hd2()
+    with pytest.raises(MemoryError, match=r"the max_memory limit .*pass max_memory=GIB"):
+        hd2.track(dev, max_memory=0.001)
+    # Far beyond this machine by default (1e8 steps, ~100 GB), refused at once.
+    with pytest.raises(MemoryError, match="80 % of this machine's available memory"):
+        hd2.track(dev, trajectory="hold", duration=1e5, dt=1e-3)
+    with pytest.raises(ValueError, match="max_memory must be a positive number"):
+        hd2.track(dev, max_memory=-1.0)
+    lo, hi = np.full(3, -0.1), np.full(3, 0.1)
+    with pytest.raises(MemoryError, match="the sweep's poses"):
+        dev.workspace(lo, hi, 0.01, max_memory=1e-6)
+    # Within the limit it runs as before.
+    assert hd2.track(dev, duration=0.05, max_memory=1.0).t.shape == (51,)
+    assert dev.workspace(lo, hi, 0.1, max_memory=1.0).table.shape == (27, 16)

@@ -474,8 +474,11 @@ impl NativeDevice {
 
     /// Workspace sweep over a grid (lo, hi: (3,), resolution m) × handle axes (list of (3,)).
     /// Returns a dict: "table" (poses × 16, the columns of `hd2 workspace`), "columns",
-    /// "summary". Runs on all cores with the GIL released.
-    #[pyo3(signature = (lo, hi, resolution, axes, threshold = 20.0))]
+    /// "summary". Runs on all cores with the GIL released. The poses are held (the table), so
+    /// their memory is estimated first and refused with MemoryError above `max_memory` GiB
+    /// (default: 80 % of the available memory).
+    #[pyo3(signature = (lo, hi, resolution, axes, threshold = 20.0, max_memory = None))]
+    #[allow(clippy::too_many_arguments)]
     fn workspace<'py>(
         &self,
         py: Python<'py>,
@@ -484,9 +487,22 @@ impl NativeDevice {
         resolution: f64,
         axes: &Bound<'py, PyAny>,
         threshold: f64,
+        max_memory: Option<f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{COLUMNS, MAX_POSES, run_sweep_until};
+        use hd2_core::workspace::{COLUMNS, MAX_POSES, PoseMeasures, run_sweep_until};
         let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, MAX_POSES)?;
+        let limit = hd2_io::memory::limit_from_gib(max_memory)
+            .map_err(|e| value_error(e.replace("--max-memory", "max_memory")))?;
+        // Per pose: its measures and its table row (the numpy array built from them).
+        let per = std::mem::size_of::<PoseMeasures>() + 8 * COLUMNS.len();
+        hd2_io::memory::check_with(
+            "the sweep's poses (poses × bytes per pose)",
+            grid.len().saturating_mul(dirs.len()) as u128,
+            per as u128,
+            limit,
+            "max_memory",
+        )
+        .map_err(pyo3::exceptions::PyMemoryError::new_err)?;
         // On a helper thread, with this one watching for Ctrl-C (KeyboardInterrupt within
         // ~20 ms plus one grid line).
         let model = &self.model;

@@ -125,7 +125,7 @@ impl TrackRun {
 /// Runs a tracking simulation. trajectory: None (the paper's path centred on the home handle
 /// point), "hold", a CSV path, or an (m, 4) / (m, 7) array of t, x, y, z[, ax, ay, az].
 #[pyfunction]
-#[pyo3(signature = (device, trajectory = None, controller = "admissible", integrator = "rk4", dt = 1e-3, gain = 10.0, project = None, duration = None, scale = 0.05))]
+#[pyo3(signature = (device, trajectory = None, controller = "admissible", integrator = "rk4", dt = 1e-3, gain = 10.0, project = None, duration = None, scale = 0.05, max_memory = None))]
 #[allow(clippy::too_many_arguments)]
 pub fn track_native(
     py: Python<'_>,
@@ -138,6 +138,7 @@ pub fn track_native(
     project: Option<bool>,
     duration: Option<f64>,
     scale: f64,
+    max_memory: Option<f64>,
 ) -> PyResult<TrackRun> {
     let model = device.model().clone();
     let controller: Controller = controller
@@ -203,6 +204,25 @@ pub fn track_native(
         project,
         ..TrackOptions::default()
     };
+    // Every record is kept (the arrays), so the run's memory is estimated before it starts and
+    // refused with MemoryError, not left to the OOM killer: a record and its joint vector, held
+    // three times over (the result, and the arrays and the pickle built from it). A bad `dt`
+    // is left to the simulation's own check.
+    let limit = hd2_io::memory::limit_from_gib(max_memory)
+        .map_err(|e| value_error(e.replace("--max-memory", "max_memory")))?;
+    let steps = traj.duration() / dt;
+    if steps.is_finite() && steps >= 0.0 {
+        let per =
+            3 * (std::mem::size_of::<hd2_core::track::StepRecord>() + 8 * model.joint_count());
+        hd2_io::memory::check_with(
+            "the run's records (steps × bytes per step)",
+            steps as u128 + 1,
+            per as u128,
+            limit,
+            "max_memory",
+        )
+        .map_err(pyo3::exceptions::PyMemoryError::new_err)?;
+    }
     // The run releases the GIL and, every 256 records, takes it back for a moment to run
     // Python's signal handlers: Ctrl-C raises KeyboardInterrupt within ~10 ms instead of
     // after the whole run.
