@@ -2,7 +2,9 @@
 the HD² driven exactly onto each singular set — found by hd2.symbolic from the factored
 conditions, then checked closed by the core — give finite outputs and the right class, the
 inverse kinematics reaches poses a hair from the singular set, and a servo loop driven through
-a singular configuration never outputs NaN."""
+a singular configuration never outputs NaN. The parallel singularity of a handle offset L6 ≠ 0
+has no closed-form factor; it is found numerically (σ_min of the passive Jacobian to round-off)
+on random dimensions."""
 
 import numpy as np
 import pytest
@@ -114,3 +116,104 @@ def test_servo_through_a_singular_configuration(m, dev, seed):
     assert all(abs(t - 1.0) < 1e-9 for t in refused), refused
     pose, tau = servo.step(target + 0.2 * (target - home), [0, 0, 0, 0, 0, 1.0])
     assert np.all(np.isfinite(tau))
+
+
+def _golden_min(f, a, b, tol=1e-16):
+    """Golden-section minimum of a unimodal f on [a, b] (to ``tol`` relative)."""
+    g = (np.sqrt(5.0) - 1.0) / 2.0
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    while abs(b - a) > tol * max(1.0, abs(a)):
+        if fc < fd:
+            b, d, fd = d, c, fc
+            c = b - g * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + g * (b - a)
+            fd = f(d)
+    return (a + b) / 2.0
+
+
+def _parallel_singular(l6, l2, l3):
+    """The HD² with a handle offset L6 ≠ 0 and link lengths L2, L3, driven exactly onto its
+    parallel singularity: with the handle midway between the two bases, in the plane of both
+    base axes and parallel to them (both arms planar in one plane), the smallest singular value
+    of the passive Jacobian J_p has a zero along the height of the handle point, found by a scan
+    and golden section. There the 5 passive twists are dependent and their null motion moves
+    the handle (with L6 = 0 the same search ends on a serial configuration instead)."""
+    dev = hd2.Device.hd2(l6=l6, l2=l2, l3=l3)
+    y_mid = 0.5 * (dev.base_poses[0][1, 3] + dev.base_poses[1][1, 3])
+
+    def at(z):
+        return dev.inverse([0.0, y_mid, z], [0.0, 0.0, 1.0]).q
+
+    def sigma(z):
+        return dev.analyze(at(z)).singular_values.passive[-1]
+
+    zs = np.linspace(-0.25, 0.0, 26)
+    vals = []
+    for z in zs:
+        try:
+            vals.append(sigma(z))
+        except hd2.Error:
+            vals.append(np.inf)
+    i = int(np.argmin(vals))
+    assume(0 < i < len(zs) - 1 and vals[i] < 0.02)
+    z = _golden_min(sigma, zs[i - 1], zs[i + 1])
+    # A local minimum of σ_min that is not a zero (the line misses the set there) is skipped.
+    assume(sigma(z) < 1e-12)
+    return dev, at(z), z
+
+
+@SETTINGS
+@given(seed=st.integers(0, 10_000))
+def test_parallel_singularity_with_a_handle_offset(seed):
+    # Issue 14, item 7: random dimensions (L6 in 1–4 cm, L2 and L3 within ±10 %) driven onto
+    # the parallel singularity: σ_min(J_p) at round-off, class "parallel", every output finite,
+    # statics either finite or refused with SingularError (never NaN); the IK converges a hair
+    # from it; a servo passes through it; and with L6 = 0 the same pose is not "parallel".
+    rng = np.random.default_rng(seed)
+    l6 = rng.uniform(0.01, 0.04)
+    l2, l3 = 0.215 * rng.uniform(0.9, 1.1), 0.17 * rng.uniform(0.9, 1.1)
+    dev, q, z = _parallel_singular(l6, l2, l3)
+    a = dev.analyze(q)
+    assert dev.closure_residual(q) < 1e-12
+    assert a.classification == "parallel", (l6, l2, l3, z, a.classification)
+    _finite(a)
+    for call in (lambda: dev.torques(q, [0, 0, 0, 0.2, 0, 1.0]), lambda: dev.wrench(q, np.ones(6))):
+        try:
+            assert np.all(np.isfinite(call()))
+        except hd2.SingularError:
+            pass
+    y_mid = 0.5 * (dev.base_poses[0][1, 3] + dev.base_poses[1][1, 3])
+    for eps in (1e-10, 1e-8):
+        s = dev.inverse([0.0, y_mid, z + eps], [0.0, 0.0, 1.0])
+        assert s.closure_residual < 1e-12
+        near = dev.analyze(s.q)
+        _finite(near)
+        assert near.classification in ("parallel", "regular")
+    # A haptic servo as the user moves the handle along the line through it (3 cm either side;
+    # the motor angles from the IK): its FK from the motor angles recovers the handle height
+    # to round-off on every cycle but the one exactly on the singularity, which may refuse
+    # (SingularError); the loop stays closed and nothing is NaN.
+    path, guess = [], None
+    ts = np.linspace(-1.0, 1.0, 81)
+    for t in ts:
+        guess = dev.inverse([0.0, y_mid, z + 0.03 * t], [0.0, 0.0, 1.0], guess=guess).q
+        path.append(np.concatenate([np.asarray(x)[arm.active] for x, arm in zip(guess, dev.arms)]))
+    servo = hd2.Servo(dev, start=dev.inverse([0.0, y_mid, z - 0.03], [0.0, 0.0, 1.0]).q, squeeze=0.5)
+    refused = []
+    for t, motors in zip(ts, path):
+        try:
+            pose, tau = servo.step(motors, [0, 0, 0, 0, 0, 1.0])
+        except hd2.SingularError:
+            refused.append(t)
+            continue
+        assert np.all(np.isfinite(pose)) and np.all(np.isfinite(tau))
+        assert abs(pose[2, 3] - (z + 0.03 * t)) < 1e-11, (t, pose[2, 3])
+        assert servo.closure_residual < 1e-9
+    assert all(abs(t) < 1e-9 for t in refused), refused
+    flat = hd2.Device.hd2(l6=0.0, l2=l2, l3=l3)
+    y0 = 0.5 * (flat.base_poses[0][1, 3] + flat.base_poses[1][1, 3])
+    assert flat.analyze(flat.inverse([0.0, y0, z], [0.0, 0.0, 1.0]).q).classification != "parallel"
