@@ -36,6 +36,9 @@ fn bad_grids_are_errors() {
     assert_eq!(g.dims(), [3, 3, 3]);
     assert_eq!(g.point(26), hi);
     assert!(cone_directions(&Vector3::zeros(), 0.1, 3).is_err());
+    // Issue 14: 1e11 axes aborted on allocation; above a sweep's limit it is an error.
+    let e = cone_directions(&Vector3::z(), 0.5, 100_000_000_000).unwrap_err();
+    assert!(e.to_string().contains("100000000000 handle axes"), "{e}");
 }
 
 #[test]

@@ -122,6 +122,12 @@ def test_cli_design_random_samples(tmp_path, png_beside_svg):
     bad = subprocess.run([hd2_bin, "design", "--l2", "0.19:0.24", "--quiet", "--out", str(tmp_path / "c")],
                          capture_output=True, text=True)
     assert bad.returncode != 0 and "needs --samples" in bad.stderr
+    # Issue 14: bad input exits 2 (these exited 1, "run failed"): a range without --samples,
+    # and more designs than the limit.
+    assert bad.returncode == 2, bad.stderr
+    many = subprocess.run([hd2_bin, "design", "--l2", "0.19:0.24", "--samples", "100000000000", "--quiet",
+                           "--out", str(tmp_path / "d")], capture_output=True, text=True)
+    assert many.returncode == 2 and "at most 10000" in many.stderr, many.stderr
 
 
 def test_cli_and_python_draw_and_score_the_same_designs(tmp_path):

@@ -95,11 +95,15 @@ def test_heat_map_png_shows_the_svg_cells(sweep, png_beside_svg):
         (["--resolution", "0.0001", "--bounds", "-1,-1,-1,1,1,1"], "--force"),
         (["--axis", "0,0,0"], "zero length"),
         (["--threshold", "0.5"], "--threshold"),
+        # Issue 14: aborted allocating 1e11 axes (exit 134); refused from the size first.
+        (["--tilt", "30", "--directions", "100000000000"], "reduce --directions"),
+        (["--point", "0.2,-0.15,-0.05", "--tilt", "30", "--directions", "100000000000"], "reduce --directions"),
     ],
 )
 def test_bad_arguments(tmp_path, args, needle):
     r = run("workspace", "--quiet", "--out", str(tmp_path), *args)
     assert r.returncode != 0 and needle in r.stderr, (args, r.stderr)
+    assert r.returncode in (1, 2) and "panicked" not in r.stderr and "backtrace" not in r.stderr
 
 
 def test_orientation_workspace(tmp_path):

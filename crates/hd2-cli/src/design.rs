@@ -102,11 +102,16 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
     options.validate().map_err(|e| {
         crate::bad_argument(format!("--half-extent / --resolution / --threshold: {e}"))
     })?;
+    // Too many designs, or a range without --samples, is bad input (exit 2).
     let variants = match args.samples {
-        None => space
-            .grid()
-            .context("the grid takes listed values (a range lo:hi needs --samples N)")?,
-        Some(n) => space.samples(n, args.seed).context("--samples")?,
+        None => space.grid().map_err(|e| {
+            crate::bad_argument(format!(
+                "the grid takes listed values (a range lo:hi needs --samples N): {e}"
+            ))
+        })?,
+        Some(n) => space
+            .samples(n, args.seed)
+            .map_err(|e| crate::bad_argument(format!("--samples: {e}")))?,
     };
     let mut out = crate::outdir::OutDir::open(&args.out)?;
     let scored = score_all(&variants, &options);

@@ -165,6 +165,27 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
         None => dev.home_axis()?.unwrap_or_else(Vector3::z),
     };
     check_threshold(args.threshold).context("--threshold")?;
+    // The sweep's size is known before its axes are made: refuse it first (a huge
+    // --directions aborted on allocating the axes).
+    let n_dirs = if args.tilt > 0.0 { args.directions } else { 1 };
+    let (limit, what) = if args.point.is_some() {
+        (
+            hd2_core::workspace::MAX_TOLERANCE_POSES,
+            "an orientation sweep's",
+        )
+    } else {
+        (MAX_POSES, "a sweep's")
+    };
+    let planned = if args.point.is_some() {
+        n_dirs
+    } else {
+        grid.len().saturating_mul(n_dirs)
+    };
+    if planned > limit && !args.force {
+        crate::bail_arg!(
+            "the sweep has {planned} poses ({n_dirs} axes), more than {what} limit of {limit}; reduce --directions or coarsen --resolution, or pass --force"
+        );
+    }
     let dirs = cone_directions(
         &axis,
         args.tilt.to_radians(),

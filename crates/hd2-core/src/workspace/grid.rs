@@ -93,7 +93,9 @@ impl Grid {
 }
 
 /// Handle-axis directions: `count` directions spread (Fibonacci lattice) over the cone of
-/// half-angle `tilt` around `axis` (`tilt = 0` or `count = 1`: the axis alone).
+/// half-angle `tilt` around `axis` (`tilt = 0` or `count = 1`: the axis alone). More than
+/// [`MAX_POSES`](super::MAX_POSES) directions (a sweep's limit at a single point), or a list
+/// the allocator refuses, is an error, not an abort.
 pub fn cone_directions(axis: &Vector3<f64>, tilt: f64, count: usize) -> Result<Vec<Vector3<f64>>> {
     let Some(a) = crate::lie::unit_direction(axis) else {
         return Err(Error::ZeroVector {
@@ -108,16 +110,28 @@ pub fn cone_directions(axis: &Vector3<f64>, tilt: f64, count: usize) -> Result<V
     if count == 1 || tilt == 0.0 {
         return Ok(vec![a]);
     }
+    if count > super::MAX_POSES {
+        return Err(Error::InvalidArgument {
+            reason: format!(
+                "cone: {count} handle axes, more than a sweep's {} poses",
+                super::MAX_POSES
+            ),
+        });
+    }
     let r = crate::device::handle_rotation(&a, 0.0)?;
     let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
     let cos_t = tilt.cos();
-    Ok((0..count)
-        .map(|k| {
-            // Uniform in solid angle over the cap: cos θ from 1 down to cos(tilt).
-            let z = 1.0 - (1.0 - cos_t) * k as f64 / (count - 1) as f64;
-            let s = (1.0 - z * z).max(0.0).sqrt();
-            let phi = golden * k as f64;
-            r.rotate(&Vector3::new(s * phi.cos(), s * phi.sin(), z))
-        })
-        .collect())
+    let mut out = Vec::new();
+    out.try_reserve_exact(count)
+        .map_err(|_| Error::InvalidArgument {
+            reason: format!("cone: cannot allocate {count} handle axes"),
+        })?;
+    out.extend((0..count).map(|k| {
+        // Uniform in solid angle over the cap: cos θ from 1 down to cos(tilt).
+        let z = 1.0 - (1.0 - cos_t) * k as f64 / (count - 1) as f64;
+        let s = (1.0 - z * z).max(0.0).sqrt();
+        let phi = golden * k as f64;
+        r.rotate(&Vector3::new(s * phi.cos(), s * phi.sin(), z))
+    }));
+    Ok(out)
 }
