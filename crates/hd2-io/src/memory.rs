@@ -86,13 +86,18 @@ fn check_against_with(
 
 /// `--max-memory` in GiB as bytes (a positive, finite number).
 pub fn limit_from_gib(gib: Option<f64>) -> Result<Option<u64>, String> {
+    limit_from_gib_named(gib, "--max-memory")
+}
+
+/// [`limit_from_gib`] for the option (flag or keyword argument) named `option`.
+pub fn limit_from_gib_named(gib: Option<f64>, option: &str) -> Result<Option<u64>, String> {
     match gib {
         None => Ok(None),
         Some(g) if g.is_finite() && g > 0.0 => {
             Ok(Some((g * f64::from(1u32 << 30)).min(u64::MAX as f64) as u64))
         }
         Some(g) => Err(format!(
-            "--max-memory must be a positive number of GiB, got {g}"
+            "{option} must be a positive number of GiB, got {g}"
         )),
     }
 }

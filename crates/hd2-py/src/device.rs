@@ -491,18 +491,14 @@ impl NativeDevice {
     ) -> PyResult<Bound<'py, PyDict>> {
         use hd2_core::workspace::{COLUMNS, MAX_POSES, PoseMeasures, run_sweep_until};
         let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, MAX_POSES)?;
-        let limit = hd2_io::memory::limit_from_gib(max_memory)
-            .map_err(|e| value_error(e.replace("--max-memory", "max_memory")))?;
         // Per pose: its measures and its table row (the numpy array built from them).
         let per = std::mem::size_of::<PoseMeasures>() + 8 * COLUMNS.len();
-        hd2_io::memory::check_with(
+        crate::errors::memory_budget(
             "the sweep's poses (poses × bytes per pose)",
             grid.len().saturating_mul(dirs.len()) as u128,
             per as u128,
-            limit,
-            "max_memory",
-        )
-        .map_err(pyo3::exceptions::PyMemoryError::new_err)?;
+            max_memory,
+        )?;
         // On a helper thread, with this one watching for Ctrl-C (KeyboardInterrupt within
         // ~20 ms plus one grid line).
         let model = &self.model;

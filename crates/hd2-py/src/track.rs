@@ -208,21 +208,19 @@ pub fn track_native(
     // refused with MemoryError, not left to the OOM killer: a record and its joint vector, held
     // three times over (the result, and the arrays and the pickle built from it). A bad `dt`
     // is left to the simulation's own check.
-    let limit = hd2_io::memory::limit_from_gib(max_memory)
-        .map_err(|e| value_error(e.replace("--max-memory", "max_memory")))?;
     let steps = traj.duration() / dt;
-    if steps.is_finite() && steps >= 0.0 {
-        let per =
-            3 * (std::mem::size_of::<hd2_core::track::StepRecord>() + 8 * model.joint_count());
-        hd2_io::memory::check_with(
-            "the run's records (steps × bytes per step)",
-            steps as u128 + 1,
-            per as u128,
-            limit,
-            "max_memory",
-        )
-        .map_err(pyo3::exceptions::PyMemoryError::new_err)?;
-    }
+    let per = 3 * (std::mem::size_of::<hd2_core::track::StepRecord>() + 8 * model.joint_count());
+    let count = if steps.is_finite() && steps >= 0.0 {
+        steps as u128 + 1
+    } else {
+        0
+    };
+    crate::errors::memory_budget(
+        "the run's records (steps × bytes per step)",
+        count,
+        per as u128,
+        max_memory,
+    )?;
     // The run releases the GIL and, every 256 records, takes it back for a moment to run
     // Python's signal handlers: Ctrl-C raises KeyboardInterrupt within ~10 ms instead of
     // after the whole run.
