@@ -110,6 +110,24 @@ fn qr_col_piv6(
     perm: &mut [usize],
     tol: f64,
 ) -> usize {
+    // The column counts of the HD² (one idle twist or compatibility row, five passives, six
+    // actives) as constants, so each call compiles to a kernel of its own shape.
+    match n {
+        1 => qr_col_piv6_of(a, 1, beta, perm, tol),
+        5 => qr_col_piv6_of(a, 5, beta, perm, tol),
+        6 => qr_col_piv6_of(a, 6, beta, perm, tol),
+        _ => qr_col_piv6_of(a, n, beta, perm, tol),
+    }
+}
+
+#[inline(always)]
+fn qr_col_piv6_of(
+    a: &mut DMatrix<f64>,
+    n: usize,
+    beta: &mut [f64],
+    perm: &mut [usize],
+    tol: f64,
+) -> usize {
     let ld = a.nrows();
     let s = a.as_mut_slice();
     let mut cols = [[0.0f64; 6]; 8];
@@ -254,14 +272,12 @@ pub(crate) fn apply_qt(
     let bs = b.as_mut_slice();
     if m == 6 && ncols >= 3 {
         // Six-row blocks (every two-arm device) and several columns: each reflector expanded
-        // once, then applied column by column (for one column the expansion costs more).
-        for (k, &bk) in beta.iter().enumerate().take(kmax) {
-            if bk != 0.0 {
-                let v = reflector6(q, ld, k);
-                for c in 0..ncols {
-                    reflect6(&v, bk, &mut bs[c * ldb..c * ldb + 6]);
-                }
-            }
+        // once, then applied column by column (for one column the expansion costs more). The
+        // HD²'s shape (five reflectors, six actives) as constants gets a kernel of its own.
+        if kmax == 5 && ncols == 6 {
+            apply_qt6(q, ld, beta, 5, bs, ldb, 6);
+        } else {
+            apply_qt6(q, ld, beta, kmax, bs, ldb, ncols);
         }
         return;
     }
@@ -270,6 +286,27 @@ pub(crate) fn apply_qt(
         for (k, &bk) in beta.iter().enumerate().take(kmax) {
             if bk != 0.0 {
                 reflect(q, ld, k, m, bk, col);
+            }
+        }
+    }
+}
+
+/// The six-row branch of [`apply_qt`].
+#[inline(always)]
+fn apply_qt6(
+    q: &[f64],
+    ld: usize,
+    beta: &[f64],
+    kmax: usize,
+    bs: &mut [f64],
+    ldb: usize,
+    ncols: usize,
+) {
+    for (k, &bk) in beta.iter().enumerate().take(kmax) {
+        if bk != 0.0 {
+            let v = reflector6(q, ld, k);
+            for c in 0..ncols {
+                reflect6(&v, bk, &mut bs[c * ldb..c * ldb + 6]);
             }
         }
     }
@@ -292,32 +329,19 @@ pub(crate) fn form_q_columns(
     let qs = q.as_mut_slice();
     if kmax == 1 {
         // One reflector (a QR of one column): Q e_c = e_c − β v v_c, no inner products.
-        let b = beta[0];
-        for c in from..m {
-            let col = &mut qs[c * ldq..c * ldq + m];
-            let vc = if c == 0 { 1.0 } else { r[c] };
-            col[0] = -b * vc;
-            for i in 1..m {
-                col[i] = -b * r[i] * vc;
-            }
-            col[c] += 1.0;
+        if m == 6 {
+            form_q_one(r, beta[0], qs, ldq, 6, from);
+        } else {
+            form_q_one(r, beta[0], qs, ldq, m, from);
         }
         return;
     }
     if m == 6 {
-        let mut vs = [[0.0; 6]; 6];
-        for (k, v) in vs.iter_mut().enumerate().take(kmax) {
-            *v = reflector6(r, ld, k);
-        }
-        for c in from..6 {
-            let col = &mut qs[c * ldq..c * ldq + 6];
-            col.fill(0.0);
-            col[c] = 1.0;
-            for k in (0..kmax).rev() {
-                if beta[k] != 0.0 {
-                    reflect6(&vs[k], beta[k], col);
-                }
-            }
+        // The HD²'s passive QR (five reflectors) as a constant gets a kernel of its own.
+        if kmax == 5 {
+            form_q6(r, ld, beta, 5, qs, ldq, from);
+        } else {
+            form_q6(r, ld, beta, kmax, qs, ldq, from);
         }
         return;
     }
@@ -328,6 +352,47 @@ pub(crate) fn form_q_columns(
         for k in (0..kmax).rev() {
             if beta[k] != 0.0 {
                 reflect(r, ld, k, m, beta[k], col);
+            }
+        }
+    }
+}
+
+/// The one-reflector branch of [`form_q_columns`].
+#[inline(always)]
+fn form_q_one(r: &[f64], b: f64, qs: &mut [f64], ldq: usize, m: usize, from: usize) {
+    for c in from..m {
+        let col = &mut qs[c * ldq..c * ldq + m];
+        let vc = if c == 0 { 1.0 } else { r[c] };
+        col[0] = -b * vc;
+        for i in 1..m {
+            col[i] = -b * r[i] * vc;
+        }
+        col[c] += 1.0;
+    }
+}
+
+/// The six-row branch of [`form_q_columns`].
+#[inline(always)]
+fn form_q6(
+    r: &[f64],
+    ld: usize,
+    beta: &[f64],
+    kmax: usize,
+    qs: &mut [f64],
+    ldq: usize,
+    from: usize,
+) {
+    let mut vs = [[0.0; 6]; 6];
+    for (k, v) in vs.iter_mut().enumerate().take(kmax) {
+        *v = reflector6(r, ld, k);
+    }
+    for c in from..6 {
+        let col = &mut qs[c * ldq..c * ldq + 6];
+        col.fill(0.0);
+        col[c] = 1.0;
+        for k in (0..kmax).rev() {
+            if beta[k] != 0.0 {
+                reflect6(&vs[k], beta[k], col);
             }
         }
     }
@@ -354,27 +419,32 @@ pub(crate) fn solve_r(
     let b = qtb.as_slice();
     let xs = x.as_mut_slice();
     if rank <= 8 {
-        // Small systems (every device's): back-substitute in pivoted order into a stack
-        // buffer, then scatter — the same operations in the same order, without the
-        // permutation lookups in the inner loop.
-        let mut y = [0.0f64; 8];
-        for c in 0..ncols {
-            let bc = &b[c * ldb..c * ldb + rank];
-            for j in (0..rank).rev() {
-                let mut s = bc[j];
-                for l in j + 1..rank {
-                    s -= r[l * ld + j] * y[l];
-                }
-                y[j] = s / r[j * ld + j];
-            }
-            let xc = &mut xs[c * ldx..c * ldx + n];
-            xc.fill(0.0);
-            for j in 0..rank {
-                xc[perm[j]] = y[j];
-            }
+        // Small systems (every device's); the HD²'s shape (five passives, six actives) as
+        // constants gets a kernel of its own.
+        if rank == 5 && ncols == 6 {
+            solve_r_small(r, ld, perm, 5, n, b, ldb, xs, ldx, 6);
+        } else {
+            solve_r_small(r, ld, perm, rank, n, b, ldb, xs, ldx, ncols);
         }
         return;
     }
+    solve_r_general(r, ld, perm, rank, n, b, ldb, xs, ldx, ncols);
+}
+
+/// The general branch of [`solve_r`]: one right-hand side at a time, in place.
+#[allow(clippy::too_many_arguments)]
+fn solve_r_general(
+    r: &[f64],
+    ld: usize,
+    perm: &[usize],
+    rank: usize,
+    n: usize,
+    b: &[f64],
+    ldb: usize,
+    xs: &mut [f64],
+    ldx: usize,
+    ncols: usize,
+) {
     for c in 0..ncols {
         let xc = &mut xs[c * ldx..c * ldx + n];
         xc.fill(0.0);
@@ -385,6 +455,57 @@ pub(crate) fn solve_r(
             }
             xc[perm[j]] = s / r[j * ld + j];
         }
+    }
+}
+
+/// The small-rank branch of [`solve_r`].
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn solve_r_small(
+    r: &[f64],
+    ld: usize,
+    perm: &[usize],
+    rank: usize,
+    n: usize,
+    b: &[f64],
+    ldb: usize,
+    xs: &mut [f64],
+    ldx: usize,
+    ncols: usize,
+) {
+    // Back-substitute in pivoted order into a stack buffer, six right-hand sides at a time,
+    // then scatter. Each entry sees the same operations in the same order as the general loop
+    // of `solve_r`; interleaving the columns lets their divisions (the latency of a
+    // triangular solve) overlap.
+    const W: usize = 6;
+    let mut y = [[0.0f64; W]; 8];
+    let mut c0 = 0;
+    while c0 < ncols {
+        let w = (ncols - c0).min(W);
+        for j in (0..rank).rev() {
+            let rjj = r[j * ld + j];
+            let mut acc = [0.0f64; W];
+            for (k, a) in acc.iter_mut().enumerate().take(w) {
+                *a = b[(c0 + k) * ldb + j];
+            }
+            for l in j + 1..rank {
+                let rl = r[l * ld + j];
+                for k in 0..W {
+                    acc[k] -= rl * y[l][k];
+                }
+            }
+            for k in 0..W {
+                y[j][k] = acc[k] / rjj;
+            }
+        }
+        for k in 0..w {
+            let xc = &mut xs[(c0 + k) * ldx..(c0 + k) * ldx + n];
+            xc.fill(0.0);
+            for j in 0..rank {
+                xc[perm[j]] = y[j][k];
+            }
+        }
+        c0 += w;
     }
 }
 
@@ -631,6 +752,39 @@ mod tests {
                 assert_eq!(bits(&g), bits(&f), "n = {n}, case {case}");
                 let bb = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bb(&bg), bb(&bf), "n = {n}, case {case}");
+            }
+        }
+    }
+
+    #[test]
+    fn small_back_substitution_matches_the_general_one_bit_for_bit() {
+        // Every rank the stack kernel takes, right-hand sides in and across its blocks of six.
+        for n in 1..=8 {
+            let mut a = sample(n + 2, n, 31 + n as u64);
+            let (mut beta, mut perm) = (vec![0.0; n], vec![0; n]);
+            let rank = qr_col_piv(&mut a, n + 2, n, &mut beta, &mut perm, 1e-10);
+            assert_eq!(rank, n);
+            for ncols in [1, 5, 6, 7, 13] {
+                let b = sample(n + 2, ncols, 5 + ncols as u64);
+                let (mut small, mut general) = (
+                    DMatrix::from_element(n, ncols, 7.0),
+                    DMatrix::from_element(n, ncols, 7.0),
+                );
+                solve_r(&a, n, &perm, rank, &b, &mut small, ncols);
+                solve_r_general(
+                    a.as_slice(),
+                    a.nrows(),
+                    &perm,
+                    rank,
+                    n,
+                    b.as_slice(),
+                    b.nrows(),
+                    general.as_mut_slice(),
+                    n,
+                    ncols,
+                );
+                let bits = |m: &DMatrix<f64>| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&small), bits(&general), "n = {n}, {ncols} columns");
             }
         }
     }

@@ -1,7 +1,7 @@
 //! The per-cycle device update (FK of all arms, twist Jacobians in `{W}`, passive-joint
 //! elimination, admissible basis, `J_T`, `J_T N`), allocation-free, into a [`DeviceData`].
 
-use nalgebra::{DMatrix, Vector3};
+use nalgebra::{DMatrix, Matrix6xX, Vector3};
 
 pub use super::data::DeviceData;
 use super::model::DeviceModel;
@@ -109,30 +109,8 @@ pub(crate) fn update_elimination_head(model: &DeviceModel, data: &mut DeviceData
     let nk = model.arms.len();
     let (m, na, np) = (data.ja.nrows(), data.ja.ncols(), data.jp.ncols());
     // J_a and J_p (Eq. 16), block row b ↔ loop 0–(b+1).
-    data.ja.as_mut_slice().fill(0.0);
-    data.jp.as_mut_slice().fill(0.0);
-    for (g, &(k, j)) in model.active.iter().enumerate() {
-        for b in 0..nk - 1 {
-            let sign = -loop_sign(k, b);
-            if sign == 0.0 {
-                continue;
-            }
-            data.ja
-                .fixed_view_mut::<6, 1>(6 * b, g)
-                .copy_from(&(data.jw[k].column(j) * sign));
-        }
-    }
-    for (g, &(k, j)) in model.passive.iter().enumerate() {
-        for b in 0..nk - 1 {
-            let sign = loop_sign(k, b);
-            if sign == 0.0 {
-                continue;
-            }
-            data.jp
-                .fixed_view_mut::<6, 1>(6 * b, g)
-                .copy_from(&(data.jw[k].column(j) * sign));
-        }
-    }
+    scatter_loop_columns(&mut data.ja, &model.active, &data.jw, -1.0, nk);
+    scatter_loop_columns(&mut data.jp, &model.passive, &data.jw, 1.0, nk);
     // Rank-revealing QR of J_p: rank, left null space (internal wrenches), S.
     data.jp_qr
         .as_mut_slice()
@@ -172,23 +150,40 @@ pub(crate) fn update_tail(model: &DeviceModel, data: &mut DeviceData) {
         &mut data.s,
         na,
     );
-    // Sign convention for each internal wrench: its largest entry is positive.
+    // Sign convention for each internal wrench: its largest entry is positive (the first of
+    // equal magnitudes, as `iamax`).
+    let ldq = data.q_loop.nrows();
     for i in data.rank_p..m {
-        let col = data.q_loop.column(i);
-        if col[col.iamax()] < 0.0 {
-            data.q_loop.column_mut(i).neg_mut();
-            data.qt_ja.row_mut(i).neg_mut();
+        let col = &mut data.q_loop.as_mut_slice()[i * ldq..i * ldq + m];
+        let mut big = 0;
+        for (r, x) in col.iter().enumerate().skip(1) {
+            if x.abs() > col[big].abs() {
+                big = r;
+            }
+        }
+        if col[big] < 0.0 {
+            col.iter_mut().for_each(|x| *x = -*x);
+            let ldt = data.qt_ja.nrows();
+            let t = data.qt_ja.as_mut_slice();
+            for g in 0..na {
+                t[g * ldt + i] = -t[g * ldt + i];
+            }
         }
     }
     // Admissible basis N = null(C), C = rows rank_p.. of Qᵀ J_a (= nᵀ J_a).
     let mc = m - data.rank_p;
-    for i in 0..mc {
-        for g in 0..na {
-            data.ct_qr[(g, i)] = data.qt_ja[(data.rank_p + i, g)];
+    {
+        let (ldt, ldc) = (data.qt_ja.nrows(), data.ct_qr.nrows());
+        let t = data.qt_ja.as_slice();
+        let c = data.ct_qr.as_mut_slice();
+        for i in 0..mc {
+            for g in 0..na {
+                c[i * ldc + g] = t[g * ldt + data.rank_p + i];
+            }
         }
     }
     // Absolute rank tolerance for C, relative to the size of J_a (C may vanish entirely).
-    let ja_scale = data.ja.amax().max(f64::MIN_POSITIVE);
+    let ja_scale = abs_max(data.ja.as_slice()).max(f64::MIN_POSITIVE);
     let rank_c_rel = qr_col_piv(
         &mut data.ct_qr,
         na,
@@ -212,28 +207,27 @@ pub(crate) fn update_tail(model: &DeviceModel, data: &mut DeviceData) {
     fill_system_jacobian(model, data, 0);
     let nd = na - data.rank_c;
     {
-        // J_T N with slices: column c = Σ_g J_T[:, g] N[g, c].
+        // J_T N with slices: column c = Σ_g J_T[:, g] N[g, c] (g in order).
         let jt = data.jt[0].as_slice();
         let nq = data.q_active.as_slice();
         let out = data.jtn.as_mut_slice();
-        for c in 0..nd {
+        let ncols = nq.chunks_exact(na).skip(data.rank_c);
+        for (o, ncol) in out.chunks_exact_mut(6).zip(ncols).take(nd) {
             let mut col = [0.0; 6];
-            let ncol = &nq[(data.rank_c + c) * na..(data.rank_c + c + 1) * na];
-            for (g, &w) in ncol.iter().enumerate() {
-                let jg = &jt[g * 6..g * 6 + 6];
+            for (jg, &w) in jt.chunks_exact(6).zip(ncol) {
                 for r in 0..6 {
                     col[r] += jg[r] * w;
                 }
             }
-            out[c * 6..c * 6 + 6].copy_from_slice(&col);
+            o.copy_from_slice(&col);
         }
     }
     // Controlled directions: complement of the idle twists (one per eliminated joint).
     let mut n_idle = 0;
     for d in model.dependent.iter().filter(|d| d.eliminated) {
-        for r in 0..6 {
-            data.idle_qr[(r, n_idle)] = data.jw[d.first_arm][(r, d.first_joint)];
-        }
+        let src = &data.jw[d.first_arm].as_slice()[6 * d.first_joint..6 * d.first_joint + 6];
+        let ldi = data.idle_qr.nrows();
+        data.idle_qr.as_mut_slice()[n_idle * ldi..n_idle * ldi + 6].copy_from_slice(src);
         n_idle += 1;
     }
     data.rank_idle = qr_col_piv(
@@ -254,20 +248,60 @@ pub(crate) fn update_tail(model: &DeviceModel, data: &mut DeviceData) {
     );
     let nc = 6 - data.rank_idle;
     {
-        // D = B_cᵀ (J_T N) with slices.
+        // D = B_cᵀ (J_T N) with slices (each entry summed in row order, as `Iterator::sum`).
         let b = data.q_out.as_slice();
         let jtn = data.jtn.as_slice();
         let ld = data.d.nrows();
         let d = data.d.as_mut_slice();
         for c in 0..nd {
-            let jc = &jtn[c * 6..c * 6 + 6];
+            let jc: &[f64; 6] = jtn[c * 6..c * 6 + 6].try_into().expect("six rows");
             for r in 0..nc {
-                let br = &b[(data.rank_idle + r) * 6..(data.rank_idle + r) * 6 + 6];
-                d[c * ld + r] = br.iter().zip(jc).map(|(x, y)| x * y).sum();
+                let k = (data.rank_idle + r) * 6;
+                let br: &[f64; 6] = b[k..k + 6].try_into().expect("six rows");
+                let mut acc = -0.0;
+                for i in 0..6 {
+                    acc += br[i] * jc[i];
+                }
+                d[c * ld + r] = acc;
             }
         }
     }
     data.valid = true;
+}
+
+/// Fills `J_a` (`flip = −1`) or `J_p` (`flip = 1`) of Eq. 16 from the arm Jacobians in `{W}`:
+/// joint `(k, j)`'s column enters block row `b` times `flip · loop_sign(k, b)`.
+fn scatter_loop_columns(
+    dst: &mut DMatrix<f64>,
+    joints: &[(usize, usize)],
+    jw: &[Matrix6xX<f64>],
+    flip: f64,
+    nk: usize,
+) {
+    let ld = dst.nrows();
+    debug_assert_eq!(ld, 6 * (nk - 1));
+    let out = dst.as_mut_slice();
+    out.fill(0.0);
+    for (col, &(k, j)) in out.chunks_exact_mut(ld).zip(joints) {
+        let src: &[f64; 6] = jw[k].as_slice()[6 * j..6 * j + 6]
+            .try_into()
+            .expect("six rows");
+        for (b, o) in col.chunks_exact_mut(6).enumerate() {
+            let sign = flip * loop_sign(k, b);
+            if sign != 0.0 {
+                for (o, s) in o.iter_mut().zip(src) {
+                    *o = s * sign;
+                }
+            }
+        }
+    }
+}
+
+/// `max |a_i|` over a slice (0 when empty), as nalgebra's `amax`.
+#[inline]
+pub(crate) fn abs_max(a: &[f64]) -> f64 {
+    a.iter()
+        .fold(0.0, |m: f64, x| if x.abs() > m { x.abs() } else { m })
 }
 
 /// `J_T` through arm `k`: `E_k + Σ_passive J^k[:, j] S[row, :]`.
@@ -283,18 +317,21 @@ fn fill_system_jacobian(model: &DeviceModel, data: &mut DeviceData, k: usize) {
             jt[6 * g..6 * g + 6].copy_from_slice(&jw[6 * j..6 * j + 6]);
         }
     }
-    for (row, &(pk, j)) in model.passive.iter().enumerate() {
-        if pk != k {
-            continue;
-        }
-        let col: &[f64; 6] = jw[6 * j..6 * j + 6].try_into().expect("six rows");
-        for g in 0..na {
-            let sg = s[g * ls + row];
-            let out: &mut [f64; 6] = (&mut jt[6 * g..6 * g + 6]).try_into().expect("six rows");
+    // Column g accumulates its passive terms in passive order, in registers.
+    for (g, out) in jt.chunks_exact_mut(6).enumerate().take(na) {
+        let out: &mut [f64; 6] = out.try_into().expect("six rows");
+        let mut acc = *out;
+        let sg_row = &s[g * ls..g * ls + ls];
+        for (&(pk, j), &sg) in model.passive.iter().zip(sg_row) {
+            if pk != k {
+                continue;
+            }
+            let col: &[f64; 6] = jw[6 * j..6 * j + 6].try_into().expect("six rows");
             for r in 0..6 {
-                out[r] += col[r] * sg;
+                acc[r] += col[r] * sg;
             }
         }
+        *out = acc;
     }
 }
 
