@@ -362,6 +362,17 @@ impl DeviceData {
         &self.jt[k]
     }
 
+    /// [`DeviceData::device_jacobian`]'s entries, column-major (6 per column).
+    pub(crate) fn device_jacobian_slice(&self) -> &[f64] {
+        &self.jtn.as_slice()[..6 * self.admissible_dim()]
+    }
+
+    /// [`DeviceData::admissible_basis`]'s entries, column-major (n_active per column).
+    pub(crate) fn admissible_basis_slice(&self) -> &[f64] {
+        let na = self.ja.ncols();
+        &self.q_active.as_slice()[self.rank_c * na..]
+    }
+
     /// The device Jacobian `J_T N` (through arm 0): 6 × admissible_dim.
     #[must_use]
     pub fn device_jacobian(&self) -> nalgebra::DMatrixView<'_, f64> {
@@ -373,6 +384,11 @@ impl DeviceData {
     #[must_use]
     pub fn controlled_basis(&self) -> nalgebra::DMatrixView<'_, f64> {
         self.q_out.columns(self.rank_idle, 6 - self.rank_idle)
+    }
+
+    /// [`DeviceData::controlled_basis`]'s entries, column-major (6 per column).
+    pub(crate) fn controlled_basis_slice(&self) -> &[f64] {
+        &self.q_out.as_slice()[6 * self.rank_idle..]
     }
 
     /// The controlled device Jacobian `D = B_cᵀ J_T N` (n_controlled × admissible_dim).

@@ -61,4 +61,5 @@ pub use sensitivity::{
 };
 pub use servo::{Servo, ServoStep};
 pub use statics::{Statics, torques, wrench};
+pub(crate) use update::update_for_rates;
 pub use update::{DeviceData, compute_system_jacobian, update};

@@ -132,6 +132,28 @@ pub(crate) fn update_elimination_head(model: &DeviceModel, data: &mut DeviceData
 /// The rest of [`update`] after [`update_head`]: internal wrenches, `S`, the admissible basis,
 /// `J_T`, `J_T N`, the controlled basis and `D`.
 pub(crate) fn update_tail(model: &DeviceModel, data: &mut DeviceData) {
+    update_admissible(model, data);
+    update_controlled(model, data);
+    data.valid = true;
+}
+
+/// [`update`] up to the admissible rates only: everything but the controlled basis `B_c` and
+/// `D`, which stay stale (so `data` is marked not valid and the statics refuse it). What an
+/// integrator's intermediate stage needs (`S`, `N`, `J_T`, `J_T N`); bit-identical to the
+/// same quantities of a full [`update`].
+pub(crate) fn update_for_rates(
+    model: &DeviceModel,
+    data: &mut DeviceData,
+    q: &[f64],
+) -> Result<()> {
+    data.check(model)?;
+    update_head(model, data, q)?;
+    update_admissible(model, data);
+    Ok(())
+}
+
+/// [`update_tail`]'s first part: internal wrenches, `S`, `N`, `J_T`, `J_T N`.
+fn update_admissible(model: &DeviceModel, data: &mut DeviceData) {
     let (m, na, np) = (data.ja.nrows(), data.ja.ncols(), data.jp.ncols());
     form_q_columns(
         &data.jp_qr,
@@ -222,6 +244,11 @@ pub(crate) fn update_tail(model: &DeviceModel, data: &mut DeviceData) {
             o.copy_from_slice(&col);
         }
     }
+}
+
+/// [`update_tail`]'s second part: the controlled basis `B_c` and `D = B_cᵀ J_T N`.
+fn update_controlled(model: &DeviceModel, data: &mut DeviceData) {
+    let nd = data.admissible_dim();
     // Controlled directions: complement of the idle twists (one per eliminated joint).
     let mut n_idle = 0;
     for d in model.dependent.iter().filter(|d| d.eliminated) {
@@ -266,7 +293,6 @@ pub(crate) fn update_tail(model: &DeviceModel, data: &mut DeviceData) {
             }
         }
     }
-    data.valid = true;
 }
 
 /// Fills `J_a` (`flip = −1`) or `J_p` (`flip = 1`) of Eq. 16 from the arm Jacobians in `{W}`:
@@ -362,5 +388,40 @@ pub(crate) fn require_valid(data: &DeviceData) -> Result<()> {
         Err(Error::InvalidModel {
             reason: "device data is stale: run update() first".into(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rates_update_is_the_full_update_without_the_controlled_part() {
+        let dev = DeviceModel::hd2().unwrap();
+        let home = dev.home().unwrap().to_vec();
+        let (mut full, mut part) = (DeviceData::new(&dev), DeviceData::new(&dev));
+        let bits = |m: &[f64]| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for i in 0..20 {
+            let q: Vec<f64> = home
+                .iter()
+                .enumerate()
+                .map(|(j, x)| x + 0.05 * ((i * 7 + j * 3) as f64).sin())
+                .collect();
+            update(&dev, &mut full, &q).unwrap();
+            update_for_rates(&dev, &mut part, &q).unwrap();
+            assert_eq!(bits(full.s.as_slice()), bits(part.s.as_slice()));
+            assert_eq!(
+                bits(full.admissible_basis_slice()),
+                bits(part.admissible_basis_slice())
+            );
+            assert_eq!(bits(full.jt[0].as_slice()), bits(part.jt[0].as_slice()));
+            assert_eq!(
+                bits(full.device_jacobian_slice()),
+                bits(part.device_jacobian_slice())
+            );
+            // B_c and D are not computed: the data is not valid for the statics.
+            assert!(full.valid && !part.valid);
+            assert!(require_valid(&part).is_err());
+        }
     }
 }

@@ -6,7 +6,7 @@ use std::time::Instant;
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
 use super::trajectory::Trajectory;
-use crate::device::{AssemblyOptions, DeviceData, DeviceModel, update};
+use crate::device::{AssemblyOptions, DeviceData, DeviceModel, update, update_for_rates};
 use crate::error::{Error, Result};
 use crate::linalg::singular_values_jacobi;
 
@@ -172,6 +172,8 @@ pub struct Simulation<'m> {
     svd: DMatrix<f64>,
     sv: Vec<f64>,
     a_buf: DMatrix<f64>,
+    /// The last [`Trajectory::desired`] call: `(t, x_d, v_d)`.
+    desired_at: Option<(f64, Vector3<f64>, Vector3<f64>)>,
     damping: bool,
     loop_warned: bool,
     warnings: Vec<TrackWarning>,
@@ -279,6 +281,7 @@ impl<'m> Simulation<'m> {
             svd: DMatrix::zeros(6, na.max(6)),
             sv: vec![0.0; na.max(6)],
             a_buf: DMatrix::zeros(3, na),
+            desired_at: None,
             damping: false,
             loop_warned: false,
             warnings: Vec::new(),
@@ -334,30 +337,30 @@ impl<'m> Simulation<'m> {
     /// Joint rates at time `t` from `self.data` (updated at the state), into `k[slot]`.
     fn rates(&mut self, t: f64, slot: usize) -> Result<()> {
         let model = self.model;
+        let (xd, vd) = self.desired(t);
         let data = &self.data;
         let x = *data.handle_pose(0).translation();
-        let (xd, vd) = self.trajectory.desired(t);
         let u = vd + (xd - x) * self.options.gain;
         let na = model.active_joints().len();
         let l = model.length_scale();
         // A = J_v N (3 × nd) or J_v (3 × na): rows 3..6 of the device or system Jacobian.
-        let a = &mut self.a_buf;
-        let cols = match self.options.controller {
-            Controller::Admissible => {
-                let dj = data.device_jacobian();
-                a.columns_mut(0, dj.ncols()).copy_from(&dj.rows(3, 3));
-                dj.ncols()
-            }
-            Controller::Paper => {
-                a.copy_from(&data.system_jacobian(0).rows(3, 3));
-                na
-            }
+        // The v rows of each column, as slices (3 × cols, column-major).
+        let (src, cols) = match self.options.controller {
+            Controller::Admissible => (data.device_jacobian_slice(), data.admissible_dim()),
+            Controller::Paper => (data.system_jacobian(0).as_slice(), na),
         };
-        let a = &self.a_buf;
+        let a = &mut self.a_buf.as_mut_slice()[..3 * cols];
+        for (dst, col) in a.chunks_exact_mut(3).zip(src.chunks_exact(6)) {
+            dst.copy_from_slice(&col[3..6]);
+        }
+        let a = &self.a_buf.as_slice()[..3 * cols];
         let mut m = Matrix3::zeros();
-        for c in 0..cols {
-            let col = Vector3::new(a[(0, c)], a[(1, c)], a[(2, c)]);
-            m += col * col.transpose();
+        for col in a.chunks_exact(3) {
+            for j in 0..3 {
+                for i in 0..3 {
+                    m[(i, j)] += col[i] * col[j];
+                }
+            }
         }
         let sigma_min = crate::linalg::symmetric3_min_eigenvalue(&m).max(0.0).sqrt();
         let eps = self.options.damping_threshold * l;
@@ -385,29 +388,36 @@ impl<'m> Simulation<'m> {
         self.qdot_a.fill(0.0);
         match self.options.controller {
             Controller::Admissible => {
-                let n = data.admissible_basis();
-                for c in 0..cols {
-                    let wc = a[(0, c)] * y[0] + a[(1, c)] * y[1] + a[(2, c)] * y[2];
-                    for g in 0..na {
-                        self.qdot_a[g] += n[(g, c)] * wc;
+                let n = data.admissible_basis_slice();
+                for (ac, nc) in a.chunks_exact(3).zip(n.chunks_exact(na)) {
+                    let wc = ac[0] * y[0] + ac[1] * y[1] + ac[2] * y[2];
+                    for (qd, ng) in self.qdot_a.iter_mut().zip(nc) {
+                        *qd += ng * wc;
                     }
                 }
             }
             Controller::Paper => {
-                for g in 0..cols {
-                    self.qdot_a[g] = a[(0, g)] * y[0] + a[(1, g)] * y[1] + a[(2, g)] * y[2];
+                for (qd, ac) in self.qdot_a.iter_mut().zip(a.chunks_exact(3)) {
+                    *qd = ac[0] * y[0] + ac[1] * y[1] + ac[2] * y[2];
                 }
             }
         }
         // Scatter: actives, passives from S, eliminated joints frozen.
         let out = &mut self.k[slot];
         out.fill(0.0);
+        let offsets = &model.q_offsets;
         for (g, &(k, j)) in model.active_joints().iter().enumerate() {
-            out[model.arm_range(k).start + j] = self.qdot_a[g];
+            out[offsets[k] + j] = self.qdot_a[g];
         }
         let s = data.passive_rate_map();
+        let (ls, s) = (s.nrows(), s.as_slice());
         for (row, &(k, j)) in model.passive_joints().iter().enumerate() {
-            out[model.arm_range(k).start + j] = (0..na).map(|g| s[(row, g)] * self.qdot_a[g]).sum();
+            // Summed in active order from −0.0, as `Iterator::sum`.
+            let mut acc = -0.0;
+            for (g, qd) in self.qdot_a.iter().enumerate() {
+                acc += s[g * ls + row] * qd;
+            }
+            out[offsets[k] + j] = acc;
         }
         if let Some(i) = out.iter().position(|v| !v.is_finite()) {
             return Err(Error::NotConverged {
@@ -424,11 +434,11 @@ impl<'m> Simulation<'m> {
     pub fn record(&mut self) -> StepRecord {
         let model = self.model;
         let t = self.time();
+        let (xd, _) = self.desired(t);
         let data = &self.data;
         let h0 = data.handle_pose(0);
         let x = *h0.translation();
         let a0 = crate::device::handle_axis(h0);
-        let (xd, _) = self.trajectory.desired(t);
         let (mut mid, mut ang, mut att) = (0.0f64, 0.0f64, 0.0f64);
         let att0 = attachment(model, data, 0);
         for k in 1..model.arms().len() {
@@ -454,20 +464,24 @@ impl<'m> Simulation<'m> {
             });
         }
         // Controlled device Jacobian, v rows scaled by 1/L: D_s = B_cᵀ W J_T N.
-        let b = data.controlled_basis();
-        let dj = data.device_jacobian();
-        let (nc, nd) = (b.ncols(), dj.ncols());
+        let (b, dj) = (data.controlled_basis_slice(), data.device_jacobian_slice());
+        let (nc, nd) = (b.len() / 6, dj.len() / 6);
         let l = model.length_scale();
+        let scale = [1.0, 1.0, 1.0, 1.0 / l, 1.0 / l, 1.0 / l];
         let (rows, cols) = if nc >= nd { (nc, nd) } else { (nd, nc) };
-        for r in 0..nc {
-            for c in 0..nd {
-                let v: f64 = (0..6)
-                    .map(|i| b[(i, r)] * dj[(i, c)] * if i >= 3 { 1.0 / l } else { 1.0 })
-                    .sum();
+        let lds = self.svd.nrows();
+        let svd = self.svd.as_mut_slice();
+        for (r, br) in b.chunks_exact(6).enumerate() {
+            for (c, jc) in dj.chunks_exact(6).enumerate() {
+                // Summed in row order from −0.0, as `Iterator::sum`.
+                let mut v = -0.0;
+                for i in 0..6 {
+                    v += br[i] * jc[i] * scale[i];
+                }
                 if nc >= nd {
-                    self.svd[(r, c)] = v;
+                    svd[c * lds + r] = v;
                 } else {
-                    self.svd[(c, r)] = v;
+                    svd[r * lds + c] = v;
                 }
             }
         }
@@ -492,6 +506,20 @@ impl<'m> Simulation<'m> {
                 f64::INFINITY
             },
         }
+    }
+
+    /// The trajectory's desired point and velocity at `t`, remembered for the next call: a
+    /// step asks for the same times more than once (the two RK4 mid-points; the record and the
+    /// next step's first stage at the new time).
+    fn desired(&mut self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+        if let Some((tc, x, v)) = self.desired_at
+            && tc.to_bits() == t.to_bits()
+        {
+            return (x, v);
+        }
+        let (x, v) = self.trajectory.desired(t);
+        self.desired_at = Some((t, x, v));
+        (x, v)
     }
 
     fn set_tmp(&mut self, h: f64, slot: usize) {
@@ -522,7 +550,8 @@ impl<'m> Simulation<'m> {
                     (3, dt, t + dt),
                 ] {
                     self.set_tmp(h, slot - 1);
-                    update(self.model, &mut self.data, &self.q_tmp)?;
+                    // A stage needs the rates' quantities only (not B_c or D).
+                    update_for_rates(self.model, &mut self.data, &self.q_tmp)?;
                     self.rates(tt, slot)?;
                 }
                 for (i, q) in self.q.iter_mut().enumerate() {
