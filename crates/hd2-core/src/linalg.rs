@@ -234,6 +234,22 @@ fn reflect(qr: &[f64], ld: usize, k: usize, m: usize, b: f64, c: &mut [f64]) {
     }
 }
 
+/// [`reflect`] on a six-entry column (`m = 6`): `c ← c − b v (vᵀ c)`, the sum from `c_k`
+/// in row order.
+#[inline(always)]
+fn reflect_in6(qr: &[f64], ld: usize, k: usize, b: f64, c: &mut [f64; 6]) {
+    let v: &[f64; 6] = qr[k * ld..k * ld + 6].try_into().expect("six rows");
+    let mut w = c[k];
+    for i in k + 1..6 {
+        w += v[i] * c[i];
+    }
+    let bw = b * w;
+    c[k] -= bw;
+    for i in k + 1..6 {
+        c[i] -= bw * v[i];
+    }
+}
+
 /// Reflector `k` of a QR of six-row blocks as a full vector (zeros above `k`, one at `k`), so
 /// that applying it is two fixed six-term loops the compiler unrolls.
 #[inline(always)]
@@ -278,6 +294,30 @@ pub(crate) fn apply_qt(
             apply_qt6(q, ld, beta, 5, bs, ldb, 6);
         } else {
             apply_qt6(q, ld, beta, kmax, bs, ldb, ncols);
+        }
+        return;
+    }
+    if m == 6 && kmax == 6 {
+        // A six-joint arm's Newton step (one column, six reflectors): `reflect` on a stack
+        // column with every loop's length a constant; the same sums in the same order.
+        for c in 0..ncols {
+            let col: &mut [f64; 6] = (&mut bs[c * ldb..c * ldb + 6])
+                .try_into()
+                .expect("six rows");
+            let mut x = *col;
+            // Six literal calls: each reflector's loops get constant lengths.
+            let mut step = |k: usize| {
+                if beta[k] != 0.0 {
+                    reflect_in6(q, ld, k, beta[k], &mut x);
+                }
+            };
+            step(0);
+            step(1);
+            step(2);
+            step(3);
+            step(4);
+            step(5);
+            *col = x;
         }
         return;
     }
@@ -422,9 +462,12 @@ pub(crate) fn solve_r(
         // Small systems (every device's); the HD²'s shape (five passives, six actives) as
         // constants gets a kernel of its own.
         if rank == 5 && ncols == 6 {
-            solve_r_small(r, ld, perm, 5, n, b, ldb, xs, ldx, 6);
+            solve_r_small::<6>(r, ld, perm, 5, n, b, ldb, xs, ldx, 6);
+        } else if ncols == 1 {
+            // One right-hand side (every Newton step): no lanes to interleave.
+            solve_r_small::<1>(r, ld, perm, rank, n, b, ldb, xs, ldx, 1);
         } else {
-            solve_r_small(r, ld, perm, rank, n, b, ldb, xs, ldx, ncols);
+            solve_r_small::<6>(r, ld, perm, rank, n, b, ldb, xs, ldx, ncols);
         }
         return;
     }
@@ -461,7 +504,7 @@ fn solve_r_general(
 /// The small-rank branch of [`solve_r`].
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn solve_r_small(
+fn solve_r_small<const W: usize>(
     r: &[f64],
     ld: usize,
     perm: &[usize],
@@ -473,11 +516,10 @@ fn solve_r_small(
     ldx: usize,
     ncols: usize,
 ) {
-    // Back-substitute in pivoted order into a stack buffer, six right-hand sides at a time,
+    // Back-substitute in pivoted order into a stack buffer, `W` right-hand sides at a time,
     // then scatter. Each entry sees the same operations in the same order as the general loop
     // of `solve_r`; interleaving the columns lets their divisions (the latency of a
     // triangular solve) overlap.
-    const W: usize = 6;
     let mut y = [[0.0f64; W]; 8];
     let mut c0 = 0;
     while c0 < ncols {
