@@ -799,6 +799,32 @@ mod tests {
     }
 
     #[test]
+    fn six_reflector_column_kernel_matches_the_general_one_bit_for_bit() {
+        for seed in 0..20 {
+            let mut a = sample(6, 6, 100 + seed);
+            if seed % 5 == 4 {
+                a.column_mut(2).fill(0.0); // a zero reflector (β = 0) on the way
+            }
+            let (mut beta, mut perm) = (vec![0.0; 6], vec![0; 6]);
+            qr_col_piv(&mut a, 6, 6, &mut beta, &mut perm, 1e-10);
+            let b = sample(6, 2, 7 + seed);
+            let mut fast = b.clone();
+            apply_qt(&a, 6, 6, &beta, &mut fast, 2);
+            let mut general = b.clone();
+            for c in 0..2 {
+                let col = &mut general.as_mut_slice()[c * 6..c * 6 + 6];
+                for (k, &bk) in beta.iter().enumerate() {
+                    if bk != 0.0 {
+                        reflect(a.as_slice(), 6, k, 6, bk, col);
+                    }
+                }
+            }
+            let bits = |m: &DMatrix<f64>| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&general), "seed {seed}");
+        }
+    }
+
+    #[test]
     fn small_back_substitution_matches_the_general_one_bit_for_bit() {
         // Every rank the stack kernel takes, right-hand sides in and across its blocks of six.
         for n in 1..=8 {
