@@ -154,7 +154,7 @@ impl DeviceModel {
             };
         }
         let iterations = self.close_loop(data, &mut q, options)?;
-        let floated_idx = data.floated_actives().to_vec();
+        let floated_idx = data.floated_actives();
         for (g, &(k, j)) in self.active.iter().enumerate() {
             if !floated_idx.contains(&g) {
                 q[self.q_offsets[k] + j] = active[g];
