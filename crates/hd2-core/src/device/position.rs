@@ -263,18 +263,20 @@ impl DeviceModel {
             if residual < options.tolerance || iterations >= options.max_iterations {
                 break;
             }
+            let lda = data.newton_a.nrows();
             for c in 0..nu {
                 let (k, j) = self.unknown_joint(&data.floated[..data.n_floated], c);
-                let col = data.jw[k].column(j);
+                let col = &data.jw[k].as_slice()[6 * j..6 * j + 6];
                 let w = Vector3::new(col[0], col[1], col[2]);
                 // v of the arm's own handle point: v(p_W) + ω × (p_k − p_W).
                 let lever = data.handles[k].translation() - data.handles[0].translation();
                 let v = Vector3::new(col[3], col[4], col[5]) + w.cross(&lever);
-                for b in 0..m / 6 {
+                let dst = &mut data.newton_a.as_mut_slice()[c * lda..c * lda + m];
+                for (b, blk) in dst.chunks_exact_mut(6).enumerate() {
                     let sign = loop_sign(k, b);
                     for r in 0..3 {
-                        data.newton_a[(6 * b + r, c)] = sign * w[r];
-                        data.newton_a[(6 * b + 3 + r, c)] = sign * v[r];
+                        blk[r] = sign * w[r];
+                        blk[3 + r] = sign * v[r];
                     }
                 }
             }
