@@ -229,3 +229,55 @@ fn bad_settings_and_unreachable_paths_are_errors() {
         Err(e) => assert!(e.to_string().contains("t = "), "{e}"),
     }
 }
+
+/// Damped least squares: with the threshold above every σ_min(J_v N) / L of the path, damping
+/// is on from the first step (one warning, at t = 0), the loop stays closed and the run slows
+/// down against the undamped one; with the default threshold it never turns on.
+#[test]
+fn damping_turns_on_below_its_threshold_and_slows_tracking() {
+    let dev = hd2();
+    let short = match paper_path(&dev) {
+        Trajectory::Paper {
+            scale,
+            radius,
+            centre,
+            ..
+        } => Trajectory::Paper {
+            scale,
+            radius,
+            centre,
+            duration: 0.3,
+        },
+        other => other,
+    };
+    let run = |threshold: f64| {
+        let opts = TrackOptions {
+            damping_threshold: threshold,
+            ..TrackOptions::default()
+        };
+        track(&dev, short.clone(), opts).unwrap()
+    };
+    let (plain, handle) = run(1e-3);
+    let (damped, _) = run(100.0);
+    assert!(plain.warnings.is_empty(), "{:?}", plain.warnings);
+    assert_eq!(damped.warnings.len(), 1, "{:?}", damped.warnings);
+    assert_eq!(damped.warnings[0].t, 0.0);
+    assert!(
+        damped.warnings[0]
+            .message
+            .contains("damped least squares on")
+    );
+    let s = damped.summary(handle);
+    assert!(
+        s.max_closure_error_midpoint <= 1e-12,
+        "{:e}",
+        s.max_closure_error_midpoint
+    );
+    let last = |r: &hd2::track::TrackResult| r.records.last().unwrap().tracking_error;
+    assert!(
+        last(&damped) > 2.0 * last(&plain),
+        "damped {:e} vs plain {:e}",
+        last(&damped),
+        last(&plain)
+    );
+}

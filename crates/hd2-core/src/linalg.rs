@@ -649,6 +649,16 @@ pub(crate) fn symmetric3_min_eigenvalue(m: &nalgebra::Matrix3<f64>) -> f64 {
     q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos()
 }
 
+/// `true` when the symmetric positive semidefinite 3 × 3 `m` provably has
+/// `√max(symmetric3_min_eigenvalue(m), 0) ≥ √threshold`, without computing the eigenvalue:
+/// `λ_min ≥ 4 det m / (tr m)²` (the other two eigenvalues multiply to at most `(tr/2)²`), and
+/// the bound must clear `threshold` by `1e-8 tr`, far above the rounding of the determinant and
+/// of the closed form (a few `ε tr`). `false` means "not proven", never "below".
+pub(crate) fn min_eigenvalue_clearly_above(m: &nalgebra::Matrix3<f64>, threshold: f64) -> bool {
+    let tr = m.trace();
+    tr > 0.0 && 4.0 * m.determinant() / (tr * tr) >= threshold + 1e-8 * tr
+}
+
 /// Round-robin pair orders for `n` columns (padded to an even count; pairs with the pad are
 /// skipped): each round's pairs touch disjoint columns, so their rotations are independent
 /// and the processor overlaps their (division and square-root bound) latency.
@@ -822,6 +832,29 @@ mod tests {
             let bits = |m: &DMatrix<f64>| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&fast), bits(&general), "seed {seed}");
         }
+    }
+
+    #[test]
+    fn the_eigenvalue_bound_never_claims_more_than_the_closed_form() {
+        // Random Gram matrices Σ c cᵀ of 1–5 columns (rank 1 to 3), scaled over 1e-8 to 1e2,
+        // against thresholds around their smallest eigenvalue: wherever the bound claims
+        // σ_min ≥ √threshold, the closed form agrees; and it does claim it well inside.
+        let mut claimed = 0;
+        for seed in 0..4000u64 {
+            let cols = 1 + (seed % 5) as usize;
+            let a = sample(3, cols, seed);
+            let scale = 10f64.powi((seed % 11) as i32 - 8);
+            let m = (&a * a.transpose()).fixed_view::<3, 3>(0, 0).into_owned() * scale;
+            let sigma = symmetric3_min_eigenvalue(&m).max(0.0).sqrt();
+            for f in [0.0, 0.1, 0.5, 0.9, 0.999, 1.0, 1.001, 2.0] {
+                let eps = sigma * f;
+                if min_eigenvalue_clearly_above(&m, eps * eps) {
+                    claimed += 1;
+                    assert!(sigma >= eps, "seed {seed}, f {f}: σ {sigma:e} < {eps:e}");
+                }
+            }
+        }
+        assert!(claimed > 4000, "the bound proved too little: {claimed}");
     }
 
     #[test]

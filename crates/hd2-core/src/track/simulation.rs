@@ -362,19 +362,26 @@ impl<'m> Simulation<'m> {
                 }
             }
         }
-        let sigma_min = crate::linalg::symmetric3_min_eigenvalue(&m).max(0.0).sqrt();
         let eps = self.options.damping_threshold * l;
-        let lambda2 = if sigma_min < eps {
-            eps * eps - sigma_min * sigma_min
-        } else {
+        // σ_min(J_v)² = λ_min(M) is needed only near the damping threshold; away from it a
+        // cheap bound proves σ_min ≥ ε_d, the branch that leaves λ² = 0 (same result, bit for bit).
+        let lambda2 = if crate::linalg::min_eigenvalue_clearly_above(&m, eps * eps) {
             0.0
+        } else {
+            let sigma_min = crate::linalg::symmetric3_min_eigenvalue(&m).max(0.0).sqrt();
+            let lambda2 = if sigma_min < eps {
+                eps * eps - sigma_min * sigma_min
+            } else {
+                0.0
+            };
+            if lambda2 > 0.0 && !self.damping {
+                self.warnings.push(TrackWarning {
+                    t,
+                    message: format!("near a singular configuration (σ_min(J_v) = {:.2e} m/rad): damped least squares on", sigma_min),
+                });
+            }
+            lambda2
         };
-        if lambda2 > 0.0 && !self.damping {
-            self.warnings.push(TrackWarning {
-                t,
-                message: format!("near a singular configuration (σ_min(J_v) = {:.2e} m/rad): damped least squares on", sigma_min),
-            });
-        }
         self.damping = lambda2 > 0.0;
         let y = (m + Matrix3::identity() * lambda2)
             .cholesky()
