@@ -455,44 +455,65 @@ pub(crate) fn solve_r(
         rank <= n && n <= qr.ncols() && rank <= ld && rank <= ldb && n <= ldx && perm.len() >= n
     );
     assert!(ncols <= qtb.ncols() && ncols <= x.ncols());
-    let r = qr.as_slice();
-    let b = qtb.as_slice();
+    let f = Factor {
+        r: qr.as_slice(),
+        ld,
+        perm,
+        rank,
+        n,
+    };
+    let b = Block {
+        s: qtb.as_slice(),
+        ld: ldb,
+    };
     let xs = x.as_mut_slice();
     if rank <= 8 {
         // Small systems (every device's); the HD²'s shape (five passives, six actives) as
         // constants gets a kernel of its own.
         if rank == 5 && ncols == 6 {
-            solve_r_small::<6>(r, ld, perm, 5, n, b, ldb, xs, ldx, 6);
+            solve_r_small::<6>(&Factor { rank: 5, ..f }, &b, xs, ldx, 6);
         } else if ncols == 1 {
             // One right-hand side (every Newton step): no lanes to interleave.
-            solve_r_small::<1>(r, ld, perm, rank, n, b, ldb, xs, ldx, 1);
+            solve_r_small::<1>(&f, &b, xs, ldx, 1);
         } else {
-            solve_r_small::<6>(r, ld, perm, rank, n, b, ldb, xs, ldx, ncols);
+            solve_r_small::<6>(&f, &b, xs, ldx, ncols);
         }
         return;
     }
-    solve_r_general(r, ld, perm, rank, n, b, ldb, xs, ldx, ncols);
+    solve_r_general(&f, &b, xs, ldx, ncols);
+}
+
+/// The triangular factor [`solve_r`] reads: `R` (leading dimension `ld`) from a pivoted QR,
+/// its column permutation, rank and column count.
+#[derive(Clone, Copy)]
+struct Factor<'a> {
+    r: &'a [f64],
+    ld: usize,
+    perm: &'a [usize],
+    rank: usize,
+    n: usize,
+}
+
+/// Right-hand sides `Qᵀ B`, column-major with leading dimension `ld`.
+struct Block<'a> {
+    s: &'a [f64],
+    ld: usize,
 }
 
 /// The general branch of [`solve_r`]: one right-hand side at a time, in place.
-#[allow(clippy::too_many_arguments)]
-fn solve_r_general(
-    r: &[f64],
-    ld: usize,
-    perm: &[usize],
-    rank: usize,
-    n: usize,
-    b: &[f64],
-    ldb: usize,
-    xs: &mut [f64],
-    ldx: usize,
-    ncols: usize,
-) {
+fn solve_r_general(f: &Factor<'_>, b: &Block<'_>, xs: &mut [f64], ldx: usize, ncols: usize) {
+    let Factor {
+        r,
+        ld,
+        perm,
+        rank,
+        n,
+    } = *f;
     for c in 0..ncols {
         let xc = &mut xs[c * ldx..c * ldx + n];
         xc.fill(0.0);
         for j in (0..rank).rev() {
-            let mut s = b[c * ldb + j];
+            let mut s = b.s[c * b.ld + j];
             for l in j + 1..rank {
                 s -= r[l * ld + j] * xc[perm[l]];
             }
@@ -503,19 +524,20 @@ fn solve_r_general(
 
 /// The small-rank branch of [`solve_r`].
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn solve_r_small<const W: usize>(
-    r: &[f64],
-    ld: usize,
-    perm: &[usize],
-    rank: usize,
-    n: usize,
-    b: &[f64],
-    ldb: usize,
+    f: &Factor<'_>,
+    b: &Block<'_>,
     xs: &mut [f64],
     ldx: usize,
     ncols: usize,
 ) {
+    let Factor {
+        r,
+        ld,
+        perm,
+        rank,
+        n,
+    } = *f;
     // Back-substitute in pivoted order into a stack buffer, `W` right-hand sides at a time,
     // then scatter. Each entry sees the same operations in the same order as the general loop
     // of `solve_r`; interleaving the columns lets their divisions (the latency of a
@@ -528,7 +550,7 @@ fn solve_r_small<const W: usize>(
             let rjj = r[j * ld + j];
             let mut acc = [0.0f64; W];
             for (k, a) in acc.iter_mut().enumerate().take(w) {
-                *a = b[(c0 + k) * ldb + j];
+                *a = b.s[(c0 + k) * b.ld + j];
             }
             for l in j + 1..rank {
                 let rl = r[l * ld + j];
@@ -872,18 +894,18 @@ mod tests {
                     DMatrix::from_element(n, ncols, 7.0),
                 );
                 solve_r(&a, n, &perm, rank, &b, &mut small, ncols);
-                solve_r_general(
-                    a.as_slice(),
-                    a.nrows(),
-                    &perm,
+                let factor = Factor {
+                    r: a.as_slice(),
+                    ld: a.nrows(),
+                    perm: &perm,
                     rank,
                     n,
-                    b.as_slice(),
-                    b.nrows(),
-                    general.as_mut_slice(),
-                    n,
-                    ncols,
-                );
+                };
+                let block = Block {
+                    s: b.as_slice(),
+                    ld: b.nrows(),
+                };
+                solve_r_general(&factor, &block, general.as_mut_slice(), n, ncols);
                 let bits = |m: &DMatrix<f64>| m.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&small), bits(&general), "n = {n}, {ncols} columns");
             }
