@@ -22,17 +22,21 @@
 //!
 //! **Crash safety.** A log is written as `<name>.partial` and renamed to its final name only
 //! when complete (summary and footer written). Underneath is a [`DurableFile`]: the writer
-//! finishes a chunk every `flush_every` steps, and only then do the bytes reach the file,
-//! followed by a provisional Data End and Footer (no summary) that the next chunk overwrites —
-//! so at every moment, even after `SIGKILL`, the `.partial` file is a valid MCAP holding every
-//! finished chunk: the standard reader (`mcap.reader.make_reader(f).iter_messages()`, which
-//! falls back to a linear scan without a summary) and Foxglove open it, and
-//! `mcap recover track.mcap.partial -o track.mcap` rebuilds its index.
+//! finishes a chunk every `flush_every` steps and ends it with a checkpoint (a private record
+//! holding a provisional Data End and Footer, no summary); only then do the bytes reach the
+//! file, in an order that keeps it a valid MCAP at every instant — so whenever a `SIGKILL`
+//! lands, even in the middle of a write, the `.partial` file holds every message up to a
+//! checkpoint: the standard reader (`mcap.reader.make_reader(f).iter_messages()`, which falls
+//! back to a linear scan without a summary) and Foxglove open it, and
+//! `mcap recover track.mcap.partial -o track.mcap` rebuilds its index. Readers skip the
+//! checkpoint records (MCAP's private opcodes), which stay in the finished file.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use foxglove::Encode;
 use foxglove::schemas::{
@@ -200,68 +204,270 @@ fn vec_json(v: &Vector3<f64>) -> Value {
 /// The MCAP magic, at both ends of a file.
 const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
-/// The provisional end of a file between chunks: Data End (CRC 0: not computed), Footer with
-/// no summary (`summary_start = 0`, readers scan the data section), the magic.
-fn provisional_trailer() -> Vec<u8> {
-    let mut t = Vec::with_capacity(50);
-    t.push(0x0F); // Data End
-    t.extend_from_slice(&4u64.to_le_bytes());
-    t.extend_from_slice(&0u32.to_le_bytes());
-    t.push(0x02); // Footer
-    t.extend_from_slice(&20u64.to_le_bytes());
-    t.extend_from_slice(&[0u8; 20]);
-    t.extend_from_slice(MAGIC);
+/// The opcode of a checkpoint record: a private record (MCAP reserves 0x80–0xFF for them and
+/// readers skip them), written by the MCAP writer itself, so offsets and CRCs count it.
+const CHECKPOINT_OP: u8 = 0x80;
+
+/// Linux copies a write into the page cache one page at a time and a `SIGKILL` can stop it only
+/// between two pages: a range inside one page reaches the file whole or not at all.
+const PAGE: u64 = 4096;
+
+/// Data End (13 bytes) + Footer (29) + magic (8).
+const TRAILER_LEN: usize = 50;
+
+/// Footer + magic: what a reader reads first, from the end of the file.
+const END_LEN: usize = 37;
+
+/// A Footer with no summary (`summary_start = 0`: readers scan the data section), the magic.
+fn end_footer() -> [u8; END_LEN] {
+    let mut t = [0u8; END_LEN];
+    t[0] = 0x02; // Footer
+    t[1..9].copy_from_slice(&20u64.to_le_bytes());
+    t[29..].copy_from_slice(MAGIC);
     t
 }
 
-/// A file that is a valid MCAP whenever a reader can see it (see the [module docs](self)):
-/// bytes written since the last [`Write::flush`] stay in memory (the MCAP writer seeks back
-/// into them to patch a chunk's length), and each flush — the writer flushes after finishing a
-/// chunk — appends them followed by the provisional trailer, which the next flush overwrites.
-/// [`DurableFile::complete`] drops the trailer once the real summary and footer are written.
-pub struct DurableFile {
-    file: File,
-    /// File offset where `tail` starts (everything before it is on disk).
+/// The provisional end of a file between chunks: Data End (CRC 0: not computed), then
+/// [`end_footer`].
+fn provisional_trailer() -> [u8; TRAILER_LEN] {
+    let mut t = [0u8; TRAILER_LEN];
+    t[0] = 0x0F; // Data End
+    t[1..9].copy_from_slice(&4u64.to_le_bytes());
+    t[13..].copy_from_slice(&end_footer());
+    t
+}
+
+/// The zero bytes a checkpoint record starting at stream offset `at` carries before its
+/// trailer, so that the trailer's footer and magic lie in one page (`< 37`).
+fn checkpoint_pad(at: u64) -> usize {
+    let footer = at + 9 + 13;
+    let next_page = (footer / PAGE + 1) * PAGE;
+    if footer + END_LEN as u64 > next_page {
+        (next_page - footer) as usize
+    } else {
+        0
+    }
+}
+
+/// Offset of the first range of `len` bytes at or after `at` that lies in one page.
+fn within_a_page(at: u64, len: usize) -> u64 {
+    let next_page = (at / PAGE + 1) * PAGE;
+    if at + len as u64 > next_page {
+        next_page
+    } else {
+        at
+    }
+}
+
+/// Where a stream's bytes stand: its length at the writer's last flush, shared between a
+/// [`DurableFile`] and the code that writes its checkpoints ([`checkpoint`]).
+#[derive(Clone, Debug, Default)]
+pub struct StreamEnd(Arc<AtomicU64>);
+
+impl StreamEnd {
+    /// The stream's length when the writer last flushed.
+    #[must_use]
+    pub fn get(&self) -> u64 {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+/// Ends the chunk in progress and makes everything written so far durable: the writer finishes
+/// its chunk, writes a checkpoint record and flushes. On a [`DurableFile`] (whose
+/// [`DurableFile::end`] is `end`) the flush puts the bytes on disk so that the file stays a
+/// valid MCAP at every instant (see [`DurableFile`]).
+///
+/// # Errors
+/// The writer's.
+pub fn checkpoint<W: Write + Seek>(
+    writer: &mut mcap::Writer<W>,
+    end: &StreamEnd,
+) -> mcap::McapResult<()> {
+    writer.flush()?;
+    let pad = checkpoint_pad(end.get());
+    let mut payload = vec![0u8; pad];
+    payload.extend_from_slice(&provisional_trailer());
+    writer.write_private_record(CHECKPOINT_OP, &payload, Default::default())?;
+    writer.flush()
+}
+
+/// Where a [`DurableFile`] puts its bytes: writes at an offset, a cut, a sync. A [`File`] in use;
+/// a recorder in the tests, which replay every prefix of the writes as a `SIGKILL` would leave it.
+pub trait Store {
+    /// Writes `bytes` at `offset` (past the end: the gap reads as zeros).
+    ///
+    /// # Errors
+    /// The file system's.
+    fn write_at(&mut self, offset: u64, bytes: &[u8]) -> std::io::Result<()>;
+    /// Cuts (or extends) the file to `len` bytes.
+    ///
+    /// # Errors
+    /// The file system's.
+    fn set_len(&mut self, len: u64) -> std::io::Result<()>;
+    /// Waits until the bytes are on the device.
+    ///
+    /// # Errors
+    /// The file system's.
+    fn sync(&mut self) -> std::io::Result<()>;
+}
+
+impl Store for File {
+    fn write_at(&mut self, offset: u64, bytes: &[u8]) -> std::io::Result<()> {
+        self.seek(std::io::SeekFrom::Start(offset))?;
+        self.write_all(bytes)
+    }
+
+    fn set_len(&mut self, len: u64) -> std::io::Result<()> {
+        File::set_len(self, len)
+    }
+
+    fn sync(&mut self) -> std::io::Result<()> {
+        self.sync_all()
+    }
+}
+
+/// Writes `bytes` at `offset` one page piece at a time, the last piece first: when the bytes end
+/// with a footer and magic that lie in one page, the file ends with them from the first write on.
+fn write_backwards<S: Store>(store: &mut S, offset: u64, bytes: &[u8]) -> std::io::Result<()> {
+    let mut end = bytes.len();
+    while end > 0 {
+        let at = offset + end as u64 - 1;
+        let start = ((at / PAGE) * PAGE).max(offset);
+        let from = (start - offset) as usize;
+        store.write_at(start, &bytes[from..end])?;
+        end = from;
+    }
+    Ok(())
+}
+
+/// A file that is a valid MCAP at every instant, whatever moment a `SIGKILL` stops the writing
+/// (see the [module docs](self)).
+///
+/// Bytes written since the last [`Write::flush`] stay in memory (the MCAP writer seeks back into
+/// them to patch a chunk's length). A flush that follows a [`checkpoint`] record puts them on
+/// disk; any other flush leaves them in memory. A checkpoint record is a private record whose
+/// payload is a provisional trailer (Data End, a Footer without summary, the magic). On disk its
+/// length first covers only its padding, so a reader scanning the file reads the trailer as the
+/// file's end; the next checkpoint goes on disk in three steps, each leaving a valid file:
+/// 1. the new checkpoint record at the new end of the file, its page pieces last first (the file
+///    then ends with its footer; a scanning reader still stops at the old trailer);
+/// 2. the bytes between, after the old trailer (however much of them is written, readers stop
+///    at the old trailer);
+/// 3. one byte: the old record's length grows over its trailer, and readers go on to the new one.
+///
+/// [`DurableFile::complete`] writes the real summary and footer the same way, behind a
+/// provisional footer past the end that a cut then removes; the finished file holds exactly the
+/// bytes the MCAP writer wrote. The one assumption is the kernel's: a write inside one page is
+/// never torn (4 KiB pages).
+pub struct DurableFile<S: Store = File> {
+    store: S,
+    /// Stream offset up to which the bytes are on disk (with the last checkpoint's length short).
     committed: u64,
     tail: Vec<u8>,
     /// The writer's position (absolute).
     pos: u64,
+    end: StreamEnd,
+    /// The last checkpoint on disk: where its length's low byte is, and the byte it becomes.
+    open: Option<(u64, u8)>,
 }
 
-impl DurableFile {
+impl<S: Store> DurableFile<S> {
     /// Wraps a new, empty file.
     #[must_use]
-    pub fn new(file: File) -> Self {
+    pub fn new(store: S) -> Self {
         Self {
-            file,
+            store,
             committed: 0,
             tail: Vec::new(),
             pos: 0,
+            end: StreamEnd::default(),
+            open: None,
         }
     }
 
-    fn commit(&mut self, trailer: bool) -> std::io::Result<()> {
-        use std::io::SeekFrom;
-        self.file.seek(SeekFrom::Start(self.committed))?;
-        self.file.write_all(&self.tail)?;
-        self.committed += self.tail.len() as u64;
-        self.tail.clear();
-        if trailer {
-            self.file.write_all(&provisional_trailer())?;
+    /// The stream's length at the writer's last flush, for [`checkpoint`].
+    #[must_use]
+    pub fn end(&self) -> StreamEnd {
+        self.end.clone()
+    }
+
+    /// The store (for the tests' recorder).
+    #[must_use]
+    pub fn store(&self) -> &S {
+        &self.store
+    }
+
+    /// The padding of the checkpoint record the buffered bytes end with, if they end with one.
+    fn ends_with_checkpoint(&self) -> Option<usize> {
+        let n = self.tail.len();
+        let end = self.committed + n as u64;
+        (0..END_LEN).find(|&pad| {
+            let m = 9 + pad + TRAILER_LEN;
+            n >= m && {
+                let r = &self.tail[n - m..];
+                checkpoint_pad(end - m as u64) == pad
+                    && r[0] == CHECKPOINT_OP
+                    && r[1..9] == ((pad + TRAILER_LEN) as u64).to_le_bytes()
+                    && r[9..9 + pad].iter().all(|&b| b == 0)
+                    && r[9 + pad..] == provisional_trailer()
+            }
+        })
+    }
+
+    /// Puts the buffered bytes, which end with a checkpoint record of padding `pad`, on disk.
+    fn commit_checkpoint(&mut self, pad: usize) -> std::io::Result<()> {
+        let n = self.tail.len();
+        let m = 9 + pad + TRAILER_LEN;
+        let base = self.committed;
+        let at = base + (n - m) as u64;
+        // On disk the record's length covers its padding only (`pad < 37`: one byte).
+        self.tail[n - m + 1] = pad as u8;
+        match self.open {
+            None => self.store.write_at(base, &self.tail)?,
+            Some((byte_at, byte)) => {
+                write_backwards(&mut self.store, at, &self.tail[n - m..])?;
+                if n > m {
+                    self.store.write_at(base, &self.tail[..n - m])?;
+                }
+                self.store.write_at(byte_at, &[byte])?;
+            }
         }
+        self.open = Some((at + 1, (pad + TRAILER_LEN) as u8));
+        self.committed += n as u64;
+        self.tail.clear();
         Ok(())
     }
 
-    /// Writes what is left and cuts the provisional trailer: call after the MCAP writer's
-    /// `finish` (the file then ends with the real footer), before renaming the file.
+    /// Writes what is left — after the MCAP writer's `finish`, the real summary and footer — and
+    /// syncs; call before renaming the file. The file is valid throughout and afterwards holds
+    /// exactly the writer's bytes.
+    ///
+    /// # Errors
+    /// The file system's.
     pub fn complete(&mut self) -> std::io::Result<()> {
-        self.commit(false)?;
-        self.file.set_len(self.committed)?;
-        self.file.sync_all()
+        let n = self.tail.len();
+        let end = self.committed + n as u64;
+        if n > 0 {
+            match self.open.take() {
+                None => self.store.write_at(self.committed, &self.tail)?,
+                Some((byte_at, byte)) => {
+                    // A footer without summary past the end: readers from the end scan and stop
+                    // at the old trailer until the flip, at the real footer after it.
+                    let past = within_a_page(end, END_LEN);
+                    self.store.write_at(past, &end_footer())?;
+                    self.store.write_at(self.committed, &self.tail)?;
+                    self.store.write_at(byte_at, &[byte])?;
+                    self.store.set_len(end)?;
+                }
+            }
+            self.committed = end;
+            self.tail.clear();
+        }
+        self.store.sync()
     }
 }
 
-impl Write for DurableFile {
+impl<S: Store> Write for DurableFile<S> {
     fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
         let off = (self.pos - self.committed) as usize;
         if off > self.tail.len() {
@@ -275,11 +481,17 @@ impl Write for DurableFile {
     }
 
     fn flush(&mut self) -> std::io::Result<()> {
-        self.commit(true)
+        self.end
+            .0
+            .store(self.committed + self.tail.len() as u64, Ordering::Relaxed);
+        match self.ends_with_checkpoint() {
+            Some(pad) => self.commit_checkpoint(pad),
+            None => Ok(()),
+        }
     }
 }
 
-impl Seek for DurableFile {
+impl<S: Store> Seek for DurableFile<S> {
     fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
         use std::io::SeekFrom;
         let end = self.committed + self.tail.len() as u64;
@@ -301,17 +513,30 @@ impl Seek for DurableFile {
     }
 }
 
-/// The stream under a log: [`DurableFile`] completes its file, other streams need nothing.
+/// The stream under a log: [`DurableFile`] checkpoints and completes its file, other streams
+/// need nothing.
 pub trait LogStream: Write + Seek {
     /// Called once the MCAP is finished.
+    ///
+    /// # Errors
+    /// The stream's.
     fn complete(&mut self) -> std::io::Result<()> {
         Ok(())
     }
+
+    /// The handle [`checkpoint`] needs, for a stream that checkpoints.
+    fn stream_end(&self) -> Option<StreamEnd> {
+        None
+    }
 }
 
-impl LogStream for DurableFile {
+impl<S: Store> LogStream for DurableFile<S> {
     fn complete(&mut self) -> std::io::Result<()> {
         DurableFile::complete(self)
+    }
+
+    fn stream_end(&self) -> Option<StreamEnd> {
+        Some(self.end())
     }
 }
 
@@ -347,8 +572,10 @@ fn publish(path: &Path) -> Result<(), LogError> {
 }
 
 /// The channels of one MCAP file and the buffer messages are encoded into.
-struct Sink<W: Write + Seek> {
+struct Sink<W: LogStream> {
     writer: mcap::Writer<W>,
+    /// A checkpointing stream's end (see [`checkpoint`]).
+    end: Option<StreamEnd>,
     schemas: BTreeMap<String, u16>,
     channels: BTreeMap<String, u16>,
     sequence: u32,
@@ -356,8 +583,9 @@ struct Sink<W: Write + Seek> {
     buf: Vec<u8>,
 }
 
-impl<W: Write + Seek> Sink<W> {
+impl<W: LogStream> Sink<W> {
     fn new(w: W, path: &str) -> Result<Self, LogError> {
+        let end = w.stream_end();
         let writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(1 << 20))
@@ -370,6 +598,7 @@ impl<W: Write + Seek> Sink<W> {
             })?;
         Ok(Self {
             writer,
+            end,
             schemas: BTreeMap::new(),
             channels: BTreeMap::new(),
             sequence: 0,
@@ -492,14 +721,16 @@ impl<W: Write + Seek> Sink<W> {
             .map_err(|e| self.err(e))
     }
 
+    /// Ends the chunk in progress; on a checkpointing stream, puts everything on disk.
     fn flush(&mut self) -> Result<(), LogError> {
-        self.writer.flush().map_err(|e| self.err(e))
+        let done = match &self.end {
+            Some(end) => checkpoint(&mut self.writer, end),
+            None => self.writer.flush(),
+        };
+        done.map_err(|e| self.err(e))
     }
 
-    fn finish(mut self) -> Result<(), LogError>
-    where
-        W: LogStream,
-    {
+    fn finish(mut self) -> Result<(), LogError> {
         self.writer.finish().map_err(|e| self.err(e))?;
         let path = self.path.clone();
         let mut w = self.writer.into_inner();
@@ -1093,9 +1324,11 @@ mod tests {
     fn durable_file_is_valid_between_chunks() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.mcap");
+        let file = DurableFile::new(File::create(&path).unwrap());
+        let end = file.end();
         let mut w = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
-            .create(DurableFile::new(File::create(&path).unwrap()))
+            .create(file)
             .unwrap();
         let ch = w.add_channel(0, "/x", "json", &BTreeMap::new()).unwrap();
         let send = |w: &mut mcap::Writer<DurableFile>, i: u32| {
@@ -1119,13 +1352,15 @@ mod tests {
         for i in 0..10 {
             send(&mut w, i);
         }
-        w.flush().unwrap();
+        checkpoint(&mut w, &end).unwrap();
         assert_eq!(on_disk(), (10, true));
         for i in 10..15 {
             send(&mut w, i); // the chunk in progress stays in memory
         }
         assert_eq!(on_disk(), (10, true));
-        w.flush().unwrap();
+        w.flush().unwrap(); // a flush without a checkpoint puts nothing on disk
+        assert_eq!(on_disk(), (10, true));
+        checkpoint(&mut w, &end).unwrap();
         assert_eq!(on_disk(), (15, true));
         w.finish().unwrap();
         let mut file = w.into_inner();
@@ -1143,5 +1378,159 @@ mod tests {
         );
         // The writer may only seek within what is not on disk yet.
         assert!(file.seek(std::io::SeekFrom::Start(0)).is_err());
+    }
+
+    /// Every write and cut a [`DurableFile`] makes, in order: `(offset, Some(bytes))` a write,
+    /// `(len, None)` a cut.
+    #[derive(Default)]
+    struct Recorder(Vec<(u64, Option<Vec<u8>>)>);
+
+    impl Store for Recorder {
+        fn write_at(&mut self, offset: u64, bytes: &[u8]) -> std::io::Result<()> {
+            self.0.push((offset, Some(bytes.to_vec())));
+            Ok(())
+        }
+
+        fn set_len(&mut self, len: u64) -> std::io::Result<()> {
+            self.0.push((len, None));
+            Ok(())
+        }
+
+        fn sync(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// What a reader gets from `image`, the way `mcap.reader` reads it: the footer from the end,
+    /// every message by a linear scan, and, when the footer points to a summary, its count
+    /// (which must agree). `(messages, has a summary)`.
+    fn readable(image: &[u8]) -> Result<(u64, bool), String> {
+        let footer = mcap::read::footer(image).map_err(|e| format!("footer: {e}"))?;
+        // `footer` reads the record's fields only; `mcap.reader` also checks its opcode and length.
+        if image[image.len() - END_LEN..image.len() - 28] != end_footer()[..9] {
+            return Err("the file does not end with a footer record".into());
+        }
+        let mut n = 0;
+        for m in mcap::MessageStream::new(image).map_err(|e| e.to_string())? {
+            m.map_err(|e| format!("scan: {e}"))?;
+            n += 1;
+        }
+        if footer.summary_start != 0 {
+            let summary = mcap::Summary::read(image)
+                .map_err(|e| format!("summary: {e}"))?
+                .ok_or("no summary")?;
+            let count = summary.stats.ok_or("no statistics")?.message_count;
+            if count != n {
+                return Err(format!("the summary counts {count} messages, a scan {n}"));
+            }
+        }
+        Ok((n, footer.summary_start != 0))
+    }
+
+    /// Issue 14 (CI of 2026-12-15): a `SIGKILL` during the overwrite of the provisional trailer
+    /// left a file whose end was the middle of a chunk. Here a log of 100 checkpoints over
+    /// incompressible messages (chunks of many pages, trailers at every page offset) is replayed
+    /// write by write and, inside each write, page by page (where the kernel can stop a killed
+    /// writer): from the end of the first write on, every state reads as a valid MCAP whose
+    /// messages are those of a checkpoint, never fewer than before; the last one has the summary.
+    #[test]
+    fn a_kill_at_any_page_of_any_write_leaves_a_valid_file() {
+        let file = DurableFile::new(Recorder::default());
+        let end = file.end();
+        let mut w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .create(file)
+            .unwrap();
+        let ch = w.add_channel(0, "/x", "raw", &BTreeMap::new()).unwrap();
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut sent = 0u32;
+        let mut counts = vec![0u64];
+        checkpoint(&mut w, &end).unwrap();
+        for k in 0..100u32 {
+            for _ in 0..1 + (k * 7) % 13 {
+                let len = 100 + (sent as usize * 37) % 900;
+                let data: Vec<u8> = (0..len)
+                    .map(|_| {
+                        seed = seed
+                            .wrapping_mul(6_364_136_223_846_793_005)
+                            .wrapping_add(1_442_695_040_888_963_407);
+                        (seed >> 56) as u8
+                    })
+                    .collect();
+                let header = MessageHeader {
+                    channel_id: ch,
+                    sequence: sent,
+                    log_time: u64::from(sent),
+                    publish_time: u64::from(sent),
+                };
+                w.write_to_known_channel(&header, &data).unwrap();
+                sent += 1;
+            }
+            checkpoint(&mut w, &end).unwrap();
+            counts.push(u64::from(sent));
+        }
+        w.finish().unwrap();
+        let mut file = w.into_inner();
+        file.complete().unwrap();
+
+        let mut image: Vec<u8> = Vec::new();
+        let mut last = 0;
+        let mut states = 0;
+        let mut pieces_over_one = 0;
+        for (i, (at, op)) in file.store().0.iter().enumerate() {
+            let check = |image: &[u8], last: &mut u64| {
+                let (n, _) = readable(image)
+                    .unwrap_or_else(|e| panic!("killed in write {i}: not valid: {e}"));
+                assert!(counts.contains(&n) && n >= *last, "write {i}: {n} messages");
+                *last = n;
+            };
+            match op {
+                None => {
+                    image.truncate(*at as usize);
+                    check(&image, &mut last);
+                }
+                Some(bytes) => {
+                    let (start, stop) = (*at as usize, *at as usize + bytes.len());
+                    let mut from = start;
+                    pieces_over_one += usize::from(start / 4096 != (stop - 1) / 4096);
+                    while from < stop {
+                        let to = ((from / 4096 + 1) * 4096).min(stop);
+                        if image.len() < to {
+                            image.resize(to, 0);
+                        }
+                        image[from..to].copy_from_slice(&bytes[from - start..to - start]);
+                        from = to;
+                        if i > 0 {
+                            check(&image, &mut last);
+                            states += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(readable(&image), Ok((u64::from(sent), true)));
+        assert!(
+            states > 300 && pieces_over_one > 50,
+            "{states} states, {pieces_over_one} split writes"
+        );
+        // Some checkpoint needed padding to keep its footer in one page, and the finished file
+        // keeps every checkpoint record whole.
+        let records: Vec<_> = mcap::read::LinearReader::new(&image)
+            .unwrap()
+            .map(Result::unwrap)
+            .filter_map(|r| match r {
+                mcap::records::Record::Unknown { opcode, data } if opcode == CHECKPOINT_OP => {
+                    Some(data.len())
+                }
+                _ => None,
+            })
+            .collect();
+        assert_eq!(records.len(), counts.len());
+        assert!(
+            records
+                .iter()
+                .all(|&l| (TRAILER_LEN..TRAILER_LEN + END_LEN).contains(&l))
+        );
+        assert!(records.iter().any(|&l| l > TRAILER_LEN));
     }
 }
