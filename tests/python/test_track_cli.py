@@ -235,9 +235,12 @@ def test_sigterm_and_sighup_finish_the_file_too(tmp_path, sig):
 
 def test_killed_run_stays_readable_up_to_the_last_chunk(tmp_path):
     """Issue 14: after SIGKILL the standard reader (make_reader(...).iter_messages(), summary
-    first) yielded 0 messages. A log is now written as `track.mcap.partial`, a valid MCAP after
-    every finished chunk (a provisional footer the next chunk overwrites), renamed to
-    `track.mcap` only when complete; the next run into the folder removes the leftover."""
+    first) yielded 0 messages. A log is now written as `track.mcap.partial`, a valid MCAP at every
+    instant (each chunk ends with a checkpoint record holding a provisional footer, and the bytes
+    reach the file in an order that never leaves it without one — the first version overwrote the
+    old footer in place, and a kill during that write failed this test in CI), renamed to
+    `track.mcap` only when complete; the next run into the folder removes the leftover. The
+    Rust unit test `a_kill_at_any_page_of_any_write_leaves_a_valid_file` replays every write."""
     p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", "3600", "--quiet", "--out", str(tmp_path)],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(1.5)
