@@ -272,8 +272,8 @@ impl StreamEnd {
     }
 }
 
-/// Ends the chunk in progress and makes everything written so far durable: the writer finishes
-/// its chunk, writes a checkpoint record and flushes. On a [`DurableFile`] (whose
+/// Ends the chunk in progress and puts everything written so far in the file: the writer
+/// finishes its chunk, writes a checkpoint record and flushes. On a [`DurableFile`] (whose
 /// [`DurableFile::end`] is `end`) the flush puts the bytes on disk so that the file stays a
 /// valid MCAP at every instant (see [`DurableFile`]).
 ///
@@ -358,7 +358,8 @@ fn write_backwards<S: Store>(store: &mut S, offset: u64, bytes: &[u8]) -> std::i
 /// [`DurableFile::complete`] writes the real summary and footer the same way, behind a
 /// provisional footer past the end that a cut then removes; the finished file holds exactly the
 /// bytes the MCAP writer wrote. The one assumption is the kernel's: a write inside one page is
-/// never torn (4 KiB pages).
+/// never torn (4 KiB pages). This guards against the process dying, not the machine: nothing is
+/// synced to the device before `complete`, so after a power cut the page cache's order is lost.
 pub struct DurableFile<S: Store = File> {
     store: S,
     /// Stream offset up to which the bytes are on disk (with the last checkpoint's length short).
