@@ -798,6 +798,29 @@ fn three_arms() {
         (18, 12, 12, 6, 1, 5, 9, 4)
     );
     assert_eq!(a.admissible_basis.ncols(), 5);
+    // The workspace evaluator's general path (twelve loop rows: more than its six-row batch
+    // takes) gives the analysis' measures.
+    let mut ev = hd2::workspace::Evaluator::new(&dev);
+    let pm = ev
+        .evaluate(&dims.nominal_point(), &dims.nominal_axis(), Some(&st.q))
+        .unwrap();
+    assert!(pm.reachable);
+    let b = dev.analyze(ev.solution()).unwrap();
+    let sv = &b.singular_values;
+    for (x, y) in [
+        (pm.sigma_min, *sv.device.last().unwrap()),
+        (pm.sigma_max, sv.device[0]),
+        (pm.manipulability, b.manipulability),
+        (pm.paper_minima[0], *sv.active.last().unwrap()),
+        (pm.paper_minima[1], *sv.passive.last().unwrap()),
+        (pm.paper_minima[2], *sv.passive_rate_map.last().unwrap()),
+    ] {
+        assert!(
+            x > 0.0 && (x - y).abs() <= 1e-10 * (1.0 + y.abs()),
+            "{x} vs {y}"
+        );
+    }
+    assert_eq!(pm.class, Some(b.classification));
     let mut data = DeviceData::new(&dev);
     update(&dev, &mut data, &st.q).unwrap();
     let n = data.admissible_basis().into_owned();

@@ -711,46 +711,83 @@ const fn round_robin6() -> [[(usize, usize); 3]; 5] {
 const ROUNDS6: [[(usize, usize); 3]; 5] = round_robin6();
 
 /// [`singular_values_jacobi`] on at most six columns of six entries (fixed size: the loops
-/// unroll), pairs in round-robin order. Squared column norms are recomputed exactly at every
-/// sweep and updated in between by the rotation identity, so each pair costs one inner product.
+/// unroll), pairs in round-robin order: [`singular_values_jacobi6_batch`] with one matrix.
 fn singular_values_jacobi6(cols: &mut [[f64; 6]], out: &mut [f64]) {
     let n = cols.len();
+    let mut one = [[[0.0; 6]; 6]];
+    one[0][..n].copy_from_slice(cols);
+    let mut sv = [[0.0; 6]];
+    singular_values_jacobi6_batch(&mut one, [n], &mut sv);
+    out[..n].copy_from_slice(&sv[0][..n]);
+    cols.copy_from_slice(&one[0][..n]);
+}
+
+/// One-sided Jacobi singular values of `K` independent matrices of at most six rows, side by
+/// side: matrix `k` is the first `ns[k]` columns of `cols[k]` (six entries each; zero rows
+/// appended change no singular value), overwritten; `out[k][..ns[k]]` receives its values,
+/// descending. Each matrix goes through exactly the operations it would alone (the same pairs in
+/// the same round-robin order, the same sweeps, stopping after its own first sweep without a
+/// rotation), so the values are bit-identical to one matrix at a time; interleaving `K`
+/// matrices lets the processor overlap their rotations' divisions and square roots, which one
+/// matrix's dependent chain leaves idle. Squared column norms are recomputed exactly at every
+/// sweep and updated in between by the rotation identity, so each pair costs one inner product.
+/// Allocation-free.
+pub(crate) fn singular_values_jacobi6_batch<const K: usize>(
+    cols: &mut [[[f64; 6]; 6]; K],
+    ns: [usize; K],
+    out: &mut [[f64; 6]; K],
+) {
+    assert!(ns.iter().all(|&n| n <= 6), "at most six columns");
     let dot = |x: &[f64; 6], y: &[f64; 6]| -> f64 {
         (x[0] * y[0] + x[1] * y[1]) + (x[2] * y[2] + x[3] * y[3]) + (x[4] * y[4] + x[5] * y[5])
     };
-    let mut norms = [0.0; 6];
+    let mut norms = [[0.0; 6]; K];
+    let mut done = [false; K];
     for _sweep in 0..60 {
-        for j in 0..n {
-            norms[j] = dot(&cols[j], &cols[j]);
-        }
-        let mut rotated = false;
-        for round in &ROUNDS6 {
-            for &(p, q) in round {
-                if q >= n {
-                    continue;
+        let mut rotated = [false; K];
+        for k in 0..K {
+            if !done[k] {
+                for j in 0..ns[k] {
+                    norms[k][j] = dot(&cols[k][j], &cols[k][j]);
                 }
-                let gamma = dot(&cols[p], &cols[q]);
-                let Some((c, sn, t)) = jacobi_rotation(norms[p], norms[q], gamma) else {
-                    continue;
-                };
-                rotated = true;
-                let (x, y) = (cols[p], cols[q]);
-                for i in 0..6 {
-                    cols[p][i] = c * x[i] - sn * y[i];
-                    cols[q][i] = sn * x[i] + c * y[i];
-                }
-                norms[p] -= t * gamma;
-                norms[q] += t * gamma;
             }
         }
-        if !rotated {
+        for round in &ROUNDS6 {
+            for &(p, q) in round {
+                for k in 0..K {
+                    if done[k] || q >= ns[k] {
+                        continue;
+                    }
+                    let (c, nk) = (&mut cols[k], &mut norms[k]);
+                    let gamma = dot(&c[p], &c[q]);
+                    let Some((cs, sn, t)) = jacobi_rotation(nk[p], nk[q], gamma) else {
+                        continue;
+                    };
+                    rotated[k] = true;
+                    let (x, y) = (c[p], c[q]);
+                    for i in 0..6 {
+                        c[p][i] = cs * x[i] - sn * y[i];
+                        c[q][i] = sn * x[i] + cs * y[i];
+                    }
+                    nk[p] -= t * gamma;
+                    nk[q] += t * gamma;
+                }
+            }
+        }
+        for k in 0..K {
+            done[k] = done[k] || !rotated[k];
+        }
+        if done.iter().all(|&d| d) {
             break;
         }
     }
-    for (o, col) in out.iter_mut().zip(cols.iter()) {
-        *o = dot(col, col).sqrt();
+    for k in 0..K {
+        let n = ns[k];
+        for j in 0..n {
+            out[k][j] = dot(&cols[k][j], &cols[k][j]).sqrt();
+        }
+        out[k][..n].sort_by(|x, y| y.total_cmp(x));
     }
-    out[..n].sort_by(|x, y| y.total_cmp(x));
 }
 
 #[cfg(test)]
@@ -1020,6 +1057,71 @@ mod tests {
         let mut out = vec![0.0; 3];
         singular_values_jacobi(&mut a, 5, 3, &mut out);
         assert!(out[2] < 1e-15);
+    }
+
+    #[test]
+    fn a_batch_gives_each_matrix_exactly_the_values_it_gets_alone() {
+        // Mixed shapes in one batch (as the workspace evaluator's J_p, J_a, Sᵀ and device
+        // Jacobian), plus the edge cases: already orthogonal (no rotation), rank-deficient,
+        // a NaN entry (60 sweeps, NaN out), and no columns at all.
+        let six = |m: &DMatrix<f64>| {
+            let mut c = [[0.0; 6]; 6];
+            for j in 0..m.ncols() {
+                for i in 0..m.nrows() {
+                    c[j][i] = m[(i, j)];
+                }
+            }
+            c
+        };
+        let mut deficient = sample(6, 4, 41);
+        let c = deficient.column(0) - deficient.column(2) * 3.0;
+        deficient.set_column(3, &c);
+        let mut nan = sample(6, 3, 43);
+        nan[(2, 1)] = f64::NAN;
+        // The orthogonal one first: each matrix must stop on its own, not on its neighbours.
+        let cases: Vec<DMatrix<f64>> = vec![
+            DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![3.0, 1.0, 2.0])),
+            sample(6, 5, 31),
+            sample(6, 6, 32),
+            sample(5, 5, 33),
+            deficient,
+            nan,
+            sample(4, 2, 34),
+            DMatrix::zeros(6, 0),
+        ];
+        for group in cases.chunks(4) {
+            let mut cols = [[[0.0; 6]; 6]; 4];
+            let mut ns = [0; 4];
+            for (k, a) in group.iter().enumerate() {
+                cols[k] = six(a);
+                ns[k] = a.ncols();
+            }
+            let mut out = [[0.0; 6]; 4];
+            singular_values_jacobi6_batch(&mut cols, ns, &mut out);
+            for (k, a) in group.iter().enumerate() {
+                let mut alone = six(a);
+                let mut one = [0.0; 6];
+                singular_values_jacobi6(&mut alone[..ns[k]], &mut one);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&out[k][..ns[k]]), bits(&one[..ns[k]]), "matrix {k}");
+                // And they are the singular values (the NaN case aside).
+                if a.iter().all(|x| x.is_finite()) && ns[k] > 0 {
+                    let mut reference: Vec<f64> = a
+                        .clone()
+                        .svd(false, false)
+                        .singular_values
+                        .iter()
+                        .copied()
+                        .collect();
+                    reference.sort_by(|x, y| y.total_cmp(x));
+                    for (x, y) in out[k].iter().zip(&reference) {
+                        assert!((x - y).abs() < 1e-14, "{:?} vs {reference:?}", out[k]);
+                    }
+                } else if ns[k] > 0 {
+                    assert!(out[k][..ns[k]].iter().any(|x| x.is_nan()));
+                }
+            }
+        }
     }
 
     #[test]

@@ -170,10 +170,40 @@ pub(super) fn singular_values_of(
     n
 }
 
+/// `rows × cols` matrix `entry(r, c)` as at most six columns of six entries (transposed when
+/// wide, as [`singular_values_of`]; unused rows zero) for
+/// [`singular_values_jacobi6_batch`](crate::linalg::singular_values_jacobi6_batch); returns the
+/// column count (`min(rows, cols)`, 0 when empty). Both dimensions must be at most six.
+fn six_columns(
+    dst: &mut [[f64; 6]; 6],
+    rows: usize,
+    cols: usize,
+    entry: impl Fn(usize, usize) -> f64,
+) -> usize {
+    if rows == 0 || cols == 0 {
+        return 0;
+    }
+    let tall = cols <= rows;
+    let (m, n) = if tall { (rows, cols) } else { (cols, rows) };
+    for (c, col) in dst.iter_mut().enumerate().take(n) {
+        for (r, x) in col.iter_mut().enumerate() {
+            *x = if r >= m {
+                0.0
+            } else if tall {
+                entry(r, c)
+            } else {
+                entry(c, r)
+            };
+        }
+    }
+    n
+}
+
 /// The per-pose evaluation with preallocated memory: IK of every arm (the same Newton, seeds
 /// and limit handling as [`DeviceModel::inverse`], optionally seeded first by a neighbour's
 /// solution), the closure check, one allocation-free [`update`](crate::device::update) and
-/// one-sided Jacobi singular values of the four small matrices the measures need. Equal to
+/// one-sided Jacobi singular values of the four small matrices the measures need (side by
+/// side when each fits six rows and columns, as on the HD²). Equal to
 /// [`DeviceModel::analyze`]'s values at the same joint vector (the tests check it); where the
 /// passive Jacobian loses rank (the classification then needs its null space) it falls back to
 /// `analyze` itself. Allocation-free except in that fallback.
@@ -217,7 +247,7 @@ impl<'m> Evaluator<'m> {
             q: vec![0.0; model.joint_count()],
             best: vec![0.0; dof],
             work: DMatrix::zeros(side, side),
-            sv: vec![0.0; side],
+            sv: vec![0.0; 4 * side],
             reach: model.arms.iter().map(|a| reach_bound(&a.arm)).collect(),
         }
     }
@@ -332,36 +362,79 @@ impl<'m> Evaluator<'m> {
             self.data.active_jacobian().ncols(),
             self.data.passive_jacobian().ncols(),
         );
+        let (b, jtn) = (self.data.controlled_basis(), self.data.device_jacobian());
+        let (nc, nd) = (b.ncols(), jtn.ncols());
+        let (jp, ja, s_map) = (
+            self.data.passive_jacobian(),
+            self.data.active_jacobian(),
+            self.data.passive_rate_map(),
+        );
+        // The four matrices: paper test 2 (J_p, rows scaled), test 1 (J_a, rows scaled), test 3
+        // (S, np × na, dimensionless already) and the controlled device Jacobian, v rows scaled
+        // before projecting: B_cᵀ diag(1, 1/l) J_T N.
+        let jp_entry = |r: usize, c: usize| jp[(r, c)] * scale(r);
+        let ja_entry = |r: usize, c: usize| ja[(r, c)] * scale(r);
+        let s_entry = |r: usize, c: usize| s_map[(r, c)];
+        let dev_entry = |r: usize, c: usize| {
+            (0..6)
+                .map(|i| b[(i, r)] * jtn[(i, c)] * scale(i))
+                .sum::<f64>()
+        };
+        let side = self.work.nrows();
+        let (sv_p, rest) = self.sv.split_at_mut(side);
+        let (sv_a, rest) = rest.split_at_mut(side);
+        let (sv_s, sv_d) = rest.split_at_mut(side);
+        let fits = [(m, np), (m, na), (np, na), (nc, nd)]
+            .iter()
+            .all(|&(r, c)| r.min(c) <= 6 && r.max(c) <= 6);
+        let ks = if fits {
+            // All four side by side (bit-identical to one at a time, faster).
+            let mut cols = [[[0.0; 6]; 6]; 4];
+            let ns = [
+                six_columns(&mut cols[0], m, np, jp_entry),
+                six_columns(&mut cols[1], m, na, ja_entry),
+                six_columns(&mut cols[2], np, na, s_entry),
+                six_columns(&mut cols[3], nc, nd, dev_entry),
+            ];
+            let mut out = [[0.0; 6]; 4];
+            crate::linalg::singular_values_jacobi6_batch(&mut cols, ns, &mut out);
+            for (dst, (o, &n)) in [&mut *sv_p, &mut *sv_a, &mut *sv_s, &mut *sv_d]
+                .into_iter()
+                .zip(out.iter().zip(&ns))
+            {
+                dst[..n].copy_from_slice(&o[..n]);
+            }
+            Some(ns)
+        } else {
+            None
+        };
         // Paper test 2 first: at a rank loss of J_p the class needs its null space (fallback).
-        let jp = self.data.passive_jacobian();
-        let k = singular_values_of(&mut self.work, &mut self.sv, m, np, |r, c| {
-            jp[(r, c)] * scale(r)
-        });
-        let passive_min = if k > 0 { self.sv[k - 1] } else { nan };
-        let passive_deficient = columns_deficient(&self.sv[..k], np);
-        if passive_deficient {
+        let k = match ks {
+            Some(ns) => ns[0],
+            None => singular_values_of(&mut self.work, sv_p, m, np, jp_entry),
+        };
+        let passive_min = if k > 0 { sv_p[k - 1] } else { nan };
+        if columns_deficient(&sv_p[..k], np) {
             return match model.analyze(&self.q) {
                 Ok(a) => measures_from_analysis(unreachable, reachable, closure_residual, &a),
                 Err(_) => unreachable,
             };
         }
-        // Paper test 1: J_a, rows scaled.
-        let ja = self.data.active_jacobian();
-        let k = singular_values_of(&mut self.work, &mut self.sv, m, na, |r, c| {
-            ja[(r, c)] * scale(r)
-        });
-        let active_min = if k > 0 { self.sv[k - 1] } else { nan };
-        // Paper test 3: S (np × na), dimensionless already.
-        let s_map = self.data.passive_rate_map();
-        let k = singular_values_of(&mut self.work, &mut self.sv, np, na, |r, c| s_map[(r, c)]);
-        let rate_min = if k > 0 { self.sv[k - 1] } else { nan };
-        // The controlled device Jacobian, v rows scaled before projecting: B_cᵀ diag(1, 1/l) J_T N.
-        let (b, jtn) = (self.data.controlled_basis(), self.data.device_jacobian());
-        let (nc, nd) = (b.ncols(), jtn.ncols());
-        let k = singular_values_of(&mut self.work, &mut self.sv, nc, nd, |r, c| {
-            (0..6).map(|i| b[(i, r)] * jtn[(i, c)] * scale(i)).sum()
-        });
-        let dev = &self.sv[..k];
+        let k = match ks {
+            Some(ns) => ns[1],
+            None => singular_values_of(&mut self.work, sv_a, m, na, ja_entry),
+        };
+        let active_min = if k > 0 { sv_a[k - 1] } else { nan };
+        let k = match ks {
+            Some(ns) => ns[2],
+            None => singular_values_of(&mut self.work, sv_s, np, na, s_entry),
+        };
+        let rate_min = if k > 0 { sv_s[k - 1] } else { nan };
+        let k = match ks {
+            Some(ns) => ns[3],
+            None => singular_values_of(&mut self.work, sv_d, nc, nd, dev_entry),
+        };
+        let dev = &sv_d[..k];
         // As in `analyze`: fewer admissible rates than the generic controlled count is a lost
         // direction.
         let short = k < model.controlled_expected(nc);
