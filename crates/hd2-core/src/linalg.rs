@@ -1033,13 +1033,7 @@ mod tests {
             let mut work = a.clone();
             let mut out = vec![0.0; n];
             singular_values_jacobi(&mut work, m, n, &mut out);
-            let mut reference: Vec<f64> = a
-                .svd(false, false)
-                .singular_values
-                .iter()
-                .copied()
-                .collect();
-            reference.sort_by(|x, y| y.total_cmp(x));
+            let reference = crate::device::analysis::singular_values(&a);
             for (x, y) in out.iter().zip(&reference) {
                 assert!((x - y).abs() < 1e-14, "{out:?} vs {reference:?}");
                 if graded {
@@ -1106,14 +1100,7 @@ mod tests {
                 assert_eq!(bits(&out[k][..ns[k]]), bits(&one[..ns[k]]), "matrix {k}");
                 // And they are the singular values (the NaN case aside).
                 if a.iter().all(|x| x.is_finite()) && ns[k] > 0 {
-                    let mut reference: Vec<f64> = a
-                        .clone()
-                        .svd(false, false)
-                        .singular_values
-                        .iter()
-                        .copied()
-                        .collect();
-                    reference.sort_by(|x, y| y.total_cmp(x));
+                    let reference = crate::device::analysis::singular_values(a);
                     for (x, y) in out[k].iter().zip(&reference) {
                         assert!((x - y).abs() < 1e-14, "{:?} vs {reference:?}", out[k]);
                     }

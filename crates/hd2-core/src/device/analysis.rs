@@ -160,7 +160,8 @@ fn scale_rows(m: &DMatrix<f64>, l: f64) -> DMatrix<f64> {
     out
 }
 
-fn singular_values(m: &DMatrix<f64>) -> Vec<f64> {
+/// Singular values of `m`, descending (nalgebra's SVD; empty for an empty matrix).
+pub(crate) fn singular_values(m: &DMatrix<f64>) -> Vec<f64> {
     if m.nrows() == 0 || m.ncols() == 0 {
         return Vec::new();
     }

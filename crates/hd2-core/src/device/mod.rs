@@ -36,7 +36,7 @@
 //! The per-cycle [`update`] does all this in a preallocated [`DeviceData`] with a
 //! rank-revealing QR and never allocates; [`DeviceModel::analyze`] adds SVD-based measures.
 
-mod analysis;
+pub(crate) mod analysis;
 pub(crate) mod classify;
 mod data;
 mod model;

@@ -147,6 +147,28 @@ pub fn evaluate_pose(
     Evaluator::new(model).measure(point, axis, None)
 }
 
+/// Visits the `rows × cols` matrix `entry(r, c)` as the tall `m × n` matrix (`n ≤ m`) that
+/// one-sided Jacobi takes, transposed when it is wide: `set(r, c, value)` for every entry of the
+/// tall one. Returns `(m, n)`, `n = 0` (nothing visited) when the matrix is empty.
+fn tall_entries(
+    rows: usize,
+    cols: usize,
+    entry: impl Fn(usize, usize) -> f64,
+    mut set: impl FnMut(usize, usize, f64),
+) -> (usize, usize) {
+    if rows == 0 || cols == 0 {
+        return (0, 0);
+    }
+    let tall = cols <= rows;
+    let (m, n) = if tall { (rows, cols) } else { (cols, rows) };
+    for c in 0..n {
+        for r in 0..m {
+            set(r, c, if tall { entry(r, c) } else { entry(c, r) });
+        }
+    }
+    (m, n)
+}
+
 /// Singular values (descending, `min(rows, cols)` of them) of the `rows × cols` matrix
 /// `entry(r, c)`, by one-sided Jacobi in `work`, into `sv`; returns how many.
 pub(super) fn singular_values_of(
@@ -156,22 +178,15 @@ pub(super) fn singular_values_of(
     cols: usize,
     entry: impl Fn(usize, usize) -> f64,
 ) -> usize {
-    if rows == 0 || cols == 0 {
-        return 0;
+    let (m, n) = tall_entries(rows, cols, entry, |r, c, v| work[(r, c)] = v);
+    if n > 0 {
+        crate::linalg::singular_values_jacobi(work, m, n, sv);
     }
-    let tall = cols <= rows;
-    let (m, n) = if tall { (rows, cols) } else { (cols, rows) };
-    for c in 0..n {
-        for r in 0..m {
-            work[(r, c)] = if tall { entry(r, c) } else { entry(c, r) };
-        }
-    }
-    crate::linalg::singular_values_jacobi(work, m, n, sv);
     n
 }
 
-/// `rows × cols` matrix `entry(r, c)` as at most six columns of six entries (transposed when
-/// wide, as [`singular_values_of`]; unused rows zero) for
+/// `rows × cols` matrix `entry(r, c)` as at most six columns of six entries (tall, as
+/// [`singular_values_of`]; unused entries zero) for
 /// [`singular_values_jacobi6_batch`](crate::linalg::singular_values_jacobi6_batch); returns the
 /// column count (`min(rows, cols)`, 0 when empty). Both dimensions must be at most six.
 fn six_columns(
@@ -180,23 +195,8 @@ fn six_columns(
     cols: usize,
     entry: impl Fn(usize, usize) -> f64,
 ) -> usize {
-    if rows == 0 || cols == 0 {
-        return 0;
-    }
-    let tall = cols <= rows;
-    let (m, n) = if tall { (rows, cols) } else { (cols, rows) };
-    for (c, col) in dst.iter_mut().enumerate().take(n) {
-        for (r, x) in col.iter_mut().enumerate() {
-            *x = if r >= m {
-                0.0
-            } else if tall {
-                entry(r, c)
-            } else {
-                entry(c, r)
-            };
-        }
-    }
-    n
+    *dst = [[0.0; 6]; 6];
+    tall_entries(rows, cols, entry, |r, c, v| dst[c][r] = v).1
 }
 
 /// The per-pose evaluation with preallocated memory: IK of every arm (the same Newton, seeds
