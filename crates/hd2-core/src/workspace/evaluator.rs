@@ -386,7 +386,7 @@ impl<'m> Evaluator<'m> {
         let (sv_s, sv_d) = rest.split_at_mut(side);
         let fits = [(m, np), (m, na), (np, na), (nc, nd)]
             .iter()
-            .all(|&(r, c)| r.min(c) <= 6 && r.max(c) <= 6);
+            .all(|&(r, c)| r.max(c) <= 6);
         let ks = if fits {
             // All four side by side (bit-identical to one at a time, faster).
             let mut cols = [[[0.0; 6]; 6]; 4];
