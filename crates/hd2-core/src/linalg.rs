@@ -574,7 +574,7 @@ fn solve_r_small<const W: usize>(
 }
 
 /// Singular values (descending) of the top-left `m × n` block of `a`, by one-sided Jacobi
-/// (Hestenes) rotations of its columns, in place: `a`'s block is overwritten. Accurate to a few
+/// (Hestenes) rotations of its columns, in place: `a`'s block may be overwritten. Accurate to a few
 /// ulps relative to `σ_max` and allocation-free; meant for the small device matrices
 /// (`n ≤ m`; pass the transpose otherwise). `out` receives `n` values. Blocks of at most six
 /// rows run on fixed-size columns (zero rows appended change no singular value).
@@ -582,11 +582,13 @@ pub(crate) fn singular_values_jacobi(a: &mut DMatrix<f64>, m: usize, n: usize, o
     let ld = a.nrows();
     assert!(m <= ld && n <= a.ncols() && n <= m && out.len() >= n);
     if m <= 6 {
-        let mut cols = [[0.0; 6]; 6];
-        for (j, col) in cols.iter_mut().enumerate().take(n) {
+        let mut cols = [[[0.0; 6]; 6]];
+        for (j, col) in cols[0].iter_mut().enumerate().take(n) {
             col[..m].copy_from_slice(&a.as_slice()[j * ld..j * ld + m]);
         }
-        singular_values_jacobi6(&mut cols[..n], out);
+        let mut sv = [[0.0; 6]];
+        singular_values_jacobi6_batch(&mut cols, [n], &mut sv);
+        out[..n].copy_from_slice(&sv[0][..n]);
         return;
     }
     let s = a.as_mut_slice();
@@ -709,18 +711,6 @@ const fn round_robin6() -> [[(usize, usize); 3]; 5] {
 }
 
 const ROUNDS6: [[(usize, usize); 3]; 5] = round_robin6();
-
-/// [`singular_values_jacobi`] on at most six columns of six entries (fixed size: the loops
-/// unroll), pairs in round-robin order: [`singular_values_jacobi6_batch`] with one matrix.
-fn singular_values_jacobi6(cols: &mut [[f64; 6]], out: &mut [f64]) {
-    let n = cols.len();
-    let mut one = [[[0.0; 6]; 6]];
-    one[0][..n].copy_from_slice(cols);
-    let mut sv = [[0.0; 6]];
-    singular_values_jacobi6_batch(&mut one, [n], &mut sv);
-    out[..n].copy_from_slice(&sv[0][..n]);
-    cols.copy_from_slice(&one[0][..n]);
-}
 
 /// One-sided Jacobi singular values of `K` independent matrices of at most six rows, side by
 /// side: matrix `k` is the first `ns[k]` columns of `cols[k]` (six entries each; zero rows
@@ -1093,11 +1083,11 @@ mod tests {
             let mut out = [[0.0; 6]; 4];
             singular_values_jacobi6_batch(&mut cols, ns, &mut out);
             for (k, a) in group.iter().enumerate() {
-                let mut alone = six(a);
-                let mut one = [0.0; 6];
-                singular_values_jacobi6(&mut alone[..ns[k]], &mut one);
+                let mut alone = [six(a)];
+                let mut one = [[0.0; 6]];
+                singular_values_jacobi6_batch(&mut alone, [ns[k]], &mut one);
                 let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&out[k][..ns[k]]), bits(&one[..ns[k]]), "matrix {k}");
+                assert_eq!(bits(&out[k][..ns[k]]), bits(&one[0][..ns[k]]), "matrix {k}");
                 // And they are the singular values (the NaN case aside).
                 if a.iter().all(|x| x.is_finite()) && ns[k] > 0 {
                     let reference = crate::device::analysis::singular_values(a);
