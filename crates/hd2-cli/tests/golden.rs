@@ -1,30 +1,24 @@
-//! Golden outputs: the numbers every subcommand writes on the HD² preset stay the same while
-//! the code under them is restructured (issue 10: one typed result model, workflows in the core).
+//! Golden outputs: what every subcommand writes on the HD² preset keeps its *behaviour* while
+//! the code under it changes.
 //!
 //! These files are a *regression* record, not a proof of correctness: the correctness of each
 //! number is established by the independent tests (finite differences, both arms' closure,
-//! the `k` cross-check). This test only says that a refactor changed nothing.
+//! the `k` cross-check). Each field compares by its rule in `tests/golden/policy.toml`, through
+//! the one comparator (`hd2-golden`) that the Python suite uses too: counts and classes exactly,
+//! physical magnitudes to 1e-9 relative, and quantities that are zero in exact arithmetic
+//! (closure residuals, converged errors) against a floor, never for equality — so a change that
+//! makes an answer more accurate passes, and one that changes the physics fails.
 //!
-//! `HD2_BLESS=1 cargo test -p hd2-cli --test golden` rewrites `tests/golden/` from the current
-//! binary; do that only for a change that is meant to alter an output, and say why in the commit.
-//!
-//! Numbers compare to 1e-12 relative (plus 1e-15 absolute), so that a reordering of floating-point
-//! operations is not a failure but any real change is. Keys that measure the machine
-//! (`wall_time_s`, `steps_per_second`, `poses_per_second`) are ignored.
+//! `HD2_BLESS=1 cargo test -p hd2-cli --test golden` prints which fields moved, and by how much,
+//! then rewrites `tests/golden/`; do that only for a change that is meant to alter an output, and
+//! say why in the commit. `HD2_GOLDEN_EXACT=1` compares bit for bit (pure refactors).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use serde_json::Value;
+use hd2_golden::{Mode, Policy, golden_dir, moved};
 
 const HOME_ACTIVES: &str = "-0.46364760900080615,0.5631535531380787,-0.31467508191433424,0.46364760900080615,0.5631535531380782,-0.31467508191433424";
-
-/// Keys whose values depend on the machine, not on the computation.
-const VOLATILE: [&str; 3] = ["wall_time_s", "steps_per_second", "poses_per_second"];
-
-fn golden_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/golden")
-}
 
 fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("hd2-golden-{}-{name}", std::process::id()));
@@ -46,100 +40,29 @@ fn hd2(args: &[&str]) -> String {
     String::from_utf8(o.stdout).expect("utf-8 stdout")
 }
 
-fn close(a: f64, b: f64) -> bool {
-    a == b || (a - b).abs() <= 1e-15 + 1e-12 * a.abs().max(b.abs())
-}
-
-fn compare_json(path: &str, got: &Value, want: &Value, errors: &mut Vec<String>) {
-    match (got, want) {
-        (Value::Number(g), Value::Number(w)) => {
-            let (g, w) = (g.as_f64().unwrap(), w.as_f64().unwrap());
-            if !close(g, w) {
-                errors.push(format!("{path}: {g:e} != golden {w:e}"));
-            }
-        }
-        (Value::Array(g), Value::Array(w)) => {
-            if g.len() != w.len() {
-                errors.push(format!("{path}: length {} != golden {}", g.len(), w.len()));
-                return;
-            }
-            for (i, (g, w)) in g.iter().zip(w).enumerate() {
-                compare_json(&format!("{path}[{i}]"), g, w, errors);
-            }
-        }
-        (Value::Object(g), Value::Object(w)) => {
-            for (k, wv) in w {
-                if VOLATILE.contains(&k.as_str()) {
-                    continue;
-                }
-                match g.get(k) {
-                    Some(gv) => compare_json(&format!("{path}.{k}"), gv, wv, errors),
-                    None => errors.push(format!("{path}.{k}: missing")),
-                }
-            }
-            for k in g.keys() {
-                if !w.contains_key(k) && !VOLATILE.contains(&k.as_str()) {
-                    errors.push(format!("{path}.{k}: not in the golden file"));
-                }
-            }
-        }
-        (g, w) if g == w => {}
-        (g, w) => errors.push(format!("{path}: {g} != golden {w}")),
-    }
-}
-
-/// CSV: same header, same number of rows, every cell equal (numbers to the tolerance).
-fn compare_csv(path: &str, got: &str, want: &str, errors: &mut Vec<String>) {
-    let (g, w): (Vec<&str>, Vec<&str>) = (got.lines().collect(), want.lines().collect());
-    if g.len() != w.len() {
-        errors.push(format!("{path}: {} lines != golden {}", g.len(), w.len()));
-        return;
-    }
-    for (i, (gl, wl)) in g.iter().zip(&w).enumerate() {
-        let (gc, wc): (Vec<&str>, Vec<&str>) = (gl.split(',').collect(), wl.split(',').collect());
-        if gc.len() != wc.len() {
-            errors.push(format!(
-                "{path}:{}: {} cells != golden {}",
-                i + 1,
-                gc.len(),
-                wc.len()
-            ));
-            continue;
-        }
-        for (j, (a, b)) in gc.iter().zip(&wc).enumerate() {
-            let same = match (a.parse::<f64>(), b.parse::<f64>()) {
-                (Ok(x), Ok(y)) => close(x, y) || (x.is_nan() && y.is_nan()),
-                _ => a == b,
-            };
-            if !same {
-                errors.push(format!("{path}:{}:{}: {a} != golden {b}", i + 1, j + 1));
-            }
-        }
-    }
-}
-
 /// Compares (or, with `HD2_BLESS=1`, records) one output file of one case.
 fn check(case: &str, file: &str, got: &str, errors: &mut Vec<String>) {
     let path = golden_dir().join(case).join(file);
+    let label = format!("{case}/{file}");
     if std::env::var_os("HD2_BLESS").is_some() {
+        if let Ok(old) = std::fs::read_to_string(&path) {
+            for d in moved(&label, &old, got) {
+                eprintln!("moved: {d}");
+            }
+        }
         std::fs::create_dir_all(path.parent().unwrap()).unwrap();
         std::fs::write(&path, got).unwrap();
         return;
     }
     let want = std::fs::read_to_string(&path)
         .unwrap_or_else(|e| panic!("{}: {e} (record with HD2_BLESS=1)", path.display()));
-    let label = format!("{case}/{file}");
-    if file.ends_with(".json") {
-        let g: Value = serde_json::from_str(got).expect("output is JSON");
-        let w: Value = serde_json::from_str(&want).expect("golden is JSON");
-        compare_json(&label, &g, &w, errors);
-    } else if file.ends_with(".csv") {
-        compare_csv(&label, got, &want, errors);
-    } else if got != want {
-        errors.push(format!(
-            "{label}: text differs:\n--- got\n{got}\n--- golden\n{want}"
-        ));
-    }
+    let policy = Policy::load().unwrap_or_else(|e| panic!("{e}"));
+    errors.extend(
+        policy
+            .compare(&label, got, &want, Mode::from_env())
+            .iter()
+            .map(ToString::to_string),
+    );
 }
 
 fn run_case(case: &str, args: &[&str], files: &[&str]) {
@@ -223,4 +146,37 @@ fn design_grid() {
         &["design", "--l2", "0.19,0.215,0.24", "--l7", "0.04,0.05"],
         &["summary.json", "designs.csv"],
     );
+}
+
+/// The policy tests behaviour: the same device from its file passes the preset's goldens, and the
+/// same file with both upper arms a micrometre longer (L2 = 0.215001 m) fails them.
+#[test]
+fn a_link_a_micrometre_off_fails_the_goldens() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/hd2.toml");
+    let text = std::fs::read_to_string(&file).expect("examples/hd2.toml");
+    let out = scratch("micrometre");
+    let off = out.join("hd2_l2_off.toml");
+    let changed = text.replace("a = 0.215,", "a = 0.215001,");
+    assert_eq!(changed.matches("0.215001").count(), 2, "both arms' L2 rows");
+    std::fs::write(&off, changed).unwrap();
+    let policy = Policy::load().unwrap();
+    let want = std::fs::read_to_string(golden_dir().join("analyze/stdout.json")).unwrap();
+    let analyze = |device: &Path| {
+        hd2(&[
+            "analyze",
+            "--device",
+            &device.display().to_string(),
+            "--active",
+            HOME_ACTIVES,
+            "--json",
+        ])
+    };
+    let same = policy.compare("analyze/stdout.json", &analyze(&file), &want, Mode::Policy);
+    assert!(same.is_empty(), "the example file is the preset: {same:?}");
+    let moved = policy.compare("analyze/stdout.json", &analyze(&off), &want, Mode::Policy);
+    assert!(
+        moved.iter().any(|d| d.field.contains("tip_pose")) && moved.len() > 10,
+        "a 1e-6 m change of L2 must fail the goldens: {moved:?}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
 }
