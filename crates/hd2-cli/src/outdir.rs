@@ -1,94 +1,183 @@
-//! An output folder that holds exactly one run's files.
+//! An output folder that holds exactly one run's files, and never anything a run did not write.
 //!
-//! Each run lists the files it writes, as it writes them, in `.hd2-run` inside the folder. The
-//! next run into the same folder first removes every file that list names (and only those:
-//! a user's own files in the folder are never touched), so a re-run without `--compare` does
-//! not leave the earlier `track_paper.mcap` behind, and a run that was interrupted is cleaned
-//! up too. The final line of a run names every file it wrote.
+//! Each run records the files it writes in `.hd2-run` inside the folder: a header with the
+//! run's start (on the file system's clock), one `pending` line per file as it is about to be
+//! written, and, when the run ends, one `done` line per file with its identity (size, device,
+//! inode, modification time). The next run into the same folder removes a listed file only if it
+//! is still the file that run wrote: a `done` file with the same identity, a `pending` file (or
+//! a temporary of one: `<name>.partial`, `.<name>.XXXXXX.partial`) of a run that was killed
+//! that is a plain file modified since that run started. It says on stderr what it removes. A
+//! listed file that is anything else — replaced or edited since, a link, a hard-linked file, a
+//! name from a manifest that records no identities (an older hd2, or a hand-written list) — is
+//! never removed: the run refuses to start (exit 2) and says which file is in the way. A file
+//! already at an output's name that no previous run here wrote is never overwritten either.
+//!
+//! The manifest itself is never followed (a link at `.hd2-run` is refused) and is replaced by a
+//! rename, never rewritten in place; the folder is locked for the length of a run, so two runs
+//! into one folder cannot remove each other's files. The final line of a run names every file it
+//! wrote.
 
-use std::fs::{File, OpenOptions};
-use std::io::Write;
+use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use anyhow::Context;
+use hd2_io::files::{Entry, Identity, entry};
+
+use crate::BadArgument;
 
 /// The list of the last run's files, inside the output folder.
 pub const MANIFEST: &str = ".hd2-run";
+
+/// First word of the manifest's header (format 2: with identities).
+const HEADER: &str = "hd2-run 2";
+
+/// The largest manifest read (a run lists a few dozen names).
+const MANIFEST_LIMIT: u64 = 1 << 20;
 
 /// A run's output folder.
 pub struct OutDir {
     dir: PathBuf,
     files: Vec<String>,
-    manifest: File,
+    /// The run's start, nanoseconds since the epoch on the file system's clock.
+    started_ns: i128,
+    /// The folder's lock, held for the length of the run.
+    _lock: File,
+}
+
+/// One file a previous run listed.
+enum Listed {
+    /// Written and closed, with what it was then.
+    Done(String, Identity),
+    /// About to be written when that run ended (it was killed, or failed first).
+    Pending(String),
+    /// A name without an identity (a manifest from an older hd2, or written by hand).
+    Bare(String),
+}
+
+fn parse_manifest(text: &str) -> (Option<i128>, Vec<Listed>) {
+    let mut lines = text.lines();
+    let started = match lines.clone().next() {
+        Some(h) if h.starts_with(HEADER) => {
+            lines.next();
+            h[HEADER.len()..].trim().parse::<i128>().ok()
+        }
+        _ => None,
+    };
+    let mut out = Vec::new();
+    for line in lines {
+        let f: Vec<&str> = line.split('\t').collect();
+        let identity = |f: &[&str]| -> Option<Identity> {
+            Some(Identity {
+                size: f.first()?.parse().ok()?,
+                dev: f.get(1)?.parse().ok()?,
+                ino: f.get(2)?.parse().ok()?,
+                mtime_ns: f.get(3)?.parse().ok()?,
+            })
+        };
+        match f.as_slice() {
+            ["done", name, rest @ ..] if started.is_some() && is_plain_name(name) => {
+                match identity(rest) {
+                    Some(id) => out.push(Listed::Done((*name).to_string(), id)),
+                    None => out.push(Listed::Bare((*name).to_string())),
+                }
+            }
+            ["pending", name] if started.is_some() && is_plain_name(name) => {
+                out.push(Listed::Pending((*name).to_string()));
+            }
+            [name] if is_plain_name(name) => out.push(Listed::Bare((*name).to_string())),
+            _ => {}
+        }
+    }
+    (started, out)
 }
 
 impl OutDir {
-    /// Creates `dir` if needed, removes the files of the previous run recorded there, and
-    /// starts this run's list.
+    /// Creates `dir` if needed, locks it, removes the files of the previous run recorded there
+    /// (only those that are still that run's; anything else in the way is refused with exit 2),
+    /// and starts this run's list.
     pub fn open(dir: &Path) -> anyhow::Result<Self> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let manifest = dir.join(MANIFEST);
-        match std::fs::read_to_string(&manifest) {
-            Ok(text) => {
-                // Each listed file, and the `.partial` a killed run left for it (a log is
-                // written as `<name>.partial` until complete, a table or figure as
-                // `.<name>.XXXXXX.partial`).
-                let names: Vec<&str> = text.lines().filter(|n| is_plain_name(n)).collect();
-                let mut stale: Vec<PathBuf> = Vec::new();
-                if let Ok(entries) = std::fs::read_dir(dir) {
-                    for e in entries.flatten() {
-                        let f = e.file_name();
-                        let f = f.to_string_lossy();
-                        if f.ends_with(".partial")
-                            && names.iter().any(|n| f.starts_with(&format!(".{n}.")))
-                        {
-                            stale.push(e.path());
-                        }
-                    }
-                }
-                for name in names {
-                    for path in [dir.join(name), dir.join(format!("{name}.partial"))]
-                        .into_iter()
-                        .chain(std::mem::take(&mut stale))
-                    {
-                        match std::fs::remove_file(&path) {
-                            Ok(()) => {}
-                            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-                            Err(e) => {
-                                return Err(e).with_context(|| {
-                                    format!("removing {} of the previous run", path.display())
-                                });
-                            }
-                        }
-                    }
-                }
+        let lock = hd2_io::files::lock_dir(dir).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::WouldBlock {
+                anyhow::Error::new(BadArgument(format!(
+                    "another hd2 run is writing into {}; wait for it, or choose another --out",
+                    dir.display()
+                )))
+            } else {
+                anyhow::Error::new(e).context(format!("locking {}", dir.display()))
             }
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => return Err(e).with_context(|| format!("reading {}", manifest.display())),
+        })?;
+        let manifest = dir.join(MANIFEST);
+        let text = match hd2_io::files::read_regular_text(
+            &manifest,
+            MANIFEST_LIMIT,
+            false,
+            "run manifest",
+        ) {
+            Ok(t) => Some(t),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+            Err(e) => {
+                return Err(BadArgument(format!(
+                    "{e} (hd2 reads its run manifest only as a plain file; remove it, or choose \
+                     another --out)"
+                ))
+                .into());
+            }
+        };
+        if let Some(text) = text {
+            remove_previous(dir, &text)?;
         }
-        let manifest = OpenOptions::new()
-            .create(true)
-            .write(true)
-            .truncate(true)
-            .open(&manifest)
-            .with_context(|| format!("creating {}", manifest.display()))?;
-        Ok(Self {
+        let mut out = Self {
             dir: dir.to_path_buf(),
             files: Vec::new(),
-            manifest,
-        })
+            started_ns: 0,
+            _lock: lock,
+        };
+        // The start on the file system's clock: the new manifest's own modification time.
+        out.write_manifest(false)?;
+        if let Entry::Plain(id) = entry(&manifest)? {
+            out.started_ns = id.mtime_ns;
+        }
+        out.write_manifest(false)?;
+        Ok(out)
     }
 
-    /// The path of output file `name`, recorded (before it is written) as this run's.
+    /// Rewrites the manifest (a fresh temporary renamed over it): `pending` lines, or with
+    /// `finished` a `done` line with the identity of every file that exists as a plain file.
+    fn write_manifest(&self, finished: bool) -> anyhow::Result<()> {
+        let mut text = format!("{HEADER} {}\n", self.started_ns);
+        for name in &self.files {
+            match entry(&self.dir.join(name)) {
+                Ok(Entry::Plain(id)) if finished => text.push_str(&format!(
+                    "done\t{name}\t{}\t{}\t{}\t{}\n",
+                    id.size, id.dev, id.ino, id.mtime_ns
+                )),
+                _ => text.push_str(&format!("pending\t{name}\n")),
+            }
+        }
+        let path = self.dir.join(MANIFEST);
+        hd2_io::table::atomic_write(&path, text.as_bytes())
+            .with_context(|| format!("recording this run's files in {}", path.display()))
+    }
+
+    /// The path of output file `name`, recorded (before it is written) as this run's. Refuses
+    /// (exit 2) when something that no previous run here wrote is already at that name.
     pub fn file(&mut self, name: &str) -> anyhow::Result<PathBuf> {
         debug_assert!(is_plain_name(name), "{name}");
+        let path = self.dir.join(name);
         if !self.files.iter().any(|f| f == name) {
-            writeln!(self.manifest, "{name}")
-                .and_then(|()| self.manifest.flush())
-                .with_context(|| format!("recording {name} in {}", MANIFEST))?;
+            if entry(&path)? != Entry::Absent {
+                return Err(BadArgument(format!(
+                    "{} exists and is not a file of an earlier hd2 run in this folder; hd2 does \
+                     not overwrite it (move it away, or choose another --out)",
+                    path.display()
+                ))
+                .into());
+            }
             self.files.push(name.to_string());
+            self.write_manifest(false)?;
         }
-        Ok(self.dir.join(name))
+        Ok(path)
     }
 
     /// Writes a figure as `<stem>.svg` and `<stem>.png`.
@@ -109,6 +198,108 @@ impl OutDir {
     }
 }
 
+impl Drop for OutDir {
+    /// Records the identity of every file the run wrote, so that the next run can tell it from
+    /// a file put there since.
+    fn drop(&mut self) {
+        let _ = self.write_manifest(true);
+    }
+}
+
+/// The temporaries a run writes for output `name` (`<name>.partial`: a log; `.<name>.XXXXXX.partial`:
+/// a table or figure) that are in `dir`.
+fn temporaries(dir: &Path, name: &str) -> Vec<PathBuf> {
+    let mut out = vec![dir.join(format!("{name}.partial"))];
+    let prefix = format!(".{name}.");
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        for e in entries.flatten() {
+            let f = e.file_name();
+            let f = f.to_string_lossy();
+            if f.ends_with(".partial") && f.starts_with(&prefix) {
+                out.push(e.path());
+            }
+        }
+    }
+    out
+}
+
+/// Removes what the previous run's manifest lists and that is still that run's; refuses (exit 2,
+/// removing nothing) when a listed file is anything else.
+fn remove_previous(dir: &Path, text: &str) -> anyhow::Result<()> {
+    let (started, listed) = parse_manifest(text);
+    let mut remove: Vec<PathBuf> = Vec::new();
+    let mut refuse: Vec<String> = Vec::new();
+    // A killed run's file or temporary: a plain file modified since that run started.
+    let since_start =
+        |e: &Entry| matches!((e, started), (Entry::Plain(id), Some(t)) if id.mtime_ns >= t);
+    for l in &listed {
+        let name = match l {
+            Listed::Done(n, _) | Listed::Pending(n) | Listed::Bare(n) => n,
+        };
+        let still_ours = |e: &Entry| match l {
+            Listed::Done(_, id) => *e == Entry::Plain(*id),
+            Listed::Pending(_) => since_start(e),
+            Listed::Bare(_) => false,
+        };
+        let path = dir.join(name);
+        let e = entry(&path)?;
+        if e != Entry::Absent {
+            if still_ours(&e) {
+                remove.push(path);
+            } else {
+                let why = match (l, e) {
+                    (Listed::Bare(_), _) => "listed without a record of what was written (a manifest of an older hd2, or not hd2's)".to_string(),
+                    (_, Entry::Other(kind)) => format!("now {kind}"),
+                    _ => "changed since that run wrote it".to_string(),
+                };
+                refuse.push(format!("{} ({why})", path.display()));
+            }
+        }
+        for t in temporaries(dir, name) {
+            if since_start(&entry(&t)?) {
+                remove.push(t);
+            }
+        }
+    }
+    if !refuse.is_empty() {
+        return Err(BadArgument(format!(
+            "{} lists files that are no longer the previous run's, and hd2 removes only what a run \
+             wrote: {}. Move them away (or remove {}), or choose another --out",
+            dir.join(MANIFEST).display(),
+            refuse.join("; "),
+            MANIFEST
+        ))
+        .into());
+    }
+    if !remove.is_empty() {
+        let names: Vec<String> = remove
+            .iter()
+            .map(|p| {
+                p.file_name()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .into_owned()
+            })
+            .collect();
+        eprintln!(
+            "hd2: removing the previous run's files in {}: {}",
+            dir.display(),
+            names.join(", ")
+        );
+    }
+    for path in remove {
+        match std::fs::remove_file(&path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                return Err(e)
+                    .with_context(|| format!("removing {} of the previous run", path.display()));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// A file name directly inside the folder (no separator, not `.`/`..`, not the manifest).
 fn is_plain_name(name: &str) -> bool {
     !name.is_empty()
@@ -121,6 +312,12 @@ fn is_plain_name(name: &str) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn refused(r: anyhow::Result<OutDir>) -> String {
+        let e = r.err().expect("refused");
+        assert!(e.chain().any(|c| c.is::<BadArgument>()), "exit 2: {e:#}");
+        format!("{e:#}")
+    }
 
     #[test]
     fn a_rerun_removes_the_previous_runs_files_only() {
@@ -140,10 +337,16 @@ mod tests {
             format!("wrote {}/: track.mcap", dir.display())
         );
         assert!(dir.join("mine.txt").exists());
-        // A manifest naming files outside the folder is ignored for those names.
+        drop(out);
+        // A manifest naming files outside the folder is ignored for those names; a bare name
+        // (no record of what was written: a hand-made or an older manifest) is never removed —
+        // the run refuses instead (issue 25: such a list deleted user data).
         std::fs::write(dir.join(MANIFEST), "../outside\n/etc/passwd\ntrack.mcap\n").unwrap();
-        OutDir::open(dir).unwrap();
-        assert!(!dir.join("track.mcap").exists() && dir.join("mine.txt").exists());
+        let e = refused(OutDir::open(dir));
+        assert!(e.contains("track.mcap") && !e.contains("passwd"), "{e}");
+        assert!(dir.join("track.mcap").exists() && dir.join("mine.txt").exists());
+        std::fs::remove_file(dir.join(MANIFEST)).unwrap();
+        std::fs::remove_file(dir.join("track.mcap")).unwrap();
         // A killed run's temporaries of its files go too (a streamed table is written as
         // `.<name>.XXXXXX.partial`), and a user's look-alike of another name stays.
         let mut out = OutDir::open(dir).unwrap();
@@ -160,5 +363,85 @@ mod tests {
         assert!(!dir.join(".workspace.csv.a1B2c3.partial").exists());
         assert!(!dir.join("workspace.csv.partial").exists());
         assert!(dir.join(".mine.txt.x.partial").exists());
+    }
+
+    #[test]
+    fn a_crafted_manifest_deletes_nothing() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+        std::fs::write(dir.join(MANIFEST), "notes.txt\n").unwrap();
+        let e = refused(OutDir::open(dir));
+        assert!(e.contains("notes.txt"), "{e}");
+        assert_eq!(
+            std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+            "mine"
+        );
+        // Even in the current format, a `pending` name of a file older than the run is kept.
+        std::fs::write(
+            dir.join(MANIFEST),
+            format!("{HEADER} {}\npending\tnotes.txt\n", i128::MAX),
+        )
+        .unwrap();
+        refused(OutDir::open(dir));
+        assert!(dir.join("notes.txt").exists());
+    }
+
+    #[test]
+    fn a_file_saved_over_an_output_is_kept() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let mut out = OutDir::open(dir).unwrap();
+        std::fs::write(out.file("summary.json").unwrap(), "{}").unwrap();
+        drop(out);
+        // The user saves their own file under the output's name after the run.
+        std::fs::remove_file(dir.join("summary.json")).unwrap();
+        std::fs::write(dir.join("summary.json"), "my edited notes").unwrap();
+        let e = refused(OutDir::open(dir));
+        assert!(e.contains("summary.json") && e.contains("changed"), "{e}");
+        assert_eq!(
+            std::fs::read_to_string(dir.join("summary.json")).unwrap(),
+            "my edited notes"
+        );
+    }
+
+    #[test]
+    fn links_are_never_followed_nor_removed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (dir, victim) = (tmp.path().join("out"), tmp.path().join("v.txt"));
+        std::fs::create_dir(&dir).unwrap();
+        std::fs::write(&victim, "keep").unwrap();
+        // A link at the manifest: refused, its target untouched.
+        std::os::unix::fs::symlink(&victim, dir.join(MANIFEST)).unwrap();
+        let e = refused(OutDir::open(&dir));
+        assert!(e.contains("symbolic link"), "{e}");
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
+        std::fs::remove_file(dir.join(MANIFEST)).unwrap();
+        // A hard link planted at a listed output: refused, kept.
+        let mut out = OutDir::open(&dir).unwrap();
+        std::fs::write(out.file("track.mcap").unwrap(), "log").unwrap();
+        drop(out);
+        std::fs::remove_file(dir.join("track.mcap")).unwrap();
+        std::fs::hard_link(&victim, dir.join("track.mcap")).unwrap();
+        refused(OutDir::open(&dir));
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
+        std::fs::remove_file(dir.join("track.mcap")).unwrap();
+        // A first run never overwrites a file (or link) already at an output's name.
+        std::fs::remove_file(dir.join(MANIFEST)).unwrap();
+        std::os::unix::fs::symlink(&victim, dir.join("track.mcap")).unwrap();
+        let mut out = OutDir::open(&dir).unwrap();
+        let e = out.file("track.mcap").unwrap_err();
+        assert!(e.chain().any(|c| c.is::<BadArgument>()), "{e:#}");
+        assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
+    }
+
+    #[test]
+    fn two_runs_never_share_a_folder() {
+        let tmp = tempfile::tempdir().unwrap();
+        let first = OutDir::open(tmp.path()).unwrap();
+        let e = refused(OutDir::open(tmp.path()));
+        assert!(e.contains("another hd2 run"), "{e}");
+        drop(first);
+        assert!(OutDir::open(tmp.path()).is_ok());
     }
 }

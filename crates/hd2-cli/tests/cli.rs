@@ -292,3 +292,97 @@ fn non_finite_points_and_absurd_resolutions_are_errors() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 25, critical: no write follows a link, and the manifest deletes nothing it cannot prove
+/// the previous run wrote. Each case is one of the issue's reproducers, run on the binary.
+#[test]
+fn a_run_writes_and_removes_only_its_own_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let victim = tmp.path().join("v.txt");
+    let keep = |what: &str| {
+        assert_eq!(
+            std::fs::read_to_string(&victim).unwrap(),
+            "keep\n",
+            "{what}"
+        );
+    };
+    std::fs::write(&victim, "keep\n").unwrap();
+    let run = |out: &std::path::Path| {
+        hd2(&[
+            "track",
+            "--duration",
+            "0.01",
+            "--quiet",
+            "--out",
+            &out.display().to_string(),
+        ])
+    };
+    // A link at the manifest.
+    let out = tmp.path().join("manifest_link");
+    std::fs::create_dir(&out).unwrap();
+    std::os::unix::fs::symlink(&victim, out.join(".hd2-run")).unwrap();
+    let o = run(&out);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("symbolic link"), "{}", stderr(&o));
+    keep("a link at .hd2-run");
+    // A link and a hard link planted at the log's temporary name.
+    for (name, hard) in [("partial_link", false), ("partial_hard", true)] {
+        let out = tmp.path().join(name);
+        std::fs::create_dir(&out).unwrap();
+        let partial = out.join("track.mcap.partial");
+        if hard {
+            std::fs::hard_link(&victim, &partial).unwrap();
+        } else {
+            std::os::unix::fs::symlink(&victim, &partial).unwrap();
+        }
+        let o = run(&out);
+        assert!(!o.status.success(), "{name}: {}", stdout(&o));
+        assert!(
+            stderr(&o).contains("never writes through"),
+            "{name}: {}",
+            stderr(&o)
+        );
+        keep(name);
+        assert!(!out.join("track.mcap").exists(), "{name}");
+    }
+    // A hand-written manifest naming a user's file.
+    let out = tmp.path().join("crafted");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine\n").unwrap();
+    std::fs::write(out.join(".hd2-run"), "notes.txt\n").unwrap();
+    let o = run(&out);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("notes.txt"), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine\n"
+    );
+    // A first run never overwrites a user's file with an output's name.
+    let out = tmp.path().join("first");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("summary.json"), "my notes\n").unwrap();
+    let o = run(&out);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("summary.json")).unwrap(),
+        "my notes\n"
+    );
+    // A re-run removes the previous run's files, says so, and a file saved over one is kept.
+    let out = tmp.path().join("rerun");
+    assert!(run(&out).status.success());
+    let o = run(&out);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("removing the previous run's files"),
+        "{}",
+        stderr(&o)
+    );
+    std::fs::remove_file(out.join("summary.json")).unwrap();
+    std::fs::write(out.join("summary.json"), "edited\n").unwrap();
+    let o = run(&out);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("summary.json")).unwrap(),
+        "edited\n"
+    );
+}

@@ -6,10 +6,12 @@
 //! - [`trajectory`]: trajectories from CSV files.
 //! - [`table`]: tables as CSV and NPY.
 //! - [`visual`]: simple link visuals shared by the URDF writer and the MCAP scene.
+//! - [`files`]: reads that never block on special files and writes that never follow a link.
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]
 
 pub mod device;
+pub mod files;
 pub mod mcap_log;
 pub mod memory;
 pub mod table;

@@ -553,23 +553,45 @@ pub fn partial_path(path: &Path) -> std::path::PathBuf {
     path.with_file_name(name)
 }
 
-/// Creates `<path>.partial` for a log.
+/// Creates `<path>.partial` for a log as a new file ([`crate::files::create_new`]): a link or a
+/// hard-linked file planted at that name is refused, never written through; a plain regular
+/// file left there by a killed write is removed first.
 fn create_partial(path: &Path) -> Result<DurableFile, LogError> {
     let partial = partial_path(path);
-    File::create(&partial)
-        .map(DurableFile::new)
-        .map_err(|e| LogError {
-            path: partial.display().to_string(),
-            message: format!("cannot create: {e}"),
-        })
+    let err = |e: std::io::Error| LogError {
+        path: partial.display().to_string(),
+        message: format!("cannot create: {e}"),
+    };
+    let file = match crate::files::create_new(&partial) {
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+            match crate::files::entry(&partial).map_err(err)? {
+                crate::files::Entry::Plain(_) => {
+                    std::fs::remove_file(&partial).map_err(err)?;
+                    crate::files::create_new(&partial).map_err(err)?
+                }
+                crate::files::Entry::Other(kind) => {
+                    return Err(LogError {
+                        path: partial.display().to_string(),
+                        message: format!("is {kind}; hd2 never writes through it"),
+                    });
+                }
+                crate::files::Entry::Absent => crate::files::create_new(&partial).map_err(err)?,
+            }
+        }
+        r => r.map_err(err)?,
+    };
+    Ok(DurableFile::new(file))
 }
 
-/// Renames a completed `<path>.partial` to `path`.
+/// Renames a completed `<path>.partial` to `path`, which must hold nothing or a plain regular
+/// file ([`crate::files::ensure_replaceable`]: never a link or a device node).
 fn publish(path: &Path) -> Result<(), LogError> {
-    std::fs::rename(partial_path(path), path).map_err(|e| LogError {
+    let fail = |e: std::io::Error| LogError {
         path: path.display().to_string(),
         message: format!("cannot rename the finished log into place: {e}"),
-    })
+    };
+    crate::files::ensure_replaceable(path).map_err(fail)?;
+    std::fs::rename(partial_path(path), path).map_err(fail)
 }
 
 /// The channels of one MCAP file and the buffer messages are encoded into.

@@ -43,7 +43,8 @@ impl AtomicFile {
         &self.path
     }
 
-    /// Flushes, syncs and renames the file to its final name.
+    /// Flushes, syncs and renames the file to its final name, which must hold nothing or a plain
+    /// regular file ([`crate::files::ensure_replaceable`]).
     pub fn commit(self) -> std::io::Result<()> {
         let path = self.path;
         let tmp = self
@@ -51,6 +52,9 @@ impl AtomicFile {
             .into_inner()
             .map_err(|e| named(&path, e.into_error()))?;
         tmp.as_file().sync_all().map_err(|e| named(&path, e))?;
+        // Never rename over a link, a device or a hard-linked file (that would replace what it
+        // stands for); a plain file or nothing only.
+        crate::files::ensure_replaceable(&path)?;
         tmp.persist(&path).map_err(|e| named(&path, e.error))?;
         Ok(())
     }
