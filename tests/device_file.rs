@@ -173,3 +173,80 @@ fn hd2_family_files_round_trip() {
         }
     }
 }
+
+/// Issue 25, critical: bounded readers. A URDF that declares entities (a "billion laughs" of a
+/// few hundred bytes) is refused before any expansion, from a device file and directly; so is a
+/// device with thousands of arms (refused before its data is allocated), a FIFO or `/dev/zero` as
+/// a URDF, and an oversized device file.
+#[test]
+fn readers_are_bounded() {
+    use std::time::Instant;
+    let dir = std::env::temp_dir().join(format!("hd2-bounded-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut laughs =
+        String::from("<?xml version=\"1.0\"?>\n<!DOCTYPE robot [\n<!ENTITY l0 \"ha\">\n");
+    for i in 1..10 {
+        let p = i - 1;
+        laughs.push_str(&format!(
+            "<!ENTITY l{i} \"&l{p};&l{p};&l{p};&l{p};&l{p};&l{p};&l{p};&l{p};&l{p};&l{p};\">\n"
+        ));
+    }
+    laughs.push_str("]>\n<robot name=\"&l9;\"><link name=\"base\"/></robot>\n");
+    let t = Instant::now();
+    let e = hd2::io::urdf::arm_from_urdf(&laughs, "base", "tip", None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("declares XML entities"), "{e}");
+    assert!(t.elapsed().as_secs_f64() < 1.0);
+    std::fs::write(dir.join("laughs.urdf"), &laughs).unwrap();
+    let with_urdf = |urdf: &str| {
+        let text = example().replacen(
+            "dh = \"standard\"",
+            &format!("urdf = \"{urdf}\"\nbase_link = \"base\"\ntip_link = \"tip\"\n#"),
+            1,
+        );
+        let start = text.find("joints = [").unwrap();
+        let end = start + text[start..].find("]\n# tip").unwrap() + 2;
+        let path = dir.join("dev.toml");
+        std::fs::write(&path, format!("{}{}", &text[..start], &text[end..])).unwrap();
+        device_from_toml_file(&path)
+            .map(|_| ())
+            .unwrap_err()
+            .to_string()
+    };
+    let e = with_urdf("laughs.urdf");
+    assert!(
+        e.contains("declares XML entities") && e.contains("arm 'A'"),
+        "{e}"
+    );
+    let e = with_urdf("/dev/zero");
+    assert!(e.contains("not a regular file"), "{e}");
+    // A DTD without entities is still read (some exporters write one).
+    let plain = arm_to_urdf(&DeviceModel::hd2().unwrap().arms()[0].arm).replacen(
+        "<robot",
+        "<!DOCTYPE robot>\n<robot",
+        1,
+    );
+    assert!(hd2::io::urdf::arm_from_urdf(&plain, "base", "tip", None).is_ok());
+    // Thousands of arms: refused at once, naming the limit.
+    let arm = example();
+    let b = arm.find("[[arms]]\nname = \"B\"").unwrap();
+    let block = arm[b..].to_string();
+    let mut many = arm.clone();
+    for i in 0..2000 {
+        many.push_str(&block.replacen("name = \"B\"", &format!("name = \"C{i}\""), 1));
+    }
+    let t = Instant::now();
+    let e = error_of(&many);
+    assert!(e.contains("at most 32"), "{e}");
+    assert!(t.elapsed().as_secs_f64() < 5.0, "{:?}", t.elapsed());
+    // An oversized device file is refused by size, without parsing.
+    let big = dir.join("big.toml");
+    std::fs::write(&big, format!("{}\n#{}\n", example(), "x".repeat(2 << 20))).unwrap();
+    let e = device_from_toml_file(&big)
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("at most 1048576 bytes"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

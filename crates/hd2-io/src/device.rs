@@ -129,7 +129,19 @@ pub fn device_from_toml_str(
     file: &str,
     base_dir: &Path,
 ) -> Result<DeviceModel, DeviceFileError> {
-    device_from_toml_with(text, file, base_dir, &mut |p| std::fs::read_to_string(p))
+    device_from_toml_with(text, file, base_dir, &mut |p| read_urdf_file(p))
+}
+
+/// The largest device file read (the HD²'s is 4 KB; arms from URDF are separate files).
+pub const DEVICE_FILE_LIMIT: u64 = 1 << 20;
+
+/// The largest URDF file read (example-robot-data's largest is well under a megabyte).
+pub const URDF_FILE_LIMIT: u64 = 16 << 20;
+
+/// Reads a URDF file: a regular file (links followed) of at most [`URDF_FILE_LIMIT`] bytes; a
+/// FIFO or device (`/dev/zero`) is refused at once.
+pub fn read_urdf_file(path: &Path) -> std::io::Result<String> {
+    crate::files::read_regular_text(path, URDF_FILE_LIMIT, true, "URDF file")
 }
 
 /// [`device_from_toml_str`] with the URDF files read by `read_urdf` (given the resolved
@@ -160,6 +172,13 @@ pub fn device_from_toml_with(
             None => fail(format!("line {line}: {}", e.message())),
         }
     })?;
+    if spec.arms.len() > hd2_core::device::MAX_ARMS {
+        return Err(fail(format!(
+            "{} arms; a device may have at most {}",
+            spec.arms.len(),
+            hd2_core::device::MAX_ARMS
+        )));
+    }
     let mut arms = Vec::new();
     for arm in &spec.arms {
         let at = line_of(text, arm.span().start);
@@ -258,10 +277,11 @@ pub fn device_from_toml_with(
 
 /// Reads a device file from disk (relative `urdf` paths resolve against its folder).
 pub fn device_from_toml_file(path: &Path) -> Result<DeviceModel, DeviceFileError> {
-    let text = std::fs::read_to_string(path).map_err(|e| DeviceFileError {
-        file: path.display().to_string(),
-        message: format!("cannot read: {e}"),
-    })?;
+    let text = crate::files::read_regular_text(path, DEVICE_FILE_LIMIT, true, "device file")
+        .map_err(|e| DeviceFileError {
+            file: path.display().to_string(),
+            message: format!("cannot read: {e}"),
+        })?;
     let dir = path.parent().unwrap_or(Path::new("."));
     device_from_toml_str(&text, &path.display().to_string(), dir)
 }

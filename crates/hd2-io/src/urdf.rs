@@ -99,14 +99,29 @@ pub enum UrdfError {
 /// inertials, meshes) is ignored, as urdfdom ignores what it does not model.
 const JOINT_PARTS: [&str; 6] = ["origin", "parent", "child", "axis", "limit", "mimic"];
 
+/// The most XML nodes read from one URDF document (a 69-robot corpus needs under 100 000).
+pub const URDF_NODES_LIMIT: u32 = 2_000_000;
+
 /// The kinematic core of a URDF document, as URDF text: the robot's name, its links (names
 /// only) and its joints with only their `origin`, `parent`, `child`, `axis`, `limit` and
 /// `mimic` elements. Parsed with roxmltree, so any well-formed
 /// file that urdfdom or Pinocchio loads gets this far whatever else it holds (a `<texture/>`
 /// without a file name, a `<gazebo>` block); urdf-rs then reads the core.
+///
+/// Bounded: a DTD is accepted (some exporters write `<!DOCTYPE robot>`), but a document that
+/// declares XML entities is refused, so no entity is ever expanded (a few kilobytes of nested or
+/// repeated entities expand to gigabytes); at most [`URDF_NODES_LIMIT`] nodes are parsed.
 pub fn kinematic_core(text: &str) -> Result<String, UrdfError> {
+    if text.contains("<!ENTITY") {
+        return Err(UrdfError::Parse(
+            "the document declares XML entities (<!ENTITY …>); hd2 expands none — expand them \
+             first (e.g. xmllint --noent, or xacro)"
+                .into(),
+        ));
+    }
     let options = roxmltree::ParsingOptions {
         allow_dtd: true,
+        nodes_limit: URDF_NODES_LIMIT,
         ..Default::default()
     };
     let doc = roxmltree::Document::parse_with_options(text, options)

@@ -118,7 +118,7 @@ impl NativeDevice {
                         .ok_or_else(|| {
                             std::io::Error::new(std::io::ErrorKind::NotFound, "not in the pickle")
                         }),
-                    None => std::fs::read_to_string(p),
+                    None => hd2_io::device::read_urdf_file(p),
                 }?;
                 read.push((key, got.clone()));
                 Ok(got)
@@ -252,8 +252,13 @@ impl NativeDevice {
         let p = path.as_path();
         let path = p.display().to_string();
         let path = path.as_str();
-        let text = std::fs::read_to_string(p)
-            .map_err(|e| crate::errors::from_io(path, "cannot read device file", &e))?;
+        let text = hd2_io::files::read_regular_text(
+            p,
+            hd2_io::device::DEVICE_FILE_LIMIT,
+            true,
+            "device file",
+        )
+        .map_err(|e| crate::errors::from_io(path, "cannot read device file", &e))?;
         let dir = p
             .parent()
             .unwrap_or(std::path::Path::new("."))

@@ -51,7 +51,9 @@ pub use analysis::{
     Analysis, CLOSURE_TOLERANCE, Classification, DeviceInfo, Mobility, SINGULAR_TOLERANCE,
     SingularValues,
 };
-pub use model::{DependentTwist, DeviceArm, DeviceModel, NamedTwist, handle_axis};
+pub use model::{
+    DependentTwist, DeviceArm, DeviceModel, MAX_ARMS, MAX_DEVICE_JOINTS, NamedTwist, handle_axis,
+};
 pub(crate) use position::fit_limits;
 pub use position::{AssemblyOptions, DeviceState, handle_rotation};
 pub use preset::Hd2Dimensions;

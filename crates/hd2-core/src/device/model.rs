@@ -373,10 +373,34 @@ impl DeviceModel {
 }
 
 /// Checks the arms of a new device: at least two, unique names, joints, finite poses.
+/// The most arms a device may have. Memory of a device's preallocated data grows with the
+/// square of its size (6·(arms − 1) loop rows by all joints); this bound keeps it under a few
+/// megabytes and refuses a file with thousands of arms before anything is allocated.
+pub const MAX_ARMS: usize = 32;
+
+/// The most joints a device may have over all its arms (a 6-UPS Gough–Stewart platform has 36).
+pub const MAX_DEVICE_JOINTS: usize = 512;
+
 fn validate_arms(arms: &[DeviceArm]) -> Result<()> {
     if arms.len() < 2 {
         return Err(Error::InvalidModel {
             reason: format!("a device needs at least 2 arms, got {}", arms.len()),
+        });
+    }
+    if arms.len() > MAX_ARMS {
+        return Err(Error::InvalidModel {
+            reason: format!(
+                "a device may have at most {MAX_ARMS} arms, got {}",
+                arms.len()
+            ),
+        });
+    }
+    let joints: usize = arms.iter().map(|a| a.arm.dof()).sum();
+    if joints > MAX_DEVICE_JOINTS {
+        return Err(Error::InvalidModel {
+            reason: format!(
+                "a device may have at most {MAX_DEVICE_JOINTS} joints over all its arms, got {joints}"
+            ),
         });
     }
     let mut names = std::collections::HashSet::new();
