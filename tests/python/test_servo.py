@@ -91,3 +91,44 @@ def test_bad_input_and_recovery(dev):
     with pytest.raises(hd2.Error, match="start"):
         hd2.Servo(dev, start=[np.zeros(3)])
     assert "Servo(device=" in repr(servo)
+
+
+def test_a_failed_step_zeroes_the_out_torques(dev):
+    """Issue 25: a failed step left the previous cycle's torques in `out`; a loop that catches
+    the error and sends them kept pushing the user's hand."""
+    servo = hd2.Servo(dev, squeeze=5.0)
+    a = actives(dev, dev.home)
+    P, T = np.zeros((4, 4)), np.zeros(6)
+    w = np.array([0.0, 0.0, 0.0, 1.0, -2.0, 3.0])
+    servo.step(a, w, out=(P, T))
+    assert np.abs(T).max() > 0.1
+    good_pose = P.copy()
+    bad = a.copy()
+    bad[0] = np.nan
+    failed = 0
+    for args in ((bad, w), (a[:5], w), (a, w[:3]), (a + 3.0, w)):
+        servo.step(a, w, out=(P, T))
+        assert np.abs(T).max() > 0.1
+        try:
+            servo.step(*args, out=(P, T))
+        except hd2.Error:
+            pass
+        else:
+            continue  # a step that succeeds (a far jump may converge) writes real torques
+        failed += 1
+        np.testing.assert_array_equal(T, np.zeros(6))
+        np.testing.assert_array_equal(P, good_pose)
+    assert failed >= 3
+
+
+def test_overlapping_out_arrays_are_refused(dev):
+    servo = hd2.Servo(dev)
+    a = actives(dev, dev.home)
+    buf = np.zeros(22)
+    P = buf[:16].reshape(4, 4)
+    with pytest.raises(hd2.Error, match="overlap"):
+        servo.step(a, np.zeros(6), out=(P, buf[10:16]))
+    with pytest.raises(hd2.Error, match="overlap"):
+        servo.step(a, np.zeros(6), out=(P, buf[15:21]))
+    pose, tau = servo.step(a, np.zeros(6), out=(P, buf[16:22]))
+    assert tau.base is buf and np.abs(pose[:3, 3]).max() > 0.01

@@ -73,6 +73,10 @@ def test_unthrottled(tmp_path):
 
 @pytest.mark.parametrize("args,message,code", [
     (["--rate", "0"], "--rate must be in", 2),
+    # Issue 25: these panicked (an instant plus a period overflowed; a period past Duration).
+    (["--rate", "1e-19"], "--rate must be in", 2),
+    (["--rate", "1e-300"], "--rate must be in", 2),
+    (["--rate", "1e-19", "--unthrottled"], "--rate must be in", 2),
     (["--duration", "nan"], "--duration must be a positive", 2),
     (["--duration", "1e6"], "cycles: at most 1e7", 2),
     (["--spring-stiffness", "-1"], "stiffnesses must be non-negative", 1),

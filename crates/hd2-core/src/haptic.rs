@@ -108,6 +108,13 @@ crate::names::named_enum!(Wait, "wait", {
     Hybrid => "hybrid",
 });
 
+/// The slowest servo rate accepted (Hz): a period of at most 1000 s, so that no deadline
+/// arithmetic can overflow (`--rate 1e-19` once panicked adding the period to an instant).
+pub const MIN_RATE_HZ: f64 = 1e-3;
+
+/// The fastest servo rate accepted (Hz).
+pub const MAX_RATE_HZ: f64 = 1e6;
+
 /// Settings of a servo run.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct ServoLoopOptions {
@@ -336,9 +343,12 @@ pub fn run_servo(
     stop: &AtomicBool,
 ) -> Result<ServoRun> {
     let scene = scene.validated()?;
-    if !(options.rate_hz.is_finite() && options.rate_hz > 0.0 && options.rate_hz <= 1e6) {
+    if !(options.rate_hz.is_finite() && (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&options.rate_hz)) {
         return Err(Error::InvalidArgument {
-            reason: format!("rate must be in (0, 1e6] Hz, got {}", options.rate_hz),
+            reason: format!(
+                "rate must be in [{MIN_RATE_HZ:e}, {MAX_RATE_HZ:e}] Hz, got {:e}",
+                options.rate_hz
+            ),
         });
     }
     if !(options.duration.is_finite() && options.duration > 0.0) {
@@ -361,6 +371,8 @@ pub fn run_servo(
     let mut cycles = Vec::with_capacity(n);
     let mut q_log = Vec::with_capacity(n * nq);
     let mut tau_log = Vec::with_capacity(n * na);
+    // In range by the check above (a period of at most 1000 s), so neither this nor the
+    // deadlines below can overflow.
     let period = Duration::from_secs_f64(1.0 / options.rate_hz);
     let mut interrupted = false;
     let t0 = Instant::now();
@@ -369,7 +381,7 @@ pub fn run_servo(
             interrupted = true;
             break;
         }
-        let deadline = t0 + period.mul_f64(i as f64);
+        let deadline = t0.checked_add(period.mul_f64(i as f64)).unwrap_or(t0);
         if !options.unthrottled {
             wait_until(deadline, options.wait);
         }
@@ -391,7 +403,7 @@ pub fn run_servo(
                 u64::try_from(begin.saturating_duration_since(deadline).as_nanos())
                     .unwrap_or(u64::MAX)
             },
-            missed: !options.unthrottled && end > deadline + period,
+            missed: !options.unthrottled && deadline.checked_add(period).is_none_or(|d| end > d),
             iterations: step.iterations,
             x,
             x_device: points[i],

@@ -4,7 +4,7 @@
 use hd2_core::device::{Servo as CoreServo, ServoStep};
 use hd2_core::lie::Wrench;
 use nalgebra::Vector6;
-use numpy::{Ix1, Ix2, PyArray1, PyArray2};
+use numpy::{Ix1, Ix2, PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 
 use pyo3::types::PyList;
@@ -47,6 +47,30 @@ fn native_of<'py>(device: &Bound<'py, PyAny>) -> PyResult<Bound<'py, NativeDevic
 }
 
 impl Servo {
+    /// Reads the inputs, steps, and writes the pose and torques; any error leaves the torques
+    /// for [`Servo::step`] to zero.
+    fn step_into(
+        &mut self,
+        active: &Bound<'_, PyAny>,
+        wrench: &Bound<'_, PyAny>,
+        pose: &Bound<'_, PyArray2<f64>>,
+        tau: &Bound<'_, PyArray1<f64>>,
+    ) -> PyResult<()> {
+        read_into(active, "active", &mut self.active)?;
+        let mut w = [0.0; 6];
+        read_into(wrench, "wrench", &mut w)?;
+        let w = Wrench::from_vector(&Vector6::from_column_slice(&w));
+        let step = self
+            .servo
+            .step(&self.active, &w)
+            .map_err(core_err("active"))?;
+        let m = step.handle_pose.to_matrix();
+        write_into(pose, (0..16).map(|k| m[(k / 4, k % 4)]))?;
+        write_into(tau, self.servo.torques().iter().copied())?;
+        self.last = Some(step);
+        Ok(())
+    }
+
     fn last(&self) -> PyResult<&ServoStep> {
         self.last.as_ref().ok_or_else(|| {
             crate::errors::invalid("the servo has not completed a step yet: call step() first")
@@ -83,7 +107,11 @@ impl Servo {
     /// step(active, wrench, out=None) -> (handle_pose (4, 4), torques (n_active,)).
     ///
     /// active: the measured motor angles (active order); wrench: (6,) `[m; f]`. out: an
-    /// optional pair (pose_out (4, 4), torques_out (n_active,)) to write into (returned).
+    /// optional pair (pose_out (4, 4), torques_out (n_active,)) to write into (returned); the
+    /// two must not overlap. Fails safe: when the step fails for any reason after `out` was
+    /// accepted (bad `active` or `wrench`, NaN angles, no convergence), `torques_out` is set to
+    /// zero before the error is raised, so a loop that catches the error and sends the torques
+    /// sends none; `pose_out` keeps the last good pose.
     #[pyo3(signature = (active, wrench, out = None))]
     fn step<'py>(
         &mut self,
@@ -92,29 +120,36 @@ impl Servo {
         wrench: &Bound<'py, PyAny>,
         out: Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>,
     ) -> PyResult<PoseTorques<'py>> {
-        read_into(active, "active", &mut self.active)?;
-        let mut w = [0.0; 6];
-        read_into(wrench, "wrench", &mut w)?;
-        let w = Wrench::from_vector(&Vector6::from_column_slice(&w));
+        let na = self.active.len();
         let (pose, tau) = match &out {
-            Some((p, t)) => (
-                check_out::<Ix2>(p, "out[0]", &[4, 4])?,
-                check_out::<Ix1>(t, "out[1]", &[self.active.len()])?,
-            ),
+            Some((p, t)) => {
+                let (p, t) = (
+                    check_out::<Ix2>(p, "out[0]", &[4, 4])?,
+                    check_out::<Ix1>(t, "out[1]", &[na])?,
+                );
+                // Both C-contiguous (checked): their element ranges must not meet.
+                let (pp, tp) = (p.data() as usize, t.data() as usize);
+                let size = std::mem::size_of::<f64>();
+                if pp < tp + na * size && tp < pp + 16 * size {
+                    return Err(crate::errors::invalid(
+                        "out: the pose and torque arrays overlap (aliased memory); pass two \
+                         separate arrays",
+                    ));
+                }
+                (p, t)
+            }
             None => (
                 PyArray2::zeros(py, [4, 4], false),
-                PyArray1::zeros(py, [self.active.len()], false),
+                PyArray1::zeros(py, [na], false),
             ),
         };
         self.last = None;
-        let step = self
-            .servo
-            .step(&self.active, &w)
-            .map_err(core_err("active"))?;
-        let m = step.handle_pose.to_matrix();
-        write_into(&pose, (0..16).map(|k| m[(k / 4, k % 4)]))?;
-        write_into(&tau, self.servo.torques().iter().copied())?;
-        self.last = Some(step);
+        let r = self.step_into(active, wrench, &pose, &tau);
+        if r.is_err() {
+            // The core zeroes its torques on a failed step; the caller's array too.
+            write_into(&tau, std::iter::repeat(0.0))?;
+        }
+        r?;
         Ok((pose, tau))
     }
 
