@@ -82,6 +82,21 @@ def test_batches_match_single_calls(arm):
         np.testing.assert_array_equal(J[k], arm.jacobian(Q[k], "body"))
 
 
+def test_batches_honour_any_memory_layout(arm):
+    """Issue 25: a Fortran-ordered or transposed batch was read in memory order (error 1.83)."""
+    rng = np.random.default_rng(1)
+    Q = rng.uniform(-1, 1, size=(7, 6))
+    want_f = np.stack([arm.forward(q) for q in Q])
+    want_j = np.stack([arm.jacobian(q) for q in Q])
+    for layout in (np.asfortranarray(Q), Q.T.copy().T, Q[::-1][::-1], np.repeat(Q, 2, axis=0)[::2]):
+        assert np.array_equal(layout, Q)
+        np.testing.assert_array_equal(arm.forward_batch(layout), want_f)
+        np.testing.assert_array_equal(arm.jacobian_batch(layout), want_j)
+        F, J = arm.kinematics_batch(layout)
+        np.testing.assert_array_equal(F, want_f)
+        np.testing.assert_array_equal(J, want_j)
+
+
 def test_batch_runs_in_threads(arm):
     Q = np.zeros((2000, 6))
     out = [None] * 4

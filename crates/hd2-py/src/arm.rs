@@ -124,7 +124,8 @@ fn pose_rows(t: &Se3, dst: &mut [f64]) {
     }
 }
 
-/// Borrows an (m, n) float64 C-contiguous batch without copying, or reads any other array-like.
+/// Borrows an (m, n) float64 C-contiguous batch without copying, or reads any other array-like
+/// (Fortran-ordered, strided, transposed views, lists) in logical order.
 fn with_batch<R>(
     obj: &Bound<'_, PyAny>,
     n: usize,
@@ -132,6 +133,9 @@ fn with_batch<R>(
 ) -> PyResult<R> {
     if let Ok(arr) = obj.cast::<PyArray2<f64>>()
         && arr.shape()[1] == n
+        // Row-major only: rust-numpy's `as_slice` also accepts a Fortran-ordered array, whose
+        // memory order is column by column (issue 25: the batch then read wrong joint vectors).
+        && arr.is_c_contiguous()
         && let Ok(ro) = arr.try_readonly()
         && let Ok(s) = ro.as_slice()
         && s.iter().all(|x| x.is_finite())
@@ -318,7 +322,7 @@ impl Arm {
                         "path_or_text: expected URDF text, a str path or an os.PathLike".into(),
                     )
                 })?;
-                std::fs::read_to_string(&path).map_err(|e| {
+                hd2_io::device::read_urdf_file(&path).map_err(|e| {
                     crate::errors::from_io(&path.display().to_string(), "cannot read URDF file", &e)
                 })?
             }
