@@ -4,6 +4,7 @@ dispatches to ``python -m hd2.symbolic …``."""
 
 from __future__ import annotations
 
+import signal
 import sys
 from typing import Optional, Sequence
 
@@ -24,7 +25,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             raise SystemExit(2) from None
         raise SystemExit(symbolic_main(args[2:]))
     sys.stdout.flush()
-    code = cli_main(args)
+    # This process is the command: SIGTERM and SIGHUP stop the run as Ctrl-C does (it finishes
+    # its files and exits 130), as in the cargo binary. The handlers are Python's, set only for
+    # the length of the call and restored after it.
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    saved = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
+    for s in saved:
+        signal.signal(s, stop)
+    try:
+        code = cli_main(args)
+    except KeyboardInterrupt:
+        code = 130
+    finally:
+        for s, handler in saved.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
     raise SystemExit(code)
 
 

@@ -46,3 +46,61 @@ def test_ctrl_c_raises_keyboard_interrupt_promptly(name):
     waited = time.perf_counter() - sent
     assert "interrupted" in out, (out, err)
     assert waited < 3.0, f"KeyboardInterrupt took {waited:.2f} s"
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize("sig,expect", [(signal.SIGINT, "KeyboardInterrupt"), (signal.SIGTERM, None)])
+def test_in_process_cli_gives_the_signals_back(sig, expect):
+    """Issue 25: after one in-process `cli_main` (what the pip `hd2` command runs), Ctrl-C no
+    longer raised KeyboardInterrupt and SIGTERM no longer ended the process."""
+    code = (
+        "import os, signal, sys, time, hd2._hd2 as h\n"
+        "assert h.cli_main(['hd2', 'info']) == 0\n"
+        "print('ran', flush=True)\n"
+        "try:\n"
+        "    time.sleep(30)\n"
+        "except KeyboardInterrupt:\n"
+        "    print('KeyboardInterrupt', flush=True)\n"
+        "    sys.exit(3)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout is not None
+    while True:
+        line = p.stdout.readline()
+        assert line, p.communicate(timeout=10)
+        if line.strip() == "ran":
+            break
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=20)
+    if expect:
+        assert p.returncode == 3 and expect in out, (p.returncode, out, err)
+    else:
+        assert p.returncode == -sig, (p.returncode, out, err)
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_the_pip_command_stops_a_run_and_finishes_its_files(tmp_path, sig):
+    """The pip `hd2` command (in process) stops on Ctrl-C and SIGTERM as the binary does: exit
+    130 and a complete log."""
+    out_dir = tmp_path / "run"
+    code = (
+        "import sys\n"
+        "from hd2.cli import main\n"
+        f"main(['track', '--duration', '1000', '--quiet', '--out', {str(out_dir)!r}])\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while not (out_dir / "track.mcap.partial").exists():
+        assert p.poll() is None and time.time() < deadline, p.communicate()
+        time.sleep(0.05)
+    time.sleep(1.0)
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130, (out, err)
+    assert (out_dir / "track.mcap").exists() and not (out_dir / "track.mcap.partial").exists()
+    from mcap.reader import make_reader
+
+    with open(out_dir / "track.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None and summary.statistics.message_count > 100

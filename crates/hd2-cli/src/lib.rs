@@ -27,6 +27,7 @@ pub mod options {
 
 use std::ffi::OsString;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::{Args, Parser, Subcommand};
 
@@ -172,12 +173,53 @@ fn quiet_on_broken_pipe() {
     }));
 }
 
+/// The stop request of the current run: SIGINT, SIGTERM and SIGHUP set it in the `hd2` binary
+/// ([`main_from`]); an embedding that runs [`main_embedded`] sets it with [`request_stop`].
+/// Every long loop polls it; a run that finds it set ends its files and exits 130.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// The current run's stop flag (see [`STOP`]).
+pub(crate) fn stop_flag() -> &'static AtomicBool {
+    &STOP
+}
+
+/// Asks the run in progress (of [`main_embedded`] or [`main_from`]) to stop as Ctrl-C does: it
+/// finishes its files and returns 130.
+pub fn request_stop() {
+    STOP.store(true, Ordering::Relaxed);
+}
+
 /// Runs the command line on `args` (the program name first, as `std::env::args_os`) and
 /// returns the exit status: 0 on success (and for `--help`), 1 when the run failed (the error
 /// printed to stderr as `hd2: error: …` with its causes), 2 on a usage error or bad argument
 /// value (a list that does not parse, a value out of range), 130 when
-/// interrupted.
+/// interrupted. For the `hd2` binary: it takes SIGINT, SIGTERM and SIGHUP for the process (once)
+/// as stop requests.
 pub fn main_from(args: Vec<OsString>) -> u8 {
+    static HANDLER: std::sync::Once = std::sync::Once::new();
+    // `termination`: SIGTERM and SIGHUP finish the files as Ctrl-C does.
+    HANDLER.call_once(|| {
+        let _ = ctrlc::set_handler(request_stop);
+    });
+    main_embedded(args)
+}
+
+/// [`main_from`] for a host process that keeps its own signal handlers (the Python module): it
+/// installs none, so the host's Ctrl-C and SIGTERM behave as before and after the call; the host
+/// calls [`request_stop`] to interrupt the run.
+pub fn main_embedded(args: Vec<OsString>) -> u8 {
+    STOP.store(false, Ordering::Relaxed);
+    let code = run_args(args);
+    // A stop that arrived after the main loop (figures, the log's summary, median reads) still
+    // ends the run as interrupted.
+    if code == 0 && STOP.load(Ordering::Relaxed) {
+        eprintln!("hd2: interrupted after the run; its files are complete");
+        return 130;
+    }
+    code
+}
+
+fn run_args(args: Vec<OsString>) -> u8 {
     quiet_on_broken_pipe();
     let cli = match Cli::try_parse_from(args) {
         Ok(cli) => cli,

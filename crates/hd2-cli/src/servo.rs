@@ -2,8 +2,6 @@
 //! (`hd2_core::haptic::run_servo`), with its timing report, MCAP log and latency figure.
 
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
 use clap::Args;
@@ -236,8 +234,12 @@ fn latency_figure(run: &ServoRun) -> crate::plot::Figure {
 
 pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
     let dev = crate::device::load(args.device.as_deref())?;
-    if !(args.rate.is_finite() && args.rate > 0.0 && args.rate <= 1e6) {
-        crate::bail_arg!("--rate must be in (0, 1e6] Hz, got {}", args.rate);
+    use hd2_core::haptic::{MAX_RATE_HZ, MIN_RATE_HZ};
+    if !(args.rate.is_finite() && (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&args.rate)) {
+        crate::bail_arg!(
+            "--rate must be in [{MIN_RATE_HZ:e}, {MAX_RATE_HZ:e}] Hz, got {:e}",
+            args.rate
+        );
     }
     if !(args.duration.is_finite() && args.duration > 0.0) {
         crate::bail_arg!(
@@ -273,12 +275,8 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
         squeeze: args.squeeze,
     };
     let mut out = OutDir::open(&args.out)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
-    }
-    let run = run_servo(&dev, &trajectory, scene, options, &stop)?;
+    let stop = crate::stop_flag();
+    let run = run_servo(&dev, &trajectory, scene, options, stop)?;
     crate::write_summary(&out.file("summary.json")?, &run.report, args.json)?;
     write_mcap(
         &out.file("servo.mcap")?,

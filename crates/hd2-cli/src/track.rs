@@ -3,7 +3,6 @@
 use std::io::IsTerminal;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::Context;
@@ -491,12 +490,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
 pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
     let plan = plan(args)?;
     let mut out = OutDir::open(&plan.out)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        // A second handler cannot be installed in the same process; ignore that case.
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
-    }
+    let stop = crate::stop_flag();
     let mut runs = Vec::new();
     for (i, (name, options)) in plan.runs.iter().enumerate() {
         let file = if i == 0 {
@@ -504,7 +498,7 @@ pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
         } else {
             format!("track_{name}.mcap")
         };
-        let run = simulate(&plan, name, *options, &out.file(&file)?, &stop)?;
+        let run = simulate(&plan, name, *options, &out.file(&file)?, stop)?;
         let interrupted = run.result.interrupted;
         runs.push(run);
         if interrupted {

@@ -245,13 +245,7 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
         crate::bail_arg!("{e}");
     }
     let mut out = crate::outdir::OutDir::open(&args.out)?;
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        // SIGINT, SIGTERM and SIGHUP stop the sweep between lines; its tables are then
-        // discarded (they would be partial) and nothing else is written.
-        let _ = ctrlc::set_handler(move || stop.store(true, std::sync::atomic::Ordering::Relaxed));
-    }
+    let stop = crate::stop_flag();
     let bar = if args.quiet || args.json || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
@@ -275,7 +269,7 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
         args.force,
         hd2_core::workspace::slab_lines(&grid, nd, SLAB_POSES),
         &|n| bar.set_position(n as u64),
-        &stop,
+        stop,
         &mut |poses: &[PoseMeasures]| -> anyhow::Result<()> {
             for p in poses {
                 let r = p.row();

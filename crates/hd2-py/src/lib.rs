@@ -15,11 +15,35 @@ mod track;
 
 use pyo3::prelude::*;
 
-/// Runs the `hd2` command line (the cargo binary's, `hd2_cli::main_from`) on `argv` (program
+/// Runs the `hd2` command line (the cargo binary's, `hd2_cli::main_embedded`) on `argv` (program
 /// name first) and returns its exit status; the GIL is released while it runs.
+///
+/// Python keeps its own signal handlers: the CLI installs none. While the command runs, this
+/// thread checks Python's signals every 20 ms; when a handler raises (Ctrl-C's
+/// `KeyboardInterrupt`), the run is asked to stop, finishes its files, and the exception is
+/// raised here once it has.
 #[pyfunction]
-fn cli_main(py: Python<'_>, argv: Vec<std::ffi::OsString>) -> u8 {
-    py.detach(|| hd2_cli::main_from(argv))
+fn cli_main(py: Python<'_>, argv: Vec<std::ffi::OsString>) -> PyResult<u8> {
+    let mut raised = None;
+    let code = py.detach(|| {
+        std::thread::scope(|s| {
+            let run = s.spawn(|| hd2_cli::main_embedded(argv));
+            while !run.is_finished() {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+                if raised.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    raised = Some(e);
+                    hd2_cli::request_stop();
+                }
+            }
+            run.join()
+        })
+    });
+    if let Some(e) = raised {
+        return Err(e);
+    }
+    code.map_err(|_| pyo3::exceptions::PyRuntimeError::new_err("the hd2 command panicked"))
 }
 
 /// The native module `hd2._hd2`; the public Python API is the `hd2` package around it.
