@@ -994,3 +994,112 @@ fn assembly_a_thousand_turns_away() {
         }
     }
 }
+
+/// Issue 25: beside the U-joint lock (L6 = 0, forearm A along the handle) there was a band,
+/// 1e-9 < π/2 − q5 ≤ 3e-6, where `analyze` said "idle" with 4 controlled directions (condition
+/// 7.04) while the statics worked with 5. One rule now decides the rank of J_p (the update's
+/// pivoted QR): walking onto the lock, each configuration is either regular — statics work, 5
+/// controlled directions by the mobility count, a finite condition — or serial — statics
+/// refused, 4, condition ∞ — and the switch happens once, at the lock.
+#[test]
+fn no_band_beside_the_u_joint_lock() {
+    let dev = hd2();
+    let home = dev.home().unwrap().to_vec();
+    let frames = dev.arms()[0].arm.frames(&home[dev.arm_range(0)]).unwrap();
+    let forearm = frames[4].rotation().rotate(&Vector3::z());
+    let ua = *frames[5].translation();
+    let lock = -forearm;
+    let perp = forearm.cross(&Vector3::x()).normalize();
+    let l7 = Hd2Dimensions::default().l7;
+    let mut guess = home.clone();
+    let mut singular = Vec::new();
+    let deltas = [
+        1e-2, 1e-3, 1e-4, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 1e-8, 3e-9, 1e-9, 3e-10, 1e-10, 1e-11,
+        1e-12, 1e-13, 0.0,
+    ];
+    for &delta in &deltas {
+        let axis =
+            nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(perp), delta)
+                * lock;
+        let st = dev
+            .inverse(&(ua - axis * l7), &axis, 0.0, Some(&guess))
+            .unwrap();
+        guess = st.q.clone();
+        assert!(st.closure_residual < 1e-12, "{delta}");
+        let a = dev.analyze(&st.q).unwrap();
+        let mut data = DeviceData::new(&dev);
+        update(&dev, &mut data, &st.q).unwrap();
+        let mut tau = [0.0; 6];
+        let w = Wrench::new(Vector3::zeros(), Vector3::z());
+        let statics = torques(&mut data, &w, &[], &mut tau);
+        let q5 = st.q[4];
+        let is_serial = a.classification == Classification::Serial;
+        if is_serial {
+            assert!(
+                statics.is_err() && a.condition.is_infinite(),
+                "δ {delta}, q5 {q5}"
+            );
+            assert_eq!(a.mobility.controlled, 4, "δ {delta}");
+        } else {
+            assert_eq!(a.classification, Classification::Regular, "δ {delta}");
+            assert!(statics.is_ok(), "δ {delta}: {statics:?}");
+            assert!(a.condition < 1e3, "δ {delta}: {}", a.condition);
+            assert_eq!(a.mobility.controlled, 5, "δ {delta}");
+            assert_eq!(data.passive_rank(), 5, "δ {delta}");
+        }
+        singular.push(is_serial);
+    }
+    let first = singular
+        .iter()
+        .position(|&s| s)
+        .expect("the lock itself is serial");
+    assert!(
+        singular[first..].iter().all(|&s| s),
+        "{deltas:?}: {singular:?}"
+    );
+    assert!(
+        first > 0 && deltas[first] <= 1e-9,
+        "switches at δ = {}",
+        deltas[first]
+    );
+}
+
+/// Issue 25: `Device.hd2(l7=1e-12)` (a handle of zero length: its axis is held by nothing) was
+/// "parallel" at every pose yet had condition 1.8–2.8, `torques()` answered, and `hd2 design`
+/// scored 0.032 m³ of well-conditioned volume. Now its condition is ∞, the statics refuse, and
+/// the design scores no well-conditioned volume; the real design keeps its score.
+#[test]
+fn a_vanishing_handle_is_a_parallel_singularity_everywhere() {
+    let dims = Hd2Dimensions {
+        l7: 1e-12,
+        ..Hd2Dimensions::default()
+    };
+    let dev = DeviceModel::hd2_with(&dims).unwrap();
+    let home = dev.home().unwrap().to_vec();
+    let a = dev.analyze(&home).unwrap();
+    assert_eq!(a.classification, Classification::Parallel);
+    assert!(a.condition.is_infinite() && a.manipulability == 0.0);
+    let mut data = DeviceData::new(&dev);
+    update(&dev, &mut data, &home).unwrap();
+    assert!(data.parallel_singular() && data.passive_handle_motion() > 0.1);
+    let mut tau = [1.0; 6];
+    let w = Wrench::new(Vector3::zeros(), Vector3::z());
+    assert!(matches!(
+        torques(&mut data, &w, &[], &mut tau),
+        Err(Error::Singular { .. })
+    ));
+    assert_eq!(tau, [0.0; 6], "a refused statics call leaves no torques");
+    assert!(wrench(&mut data, &[0.1; 6], &mut [0.0; 2]).is_err());
+    // The regular preset at home: no passive motion at all.
+    let real = hd2();
+    update(&real, &mut DeviceData::new(&real), real.home().unwrap()).unwrap();
+    let mut rd = DeviceData::new(&real);
+    update(&real, &mut rd, real.home().unwrap()).unwrap();
+    assert!(!rd.parallel_singular() && rd.passive_handle_motion() == 0.0);
+    let options = hd2::design::ScoreOptions::default();
+    let bad = hd2::design::score(dims, &options);
+    let good = hd2::design::score(Hd2Dimensions::default(), &options);
+    assert!(bad.feasible && bad.reachable_volume > 0.0);
+    assert_eq!(bad.well_conditioned_volume, 0.0, "{bad:?}");
+    assert!(good.well_conditioned_volume > 0.03, "{good:?}");
+}

@@ -1,18 +1,32 @@
 //! Analysis at one configuration (allocating): every matrix of the elimination, the paper's
 //! three singularity measures and the physical ones, the mobility report and the class.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 
 use super::classify::{PassiveMotion, classify, columns_deficient, direction_lost};
 use super::model::{DependentTwist, DeviceModel, NamedTwist};
-use super::update::{DeviceData, compute_system_jacobian, loop_sign, update};
+use super::update::{DeviceData, compute_system_jacobian, update};
 use crate::error::Result;
 use crate::lie::Se3;
 use crate::serialize::{Pose, Rows};
 
-/// Relative threshold below which a (dimensionless) singular value counts as zero in the
-/// classification and the mobility ranks.
+/// Relative threshold below which a (dimensionless) singular value of the controlled device
+/// Jacobian `D` counts as zero (a lost controlled direction: class serial), judged against the
+/// larger of its largest singular value and the device's own scale (the largest at home), so a
+/// uniform collapse of every direction is a loss too.
 pub const SINGULAR_TOLERANCE: f64 = 1e-6;
+
+/// The one rank rule of the passive Jacobian `J_p` and of the mobility counts: a pivoted-QR
+/// diagonal `|R_kk|` (a singular value, for the counts) is nonzero above this times the largest.
+/// The per-cycle update decides `rank J_p` by it, and the statics, the classification, the
+/// workspace sweep and the mobility report all take that decision, so no configuration is
+/// "idle" for one and regular for another (there once was such a band beside the U-joint lock).
+pub const RANK_TOLERANCE: f64 = crate::linalg::RANK_TOL;
+
+/// A null passive motion of `J_p` (motors locked) that moves the controlled handle twist by more
+/// than this per unit rate (dimensionless: v rows over the length scale) makes the configuration
+/// a parallel singularity ([`crate::device::DeviceData::passive_handle_motion`]).
+pub const PARALLEL_TOLERANCE: f64 = 1e-3;
 
 /// The loop counts as closed when every arm's view of the handle frame is within this of arm
 /// 0's (rad, and m; max norm of [`Se3::difference`](crate::lie::Se3::difference)). Past it,
@@ -176,13 +190,6 @@ pub(crate) fn singular_values(m: &DMatrix<f64>) -> Vec<f64> {
     s
 }
 
-fn rank_of(s: &[f64]) -> usize {
-    let top = s.first().copied().unwrap_or(0.0);
-    s.iter()
-        .filter(|&&x| x > SINGULAR_TOLERANCE * top.max(1.0))
-        .count()
-}
-
 impl DeviceModel {
     /// Full analysis at the concatenated joint vector `q` (see [`Analysis`]).
     pub fn analyze(&self, q: &[f64]) -> Result<Analysis> {
@@ -209,10 +216,9 @@ impl DeviceModel {
         // count (a passive rank loss that takes a compatibility row with it, e.g. a U-joint
         // locked with the forearm along the handle) is a lost direction too, shown as zeros up
         // to that count (the mobility by rank and an independent null-space count agree).
-        let d_scaled = controlled_basis.transpose() * scale_rows(&device, l);
-        let mut dev_sv = singular_values(&d_scaled);
-        let full = d_scaled.nrows().min(d_scaled.ncols());
-        dev_sv.resize(full.max(self.controlled_expected(d_scaled.nrows())), 0.0);
+        let mut dev_sv = self.device_singular_values(data);
+        let (nc, nd) = (controlled_basis.ncols(), device.ncols());
+        dev_sv.resize(nc.min(nd).max(self.controlled_expected(nc)), 0.0);
         let arm_jacobians: Vec<DMatrix<f64>> = (0..nk)
             .map(|k| DMatrix::from_column_slice(6, self.arms[k].arm.dof(), data.jw[k].as_slice()))
             .collect();
@@ -224,12 +230,24 @@ impl DeviceModel {
             dev_sv.first().copied().unwrap_or(0.0),
             dev_sv.last().copied().unwrap_or(0.0),
         );
-        let condition = if dmin > 0.0 {
+        let passive = self.passive_motion(data);
+        let classification = classify(passive, self.direction_lost(&dev_sv));
+        // A singular configuration's conditioning is infinite, whatever D's singular values
+        // (at a parallel singularity D is finite but the handle moves with the motors held).
+        let singular = matches!(
+            classification,
+            Classification::Parallel | Classification::Serial
+        );
+        let condition = if dmin > 0.0 && !singular {
             dmax / dmin
         } else {
             f64::INFINITY
         };
-        let manipulability = dev_sv.iter().product();
+        let manipulability = if singular {
+            0.0
+        } else {
+            dev_sv.iter().product()
+        };
         // Serial arms: an arm whose own Jacobian loses rank (relative to its largest σ).
         let serial_arms: Vec<usize> = arm_sv
             .iter()
@@ -240,8 +258,6 @@ impl DeviceModel {
             })
             .map(|(k, _)| k)
             .collect();
-        let passive = self.passive_motion(data, &controlled_basis);
-        let classification = classify(passive, direction_lost(&dev_sv));
         let sv = SingularValues {
             active: singular_values(&scale_rows(&ja, l)),
             passive: singular_values(&scale_rows(&jp, l)),
@@ -300,47 +316,29 @@ impl DeviceModel {
         &pinv * ja
     }
 
-    /// Mobility by rank of the loop equations without elimination: the rank of `[J_a, J_p]`
-    /// over every passive joint, and the idle motions from the rank of the passive part.
     /// The controlled directions a regular configuration has, at most `nc` (the structural
     /// controlled rows): the generic count from home, or 0 (no check) without a home.
     pub(crate) fn controlled_expected(&self, nc: usize) -> usize {
         self.generic_controlled.unwrap_or(0).min(nc)
     }
 
+    /// Mobility by rank of the loop equations, from the update's own rank decisions (the one
+    /// [`RANK_TOLERANCE`] rule): with `n` spanning the left null space of `J_p`,
+    /// `rank [J_a, J_p] = rank J_p + rank (nᵀ J_a)` exactly, and an eliminated dependent twist is
+    /// a copy of a kept column (it adds no rank, one idle motion). So the counts agree with the
+    /// statics and the classification at every configuration; `controlled` is the number of
+    /// admissible motor rates.
     pub(crate) fn mobility_by_rank(&self, data: &DeviceData) -> Mobility {
-        let l = self.length_scale;
-        let ja = &data.ja;
-        let full_p: Vec<(usize, usize)> = self
-            .arms
-            .iter()
-            .enumerate()
-            .flat_map(|(k, a)| {
-                (0..a.arm.dof())
-                    .map(|c| (c, a.arm.coordinate_joint(c)))
-                    .filter(|(_, joint)| !joint.active)
-                    .map(move |(j, _)| (k, j))
-            })
-            .collect();
-        let m = self.loop_equations();
-        let jp_full = DMatrix::from_fn(m, full_p.len(), |r, c| {
-            let (k, j) = full_p[c];
-            loop_sign(k, r / 6) * data.jw[k][(r % 6, j)]
-        });
-        let mut loop_j = DMatrix::zeros(m, ja.ncols() + full_p.len());
-        loop_j.columns_mut(0, ja.ncols()).copy_from(ja);
-        loop_j
-            .columns_mut(ja.ncols(), full_p.len())
-            .copy_from(&jp_full);
-        let rank = rank_of(&singular_values(&scale_rows(&loop_j, l)));
-        let rank_pf = rank_of(&singular_values(&scale_rows(&jp_full, l)));
+        let eliminated = self.dependent.iter().filter(|d| d.eliminated).count();
+        let np = data.passive_jacobian().ncols();
+        let rank = data.passive_rank() + data.compatibility_rank();
         let joints = self.joint_count();
         let mobility = joints - rank;
-        let idle = full_p.len() - rank_pf;
+        let idle = eliminated + np - data.passive_rank();
         let controlled = mobility.saturating_sub(idle);
         Mobility {
             joints,
-            loop_equations: m,
+            loop_equations: self.loop_equations(),
             rank,
             mobility,
             idle,
@@ -350,50 +348,32 @@ impl DeviceModel {
         }
     }
 
-    /// What the passives can do with the motors locked: nothing, only idle motion, or move the
-    /// controlled handle (each null vector of the scaled `J_p` carried to arm 0's handle
-    /// twist and projected on the controlled basis).
-    fn passive_motion(&self, data: &DeviceData, controlled_basis: &DMatrix<f64>) -> PassiveMotion {
-        let l = self.length_scale;
-        let jp = &data.jp;
-        let jp_scaled = scale_rows(jp, l);
-        let psv = singular_values(&jp_scaled);
-        if !columns_deficient(&psv, jp.ncols()) {
-            return PassiveMotion::None;
-        }
-        // Columns beyond the SVD's rank count (more columns than rows) are null too.
-        if jp.ncols() > jp.nrows() {
-            return PassiveMotion::MovesHandle;
-        }
-        let ptop = psv.first().copied().unwrap_or(0.0);
-        let svd = jp_scaled.svd(false, true);
-        let Some(vt) = svd.v_t else {
-            return PassiveMotion::MovesHandle;
-        };
-        let mut moves_handle = false;
-        for (i, &sval) in svd.singular_values.iter().enumerate() {
-            if sval > SINGULAR_TOLERANCE * ptop {
-                continue;
-            }
-            let dp = vt.row(i).transpose();
-            let mut t = nalgebra::Vector6::zeros();
-            for (row, &(k, j)) in self.passive.iter().enumerate() {
-                if k == 0 {
-                    t += data.jw[0].column(j) * dp[row];
-                }
-            }
-            for r in 3..6 {
-                t[r] /= l;
-            }
-            let moved =
-                (controlled_basis.transpose() * DVector::from_column_slice(t.as_slice())).amax();
-            moves_handle |= moved > SINGULAR_TOLERANCE.sqrt();
-        }
-        if moves_handle {
+    /// What the passives can do with the motors locked: nothing (`J_p` of full column rank by
+    /// the update's [`RANK_TOLERANCE`] rule), only idle motion, or move the controlled handle
+    /// (the update's [`DeviceData::passive_handle_motion`] above [`PARALLEL_TOLERANCE`]): the
+    /// statics' own decision, so a configuration the classifier calls parallel is one the
+    /// statics refuse.
+    fn passive_motion(&self, data: &DeviceData) -> PassiveMotion {
+        if data.passive_rank() == data.passive_jacobian().ncols() {
+            PassiveMotion::None
+        } else if data.parallel_singular() {
             PassiveMotion::MovesHandle
         } else {
             PassiveMotion::Idle
         }
+    }
+
+    /// The singular values (descending, dimensionless: v rows over the length scale) of the
+    /// controlled device Jacobian `D = B_cᵀ J_T N` of `data`.
+    pub(crate) fn device_singular_values(&self, data: &DeviceData) -> Vec<f64> {
+        let d = data.controlled_basis().transpose()
+            * scale_rows(&data.device_jacobian().into_owned(), self.length_scale);
+        singular_values(&d)
+    }
+
+    /// The one rule for a lost controlled direction (class serial), against the device's scale.
+    pub(crate) fn direction_lost(&self, sv: &[f64]) -> bool {
+        direction_lost(sv, self.generic_sigma_max.unwrap_or(1.0))
     }
 
     /// Every pair of passive twists of different arms that coincide at the data's

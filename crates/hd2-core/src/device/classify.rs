@@ -15,12 +15,17 @@ pub(crate) enum PassiveMotion {
     MovesHandle,
 }
 
-/// The one rule for a lost direction of a map with the singular values `sv` (descending): none
-/// at all, all zero, or the smallest at or below [`SINGULAR_TOLERANCE`] times the largest.
+/// The one rule for a lost direction of a map with the singular values `sv` (descending,
+/// dimensionless): none at all, all zero, or the smallest at or below [`SINGULAR_TOLERANCE`]
+/// times the larger of the largest and `reference`, the device's own scale (its largest at
+/// home). Judged by scale, not by ratio alone: a uniform collapse of every singular value (all
+/// legs of a delta stretched) is a lost direction although σ_min / σ_max stays finite.
 #[must_use]
-pub(crate) fn direction_lost(sv: &[f64]) -> bool {
+pub(crate) fn direction_lost(sv: &[f64], reference: f64) -> bool {
     match (sv.first(), sv.last()) {
-        (Some(&max), Some(&min)) => max == 0.0 || min <= SINGULAR_TOLERANCE * max.max(1e-300),
+        (Some(&max), Some(&min)) => {
+            max == 0.0 || min <= SINGULAR_TOLERANCE * max.max(reference).max(1e-300)
+        }
         _ => true,
     }
 }
@@ -53,8 +58,12 @@ mod tests {
 
     #[test]
     fn the_rules_by_hand() {
-        assert!(direction_lost(&[]) && direction_lost(&[0.0, 0.0]));
-        assert!(direction_lost(&[1.0, 1e-7]) && !direction_lost(&[1.0, 1e-5]));
+        assert!(direction_lost(&[], 1.0) && direction_lost(&[0.0, 0.0], 1.0));
+        assert!(direction_lost(&[1.0, 1e-7], 1.0) && !direction_lost(&[1.0, 1e-5], 1.0));
+        // A uniform collapse: every value 1e-16 of the device's scale, ratio 2 (issue 22).
+        assert!(direction_lost(&[4e-16, 3e-16, 2e-16], 3.0));
+        assert!(!direction_lost(&[4e-16, 3e-16, 2e-16], 1e-15));
+        assert!(!direction_lost(&[0.5, 0.2], 3.0) && direction_lost(&[0.5, 2e-6], 3.0));
         assert!(columns_deficient(&[1.0, 0.5], 3) && columns_deficient(&[1.0, 1e-9], 2));
         assert!(!columns_deficient(&[1.0, 0.5], 2) && !columns_deficient(&[], 0));
         assert_eq!(

@@ -96,6 +96,11 @@ pub struct DeviceData {
     pub(super) newton_beta: Vec<f64>,
     /// See `newton_a`.
     pub(super) newton_perm: Vec<usize>,
+    /// A null direction of `J_p` in the QR's column order (n_passive), see `passive_motion`.
+    pub(super) null_x: Vec<f64>,
+    /// How far the passives move the handle with the motors locked (0 when `J_p` has full
+    /// column rank): see [`DeviceData::passive_handle_motion`].
+    pub(super) passive_motion: f64,
 }
 
 impl DeviceData {
@@ -156,6 +161,8 @@ impl DeviceData {
             newton_x: DMatrix::zeros(np + na, 1),
             newton_beta: vec![0.0; m.min(np + na).max(1)],
             newton_perm: vec![0; (np + na).max(1)],
+            null_x: vec![0.0; np.max(1)],
+            passive_motion: 0.0,
         }
     }
 
@@ -280,6 +287,32 @@ impl DeviceData {
     #[must_use]
     pub fn passive_rank(&self) -> usize {
         self.rank_p
+    }
+
+    /// Rank of the compatibility rows `C = nᵀ J_a` (the update's pivoted QR, [`RANK_TOLERANCE`](super::RANK_TOLERANCE) times
+    /// the size of `J_a`): the admissible rates are `n_active −` this.
+    #[must_use]
+    pub fn compatibility_rank(&self) -> usize {
+        self.rank_c
+    }
+
+    /// How far the passive joints can move the handle with the motors locked: over the null
+    /// directions `z` of `J_p` (the pivoted QR's columns past its rank, `z = P [−R₁₁⁻¹ R₁₂ e_j; e_j]`),
+    /// the largest controlled component of arm 0's handle twist `Σ J_p^A z` (v rows over the length
+    /// scale) per unit `|z|`. Zero when `J_p` has full column rank ([`DeviceData::passive_rank`]).
+    /// Above [`PARALLEL_TOLERANCE`](super::PARALLEL_TOLERANCE) the configuration is a parallel
+    /// singularity: the handle can move with the motors held, so no torque holds it, and the
+    /// statics refuse.
+    #[must_use]
+    pub fn passive_handle_motion(&self) -> f64 {
+        self.passive_motion
+    }
+
+    /// Whether the configuration of the last update is a parallel singularity (see
+    /// [`DeviceData::passive_handle_motion`]).
+    #[must_use]
+    pub fn parallel_singular(&self) -> bool {
+        self.passive_motion > super::PARALLEL_TOLERANCE
     }
 
     /// `S = J_p⁺ J_a` (Eq. 18 read as a left inverse): n_passive × n_active. At a rank-deficient

@@ -84,6 +84,9 @@ pub struct DeviceModel {
     /// Controlled handle directions at home (the mobility by rank there): the count a
     /// configuration must keep to be regular. `None` without a home.
     pub(crate) generic_controlled: Option<usize>,
+    /// The largest (dimensionless) singular value of the controlled device Jacobian at home:
+    /// the scale a lost direction is judged against. `None` without a home.
+    pub(crate) generic_sigma_max: Option<f64>,
     pub(crate) notes: Vec<String>,
 }
 
@@ -136,6 +139,7 @@ impl DeviceModel {
             q_offsets,
             home: None,
             generic_controlled: None,
+            generic_sigma_max: None,
             notes: Vec::new(),
         })
     }
@@ -145,12 +149,16 @@ impl DeviceModel {
     ///
     /// It also fixes the device's generic controlled count (the mobility by rank at home, 5 for
     /// the HD²): a configuration with fewer controlled directions has lost one, and
-    /// [`analyze`](Self::analyze) reports it with zero singular values and class serial.
+    /// [`analyze`](Self::analyze) reports it with zero singular values and class serial; and the
+    /// device's scale of singular values (the largest of the controlled device Jacobian at home),
+    /// against which a lost direction is judged, so a uniform collapse of every direction is a
+    /// singularity too.
     pub fn with_home(mut self, q: Vec<f64>) -> Result<Self> {
         self.check_q(&q)?;
         let mut data = super::DeviceData::new(&self);
         super::update(&self, &mut data, &q)?;
         self.generic_controlled = Some(self.mobility_by_rank(&data).controlled);
+        self.generic_sigma_max = self.device_singular_values(&data).first().copied();
         self.home = Some(q);
         Ok(self)
     }

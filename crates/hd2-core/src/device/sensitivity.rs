@@ -577,6 +577,7 @@ impl DeviceModel {
             .with_notes(self.notes.clone());
         model.home = self.home.clone();
         model.generic_controlled = self.generic_controlled;
+        model.generic_sigma_max = self.generic_sigma_max;
         Ok(model)
     }
 

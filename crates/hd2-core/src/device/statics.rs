@@ -15,6 +15,20 @@ pub struct Statics {
     pub dropped: Wrench,
 }
 
+/// Errors at a parallel singularity ([`DeviceData::parallel_singular`]): the passive joints move
+/// the handle with the motors held, so no motor torque holds a wrench there (and none is
+/// determined by the torques).
+fn refuse_parallel(data: &DeviceData) -> Result<()> {
+    if data.parallel_singular() {
+        return Err(Error::Singular {
+            what: "passive Jacobian J_p (a parallel singularity: the passive joints move the handle with the motors held, so no torque holds it)",
+            rank: data.rank_p,
+            expected: data.jp.ncols(),
+        });
+    }
+    Ok(())
+}
+
 /// Motor torques (active order) that render the handle wrench `w` (`[m; f]` at `{W}`'s
 /// origin, world axes) plus internal squeezes `squeeze[i]` along the internal wrenches
 /// `n_i`: `τ = N Dᵀ B_cᵀ w + Σ squeeze_i c_iᵀ` — the minimum-norm solution of the virtual-work
@@ -22,8 +36,9 @@ pub struct Statics {
 /// no work on any admissible motion. The idle component of `w` is reported in [`Statics`].
 /// Precondition: [`update`](super::update) ran at the configuration of interest. Allocation-free.
 ///
-/// Errors ([`Error::Singular`]) where fewer admissible rates remain than controlled directions
-/// (the class is serial: a controlled direction is lost, and [`wrench`] refuses there too).
+/// Errors ([`Error::Singular`], with `tau` zeroed) where fewer admissible rates remain than
+/// controlled directions (the class is serial: a controlled direction is lost, and [`wrench`]
+/// refuses there too), and at a parallel singularity (the class parallel).
 pub fn torques(
     data: &mut DeviceData,
     w: &Wrench,
@@ -52,6 +67,10 @@ pub fn torques(
         return Err(Error::NotFinite {
             what: "wrench or squeeze",
         });
+    }
+    if let Err(e) = refuse_parallel(data) {
+        tau.fill(0.0);
+        return Err(e);
     }
     let (nc, nd) = (6 - data.rank_idle, data.admissible_dim());
     // Fewer admissible rates than controlled directions (a U-joint locked with the forearm
@@ -121,6 +140,7 @@ pub fn wrench(data: &mut DeviceData, tau: &[f64], squeeze: &mut [f64]) -> Result
     if !tau.iter().all(|x| x.is_finite()) {
         return Err(Error::NotFinite { what: "torques" });
     }
+    refuse_parallel(data)?;
     let (nc, nd) = (6 - data.rank_idle, data.admissible_dim());
     // Nᵀ τ = Dᵀ w_c, solved by QR of Dᵀ (nd × nc) padded with zeros to the buffer's na × 6.
     for r in 0..nc {

@@ -274,6 +274,11 @@ fn update_controlled(model: &DeviceModel, data: &mut DeviceData) {
         data.rank_idle,
     );
     let nc = 6 - data.rank_idle;
+    data.passive_motion = if data.rank_p < data.jp.ncols() {
+        passive_handle_motion(model, data)
+    } else {
+        0.0
+    };
     {
         // D = B_cᵀ (J_T N) with slices (each entry summed in row order, as `Iterator::sum`).
         let b = data.q_out.as_slice();
@@ -293,6 +298,57 @@ fn update_controlled(model: &DeviceModel, data: &mut DeviceData) {
             }
         }
     }
+}
+
+/// [`DeviceData::passive_handle_motion`] at a rank-deficient `J_p` (only there: a regular
+/// configuration pays nothing). For each column `j` past the rank of the pivoted QR
+/// `J_p P = Q [R₁₁ R₁₂; 0 ≈0]`, the null direction `x = [−R₁₁⁻¹ R₁₂ e_j; e_j]` (in pivoted
+/// order; `J_p P x = 0` to the rank tolerance), arm 0's handle twist `Σ_c J_w^0[:, joint(c)] x_c`
+/// over its passive columns (v rows over the length scale), projected on the controlled basis,
+/// per unit `|x|`. Allocation-free.
+fn passive_handle_motion(model: &DeviceModel, data: &mut DeviceData) -> f64 {
+    let (np, r) = (data.jp.ncols(), data.rank_p);
+    let ld = data.jp_qr.nrows();
+    let rq = data.jp_qr.as_slice();
+    let l = model.length_scale;
+    let nc = 6 - data.rank_idle;
+    let mut worst: f64 = 0.0;
+    for j in r..np {
+        let x = &mut data.null_x[..np];
+        x.fill(0.0);
+        x[j] = 1.0;
+        for i in (0..r).rev() {
+            let mut acc = rq[j * ld + i];
+            for k in i + 1..r {
+                acc += rq[k * ld + i] * x[k];
+            }
+            x[i] = -acc / rq[i * ld + i];
+        }
+        let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let mut t = [0.0; 6];
+        for (pos, &xv) in x.iter().enumerate() {
+            let (k, joint) = model.passive[data.jp_perm[pos]];
+            if k == 0 && xv != 0.0 {
+                let col = &data.jw[0].as_slice()[6 * joint..6 * joint + 6];
+                for i in 0..6 {
+                    t[i] += col[i] * xv;
+                }
+            }
+        }
+        for v in &mut t[3..] {
+            *v /= l;
+        }
+        let b = data.q_out.as_slice();
+        for c in 0..nc {
+            let bc = &b[(data.rank_idle + c) * 6..(data.rank_idle + c) * 6 + 6];
+            let moved = (0..6).map(|i| bc[i] * t[i]).sum::<f64>().abs() / norm;
+            // NaN (a degenerate factor) counts as moving: never call it regular.
+            if moved.is_nan() || moved > worst {
+                worst = if moved.is_nan() { f64::INFINITY } else { moved };
+            }
+        }
+    }
+    worst
 }
 
 /// Fills `J_a` (`flip = −1`) or `J_p` (`flip = 1`) of Eq. 16 from the arm Jacobians in `{W}`:

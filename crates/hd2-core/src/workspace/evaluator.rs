@@ -3,7 +3,7 @@
 use nalgebra::{DMatrix, Vector3};
 
 use crate::arm::ArmIk;
-use crate::device::classify::{PassiveMotion, classify, columns_deficient, direction_lost};
+use crate::device::classify::{PassiveMotion, classify};
 use crate::device::{Classification, DeviceData, DeviceModel, fit_limits, handle_rotation, update};
 use crate::error::{Error, Result};
 use crate::lie::Se3;
@@ -414,7 +414,8 @@ impl<'m> Evaluator<'m> {
             None => singular_values_of(&mut self.work, sv_p, m, np, jp_entry),
         };
         let passive_min = if k > 0 { sv_p[k - 1] } else { nan };
-        if columns_deficient(&sv_p[..k], np) {
+        // The update's rank of J_p decides (the one rule the statics and `analyze` use).
+        if self.data.passive_rank() < np {
             return match model.analyze(&self.q) {
                 Ok(a) => measures_from_analysis(unreachable, reachable, closure_residual, &a),
                 Err(_) => unreachable,
@@ -443,18 +444,19 @@ impl<'m> Evaluator<'m> {
         } else {
             (0.0, 0.0)
         };
-        let deficient = direction_lost(dev) || short;
+        let deficient = model.direction_lost(dev) || short;
         PoseMeasures {
             reachable,
             closure_residual,
             sigma_min: dmin,
             sigma_max: dmax,
-            condition: if dmin > 0.0 {
+            // As in `analyze`: a serial configuration's condition is infinite.
+            condition: if dmin > 0.0 && !deficient {
                 dmax / dmin
             } else {
                 f64::INFINITY
             },
-            manipulability: if k > 0 && !short {
+            manipulability: if k > 0 && !deficient {
                 dev.iter().product()
             } else {
                 0.0
