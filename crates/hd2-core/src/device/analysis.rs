@@ -12,8 +12,9 @@ use crate::serialize::{Pose, Rows};
 
 /// Relative threshold below which a (dimensionless) singular value of the controlled device
 /// Jacobian `D` counts as zero (a lost controlled direction: class serial), judged against the
-/// larger of its largest singular value and the device's own scale (the largest at home), so a
-/// uniform collapse of every direction is a loss too.
+/// device's own scale (the largest singular value at home; 1 without a home), so a uniform
+/// collapse of every direction is a loss too. Its inverse bounds the motor-to-handle gain
+/// relative to home (beyond it: a parallel singularity).
 pub const SINGULAR_TOLERANCE: f64 = 1e-6;
 
 /// The one rank rule of the passive Jacobian `J_p` and of the mobility counts: a pivoted-QR
@@ -348,16 +349,15 @@ impl DeviceModel {
         }
     }
 
-    /// What the passives can do with the motors locked: nothing (`J_p` of full column rank by
-    /// the update's [`RANK_TOLERANCE`] rule), only idle motion, or move the controlled handle
-    /// (the update's [`DeviceData::passive_handle_motion`] above [`PARALLEL_TOLERANCE`]): the
-    /// statics' own decision, so a configuration the classifier calls parallel is one the
-    /// statics refuse.
+    /// What the passives can do with the motors locked: move the controlled handle, or nearly
+    /// ([`DeviceData::parallel_singular`]: the statics' own decision, so a configuration the
+    /// classifier calls parallel is one the statics refuse); else nothing (`J_p` of full column
+    /// rank by the update's [`RANK_TOLERANCE`] rule), or only idle motion.
     fn passive_motion(&self, data: &DeviceData) -> PassiveMotion {
-        if data.passive_rank() == data.passive_jacobian().ncols() {
-            PassiveMotion::None
-        } else if data.parallel_singular() {
+        if data.parallel_singular() {
             PassiveMotion::MovesHandle
+        } else if data.passive_rank() == data.passive_jacobian().ncols() {
+            PassiveMotion::None
         } else {
             PassiveMotion::Idle
         }

@@ -16,17 +16,17 @@ pub(crate) enum PassiveMotion {
 }
 
 /// The one rule for a lost direction of a map with the singular values `sv` (descending,
-/// dimensionless): none at all, all zero, or the smallest at or below [`SINGULAR_TOLERANCE`]
-/// times the larger of the largest and `reference`, the device's own scale (its largest at
-/// home). Judged by scale, not by ratio alone: a uniform collapse of every singular value (all
-/// legs of a delta stretched) is a lost direction although σ_min / σ_max stays finite.
+/// dimensionless): none at all, or the smallest at or below [`SINGULAR_TOLERANCE`] times
+/// `reference`, the device's own scale (its largest at home). Judged by scale, not by ratio: a
+/// uniform collapse of every singular value (all legs of a delta stretched) is a lost direction
+/// although σ_min / σ_max stays finite, and a pose near a parallel singularity, where σ_max
+/// grows without bound, has lost nothing (its unbounded gain is the parallel test's,
+/// [`DeviceData::parallel_singular`](super::DeviceData::parallel_singular)).
 #[must_use]
 pub(crate) fn direction_lost(sv: &[f64], reference: f64) -> bool {
-    match (sv.first(), sv.last()) {
-        (Some(&max), Some(&min)) => {
-            max == 0.0 || min <= SINGULAR_TOLERANCE * max.max(reference).max(1e-300)
-        }
-        _ => true,
+    match sv.last() {
+        Some(&min) => min.is_nan() || min <= SINGULAR_TOLERANCE * reference.max(1e-300),
+        None => true,
     }
 }
 
@@ -64,6 +64,8 @@ mod tests {
         assert!(direction_lost(&[4e-16, 3e-16, 2e-16], 3.0));
         assert!(!direction_lost(&[4e-16, 3e-16, 2e-16], 1e-15));
         assert!(!direction_lost(&[0.5, 0.2], 3.0) && direction_lost(&[0.5, 2e-6], 3.0));
+        // Near a parallel singularity σ_max grows as 1/distance: nothing is lost (issue 25).
+        assert!(!direction_lost(&[4e7, 2.7, 0.33], 3.0) && direction_lost(&[0.0, 0.0], 3.0));
         assert!(columns_deficient(&[1.0, 0.5], 3) && columns_deficient(&[1.0, 1e-9], 2));
         assert!(!columns_deficient(&[1.0, 0.5], 2) && !columns_deficient(&[], 0));
         assert_eq!(

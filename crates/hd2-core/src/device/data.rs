@@ -16,6 +16,8 @@ use crate::linalg::RANK_TOL;
 pub struct DeviceData {
     /// The model's generic controlled count (0 without a home): the statics refuse below it.
     pub(super) generic_controlled: usize,
+    /// The model's motor-to-handle gain at home (`‖D‖_F`; 0: no home, no gain check).
+    pub(super) generic_gain: f64,
     /// Per arm: joint frames and tip pose in its base (serial FK data).
     pub(super) arms: Vec<ArmData>,
     /// Per arm: its view `H_k` of the handle frame, world.
@@ -118,6 +120,7 @@ impl DeviceData {
             .max(1);
         Self {
             generic_controlled: model.generic_controlled.unwrap_or(0),
+            generic_gain: model.generic_gain.unwrap_or(0.0),
             arms: model.arms.iter().map(|a| ArmData::new(&a.arm)).collect(),
             handles: vec![Se3::identity(); model.arms.len()],
             jw: model
@@ -308,11 +311,33 @@ impl DeviceData {
         self.passive_motion
     }
 
-    /// Whether the configuration of the last update is a parallel singularity (see
-    /// [`DeviceData::passive_handle_motion`]).
+    /// The motor-to-handle gain of the last update: `‖D‖_F`, the Frobenius norm of the
+    /// controlled device Jacobian (`σ_max ≤ ‖D‖_F ≤ √rank · σ_max`).
+    #[must_use]
+    pub fn device_gain(&self) -> f64 {
+        let (nc, nd) = (6 - self.rank_idle, self.admissible_dim());
+        let ld = self.d.nrows();
+        let d = self.d.as_slice();
+        (0..nd)
+            .flat_map(|c| d[c * ld..c * ld + nc].iter())
+            .map(|x| x * x)
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// Whether the configuration of the last update is a parallel singularity, by one rule that
+    /// the statics, [`DeviceModel::analyze`](super::DeviceModel::analyze) and the workspace sweep
+    /// share: the passives move the handle with the motors held
+    /// ([`DeviceData::passive_handle_motion`] above [`PARALLEL_TOLERANCE`](super::PARALLEL_TOLERANCE)),
+    /// or nearly — the motor-to-handle gain ([`DeviceData::device_gain`]) at least
+    /// 1 / [`SINGULAR_TOLERANCE`](super::SINGULAR_TOLERANCE) times the device's gain at home (no
+    /// such check for a device without a home).
     #[must_use]
     pub fn parallel_singular(&self) -> bool {
+        let gain = self.device_gain();
         self.passive_motion > super::PARALLEL_TOLERANCE
+            || (self.generic_gain > 0.0
+                && (gain.is_nan() || gain * super::SINGULAR_TOLERANCE >= self.generic_gain))
     }
 
     /// `S = J_p⁺ J_a` (Eq. 18 read as a left inverse): n_passive × n_active. At a rank-deficient

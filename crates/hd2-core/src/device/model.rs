@@ -87,6 +87,9 @@ pub struct DeviceModel {
     /// The largest (dimensionless) singular value of the controlled device Jacobian at home:
     /// the scale a lost direction is judged against. `None` without a home.
     pub(crate) generic_sigma_max: Option<f64>,
+    /// The motor-to-handle gain at home, `‖D‖_F` of the controlled device Jacobian: a
+    /// configuration with a million times more is a parallel singularity. `None` without a home.
+    pub(crate) generic_gain: Option<f64>,
     pub(crate) notes: Vec<String>,
 }
 
@@ -140,6 +143,7 @@ impl DeviceModel {
             home: None,
             generic_controlled: None,
             generic_sigma_max: None,
+            generic_gain: None,
             notes: Vec::new(),
         })
     }
@@ -159,6 +163,7 @@ impl DeviceModel {
         super::update(&self, &mut data, &q)?;
         self.generic_controlled = Some(self.mobility_by_rank(&data).controlled);
         self.generic_sigma_max = self.device_singular_values(&data).first().copied();
+        self.generic_gain = Some(data.device_gain()).filter(|g| *g > 0.0);
         self.home = Some(q);
         Ok(self)
     }

@@ -578,6 +578,7 @@ impl DeviceModel {
         model.home = self.home.clone();
         model.generic_controlled = self.generic_controlled;
         model.generic_sigma_max = self.generic_sigma_max;
+        model.generic_gain = self.generic_gain;
         Ok(model)
     }
 

@@ -414,8 +414,9 @@ impl<'m> Evaluator<'m> {
             None => singular_values_of(&mut self.work, sv_p, m, np, jp_entry),
         };
         let passive_min = if k > 0 { sv_p[k - 1] } else { nan };
-        // The update's rank of J_p decides (the one rule the statics and `analyze` use).
-        if self.data.passive_rank() < np {
+        // The update's rank of J_p and its parallel test decide (the one rule the statics and
+        // `analyze` use); such rare poses get the full analysis.
+        if self.data.passive_rank() < np || self.data.parallel_singular() {
             return match model.analyze(&self.q) {
                 Ok(a) => measures_from_analysis(unreachable, reachable, closure_residual, &a),
                 Err(_) => unreachable,
