@@ -38,6 +38,15 @@ fn noise(n: usize, seed: u64) -> Vec<f64> {
         .collect()
 }
 
+/// Assembly that accepts any floated-motor move: for building configurations from motor
+/// offsets that are deliberately inconsistent (the floated motor makes them compatible).
+fn floating() -> AssemblyOptions {
+    AssemblyOptions {
+        max_floated_motion: f64::INFINITY,
+        ..AssemblyOptions::default()
+    }
+}
+
 /// A few assembled configurations around home (moved by random admissible-ish active offsets).
 fn configurations(dev: &DeviceModel) -> Vec<Vec<f64>> {
     let home = dev.home().unwrap().to_vec();
@@ -47,11 +56,7 @@ fn configurations(dev: &DeviceModel) -> Vec<Vec<f64>> {
         for (x, d) in a.iter_mut().zip(noise(6, seed)) {
             *x += 0.15 * d;
         }
-        out.push(
-            dev.assemble(&a, Some(&home), &AssemblyOptions::default())
-                .unwrap()
-                .q,
-        );
+        out.push(dev.assemble(&a, Some(&home), &floating()).unwrap().q);
     }
     out
 }
@@ -1102,4 +1107,98 @@ fn a_vanishing_handle_is_a_parallel_singularity_everywhere() {
     assert!(bad.feasible && bad.reachable_volume > 0.0);
     assert_eq!(bad.well_conditioned_volume, 0.0, "{bad:?}");
     assert!(good.well_conditioned_volume > 0.03, "{good:?}");
+}
+
+/// Issue 22 item 6: `assemble(motors)` with the default floated motor, started away from the
+/// solution, returned closed configurations with the floated motor moved by 0.43–1.12 rad in
+/// 39 of 100 cases (the handle up to 10 cm and 175° from the pose the motors define), with no
+/// error. Now, from starts far away on every joint (±1.2 rad, so on other passive branches too),
+/// every answer is the pose the motors define — the floated motor within its tolerance — or an
+/// error that names the motor; and a start at the solution always succeeds.
+#[test]
+fn assembly_never_silently_moves_a_motor() {
+    let dev = hd2();
+    let home = dev.home().unwrap().to_vec();
+    let c = *dev.home_handle().unwrap().unwrap().translation();
+    let limit = AssemblyOptions::default().max_floated_motion;
+    let (mut solved, mut refused) = (0, 0);
+    // Two families of starts: far on every joint (±1.2 rad: other passive branches) for poses
+    // near home, and the default start (home) for poses across the workspace (±12 cm, axis
+    // tilted up to 1 rad), where Newton used to close the loop on another branch.
+    for case in 0..200u64 {
+        let wide = case >= 100;
+        let (reach, tilt) = if wide { (0.12, 1.0) } else { (0.04, 0.4) };
+        let n = noise(6, 1000 + case % 100);
+        let point = c + Vector3::new(n[0], n[1], n[2]) * reach;
+        let axis = (Vector3::y() + Vector3::new(n[3], 0.0, n[4]) * tilt).normalize();
+        let Ok(truth) = dev.inverse(&point, &axis, 0.0, Some(&home)) else {
+            continue;
+        };
+        let motors = actives(&dev, &truth.q);
+        // At the solution: always fine, floated motor unmoved.
+        let st = dev
+            .assemble(&motors, Some(&truth.q), &AssemblyOptions::default())
+            .unwrap();
+        assert!(
+            st.floated.iter().all(|(_, m)| m.abs() < 1e-9),
+            "{:?}",
+            st.floated
+        );
+        let far: Vec<f64> = home
+            .iter()
+            .zip(noise(home.len(), 5000 + case))
+            .map(|(h, e)| h + 1.2 * e)
+            .collect();
+        let guess = if wide { None } else { Some(far.as_slice()) };
+        match dev.assemble(&motors, guess, &AssemblyOptions::default()) {
+            Ok(st) => {
+                solved += 1;
+                assert!(st.closure_residual < 1e-12, "case {case}");
+                let moved = st.floated.iter().map(|(_, m)| m.abs()).fold(0.0, f64::max);
+                assert!(
+                    moved <= limit,
+                    "case {case}: a motor moved {moved} rad silently"
+                );
+                let h = st.handle_pose;
+                assert!(
+                    (h.translation() - point).norm() < 1e-9,
+                    "case {case}: handle moved"
+                );
+                let a = h.rotation().rotate(&Vector3::z());
+                assert!(
+                    a.cross(&axis).norm() < 1e-9 && a.dot(&axis) > 0.0,
+                    "case {case}"
+                );
+            }
+            Err(Error::FloatedMotorMoved { joint, moved, .. }) => {
+                refused += 1;
+                assert!(dev.active_names().contains(&joint) && moved > limit);
+            }
+            Err(Error::NotConverged { .. }) => refused += 1,
+            Err(e) => panic!("case {case}: {e}"),
+        }
+    }
+    assert!(solved + refused >= 180, "{solved} + {refused}");
+    assert!(
+        solved >= 170,
+        "the retry from the passives alone should rescue most: {solved}/{}",
+        solved + refused
+    );
+    // Inconsistent readings beyond the tolerance: an error naming the motor; allowed, a result.
+    let mut bad = actives(&dev, &home);
+    bad[1] += 0.3;
+    let e = dev
+        .assemble(&bad, None, &AssemblyOptions::default())
+        .unwrap_err();
+    assert!(matches!(e, Error::FloatedMotorMoved { .. }), "{e}");
+    assert!(
+        e.to_string().contains("A.q") || e.to_string().contains("B.q"),
+        "{e}"
+    );
+    let lenient = AssemblyOptions {
+        max_floated_motion: f64::INFINITY,
+        ..AssemblyOptions::default()
+    };
+    let st = dev.assemble(&bad, None, &lenient).unwrap();
+    assert!(st.floated.iter().any(|(_, m)| m.abs() > 0.05));
 }

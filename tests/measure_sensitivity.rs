@@ -12,9 +12,12 @@ fn moved(dev: &DeviceModel, which: usize, by: f64) -> Vec<f64> {
     let home = dev.home().unwrap().to_vec();
     let mut a = actives(dev, &home);
     a[which] += by;
-    dev.assemble(&a, Some(&home), &AssemblyOptions::default())
-        .unwrap()
-        .q
+    // The offset is deliberately inconsistent: the floated motor takes it back (any move).
+    let floating = AssemblyOptions {
+        max_floated_motion: f64::INFINITY,
+        ..AssemblyOptions::default()
+    };
+    dev.assemble(&a, Some(&home), &floating).unwrap().q
 }
 
 fn actives(dev: &DeviceModel, q: &[f64]) -> Vec<f64> {

@@ -87,11 +87,12 @@ fn device_sensitivity_matches_reassembly() {
     for (i, d) in [(0usize, 0.1), (4, -0.08), (2, 0.05)] {
         let mut a = dev.active_values(&home).unwrap();
         a[i] += d;
-        configs.push(
-            dev.assemble(&a, Some(&home), &AssemblyOptions::default())
-                .unwrap()
-                .q,
-        );
+        // A deliberately inconsistent offset: the floated motor takes it back (any move).
+        let floating = AssemblyOptions {
+            max_floated_motion: f64::INFINITY,
+            ..AssemblyOptions::default()
+        };
+        configs.push(dev.assemble(&a, Some(&home), &floating).unwrap().q);
     }
     let rebuild = |arm_k: usize, param: &str, h: f64| -> DeviceModel {
         let arms: Vec<DeviceArm> = dev

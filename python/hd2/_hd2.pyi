@@ -121,7 +121,11 @@ class Servo:
     """A haptic servo loop's state: warm closed-chain FK, device Jacobian, torques per step."""
 
     def __new__(
-        cls, device: Any, start: Optional[Sequence[npt.ArrayLike]] = None, squeeze: float = 0.0
+        cls,
+        device: Any,
+        start: Optional[Sequence[npt.ArrayLike]] = None,
+        squeeze: float = 0.0,
+        max_floated_motion: float = 0.05,
     ) -> "Servo": ...
     def step(
         self,
@@ -175,7 +179,11 @@ class Device:
     def info(self) -> dict[str, Any]: ...
     def analyze(self, q: Sequence[npt.ArrayLike]) -> dict[str, Any]: ...
     def assemble(
-        self, active: npt.ArrayLike, guess: Optional[Sequence[npt.ArrayLike]] = None, float_active: bool = True
+        self,
+        active: npt.ArrayLike,
+        guess: Optional[Sequence[npt.ArrayLike]] = None,
+        float_active: bool = True,
+        max_floated_motion: float = 0.05,
     ) -> dict[str, Any]: ...
     def inverse(
         self,

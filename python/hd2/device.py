@@ -546,11 +546,14 @@ class Device:
         return a
 
     def assemble(self, active: npt.ArrayLike, guess: Optional[Sequence[npt.ArrayLike]] = None,
-                 float_active: bool = True) -> State:
+                 float_active: bool = True, max_floated_motion: float = 0.05) -> State:
         """Closed-chain forward kinematics from the active angles. With ``float_active`` the
         active most coupled to the loop moves to make the set compatible (see ``floated``);
-        otherwise a least-squares fit reports the residual."""
-        return State(self._native.assemble(active, guess, float_active))
+        otherwise a least-squares fit reports the residual. The floated motor never moves
+        further than ``max_floated_motion`` (rad, or m over the length scale; default 0.05)
+        from its reading: past it (inconsistent readings, or a start on another assembly
+        branch) an ``hd2.Error`` names the motor and the move; ``float("inf")`` accepts any."""
+        return State(self._native.assemble(active, guess, float_active, max_floated_motion))
 
     def inverse(self, point: npt.ArrayLike, axis: npt.ArrayLike, spin: float = 0.0,
                 guess: Optional[Sequence[npt.ArrayLike]] = None) -> State:

@@ -72,6 +72,19 @@ def test_inverse_and_assemble_round_trip(dev):
     assert ls.closure_residual > 1e-5 and ls.floated == []
 
 
+def test_assembly_never_silently_moves_a_motor(dev):
+    """Issue 22 item 6: a floated motor that would have to move past the readings' consistency
+    tolerance is an error naming it, unless the caller allows the move."""
+    a = np.concatenate([np.asarray(h)[:3] for h in dev.home])
+    a[1] += 0.3
+    with pytest.raises(hd2.Error, match=r"would move motor '[AB]\.q\d' by 0\.\d+"):
+        dev.assemble(a)
+    st = dev.assemble(a, max_floated_motion=float("inf"))
+    assert max(abs(m) for _, m in st.floated) > 0.05 and st.closure_residual < 1e-12
+    with pytest.raises(hd2.Error, match="max_floated_motion"):
+        dev.assemble(a, max_floated_motion=float("nan"))
+
+
 def test_statics_virtual_work_and_round_trip(dev):
     q = dev.home
     a = dev.analyze(q)

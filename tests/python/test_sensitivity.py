@@ -27,7 +27,8 @@ def moved(d, which=0, by=0.1):
     home = d.home
     a = [home[k][j] for k in (0, 1) for j in range(3)]
     a[which] += by
-    return d.assemble(np.array(a), guess=home).q
+    # A deliberately inconsistent offset: the floated motor takes it back (any move allowed).
+    return d.assemble(np.array(a), guess=home, max_floated_motion=float("inf")).q
 
 
 def test_named_matrix_shape_and_names(dev):

@@ -105,8 +105,10 @@ def test_a_failed_step_zeroes_the_out_torques(dev):
     good_pose = P.copy()
     bad = a.copy()
     bad[0] = np.nan
+    inconsistent = a.copy()
+    inconsistent[1] += 0.3  # a reading 0.3 rad off: the floated motor would have to move
     failed = 0
-    for args in ((bad, w), (a[:5], w), (a, w[:3]), (a + 3.0, w)):
+    for args in ((bad, w), (a[:5], w), (a, w[:3]), (inconsistent, w), (a + 3.0, w)):
         servo.step(a, w, out=(P, T))
         assert np.abs(T).max() > 0.1
         try:
@@ -118,7 +120,13 @@ def test_a_failed_step_zeroes_the_out_torques(dev):
         failed += 1
         np.testing.assert_array_equal(T, np.zeros(6))
         np.testing.assert_array_equal(P, good_pose)
-    assert failed >= 3
+    assert failed >= 4
+    with pytest.raises(hd2.Error, match="would move motor"):
+        servo.step(inconsistent, w, out=(P, T))
+    lenient = hd2.Servo(dev, max_floated_motion=float("inf"))
+    lenient.step(a, w)
+    lenient.step(inconsistent, w)
+    assert lenient.floated_motion > 0.05
 
 
 def test_overlapping_out_arrays_are_refused(dev):

@@ -103,7 +103,9 @@ def test_servo_through_a_singular_configuration(m, dev, seed):
     act = [np.asarray(x)[arm.active] for x, arm in zip(q, dev.arms)]
     target = np.concatenate(act)
     home = np.concatenate([np.asarray(x)[arm.active] for x, arm in zip(dev.home, dev.arms)])
-    servo = hd2.Servo(dev, squeeze=0.5)
+    # The motor angles are interpolated linearly, so they are not quite consistent (up to
+    # 0.05 rad): let the floated motor take that up.
+    servo = hd2.Servo(dev, squeeze=0.5, max_floated_motion=float("inf"))
     refused = []
     for t in np.linspace(0.0, 1.2, 61):
         try:

@@ -60,6 +60,33 @@ def test_write_mcap(tmp_path):
     assert counts["/metrics"] == 201 and counts["/tf"] == 201 and counts["/scene"] == 1
 
 
+def test_write_mcap_never_writes_through_a_link(tmp_path):
+    """Issue 25, critical: write_mcap(path) wrote through a link planted at `<path>.partial` and
+    renamed over whatever was at `path` (as root, a device node). A link, a hard link or a
+    special file at either name is refused and left as it was; a plain earlier file is replaced."""
+    import os
+
+    r = hd2.track(trajectory="hold", duration=0.05)
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep")
+    cases = {
+        "link_partial": lambda p: os.symlink(victim, str(p) + ".partial"),
+        "hard_partial": lambda p: os.link(victim, str(p) + ".partial"),
+        "link_final": lambda p: os.symlink(victim, p),
+        "fifo_final": lambda p: os.mkfifo(p),
+    }
+    for name, plant in cases.items():
+        path = tmp_path / f"{name}.mcap"
+        plant(path)
+        with pytest.raises(OSError, match="never writes through|replaces only a regular file"):
+            r.write_mcap(path)
+        assert victim.read_text() == "keep", name
+    plain = tmp_path / "plain.mcap"
+    plain.write_text("an earlier log")
+    r.write_mcap(plain)
+    assert plain.read_bytes()[:8] == b"\x89MCAP0\r\n"
+
+
 def test_array_trajectory_and_euler():
     home = hd2.Device.hd2()
     p = home.handle_pose(0, home.home[0])[:3, 3]

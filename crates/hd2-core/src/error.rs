@@ -104,6 +104,22 @@ pub enum Error {
         /// Final residual (rad and length-scaled metres, max norm).
         residual: f64,
     },
+    /// Assembly from motor readings had to move a floated motor further than the readings'
+    /// consistency allows ([`crate::device::AssemblyOptions::max_floated_motion`]).
+    #[error(
+        "assembly would move motor '{joint}' by {moved:.4} (rad, or m over the length scale) to \
+         close the loop, more than the {limit} the motor readings allow \
+         (AssemblyOptions::max_floated_motion): the readings are inconsistent, or the start lies on \
+         another assembly branch — give a guess near the solution, or allow the move"
+    )]
+    FloatedMotorMoved {
+        /// The motor's label (`A.q1`).
+        joint: String,
+        /// How far it would move (rad, or m divided by the length scale).
+        moved: f64,
+        /// The tolerance it exceeds.
+        limit: f64,
+    },
     /// A requested pose is outside the reach of an arm.
     #[error("unreachable pose: {reason}")]
     Unreachable {

@@ -557,6 +557,11 @@ pub fn partial_path(path: &Path) -> std::path::PathBuf {
 /// hard-linked file planted at that name is refused, never written through; a plain regular
 /// file left there by a killed write is removed first.
 fn create_partial(path: &Path) -> Result<DurableFile, LogError> {
+    // Refused before anything is written (publishing checks again, at the rename).
+    crate::files::ensure_replaceable(path).map_err(|e| LogError {
+        path: path.display().to_string(),
+        message: format!("cannot write the log there: {e}"),
+    })?;
     let partial = partial_path(path);
     let err = |e: std::io::Error| LogError {
         path: partial.display().to_string(),

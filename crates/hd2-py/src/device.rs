@@ -392,18 +392,20 @@ impl NativeDevice {
     }
 
     /// Closed-chain FK from active angles (active order); guess: per-arm joint vectors.
-    #[pyo3(signature = (active, guess = None, float_active = true))]
+    #[pyo3(signature = (active, guess = None, float_active = true, max_floated_motion = 0.05))]
     fn assemble<'py>(
         &self,
         py: Python<'py>,
         active: &Bound<'py, PyAny>,
         guess: Option<&Bound<'py, PyAny>>,
         float_active: bool,
+        max_floated_motion: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
         let active = read(active, "active", &[self.model.active_joints().len()])?;
         let guess = guess.map(|g| self.read_q(g, "guess")).transpose()?;
         let opts = AssemblyOptions {
             float_active,
+            max_floated_motion,
             ..AssemblyOptions::default()
         };
         let st = py

@@ -12,7 +12,8 @@ use pyo3::types::PyList;
 use crate::convert::{check_out, core_err, read_into, write_into};
 use crate::device::NativeDevice;
 
-/// Servo(device, start=None, squeeze=0.0): a haptic servo loop's state for `device`.
+/// Servo(device, start=None, squeeze=0.0, max_floated_motion=0.05): a haptic servo loop's
+/// state for `device`.
 ///
 /// (In Rust: `hd2::device::Servo`.)
 ///
@@ -21,8 +22,10 @@ use crate::device::NativeDevice;
 /// redundant motor floats), the admissible device Jacobian, and the motor torques for the
 /// handle wrench `[m; f]` (at the handle point, world axes) plus `squeeze` along the internal
 /// wrench. start: per-arm joint vectors near the first cycle (default: the device's home).
-/// After a failed step (NaN angles, no convergence) the servo keeps its last good
-/// configuration and the torques are zero.
+/// After a failed step (NaN angles, no convergence, a floated motor that would move more than
+/// `max_floated_motion` — rad, or m over the length scale: inconsistent readings or a jump onto
+/// another assembly branch) the servo keeps its last good configuration and the torques are
+/// zero.
 #[pyclass(module = "hd2")]
 pub struct Servo {
     servo: CoreServo,
@@ -81,12 +84,18 @@ impl Servo {
 #[pymethods]
 impl Servo {
     #[new]
-    #[pyo3(signature = (device, start = None, squeeze = 0.0))]
+    #[pyo3(signature = (device, start = None, squeeze = 0.0, max_floated_motion = 0.05))]
     fn new(
         device: &Bound<'_, PyAny>,
         start: Option<&Bound<'_, PyAny>>,
         squeeze: f64,
+        max_floated_motion: f64,
     ) -> PyResult<Self> {
+        if max_floated_motion.is_nan() || max_floated_motion < 0.0 {
+            return Err(crate::errors::invalid(format!(
+                "max_floated_motion: must be a non-negative number, got {max_floated_motion}"
+            )));
+        }
         let native = native_of(device)?;
         let native = native.get();
         let model = native.model().clone();
@@ -96,6 +105,10 @@ impl Servo {
         servo
             .set_squeeze(std::slice::from_ref(&squeeze))
             .map_err(core_err("squeeze"))?;
+        servo.set_options(hd2_core::device::AssemblyOptions {
+            max_floated_motion,
+            ..*servo.options()
+        });
         Ok(Self {
             device: native.clone(),
             servo,

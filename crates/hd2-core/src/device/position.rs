@@ -29,6 +29,15 @@ pub struct AssemblyOptions {
     /// actives become compatible, and report how far they moved. `false`: least squares over
     /// the passives only, reporting the closure residual left by incompatible actives.
     pub float_active: bool,
+    /// The encoder-consistency tolerance of a floated motor: [`DeviceModel::assemble`] and the
+    /// [`Servo`](super::Servo) never return a configuration whose floated motor moved further
+    /// than this from its reading (rad for a revolute motor, m divided by the device's length
+    /// scale for a prismatic one); assembly retries from the passives alone first, then fails
+    /// with [`Error::FloatedMotorMoved`] naming the motor and the move. Default 0.05 (about 3°:
+    /// readings of a real device agree to 1e-3, and a Newton run that lands on another assembly
+    /// branch moves a motor by tenths of a radian). `f64::INFINITY` accepts any move (then read
+    /// [`DeviceState::floated`]).
+    pub max_floated_motion: f64,
 }
 
 impl Default for AssemblyOptions {
@@ -38,6 +47,7 @@ impl Default for AssemblyOptions {
             tolerance: 1e-13,
             max_step: 0.3,
             float_active: true,
+            max_floated_motion: 0.05,
         }
     }
 }
@@ -88,13 +98,33 @@ pub fn handle_rotation(axis: &Vector3<f64>, spin: f64) -> Result<So3> {
 }
 
 impl DeviceModel {
+    /// The floated active of `data` that moved furthest from its reading in `active` at `q`, and
+    /// how far (rad, or m over the length scale): `(0, 0.0)` when none floats.
+    fn worst_floated(&self, data: &DeviceData, q: &[f64], active: &[f64]) -> (usize, f64) {
+        let mut worst = (0, 0.0);
+        for &g in data.floated_actives() {
+            let (k, j) = self.active[g];
+            let d = q[self.q_offsets[k] + j] - active[g];
+            let moved = if self.arms[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
+                wrap(d).abs()
+            } else {
+                d.abs() / self.length_scale
+            };
+            if moved.is_nan() || moved > worst.1 {
+                worst = (g, moved);
+            }
+        }
+        worst
+    }
+
     /// Closed-chain forward kinematics: from the active angles (active order) find every
     /// passive angle and the handle pose, by Newton on the loop closure from `guess`
     /// (concatenated joint vector; default: the home configuration, else zeros).
     ///
     /// Six arbitrary actives of a redundantly actuated device do not close the loop; see
-    /// [`AssemblyOptions::float_active`]. Errors: wrong lengths or NaN, and
-    /// [`Error::NotConverged`]. Allocates a [`DeviceData`]; a control loop keeps one and calls
+    /// [`AssemblyOptions::float_active`]; a floated motor never moves further than
+    /// [`AssemblyOptions::max_floated_motion`] without an error. Errors: wrong lengths or NaN,
+    /// [`Error::NotConverged`] and [`Error::FloatedMotorMoved`]. Allocates a [`DeviceData`]; a control loop keeps one and calls
     /// [`DeviceModel::assemble_with`].
     pub fn assemble(
         &self,
@@ -153,7 +183,38 @@ impl DeviceModel {
                 a
             };
         }
-        let iterations = self.close_loop(data, &mut q, options)?;
+        let limit = options.max_floated_motion;
+        if limit.is_nan() || limit < 0.0 {
+            return Err(Error::InvalidArgument {
+                reason: format!("max_floated_motion must be a non-negative number, got {limit}"),
+            });
+        }
+        let start = (options.float_active && limit.is_finite()).then(|| q.clone());
+        let mut iterations = self.close_loop(data, &mut q, options)?;
+        if let Some(mut retry) = start
+            && self.worst_floated(data, &q, active).1 > limit
+        {
+            // Newton from far away can close the loop on another branch by moving the floated
+            // motor: fit the passives to the readings alone first (least squares, motors held),
+            // then float from there, where the floated motor needs only the readings' own
+            // inconsistency.
+            let held = AssemblyOptions {
+                float_active: false,
+                ..*options
+            };
+            iterations += self.close_loop(data, &mut retry, &held)?;
+            iterations += self.close_loop(data, &mut retry, options)?;
+            let (g, moved) = self.worst_floated(data, &retry, active);
+            if moved > limit {
+                let (k, j) = self.active[g];
+                return Err(Error::FloatedMotorMoved {
+                    joint: self.joint_label(k, j),
+                    moved,
+                    limit,
+                });
+            }
+            q = retry;
+        }
         let floated_idx = data.floated_actives();
         for (g, &(k, j)) in self.active.iter().enumerate() {
             if !floated_idx.contains(&g) {

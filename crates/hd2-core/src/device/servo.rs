@@ -223,10 +223,28 @@ impl Servo {
             }
         }
         let mut floated_motion: f64 = 0.0;
+        let mut worst = 0;
         for &g in self.data.floated_actives() {
             let (k, j) = actives[g];
-            floated_motion = floated_motion
-                .max(wrap(self.trial[model.arm_range(k).start + j] - self.measured[g]).abs());
+            let d = self.trial[model.arm_range(k).start + j] - self.measured[g];
+            let moved = if model.arms()[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
+                wrap(d).abs()
+            } else {
+                d.abs() / model.length_scale()
+            };
+            if moved > floated_motion {
+                (floated_motion, worst) = (moved, g);
+            }
+        }
+        // A jump onto another assembly branch (or inconsistent readings) is reported, never
+        // followed: the servo keeps its last good configuration and outputs zero torques.
+        if floated_motion > self.options.max_floated_motion {
+            let (k, j) = actives[worst];
+            return Err(Error::FloatedMotorMoved {
+                joint: model.joint_label(k, j),
+                moved: floated_motion,
+                limit: self.options.max_floated_motion,
+            });
         }
         if iterations > 0 || !self.data.valid {
             // The last Newton step left FK and arm Jacobians at q (wrapping moved no joint):
