@@ -250,3 +250,70 @@ fn readers_are_bounded() {
     assert!(e.contains("at most 1048576 bytes"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Issue 22 item 3: a device file may give where the nominal pose's IK starts (`seed`) or the
+/// home itself (`home`); loading never depends on q = 0 being near the nominal pose, and a
+/// failure names the arm and suggests the key.
+#[test]
+fn home_and_seed_keys() {
+    let preset = DeviceModel::hd2().unwrap();
+    let home = preset.home().unwrap().to_vec();
+    let rows = |q: &[f64]| format!("[{:?}, {:?}]", &q[0..6], &q[6..12]);
+    let with = |extra: &str| format!("{extra}\n{}", example());
+    // A seed near the nominal pose: the same home as the preset's (to round-off).
+    let seeded: Vec<f64> = home.iter().map(|x| x + 0.05).collect();
+    let dev = device_from_toml_str(
+        &with(&format!("seed = {}", rows(&seeded))),
+        "dev.toml",
+        Path::new("."),
+    )
+    .unwrap();
+    let got = dev.home().unwrap();
+    assert!(
+        got.iter().zip(&home).all(|(a, b)| (a - b).abs() < 1e-9),
+        "{got:?}"
+    );
+    // The home itself, closed: taken as it is.
+    let dev = device_from_toml_str(
+        &with(&format!("home = {}", rows(&home))).replace("nominal = {", "# nominal = {"),
+        "dev.toml",
+        Path::new("."),
+    )
+    .unwrap();
+    assert_eq!(dev.home().unwrap(), home.as_slice());
+    assert_eq!(dev.generic_controlled(), Some(5));
+    // A home that does not close the loop, wrong shapes, both keys, a seed without a nominal.
+    let mut open = home.clone();
+    open[1] += 0.2;
+    let no_nominal =
+        |extra: String| error_of(&with(&extra).replace("nominal = {", "# nominal = {"));
+    let e = no_nominal(format!("home = {}", rows(&open)));
+    assert!(e.contains("key `home`") && e.contains("not closed"), "{e}");
+    let e = error_of(&with("seed = [[0.0, 0.0]]"));
+    assert!(
+        e.contains("key `seed`") && e.contains("one joint vector per arm"),
+        "{e}"
+    );
+    let e = error_of(&with(
+        "seed = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]",
+    ));
+    assert!(e.contains("arm 'A' has 6 joints, got 3"), "{e}");
+    let e = error_of(&with(&format!(
+        "seed = {}\nhome = {}",
+        rows(&home),
+        rows(&home)
+    )));
+    assert!(e.contains("not both"), "{e}");
+    let e = no_nominal(format!("seed = {}", rows(&home)));
+    assert!(e.contains("give `nominal` too"), "{e}");
+    // An IK failure names the arm and, without a seed, suggests one.
+    let far = example().replace(
+        "point = [0.20, -0.15, -0.05]",
+        "point = [2.0, -0.15, -0.05]",
+    );
+    let e = error_of(&far);
+    assert!(
+        e.contains("key `nominal`") && e.contains("arm 'A'") && e.contains("seed = "),
+        "{e}"
+    );
+}

@@ -32,6 +32,8 @@ struct FileSpec {
     length_scale: Option<f64>,
     arms: Vec<Spanned<ArmSpec>>,
     nominal: Option<Spanned<NominalSpec>>,
+    home: Option<Spanned<Vec<Vec<f64>>>>,
+    seed: Option<Spanned<Vec<Vec<f64>>>>,
 }
 
 #[derive(Deserialize)]
@@ -259,18 +261,96 @@ pub fn device_from_toml_with(
     let name = spec.name.clone().unwrap_or_else(|| "device".into());
     let mut device =
         DeviceModel::new(name, arms, spec.length_scale).map_err(|e| fail(e.to_string()))?;
-    if let Some(nominal) = &spec.nominal {
-        let at = line_of(text, nominal.span().start);
-        let n = nominal.get_ref();
-        let state = device
-            .inverse(
-                &Vector3::from(n.point),
-                &Vector3::from(n.axis),
-                n.spin,
-                None,
-            )
-            .map_err(|e| fail(format!("line {at}: key `nominal`: {e}")))?;
-        device = device.with_home(state.q).map_err(|e| fail(e.to_string()))?;
+    // `home` / `seed`: one joint vector per arm, in the arms' joint order.
+    let per_arm = |key: &str, v: &Spanned<Vec<Vec<f64>>>| -> Result<Vec<f64>, DeviceFileError> {
+        let at = line_of(text, v.span().start);
+        let rows = v.get_ref();
+        if rows.len() != device.arms().len() {
+            return Err(fail(format!(
+                "line {at}: key `{key}`: one joint vector per arm: {} arms, got {}",
+                device.arms().len(),
+                rows.len()
+            )));
+        }
+        let mut q = Vec::with_capacity(device.joint_count());
+        for (a, row) in device.arms().iter().zip(rows) {
+            if row.len() != a.arm.dof() {
+                return Err(fail(format!(
+                    "line {at}: key `{key}`: arm '{}' has {} joints, got {} values",
+                    a.arm.name(),
+                    a.arm.dof(),
+                    row.len()
+                )));
+            }
+            if let Some(x) = row.iter().find(|x| !x.is_finite()) {
+                return Err(fail(format!(
+                    "line {at}: key `{key}`: arm '{}': {x} is not finite",
+                    a.arm.name()
+                )));
+            }
+            q.extend_from_slice(row);
+        }
+        Ok(q)
+    };
+    match (&spec.nominal, &spec.home, &spec.seed) {
+        (_, Some(h), Some(_)) => {
+            let at = line_of(text, h.span().start);
+            return Err(fail(format!(
+                "line {at}: give `home` or `seed`, not both (with `nominal`, `home` is the \
+                 start of its inverse kinematics too)"
+            )));
+        }
+        (None, None, Some(s)) => {
+            let at = line_of(text, s.span().start);
+            return Err(fail(format!(
+                "line {at}: key `seed`: a seed starts the inverse kinematics of `nominal`; give \
+                 `nominal` too, or give the configuration itself as `home`"
+            )));
+        }
+        (None, Some(h), None) => {
+            let at = line_of(text, h.span().start);
+            let q = per_arm("home", h)?;
+            let mut data = hd2_core::device::DeviceData::new(&device);
+            hd2_core::device::update(&device, &mut data, &q)
+                .map_err(|e| fail(format!("line {at}: key `home`: {e}")))?;
+            let residual = data.closure_residual();
+            if residual.is_nan() || residual > hd2_core::device::CLOSURE_TOLERANCE {
+                return Err(fail(format!(
+                    "line {at}: key `home`: the loop is not closed there (the arms' handle frames \
+                     differ by {residual:.3e}); give a closed configuration, or give `nominal` \
+                     too (then `home` only starts its inverse kinematics)"
+                )));
+            }
+            device = device.with_home(q).map_err(|e| fail(e.to_string()))?;
+        }
+        (Some(nominal), h, s) => {
+            let at = line_of(text, nominal.span().start);
+            let n = nominal.get_ref();
+            let start = match (h, s) {
+                (Some(v), _) => Some(per_arm("home", v)?),
+                (_, Some(v)) => Some(per_arm("seed", v)?),
+                _ => None,
+            };
+            let state = device
+                .inverse(
+                    &Vector3::from(n.point),
+                    &Vector3::from(n.axis),
+                    n.spin,
+                    start.as_deref(),
+                )
+                .map_err(|e| {
+                    let hint = if start.is_none() {
+                        "; the inverse kinematics started from q = 0 (every joint variable zero): \
+                         give `seed = [[…], …]`, one joint vector per arm near the nominal pose"
+                    } else {
+                        "; the inverse kinematics started from the given joint vectors: move \
+                         them nearer the nominal pose"
+                    };
+                    fail(format!("line {at}: key `nominal`: {e}{hint}"))
+                })?;
+            device = device.with_home(state.q).map_err(|e| fail(e.to_string()))?;
+        }
+        (None, None, None) => {}
     }
     Ok(device)
 }
