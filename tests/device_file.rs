@@ -317,3 +317,55 @@ fn home_and_seed_keys() {
         "{e}"
     );
 }
+
+/// Issue 22 item 5: a coupling in the device file (`mimic`), so a parallelogram leg is one DH
+/// arm. Planar 3R legs (unit links) with q3 = −q2 + 0.1 keep the last link at the first one's
+/// angle plus 0.1: the tip is `(cos q1 + cos(q1 + q2) + cos(q1 + 0.1), …)` at angle q1 + 0.1.
+#[test]
+fn couplings_in_the_device_file() {
+    let leg = |name: &str, y: f64| {
+        format!(
+            "[[arms]]\nname = \"{name}\"\nbase = {{ xyz = [0.0, {y}, 0.0] }}\njoints = [\n  \
+             {{ alpha = 0.0, a = 1.0, d = 0.0, theta = 0.0, name = \"q1\" }},\n  \
+             {{ alpha = 0.0, a = 1.0, d = 0.0, theta = 0.0, active = false, name = \"q2\" }},\n  \
+             {{ alpha = 0.0, a = 1.0, d = 0.0, theta = 0.0, active = false, name = \"q3\", \
+             mimic = {{ joint = \"q2\", multiplier = -1.0, offset = 0.1 }} }},\n]\n"
+        )
+    };
+    let text = format!(
+        "name = \"parallelogram legs\"\n{}{}",
+        leg("A", 0.0),
+        leg("B", 2.0)
+    );
+    let dev = device_from_toml_str(&text, "legs.toml", Path::new(".")).unwrap();
+    let arm = &dev.arms()[0].arm;
+    assert_eq!(
+        arm.dof(),
+        2,
+        "the coupled joint has no coordinate of its own"
+    );
+    for (q1, q2) in [(0.3, -0.7), (-1.1, 2.0), (0.0, 0.0)] {
+        let t = arm.forward(&[q1, q2]).unwrap();
+        let want = nalgebra::Vector3::new(
+            q1.cos() + (q1 + q2).cos() + (q1 + 0.1).cos(),
+            q1.sin() + (q1 + q2).sin() + (q1 + 0.1).sin(),
+            0.0,
+        );
+        assert!((t.translation() - want).amax() < 1e-14, "{q1} {q2}");
+        let angle = t.rotation().matrix()[(1, 0)].atan2(t.rotation().matrix()[(0, 0)]);
+        assert!((angle - (q1 + 0.1)).abs() < 1e-14);
+    }
+    // The DH table is kept (sensitivities name its rows) and a bad master is named.
+    assert!(arm.dh().is_some());
+    let bad = text.replacen("joint = \"q2\"", "joint = \"q9\"", 1);
+    let e = device_from_toml_str(&bad, "legs.toml", Path::new("."))
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("no joint named 'q9'") && e.contains("arm 'A'"),
+        "{e}"
+    );
+    let e = error_of(&text.replacen("multiplier = -1.0", "multiplier = -1.0, scale = 2.0", 1));
+    assert!(e.contains("scale"), "{e}");
+}

@@ -67,6 +67,22 @@ struct JointSpec {
     active: bool,
     limits: Option<[f64; 2]>,
     name: Option<String>,
+    mimic: Option<MimicSpec>,
+}
+
+/// A coupling: this joint follows `joint` of the same arm, `q = multiplier · q_joint + offset`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MimicSpec {
+    joint: String,
+    #[serde(default = "one")]
+    multiplier: f64,
+    #[serde(default)]
+    offset: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 fn revolute() -> String {
@@ -203,6 +219,7 @@ pub fn device_from_toml_with(
                         .parse()
                         .map_err(|e| err(format!("key `dh`: {e}")))?;
                 let mut rows = Vec::new();
+                let mut mimic = Vec::new();
                 for (i, j) in joints.iter().enumerate() {
                     let jl = line_of(text, j.span().start);
                     let js = j.get_ref();
@@ -222,10 +239,30 @@ pub fn device_from_toml_with(
                         limits: js.limits,
                         name: js.name.clone(),
                     });
+                    mimic.push(js.mimic.as_ref().map(|m| hd2_core::arm::Mimic {
+                        master: m.joint.clone(),
+                        multiplier: m.multiplier,
+                        offset: m.offset,
+                    }));
                 }
                 let tip = a.tip.as_ref().map(|t| pose(Some(t)));
-                ArmModel::from_dh(a.name.clone(), &rows, convention, tip)
-                    .map_err(|e| err(e.to_string()))?
+                let arm = ArmModel::from_dh(a.name.clone(), &rows, convention, tip)
+                    .map_err(|e| err(e.to_string()))?;
+                if let Some(m) = mimic.iter().flatten().find(|m| {
+                    !rows.iter().enumerate().any(|(i, r)| {
+                        r.name.clone().unwrap_or_else(|| format!("joint{}", i + 1)) == m.master
+                    })
+                }) {
+                    return Err(err(format!(
+                        "key `mimic`: no joint named '{}' in this arm (name the joint it follows)",
+                        m.master
+                    )));
+                }
+                if mimic.iter().any(Option::is_some) {
+                    arm.with_couplings(mimic).map_err(|e| err(e.to_string()))?
+                } else {
+                    arm
+                }
             }
             (None, Some(path)) => {
                 if a.dh.is_some() || a.tip.is_some() {

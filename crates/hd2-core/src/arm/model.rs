@@ -290,6 +290,16 @@ impl ArmModel {
         })
     }
 
+    /// The same arm with the joints coupled by `mimic` (one entry per joint, as in
+    /// [`ArmModel::with_mimic`]), keeping its DH description: a parallelogram leg is one DH arm
+    /// whose coupled joint follows another (`q = m · q_master + b`).
+    pub fn with_couplings(self, mimic: Vec<Option<Mimic>>) -> Result<Self> {
+        let dh = self.dh.clone();
+        let mut arm = Self::with_mimic(self.name, self.joints, self.tip, mimic)?;
+        arm.dh = dh;
+        Ok(arm)
+    }
+
     /// Builds an arm from a DH table (see the [module docs](super) for how each convention maps
     /// to joint frames) and an optional extra constant `tip` transform after the last row.
     ///

@@ -571,7 +571,12 @@ impl DeviceModel {
                 2 => r.d += delta,
                 _ => r.theta += delta,
             }
-            da.arm = ArmModel::from_dh(da.arm.name(), &rows, dh.convention, Some(dh.extra_tip))?;
+            // Keep the arm's couplings (a parallelogram leg's mimic joints) on the new table.
+            let mimic = (0..da.arm.joint_count())
+                .map(|i| da.arm.mimic(i).cloned())
+                .collect();
+            da.arm = ArmModel::from_dh(da.arm.name(), &rows, dh.convention, Some(dh.extra_tip))?
+                .with_couplings(mimic)?;
         }
         let mut model = DeviceModel::new(self.name.clone(), arms, Some(self.length_scale))?
             .with_notes(self.notes.clone());
