@@ -113,10 +113,12 @@ fn bench_sensitivity(c: &mut Criterion) {
     let home = dev.home().unwrap().to_vec();
     let mut a = dev.active_values(&home).unwrap();
     a[0] += 0.1;
-    let q = dev
-        .assemble(&a, Some(&home), &hd2::device::AssemblyOptions::default())
-        .unwrap()
-        .q;
+    // A configuration off home: the offset motor floats back (any move allowed).
+    let floating = hd2::device::AssemblyOptions {
+        max_floated_motion: f64::INFINITY,
+        ..hd2::device::AssemblyOptions::default()
+    };
+    let q = dev.assemble(&a, Some(&home), &floating).unwrap().q;
     alloc_count::report("hd2_sensitivity_60_parameters", || {
         let _ = dev.sensitivity(&q).unwrap();
     });

@@ -98,6 +98,8 @@ pub struct DeviceData {
     pub(super) newton_beta: Vec<f64>,
     /// See `newton_a`.
     pub(super) newton_perm: Vec<usize>,
+    /// Assembly's start, kept for its retry from the passives alone (n_joints).
+    pub(super) retry_q: Vec<f64>,
     /// A null direction of `J_p` in the QR's column order (n_passive), see `passive_motion`.
     pub(super) null_x: Vec<f64>,
     /// How far the passives move the handle with the motors locked (0 when `J_p` has full
@@ -164,6 +166,7 @@ impl DeviceData {
             newton_x: DMatrix::zeros(np + na, 1),
             newton_beta: vec![0.0; m.min(np + na).max(1)],
             newton_perm: vec![0; (np + na).max(1)],
+            retry_q: vec![0.0; model.joint_count()],
             null_x: vec![0.0; np.max(1)],
             passive_motion: 0.0,
         }

@@ -189,22 +189,25 @@ impl DeviceModel {
                 reason: format!("max_floated_motion must be a non-negative number, got {limit}"),
             });
         }
-        let start = (options.float_active && limit.is_finite()).then(|| q.clone());
+        data.check(self)?;
+        let retry = options.float_active && limit.is_finite();
+        if retry {
+            data.retry_q.copy_from_slice(&q);
+        }
         let mut iterations = self.close_loop(data, &mut q, options)?;
-        if let Some(mut retry) = start
-            && self.worst_floated(data, &q, active).1 > limit
-        {
+        if retry && self.worst_floated(data, &q, active).1 > limit {
             // Newton from far away can close the loop on another branch by moving the floated
             // motor: fit the passives to the readings alone first (least squares, motors held),
             // then float from there, where the floated motor needs only the readings' own
-            // inconsistency.
+            // inconsistency. (`q` is reused: no allocation.)
+            q.copy_from_slice(&data.retry_q);
             let held = AssemblyOptions {
                 float_active: false,
                 ..*options
             };
-            iterations += self.close_loop(data, &mut retry, &held)?;
-            iterations += self.close_loop(data, &mut retry, options)?;
-            let (g, moved) = self.worst_floated(data, &retry, active);
+            iterations += self.close_loop(data, &mut q, &held)?;
+            iterations += self.close_loop(data, &mut q, options)?;
+            let (g, moved) = self.worst_floated(data, &q, active);
             if moved > limit {
                 let (k, j) = self.active[g];
                 return Err(Error::FloatedMotorMoved {
@@ -213,7 +216,6 @@ impl DeviceModel {
                     limit,
                 });
             }
-            q = retry;
         }
         let floated_idx = data.floated_actives();
         for (g, &(k, j)) in self.active.iter().enumerate() {
