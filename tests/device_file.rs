@@ -6,6 +6,7 @@ use std::path::Path;
 use hd2::device::DeviceModel;
 use hd2::io::device::{device_from_toml_file, device_from_toml_str};
 use hd2::io::urdf::arm_to_urdf;
+use hd2::lie::{Se3, So3};
 
 fn example() -> String {
     std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/hd2.toml"))
@@ -368,4 +369,55 @@ fn couplings_in_the_device_file() {
     );
     let e = error_of(&text.replacen("multiplier = -1.0", "multiplier = -1.0, scale = 2.0", 1));
     assert!(e.contains("scale"), "{e}");
+}
+
+/// Issue 22 item 2: `device_to_toml` round-trips, the same model bit for bit (`==`): the preset
+/// (DH arms, notes, home), a device with an arm from URDF (written as a generic chain), a
+/// device of coupled legs without a home, and a base with an arbitrary rotation.
+#[test]
+fn devices_round_trip_through_toml_bit_for_bit() {
+    use hd2::io::device::device_to_toml;
+    let preset = DeviceModel::hd2().unwrap();
+    let back = |dev: &DeviceModel| {
+        let text = device_to_toml(dev);
+        device_from_toml_str(&text, "written.toml", Path::new("."))
+            .unwrap_or_else(|e| panic!("{e}\n{text}"))
+    };
+    assert!(back(&preset) == preset, "the preset");
+    assert_eq!(device_to_toml(&back(&preset)), device_to_toml(&preset));
+    // Arm A from URDF (no DH table: a chain), B rotated about a tilted axis.
+    let urdf = arm_to_urdf(&preset.arms()[0].arm);
+    let from_urdf =
+        hd2::io::urdf::arm_from_urdf(&urdf, "base", "tip", Some(&["q1", "q2", "q3"])).unwrap();
+    assert!(from_urdf.dh().is_none());
+    let mut arms = preset.arms().to_vec();
+    arms[0].arm = from_urdf;
+    arms[1].base = Se3::new(
+        So3::from_axis_angle(&nalgebra::Vector3::new(0.3, -0.2, 1.0), 0.7).unwrap(),
+        nalgebra::Vector3::new(0.01, -0.3, 0.02),
+    );
+    let mixed = DeviceModel::new("mixed", arms, None).unwrap();
+    let text = device_to_toml(&mixed);
+    assert!(
+        text.contains("chain") && text.contains("rotation"),
+        "{text}"
+    );
+    assert!(back(&mixed) == mixed, "a URDF arm and a rotated base");
+    // Coupled legs, no home.
+    let leg = |name: &str, y: f64| {
+        format!(
+            "[[arms]]\nname = \"{name}\"\nbase = {{ xyz = [0.0, {y}, 0.0], rpy = [0.1, 0.2, 0.3] }}\n\
+             joints = [\n  {{ alpha = 0.0, a = 1.0, d = 0.0, theta = 0.0, name = \"q1\" }},\n  \
+             {{ alpha = 0.0, a = 1.0, d = 0.0, theta = 0.0, active = false, name = \"q2\" }},\n  \
+             {{ alpha = 0.0, a = 1.0, d = 0.0, theta = 0.0, active = false, name = \"q3\", \
+             mimic = {{ joint = \"q2\", multiplier = -1.0, offset = 0.1 }} }},\n]\n"
+        )
+    };
+    let legs = device_from_toml_str(
+        &format!("{}{}", leg("A", 0.0), leg("B", 2.0)),
+        "l.toml",
+        Path::new("."),
+    )
+    .unwrap();
+    assert!(back(&legs) == legs, "couplings");
 }

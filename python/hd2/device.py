@@ -53,6 +53,11 @@ def _numeric(v: Any) -> Any:
     return v
 
 
+def _dir(base_dir: Optional[PathLike]) -> str:
+    """The folder relative paths resolve against (default: the current one)."""
+    return "." if base_dir is None else os.fspath(base_dir)
+
+
 def _plain_dict(d: Mapping[str, Any]) -> dict[str, Any]:
     """A record of arrays as plain Python values (what ``to_dict`` returns)."""
     return {k: _plain(v) for k, v in d.items()}
@@ -492,6 +497,37 @@ class Device:
         """A device file (see examples/hd2.toml); hd2.Error names file, line and key;
         FileNotFoundError if it does not exist."""
         return Device(_NativeDevice.from_toml(path))
+
+    @staticmethod
+    def from_toml_text(text: str, base_dir: Optional[PathLike] = None) -> "Device":
+        """A device from the text of a device file; relative ``urdf`` paths resolve against
+        ``base_dir`` (default: the current folder). Errors name the line and key."""
+        return Device(_NativeDevice.from_toml_text(text, "<text>", _dir(base_dir)))
+
+    @staticmethod
+    def from_dict(d: Mapping[str, Any], base_dir: Optional[PathLike] = None) -> "Device":
+        """A device from a dict with the device file's structure (``examples/hd2.toml``'s keys;
+        numpy arrays are fine): ``{"name": ..., "nominal": {...}, "arms": [{"name": "A",
+        "joints": [{"alpha": ..., "a": ..., "d": ..., "theta": ...}, ...]}, ...]}``."""
+        if not isinstance(d, Mapping):
+            raise Error("d: expected a dict (the device file's top level)")
+        return Device(_NativeDevice.from_dict(_plain(dict(d)), _dir(base_dir)))
+
+    @staticmethod
+    def from_arms(arms: Sequence[Arm], bases: Optional[Sequence[npt.ArrayLike]] = None,
+                  handles: Optional[Sequence[npt.ArrayLike]] = None,
+                  home: Optional[Sequence[npt.ArrayLike]] = None, name: str = "device",
+                  length_scale: Optional[float] = None) -> "Device":
+        """A device from ``hd2.Arm`` objects: ``bases[k]`` places arm ``k`` in the world and
+        ``handles[k]`` the handle frame on its tip (4×4 each, default identity); ``home``, per-arm
+        joint vectors that close the loop (e.g. ``Device.inverse(...).q`` of a first build),
+        becomes the home configuration. Pickles and ``to_toml()``s like any device."""
+        return Device(_NativeDevice.from_arms(list(arms), bases, handles, home, name, length_scale))
+
+    def to_toml(self) -> str:
+        """The device as a device file (TOML) that reads back to the same model, bit for bit
+        (``Device.from_toml_text(dev.to_toml())``)."""
+        return self._native.to_toml()
 
     @property
     def name(self) -> str:

@@ -167,3 +167,54 @@ def test_devices_pickle(dev, tmp_path):
     g = pickle.loads(pickle.dumps(f))
     assert g.name == "copy" and g.info()["mobility"] == f.info()["mobility"]
     np.testing.assert_array_equal(g.analyze(g.home).device_jacobian, f.analyze(f.home).device_jacobian)
+
+
+def test_devices_from_python_and_back(dev, tmp_path):
+    """Issue 22 item 2: a device from Arm objects, from TOML text and from a dict, and
+    ``to_toml()`` that round-trips (the same model: the same file again, identical analyses)."""
+    import pickle
+
+    text = dev.to_toml()
+    again = hd2.Device.from_toml_text(text)
+    assert again.to_toml() == text
+    a0, a1 = dev.analyze(dev.home), again.analyze(again.home)
+    np.testing.assert_array_equal(a0.device_jacobian, a1.device_jacobian)
+    assert again.info()["notes"] == dev.info()["notes"] and again.name == dev.name
+    # From the preset's own arms, bases, handle attachments and home: the same device.
+    built = hd2.Device.from_arms(dev.arms, bases=dev.base_poses, handles=dev.handle_poses,
+                                 home=dev.home, name=dev.name, length_scale=dev.info()["length_scale"])
+    b = built.analyze(built.home)
+    np.testing.assert_array_equal(b.device_jacobian, a0.device_jacobian)
+    assert b.classification == "regular" and b.mobility.controlled == 5
+    back = pickle.loads(pickle.dumps(built))
+    np.testing.assert_array_equal(back.analyze(back.home).device_jacobian, a0.device_jacobian)
+    # Without a home; and a home that does not close the loop is refused.
+    bare = hd2.Device.from_arms(dev.arms, bases=dev.base_poses, handles=dev.handle_poses)
+    assert bare.inverse([0.2, -0.15, -0.05], [0, 1, 0], guess=dev.home).closure_residual < 1e-12
+    bad = [np.array(q) for q in dev.home]
+    bad[0][1] += 0.2
+    with pytest.raises(hd2.Error, match="not closed"):
+        hd2.Device.from_arms(dev.arms, bases=dev.base_poses, handles=dev.handle_poses, home=bad)
+    with pytest.raises(hd2.Error, match="one 4×4 pose per arm"):
+        hd2.Device.from_arms(dev.arms, bases=dev.base_poses[:1])
+    # A dict with the device file's structure (numpy arrays allowed); errors name the key.
+    rows = [dict(alpha=np.pi / 2, a=0.0, d=0.0, theta=0.0, name="q1"),
+            dict(alpha=0.0, a=0.215, d=0.0, theta=0.0, name="q2"),
+            dict(alpha=np.pi / 2, a=0.0, d=0.0, theta=0.0, name="q3"),
+            dict(alpha=-np.pi / 2, a=0.0, d=0.17, theta=np.pi / 2, active=False, name="q4"),
+            dict(alpha=np.pi / 2, a=0.0, d=0.0, theta=-np.pi / 2, active=False, name="q5"),
+            dict(alpha=0.0, a=0.0, d=-0.05, theta=0.0, active=False, name="q6")]
+    rows_b = [dict(r) for r in rows]
+    rows_b[5]["d"] = 0.05
+    spec = {"name": "from a dict", "length_scale": 0.215,
+            "nominal": {"point": np.array([0.20, -0.15, -0.05]), "axis": [0.0, 1.0, 0.0]},
+            "arms": [{"name": "A", "joints": rows},
+                     {"name": "B", "base": {"xyz": [0.0, -0.3, 0.0]}, "joints": rows_b}]}
+    from_dict = hd2.Device.from_dict(spec)
+    np.testing.assert_allclose(from_dict.analyze(from_dict.home).device_jacobian, a0.device_jacobian,
+                               atol=1e-12)
+    spec["arms"][0]["joints"][0]["alpha_"] = 1.0
+    with pytest.raises(hd2.Error, match="alpha_"):
+        hd2.Device.from_dict(spec)
+    with pytest.raises(hd2.Error, match="expected a dict"):
+        hd2.Device.from_dict([1, 2])  # type: ignore[arg-type]

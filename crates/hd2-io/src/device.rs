@@ -34,6 +34,7 @@ struct FileSpec {
     nominal: Option<Spanned<NominalSpec>>,
     home: Option<Spanned<Vec<Vec<f64>>>>,
     seed: Option<Spanned<Vec<Vec<f64>>>>,
+    notes: Option<Vec<String>>,
 }
 
 #[derive(Deserialize)]
@@ -41,8 +42,32 @@ struct FileSpec {
 struct PoseSpec {
     #[serde(default)]
     xyz: [f64; 3],
+    /// URDF convention: `Rz(yaw) Ry(pitch) Rx(roll)`.
+    rpy: Option<[f64; 3]>,
+    /// The rotation matrix itself, rows first (exact: what `device_to_toml` writes).
+    rotation: Option<[[f64; 3]; 3]>,
+}
+
+/// One joint of a generic chain (`chain = [...]`): what [`hd2_core::arm::Joint`] holds.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ChainJointSpec {
+    name: String,
+    #[serde(default = "revolute")]
+    kind: String,
+    #[serde(default = "yes")]
+    active: bool,
     #[serde(default)]
-    rpy: [f64; 3],
+    offset: f64,
+    limits: Option<[f64; 2]>,
+    placement: Option<PoseSpec>,
+    #[serde(default = "z_axis")]
+    axis: [f64; 3],
+    mimic: Option<MimicSpec>,
+}
+
+fn z_axis() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
 }
 
 #[derive(Deserialize)]
@@ -100,6 +125,7 @@ struct ArmSpec {
     handle: Option<PoseSpec>,
     dh: Option<String>,
     joints: Option<Vec<Spanned<JointSpec>>>,
+    chain: Option<Vec<ChainJointSpec>>,
     tip: Option<PoseSpec>,
     urdf: Option<String>,
     base_link: Option<String>,
@@ -107,14 +133,20 @@ struct ArmSpec {
     active: Option<Vec<String>>,
 }
 
-fn pose(p: Option<&PoseSpec>) -> Se3 {
-    match p {
-        None => Se3::identity(),
-        Some(p) => Se3::new(
-            So3::from_rpy(p.rpy[0], p.rpy[1], p.rpy[2]),
-            Vector3::from(p.xyz),
-        ),
-    }
+fn pose(p: Option<&PoseSpec>) -> Result<Se3, String> {
+    let Some(p) = p else {
+        return Ok(Se3::identity());
+    };
+    let rotation = match (p.rotation, p.rpy) {
+        (Some(_), Some(_)) => return Err("give `rpy` or `rotation`, not both".into()),
+        (Some(r), None) => So3::from_matrix(nalgebra::Matrix3::from_fn(|i, j| r[i][j]))
+            .map_err(|e| format!("key `rotation`: {e}"))?,
+        (None, rpy) => {
+            let [r, p, y] = rpy.unwrap_or_default();
+            So3::from_rpy(r, p, y)
+        }
+    };
+    Ok(Se3::new(rotation, Vector3::from(p.xyz)))
 }
 
 /// The bare key written just before the value at `offset` (`key = value`), if any.
@@ -202,13 +234,58 @@ pub fn device_from_toml_with(
         let at = line_of(text, arm.span().start);
         let a = arm.get_ref();
         let err = |m: String| fail(format!("line {at}: arm '{}': {m}", a.name));
+        let given = [a.joints.is_some(), a.urdf.is_some(), a.chain.is_some()];
+        if given.iter().filter(|&&g| g).count() > 1 {
+            return Err(err(
+                "give one of `joints` (a DH table), `urdf` or `chain` (generic joints), not both"
+                    .into(),
+            ));
+        }
+        if let Some(chain) = &a.chain {
+            if a.dh.is_some() || a.base_link.is_some() || a.tip_link.is_some() || a.active.is_some()
+            {
+                return Err(err("`dh`, `base_link`, `tip_link` and `active` do not belong to a `chain` arm (each chain joint sets `active`)".into()));
+            }
+            let mut joints = Vec::with_capacity(chain.len());
+            let mut mimic = Vec::with_capacity(chain.len());
+            for (i, j) in chain.iter().enumerate() {
+                let kind: JointKind = j
+                    .kind
+                    .parse()
+                    .map_err(|e| err(format!("chain joint {i}: key `kind`: {e}")))?;
+                joints.push(hd2_core::arm::Joint {
+                    name: j.name.clone(),
+                    kind,
+                    active: j.active,
+                    offset: j.offset,
+                    limits: j.limits,
+                    placement: pose(j.placement.as_ref())
+                        .map_err(|e| err(format!("chain joint {i}: key `placement`: {e}")))?,
+                    axis: Vector3::from(j.axis),
+                });
+                mimic.push(j.mimic.as_ref().map(|m| hd2_core::arm::Mimic {
+                    master: m.joint.clone(),
+                    multiplier: m.multiplier,
+                    offset: m.offset,
+                }));
+            }
+            let tip = pose(a.tip.as_ref()).map_err(|e| err(format!("key `tip`: {e}")))?;
+            let model = ArmModel::with_mimic(a.name.clone(), joints, tip, mimic)
+                .map_err(|e| err(e.to_string()))?;
+            arms.push(DeviceArm {
+                arm: model,
+                base: pose(a.base.as_ref()).map_err(|e| err(format!("key `base`: {e}")))?,
+                handle: pose(a.handle.as_ref()).map_err(|e| err(format!("key `handle`: {e}")))?,
+            });
+            continue;
+        }
         let model = match (&a.joints, &a.urdf) {
-            (Some(_), Some(_)) => {
+            (Some(_), Some(_)) => unreachable!("checked above"),
+            (None, None) => {
                 return Err(err(
-                    "give either `joints` (a DH table) or `urdf`, not both".into()
+                    "missing key `joints` (a DH table), `urdf` or `chain`".into()
                 ));
             }
-            (None, None) => return Err(err("missing key `joints` (a DH table) or `urdf`".into())),
             (Some(joints), None) => {
                 if a.base_link.is_some() || a.tip_link.is_some() || a.active.is_some() {
                     return Err(err("`base_link`, `tip_link` and `active` belong to `urdf` arms; DH joints set `active` per joint".into()));
@@ -245,7 +322,11 @@ pub fn device_from_toml_with(
                         offset: m.offset,
                     }));
                 }
-                let tip = a.tip.as_ref().map(|t| pose(Some(t)));
+                let tip = a
+                    .tip
+                    .as_ref()
+                    .map(|t| pose(Some(t)).map_err(|e| err(format!("key `tip`: {e}"))))
+                    .transpose()?;
                 let arm = ArmModel::from_dh(a.name.clone(), &rows, convention, tip)
                     .map_err(|e| err(e.to_string()))?;
                 if let Some(m) = mimic.iter().flatten().find(|m| {
@@ -291,13 +372,16 @@ pub fn device_from_toml_with(
         };
         arms.push(DeviceArm {
             arm: model,
-            base: pose(a.base.as_ref()),
-            handle: pose(a.handle.as_ref()),
+            base: pose(a.base.as_ref()).map_err(|e| err(format!("key `base`: {e}")))?,
+            handle: pose(a.handle.as_ref()).map_err(|e| err(format!("key `handle`: {e}")))?,
         });
     }
     let name = spec.name.clone().unwrap_or_else(|| "device".into());
     let mut device =
         DeviceModel::new(name, arms, spec.length_scale).map_err(|e| fail(e.to_string()))?;
+    if let Some(notes) = &spec.notes {
+        device = device.with_notes(notes.clone());
+    }
     // `home` / `seed`: one joint vector per arm, in the arms' joint order.
     let per_arm = |key: &str, v: &Spanned<Vec<Vec<f64>>>| -> Result<Vec<f64>, DeviceFileError> {
         let at = line_of(text, v.span().start);
@@ -441,5 +525,108 @@ pub fn hd2_device_toml(name: &str, dims: &hd2_core::device::Hd2Dimensions) -> St
         p.z,
         arm("A", 0.0, -1.0),
         arm("B", -dims.spacing, 1.0),
+    )
+}
+
+/// A device file (TOML) for `model` that reads back ([`device_from_toml_str`]) to the same model,
+/// bit for bit (`==`): the name, length scale, notes and home; each arm's base and handle poses
+/// as `xyz` plus the `rotation` matrix itself (no angles, so nothing is rounded); a DH arm as
+/// its table (convention, rows, couplings, extra tip), any other arm (from URDF, say) as its
+/// generic joint `chain` (names, kinds, roles, offsets, limits, placements, axes, couplings)
+/// and tip. Numbers are written in Rust's shortest round-trip form. What `dev.to_toml()` and a
+/// pickled device built from arms or a dict use.
+#[must_use]
+pub fn device_to_toml(model: &DeviceModel) -> String {
+    use toml::{Table, Value};
+    let floats = |v: &[f64]| Value::Array(v.iter().map(|&x| Value::Float(x)).collect());
+    let pose = |t: &Se3| {
+        let m = t.rotation().matrix();
+        let mut p = Table::new();
+        p.insert("xyz".into(), floats(t.translation().as_slice()));
+        let rows = (0..3).map(|i| floats(&[m[(i, 0)], m[(i, 1)], m[(i, 2)]]));
+        p.insert("rotation".into(), Value::Array(rows.collect()));
+        Value::Table(p)
+    };
+    let mimic = |m: &hd2_core::arm::Mimic| {
+        let mut t = Table::new();
+        t.insert("joint".into(), Value::String(m.master.clone()));
+        t.insert("multiplier".into(), Value::Float(m.multiplier));
+        t.insert("offset".into(), Value::Float(m.offset));
+        Value::Table(t)
+    };
+    let limits = |t: &mut Table, l: Option<[f64; 2]>| {
+        if let Some(l) = l {
+            t.insert("limits".into(), floats(&l));
+        }
+    };
+    let mut top = Table::new();
+    top.insert("name".into(), Value::String(model.name().to_string()));
+    top.insert("length_scale".into(), Value::Float(model.length_scale()));
+    if !model.notes().is_empty() {
+        let notes = model.notes().iter().map(|n| Value::String(n.clone()));
+        top.insert("notes".into(), Value::Array(notes.collect()));
+    }
+    if let Some(h) = model.home() {
+        let rows = (0..model.arms().len()).map(|k| floats(&h[model.arm_range(k)]));
+        top.insert("home".into(), Value::Array(rows.collect()));
+    }
+    let mut arms = Vec::new();
+    for a in model.arms() {
+        let arm = &a.arm;
+        let mut t = Table::new();
+        t.insert("name".into(), Value::String(arm.name().to_string()));
+        t.insert("base".into(), pose(&a.base));
+        t.insert("handle".into(), pose(&a.handle));
+        if let Some(dh) = arm.dh() {
+            t.insert("dh".into(), Value::String(dh.convention.as_str().into()));
+            let rows = dh.rows.iter().enumerate().map(|(i, r)| {
+                let mut j = Table::new();
+                for (key, v) in [
+                    ("alpha", r.alpha),
+                    ("a", r.a),
+                    ("d", r.d),
+                    ("theta", r.theta),
+                ] {
+                    j.insert(key.into(), Value::Float(v));
+                }
+                j.insert("kind".into(), Value::String(r.kind.as_str().into()));
+                j.insert("active".into(), Value::Boolean(r.active));
+                limits(&mut j, r.limits);
+                if let Some(n) = &r.name {
+                    j.insert("name".into(), Value::String(n.clone()));
+                }
+                if let Some(m) = arm.mimic(i) {
+                    j.insert("mimic".into(), mimic(m));
+                }
+                Value::Table(j)
+            });
+            t.insert("joints".into(), Value::Array(rows.collect()));
+            t.insert("tip".into(), pose(&dh.extra_tip));
+        } else {
+            let chain = arm.joints().iter().enumerate().map(|(i, jt)| {
+                let mut j = Table::new();
+                j.insert("name".into(), Value::String(jt.name.clone()));
+                j.insert("kind".into(), Value::String(jt.kind.as_str().into()));
+                j.insert("active".into(), Value::Boolean(jt.active));
+                j.insert("offset".into(), Value::Float(jt.offset));
+                limits(&mut j, jt.limits);
+                j.insert("placement".into(), pose(&jt.placement));
+                j.insert("axis".into(), floats(jt.axis.as_slice()));
+                if let Some(m) = arm.mimic(i) {
+                    j.insert("mimic".into(), mimic(m));
+                }
+                Value::Table(j)
+            });
+            t.insert("chain".into(), Value::Array(chain.collect()));
+            t.insert("tip".into(), pose(arm.tip()));
+        }
+        arms.push(Value::Table(t));
+    }
+    top.insert("arms".into(), Value::Array(arms));
+    let body = toml::to_string(&top).unwrap_or_default();
+    format!(
+        "# hd2 device file written by hd2 {} (device_to_toml): it reads back to the same model,\n\
+         # bit for bit. Keys: examples/hd2.toml.\n\n{body}",
+        env!("CARGO_PKG_VERSION")
     )
 }

@@ -2,7 +2,7 @@
 //! into objects with attributes.
 
 use hd2_core::device::{AssemblyOptions, DeviceData, DeviceModel, torques, update, wrench};
-use hd2_core::lie::Wrench;
+use hd2_core::lie::{Se3, Wrench};
 use nalgebra::{DMatrix, Vector6};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
@@ -96,6 +96,20 @@ pub struct NativeDevice {
 }
 
 impl NativeDevice {
+    /// A device built in memory (from arms): it pickles as the TOML text that rebuilds it.
+    fn from_model(model: DeviceModel) -> Self {
+        let text = hd2_io::device::device_to_toml(&model);
+        Self {
+            model,
+            origin: Origin::Toml {
+                text,
+                file: "<arms>".into(),
+                dir: ".".into(),
+                urdfs: Vec::new(),
+            },
+        }
+    }
+
     /// A TOML device; `urdfs`: the URDF texts by resolved path (a pickle's), else from disk.
     fn from_toml_parts(
         text: &str,
@@ -271,6 +285,91 @@ impl NativeDevice {
     #[staticmethod]
     fn from_toml_text(text: &str, file: &str, dir: &str) -> PyResult<Self> {
         Self::from_toml_parts(text, file, dir, None)
+    }
+
+    /// A device from a dict of the device file's structure (the keys of `examples/hd2.toml`;
+    /// numbers, strings, lists, dicts): written as TOML and read as a device file is, so every
+    /// message names the key. `dir` resolves `urdf` paths.
+    #[staticmethod]
+    fn from_dict(d: &Bound<'_, PyAny>, dir: &str) -> PyResult<Self> {
+        let value: toml::Value = pythonize::depythonize(d).map_err(|e| {
+            value_error(format!(
+                "d: not a device description of numbers, strings, lists and dicts ({e})"
+            ))
+        })?;
+        if !value.is_table() {
+            return Err(value_error(
+                "d: expected a dict (the device file's top level)".into(),
+            ));
+        }
+        let text = toml::to_string(&value)
+            .map_err(|e| value_error(format!("d: cannot be written as TOML ({e})")))?;
+        Self::from_toml_parts(&text, "<dict>", dir, None)
+    }
+
+    /// A device from `Arm`s: `bases` and `handles` are 4×4 poses (world_from_base, tip_from_handle;
+    /// default identity), `home` per-arm joint vectors that close the loop (default: none).
+    /// Pickles as the TOML text `to_toml` writes.
+    #[staticmethod]
+    #[pyo3(signature = (arms, bases = None, handles = None, home = None, name = "device", length_scale = None))]
+    fn from_arms(
+        arms: Vec<PyRef<'_, Arm>>,
+        bases: Option<Vec<Bound<'_, PyAny>>>,
+        handles: Option<Vec<Bound<'_, PyAny>>>,
+        home: Option<&Bound<'_, PyAny>>,
+        name: &str,
+        length_scale: Option<f64>,
+    ) -> PyResult<Self> {
+        let poses = |v: Option<Vec<Bound<'_, PyAny>>>, what: &str| -> PyResult<Vec<Se3>> {
+            match v {
+                None => Ok(vec![Se3::identity(); arms.len()]),
+                Some(v) if v.len() != arms.len() => Err(value_error(format!(
+                    "{what}: one 4×4 pose per arm: {} arms, got {}",
+                    arms.len(),
+                    v.len()
+                ))),
+                Some(v) => v
+                    .iter()
+                    .enumerate()
+                    .map(|(k, p)| crate::convert::read_se3(p, &format!("{what}[{k}]")))
+                    .collect(),
+            }
+        };
+        let (bases, handles) = (poses(bases, "bases")?, poses(handles, "handles")?);
+        let device_arms = arms
+            .iter()
+            .zip(bases.into_iter().zip(handles))
+            .map(|(a, (base, handle))| hd2_core::device::DeviceArm {
+                arm: a.model.clone(),
+                base,
+                handle,
+            })
+            .collect();
+        let mut model =
+            DeviceModel::new(name, device_arms, length_scale).map_err(core_err("arms"))?;
+        if let Some(h) = home {
+            let shell = Self {
+                model: model.clone(),
+                origin: Origin::Preset,
+            };
+            let q = shell.read_q(h, "home")?;
+            let mut data = DeviceData::new(&model);
+            update(&model, &mut data, &q).map_err(core_err("home"))?;
+            let residual = data.closure_residual();
+            if residual.is_nan() || residual > hd2_core::device::CLOSURE_TOLERANCE {
+                return Err(value_error(format!(
+                    "home: the loop is not closed there (the arms' handle frames differ by \
+                     {residual:.3e}); give a closed configuration (e.g. from Device.inverse)"
+                )));
+            }
+            model = model.with_home(q).map_err(core_err("home"))?;
+        }
+        Ok(Self::from_model(model))
+    }
+
+    /// The device as a device file (TOML) that reads back to the same model, bit for bit.
+    fn to_toml(&self) -> String {
+        hd2_io::device::device_to_toml(&self.model)
     }
 
     /// Rebuilds a pickled TOML device from its text and the URDF texts it read (no disk).
