@@ -490,6 +490,11 @@ mod tests {
         Policy::parse(rules).unwrap()
     }
 
+    /// How many fields of `got` differ from `want` under `p`.
+    fn n(p: &Policy, file: &str, got: &str, want: &str) -> usize {
+        p.compare(file, got, want, Mode::Policy).len()
+    }
+
     const P: &str = r#"
         [[rule]]
         fields = ["*wall_time_s"]
@@ -622,30 +627,28 @@ mod tests {
             r#"{"verdict": "closed (mismatch ≤ 2.7e-14 m) and 171.9 mm apart; class regular."}"#;
         let g =
             r#"{"verdict": "closed (mismatch ≤ 3.1e-15 m) and 171.9 mm apart; class regular."}"#;
-        assert!(p.compare("t/s.json", g, w, Mode::Policy).is_empty());
+        assert!(n(&p, "t/s.json", g, w) == 0);
         let g2 =
             r#"{"verdict": "closed (mismatch ≤ 3.1e-15 m) and 171.8 mm apart; class regular."}"#;
-        assert_eq!(p.compare("t/s.json", g2, w, Mode::Policy).len(), 1);
+        assert_eq!(n(&p, "t/s.json", g2, w), 1);
         let g3 =
             r#"{"verdict": "closed (mismatch ≤ 3.1e-15 m) and 171.9 mm apart; class serial."}"#;
-        assert_eq!(p.compare("t/s.json", g3, w, Mode::Policy).len(), 1);
+        assert_eq!(n(&p, "t/s.json", g3, w), 1);
         assert!(
-            p.compare(
+            n(
+                &p,
                 "i/stdout.txt",
                 "q1 A.q2 x 1.5e-16\n",
-                "q1 A.q2 x 3e-17\n",
-                Mode::Policy
-            )
-            .is_empty()
+                "q1 A.q2 x 3e-17\n"
+            ) == 0
         );
         assert_eq!(
-            p.compare(
+            n(
+                &p,
                 "i/stdout.txt",
                 "q1 A.q2 x 1.5e-6\n",
-                "q1 A.q2 x 3e-17\n",
-                Mode::Policy
-            )
-            .len(),
+                "q1 A.q2 x 3e-17\n"
+            ),
             1
         );
         // Names with digits are text, not numbers.
@@ -657,65 +660,44 @@ mod tests {
         let p = policy(P);
         let want = "x,residual,class\n0.5,1e-15,regular\nnan,2e-16,serial\n0,nan,none\n";
         assert!(
-            p.compare(
+            n(
+                &p,
                 "t/s.csv",
                 "x,residual,class\n0.5,1e-17,regular\nNaN,0,serial\n0,nan,none\n",
-                want,
-                Mode::Policy
-            )
-            .is_empty()
+                want
+            ) == 0
         );
         assert_eq!(
-            p.compare(
+            n(
+                &p,
                 "t/s.csv",
                 "x,residual,class\n0.5,1e-15,regular\nnan,2e-16,idle\n0,nan,none\n",
-                want,
-                Mode::Policy
-            )
-            .len(),
+                want
+            ),
             1
         );
         assert_eq!(
-            p.compare(
+            n(
+                &p,
                 "t/s.csv",
                 "x,residual,klass\n0.5,1e-15,regular\nnan,2e-16,serial\n0,nan,none\n",
-                want,
-                Mode::Policy
-            )
-            .len(),
+                want
+            ),
             1
         );
         assert_eq!(
-            p.compare(
-                "t/s.csv",
-                "x,residual,class\n0.5,1e-15,regular\n",
-                want,
-                Mode::Policy
-            )
-            .len(),
+            n(&p, "t/s.csv", "x,residual,class\n0.5,1e-15,regular\n", want),
             1
         );
         // A residual where the golden has none (or none where it had one) is a difference.
         let w2 = "x,residual,class\n0.5,nan,regular\n";
         assert_eq!(
-            p.compare(
-                "t/s.csv",
-                "x,residual,class\n0.5,1e-16,regular\n",
-                w2,
-                Mode::Policy
-            )
-            .len(),
+            n(&p, "t/s.csv", "x,residual,class\n0.5,1e-16,regular\n", w2),
             0,
             "the floor judges got alone"
         );
         assert_eq!(
-            p.compare(
-                "t/s.csv",
-                w2,
-                "x,residual,class\n0.5,1e-16,regular\n",
-                Mode::Policy
-            )
-            .len(),
+            n(&p, "t/s.csv", w2, "x,residual,class\n0.5,1e-16,regular\n"),
             1
         );
     }
