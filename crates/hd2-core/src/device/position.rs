@@ -100,7 +100,12 @@ pub fn handle_rotation(axis: &Vector3<f64>, spin: f64) -> Result<So3> {
 impl DeviceModel {
     /// The floated active of `data` that moved furthest from its reading in `active` at `q`, and
     /// how far (rad, or m over the length scale): `(0, 0.0)` when none floats.
-    fn worst_floated(&self, data: &DeviceData, q: &[f64], active: &[f64]) -> (usize, f64) {
+    pub(crate) fn worst_floated(
+        &self,
+        data: &DeviceData,
+        q: &[f64],
+        active: &[f64],
+    ) -> (usize, f64) {
         let mut worst = (0, 0.0);
         for &g in data.floated_actives() {
             let (k, j) = self.active[g];

@@ -20,8 +20,9 @@ pub struct ServoStep {
     /// Max over arms of the closure error left (rad, m).
     pub closure_residual: f64,
     /// How far the floated active (the one redundant motor of the HD²) had to move from its
-    /// measured angle for the loop to close (rad): the encoders' inconsistency. `0` when no
-    /// active floats.
+    /// measured angle for the loop to close (rad; m over the length scale for a prismatic
+    /// motor): the encoders' inconsistency, at most `AssemblyOptions::max_floated_motion` (a
+    /// larger move fails the step). `0` when no active floats.
     pub floated_motion: f64,
     /// The part of the wrench the device cannot render (for the HD²: the moment about the
     /// handle axis).
@@ -222,20 +223,7 @@ impl Servo {
                 self.trial[i] = wrap(self.trial[i]);
             }
         }
-        let mut floated_motion: f64 = 0.0;
-        let mut worst = 0;
-        for &g in self.data.floated_actives() {
-            let (k, j) = actives[g];
-            let d = self.trial[model.arm_range(k).start + j] - self.measured[g];
-            let moved = if model.arms()[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
-                wrap(d).abs()
-            } else {
-                d.abs() / model.length_scale()
-            };
-            if moved > floated_motion {
-                (floated_motion, worst) = (moved, g);
-            }
-        }
+        let (worst, floated_motion) = model.worst_floated(&self.data, &self.trial, &self.measured);
         // A jump onto another assembly branch (or inconsistent readings) is reported, never
         // followed: the servo keeps its last good configuration and outputs zero torques.
         if floated_motion > self.options.max_floated_motion {
