@@ -1202,3 +1202,28 @@ fn assembly_never_silently_moves_a_motor() {
     let st = dev.assemble(&bad, None, &lenient).unwrap();
     assert!(st.floated.iter().any(|(_, m)| m.abs() > 0.05));
 }
+
+/// Issue 22 item 4: inverse kinematics for a whole handle pose; the solution's handle frame is
+/// that pose (axis and spin read off the rotation), for spins all round the axis.
+#[test]
+fn inverse_for_a_whole_pose() {
+    let dev = hd2();
+    let home = dev.home().unwrap().to_vec();
+    let h = dev.home_handle().unwrap().unwrap();
+    for (i, spin) in [-3.0, -1.2, 0.0, 0.4, 2.9].iter().enumerate() {
+        let n = noise(6, 300 + i as u64);
+        let tilt =
+            So3::from_axis_angle(&Vector3::new(n[0], n[1], n[2]), 0.3 * n[3].abs() + 0.05).unwrap();
+        let r = tilt * *h.rotation() * So3::rz(*spin);
+        let p = h.translation() + Vector3::new(n[3], n[4], n[5]) * 0.03;
+        let target = Se3::new(r, p);
+        let st = dev.inverse_pose(&target, Some(&home)).unwrap();
+        assert!(st.closure_residual < 1e-12);
+        let got = st.handle_pose;
+        assert!((got.translation() - p).amax() < 1e-12, "spin {spin}");
+        assert!(
+            (got.rotation().matrix() - r.matrix()).amax() < 1e-12,
+            "spin {spin}"
+        );
+    }
+}

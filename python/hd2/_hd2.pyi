@@ -197,6 +197,12 @@ class Device:
         float_active: bool = True,
         max_floated_motion: float = 0.05,
     ) -> dict[str, Any]: ...
+    def inverse_pose(
+        self,
+        pose: npt.ArrayLike,
+        guess: Optional[Sequence[npt.ArrayLike]] = None,
+        quaternion: Optional[npt.ArrayLike] = None,
+    ) -> dict[str, Any]: ...
     def inverse(
         self,
         point: npt.ArrayLike,

@@ -591,10 +591,37 @@ class Device:
         branch) an ``hd2.Error`` names the motor and the move; ``float("inf")`` accepts any."""
         return State(self._native.assemble(active, guess, float_active, max_floated_motion))
 
-    def inverse(self, point: npt.ArrayLike, axis: npt.ArrayLike, spin: float = 0.0,
-                guess: Optional[Sequence[npt.ArrayLike]] = None) -> State:
-        """Inverse kinematics of every arm for the handle at ``point`` with z axis ``axis``."""
-        return State(self._native.inverse(point, axis, spin, guess))
+    def inverse(self, point: Any, axis: Optional[npt.ArrayLike] = None, spin: float = 0.0,
+                guess: Optional[Sequence[npt.ArrayLike]] = None, *,
+                quaternion: Optional[npt.ArrayLike] = None) -> State:
+        """Inverse kinematics of every arm for a handle pose, given as any of:
+
+        - ``point`` (3,), ``axis`` (3,) = the handle frame's z axis, and ``spin`` about it;
+        - ``point`` a (4, 4) pose of the handle frame in the world;
+        - ``point`` a pair ``(R, p)``: rotation (3, 3) and point (3,);
+        - ``point`` (3,) and ``quaternion=[x, y, z, w]`` (unit, scalar last, as SciPy and
+          Pinocchio's XYZQUAT write it).
+
+        The solution's ``handle_pose`` is that frame (the spin read off the rotation)."""
+        if axis is not None:
+            if quaternion is not None:
+                raise Error("give `axis` (and `spin`) or `quaternion`, not both")
+            return State(self._native.inverse(point, axis, spin, guess))
+        if spin != 0.0:
+            raise Error("spin: goes with `axis`; a pose's rotation sets the spin itself")
+        if quaternion is not None:
+            return State(self._native.inverse_pose(point, guess, quaternion))
+        if isinstance(point, (tuple, list)) and len(point) == 2:
+            r, p = (np.asarray(x, dtype=float) for x in point)
+            if r.shape != (3, 3) or p.shape != (3,):
+                raise Error(f"pose: (R, p) needs R (3, 3) and p (3,), got {r.shape} and {p.shape}")
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = r, p
+            return State(self._native.inverse_pose(pose, guess))
+        if np.shape(point) == (3,):
+            raise Error("axis: a point alone is not a pose; give its `axis` (and `spin`), a "
+                        "quaternion, or a (4, 4) pose / (R, p) instead of the point")
+        return State(self._native.inverse_pose(point, guess))
 
     def torques(self, q: Sequence[npt.ArrayLike], wrench: npt.ArrayLike, squeeze: float = 0.0,
                 allow_open: bool = False) -> F64:

@@ -218,3 +218,29 @@ def test_devices_from_python_and_back(dev, tmp_path):
         hd2.Device.from_dict(spec)
     with pytest.raises(hd2.Error, match="expected a dict"):
         hd2.Device.from_dict([1, 2])  # type: ignore[arg-type]
+
+
+def test_inverse_takes_any_pose_form(dev):
+    """Issue 22 item 4: a (4, 4) pose, (R, p), or a point with a scalar-last unit quaternion;
+    each solution's handle frame is the pose asked for."""
+    base = dev.inverse([0.21, -0.14, -0.06], [0.1, 1.0, 0.0], spin=0.7, guess=dev.home)
+    T = base.handle_pose
+    R, p = T[:3, :3], T[:3, 3]
+    # The quaternion of R, scalar last, by the textbook trace formula (R is far from a half turn).
+    w = np.sqrt(1.0 + np.trace(R)) / 2.0
+    quat = np.array([(R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w),
+                     (R[1, 0] - R[0, 1]) / (4 * w), w])
+    for st in (dev.inverse(T, guess=dev.home), dev.inverse((R, p), guess=dev.home),
+               dev.inverse(p, quaternion=quat, guess=dev.home)):
+        assert st.closure_residual < 1e-12
+        np.testing.assert_allclose(st.handle_pose, T, atol=1e-12)
+    with pytest.raises(hd2.Error, match="unit quaternion"):
+        dev.inverse(p, quaternion=2 * quat)
+    with pytest.raises(hd2.Error, match="a point alone is not a pose"):
+        dev.inverse(p)
+    with pytest.raises(hd2.Error, match="not both"):
+        dev.inverse(p, [0, 1, 0], quaternion=quat)
+    with pytest.raises(hd2.Error, match="spin"):
+        dev.inverse(T, spin=0.3)
+    with pytest.raises(hd2.Error, match=r"\(R, p\) needs"):
+        dev.inverse((R[:2], p))

@@ -534,6 +534,41 @@ impl NativeDevice {
         self.state(py, &st)
     }
 
+    /// IK for a whole handle pose: a 4×4 matrix, or (with `quaternion`, scalar last
+    /// `[x, y, z, w]`, unit to 1e-9) the point `pose` (3,).
+    #[pyo3(signature = (pose, guess = None, quaternion = None))]
+    fn inverse_pose<'py>(
+        &self,
+        py: Python<'py>,
+        pose: &Bound<'py, PyAny>,
+        guess: Option<&Bound<'py, PyAny>>,
+        quaternion: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let t = match quaternion {
+            None => crate::convert::read_se3(pose, "pose")?,
+            Some(q) => {
+                let p = read_vec3(pose, "point")?;
+                let q = read(q, "quaternion", &[4])?;
+                let raw = nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]);
+                if (raw.norm() - 1.0).abs() > 1e-9 {
+                    return Err(value_error(format!(
+                        "quaternion: not a unit quaternion (norm {}); give [x, y, z, w] of norm 1",
+                        raw.norm()
+                    )));
+                }
+                let r = nalgebra::UnitQuaternion::from_quaternion(raw).to_rotation_matrix();
+                let rot =
+                    hd2_core::lie::So3::from_matrix(*r.matrix()).map_err(core_err("quaternion"))?;
+                Se3::new(rot, p)
+            }
+        };
+        let guess = guess.map(|g| self.read_q(g, "guess")).transpose()?;
+        let st = py
+            .detach(|| self.model.inverse_pose(&t, guess.as_deref()))
+            .map_err(core_err("pose"))?;
+        self.state(py, &st)
+    }
+
     /// Motor torques for a handle wrench [m; f] at the handle point (world axes) plus a squeeze
     /// along the internal wrench; returns (torques, dropped wrench).
     #[pyo3(signature = (q, wrench, squeeze = 0.0))]

@@ -427,6 +427,19 @@ impl DeviceModel {
         self.inverse_with(&mut DeviceData::new(self), point, axis, spin, guess)
     }
 
+    /// [`DeviceModel::inverse`] for a whole handle pose (the handle frame in the world, as a
+    /// rotation and a point): its z axis is the handle axis and its spin about it is read off
+    /// `handle_rotation(axis, 0)ᵀ R = Rz(spin)`, so the solution's handle frame is `pose`.
+    pub fn inverse_pose(&self, pose: &Se3, guess: Option<&[f64]>) -> Result<DeviceState> {
+        let r = pose.rotation();
+        let axis = r.rotate(&Vector3::z());
+        let m = (handle_rotation(&axis, 0.0)?.inverse() * *r)
+            .matrix()
+            .to_owned();
+        let spin = m[(1, 0)].atan2(m[(0, 0)]);
+        self.inverse(pose.translation(), &axis, spin, guess)
+    }
+
     /// [`DeviceModel::inverse`] in a caller's preallocated data (checked against the model),
     /// which holds the solution's update afterwards.
     pub fn inverse_with(
