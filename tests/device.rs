@@ -1097,7 +1097,6 @@ fn a_vanishing_handle_is_a_parallel_singularity_everywhere() {
     assert!(wrench(&mut data, &[0.1; 6], &mut [0.0; 2]).is_err());
     // The regular preset at home: no passive motion at all.
     let real = hd2();
-    update(&real, &mut DeviceData::new(&real), real.home().unwrap()).unwrap();
     let mut rd = DeviceData::new(&real);
     update(&real, &mut rd, real.home().unwrap()).unwrap();
     assert!(!rd.parallel_singular() && rd.passive_handle_motion() == 0.0);
