@@ -135,6 +135,7 @@ fn standard_dh_is_the_textbook_product() {
         let (theta, d) = match r.kind {
             JointKind::Revolute => (r.theta + qi, r.d),
             JointKind::Prismatic => (r.theta, r.d + qi),
+            JointKind::Spherical => unreachable!("no spherical row here"),
         };
         expected = expected
             * Se3::new(So3::rz(theta), Vector3::zeros())

@@ -24,6 +24,7 @@ pub fn to_k(arm: &ArmModel) -> k::SerialChain<f64> {
             let joint_type = match j.kind {
                 JointKind::Revolute => k::JointType::Rotational { axis },
                 JointKind::Prismatic => k::JointType::Linear { axis },
+                JointKind::Spherical => panic!("the k crate has no spherical joint"),
             };
             k::NodeBuilder::new()
                 .name(&j.name)

@@ -165,6 +165,7 @@ pub fn arm_and_q() -> impl Strategy<Value = (ArmModel, Vec<f64>)> {
             .map(|r| match r.kind {
                 JointKind::Revolute => (-PI..PI).boxed(),
                 JointKind::Prismatic => (-1.0..1.0f64).boxed(),
+                JointKind::Spherical => unreachable!("dh_table draws revolute and prismatic rows"),
             })
             .collect();
         (Just(arm), qs)

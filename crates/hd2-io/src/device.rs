@@ -64,11 +64,84 @@ struct ChainJointSpec {
     placement: Option<PoseSpec>,
     #[serde(default = "z_axis")]
     axis: [f64; 3],
+    /// A universal joint's two axes (default z, then y), in the joint frame.
+    axes: Option<[[f64; 3]; 2]>,
     mimic: Option<MimicSpec>,
 }
 
 fn z_axis() -> [f64; 3] {
     [0.0, 0.0, 1.0]
+}
+
+/// The joints a compound chain joint stands for, or `None` for a single one. A universal joint
+/// (`kind = "universal"`, `axes = [a1, a2]`, default z then y) is two passive-or-active
+/// revolutes `<name>.1`, `<name>.2` about intersecting axes at its origin; a cylindrical joint
+/// (`kind = "cylindrical"`) is a revolute `<name>.r` about `axis` and a prismatic `<name>.p`
+/// along it. Both are exact (their charts have no singularity: the two axes are independent at
+/// every configuration). Limits, offsets and couplings are given on the joints written out.
+fn compound_joint(
+    j: &ChainJointSpec,
+    placement: Se3,
+) -> Result<Option<Vec<hd2_core::arm::Joint>>, String> {
+    let kind = j.kind.as_str();
+    if kind != "universal" && kind != "cylindrical" {
+        return Ok(None);
+    }
+    if j.limits.is_some() || j.offset != 0.0 || j.mimic.is_some() {
+        return Err(format!(
+            "a {kind} joint takes no `limits`, `offset` or `mimic`: write its joints out as revolute/prismatic ones to give them"
+        ));
+    }
+    let revolute =
+        |name: String, kind: JointKind, placement: Se3, axis: [f64; 3]| hd2_core::arm::Joint {
+            name,
+            kind,
+            active: j.active,
+            offset: 0.0,
+            limits: None,
+            placement,
+            axis: Vector3::from(axis),
+        };
+    Ok(Some(if kind == "universal" {
+        let [a1, a2] = j.axes.unwrap_or([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]);
+        let (u, v) = (Vector3::from(a1), Vector3::from(a2));
+        let (cross, scale) = (u.cross(&v).norm(), 1e-9 * u.norm() * v.norm());
+        if cross.is_nan() || cross <= scale {
+            return Err(format!(
+                "a universal joint's two `axes` must not be parallel, got {a1:?} and {a2:?}"
+            ));
+        }
+        vec![
+            revolute(format!("{}.1", j.name), JointKind::Revolute, placement, a1),
+            revolute(
+                format!("{}.2", j.name),
+                JointKind::Revolute,
+                Se3::identity(),
+                a2,
+            ),
+        ]
+    } else {
+        if j.axes.is_some() {
+            return Err(
+                "key `axes` belongs to a universal joint (a cylindrical joint has one `axis`)"
+                    .into(),
+            );
+        }
+        vec![
+            revolute(
+                format!("{}.r", j.name),
+                JointKind::Revolute,
+                placement,
+                j.axis,
+            ),
+            revolute(
+                format!("{}.p", j.name),
+                JointKind::Prismatic,
+                Se3::identity(),
+                j.axis,
+            ),
+        ]
+    }))
 }
 
 /// `track = { trajectory = "circle", scale = 0.02 }`: the device's trajectory defaults.
@@ -258,18 +331,33 @@ pub fn device_from_toml_with(
             let mut joints = Vec::with_capacity(chain.len());
             let mut mimic = Vec::with_capacity(chain.len());
             for (i, j) in chain.iter().enumerate() {
-                let kind: JointKind = j
-                    .kind
-                    .parse()
-                    .map_err(|e| err(format!("chain joint {i}: key `kind`: {e}")))?;
+                let placement = pose(j.placement.as_ref())
+                    .map_err(|e| err(format!("chain joint {i}: key `placement`: {e}")))?;
+                if let Some(expanded) = compound_joint(j, placement)
+                    .map_err(|e| err(format!("chain joint {i} ('{}'): {e}", j.name)))?
+                {
+                    mimic.extend(expanded.iter().map(|_| None));
+                    joints.extend(expanded);
+                    continue;
+                }
+                if j.axes.is_some() {
+                    return Err(err(format!(
+                        "chain joint {i} ('{}'): key `axes` belongs to a universal joint (a {} joint has one `axis`)",
+                        j.name, j.kind
+                    )));
+                }
+                let kind: JointKind = j.kind.parse().map_err(|e| {
+                    err(format!(
+                        "chain joint {i}: key `kind`: {e} (or universal, cylindrical)"
+                    ))
+                })?;
                 joints.push(hd2_core::arm::Joint {
                     name: j.name.clone(),
                     kind,
                     active: j.active,
                     offset: j.offset,
                     limits: j.limits,
-                    placement: pose(j.placement.as_ref())
-                        .map_err(|e| err(format!("chain joint {i}: key `placement`: {e}")))?,
+                    placement,
                     axis: Vector3::from(j.axis),
                 });
                 mimic.push(j.mimic.as_ref().map(|m| hd2_core::arm::Mimic {

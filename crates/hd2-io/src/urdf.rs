@@ -313,7 +313,78 @@ pub fn arm_from_urdf(
             joint: (*bad).into(),
         });
     }
+    merge_spherical(text, &mut joints, &mut mimics)?;
     Ok(ArmModel::with_mimic(robot.name, joints, carry, mimics)?)
+}
+
+/// The spherical joints hd2's own export wrote as three continuous joints (`<name>.x/.y/.z`
+/// about x, y, z at one origin), listed in its `<hd2 spherical_joints="…"/>` element: each
+/// triple is read back as one spherical joint, so `arm_to_urdf` → `arm_from_urdf` is the same
+/// model (and a pickled arm unpickles with its spherical joints). A URDF without the element
+/// keeps its revolutes. Errors when a listed joint is not such a triple.
+fn merge_spherical(
+    text: &str,
+    joints: &mut Vec<Joint>,
+    mimics: &mut Vec<Option<Mimic>>,
+) -> Result<(), UrdfError> {
+    let options = roxmltree::ParsingOptions {
+        allow_dtd: true,
+        nodes_limit: URDF_NODES_LIMIT,
+        ..Default::default()
+    };
+    let doc = roxmltree::Document::parse_with_options(text, options)
+        .map_err(|e| UrdfError::Parse(e.to_string()))?;
+    let listed: Vec<String> = doc
+        .root_element()
+        .children()
+        .filter(|n| n.is_element() && n.tag_name().name() == "hd2")
+        .filter_map(|n| n.attribute("spherical_joints"))
+        .flat_map(|v| v.split_whitespace().map(str::to_string).collect::<Vec<_>>())
+        .collect();
+    for name in listed {
+        let bad = |why: &str| {
+            UrdfError::Parse(format!(
+                "<hd2 spherical_joints>: '{name}' is not a spherical joint written by hd2 ({why})"
+            ))
+        };
+        let i = joints
+            .iter()
+            .position(|j| j.name == format!("{name}.x"))
+            .ok_or_else(|| bad("no joint '.x' in the chain"))?;
+        if i + 3 > joints.len() {
+            return Err(bad("fewer than three joints"));
+        }
+        for (a, j) in joints[i..i + 3].iter().enumerate() {
+            let suffix = [".x", ".y", ".z"][a];
+            let ok = j.name == format!("{name}{suffix}")
+                && j.kind == JointKind::Revolute
+                && !j.active
+                && j.limits.is_none()
+                && (j.axis - Vector3::ith(a, 1.0)).amax() < 1e-12
+                && (a == 0 || j.placement.difference(&Se3::identity()).amax() < 1e-12)
+                && mimics[i + a].is_none();
+            if !ok {
+                return Err(bad(
+                    "three passive continuous joints about x, y, z at one origin, in order",
+                ));
+            }
+        }
+        let placement = joints[i].placement;
+        joints.splice(
+            i..i + 3,
+            [Joint {
+                name: name.clone(),
+                kind: JointKind::Spherical,
+                active: false,
+                offset: 0.0,
+                limits: None,
+                placement,
+                axis: Vector3::z(),
+            }],
+        );
+        mimics.splice(i..i + 3, [None]);
+    }
+    Ok(())
 }
 
 fn escape(s: &str) -> String {
@@ -401,17 +472,49 @@ pub fn arm_to_urdf_with_prefix(arm: &ArmModel, prefix: &str) -> String {
     };
     link(&mut s, 0);
     for (i, j) in arm.joints().iter().enumerate() {
+        if j.kind == JointKind::Spherical {
+            // URDF has no spherical joint: three continuous joints `<name>.x/.y/.z` about x,
+            // y, z through the centre, with two massless links between them. At zero they are
+            // the joint at φ = 0; their chart (R = Rx Ry Rz) locks at `.y = ±π/2`, which is
+            // the URDF's, not the device's.
+            let names = [".x", ".y", ".z"].map(|a| format!("{}{a}", j.name));
+            let mid = [".x_link", ".y_link"].map(|a| format!("{prefix}{}{a}", j.name));
+            let (velocity, effort) = REVOLUTE_LIMITS;
+            for (a, n) in names.iter().enumerate() {
+                let parent = if a == 0 { &links[i] } else { &mid[a - 1] };
+                let child = if a == 2 { &links[i + 1] } else { &mid[a] };
+                if a == 2 {
+                    link(&mut s, i + 1);
+                } else {
+                    let _ = writeln!(s, "  <link name=\"{}\"/>", escape(child));
+                }
+                let origin = if a == 0 { j.placement } else { Se3::identity() };
+                let axis = Vector3::ith(a, 1.0);
+                let _ = writeln!(
+                    s,
+                    "  <joint name=\"{}\" type=\"continuous\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    {}\n    <axis xyz=\"{:?} {:?} {:?}\"/>\n    <limit effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>\n  </joint>",
+                    escape(n),
+                    escape(parent),
+                    escape(child),
+                    origin_tag(&origin),
+                    axis.x,
+                    axis.y,
+                    axis.z,
+                );
+            }
+            continue;
+        }
         let motion = match j.kind {
             JointKind::Revolute => Se3::new(So3::exp(&(j.axis * j.offset)), Vector3::zeros()),
-            JointKind::Prismatic => Se3::from_translation(j.axis * j.offset),
+            JointKind::Prismatic | JointKind::Spherical => Se3::from_translation(j.axis * j.offset),
         };
         let kind = match (j.kind, j.limits) {
             (JointKind::Revolute, None) => "continuous",
             (JointKind::Revolute, Some(_)) => "revolute",
-            (JointKind::Prismatic, _) => "prismatic",
+            (JointKind::Prismatic | JointKind::Spherical, _) => "prismatic",
         };
         let (velocity, effort) = match j.kind {
-            JointKind::Revolute => REVOLUTE_LIMITS,
+            JointKind::Revolute | JointKind::Spherical => REVOLUTE_LIMITS,
             JointKind::Prismatic => PRISMATIC_LIMITS,
         };
         let limit = match (j.kind, j.limits) {
@@ -456,17 +559,38 @@ pub fn arm_to_urdf_with_prefix(arm: &ArmModel, prefix: &str) -> String {
         escape(&links[n + 1]),
         origin_tag(arm.tip())
     );
-    let passive: Vec<&str> = arm
+    let passive: Vec<String> = arm
         .joints()
         .iter()
         .filter(|j| !j.active)
-        .map(|j| j.name.as_str())
+        .flat_map(|j| {
+            if j.kind == JointKind::Spherical {
+                [".x", ".y", ".z"]
+                    .map(|a| format!("{}{a}", j.name))
+                    .to_vec()
+            } else {
+                vec![j.name.clone()]
+            }
+        })
         .collect();
     if !passive.is_empty() {
         let _ = writeln!(
             s,
             "  <hd2 passive_joints=\"{}\"/>",
             escape(&passive.join(" "))
+        );
+    }
+    let spherical: Vec<&str> = arm
+        .joints()
+        .iter()
+        .filter(|j| j.kind == JointKind::Spherical)
+        .map(|j| j.name.as_str())
+        .collect();
+    if !spherical.is_empty() {
+        let _ = writeln!(
+            s,
+            "  <hd2 spherical_joints=\"{}\"/>",
+            escape(&spherical.join(" "))
         );
     }
     s.push_str("</robot>\n");

@@ -55,6 +55,11 @@ pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> Re
                 let t = pre.translation() + pre.rotation().rotate(&joint.axis) * x;
                 Se3::new(*pre.rotation(), t)
             }
+            JointKind::Spherical => {
+                // Three coordinates from c: the rotation vector of the joint's motion.
+                let phi = Vector3::new(q[c], q[c + 1], q[c + 2]);
+                Se3::new(*pre.rotation() * So3::exp(&phi), *pre.translation())
+            }
         };
         data.frames[i + 1] = current;
     }
@@ -79,7 +84,9 @@ fn check_data(model: &ArmModel, data: &ArmData) -> Result<()> {
 /// is added to its master's column instead) (paper Eq. 6–9: the joint's twist matrix
 /// transported by the similarity transform of the frames before it, then unskewed):
 /// revolute `[z_i; p_i × z_i]`, prismatic `[0; z_i]` in the spatial frame, with `z_i` the
-/// joint axis and `p_i` the joint origin in the base frame. Allocation-free.
+/// joint axis and `p_i` the joint origin in the base frame; a spherical joint has three
+/// columns `[r_c; p_i × r_c]`, `r_c` the moved joint frame's axes (its rates are the local
+/// angular velocity, see [`JointKind`]). Allocation-free.
 ///
 /// Identity: `J_spatial = Ad(base_from_tip) J_body`, and `J q̇` is the twist of the tip
 /// obtained by differentiating [`forward_kinematics`] along `q̇`.
@@ -97,12 +104,34 @@ pub fn compute_jacobian<'d>(
         JacobianFrame::Body => (Some(*data.tip.translation()), true),
     };
     let tip_rot_t = data.tip.rotation().matrix().transpose();
-    let folded = model.has_mimic();
+    let folded = !model.direct_columns();
     if folded {
         data.jacobian.fill(0.0);
     }
     for (i, joint) in model.joints().iter().enumerate() {
         let f = &data.frames[i + 1];
+        if joint.kind == JointKind::Spherical {
+            // Local angular velocity: column c is the rotation about the moved frame's axis c
+            // through the centre (orthonormal columns: no chart singularity).
+            let (c0, _, _) = model.coupling(i);
+            let lever = match point {
+                Some(p) => p - f.translation(),
+                None => -f.translation(),
+            };
+            let r = f.rotation().matrix();
+            for a in 0..3 {
+                let z: Vector3<f64> = r.column(a).into_owned();
+                let (mut w, mut v) = (z, z.cross(&lever));
+                if body {
+                    w = tip_rot_t * w;
+                    v = tip_rot_t * v;
+                }
+                let mut col = data.jacobian.column_mut(c0 + a);
+                col.fixed_rows_mut::<3>(0).copy_from(&w);
+                col.fixed_rows_mut::<3>(3).copy_from(&v);
+            }
+            continue;
+        }
         let z = f.rotation().rotate(&joint.axis);
         let (mut w, mut v) = match joint.kind {
             JointKind::Revolute => {
@@ -114,6 +143,7 @@ pub fn compute_jacobian<'d>(
                 (z, z.cross(&lever))
             }
             JointKind::Prismatic => (Vector3::zeros(), z),
+            JointKind::Spherical => unreachable!("handled above"),
         };
         if body {
             w = tip_rot_t * w;

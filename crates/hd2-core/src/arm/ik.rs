@@ -4,9 +4,7 @@ use std::f64::consts::PI;
 
 use nalgebra::DMatrix;
 
-use super::{
-    ArmData, ArmModel, JacobianFrame, JointKind, compute_jacobian, forward_kinematics, jacobian,
-};
+use super::{ArmData, ArmModel, JacobianFrame, compute_jacobian, forward_kinematics, jacobian};
 use crate::error::{Error, Result};
 use crate::lie::Se3;
 use crate::linalg::{RANK_TOL, apply_qt, qr_col_piv, solve_r};
@@ -153,9 +151,7 @@ impl ArmIk {
             apply_qt(&self.j, 6, n, &self.beta, &mut self.e, 1);
             solve_r(&self.j, n, &self.perm, rank, &self.e, &mut self.x, 1);
             limit_step(&mut self.x.as_mut_slice()[..n], 0.3);
-            for (qi, dx) in q.iter_mut().zip(self.x.iter()) {
-                *qi += dx;
-            }
+            arm.integrate(q, &self.x.as_slice()[..n]);
             // Reuse from the next step on only after a tenfold cut (checked there).
             factored = factored || residual < 0.1 * previous;
             previous = residual;
@@ -164,11 +160,7 @@ impl ArmIk {
         if !converged && forward_kinematics(arm, &mut self.data, q).is_ok() {
             residual = scaled_norm(&self.data.tip().difference(target), l);
         }
-        for (c, v) in q.iter_mut().enumerate() {
-            if arm.coordinate_joint(c).kind == JointKind::Revolute {
-                *v = wrap(*v);
-            }
-        }
+        arm.normalize(q);
         Ok((residual, it))
     }
 

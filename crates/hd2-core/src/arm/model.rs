@@ -5,19 +5,56 @@ use nalgebra::{Matrix6xX, Vector3};
 use crate::error::{Error, Result};
 use crate::lie::{Se3, So3};
 
-/// Revolute (rotation about the axis) or prismatic (translation along it).
+/// Revolute (rotation about the axis), prismatic (translation along it) or spherical (any
+/// rotation about the joint origin).
+///
+/// # Layout of a spherical joint's coordinates (nq = nv = 3)
+///
+/// A spherical joint owns three consecutive entries of `q`, named `<joint>.x`, `<joint>.y`,
+/// `<joint>.z`: the rotation vector `φ` (exponential coordinates, rad) of the joint's motion
+/// `exp([φ]×)` in the joint's own frame. Its three Jacobian columns are the rates of its
+/// **local angular velocity** `ω` (`Ṙ = R [ω]×`, Pinocchio's `JointModelSpherical` velocity):
+/// column `c` is the twist of the unit rotation about the moved frame's axis `c` through the
+/// centre. Those three axes are orthonormal at every configuration, so a spherical joint's
+/// columns never lose rank: it has no chart singularity (no gimbal lock), unlike three
+/// revolutes. Steps in `ω` are applied on the group, `φ ← log(exp(φ) exp(δω))`
+/// ([`ArmModel::integrate`]), and solutions are re-charted to `|φ| ≤ π`
+/// ([`ArmModel::normalize`]); a trajectory's joint rates are `φ̇ = J_r⁻¹(φ) ω`
+/// ([`ArmModel::coordinate_rates`]). A spherical joint is passive, has no limits, no offset
+/// and no mimic relation.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum JointKind {
     /// Rotation about the joint axis; the variable is an angle in radians.
     Revolute,
     /// Translation along the joint axis; the variable is a length in metres.
     Prismatic,
+    /// Rotation about the joint origin with three coordinates (see the layout above); the
+    /// joint's `axis` is not used.
+    Spherical,
 }
 
 crate::names::named_enum!(JointKind, "joint kind", {
     Revolute => "revolute",
     Prismatic => "prismatic",
+    Spherical => "spherical",
 });
+
+impl JointKind {
+    /// Coordinates (entries of `q`) and rates (Jacobian columns) of one joint of this kind: 1,
+    /// or 3 for a spherical joint.
+    #[must_use]
+    pub fn dof(self) -> usize {
+        match self {
+            Self::Revolute | Self::Prismatic => 1,
+            Self::Spherical => 3,
+        }
+    }
+}
+
+/// The names of a spherical joint's three coordinates.
+pub(crate) fn spherical_coordinate_names(joint: &str) -> [String; 3] {
+    ["x", "y", "z"].map(|a| format!("{joint}.{a}"))
+}
 
 /// One joint of an arm, in the [generic form](super#the-generic-joint-form).
 #[derive(Clone, Debug, PartialEq)]
@@ -125,6 +162,10 @@ pub struct ArmModel {
     coordinate_joint: Vec<usize>,
     /// The `<mimic>` relations as given, per joint.
     mimic: Vec<Option<Mimic>>,
+    /// Per coordinate: the first of a spherical joint's three.
+    spherical_start: Vec<bool>,
+    /// Joint `i` is column `i` (no mimic and no spherical joint).
+    direct_columns: bool,
 }
 
 /// The DH table an arm was built from: rows, convention and the extra tip transform.
@@ -174,6 +215,29 @@ fn couple(
     let mut first_user: Vec<usize> = Vec::new();
     let mut coupling = Vec::with_capacity(joints.len());
     for (i, (j, m)) in joints.iter().zip(mimic).enumerate() {
+        if j.kind == JointKind::Spherical {
+            let label = format!("joint {i} ('{}')", j.name);
+            if m.is_some() {
+                return Err(Error::InvalidModel {
+                    reason: format!("{label}: a spherical joint cannot mimic another joint"),
+                });
+            }
+            let c = names.len();
+            for n in spherical_coordinate_names(&j.name) {
+                if names.contains(&n) {
+                    return Err(Error::InvalidModel {
+                        reason: format!(
+                            "{label}: its coordinate name '{n}' is already taken by another joint"
+                        ),
+                    });
+                }
+                names.push(n);
+                carrier.push(Some(i));
+                first_user.push(i);
+            }
+            coupling.push((c, 1.0, 0.0));
+            continue;
+        }
         let (key, mult, off) = match m {
             None => (j.name.as_str(), 1.0, 0.0),
             Some(m) => {
@@ -185,6 +249,16 @@ fn couple(
                 }
                 check_finite(m.multiplier, || format!("{label} mimic multiplier"))?;
                 check_finite(m.offset, || format!("{label} mimic offset"))?;
+                if let Some(k) = joints.iter().position(|o| o.name == m.master)
+                    && joints[k].kind == JointKind::Spherical
+                {
+                    return Err(Error::InvalidModel {
+                        reason: format!(
+                            "{label} mimics '{}', a spherical joint (a joint follows one coordinate: revolute or prismatic)",
+                            m.master
+                        ),
+                    });
+                }
                 if let Some(k) = joints.iter().position(|o| o.name == m.master)
                     && mimic[k].is_some()
                 {
@@ -199,6 +273,14 @@ fn couple(
             }
         };
         let c = match names.iter().position(|n| n == key) {
+            Some(c) if carrier[c].is_some_and(|k| joints[k].kind == JointKind::Spherical) => {
+                return Err(Error::InvalidModel {
+                    reason: format!(
+                        "joint {i} ('{}'): '{key}' is a spherical joint's coordinate (rename the joint, or couple it to a revolute or prismatic joint)",
+                        j.name
+                    ),
+                });
+            }
             Some(c) => c,
             None => {
                 names.push(key.to_string());
@@ -266,6 +348,24 @@ impl ArmModel {
             j.axis = crate::lie::unit_direction(&j.axis).ok_or_else(|| Error::InvalidModel {
                 reason: format!("{label}: joint axis has zero length"),
             })?;
+            if j.kind == JointKind::Spherical {
+                // Its axis is not used: one canonical value, so equal models compare equal.
+                j.axis = Vector3::z();
+                let why = if j.active {
+                    Some("cannot be active (a motor drives one revolute or prismatic coordinate)")
+                } else if j.limits.is_some() {
+                    Some("cannot have limits (bounds on a rotation vector are not a cone limit)")
+                } else if j.offset != 0.0 {
+                    Some("cannot have an offset (put the constant rotation in its placement)")
+                } else {
+                    None
+                };
+                if let Some(why) = why {
+                    return Err(Error::InvalidModel {
+                        reason: format!("{label}: a spherical joint {why}"),
+                    });
+                }
+            }
             if let Some([lo, hi]) = j.limits
                 && (lo.is_nan() || hi.is_nan() || lo > hi)
             {
@@ -277,7 +377,17 @@ impl ArmModel {
         check_se3(&tip, || "tip transform".to_string())?;
         let axis_is_z = joints.iter().map(|j| j.axis == Vector3::z()).collect();
         let (coupling, coordinates, coordinate_joint) = couple(&joints, &mimic)?;
+        let mut spherical_start = vec![false; coordinates.len()];
+        for (i, j) in joints.iter().enumerate() {
+            if j.kind == JointKind::Spherical {
+                spherical_start[coupling[i].0] = true;
+            }
+        }
+        let direct_columns = mimic.iter().all(Option::is_none)
+            && joints.iter().all(|j| j.kind != JointKind::Spherical);
         Ok(Self {
+            spherical_start,
+            direct_columns,
             dh: None,
             name: name.into(),
             joints,
@@ -332,13 +442,18 @@ impl ArmModel {
         let tx = |a: f64| Se3::from_translation(Vector3::new(a, 0.0, 0.0));
         let rx = |t: f64| Se3::new(So3::rx(t), Vector3::zeros());
         // The constant part of a row that is not the joint's own motion along/about z.
+        // A spherical row keeps θ and d constant; its motion exp(φ) takes the place of the
+        // Rz/Tz motion (at DH frame {i−1} in the standard convention, after Rz(θ) Tz(d) in the
+        // modified one).
         let z_constant = |r: &DhRow| match r.kind {
             JointKind::Revolute => tz(r.d),
             JointKind::Prismatic => rz(r.theta),
+            JointKind::Spherical => rz(r.theta) * tz(r.d),
         };
         let offset = |r: &DhRow| match r.kind {
             JointKind::Revolute => r.theta,
             JointKind::Prismatic => r.d,
+            JointKind::Spherical => 0.0,
         };
         let mut joints = Vec::with_capacity(rows.len());
         let mut carry = Se3::identity();
@@ -403,6 +518,85 @@ impl ArmModel {
     #[must_use]
     pub fn has_mimic(&self) -> bool {
         self.mimic.iter().any(Option::is_some)
+    }
+
+    /// `true` when joint `i` is column `i` of the Jacobian and entry `i` of `q` (no mimic and
+    /// no spherical joint).
+    #[must_use]
+    pub fn direct_columns(&self) -> bool {
+        self.direct_columns
+    }
+
+    /// `true` when the arm has a spherical joint (then `q` has three entries for it).
+    #[must_use]
+    pub fn has_spherical(&self) -> bool {
+        self.spherical_start.iter().any(|&s| s)
+    }
+
+    /// `true` when coordinate `c` is the first (`.x`) of a spherical joint's three.
+    #[must_use]
+    pub fn is_spherical_start(&self, c: usize) -> bool {
+        self.spherical_start.get(c).copied().unwrap_or(false)
+    }
+
+    /// Applies a step `dv` in the rates (the Jacobian's columns) to `q`, in place:
+    /// `q ← q + dv` for revolute and prismatic coordinates, and on the group for a spherical
+    /// joint, `φ ← log(exp(φ) exp(δω))` (so `|φ| ≤ π` afterwards; see [`JointKind`]).
+    /// Identity: the tip moves by `J dv` to first order. Allocation-free; slices of the
+    /// arm's length (checked by the caller).
+    pub fn integrate(&self, q: &mut [f64], dv: &[f64]) {
+        let mut c = 0;
+        while c < q.len().min(dv.len()) {
+            if self.spherical_start[c] && c + 3 <= q.len() {
+                let phi = Vector3::new(q[c], q[c + 1], q[c + 2]);
+                let d = Vector3::new(dv[c], dv[c + 1], dv[c + 2]);
+                let next = (So3::exp(&phi) * So3::exp(&d)).log();
+                q[c..c + 3].copy_from_slice(next.as_slice());
+                c += 3;
+            } else {
+                q[c] += dv[c];
+                c += 1;
+            }
+        }
+    }
+
+    /// Puts coordinate `c` of `q` (the arm's joint vector) in its canonical chart, in place: a
+    /// revolute angle wrapped into (−π, π], a spherical joint's rotation vector (when `c` is
+    /// its first coordinate) re-charted to `|φ| ≤ π` (the same rotation); a prismatic
+    /// coordinate, and a spherical joint's second and third, unchanged.
+    pub fn normalize_coordinate(&self, q: &mut [f64], c: usize) {
+        if self.spherical_start[c] {
+            let phi = Vector3::new(q[c], q[c + 1], q[c + 2]);
+            if phi.norm() > std::f64::consts::PI {
+                let next = So3::exp(&phi).log();
+                q[c..c + 3].copy_from_slice(next.as_slice());
+            }
+        } else if self.coordinate_joint(c).kind == JointKind::Revolute {
+            q[c] = super::ik::wrap(q[c]);
+        }
+    }
+
+    /// [`ArmModel::normalize_coordinate`] for every coordinate of `q`.
+    pub fn normalize(&self, q: &mut [f64]) {
+        for c in 0..q.len().min(self.dof()) {
+            self.normalize_coordinate(q, c);
+        }
+    }
+
+    /// The coordinates' time derivative from the rates `v` (the Jacobian's columns), in
+    /// place: unchanged for revolute and prismatic coordinates, `φ̇ = J_r⁻¹(φ) ω` for a
+    /// spherical joint (`d/dt exp(φ) = exp(φ) [J_r(φ) φ̇]×`), so a trajectory of `q`
+    /// integrates to the motion the rates describe. Finite while `|φ| < 2π` (re-charted
+    /// solutions have `|φ| ≤ π`).
+    pub fn coordinate_rates(&self, q: &[f64], v: &mut [f64]) {
+        for c in 0..q.len().min(v.len()) {
+            if self.spherical_start[c] && c + 3 <= q.len() {
+                let phi = Vector3::new(q[c], q[c + 1], q[c + 2]);
+                let w = Vector3::new(v[c], v[c + 1], v[c + 2]);
+                let d = So3::right_jacobian_inverse(&phi) * w;
+                v[c..c + 3].copy_from_slice(d.as_slice());
+            }
+        }
     }
 
     /// The mimic relation of joint `i`, if any.

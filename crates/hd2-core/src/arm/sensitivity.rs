@@ -34,10 +34,25 @@ pub fn parameter_jacobian(arm: &ArmModel, q: &[f64]) -> Result<(Vec<String>, Mat
     let rot = |axis: Vector3<f64>| Twist::new(axis, Vector3::zeros());
     let lin = |axis: Vector3<f64>| Twist::new(Vector3::zeros(), axis);
     for (i, r) in dh.rows.iter().enumerate() {
+        // Row i is joint i; its variable is m · q[c] + b (a coupled row follows its master).
+        let (c, m, b) = arm.coupling(i);
+        let var = || m * q[c] + b;
         let (theta, d) = match r.kind {
-            JointKind::Revolute => (r.theta + q[i], r.d),
-            JointKind::Prismatic => (r.theta, r.d + q[i]),
+            JointKind::Revolute => (r.theta + var(), r.d),
+            JointKind::Prismatic => (r.theta, r.d + var()),
+            JointKind::Spherical => (r.theta, r.d),
         };
+        let ball = (r.kind == JointKind::Spherical).then(|| {
+            Se3::new(
+                So3::exp(&Vector3::new(q[c], q[c + 1], q[c + 2])),
+                Vector3::zeros(),
+            )
+        });
+        if dh.convention == DhConvention::Standard
+            && let Some(b) = ball
+        {
+            t = t * b;
+        }
         // Factors in order with (column, unit twist); columns: 4i + {0: α, 1: a, 2: d, 3: θ}.
         let factors: [(usize, Twist, Se3); 4] = match dh.convention {
             DhConvention::Standard => [
@@ -56,6 +71,11 @@ pub fn parameter_jacobian(arm: &ArmModel, q: &[f64]) -> Result<(Vec<String>, Mat
         for (col, s, f) in factors {
             t = t * f;
             spatial[4 * i + col] = t.act_twist(&s);
+        }
+        if dh.convention == DhConvention::Modified
+            && let Some(b) = ball
+        {
+            t = t * b;
         }
     }
     let tip = t * dh.extra_tip;

@@ -98,6 +98,9 @@ pub struct DeviceData {
     pub(super) newton_beta: Vec<f64>,
     /// See `newton_a`.
     pub(super) newton_perm: Vec<usize>,
+    /// A step in the rates of every joint (concatenated), for the group update of spherical
+    /// joints (empty for a device without one).
+    pub(super) newton_dv: Vec<f64>,
     /// Assembly's start, kept for its retry from the passives alone (n_joints).
     pub(super) retry_q: Vec<f64>,
     /// A null direction of `J_p` in the QR's column order (n_passive), see `passive_motion`.
@@ -167,6 +170,14 @@ impl DeviceData {
             newton_x: DMatrix::zeros(np + na, 1),
             newton_beta: vec![0.0; m.min(np + na).max(1)],
             newton_perm: vec![0; (np + na).max(1)],
+            newton_dv: vec![
+                0.0;
+                if model.has_spherical {
+                    model.joint_count()
+                } else {
+                    0
+                }
+            ],
             retry_q: vec![0.0; model.joint_count()],
             null_x: vec![0.0; np.max(1)],
             passive_motion: 0.0,

@@ -80,6 +80,8 @@ pub struct DeviceModel {
     pub(crate) passive: Vec<(usize, usize)>,
     /// Offset of each arm's joints in the concatenated joint vector.
     pub(crate) q_offsets: Vec<usize>,
+    /// Some arm has a spherical joint (Newton steps then go through the group update).
+    pub(crate) has_spherical: bool,
     pub(crate) home: Option<Vec<f64>>,
     /// Controlled handle directions at home (the mobility by rank there): the count a
     /// configuration must keep to be regular. `None` without a home.
@@ -264,10 +266,12 @@ pub fn handle_axis(handle: &Se3) -> nalgebra::Vector3<f64> {
 /// Tolerance for "equal or opposite" unit twists.
 const DEPENDENT_TOL: f64 = 1e-9;
 
-fn unit_twist(kind: JointKind, axis: &nalgebra::Vector3<f64>) -> Twist {
+/// A one-coordinate joint's unit twist in its own frame (`None` for a spherical joint).
+fn unit_twist(kind: JointKind, axis: &nalgebra::Vector3<f64>) -> Option<Twist> {
     match kind {
-        JointKind::Revolute => Twist::new(*axis, nalgebra::Vector3::zeros()),
-        JointKind::Prismatic => Twist::new(nalgebra::Vector3::zeros(), *axis),
+        JointKind::Revolute => Some(Twist::new(*axis, nalgebra::Vector3::zeros())),
+        JointKind::Prismatic => Some(Twist::new(nalgebra::Vector3::zeros(), *axis)),
+        JointKind::Spherical => None,
     }
 }
 
@@ -296,6 +300,7 @@ impl DeviceModel {
         }
         Ok(Self {
             name: name.into(),
+            has_spherical: arms.iter().any(|a| a.arm.has_spherical()),
             arms,
             length_scale,
             dependent,
@@ -693,11 +698,12 @@ fn structural_dependent_twists(arms: &[DeviceArm]) -> Vec<DependentTwist> {
         if j.active || a.arm.mimic(a.arm.joint_count() - 1).is_some() {
             return None;
         }
+        // A spherical last joint is not compared (its three twists are not one line).
         let joint_from_handle = *a.arm.tip() * a.handle;
         Some(
             joint_from_handle
                 .inverse()
-                .act_twist(&unit_twist(j.kind, &j.axis)),
+                .act_twist(&unit_twist(j.kind, &j.axis)?),
         )
     };
     // Group arms whose last-joint twists coincide (±); one elimination per group.

@@ -12,7 +12,7 @@ use super::model::DeviceModel;
 use super::position::{AssemblyOptions, DeviceState};
 use super::update::DeviceData;
 use crate::arm::JointKind;
-use crate::arm::ik::{scaled_norm, wrap};
+use crate::arm::ik::scaled_norm;
 use crate::error::{Error, Result};
 use crate::lie::Se3;
 
@@ -122,6 +122,9 @@ impl DeviceModel {
                             q[i] = match self.arms[k].arm.coordinate_joint(j).kind {
                                 JointKind::Revolute => rng.random_range(-PI..PI),
                                 JointKind::Prismatic => base[i] + l * rng.random_range(-1.0..1.0),
+                                // A rotation-vector component: the ball |φ| ≤ π ⊂ [−2, 2]³
+                                // covers every rotation.
+                                JointKind::Spherical => rng.random_range(-2.0..2.0),
                             };
                         }
                     }
@@ -145,10 +148,7 @@ impl DeviceModel {
                 qs[self.q_offsets[k] + j] = active[g];
             }
             for &(k, j) in &self.passive {
-                if self.arms[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
-                    let i = self.q_offsets[k] + j;
-                    qs[i] = wrap(qs[i]);
-                }
+                self.normalize_at(&mut qs, k, j);
             }
             found.push((
                 DeviceState {

@@ -98,6 +98,13 @@ pub fn handle_rotation(axis: &Vector3<f64>, spin: f64) -> Result<So3> {
 }
 
 impl DeviceModel {
+    /// Puts coordinate `j` of arm `k` of the concatenated `q` in its canonical chart
+    /// ([`ArmModel::normalize_coordinate`](crate::arm::ArmModel::normalize_coordinate)).
+    pub(crate) fn normalize_at(&self, q: &mut [f64], k: usize, j: usize) {
+        let range = self.arm_range(k);
+        self.arms[k].arm.normalize_coordinate(&mut q[range], j);
+    }
+
     /// Checks a motor vector (active order): its length, and every value finite (naming the
     /// joint that is not).
     pub(crate) fn check_active(&self, active: &[f64]) -> Result<()> {
@@ -193,6 +200,8 @@ impl DeviceModel {
             let i = self.q_offsets[k] + j;
             if revolute(k, j) && q[i].abs() > PI {
                 q[i] = wrap(q[i]);
+            } else if self.arms[k].arm.is_spherical_start(j) {
+                self.normalize_at(&mut q, k, j);
             }
         }
         for (g, &(k, j)) in self.active.iter().enumerate() {
@@ -249,10 +258,7 @@ impl DeviceModel {
             .iter()
             .chain(floated_idx.iter().map(|&g| &self.active[g]))
         {
-            if self.arms[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
-                let i = self.q_offsets[k] + j;
-                q[i] = wrap(q[i]);
-            }
+            self.normalize_at(&mut q, k, j);
         }
         let floated: Vec<(usize, f64)> = floated_idx
             .iter()
@@ -391,9 +397,24 @@ impl DeviceModel {
             let delta = &mut data.newton_x.as_mut_slice()[..nu];
             limit_step(delta, options.max_step);
             let step = delta.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-            for (c, d) in delta.iter().enumerate() {
-                let (k, j) = self.unknown_joint(&data.floated[..data.n_floated], c);
-                q[self.q_offsets[k] + j] += d;
+            if self.has_spherical {
+                // Steps in a spherical joint's rates go on the group (all three together).
+                data.newton_dv.fill(0.0);
+                for (c, d) in delta.iter().enumerate() {
+                    let (k, j) = self.unknown_joint(&data.floated[..data.n_floated], c);
+                    data.newton_dv[self.q_offsets[k] + j] = *d;
+                }
+                for k in 0..self.arms.len() {
+                    let range = self.arm_range(k);
+                    self.arms[k]
+                        .arm
+                        .integrate(&mut q[range.clone()], &data.newton_dv[range]);
+                }
+            } else {
+                for (c, d) in delta.iter().enumerate() {
+                    let (k, j) = self.unknown_joint(&data.floated[..data.n_floated], c);
+                    q[self.q_offsets[k] + j] += d;
+                }
             }
             update_kinematics(self, data, q)?;
             iterations += 1;
@@ -618,8 +639,11 @@ impl DeviceModel {
                     reason: reason.to_string(),
                 })?;
             limit_step(delta.as_mut_slice(), 0.3);
-            for (qi, d) in q.iter_mut().zip(delta.iter()) {
-                *qi += d;
+            for k in 0..self.arms.len() {
+                let range = self.arm_range(k);
+                self.arms[k]
+                    .arm
+                    .integrate(&mut q[range.clone()], &delta.as_slice()[range]);
             }
             iterations += 1;
         }
@@ -634,11 +658,7 @@ impl DeviceModel {
         for k in 0..self.arms.len() {
             let range = self.arm_range(k);
             let arm = &self.arms[k].arm;
-            for (j, x) in q[range.clone()].iter_mut().enumerate() {
-                if arm.coordinate_joint(j).kind == JointKind::Revolute {
-                    *x = wrap(*x);
-                }
-            }
+            arm.normalize(&mut q[range.clone()]);
             let mut qk = q[range.clone()].to_vec();
             fit_limits(self, k, &mut qk)?;
             q[range].copy_from_slice(&qk);

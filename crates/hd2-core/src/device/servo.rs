@@ -217,11 +217,9 @@ impl Servo {
             model.close_loop(&mut self.data, &mut self.trial, &self.options)?
         };
         // Keep the solved revolute angles in (−π, π] so a long run cannot drift in turns.
+        // (A spherical joint's rotation vector is re-charted to |φ| ≤ π likewise.)
         for &(k, j) in model.passive_joints() {
-            if model.arms()[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
-                let i = model.arm_range(k).start + j;
-                self.trial[i] = wrap(self.trial[i]);
-            }
+            model.normalize_at(&mut self.trial, k, j);
         }
         let (worst, floated_motion) = model.worst_floated(&self.data, &self.trial, &self.measured);
         // A jump onto another assembly branch (or inconsistent readings) is reported, never

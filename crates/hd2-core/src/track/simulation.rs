@@ -435,6 +435,14 @@ impl<'m> Simulation<'m> {
             }
             out[offsets[k] + j] = acc;
         }
+        if model.has_spherical {
+            // Rates are a spherical joint's angular velocity; the state is its rotation vector.
+            let q = if slot == 0 { &self.q } else { &self.q_tmp };
+            for (k, a) in model.arms().iter().enumerate() {
+                let range = model.arm_range(k);
+                a.arm.coordinate_rates(&q[range.clone()], &mut out[range]);
+            }
+        }
         if let Some(i) = out.iter().position(|v| !v.is_finite()) {
             return Err(Error::NotConverged {
                 what: format!("joint rate {i} at t = {t:.4} s"),
@@ -577,6 +585,12 @@ impl<'m> Simulation<'m> {
             }
         }
         self.index += 1;
+        if self.model.has_spherical {
+            // Re-chart the rotation vectors to |φ| ≤ π (the same rotations).
+            for &(k, j) in self.model.passive_joints() {
+                self.model.normalize_at(&mut self.q, k, j);
+            }
+        }
         let t_new = self.time();
         // Projection (when on) starts with a full update at q; with no Newton step needed
         // (the usual case after an admissible RK4 step) that update is the current one.
