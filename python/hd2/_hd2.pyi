@@ -66,7 +66,7 @@ class Arm:
         tip: Optional[npt.ArrayLike] = None,
         name: str = "arm",
     ) -> "Arm":
-        """rows: (n, 4) of (alpha, a, d, theta); kinds: "revolute"/"prismatic"."""
+        """rows: (n, 4) of (alpha, a, d, theta); kinds: "revolute"/"prismatic"/"spherical"."""
     @staticmethod
     def from_urdf(
         path_or_text: _Path, base_link: str, tip_link: str, active: Optional[Sequence[str]] = None
@@ -75,6 +75,10 @@ class Arm:
         joints follow their masters (q holds the independent coordinates only)."""
     @property
     def dof(self) -> int: ...
+    def integrate(self, q: npt.ArrayLike, v: npt.ArrayLike) -> _F64:
+        """q moved by the rates v: q + v, on the group for a spherical joint's three entries."""
+    def normalize(self, q: npt.ArrayLike) -> _F64:
+        """q in its canonical chart: angles in (-pi, pi], rotation vectors with |phi| <= pi."""
     @property
     def name(self) -> str: ...
     @property

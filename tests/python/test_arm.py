@@ -145,7 +145,7 @@ def test_urdf_round_trip(arm, tmp_path):
         (lambda a: hd2.Arm.from_dh(np.zeros((3, 3))), "rows: expected shape (3, 4), got (3, 3)"),
         (lambda a: hd2.Arm.from_dh([[float("nan"), 0, 0, 0]]), "rows: contains a non-finite value (NaN) at index (0, 0)"),
         (lambda a: hd2.Arm.from_dh(TABLE1, kinds=["revolute"] * 5), "kinds: expected 6 entries"),
-        (lambda a: hd2.Arm.from_dh(TABLE1, kinds=["revolute"] * 5 + ["spherical"]), "kinds[5]"),
+        (lambda a: hd2.Arm.from_dh(TABLE1, kinds=["revolute"] * 5 + ["ball"]), "kinds[5]"),
         (lambda a: hd2.Arm.from_dh(TABLE1, active=[True]), "active: expected 6 entries"),
         (lambda a: hd2.Arm.from_dh(TABLE1, convention="craig"), "convention"),
         (lambda a: hd2.Arm.from_dh(TABLE1, tip=np.eye(4) * 2), "tip"),

@@ -407,7 +407,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
                 )
                 .styled(Style::Line {
                     width: 2.0,
-                    dashed: !a.arm.joints()[c].active,
+                    dashed: !a.arm.coordinate_joint(c).active,
                 })
             })
             .collect();

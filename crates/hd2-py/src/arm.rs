@@ -235,7 +235,9 @@ impl Arm {
     /// Arm.from_dh(rows, convention="standard", kinds=None, active=None, tip=None, name="arm")
     ///
     /// rows: (n, 4) array of (alpha, a, d, theta); the joint variable adds to theta (revolute)
-    /// or d (prismatic). kinds: n strings "revolute"/"prismatic" (default all revolute).
+    /// or d (prismatic). kinds: n strings "revolute"/"prismatic"/"spherical" (default all
+    /// revolute); a spherical row is the ball `exp(φ)` at the row's joint (three entries of q,
+    /// `<name>.x/.y/.z`, passive: give `active` False for it), θ and d constant.
     /// active: n bools (default all True). tip: optional 4x4 transform after the last row.
     #[staticmethod]
     #[pyo3(signature = (rows, convention = "standard", kinds = None, active = None, tip = None, name = "arm"))]
@@ -342,6 +344,41 @@ impl Arm {
     #[getter]
     fn dof(&self) -> usize {
         self.model.dof()
+    }
+
+    /// integrate(q, v) -> (n,): `q` moved by the rates `v` (the Jacobian's columns): `q + v`
+    /// for revolute and prismatic entries, and on the group for a spherical joint's three,
+    /// `φ ← log(exp(φ) exp(ω))` (Pinocchio's `integrate`). The step a Newton loop takes.
+    fn integrate<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        v: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let mut q = self.q(q)?;
+        let v = read(v, "v", &[self.model.dof()])?;
+        self.model.check_q(&q).map_err(core_err("q"))?;
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(value_error(format!(
+                "v[{i}] is {}, not a finite rate",
+                v[i]
+            )));
+        }
+        self.model.integrate(&mut q, &v);
+        Ok(numpy::PyArray1::from_vec(py, q))
+    }
+
+    /// normalize(q) -> (n,): the same configuration in its canonical chart: revolute angles in
+    /// (−π, π], a spherical joint's rotation vector with |φ| ≤ π.
+    fn normalize<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let mut q = self.q(q)?;
+        self.model.check_q(&q).map_err(core_err("q"))?;
+        self.model.normalize(&mut q);
+        Ok(numpy::PyArray1::from_vec(py, q))
     }
 
     /// The arm's name.
@@ -459,7 +496,7 @@ impl Arm {
 
     /// structure() -> dict: the arm's model as plain values, for tools that rebuild it (e.g.
     /// `hd2.symbolic`). Keys: `name`; `joints` (per joint, chain order: `name`, `kind`
-    /// "revolute"/"prismatic", `active`, `offset`, `limits` or None, `placement` — the 4 × 4
+    /// "revolute"/"prismatic"/"spherical", `active`, `offset`, `limits` or None, `placement` — the 4 × 4
     /// `joint[i−1]_from_joint[i]` at zero motion — and the unit `axis` in the joint's frame);
     /// `tip` (4 × 4 `joint[n]_from_tip`); `coupling` (per joint `(coordinate, multiplier,
     /// offset)`: its variable is `multiplier · q[coordinate] + offset`); `coordinates` (the

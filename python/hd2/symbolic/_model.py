@@ -892,6 +892,12 @@ def _build_arm(s: dict[str, Any], label: str, prefix: str, chosen: dict[str, sp.
                base: sp.Matrix, handle: sp.Matrix) -> _Arm:
     coords = [sp.Symbol(f"{prefix}{c}", real=True) for c in s["coordinates"]]
     joints_in = s["joints"]
+    for j in joints_in:
+        if j["kind"] == "spherical":
+            raise Error(
+                f"arm '{s['name']}': joint '{j['name']}' is spherical, which hd2.symbolic does not "
+                "model yet (its motion exp(phi) has no polynomial closed form); the numeric core "
+                "handles it. For closed forms, write it as three revolutes about x, y, z")
     coordinate_active = [False] * len(coords)
     carriers: dict[int, bool] = {}
     for i, j in enumerate(joints_in):
