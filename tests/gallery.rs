@@ -500,3 +500,67 @@ fn five_bar_singularities_are_classified_as_the_closed_form_counts_say() {
         "collinear distal links"
     );
 }
+
+/// A spherical joint's chart never shows as a device singularity (issue 22, item 7): turn the
+/// platform a quarter turn about leg 1's own y axis through its platform point, so leg 1 stays
+/// put and its spherical joint turns exactly `Ry(π/2)` in the leg frame — where a 3-R x-y-z
+/// chart locks. The independent count (the leg lines' inverse Jacobian, full rank) says
+/// regular, and so does hd2 with `kind = "spherical"`; the same legs written as three revolutes
+/// lose a direction of that chart there (shown for contrast).
+#[test]
+fn gough_stewart_spherical_chart_lock_is_not_a_device_singularity() {
+    let dev = load("gough_stewart.toml");
+    let home = dev.home_handle().unwrap().unwrap();
+    // Leg 1 runs from B1 = 0 to the platform point P1 = 0, i.e. to the platform origin; its
+    // frame is Rz(u1) Ry(u2) with Rz(u1) Ry(u2) e_x along the leg, so its y axis is Rz(u1) e_y.
+    let n = gs_legs(&home)[0].normalize();
+    let u1 = n.y.atan2(n.x);
+    let axis = Vector3::new(-u1.sin(), u1.cos(), 0.0);
+    let turn = So3::exp(&(axis * (PI / 2.0)));
+    let p1 = *home.translation();
+    let pose = Se3::new(turn * *home.rotation(), p1);
+    let inv = gs_inverse_jacobian(&pose);
+    let sv = inv.singular_values();
+    assert!(
+        sv.min() > 1e-3 * sv.max(),
+        "the closed form is regular: {sv:?}"
+    );
+    let st = dev.inverse_pose(&pose, None).unwrap();
+    for (i, leg) in gs_legs(&pose).iter().enumerate() {
+        let l = dev.active_values(&st.q).unwrap()[i];
+        assert_close("leg length at the lock", l, leg.norm(), 1e-12);
+    }
+    // Leg 1's spherical joint: exactly the quarter turn about its own y axis.
+    let phi = Vector3::new(st.q[3], st.q[4], st.q[5]);
+    assert!(
+        (phi - Vector3::new(0.0, PI / 2.0, 0.0)).amax() < 1e-9,
+        "{phi:?}"
+    );
+    let a = dev.analyze(&st.q).unwrap();
+    assert_eq!(a.classification, Classification::Regular);
+    let jt = motor_jacobian(&dev, &st.q);
+    let err = (inv * jt - DMatrix::<f64>::identity(6, 6)).abs().max();
+    assert!(err < 1e-9, "J_inv J_T − I at the lock: {err:e}");
+
+    // The same platform with each spherical joint as three revolutes about x, y, z.
+    let path = format!("{}/examples/gough_stewart.toml", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap().replace(
+        r#"{ name = "s", kind = "spherical", active = false },"#,
+        r#"{ name = "s1", active = false, axis = [1.0, 0.0, 0.0] },
+  { name = "s2", active = false, axis = [0.0, 1.0, 0.0] },
+  { name = "s3", active = false, axis = [0.0, 0.0, 1.0] },"#,
+    );
+    let three =
+        hd2_io::device::device_from_toml_str(&text, "3r.toml", std::path::Path::new(".")).unwrap();
+    let st3 = three.inverse_pose(&pose, Some(&st.q)).unwrap();
+    assert!(
+        (st3.q[4].abs() - PI / 2.0).abs() < 1e-6,
+        "s2 at the lock: {}",
+        st3.q[4]
+    );
+    assert_ne!(
+        three.analyze(&st3.q).unwrap().classification,
+        Classification::Regular,
+        "three revolutes lose a direction at their chart's lock"
+    );
+}

@@ -164,3 +164,41 @@ fn servo_steps_do_not_allocate() {
     });
     assert_eq!(n, 0, "{n} allocations in 200 servo steps");
 }
+
+/// Gallery devices whose joint kinds take the other paths: the Gough–Stewart platform (a
+/// spherical joint per leg: the group step in Newton, the re-chart, the coordinate rates) and
+/// the delta (a point task). Their servo steps and tracking steps do not allocate either.
+#[test]
+fn spherical_and_point_task_devices_do_not_allocate() {
+    use hd2::device::Servo;
+    for name in ["gough_stewart.toml", "delta.toml"] {
+        let path = format!("{}/examples/{name}", env!("CARGO_MANIFEST_DIR"));
+        let dev = hd2_io::device::device_from_toml_file(std::path::Path::new(&path)).unwrap();
+        let home = dev.home().unwrap().to_vec();
+        let base = dev.active_values(&home).unwrap();
+        let mut servo = Servo::new(dev.clone(), None).unwrap();
+        let w = Wrench::new(Vector3::zeros(), Vector3::new(0.5, -1.0, 2.0));
+        servo.step(&base, &w).unwrap(); // warm-up
+        let mut active = base.clone();
+        let n = allocations_during(|| {
+            for k in 0..100 {
+                // 0.2 mm: Dietmaier's home posture is close to where it merges with another
+                // (2 mm on two legs leaves the real postures near it: no assembly at all).
+                let s = (k as f64 * 0.05).sin() * 2e-4;
+                active[0] = base[0] + s;
+                active[1] = base[1] - s;
+                std::hint::black_box(servo.step(&active, &w).unwrap());
+            }
+        });
+        assert_eq!(n, 0, "{n} allocations in 100 servo steps of {name}");
+        let trajectory = Trajectory::preset(&dev, None, None, Some(1.0)).unwrap();
+        let mut sim = Simulation::new(&dev, trajectory, TrackOptions::default()).unwrap();
+        sim.step().unwrap(); // warm-up
+        let n = allocations_during(|| {
+            for _ in 0..50 {
+                std::hint::black_box(sim.step().unwrap());
+            }
+        });
+        assert_eq!(n, 0, "{n} allocations in 50 tracking steps of {name}");
+    }
+}

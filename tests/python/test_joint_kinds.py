@@ -1,0 +1,138 @@
+"""Spherical, universal and cylindrical joints from Python, against closed forms written here
+(Rodrigues' formula in numpy), never against hd2: layout (nq = nv), the group step and the
+re-chart, forward kinematics of a DH spherical row, pickling, devices from text and back, and
+the symbolic module's refusal."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+import hd2
+
+
+def rodrigues(phi: np.ndarray) -> np.ndarray:
+    """exp([phi]x) in closed form."""
+    t = float(np.linalg.norm(phi))
+    if t == 0.0:
+        return np.eye(3)
+    k = np.array([[0, -phi[2], phi[1]], [phi[2], 0, -phi[0]], [-phi[1], phi[0], 0]]) / t
+    return np.eye(3) + np.sin(t) * k + (1 - np.cos(t)) * k @ k
+
+
+def rz(t: float) -> np.ndarray:
+    return rodrigues(np.array([0.0, 0.0, t]))
+
+
+def rx(t: float) -> np.ndarray:
+    return rodrigues(np.array([t, 0.0, 0.0]))
+
+
+ROWS = np.array([[0.3, 0.2, 0.1, 0.4], [-0.5, 0.25, 0.05, 0.3]])
+
+
+def dh_arm() -> hd2.Arm:
+    return hd2.Arm.from_dh(ROWS, kinds=["revolute", "spherical"], active=[True, False],
+                           name="ball")
+
+
+def closed_form(q: np.ndarray) -> np.ndarray:
+    """Standard DH with the ball exp(phi) before row 1's constants."""
+    def row(theta: float, d: float, a: float, alpha: float, ball: np.ndarray) -> np.ndarray:
+        t = np.eye(4)
+        r = ball @ rz(theta)
+        t[:3, :3] = r @ rx(alpha)
+        t[:3, 3] = ball @ np.array([0, 0, d]) + r @ np.array([a, 0, 0])
+        return t
+    return (row(0.4 + q[0], 0.1, 0.2, 0.3, np.eye(3))
+            @ row(0.3, 0.05, 0.25, -0.5, rodrigues(q[1:4])))
+
+
+def test_layout_names_and_forward_kinematics():
+    arm = dh_arm()
+    assert arm.dof == 4
+    assert arm.joint_names == ["joint1", "joint2.x", "joint2.y", "joint2.z"]
+    assert arm.active == [True, False, False, False]
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = rng.uniform(-2.0, 2.0, 4)
+        np.testing.assert_allclose(arm.forward(q), closed_form(q), atol=1e-14)
+
+
+def test_integrate_is_the_group_step_and_normalize_the_same_rotation():
+    arm = dh_arm()
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        q = rng.uniform(-1.8, 1.8, 4)
+        v = rng.uniform(-3.0, 3.0, 4)
+        out = arm.integrate(q, v)
+        assert out[0] == pytest.approx(q[0] + v[0], abs=1e-15)
+        np.testing.assert_allclose(rodrigues(out[1:]), rodrigues(q[1:]) @ rodrigues(v[1:]),
+                                   atol=1e-14)
+        assert np.linalg.norm(out[1:]) <= np.pi + 1e-15
+        far = q.copy()
+        far[1:] *= 2.5  # |phi| up to 7.8: another chart of the same kind of rotation
+        n = arm.normalize(far)
+        np.testing.assert_allclose(rodrigues(n[1:]), rodrigues(far[1:]), atol=1e-13)
+        assert np.linalg.norm(n[1:]) <= np.pi + 1e-15
+    with pytest.raises(hd2.Error, match="v"):
+        arm.integrate(np.zeros(4), np.array([0.0, np.nan, 0.0, 0.0]))
+    with pytest.raises(hd2.Error):
+        arm.integrate(np.zeros(3), np.zeros(4))
+
+
+def test_spherical_arm_pickles_with_its_spherical_joint():
+    arm = dh_arm()
+    back = pickle.loads(pickle.dumps(arm))
+    assert back.joint_names == arm.joint_names
+    assert back.structure()["joints"][1]["kind"] == "spherical"
+    q = np.array([0.3, 0.4, -1.2, 0.9])
+    np.testing.assert_allclose(back.forward(q), closed_form(q), atol=1e-13)
+
+
+LEG = """
+[[arms]]
+name = "{name}"
+base = {{ xyz = [{x}, 0.0, 0.0] }}
+chain = [
+  {{ name = "u", kind = "universal", active = false }},
+  {{ name = "length", kind = "prismatic", axis = [1.0, 0.0, 0.0] }},
+  {{ name = "s", kind = "spherical", active = false }},
+  {{ name = "c", kind = "cylindrical", active = false }},
+]
+"""
+
+
+def test_device_from_text_with_every_kind_round_trips():
+    text = 'name = "kinds"\n' + LEG.format(name="a", x=0.0) + LEG.format(name="b", x=0.5)
+    dev = hd2.Device.from_toml_text(text)
+    arm = dev.arms[0]
+    assert arm.joint_names == ["u.1", "u.2", "length", "s.x", "s.y", "s.z", "c.r", "c.p"]
+    back = hd2.Device.from_toml_text(dev.to_toml())
+    assert back.to_toml() == dev.to_toml()
+    # Forward kinematics of leg a in closed form: Rz(u1) Ry(u2) Tx(l) exp(phi) Rz(c) Tz(p).
+    q = np.array([0.3, -0.2, 0.8, 0.1, 0.5, -0.3, 0.7, 0.05])
+    ry = rodrigues(np.array([0.0, q[1], 0.0]))
+    r = rz(q[0]) @ ry @ rodrigues(q[3:6]) @ rz(q[6])
+    p = rz(q[0]) @ ry @ np.array([q[2], 0, 0]) + r @ np.array([0, 0, q[7]])
+    t = dev.arms[0].forward(q)
+    np.testing.assert_allclose(t[:3, :3], r, atol=1e-14)
+    np.testing.assert_allclose(t[:3, 3], p, atol=1e-14)
+
+
+def test_bad_kinds_are_errors_naming_the_joint():
+    text = LEG.format(name="a", x=0.0).replace('"s", kind = "spherical", active = false',
+                                                '"s", kind = "spherical"')
+    with pytest.raises(hd2.Error, match=r"joint 3 \('s'\).*cannot be active"):
+        hd2.Device.from_toml_text(text + LEG.format(name="b", x=0.5))
+    with pytest.raises(hd2.Error, match="spherical"):
+        hd2.Arm.from_dh(ROWS, kinds=["revolute", "spherical"])  # a spherical motor
+
+
+def test_symbolic_refuses_a_spherical_joint_by_name():
+    pytest.importorskip("sympy")
+    from hd2 import symbolic
+    with pytest.raises(hd2.Error, match="joint 'joint2' is spherical"):
+        symbolic.model(dh_arm())
