@@ -3,7 +3,7 @@ the runtime's (``mypy.stubtest hd2`` checks them)."""
 
 import os
 from types import ModuleType
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -67,6 +67,12 @@ class Arm:
         name: str = "arm",
     ) -> "Arm":
         """rows: (n, 4) of (alpha, a, d, theta); kinds: "revolute"/"prismatic"/"spherical"."""
+    @staticmethod
+    def from_chain(
+        joints: Sequence[Mapping[str, Any]], tip: Optional[npt.ArrayLike] = None, name: str = "arm"
+    ) -> "Arm":
+        """Generic joints, the device file's `chain` keys per joint (kind: revolute, prismatic,
+        spherical, universal, cylindrical; placement a 4x4 or {xyz, rpy|rotation})."""
     @staticmethod
     def from_urdf(
         path_or_text: _Path, base_link: str, tip_link: str, active: Optional[Sequence[str]] = None

@@ -129,6 +129,19 @@ def test_bad_kinds_are_errors_naming_the_joint():
         hd2.Device.from_toml_text(text + LEG.format(name="b", x=0.5))
     with pytest.raises(hd2.Error, match="spherical"):
         hd2.Arm.from_dh(ROWS, kinds=["revolute", "spherical"])  # a spherical motor
+    with pytest.raises(hd2.Error, match="colour"):
+        hd2.Arm.from_chain([{"name": "r", "colour": 1}])
+    with pytest.raises(hd2.Error, match=r"chain joint 0 \('u'\).*must not be parallel"):
+        hd2.Arm.from_chain([{"name": "u", "kind": "universal", "axes": [[0, 0, 1], [0, 0, -1]]}])
+    with pytest.raises(hd2.Error, match=r"joints\[0\].placement"):
+        hd2.Arm.from_chain([{"name": "r", "placement": np.eye(3)}])
+    # A 4x4 placement is the same as its {xyz, rotation} table.
+    t = np.eye(4)
+    t[:3, :3], t[:3, 3] = rz(0.4), [0.1, 0.2, 0.3]
+    a = hd2.Arm.from_chain([{"name": "r", "placement": t}])
+    b = hd2.Arm.from_chain([{"name": "r", "placement": {"xyz": [0.1, 0.2, 0.3],
+                                                        "rotation": rz(0.4).tolist()}}])
+    np.testing.assert_array_equal(a.forward([0.3]), b.forward([0.3]))
 
 
 def test_symbolic_refuses_a_spherical_joint_by_name():
@@ -136,3 +149,51 @@ def test_symbolic_refuses_a_spherical_joint_by_name():
     from hd2 import symbolic
     with pytest.raises(hd2.Error, match="joint 'joint2' is spherical"):
         symbolic.model(dh_arm())
+
+
+def _pose(spec: dict | None) -> np.ndarray:
+    """A device file's pose table as a 4x4: xyz with a rotation matrix or URDF's rpy
+    (Rz(yaw) Ry(pitch) Rx(roll))."""
+    t = np.eye(4)
+    if spec:
+        t[:3, 3] = spec.get("xyz", [0.0, 0.0, 0.0])
+        if "rotation" in spec:
+            t[:3, :3] = np.array(spec["rotation"])
+        if "rpy" in spec:
+            r, p, y = spec["rpy"]
+            t[:3, :3] = rz(y) @ rodrigues(np.array([0.0, p, 0.0])) @ rx(r)
+    return t
+
+
+@pytest.mark.parametrize("name", ["gough_stewart", "delta"])
+def test_gallery_chain_devices_build_from_python_arms(name):
+    """Each chain device of the gallery built from hd2.Arm.from_chain + Device.from_arms, with
+    the file's numbers as data: the same handle at home as the file's device, and for the
+    platform the closed-form leg lengths |R P_i + t - B_i| at home."""
+    import os
+    import tomllib
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "examples", f"{name}.toml")
+    with open(path, "rb") as f:
+        spec = tomllib.load(f)
+    arms = [hd2.Arm.from_chain(a["chain"], tip=_pose(a.get("tip")), name=a["name"])
+            for a in spec["arms"]]
+    dev = hd2.Device.from_arms(arms, bases=[_pose(a.get("base")) for a in spec["arms"]],
+                               handles=[_pose(a.get("handle")) for a in spec["arms"]],
+                               home=spec["home"], name=spec["name"],
+                               length_scale=spec.get("length_scale"))
+    ref = hd2.Device.from_toml(path)
+    home = [np.asarray(h, dtype=float) for h in spec["home"]]
+    for k in range(len(arms)):
+        np.testing.assert_allclose(dev.handle_pose(k, home[k]), ref.handle_pose(k, home[k]),
+                                   atol=1e-14)
+    assert dev.arms[0].joint_names == ref.arms[0].joint_names
+    if name == "gough_stewart":
+        # Dietmaier (ARK 1998): platform points P_i (platform frame); the base points are the
+        # legs' bases. Leg length = |R P_i + t - B_i| with (R, t) the platform (handle) pose.
+        p = np.array([[0.0, 0.0, 0.0], [0.542805, 0.0, 0.0], [0.956919, -0.528915, 0.0],
+                      [0.665885, -0.353482, 1.402538], [0.478359, 1.158742, 0.107672],
+                      [-0.137087, -0.235121, 0.353913]])
+        t = dev.handle_pose(0, home[0])
+        for k, a in enumerate(spec["arms"]):
+            leg = t[:3, :3] @ p[k] + t[:3, 3] - np.array(a["base"]["xyz"])
+            assert home[k][2] == pytest.approx(np.linalg.norm(leg), abs=1e-12)

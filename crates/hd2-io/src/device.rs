@@ -73,6 +73,60 @@ fn z_axis() -> [f64; 3] {
     [0.0, 0.0, 1.0]
 }
 
+/// The arm a generic joint `chain` describes (compound kinds expanded), with its `tip`.
+/// Errors name the chain joint and the key.
+fn chain_arm(name: &str, chain: &[ChainJointSpec], tip: Se3) -> Result<ArmModel, String> {
+    let mut joints = Vec::with_capacity(chain.len());
+    let mut mimic = Vec::with_capacity(chain.len());
+    for (i, j) in chain.iter().enumerate() {
+        let placement = pose(j.placement.as_ref())
+            .map_err(|e| format!("chain joint {i}: key `placement`: {e}"))?;
+        if let Some(expanded) = compound_joint(j, placement)
+            .map_err(|e| format!("chain joint {i} ('{}'): {e}", j.name))?
+        {
+            mimic.extend(expanded.iter().map(|_| None));
+            joints.extend(expanded);
+            continue;
+        }
+        if j.axes.is_some() {
+            return Err(format!(
+                "chain joint {i} ('{}'): key `axes` belongs to a universal joint (a {} joint has one `axis`)",
+                j.name, j.kind
+            ));
+        }
+        let kind: JointKind = j
+            .kind
+            .parse()
+            .map_err(|e| format!("chain joint {i}: key `kind`: {e} (or universal, cylindrical)"))?;
+        joints.push(hd2_core::arm::Joint {
+            name: j.name.clone(),
+            kind,
+            active: j.active,
+            offset: j.offset,
+            limits: j.limits,
+            placement,
+            axis: Vector3::from(j.axis),
+        });
+        mimic.push(j.mimic.as_ref().map(|m| hd2_core::arm::Mimic {
+            master: m.joint.clone(),
+            multiplier: m.multiplier,
+            offset: m.offset,
+        }));
+    }
+    ArmModel::with_mimic(name, joints, tip, mimic).map_err(|e| e.to_string())
+}
+
+/// An arm from a generic joint chain given as data with the device file's `chain` keys (per
+/// joint `name`, `kind`, `active`, `offset`, `limits`, `placement`, `axis`, `axes`, `mimic`;
+/// see `examples/hd2.toml`): what `hd2.Arm.from_chain` calls. `tip` is `joint[n]_from_tip`.
+/// Errors name the joint and the key (unknown keys included).
+pub fn arm_from_chain(name: &str, chain: toml::Value, tip: Se3) -> Result<ArmModel, String> {
+    let chain: Vec<ChainJointSpec> = chain
+        .try_into()
+        .map_err(|e: toml::de::Error| format!("chain: {}", e.message()))?;
+    chain_arm(name, &chain, tip)
+}
+
 /// The joints a compound chain joint stands for, or `None` for a single one. A universal joint
 /// (`kind = "universal"`, `axes = [a1, a2]`, default z then y) is two passive-or-active
 /// revolutes `<name>.1`, `<name>.2` about intersecting axes at its origin; a cylindrical joint
@@ -328,47 +382,8 @@ pub fn device_from_toml_with(
             {
                 return Err(err("`dh`, `base_link`, `tip_link` and `active` do not belong to a `chain` arm (each chain joint sets `active`)".into()));
             }
-            let mut joints = Vec::with_capacity(chain.len());
-            let mut mimic = Vec::with_capacity(chain.len());
-            for (i, j) in chain.iter().enumerate() {
-                let placement = pose(j.placement.as_ref())
-                    .map_err(|e| err(format!("chain joint {i}: key `placement`: {e}")))?;
-                if let Some(expanded) = compound_joint(j, placement)
-                    .map_err(|e| err(format!("chain joint {i} ('{}'): {e}", j.name)))?
-                {
-                    mimic.extend(expanded.iter().map(|_| None));
-                    joints.extend(expanded);
-                    continue;
-                }
-                if j.axes.is_some() {
-                    return Err(err(format!(
-                        "chain joint {i} ('{}'): key `axes` belongs to a universal joint (a {} joint has one `axis`)",
-                        j.name, j.kind
-                    )));
-                }
-                let kind: JointKind = j.kind.parse().map_err(|e| {
-                    err(format!(
-                        "chain joint {i}: key `kind`: {e} (or universal, cylindrical)"
-                    ))
-                })?;
-                joints.push(hd2_core::arm::Joint {
-                    name: j.name.clone(),
-                    kind,
-                    active: j.active,
-                    offset: j.offset,
-                    limits: j.limits,
-                    placement,
-                    axis: Vector3::from(j.axis),
-                });
-                mimic.push(j.mimic.as_ref().map(|m| hd2_core::arm::Mimic {
-                    master: m.joint.clone(),
-                    multiplier: m.multiplier,
-                    offset: m.offset,
-                }));
-            }
             let tip = pose(a.tip.as_ref()).map_err(|e| err(format!("key `tip`: {e}")))?;
-            let model = ArmModel::with_mimic(a.name.clone(), joints, tip, mimic)
-                .map_err(|e| err(e.to_string()))?;
+            let model = chain_arm(&a.name, chain, tip).map_err(err)?;
             arms.push(DeviceArm {
                 arm: model,
                 base: pose(a.base.as_ref()).map_err(|e| err(format!("key `base`: {e}")))?,

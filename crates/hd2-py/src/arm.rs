@@ -303,6 +303,57 @@ impl Arm {
         Ok(Self::new(model))
     }
 
+    /// Arm.from_chain(joints, tip=None, name="arm")
+    ///
+    /// An arm from generic joints, the device file's `chain`: per joint a dict with `name`
+    /// (required), `kind` ("revolute" default, "prismatic", "spherical", "universal",
+    /// "cylindrical"), `active` (default True), `offset`, `limits`, `placement` (a 4 × 4 pose of
+    /// the joint frame in the previous one at zero motion, or `{"xyz", "rpy" | "rotation"}`),
+    /// `axis` (default z), `axes` (a universal joint's two) and `mimic` (`{"joint",
+    /// "multiplier", "offset"}`). tip: optional 4 × 4 `joint[n]_from_tip`. Errors name the
+    /// joint and the key.
+    #[staticmethod]
+    #[pyo3(signature = (joints, tip = None, name = "arm"))]
+    fn from_chain(
+        joints: Vec<Bound<'_, pyo3::types::PyDict>>,
+        tip: Option<&Bound<'_, PyAny>>,
+        name: &str,
+    ) -> PyResult<Self> {
+        use pyo3::types::PyDictMethods;
+        let mut chain = Vec::with_capacity(joints.len());
+        for (i, j) in joints.iter().enumerate() {
+            let d = j.copy()?;
+            if let Some(p) = d.get_item("placement")?
+                && !p.is_instance_of::<pyo3::types::PyDict>()
+            {
+                let what = format!("joints[{i}].placement");
+                let t =
+                    Se3::from_matrix(&read_mat::<4>(&p, &what)?).map_err(core_err("placement"))?;
+                let pose = pyo3::types::PyDict::new(d.py());
+                pose.set_item("xyz", t.translation().as_slice().to_vec())?;
+                let r = t.rotation().matrix();
+                let rows: Vec<Vec<f64>> = (0..3)
+                    .map(|a| (0..3).map(|b| r[(a, b)]).collect())
+                    .collect();
+                pose.set_item("rotation", rows)?;
+                d.set_item("placement", pose)?;
+            }
+            let v: toml::Value = pythonize::depythonize(d.as_any()).map_err(|e| {
+                value_error(format!(
+                    "joints[{i}]: not a joint of numbers, strings, lists and dicts ({e})"
+                ))
+            })?;
+            chain.push(v);
+        }
+        let tip = match tip {
+            None => Se3::identity(),
+            Some(t) => Se3::from_matrix(&read_mat::<4>(t, "tip")?).map_err(core_err("tip"))?,
+        };
+        let model = hd2_io::device::arm_from_chain(name, toml::Value::Array(chain), tip)
+            .map_err(|e| value_error(format!("arm '{name}': {e}")))?;
+        Ok(Self::new(model))
+    }
+
     /// Arm.from_urdf(path_or_text, base_link, tip_link, active=None)
     ///
     /// Reads the chain base_link -> tip_link. path_or_text: URDF text (a str containing
