@@ -19,10 +19,13 @@ use crate::lie::Se3;
 /// Settings of [`DeviceModel::assemble_all`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ModeSearch {
-    /// Starting configurations tried (default 3000: on Dietmaier's Gough–Stewart platform, seed 0, 969
-    /// starts close the loop and each of the 40 postures is hit 4 to 66 times). The first is the home configuration
-    /// (zeros without a home); every other one draws each passive joint uniformly:
-    /// a revolute over a full turn, a prismatic within one length scale of its home value.
+    /// Starting configurations tried (default 3000: on Dietmaier's Gough–Stewart platform
+    /// (`examples/gough_stewart.toml`, spherical joints), seed 0, 1744 starts close the loop
+    /// and each of the 40 postures is hit 6 to 96 times; 1000 starts find all 40 for seeds 0,
+    /// 1 and 2, some only once). The first is the home configuration (zeros without a home);
+    /// every other one draws each passive joint uniformly: a revolute over a full turn, a
+    /// prismatic within one length scale of its home value, a spherical joint's rotation
+    /// vector in [−2, 2]³ (a ball of every rotation).
     pub starts: usize,
     /// Seed of the starts (`rand_pcg::Pcg64Mcg`, stable across versions and machines).
     pub seed: u64,
@@ -71,8 +74,9 @@ impl DeviceModel {
     /// Newton on the loop closure with the motors held (least squares over the passives, as
     /// [`AssemblyOptions::float_active`] `= false`), from `search.starts` starting
     /// configurations, keeping each closed configuration whose handle pose differs from every
-    /// kept one (so two joint-space solutions with one handle pose — a spherical joint's two
-    /// Euler charts, a parallelogram's mirror branch — are one mode, the one found first).
+    /// kept one (so two joint-space solutions with one handle pose — three revolutes' two
+    /// Euler charts of one rotation, a parallelogram's mirror branch — are one mode, the one
+    /// found first).
     ///
     /// It is a search, not a proof: a mode with a tiny basin can be missed (more `starts` find
     /// more); [`AssemblyMode::hits`] shows how often each was found. Errors: wrong length or
