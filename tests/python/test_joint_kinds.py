@@ -144,11 +144,74 @@ def test_bad_kinds_are_errors_naming_the_joint():
     np.testing.assert_array_equal(a.forward([0.3]), b.forward([0.3]))
 
 
-def test_symbolic_refuses_a_spherical_joint_by_name():
+def test_symbolic_spherical_joint_equals_the_closed_form():
+    """hd2.symbolic's spherical joint: exp(phi) as I + sinc(t) K + sinc(t/2)^2/2 K^2 (finite at
+    phi = 0), its Jacobian the local angular velocity; evaluated, generated as Python and C,
+    against Rodrigues in numpy and central differences on the group."""
+    import shutil
+    import subprocess
+    import tempfile
     pytest.importorskip("sympy")
     from hd2 import symbolic
-    with pytest.raises(hd2.Error, match="joint 'joint2' is spherical"):
-        symbolic.model(dh_arm())
+    arm = dh_arm()
+    m = symbolic.model(arm)
+    t_sym, j_sym = m.forward(), m.jacobian()
+    product = m.transforms()[0] * m.transforms()[1]
+    qs = [np.zeros(4), np.array([0.3, 0.4, -1.2, 0.9]), np.array([0.1, 0.0, np.pi / 2, 0.0]),
+          np.array([-0.7, 2.0, 1.5, -1.0])]
+    for q in qs:
+        np.testing.assert_allclose(m.evaluate(t_sym, q), closed_form(q), atol=1e-14)
+        np.testing.assert_allclose(m.evaluate(product, q), closed_form(q), atol=1e-14)
+        j = m.evaluate(j_sym, q)
+        h = 1e-6
+        for c in range(1, 4):  # the ball's columns: turn about its own moved axis c - 1
+            def moved(e: float) -> np.ndarray:
+                d = np.zeros(3)
+                d[c - 1] = e
+                r = rodrigues(q[1:]) @ rodrigues(d)
+                w = np.arccos(np.clip((np.trace(r) - 1) / 2, -1, 1))
+                if w < 1e-12:
+                    phi = np.zeros(3)
+                else:
+                    phi = w / (2 * np.sin(w)) * np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0],
+                                                          r[1, 0] - r[0, 1]])
+                return closed_form(np.concatenate([q[:1], phi]))
+            tp, tm, t0 = moved(h), moved(-h), moved(0.0)
+            dr = (tp[:3, :3] - tm[:3, :3]) / (2 * h) @ t0[:3, :3].T
+            w = np.array([dr[2, 1], dr[0, 2], dr[1, 0]])
+            v = (tp[:3, 3] - tm[:3, 3]) / (2 * h)
+            np.testing.assert_allclose(j[:, c], np.concatenate([w, v]), atol=1e-8)
+    g = m.code(t_sym, lang="python", name="kernel")
+    f = g.function()
+    for q in qs:
+        np.testing.assert_allclose(np.array(f(q, [])).reshape(4, 4), closed_form(q), atol=1e-14)
+    if shutil.which("cc") is not None:
+        c = m.code(t_sym, lang="c", name="kernel")
+        with tempfile.TemporaryDirectory() as tmp:
+            src = f"{tmp}/kernel.c"
+            c.write(src)
+            subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-c", "-o",
+                            f"{tmp}/kernel.o", src], check=True)
+    with pytest.raises(hd2.Error, match="spherical"):
+        m.twists()
+
+
+def test_symbolic_gough_stewart_closure_and_jacobian_equal_the_core():
+    pytest.importorskip("sympy")
+    from hd2 import symbolic
+    import os
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "examples", "gough_stewart.toml")
+    dev = hd2.Device.from_toml(path)
+    m = symbolic.model(dev)
+    home = dev.home
+    np.testing.assert_allclose(m.evaluate(m.closure(), home), 0.0, atol=1e-12)
+    st = dev.inverse(np.array(dev.handle_pose(0, home[0])) @ np.array(
+        [[1, 0, 0, 0.01], [0, 1, 0, -0.02], [0, 0, 1, 0.015], [0, 0, 0, 1]]))
+    a = dev.analyze(st.q)
+    for k in range(6):
+        np.testing.assert_allclose(m.evaluate(m.forward(k), st.q), dev.handle_pose(k, st.q[k]),
+                                   atol=1e-12)
+    np.testing.assert_allclose(m.evaluate(m.jacobian(0), st.q), a.arms[0].jacobian, atol=1e-12)
 
 
 def _pose(spec: dict | None) -> np.ndarray:

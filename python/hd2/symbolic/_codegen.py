@@ -154,6 +154,10 @@ def generate(model: "Model", exprs: Any, lang: str = "rust", name: str = "hd2_ke
             extra = e.free_symbols - set(rename)
             if extra:
                 raise Error(f"code(): output '{n}' has symbols the model does not know: {sorted(map(str, extra))}")
+            # A spherical joint's sinc(x) = sin(x)/x (exact to rounding for every x ≠ 0: no
+            # cancellation), 1 at x = 0: the languages' libm has no sinc.
+            e = e.replace(sp.sinc, lambda x: sp.Piecewise((sp.Integer(1), sp.Eq(x, 0)),
+                                                           (sp.sin(x) / x, True)))
             # Exact constants (43/200, √2/2, π/2) become f64 literals: no division or sqrt at
             # run time, the same doubles the core holds.
             flat.append(e.xreplace(rename).evalf(17))

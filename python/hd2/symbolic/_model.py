@@ -90,9 +90,23 @@ def simplify(e: Any) -> Any:
         # Inexact constants (a URDF's rpy angles): nothing cancels exactly, and expanding
         # products of sums of floats only multiplies terms. Kept as products; cse shares them.
         return e
+    if e.has(sp.sinc):
+        # A spherical joint's exp(φ): expanding its products with the trigonometric terms only
+        # multiplies terms (nothing reduces them). Kept as products; cse shares them.
+        return e
     if not e.has(sp.sin, sp.cos):
         return sp.expand(e)
     return TR10i(_reduce_squares(sp.expand(e)))
+
+
+def _exp_so3(phi: sp.Matrix) -> sp.Matrix:
+    """``exp([φ]×)`` in closed form without a division by zero: ``I + sinc(θ) K + ½ sinc(θ/2)²
+    K²`` with ``K = [φ]×``, ``θ = |φ|`` (``(1 − cos θ)/θ² = ½ sinc(θ/2)²``); numpy evaluates
+    ``sinc`` at 0 exactly (``numpy.sinc``)."""
+    x, y, z = phi
+    k = sp.Matrix([[0, -z, y], [z, 0, -x], [-y, x, 0]])
+    theta = sp.sqrt(x ** 2 + y ** 2 + z ** 2)
+    return sp.eye(3) + sp.sinc(theta) * k + sp.sinc(theta / 2) ** 2 / 2 * k * k
 
 
 def _rot(axis: sp.Matrix, angle: sp.Expr) -> sp.Matrix:
@@ -173,8 +187,15 @@ class _Arm:
         j = self.joints[i]
         return j.multiplier * self.coordinates[j.coordinate] + j.constant + j.offset
 
+    def ball(self, i: int) -> sp.Matrix:
+        """A spherical joint's rotation vector ``φ`` (its three coordinates, 3×1)."""
+        c = self.joints[i].coordinate
+        return sp.Matrix(self.coordinates[c:c + 3])
+
     def motion(self, i: int) -> sp.Matrix:
         j = self.joints[i]
+        if j.kind == "spherical":
+            return _homogeneous(_exp_so3(self.ball(i)), sp.zeros(3, 1))
         x = self.variable(i)
         if j.kind == "revolute":
             return _homogeneous(_rot(j.axis, x), sp.zeros(3, 1))
@@ -207,6 +228,9 @@ class _Arm:
 
     def axis_line(self, i: int) -> tuple[sp.Matrix, sp.Matrix]:
         """Joint ``i``'s unit axis and a point on it, in world coordinates."""
+        if self.joints[i].kind == "spherical":
+            raise Error(f"joint '{self.joints[i].name}' is spherical: three axes, not one "
+                        "(its Jacobian columns are in jacobian())")
         f = self.premotion[i]
         return simplify(f[:3, :3] * self.joints[i].axis), f[:3, 3]
 
@@ -223,6 +247,15 @@ class _Arm:
         """Columns per coordinate: the sum of its joints' twists times their multipliers."""
         cols = [sp.zeros(6, 1) for _ in self.coordinates]
         for i, j in enumerate(self.joints):
+            if j.kind == "spherical":
+                # Local angular velocity: the moved frame's axes through the centre.
+                f = self.premotion[i]
+                r, o = simplify(f[:3, :3] * self.motion(i)[:3, :3]), f[:3, 3]
+                p = sp.zeros(3, 1) if point is None else point
+                for c in range(3):
+                    z = r[:, c]
+                    cols[j.coordinate + c] += z.col_join(simplify(_cross(z, p - o)))
+                continue
             cols[j.coordinate] += j.multiplier * self.twist(i, point)
         return sp.Matrix.hstack(*cols).applyfunc(sp.expand)
 
@@ -234,9 +267,13 @@ def _dh_joints(rows: list[dict[str, Any]], convention: str, value: Any) -> tuple
     carry = sp.eye(4)
     for i, r in enumerate(rows):
         alpha, a, d, theta = (value(i, k) for k in _DH_KEYS)
-        revolute = r["kind"] == "revolute"
-        z_constant = _translation(z=d) if revolute else _rz(theta)
-        offset = theta if revolute else d
+        kind = r["kind"]
+        if kind == "revolute":
+            z_constant, offset = _translation(z=d), theta
+        elif kind == "prismatic":
+            z_constant, offset = _rz(theta), d
+        else:  # spherical: θ and d constant, the ball's motion in place of Rz/Tz
+            z_constant, offset = _rz(theta) * _translation(z=d), sp.Integer(0)
         if convention == "standard":
             placement = carry
             carry = z_constant * _translation(x=a) * _rx(alpha)
@@ -247,8 +284,15 @@ def _dh_joints(rows: list[dict[str, Any]], convention: str, value: Any) -> tuple
 
 
 def _dh_transform(row: dict[str, Any], convention: str, alpha: sp.Expr, a: sp.Expr, d: sp.Expr, theta: sp.Expr,
-                  x: sp.Expr) -> sp.Matrix:
-    """The paper's ``A_i`` of one DH row with joint variable ``x``."""
+                  x: Any) -> sp.Matrix:
+    """The paper's ``A_i`` of one DH row with joint variable ``x`` (a spherical row: ``x`` is its
+    rotation vector, and ``A_i = exp(φ) Rz(θ) Tz(d) Tx(a) Rx(α)`` standard, ``Rx(α) Tx(a) Rz(θ)
+    Tz(d) exp(φ)`` modified)."""
+    if row["kind"] == "spherical":
+        ball = _homogeneous(_exp_so3(x), sp.zeros(3, 1))
+        if convention == "standard":
+            return ball * _rz(theta) * _translation(z=d) * _translation(x=a) * _rx(alpha)
+        return _rx(alpha) * _translation(x=a) * _rz(theta) * _translation(z=d) * ball
     if row["kind"] == "revolute":
         theta = theta + x
     else:
@@ -375,7 +419,7 @@ class Model:
             convention, rows, _ = a.dh
             out = []
             for i, r in enumerate(rows):
-                x = a.variable(i) - a.joints[i].offset
+                x = a.ball(i) if a.joints[i].kind == "spherical" else a.variable(i) - a.joints[i].offset
                 out.append(simplify(_dh_transform(r, convention, r["alpha"], r["a"], r["d"], r["theta"], x)))
             return out
         return [simplify(j.placement * a.motion(i)) for i, j in enumerate(a.joints)]
@@ -585,6 +629,9 @@ class Model:
         local = []
         for a in self._arms[:2]:
             i = len(a.joints) - 1
+            if a.joints[i].kind == "spherical":
+                raise Error(f"dependency(): arm '{a.name}' ends in a spherical joint (three twists, "
+                            "not one line to compare)")
             h = a.handle_pose
             r = h[:3, :3].T
             tw = a.twist(i, h[:3, 3])  # at the handle origin, world axes
@@ -892,12 +939,6 @@ def _build_arm(s: dict[str, Any], label: str, prefix: str, chosen: dict[str, sp.
                base: sp.Matrix, handle: sp.Matrix) -> _Arm:
     coords = [sp.Symbol(f"{prefix}{c}", real=True) for c in s["coordinates"]]
     joints_in = s["joints"]
-    for j in joints_in:
-        if j["kind"] == "spherical":
-            raise Error(
-                f"arm '{s['name']}': joint '{j['name']}' is spherical, which hd2.symbolic does not "
-                "model yet (its motion exp(phi) has no polynomial closed form); the numeric core "
-                "handles it. For closed forms, write it as three revolutes about x, y, z")
     coordinate_active = [False] * len(coords)
     carriers: dict[int, bool] = {}
     for i, j in enumerate(joints_in):
