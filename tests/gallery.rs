@@ -377,6 +377,12 @@ fn gough_stewart_finds_all_forty_real_postures_in_one_call() {
         }
     }
     assert!(home_found, "the home posture is missing");
+    // A third of the default starts already finds all 40 (0.7 s on one core: BENCHMARKS.md).
+    let quick = ModeSearch {
+        starts: 1000,
+        ..ModeSearch::default()
+    };
+    assert_eq!(dev.assemble_all(&GS_L, &quick).unwrap().modes.len(), 40);
     // Stable order: by handle x.
     for w in modes.modes.windows(2) {
         assert!(w[0].state.handle_pose.translation().x <= w[1].state.handle_pose.translation().x);

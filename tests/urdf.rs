@@ -175,6 +175,20 @@ fn bad_urdf_is_an_error_naming_the_joint_or_link() {
         r#"<parent link="base"/><child link="slider"/>"#,
     );
     expect_err(&looped, "base", "tool", None, "link 'slider' closes a loop");
+    // A cycle away from the chosen chain (c below d below c, each with one parent) is no
+    // tree either: refused, naming a link of it (issue 25).
+    let cycle = TWO_LINK.replace(
+        "</robot>",
+        r#"<link name="c"/><link name="d"/>
+  <joint name="cd" type="fixed"><parent link="c"/><child link="d"/></joint>
+  <joint name="dc" type="fixed"><parent link="d"/><child link="c"/></joint>
+</robot>"#,
+    );
+    let e = expect_err(&cycle, "base", "tool", None, "closes a loop");
+    assert!(
+        e.to_string().contains("'c'") || e.to_string().contains("'d'"),
+        "{e}"
+    );
     let zero_axis = TWO_LINK.replace(r#"<axis xyz="0 0 2"/>"#, r#"<axis xyz="0 0 0"/>"#);
     expect_err(
         &zero_axis,

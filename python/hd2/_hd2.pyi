@@ -68,6 +68,11 @@ class Arm:
     ) -> "Arm":
         """rows: (n, 4) of (alpha, a, d, theta); kinds: "revolute"/"prismatic"/"spherical"."""
     @staticmethod
+    def from_toml_text(text: str) -> "Arm":
+        """The arm `to_toml()` writes (a device file's arm keys without base and handle)."""
+    def to_toml(self) -> str:
+        """The arm as TOML that `Arm.from_toml_text` reads back to the same model, bit for bit."""
+    @staticmethod
     def from_chain(
         joints: Sequence[Mapping[str, Any]], tip: Optional[npt.ArrayLike] = None, name: str = "arm"
     ) -> "Arm":
@@ -75,10 +80,16 @@ class Arm:
         spherical, universal, cylindrical; placement a 4x4 or {xyz, rpy|rotation})."""
     @staticmethod
     def from_urdf(
-        path_or_text: _Path, base_link: str, tip_link: str, active: Optional[Sequence[str]] = None
+        path: _Path, base_link: str, tip_link: str, active: Optional[Sequence[str]] = None
     ) -> "Arm":
-        """The chain base_link -> tip_link of a URDF file (str or os.PathLike) or text; mimic
-        joints follow their masters (q holds the independent coordinates only)."""
+        """The chain base_link -> tip_link of a URDF file (a str path or os.PathLike; text goes
+        to from_urdf_text); mimic joints follow their masters (q holds the independent
+        coordinates only)."""
+    @staticmethod
+    def from_urdf_text(
+        text: str, base_link: str, tip_link: str, active: Optional[Sequence[str]] = None
+    ) -> "Arm":
+        """The chain base_link -> tip_link of URDF text."""
     @property
     def dof(self) -> int: ...
     def integrate(self, q: npt.ArrayLike, v: npt.ArrayLike) -> _F64:

@@ -262,6 +262,21 @@ class Analysis(Result):
                 f"condition={self.condition:.4g}, closure_residual={self.closure_residual:.2e})")
 
 
+def _values_equal(a: Any, b: Any) -> bool:
+    """Plain values (dicts, lists, numbers, strings, arrays) equal entry for entry, NaN equal to
+    NaN: what ``==`` means on the result classes."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_values_equal(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_values_equal(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        x, y = np.asarray(a), np.asarray(b)
+        return x.shape == y.shape and bool(np.array_equal(x, y, equal_nan=x.dtype.kind == "f"))
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b or (a != a and b != b)
+    return bool(a == b)
+
+
 class State:
     """A configuration (``Device.assemble``, ``Device.inverse``)."""
 
@@ -287,6 +302,14 @@ class State:
         """The state as plain Python values."""
         return _plain_dict({"q": self.q, "handle_pose": self.handle_pose, "closure_residual": self.closure_residual,
                        "floated": self.floated, "iterations": self.iterations})
+
+    def __eq__(self, other: object) -> bool:
+        # Same type and the same values (joint vectors and pose compared element for element,
+        # NaN equal to NaN).
+        return (isinstance(other, State) and type(other) is type(self)
+                and _values_equal(self.to_dict(), other.to_dict()))
+
+    __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         return f"State(closure_residual={self.closure_residual:.2e}, iterations={self.iterations})"
@@ -335,6 +358,11 @@ class WorkspaceResult:
     def to_dict(self) -> dict[str, Any]:
         """The table (list of rows), columns and summary as plain Python values."""
         return _plain_dict({"table": self.table, "columns": self.columns, "summary": self.summary})
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, WorkspaceResult) and _values_equal(self.to_dict(), other.to_dict())
+
+    __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         return f"WorkspaceResult(poses={len(self.table)}, reachable={self.summary.get('reachable_poses')})"
@@ -469,6 +497,15 @@ class Sensitivity:
         ``Σ_j |v_j| t_j`` and ``Σ_j |ω_j| t_j``."""
         t = self.tolerances(**kwargs) if tolerances is None else np.asarray(tolerances, dtype=float)
         return _tolerance_bound(self.names, self.matrix, t)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Sensitivity):
+            return False
+        fields = ("names", "floated", "sigma_min", "condition", "d_sigma_min", "d_condition", "structural")
+        return (_values_equal([getattr(self, f) for f in fields], [getattr(other, f) for f in fields])
+                and np.array_equal(self.matrix, other.matrix, equal_nan=True))
+
+    __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         return f"Sensitivity({len(self.names)} parameters, floated={self.floated!r})"

@@ -123,7 +123,7 @@ def test_modified_dh_and_prismatic():
 def test_urdf_round_trip(arm, tmp_path):
     text = arm.to_urdf()
     assert text.startswith("<?xml") and "<robot" in text
-    back = hd2.Arm.from_urdf(text, "base", "tip")
+    back = hd2.Arm.from_urdf_text(text, "base", "tip")
     q = np.array([0.2, -0.1, 0.3, 0.5, 0.4, -0.6])
     np.testing.assert_allclose(back.forward(q), arm.forward(q), atol=1e-12)
     np.testing.assert_allclose(back.jacobian(q), arm.jacobian(q), atol=1e-12)
@@ -149,9 +149,10 @@ def test_urdf_round_trip(arm, tmp_path):
         (lambda a: hd2.Arm.from_dh(TABLE1, active=[True]), "active: expected 6 entries"),
         (lambda a: hd2.Arm.from_dh(TABLE1, convention="craig"), "convention"),
         (lambda a: hd2.Arm.from_dh(TABLE1, tip=np.eye(4) * 2), "tip"),
-        (lambda a: hd2.Arm.from_urdf("<robot name='x'><link name='a'/></robot>", "a", "b"), "link 'b' (the tip)"),
+        (lambda a: hd2.Arm.from_urdf_text("<robot name='x'><link name='a'/></robot>", "a", "b"), "link 'b' (the tip)"),
         (lambda a: hd2.Arm.from_urdf("/nonexistent/arm.urdf", "a", "b"), "cannot read URDF file"),
-        (lambda a: hd2.Arm.from_urdf("<robot", "a", "b"), "URDF parse error"),
+        (lambda a: hd2.Arm.from_urdf_text("<robot", "a", "b"), "URDF parse error"),
+        (lambda a: hd2.Arm.from_urdf("<robot name='x'/>", "a", "b"), "this is URDF text, not a path"),
     ],
 )
 def test_bad_input_raises_value_error(arm, call, needle):

@@ -106,7 +106,7 @@ def test_a_deeply_nested_urdf_does_not_crash_the_interpreter():
     the kinematic pre-pass reads only what kinematics needs."""
     joint = '<joint name="j" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>'
     text = f'<robot name="r"><link name="a"/><link name="b"/>{joint}{"<x>" * 15000}{"</x>" * 15000}</robot>'
-    arm = hd2.Arm.from_urdf(text, "a", "b")
+    arm = hd2.Arm.from_urdf_text(text, "a", "b")
     assert arm.dof == 1
     with pytest.raises(hd2.Error, match="appears twice"):
-        hd2.Arm.from_urdf(text.replace('<link name="b"/>', '<link name="b"/><link name="b"/>'), "a", "b")
+        hd2.Arm.from_urdf_text(text.replace('<link name="b"/>', '<link name="b"/><link name="b"/>'), "a", "b")

@@ -356,7 +356,7 @@ MIMIC_URDF = """<robot name="gripper_arm">
 
 @pytest.mark.slow
 def test_urdf_arm_with_mimic_and_prismatic():
-    arm = hd2.Arm.from_urdf(MIMIC_URDF, "base", "tip")
+    arm = hd2.Arm.from_urdf_text(MIMIC_URDF, "base", "tip")
     m = symbolic.model(arm)
     assert [str(s) for s in m.joints()] == arm.joint_names
     _compare_arm(m, arm, np.random.default_rng(2))

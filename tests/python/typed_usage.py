@@ -43,7 +43,7 @@ def use_everything() -> float:
         total += len(str(e))
     except (hd2.NotConvergedError, hd2.SingularError, hd2.Error):
         total -= 1.0
-    arm2: hd2.Arm = hd2.Arm.from_urdf(dev.arms[0].to_urdf(), "base", "tip")
+    arm2: hd2.Arm = hd2.Arm.from_urdf_text(dev.arms[0].to_urdf(), "base", "tip")
     try:
         hd2.Arm.from_urdf(pathlib.Path(os.devnull).parent / "no-such.urdf", "base", "tip")
     except FileNotFoundError:

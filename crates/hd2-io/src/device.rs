@@ -308,6 +308,234 @@ fn line_of(text: &str, offset: usize) -> usize {
         + 1
 }
 
+/// One arm of a device file (or of `arm_from_toml`): a DH table, a URDF file or a generic
+/// chain. `err` prefixes the arm's line and name; `fail` only the file.
+fn build_arm(
+    a: &ArmSpec,
+    text: &str,
+    base_dir: &Path,
+    read_urdf: &mut dyn FnMut(&Path) -> std::io::Result<String>,
+    err: &dyn Fn(String) -> DeviceFileError,
+    fail: &dyn Fn(String) -> DeviceFileError,
+) -> Result<ArmModel, DeviceFileError> {
+    let given = [a.joints.is_some(), a.urdf.is_some(), a.chain.is_some()];
+    if given.iter().filter(|&&g| g).count() > 1 {
+        return Err(err(
+            "give one of `joints` (a DH table), `urdf` or `chain` (generic joints), not both"
+                .into(),
+        ));
+    }
+    if let Some(chain) = &a.chain {
+        if a.dh.is_some() || a.base_link.is_some() || a.tip_link.is_some() || a.active.is_some() {
+            return Err(err("`dh`, `base_link`, `tip_link` and `active` do not belong to a `chain` arm (each chain joint sets `active`)".into()));
+        }
+        let tip = pose(a.tip.as_ref()).map_err(|e| err(format!("key `tip`: {e}")))?;
+        return chain_arm(&a.name, chain, tip).map_err(err);
+    }
+    let model = match (&a.joints, &a.urdf) {
+        (Some(_), Some(_)) => unreachable!("checked above"),
+        (None, None) => {
+            return Err(err(
+                "missing key `joints` (a DH table), `urdf` or `chain`".into()
+            ));
+        }
+        (Some(joints), None) => {
+            if a.base_link.is_some() || a.tip_link.is_some() || a.active.is_some() {
+                return Err(err("`base_link`, `tip_link` and `active` belong to `urdf` arms; DH joints set `active` per joint".into()));
+            }
+            let convention: DhConvention =
+                a.dh.as_deref()
+                    .unwrap_or("standard")
+                    .parse()
+                    .map_err(|e| err(format!("key `dh`: {e}")))?;
+            let mut rows = Vec::new();
+            let mut mimic = Vec::new();
+            for (i, j) in joints.iter().enumerate() {
+                let jl = line_of(text, j.span().start);
+                let js = j.get_ref();
+                let kind: JointKind = js.kind.parse().map_err(|e| {
+                    fail(format!(
+                        "line {jl}: arm '{}' joint {i}: key `kind`: {e}",
+                        a.name
+                    ))
+                })?;
+                rows.push(DhRow {
+                    alpha: js.alpha,
+                    a: js.a,
+                    d: js.d,
+                    theta: js.theta,
+                    kind,
+                    active: js.active,
+                    limits: js.limits,
+                    name: js.name.clone(),
+                });
+                mimic.push(js.mimic.as_ref().map(|m| hd2_core::arm::Mimic {
+                    master: m.joint.clone(),
+                    multiplier: m.multiplier,
+                    offset: m.offset,
+                }));
+            }
+            let tip = a
+                .tip
+                .as_ref()
+                .map(|t| pose(Some(t)).map_err(|e| err(format!("key `tip`: {e}"))))
+                .transpose()?;
+            let arm = ArmModel::from_dh(a.name.clone(), &rows, convention, tip)
+                .map_err(|e| err(e.to_string()))?;
+            if let Some(m) = mimic.iter().flatten().find(|m| {
+                !rows.iter().enumerate().any(|(i, r)| {
+                    r.name.clone().unwrap_or_else(|| format!("joint{}", i + 1)) == m.master
+                })
+            }) {
+                return Err(err(format!(
+                    "key `mimic`: no joint named '{}' in this arm (name the joint it follows)",
+                    m.master
+                )));
+            }
+            if mimic.iter().any(Option::is_some) {
+                arm.with_couplings(mimic).map_err(|e| err(e.to_string()))?
+            } else {
+                arm
+            }
+        }
+        (None, Some(path)) => {
+            if a.dh.is_some() || a.tip.is_some() {
+                return Err(err(
+                    "`dh` and `tip` belong to DH arms, not `urdf` arms".into()
+                ));
+            }
+            let (Some(base_link), Some(tip_link)) = (&a.base_link, &a.tip_link) else {
+                return Err(err("a `urdf` arm needs `base_link` and `tip_link`".into()));
+            };
+            let full: PathBuf = base_dir.join(path);
+            let urdf = read_urdf(&full)
+                .map_err(|e| err(format!("key `urdf`: cannot read '{}': {e}", full.display())))?;
+            let names: Option<Vec<&str>> = a
+                .active
+                .as_ref()
+                .map(|v| v.iter().map(String::as_str).collect());
+            let m = arm_from_urdf(&urdf, base_link, tip_link, names.as_deref())
+                .map_err(|e| err(e.to_string()))?;
+            // Name the arm as the file says, not as the URDF robot.
+            let mimic = (0..m.joint_count()).map(|i| m.mimic(i).cloned()).collect();
+            ArmModel::with_mimic(a.name.clone(), m.joints().to_vec(), *m.tip(), mimic)
+                .map_err(|e| err(e.to_string()))?
+        }
+    };
+    Ok(model)
+}
+
+fn toml_floats(v: &[f64]) -> toml::Value {
+    toml::Value::Array(v.iter().map(|&x| toml::Value::Float(x)).collect())
+}
+
+/// A pose as `xyz` plus the rotation matrix itself (exact: no angles).
+fn toml_pose(t: &Se3) -> toml::Value {
+    let m = t.rotation().matrix();
+    let mut p = toml::Table::new();
+    p.insert("xyz".into(), toml_floats(t.translation().as_slice()));
+    let rows = (0..3).map(|i| toml_floats(&[m[(i, 0)], m[(i, 1)], m[(i, 2)]]));
+    p.insert("rotation".into(), toml::Value::Array(rows.collect()));
+    toml::Value::Table(p)
+}
+
+fn toml_mimic(m: &hd2_core::arm::Mimic) -> toml::Value {
+    let mut t = toml::Table::new();
+    t.insert("joint".into(), toml::Value::String(m.master.clone()));
+    t.insert("multiplier".into(), toml::Value::Float(m.multiplier));
+    t.insert("offset".into(), toml::Value::Float(m.offset));
+    toml::Value::Table(t)
+}
+
+/// One arm as a device file's arm table without `base` and `handle`: its DH table or its
+/// generic joint chain, and its tip (see [`device_to_toml`]).
+fn arm_table(arm: &ArmModel) -> toml::Table {
+    use toml::{Table, Value};
+    let (floats, pose, mimic) = (toml_floats, toml_pose, toml_mimic);
+    let limits = |t: &mut Table, l: Option<[f64; 2]>| {
+        if let Some(l) = l {
+            t.insert("limits".into(), floats(&l));
+        }
+    };
+    let mut t = Table::new();
+    t.insert("name".into(), Value::String(arm.name().to_string()));
+    if let Some(dh) = arm.dh() {
+        t.insert("dh".into(), Value::String(dh.convention.as_str().into()));
+        let rows = dh.rows.iter().enumerate().map(|(i, r)| {
+            let mut j = Table::new();
+            for (key, v) in [
+                ("alpha", r.alpha),
+                ("a", r.a),
+                ("d", r.d),
+                ("theta", r.theta),
+            ] {
+                j.insert(key.into(), Value::Float(v));
+            }
+            j.insert("kind".into(), Value::String(r.kind.as_str().into()));
+            j.insert("active".into(), Value::Boolean(r.active));
+            limits(&mut j, r.limits);
+            if let Some(n) = &r.name {
+                j.insert("name".into(), Value::String(n.clone()));
+            }
+            if let Some(m) = arm.mimic(i) {
+                j.insert("mimic".into(), mimic(m));
+            }
+            Value::Table(j)
+        });
+        t.insert("joints".into(), Value::Array(rows.collect()));
+        t.insert("tip".into(), pose(&dh.extra_tip));
+    } else {
+        let chain = arm.joints().iter().enumerate().map(|(i, jt)| {
+            let mut j = Table::new();
+            j.insert("name".into(), Value::String(jt.name.clone()));
+            j.insert("kind".into(), Value::String(jt.kind.as_str().into()));
+            j.insert("active".into(), Value::Boolean(jt.active));
+            j.insert("offset".into(), Value::Float(jt.offset));
+            limits(&mut j, jt.limits);
+            j.insert("placement".into(), pose(&jt.placement));
+            j.insert("axis".into(), floats(jt.axis.as_slice()));
+            if let Some(m) = arm.mimic(i) {
+                j.insert("mimic".into(), mimic(m));
+            }
+            Value::Table(j)
+        });
+        t.insert("chain".into(), Value::Array(chain.collect()));
+        t.insert("tip".into(), pose(arm.tip()));
+    }
+    t
+}
+
+/// One arm as TOML text (the keys of a device file's arm, without `base` and `handle`) that
+/// [`arm_from_toml`] reads back to the same model, bit for bit: how `hd2.Arm` pickles (a DH
+/// arm keeps its table, a spherical joint its kind).
+#[must_use]
+pub fn arm_to_toml(arm: &ArmModel) -> String {
+    toml::to_string(&arm_table(arm)).unwrap_or_default()
+}
+
+/// Reads an arm written by [`arm_to_toml`] (or any device file arm table with `joints` or
+/// `chain`; `base`, `handle` and `urdf` do not belong here). Errors name the line and key.
+pub fn arm_from_toml(text: &str) -> Result<ArmModel, DeviceFileError> {
+    let fail = |message: String| DeviceFileError {
+        file: "<arm>".to_string(),
+        message,
+    };
+    let spec: ArmSpec = toml::from_str(text).map_err(|e| {
+        let line = e.span().map_or(0, |s| line_of(text, s.start));
+        fail(format!("line {line}: {}", e.message()))
+    })?;
+    if spec.base.is_some() || spec.handle.is_some() || spec.urdf.is_some() {
+        return Err(fail(format!(
+            "arm '{}': `base`, `handle` and `urdf` belong to a device file, not to one arm",
+            spec.name
+        )));
+    }
+    let err = |m: String| fail(format!("arm '{}': {m}", spec.name));
+    let mut no_urdf =
+        |_: &Path| -> std::io::Result<String> { Err(std::io::Error::other("no URDF here")) };
+    build_arm(&spec, text, Path::new("."), &mut no_urdf, &err, &fail)
+}
+
 /// Reads a device from TOML text. `file` names it in messages; `base_dir` resolves relative
 /// `urdf` paths, which are read from disk.
 pub fn device_from_toml_str(
@@ -370,118 +598,7 @@ pub fn device_from_toml_with(
         let at = line_of(text, arm.span().start);
         let a = arm.get_ref();
         let err = |m: String| fail(format!("line {at}: arm '{}': {m}", a.name));
-        let given = [a.joints.is_some(), a.urdf.is_some(), a.chain.is_some()];
-        if given.iter().filter(|&&g| g).count() > 1 {
-            return Err(err(
-                "give one of `joints` (a DH table), `urdf` or `chain` (generic joints), not both"
-                    .into(),
-            ));
-        }
-        if let Some(chain) = &a.chain {
-            if a.dh.is_some() || a.base_link.is_some() || a.tip_link.is_some() || a.active.is_some()
-            {
-                return Err(err("`dh`, `base_link`, `tip_link` and `active` do not belong to a `chain` arm (each chain joint sets `active`)".into()));
-            }
-            let tip = pose(a.tip.as_ref()).map_err(|e| err(format!("key `tip`: {e}")))?;
-            let model = chain_arm(&a.name, chain, tip).map_err(err)?;
-            arms.push(DeviceArm {
-                arm: model,
-                base: pose(a.base.as_ref()).map_err(|e| err(format!("key `base`: {e}")))?,
-                handle: pose(a.handle.as_ref()).map_err(|e| err(format!("key `handle`: {e}")))?,
-            });
-            continue;
-        }
-        let model = match (&a.joints, &a.urdf) {
-            (Some(_), Some(_)) => unreachable!("checked above"),
-            (None, None) => {
-                return Err(err(
-                    "missing key `joints` (a DH table), `urdf` or `chain`".into()
-                ));
-            }
-            (Some(joints), None) => {
-                if a.base_link.is_some() || a.tip_link.is_some() || a.active.is_some() {
-                    return Err(err("`base_link`, `tip_link` and `active` belong to `urdf` arms; DH joints set `active` per joint".into()));
-                }
-                let convention: DhConvention =
-                    a.dh.as_deref()
-                        .unwrap_or("standard")
-                        .parse()
-                        .map_err(|e| err(format!("key `dh`: {e}")))?;
-                let mut rows = Vec::new();
-                let mut mimic = Vec::new();
-                for (i, j) in joints.iter().enumerate() {
-                    let jl = line_of(text, j.span().start);
-                    let js = j.get_ref();
-                    let kind: JointKind = js.kind.parse().map_err(|e| {
-                        fail(format!(
-                            "line {jl}: arm '{}' joint {i}: key `kind`: {e}",
-                            a.name
-                        ))
-                    })?;
-                    rows.push(DhRow {
-                        alpha: js.alpha,
-                        a: js.a,
-                        d: js.d,
-                        theta: js.theta,
-                        kind,
-                        active: js.active,
-                        limits: js.limits,
-                        name: js.name.clone(),
-                    });
-                    mimic.push(js.mimic.as_ref().map(|m| hd2_core::arm::Mimic {
-                        master: m.joint.clone(),
-                        multiplier: m.multiplier,
-                        offset: m.offset,
-                    }));
-                }
-                let tip = a
-                    .tip
-                    .as_ref()
-                    .map(|t| pose(Some(t)).map_err(|e| err(format!("key `tip`: {e}"))))
-                    .transpose()?;
-                let arm = ArmModel::from_dh(a.name.clone(), &rows, convention, tip)
-                    .map_err(|e| err(e.to_string()))?;
-                if let Some(m) = mimic.iter().flatten().find(|m| {
-                    !rows.iter().enumerate().any(|(i, r)| {
-                        r.name.clone().unwrap_or_else(|| format!("joint{}", i + 1)) == m.master
-                    })
-                }) {
-                    return Err(err(format!(
-                        "key `mimic`: no joint named '{}' in this arm (name the joint it follows)",
-                        m.master
-                    )));
-                }
-                if mimic.iter().any(Option::is_some) {
-                    arm.with_couplings(mimic).map_err(|e| err(e.to_string()))?
-                } else {
-                    arm
-                }
-            }
-            (None, Some(path)) => {
-                if a.dh.is_some() || a.tip.is_some() {
-                    return Err(err(
-                        "`dh` and `tip` belong to DH arms, not `urdf` arms".into()
-                    ));
-                }
-                let (Some(base_link), Some(tip_link)) = (&a.base_link, &a.tip_link) else {
-                    return Err(err("a `urdf` arm needs `base_link` and `tip_link`".into()));
-                };
-                let full: PathBuf = base_dir.join(path);
-                let urdf = read_urdf(&full).map_err(|e| {
-                    err(format!("key `urdf`: cannot read '{}': {e}", full.display()))
-                })?;
-                let names: Option<Vec<&str>> = a
-                    .active
-                    .as_ref()
-                    .map(|v| v.iter().map(String::as_str).collect());
-                let m = arm_from_urdf(&urdf, base_link, tip_link, names.as_deref())
-                    .map_err(|e| err(e.to_string()))?;
-                // Name the arm as the file says, not as the URDF robot.
-                let mimic = (0..m.joint_count()).map(|i| m.mimic(i).cloned()).collect();
-                ArmModel::with_mimic(a.name.clone(), m.joints().to_vec(), *m.tip(), mimic)
-                    .map_err(|e| err(e.to_string()))?
-            }
-        };
+        let model = build_arm(a, text, base_dir, read_urdf, &err, &fail)?;
         arms.push(DeviceArm {
             arm: model,
             base: pose(a.base.as_ref()).map_err(|e| err(format!("key `base`: {e}")))?,
@@ -667,27 +784,7 @@ pub fn hd2_device_toml(name: &str, dims: &hd2_core::device::Hd2Dimensions) -> St
 #[must_use]
 pub fn device_to_toml(model: &DeviceModel) -> String {
     use toml::{Table, Value};
-    let floats = |v: &[f64]| Value::Array(v.iter().map(|&x| Value::Float(x)).collect());
-    let pose = |t: &Se3| {
-        let m = t.rotation().matrix();
-        let mut p = Table::new();
-        p.insert("xyz".into(), floats(t.translation().as_slice()));
-        let rows = (0..3).map(|i| floats(&[m[(i, 0)], m[(i, 1)], m[(i, 2)]]));
-        p.insert("rotation".into(), Value::Array(rows.collect()));
-        Value::Table(p)
-    };
-    let mimic = |m: &hd2_core::arm::Mimic| {
-        let mut t = Table::new();
-        t.insert("joint".into(), Value::String(m.master.clone()));
-        t.insert("multiplier".into(), Value::Float(m.multiplier));
-        t.insert("offset".into(), Value::Float(m.offset));
-        Value::Table(t)
-    };
-    let limits = |t: &mut Table, l: Option<[f64; 2]>| {
-        if let Some(l) = l {
-            t.insert("limits".into(), floats(&l));
-        }
-    };
+    let (floats, pose) = (toml_floats, toml_pose);
     let mut top = Table::new();
     top.insert("name".into(), Value::String(model.name().to_string()));
     top.insert("length_scale".into(), Value::Float(model.length_scale()));
@@ -712,54 +809,9 @@ pub fn device_to_toml(model: &DeviceModel) -> String {
     }
     let mut arms = Vec::new();
     for a in model.arms() {
-        let arm = &a.arm;
-        let mut t = Table::new();
-        t.insert("name".into(), Value::String(arm.name().to_string()));
+        let mut t = arm_table(&a.arm);
         t.insert("base".into(), pose(&a.base));
         t.insert("handle".into(), pose(&a.handle));
-        if let Some(dh) = arm.dh() {
-            t.insert("dh".into(), Value::String(dh.convention.as_str().into()));
-            let rows = dh.rows.iter().enumerate().map(|(i, r)| {
-                let mut j = Table::new();
-                for (key, v) in [
-                    ("alpha", r.alpha),
-                    ("a", r.a),
-                    ("d", r.d),
-                    ("theta", r.theta),
-                ] {
-                    j.insert(key.into(), Value::Float(v));
-                }
-                j.insert("kind".into(), Value::String(r.kind.as_str().into()));
-                j.insert("active".into(), Value::Boolean(r.active));
-                limits(&mut j, r.limits);
-                if let Some(n) = &r.name {
-                    j.insert("name".into(), Value::String(n.clone()));
-                }
-                if let Some(m) = arm.mimic(i) {
-                    j.insert("mimic".into(), mimic(m));
-                }
-                Value::Table(j)
-            });
-            t.insert("joints".into(), Value::Array(rows.collect()));
-            t.insert("tip".into(), pose(&dh.extra_tip));
-        } else {
-            let chain = arm.joints().iter().enumerate().map(|(i, jt)| {
-                let mut j = Table::new();
-                j.insert("name".into(), Value::String(jt.name.clone()));
-                j.insert("kind".into(), Value::String(jt.kind.as_str().into()));
-                j.insert("active".into(), Value::Boolean(jt.active));
-                j.insert("offset".into(), Value::Float(jt.offset));
-                limits(&mut j, jt.limits);
-                j.insert("placement".into(), pose(&jt.placement));
-                j.insert("axis".into(), floats(jt.axis.as_slice()));
-                if let Some(m) = arm.mimic(i) {
-                    j.insert("mimic".into(), mimic(m));
-                }
-                Value::Table(j)
-            });
-            t.insert("chain".into(), Value::Array(chain.collect()));
-            t.insert("tip".into(), pose(arm.tip()));
-        }
         arms.push(Value::Table(t));
     }
     top.insert("arms".into(), Value::Array(arms));

@@ -39,8 +39,10 @@ pub enum UrdfError {
         /// Where it was referenced.
         context: String,
     },
-    /// A link is the child of two joints, or the chain revisits a link.
-    #[error("URDF: link '{link}' closes a loop (it has more than one parent joint)")]
+    /// A link is the child of two joints, or its own ancestor (a cycle anywhere in the file).
+    #[error(
+        "URDF: link '{link}' closes a loop (it has more than one parent joint, or is its own ancestor)"
+    )]
     Loop {
         /// The offending link.
         link: String,
@@ -224,6 +226,29 @@ pub fn arm_from_urdf(
             return Err(UrdfError::Loop {
                 link: j.child.link.clone(),
             });
+        }
+    }
+    // URDF is a tree: no link may be its own ancestor, on the chosen chain or anywhere else in
+    // the file (each walk up stops at a link already known to reach a root: linear time).
+    let mut reaches_root: HashMap<&str, bool> = HashMap::new();
+    for start in &links {
+        let mut path = Vec::new();
+        let mut l: &str = start;
+        loop {
+            match reaches_root.get(l) {
+                Some(true) => break,
+                Some(false) => return Err(UrdfError::Loop { link: l.into() }),
+                None => {}
+            }
+            reaches_root.insert(l, false);
+            path.push(l);
+            match parent_joint.get(l) {
+                Some(j) => l = j.parent.link.as_str(),
+                None => break,
+            }
+        }
+        for p in path {
+            reaches_root.insert(p, true);
         }
     }
     // Walk up from the tip to the base.

@@ -354,37 +354,55 @@ impl Arm {
         Ok(Self::new(model))
     }
 
-    /// Arm.from_urdf(path_or_text, base_link, tip_link, active=None)
+    /// Arm.from_urdf(path, base_link, tip_link, active=None)
     ///
-    /// Reads the chain base_link -> tip_link. path_or_text: URDF text (a str containing
-    /// "<robot") or a file path (str or os.PathLike). active: names of the active joints
-    /// (default: all). A missing file raises FileNotFoundError.
+    /// Reads the chain base_link -> tip_link of a URDF file. path: a str or os.PathLike, always
+    /// a path (URDF text goes to `Arm.from_urdf_text`: nothing is decided by sniffing the
+    /// string). active: names of the active joints (default: all). A missing file raises
+    /// FileNotFoundError.
     #[staticmethod]
-    #[pyo3(signature = (path_or_text, base_link, tip_link, active = None))]
+    #[pyo3(signature = (path, base_link, tip_link, active = None))]
     fn from_urdf(
-        path_or_text: &Bound<'_, PyAny>,
+        path: &Bound<'_, PyAny>,
         base_link: &str,
         tip_link: &str,
         active: Option<Vec<String>>,
     ) -> PyResult<Self> {
-        let text = match path_or_text.extract::<String>() {
-            Ok(s) if s.contains("<robot") => s,
-            _ => {
-                let path: std::path::PathBuf = path_or_text.extract().map_err(|_| {
-                    value_error(
-                        "path_or_text: expected URDF text, a str path or an os.PathLike".into(),
-                    )
-                })?;
-                hd2_io::device::read_urdf_file(&path).map_err(|e| {
-                    crate::errors::from_io(&path.display().to_string(), "cannot read URDF file", &e)
-                })?
+        let path: std::path::PathBuf = path.extract().map_err(|_| {
+            value_error(
+                "path: expected a str path or an os.PathLike (URDF text: Arm.from_urdf_text)"
+                    .into(),
+            )
+        })?;
+        let text = hd2_io::device::read_urdf_file(&path).map_err(|e| {
+            let looks_like_text = path.to_string_lossy().trim_start().starts_with('<');
+            if looks_like_text && e.kind() == std::io::ErrorKind::NotFound {
+                value_error(
+                    "path: this is URDF text, not a path; read it with Arm.from_urdf_text(text, base_link, tip_link)".into(),
+                )
+            } else {
+                crate::errors::from_io(&path.display().to_string(), "cannot read URDF file", &e)
             }
-        };
+        })?;
+        Self::from_urdf_text(&text, base_link, tip_link, active)
+    }
+
+    /// Arm.from_urdf_text(text, base_link, tip_link, active=None)
+    ///
+    /// Reads the chain base_link -> tip_link of URDF text (see `from_urdf`).
+    #[staticmethod]
+    #[pyo3(signature = (text, base_link, tip_link, active = None))]
+    fn from_urdf_text(
+        text: &str,
+        base_link: &str,
+        tip_link: &str,
+        active: Option<Vec<String>>,
+    ) -> PyResult<Self> {
         let names: Option<Vec<&str>> = active
             .as_ref()
             .map(|v| v.iter().map(String::as_str).collect());
         let model =
-            arm_from_urdf(&text, base_link, tip_link, names.as_deref()).map_err(|e| match &e {
+            arm_from_urdf(text, base_link, tip_link, names.as_deref()).map_err(|e| match &e {
                 hd2_io::urdf::UrdfError::Model(core) => crate::errors::from_core("URDF", core),
                 _ => value_error(e.to_string()),
             })?;
@@ -614,16 +632,27 @@ impl Arm {
         arm_to_urdf(&self.model)
     }
 
-    /// Pickle support: the arm as its own URDF text (self-contained: no file is needed to
-    /// unpickle; the forward kinematics and Jacobians are the same functions of `q`).
+    /// to_toml() -> str: the arm as TOML (a device file's arm keys without base and handle:
+    /// its DH table, or its generic joint chain) that `Arm.from_toml_text` reads back to the
+    /// same model, bit for bit.
+    fn to_toml(&self) -> String {
+        hd2_io::device::arm_to_toml(&self.model)
+    }
+
+    /// Arm.from_toml_text(text): an arm from the TOML `to_toml` writes (or any device file
+    /// arm table with `joints` or `chain`). Errors name the line and key.
+    #[staticmethod]
+    fn from_toml_text(text: &str) -> PyResult<Self> {
+        let model = hd2_io::device::arm_from_toml(text).map_err(|e| value_error(e.to_string()))?;
+        Ok(Self::new(model))
+    }
+
+    /// Pickle support: the arm as its own TOML (`to_toml`: self-contained, exact — a DH arm
+    /// keeps its table, a spherical joint its kind; no file is needed to unpickle).
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
-        let active: Vec<String> = (0..self.model.dof())
-            .filter(|&c| self.model.coordinate_joint(c).active)
-            .map(|c| self.model.coordinate_names()[c].clone())
-            .collect();
         Ok((
-            py.get_type::<Self>().getattr("from_urdf")?,
-            (arm_to_urdf(&self.model), "base", "tip", active)
+            py.get_type::<Self>().getattr("from_toml_text")?,
+            (hd2_io::device::arm_to_toml(&self.model),)
                 .into_pyobject(py)?
                 .into_any(),
         ))
