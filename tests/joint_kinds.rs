@@ -474,8 +474,8 @@ fn urdf_round_trip_keeps_the_spherical_joint() {
 fn arms_round_trip_through_their_own_toml_bit_for_bit() {
     let dev = hd2_core::device::DeviceModel::hd2().unwrap();
     let dh = dev.arms()[0].arm.clone();
-    let urdf = hd2_io::urdf::arm_from_urdf(&hd2_io::urdf::arm_to_urdf(&dh), "base", "tip", None)
-        .unwrap();
+    let urdf =
+        hd2_io::urdf::arm_from_urdf(&hd2_io::urdf::arm_to_urdf(&dh), "base", "tip", None).unwrap();
     for a in [dh, arm(), urdf] {
         let text = hd2_io::device::arm_to_toml(&a);
         let back = hd2_io::device::arm_from_toml(&text).unwrap();
