@@ -16,11 +16,14 @@
 //! Near singular configurations both laws switch to a damped least-squares inverse (with a
 //! warning that records the time), so no rate is ever NaN.
 
-mod simulation;
+mod options;
+mod run;
+mod stepper;
+mod summary;
 mod trajectory;
 
-pub use simulation::{
-    Controller, Integrator, Keep, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
-    TrackResult, TrackRun, TrackSummary, TrackTotals, TrackWarning, run, run_keeping, track,
-};
+pub use options::{Controller, Integrator, LOOP_OPEN_FRACTION, TrackOptions, TrackWarning};
+pub use run::{TrackEnd, TrackObserver, TrackRun, run, run_keeping, track};
+pub use stepper::{Simulation, StepRecord};
+pub use summary::{Keep, TrackResult, TrackSummary, TrackTotals};
 pub use trajectory::{Trajectory, TrajectoryKind};
