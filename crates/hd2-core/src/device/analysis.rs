@@ -3,19 +3,13 @@
 
 use nalgebra::DMatrix;
 
+pub use super::classify::{Classification, SINGULAR_TOLERANCE};
 use super::classify::{PassiveMotion, classify, columns_deficient, direction_lost};
 use super::model::{DependentTwist, DeviceModel, NamedTwist};
 use super::update::{DeviceData, compute_system_jacobian, update};
 use crate::error::Result;
 use crate::lie::Se3;
 use crate::serialize::{Pose, Rows};
-
-/// Relative threshold below which a (dimensionless) singular value of the controlled device
-/// Jacobian `D` counts as zero (a lost controlled direction: class serial), judged against the
-/// device's own scale (the largest singular value at home; 1 without a home), so a uniform
-/// collapse of every direction is a loss too. Its inverse bounds the motor-to-handle gain
-/// relative to home (beyond it: a parallel singularity).
-pub const SINGULAR_TOLERANCE: f64 = 1e-6;
 
 /// The one rank rule of the passive Jacobian `J_p` and of the mobility counts: a pivoted-QR
 /// diagonal `|R_kk|` (a singular value, for the counts) is nonzero above this times the largest.
@@ -49,29 +43,6 @@ pub struct SingularValues {
     /// Of each arm's own 6 × n Jacobian in `{W}` (serial measure).
     pub arms: Vec<Vec<f64>>,
 }
-
-/// What kind of configuration this is.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Classification {
-    /// Every controlled direction can be produced and the actives hold the handle.
-    Regular,
-    /// The device loses a controlled handle direction: `D` singular (an arm stretched), or
-    /// fewer admissible rates than the device's generic controlled count (a U-joint locked with
-    /// the forearm along the handle: `J_p`'s null motion is idle, but it takes a compatibility
-    /// row and so a controlled direction with it).
-    Serial,
-    /// Passive joints can move the handle with the motors locked (uncontrolled motion).
-    Parallel,
-    /// Passive joints can move with the motors locked, but only idly: the handle stays put.
-    IdlePassiveMotion,
-}
-
-crate::names::named_enum!(Classification, "classification", {
-    Regular => "regular",
-    Serial => "serial",
-    Parallel => "parallel",
-    IdlePassiveMotion => "idle",
-});
 
 /// Mobility by rank (Grübler's count is only an upper bound).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

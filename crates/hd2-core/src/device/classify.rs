@@ -2,7 +2,35 @@
 //! and the workspace evaluator: what counts as a lost direction, and which class a
 //! configuration is.
 
-use super::analysis::{Classification, SINGULAR_TOLERANCE};
+/// Relative threshold below which a (dimensionless) singular value of the controlled device
+/// Jacobian `D` counts as zero (a lost controlled direction: class serial), judged against the
+/// device's own scale (the largest singular value at home; 1 without a home), so a uniform
+/// collapse of every direction is a loss too. Its inverse bounds the motor-to-handle gain
+/// relative to home (beyond it: a parallel singularity).
+pub const SINGULAR_TOLERANCE: f64 = 1e-6;
+
+/// What kind of configuration this is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Classification {
+    /// Every controlled direction can be produced and the actives hold the handle.
+    Regular,
+    /// The device loses a controlled handle direction: `D` singular (an arm stretched), or
+    /// fewer admissible rates than the device's generic controlled count (a U-joint locked with
+    /// the forearm along the handle: `J_p`'s null motion is idle, but it takes a compatibility
+    /// row and so a controlled direction with it).
+    Serial,
+    /// Passive joints can move the handle with the motors locked (uncontrolled motion).
+    Parallel,
+    /// Passive joints can move with the motors locked, but only idly: the handle stays put.
+    IdlePassiveMotion,
+}
+
+crate::names::named_enum!(Classification, "classification", {
+    Regular => "regular",
+    Serial => "serial",
+    Parallel => "parallel",
+    IdlePassiveMotion => "idle",
+});
 
 /// What the passive joints can do with the motors locked (the null space of `J_p`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

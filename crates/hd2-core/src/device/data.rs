@@ -217,7 +217,7 @@ impl DeviceData {
     /// Reads the QR of the last update's head; allocation-free. See
     /// [`DeviceData::floated_actives`].
     pub fn choose_floated(&mut self) -> &[usize] {
-        let ja_scale = super::update::abs_max(self.ja.as_slice());
+        let ja_scale = crate::linalg::abs_max(self.ja.as_slice());
         self.n_floated = 0;
         for i in 0..self.internal_wrench_count() {
             let row = self.rank_p + i;

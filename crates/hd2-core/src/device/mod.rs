@@ -39,6 +39,7 @@
 pub(crate) mod analysis;
 pub(crate) mod classify;
 mod data;
+mod home;
 mod model;
 mod modes;
 mod position;

@@ -7,7 +7,7 @@ pub use super::data::DeviceData;
 use super::model::DeviceModel;
 use crate::arm::{JacobianFrame, compute_jacobian, forward_kinematics};
 use crate::error::{Error, Result};
-use crate::linalg::{apply_qt, form_q_columns, qr_col_piv, solve_r};
+use crate::linalg::{abs_max, apply_qt, form_q_columns, qr_col_piv, solve_r};
 
 pub(crate) use crate::linalg::RANK_TOL;
 
@@ -387,13 +387,6 @@ fn scatter_loop_columns(
             }
         }
     }
-}
-
-/// `max |a_i|` over a slice (0 when empty), as nalgebra's `amax`.
-#[inline]
-pub(crate) fn abs_max(a: &[f64]) -> f64 {
-    a.iter()
-        .fold(0.0, |m: f64, x| if x.abs() > m { x.abs() } else { m })
 }
 
 /// `J_T` through arm `k`: `E_k + Σ_passive J^k[:, j] S[row, :]`.

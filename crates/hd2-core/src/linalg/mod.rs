@@ -22,3 +22,10 @@ pub(crate) use eig3::*;
 pub(crate) use qr::*;
 pub(crate) use solve::*;
 pub(crate) use svd::*;
+
+/// `max |a_i|` over a slice (0 when empty), as nalgebra's `amax`.
+#[inline]
+pub(crate) fn abs_max(a: &[f64]) -> f64 {
+    a.iter()
+        .fold(0.0, |m: f64, x| if x.abs() > m { x.abs() } else { m })
+}
