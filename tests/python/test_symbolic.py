@@ -585,3 +585,22 @@ def test_symbol_names_and_sample_counts_are_checked():
     for bad in (-1, 0, 2.5, True):
         with pytest.raises(hd2.Error, match="samples must be an integer"):
             symbolic.classify(good, samples=bad)
+
+
+def test_size_guard_refuses_models_that_would_take_minutes():
+    """Issue 25: ``model(dev, ['*'])`` (every parameter of the HD² symbolic) and a 30-joint arm
+    ran past two minutes; they are refused at once with how to ask for them anyway."""
+    dev = hd2.Device.hd2()
+    with pytest.raises(hd2.Error, match=r"symbolic parameters .* more than 16.*max_parameters="):
+        symbolic.model(dev, ["*"])
+    long_arm = hd2.Arm.from_dh(np.tile([[0.3, 0.1, 0.0, 0.0]], (30, 1)))
+    with pytest.raises(hd2.Error, match=r"30 joints, more than 12.*max_joints=30"):
+        symbolic.model(long_arm)
+    with pytest.raises(hd2.Error, match="positive integer"):
+        symbolic.model(dev, max_parameters=0)
+    # Asked for explicitly, a larger model is built (lazily: nothing is expanded yet).
+    m = symbolic.model(long_arm, max_joints=30)
+    assert len(m.joints()) == 30
+    r = subprocess.run([sys.executable, "-m", "hd2.symbolic", "--symbols", "*", "--latex"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "more than 16" in r.stderr, r.stderr

@@ -25,7 +25,8 @@ __all__ = ["main", "build_model", "quantities", "latex_document"]
 _EXT = {"rust": "rs", "c": "c", "python": "py"}
 
 
-def build_model(device: Optional[str], symbols: Sequence[str], values: Sequence[str]) -> Model:
+def build_model(device: Optional[str], symbols: Sequence[str], values: Sequence[str],
+                max_parameters: int = _model.MAX_PARAMETERS) -> Model:
     """The model the command works on: the HD² preset with the paper's symbols (``--symbols``
     among ``L1 L2 L3 L6 L7``, ``--value L6=0``), or a device file with parameters by name."""
     numbers: dict[str, float] = {}
@@ -43,10 +44,10 @@ def build_model(device: Optional[str], symbols: Sequence[str], values: Sequence[
             return _model.hd2(chosen, **numbers)
         if numbers:
             raise Error("--value applies to the HD² preset's paper symbols only")
-        return _model.model(Device.hd2(), list(symbols))
+        return _model.model(Device.hd2(), list(symbols), max_parameters=max_parameters)
     if numbers:
         raise Error("--value applies to the HD² preset's paper symbols only")
-    return _model.model(Device.from_toml(device), list(symbols))
+    return _model.model(Device.from_toml(device), list(symbols), max_parameters=max_parameters)
 
 
 def quantities(m: Model) -> dict[str, Any]:
@@ -121,10 +122,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     g.add_argument("--code", choices=LANGUAGES, help="write generated functions in this language")
     p.add_argument("--classify", action="store_true", help="report what the numeric classifier calls each factor")
     p.add_argument("--out", help="write the files into this folder instead of printing")
+    p.add_argument("--max-parameters", type=int, default=_model.MAX_PARAMETERS, metavar="N",
+                   help=f"refuse more symbolic parameters than this (default {_model.MAX_PARAMETERS}: "
+                        "more take minutes)")
     args = p.parse_args(argv)
     t0 = time.perf_counter()
     try:
-        m = build_model(args.device, args.symbols, args.value)
+        m = build_model(args.device, args.symbols, args.value, args.max_parameters)
         if args.latex:
             text, file = latex_document(m), "hd2_symbolic.tex"
         elif args.code:

@@ -1012,7 +1012,35 @@ def _numeric_parameters(structures: list[dict[str, Any]], bases: Optional[list[A
     return out
 
 
-def model(source: Union[Device, Arm], symbols: SymbolSpec = None) -> Model:
+MAX_PARAMETERS = 16
+"""Symbolic parameters :func:`model` builds by default (past it: an error saying how to ask)."""
+MAX_JOINTS = 12
+"""Joints per arm :func:`model` builds by default (a real arm has at most 7 or 8)."""
+
+
+def _check_size(structures: list[dict[str, Any]], chosen: Mapping[str, Any], max_parameters: int,
+                max_joints: int) -> None:
+    """Refuses a model whose closed forms would take minutes: every symbolic parameter and
+    every joint multiplies the expressions (``model(dev, ['*'])`` on the HD², 60 parameters,
+    and a 30-joint arm each ran past two minutes)."""
+    for what, value in (("max_parameters", max_parameters), ("max_joints", max_joints)):
+        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+            raise Error(f"symbolic.model: {what} must be a positive integer, got {value!r}")
+    symbolic = {str(v) for v in chosen.values()} if isinstance(chosen, Mapping) else set()
+    n = len(chosen)
+    if n > max_parameters:
+        raise Error(f"symbolic.model: {n} symbolic parameters ({len(symbolic)} symbols), more than "
+                    f"{max_parameters}: the closed forms grow with each one and would take minutes; "
+                    f"choose fewer, or pass max_parameters={n} to build them anyway")
+    for s in structures:
+        j = len(s["joints"])
+        if j > max_joints:
+            raise Error(f"symbolic.model: arm '{s['name']}' has {j} joints, more than {max_joints}: "
+                        f"its closed forms would take minutes; pass max_joints={j} to build them anyway")
+
+
+def model(source: Union[Device, Arm], symbols: SymbolSpec = None, *,
+          max_parameters: int = MAX_PARAMETERS, max_joints: int = MAX_JOINTS) -> Model:
     """A symbolic model of a device or an arm.
 
     Joint variables are symbols named like the core's joints (``A.q1``; an arm's own joint
@@ -1021,13 +1049,16 @@ def model(source: Union[Device, Arm], symbols: SymbolSpec = None) -> Model:
     (``"*.row3.d"``, ``"A.row*.a"``), or a ``{pattern: symbol name or expression}`` map that
     shares one symbol between parameters (``{"*.row1.a": "L2", "A.row5.d": -L7}``); every
     other parameter keeps its numeric value (exact where it is a short decimal or a multiple
-    of π/12). Errors: an unknown name or a pattern matching nothing (``hd2.Error``)."""
+    of π/12). Errors: an unknown name or a pattern matching nothing (``hd2.Error``), and a model
+    past ``max_parameters`` symbolic parameters or ``max_joints`` joints in one arm (its closed
+    forms would take minutes; raise the limits to build it anyway)."""
     if isinstance(source, Device):
         structures = [a.structure() for a in source.arms]
         bases = source.base_poses
         handles = source.handle_poses
         known = _parameter_names(structures, True, True)
         chosen = _resolve(symbols, known)
+        _check_size(structures, chosen, max_parameters, max_joints)
         numeric = _numeric_parameters(structures, bases, True)
         params, values = _nominal_values(chosen, numeric)
         arms = [
@@ -1040,6 +1071,7 @@ def model(source: Union[Device, Arm], symbols: SymbolSpec = None) -> Model:
         s = source.structure()
         known = _parameter_names([s], False, False)
         chosen = _resolve(symbols, known)
+        _check_size([s], chosen, max_parameters, max_joints)
         numeric = _numeric_parameters([s], None, False)
         params, values = _nominal_values(chosen, numeric)
         arm = _build_arm(s, "", "", chosen, sp.eye(4), sp.eye(4))
