@@ -110,3 +110,22 @@ def test_a_deeply_nested_urdf_does_not_crash_the_interpreter():
     assert arm.dof == 1
     with pytest.raises(hd2.Error, match="appears twice"):
         hd2.Arm.from_urdf_text(text.replace('<link name="b"/>', '<link name="b"/><link name="b"/>'), "a", "b")
+
+
+def test_crafted_track_run_pickles_are_errors_not_panics():
+    """Issue 25: a TrackRun state with short, long or mismatched arrays panicked in arrays() and
+    write_mcap(); unpickling it now raises hd2.Error naming the inconsistency."""
+    import copy
+    run = hd2.track(duration=0.01)
+    fn, (device, state) = run._native.__reduce__()
+    good = fn(device, state)
+    assert good.arrays()["q"].shape[1] == state["nq"]
+    short = copy.deepcopy(state)
+    short["q"] = short["q"][:-1]
+    wide = copy.deepcopy(state)
+    wide["nq"] = state["nq"] + 1
+    empty = copy.deepcopy(state)
+    empty["records"], empty["q"] = [], []
+    for bad, why in ((short, "joint values"), (wide, "joints per record"), (empty, "at least one record")):
+        with pytest.raises(hd2.Error, match=why):
+            fn(device, bad)

@@ -44,6 +44,20 @@ impl TrackRun {
     fn _from_state(device: &NativeDevice, state: &Bound<'_, PyAny>) -> PyResult<Self> {
         let result: TrackResult = pythonize::depythonize(state)
             .map_err(|e| value_error(format!("not a pickled TrackRun: {e}")))?;
+        // A crafted state must not reach the arrays' shapes or the MCAP writer inconsistent.
+        let nq = device.model().joint_count();
+        let (n, rows) = (result.records.len(), result.q.len());
+        if result.nq != nq {
+            return Err(value_error(format!(
+                "not a pickled TrackRun of this device: {} joints per record, the device has {nq}",
+                result.nq
+            )));
+        }
+        if n == 0 || n.checked_mul(nq) != Some(rows) {
+            return Err(value_error(format!(
+                "not a pickled TrackRun: {n} records but {rows} joint values (expected {n} × {nq}, at least one record)"
+            )));
+        }
         Ok(Self {
             device: device.clone(),
             model: device.model().clone(),
