@@ -19,6 +19,16 @@ SCRIPTS = {
         "c = dev.handle_pose(0, dev.home[0])[:3, 3]\n"
         "dev.workspace(c - 0.2, c + 0.2, 0.003)"
     ),
+    # Issue 25: these two ignored Ctrl-C (27 s and 38 s runs). ~300 000 poses with a
+    # sensitivity each; a million handle axes from home.
+    "tolerance_workspace": (
+        "c = dev.handle_pose(0, dev.home[0])[:3, 3]\n"
+        "dev.tolerance_workspace(c - 0.1, c + 0.1, 0.003)"
+    ),
+    "orientation_workspace": (
+        "c = dev.handle_pose(0, dev.home[0])[:3, 3]\n"
+        "dev.orientation_workspace(c, tilt=0.5, count=1_000_000)"
+    ),
 }
 
 

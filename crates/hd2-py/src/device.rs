@@ -804,7 +804,7 @@ impl NativeDevice {
 
     /// Orientation workspace at `point` ((3,), m): `count` handle axes spread over the cone of
     /// half-angle `tilt` (rad) around `axis`, each evaluated from home. Dict "axes" (count × 3),
-    /// "table" (count × 16, the workspace columns), "columns". GIL released.
+    /// "table" (count × 16, the workspace columns), "columns". GIL released; Ctrl-C stops it.
     fn orientation_workspace<'py>(
         &self,
         py: Python<'py>,
@@ -813,12 +813,19 @@ impl NativeDevice {
         tilt: f64,
         count: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{COLUMNS, cone_directions, orientation_sweep};
+        use hd2_core::workspace::{COLUMNS, cone_directions, orientation_sweep_until};
         let (point, axis) = (read_vec3(point, "point")?, read_vec3(axis, "axis")?);
         let dirs = cone_directions(&axis, tilt, count).map_err(core_err("cone"))?;
         hd2_core::workspace::check_size(dirs.len(), hd2_core::workspace::MAX_TOLERANCE_POSES)
             .map_err(core_err("count"))?;
-        let poses = py.detach(|| orientation_sweep(&self.model, &point, &dirs));
+        // On a helper thread, with this one watching for Ctrl-C.
+        let model = &self.model;
+        let poses = crate::interrupt::run_interruptible(py, |stop| {
+            orientation_sweep_until(model, &point, &dirs, stop)
+        })?
+        .ok_or_else(|| {
+            pyo3::exceptions::PyKeyboardInterrupt::new_err("orientation sweep stopped")
+        })?;
         let table = poses_table(py, &poses);
         let axes = Array2::from_shape_fn((dirs.len(), 3), |(i, j)| dirs[i][j]);
         let summary = hd2_core::workspace::OrientationSummary::new(&point, &axis, &poses);
@@ -876,7 +883,8 @@ impl NativeDevice {
         .map_err(core_err("tolerances"))
     }
 
-    /// Tolerance bound over a grid × axes: dict "table" (poses × 9), "columns". GIL released.
+    /// Tolerance bound over a grid × axes: dict "table" (poses × 9), "columns". GIL released;
+    /// Ctrl-C stops it.
     fn tolerance_workspace<'py>(
         &self,
         py: Python<'py>,
@@ -886,7 +894,7 @@ impl NativeDevice {
         axes: &Bound<'py, PyAny>,
         tolerances: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{TOLERANCE_COLUMNS, tolerance_sweep};
+        use hd2_core::workspace::{TOLERANCE_COLUMNS, tolerance_sweep_until};
         let (grid, dirs) = grid_and_axes(
             lo,
             hi,
@@ -896,9 +904,12 @@ impl NativeDevice {
         )?;
         let np = self.model.parameter_names().len();
         let tol = read(tolerances, "tolerances", &[np])?;
-        let out = py
-            .detach(|| tolerance_sweep(&self.model, &grid, &dirs, &tol))
-            .map_err(core_err("tolerance sweep"))?;
+        let model = &self.model;
+        let out = crate::interrupt::run_interruptible(py, |stop| {
+            tolerance_sweep_until(model, &grid, &dirs, &tol, stop)
+        })?
+        .map_err(core_err("tolerance sweep"))?
+        .ok_or_else(|| pyo3::exceptions::PyKeyboardInterrupt::new_err("tolerance sweep stopped"))?;
         let flat: Vec<f64> = out.iter().flat_map(|t| t.row()).collect();
         let table = Array2::from_shape_vec((out.len(), TOLERANCE_COLUMNS.len()), flat)
             .expect("poses × columns");

@@ -73,6 +73,27 @@ pub(super) fn walk_lines<T: Send>(
     walk_line_range(model, grid, directions, 0..ny * nz, progress, None, each)
 }
 
+/// [`walk_lines`] that skips the remaining grid lines once `stop` is set (the caller then
+/// discards the rows).
+pub(super) fn walk_lines_until<T: Send>(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    stop: &std::sync::atomic::AtomicBool,
+    each: impl Fn(&Evaluator<'_>, PoseMeasures) -> T + Sync,
+) -> Vec<T> {
+    let [_, ny, nz] = grid.dims();
+    walk_line_range(
+        model,
+        grid,
+        directions,
+        0..ny * nz,
+        &|_| {},
+        Some(stop),
+        each,
+    )
+}
+
 /// [`sweep`] that gives up when `stop` is set (checked before each grid line): `None` then,
 /// the full result otherwise. For callers that must stay interruptible (Python's Ctrl-C).
 pub fn sweep_until(
@@ -193,10 +214,29 @@ pub fn orientation_sweep(
     point: &Vector3<f64>,
     directions: &[Vector3<f64>],
 ) -> Vec<PoseMeasures> {
-    directions
+    let never = std::sync::atomic::AtomicBool::new(false);
+    orientation_sweep_until(model, point, directions, &never).unwrap_or_default()
+}
+
+/// [`orientation_sweep`] that gives up when `stop` is set (checked before each axis): `None`
+/// then. For callers that must stay interruptible (Python's Ctrl-C).
+pub fn orientation_sweep_until(
+    model: &DeviceModel,
+    point: &Vector3<f64>,
+    directions: &[Vector3<f64>],
+    stop: &std::sync::atomic::AtomicBool,
+) -> Option<Vec<PoseMeasures>> {
+    let out: Vec<Option<PoseMeasures>> = directions
         .par_iter()
-        .map_init(|| Evaluator::new(model), |ev, d| ev.measure(point, d, None))
-        .collect()
+        .map_init(
+            || Evaluator::new(model),
+            |ev, d| {
+                (!stop.load(std::sync::atomic::Ordering::Relaxed))
+                    .then(|| ev.measure(point, d, None))
+            },
+        )
+        .collect();
+    out.into_iter().collect()
 }
 
 /// One handle axis of an orientation sweep: its tilt from the cone's axis, whether it is

@@ -2,7 +2,7 @@
 
 use nalgebra::Vector3;
 
-use super::{Grid, walk_lines};
+use super::{Grid, walk_lines_until};
 use crate::device::DeviceModel;
 use crate::error::{Error, Result};
 
@@ -63,6 +63,19 @@ pub fn tolerance_sweep(
     directions: &[Vector3<f64>],
     tolerances: &[f64],
 ) -> Result<Vec<ToleranceAt>> {
+    let never = std::sync::atomic::AtomicBool::new(false);
+    Ok(tolerance_sweep_until(model, grid, directions, tolerances, &never)?.unwrap_or_default())
+}
+
+/// [`tolerance_sweep`] that gives up when `stop` is set (checked before each grid line):
+/// `Ok(None)` then. For callers that must stay interruptible (Python's Ctrl-C).
+pub fn tolerance_sweep_until(
+    model: &DeviceModel,
+    grid: &Grid,
+    directions: &[Vector3<f64>],
+    tolerances: &[f64],
+    stop: &std::sync::atomic::AtomicBool,
+) -> Result<Option<Vec<ToleranceAt>>> {
     let n = model.parameter_names().len();
     if tolerances.len() != n {
         return Err(Error::WrongLength {
@@ -79,7 +92,7 @@ pub fn tolerance_sweep(
             ),
         });
     }
-    Ok(walk_lines(model, grid, directions, &|_| {}, |ev, pm| {
+    let rows = walk_lines_until(model, grid, directions, stop, |ev, pm| {
         let unreachable = ToleranceAt {
             point: pm.point,
             axis: pm.axis,
@@ -102,7 +115,8 @@ pub fn tolerance_sweep(
             },
             Err(_) => unreachable,
         }
-    }))
+    });
+    Ok((!stop.load(std::sync::atomic::Ordering::Relaxed)).then_some(rows))
 }
 
 /// Smallest, median and largest of a measure over the reachable poses (`None` when none is).
