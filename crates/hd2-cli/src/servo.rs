@@ -246,13 +246,13 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
     }
     if !(args.duration.is_finite() && args.duration > 0.0) {
         crate::bail_arg!(
-            "--duration must be a positive number of seconds, got {}",
+            "--duration must be a positive number of seconds, got {:?}",
             args.duration
         );
     }
     if args.duration * args.rate > 1e7 {
         crate::bail_arg!(
-            "{:.0} cycles: at most 1e7 (shorten --duration)",
+            "{:.3e} cycles: at most 1e7 (shorten --duration)",
             args.duration * args.rate
         );
     }

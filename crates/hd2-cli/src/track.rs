@@ -152,7 +152,14 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     };
     let steps = trajectory.duration() / args.dt;
     if steps > 1e8 {
-        crate::bail_arg!("{steps:.0} steps: reduce --duration or increase --dt");
+        crate::bail_arg!("{steps:.3e} steps (at most 1e8): reduce --duration or increase --dt");
+    }
+    if steps.round() < 1.0 {
+        crate::bail_arg!(
+            "{steps:.3e} steps: --duration ({:?} s) must be at least one --dt ({:?} s)",
+            trajectory.duration(),
+            args.dt
+        );
     }
     // The MCAP log streams every record to disk, the summary accumulates over all of them, and
     // the figures need no more than FIGURE_RECORDS points a run, so each run keeps at most that

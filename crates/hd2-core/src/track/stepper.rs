@@ -116,16 +116,18 @@ impl<'m> Simulation<'m> {
         let duration = trajectory.duration();
         if !(duration.is_finite() && duration > 0.0) {
             return bad(format!(
-                "trajectory duration must be positive, got {duration}"
+                "trajectory duration must be positive, got {duration:?}"
             ));
         }
-        let steps = (duration / options.dt).round() as usize;
-        if steps == 0 || steps > 100_000_000 {
+        // Decided on the float (a count past usize saturates, 1e300 s / 1e-3 s included).
+        let exact = (duration / options.dt).round();
+        if !(1.0..=1e8).contains(&exact) {
             return bad(format!(
-                "{steps} steps (duration {duration} s, dt {} s) is out of range 1..=1e8",
+                "{exact:.3e} steps (duration {duration:?} s, dt {:?} s) is out of range 1..=1e8",
                 options.dt
             ));
         }
+        let steps = exact as usize;
         let t0 = trajectory.start();
         let (xd, _) = trajectory.desired(t0);
         let offset = match (options.start_offset, &trajectory) {

@@ -194,7 +194,7 @@ impl Trajectory {
                     return bad("the paper path's scale, radius and centre must be finite".into());
                 }
                 if !(duration.is_finite() && *duration > 0.0) {
-                    return bad(format!("duration must be positive, got {duration}"));
+                    return bad(format!("duration must be positive, got {duration:?}"));
                 }
             }
             Self::Circle {
@@ -215,7 +215,7 @@ impl Trajectory {
                     return bad("the circle's e1 and e2 must be orthonormal".into());
                 }
                 if !(duration.is_finite() && *duration > 0.0) {
-                    return bad(format!("duration must be positive, got {duration}"));
+                    return bad(format!("duration must be positive, got {duration:?}"));
                 }
             }
             Self::Hold { point, duration } => {
@@ -223,7 +223,7 @@ impl Trajectory {
                     return bad("the hold point must be finite".into());
                 }
                 if !(duration.is_finite() && *duration > 0.0) {
-                    return bad(format!("duration must be positive, got {duration}"));
+                    return bad(format!("duration must be positive, got {duration:?}"));
                 }
             }
             Self::Samples { t, x, axis } => {
