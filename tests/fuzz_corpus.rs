@@ -1,7 +1,7 @@
-//! The fuzz corpus replayed (issue 14): every input `cargo fuzz` kept or found for the four
-//! targets in `fuzz/` (device files, URDFs, CSV trajectories, the CLI's list options) runs
-//! through the same target body on the stable toolchain, in seconds. An input that once made a
-//! target panic stays in the corpus, so this is also each finding's regression test.
+//! The fuzz corpus replayed (issue 14): every input `cargo fuzz` kept or found for the targets
+//! in `fuzz/` (device files, one arm's TOML, URDFs, CSV trajectories, the CLI's list options)
+//! runs through the same target body on the stable toolchain, in seconds. An input that once
+//! made a target panic stays in the corpus, so this is also each finding's regression test.
 
 #[path = "common/fuzz_targets.rs"]
 mod fuzz_targets;
@@ -27,6 +27,11 @@ fn replay(target: &str, body: fn(&[u8])) {
 #[test]
 fn device_toml_corpus() {
     replay("device_toml", fuzz_targets::device_toml);
+}
+
+#[test]
+fn arm_toml_corpus() {
+    replay("arm_toml", fuzz_targets::arm_toml);
 }
 
 #[test]

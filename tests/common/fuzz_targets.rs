@@ -41,6 +41,28 @@ pub fn urdf(data: &[u8]) {
     }
 }
 
+/// One arm's TOML (`Arm.to_toml`, what an arm pickles as): an arm that loads runs its FK and
+/// Jacobian at zero and at a non-zero configuration (spherical joints' group paths included),
+/// and writing it back reads back to the same model.
+pub fn arm_toml(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    if let Ok(arm) = hd2_io::device::arm_from_toml(text) {
+        for x in [0.0, 2.5] {
+            let q = vec![x; arm.dof()];
+            let _ = arm.forward(&q);
+            let _ = arm.jacobian_at(&q, hd2_core::arm::JacobianFrame::Body);
+            let mut n = q.clone();
+            arm.normalize(&mut n);
+            arm.integrate(&mut n, &q);
+        }
+        let back = hd2_io::device::arm_from_toml(&hd2_io::device::arm_to_toml(&arm))
+            .expect("an arm's own TOML reads back");
+        assert!(back == arm, "arm_to_toml round trip changed the model");
+    }
+}
+
 /// A CSV trajectory (`t,x,y,z[,ax,ay,az]`); one that loads is sampled at its ends and middle.
 pub fn csv_trajectory(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
