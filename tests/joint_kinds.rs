@@ -487,3 +487,43 @@ fn arms_round_trip_through_their_own_toml_bit_for_bit() {
         .to_string();
     assert!(e.contains("missing field"), "{e}");
 }
+
+/// A cylindrical DH row is its two exact rows: the closed form `Rz(θ + q₁) Tz(d + q₂) Tx(a)
+/// Rx(α)` (standard) and `Rx(α) Tx(a) Rz(θ + q₁) Tz(d + q₂)` (modified), from a device file.
+#[test]
+fn cylindrical_dh_row_is_its_closed_form_in_both_conventions() {
+    for (conv, modified) in [("standard", false), ("modified", true)] {
+        let text = format!(
+            "[[arms]]\nname = \"a\"\ndh = \"{conv}\"\njoints = [\n  {{ alpha = 0.4, a = 0.2, d = 0.1, theta = 0.3, kind = \"cylindrical\", name = \"c\" }},\n  {{ alpha = 0.0, a = 0.15, d = 0.0, theta = 0.0 }},\n]\n[[arms]]\nname = \"b\"\nchain = [{{ name = \"r\" }}]\n"
+        );
+        let dev = hd2_io::device::device_from_toml_str(&text, "c.toml", std::path::Path::new("."))
+            .unwrap();
+        let arm = &dev.arms()[0].arm;
+        assert_eq!(arm.coordinate_names(), ["c.r", "c.p", "joint3"]);
+        let q = [0.7, 0.05, -0.4];
+        let row = |alpha: f64, a: f64, d: f64, theta: f64| -> (Matrix3<f64>, Vector3<f64>) {
+            let (rz, rx) = (
+                rot(&Vector3::new(0.0, 0.0, theta)),
+                rot(&Vector3::new(alpha, 0.0, 0.0)),
+            );
+            if modified {
+                (
+                    rx * rz,
+                    rx * Vector3::new(a, 0.0, 0.0) + rx * rz * Vector3::new(0.0, 0.0, d),
+                )
+            } else {
+                (rz * rx, rz * Vector3::new(a, 0.0, d))
+            }
+        };
+        let (r1, p1) = row(0.4, 0.2, 0.1 + q[1], 0.3 + q[0]);
+        let (r2, p2) = row(0.0, 0.15, 0.0, q[2]);
+        let t = arm.forward(&q).unwrap();
+        assert!((t.rotation().matrix() - r1 * r2).amax() < 1e-14, "{conv}");
+        assert!((t.translation() - (p1 + r1 * p2)).amax() < 1e-14, "{conv}");
+    }
+    let bad = "[[arms]]\nname = \"a\"\njoints = [{ alpha = 0.0, a = 0.0, d = 0.0, theta = 0.0, kind = \"universal\" }]\n[[arms]]\nname = \"b\"\nchain = [{ name = \"r\" }]\n";
+    let e = hd2_io::device::device_from_toml_str(bad, "u.toml", std::path::Path::new("."))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("a universal joint is two DH rows"), "{e}");
+}

@@ -66,7 +66,7 @@ class Arm:
         tip: Optional[npt.ArrayLike] = None,
         name: str = "arm",
     ) -> "Arm":
-        """rows: (n, 4) of (alpha, a, d, theta); kinds: "revolute"/"prismatic"/"spherical"."""
+        """rows: (n, 4) of (alpha, a, d, theta); kinds: "revolute"/"prismatic"/"spherical"/"cylindrical"."""
     @staticmethod
     def from_toml_text(text: str) -> "Arm":
         """The arm `to_toml()` writes (a device file's arm keys without base and handle)."""

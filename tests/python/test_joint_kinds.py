@@ -260,3 +260,19 @@ def test_gallery_chain_devices_build_from_python_arms(name):
         for k, a in enumerate(spec["arms"]):
             leg = t[:3, :3] @ p[k] + t[:3, 3] - np.array(a["base"]["xyz"])
             assert home[k][2] == pytest.approx(np.linalg.norm(leg), abs=1e-12)
+
+
+def test_from_dh_cylindrical_row_is_two_exact_rows():
+    rows = np.array([[0.4, 0.2, 0.1, 0.3], [0.0, 0.15, 0.0, 0.0]])
+    arm = hd2.Arm.from_dh(rows, kinds=["cylindrical", "revolute"])
+    assert arm.joint_names == ["joint1.r", "joint1.p", "joint3"]
+    q = np.array([0.7, 0.05, -0.4])
+    def row(alpha, a, d, theta):
+        t = np.eye(4)
+        t[:3, :3] = rz(theta) @ rx(alpha)
+        t[:3, 3] = rz(theta) @ np.array([a, 0.0, d])
+        return t
+    want = row(0.4, 0.2, 0.1 + q[1], 0.3 + q[0]) @ row(0.0, 0.15, 0.0, q[2])
+    np.testing.assert_allclose(arm.forward(q), want, atol=1e-14)
+    with pytest.raises(hd2.Error, match="universal joint is two DH rows"):
+        hd2.Arm.from_dh(rows, kinds=["universal", "revolute"])

@@ -353,6 +353,33 @@ fn build_arm(
             for (i, j) in joints.iter().enumerate() {
                 let jl = line_of(text, j.span().start);
                 let js = j.get_ref();
+                if js.kind == "cylindrical" || js.kind == "universal" {
+                    let at = |m: String| {
+                        fail(format!(
+                            "line {jl}: arm '{}' joint {i}: key `kind`: {m}",
+                            a.name
+                        ))
+                    };
+                    if js.kind == "universal" {
+                        return Err(at("a universal joint is two DH rows: revolute (α = ±π/2, a = 0, d, θ) then revolute (the row's α, a, d = 0); or write the arm as a `chain` with kind = \"universal\"".into()));
+                    }
+                    if js.limits.is_some() || js.mimic.is_some() {
+                        return Err(at("a cylindrical row takes no `limits` or `mimic`: write its two rows (revolute, then prismatic) to give them".into()));
+                    }
+                    let name = js
+                        .name
+                        .clone()
+                        .unwrap_or_else(|| format!("joint{}", rows.len() + 1));
+                    let pair = DhRow::cylindrical(
+                        (js.alpha, js.a, js.d, js.theta),
+                        convention,
+                        js.active,
+                        &name,
+                    );
+                    rows.extend(pair);
+                    mimic.extend([None, None]);
+                    continue;
+                }
                 let kind: JointKind = js.kind.parse().map_err(|e| {
                     fail(format!(
                         "line {jl}: arm '{}' joint {i}: key `kind`: {e}",

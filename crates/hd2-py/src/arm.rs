@@ -235,9 +235,11 @@ impl Arm {
     /// Arm.from_dh(rows, convention="standard", kinds=None, active=None, tip=None, name="arm")
     ///
     /// rows: (n, 4) array of (alpha, a, d, theta); the joint variable adds to theta (revolute)
-    /// or d (prismatic). kinds: n strings "revolute"/"prismatic"/"spherical" (default all
-    /// revolute); a spherical row is the ball `exp(φ)` at the row's joint (three entries of q,
-    /// `<name>.x/.y/.z`, passive: give `active` False for it), θ and d constant.
+    /// or d (prismatic). kinds: n strings "revolute"/"prismatic"/"spherical"/"cylindrical"
+    /// (default all revolute); a spherical row is the ball `exp(φ)` at the row's joint (three
+    /// entries of q, `<name>.x/.y/.z`, passive: give `active` False for it), θ and d constant;
+    /// a cylindrical row is its two exact DH rows (revolute `<name>.r`, then prismatic
+    /// `<name>.p`: θ and d both vary).
     /// active: n bools (default all True). tip: optional 4x4 transform after the last row.
     #[staticmethod]
     #[pyo3(signature = (rows, convention = "standard", kinds = None, active = None, tip = None, name = "arm"))]
@@ -256,8 +258,10 @@ impl Arm {
             value_error("rows: expected an (n, 4) array of (alpha, a, d, theta)".into())
         })?;
         let values = read(rows, "rows", &[n, 4])?;
-        let kinds: Vec<JointKind> = match kinds {
-            None => vec![JointKind::Revolute; n],
+        // "cylindrical" rows are their two DH rows (DhRow::cylindrical); "universal" is two rows
+        // the caller writes.
+        let kinds: Vec<Option<JointKind>> = match kinds {
+            None => vec![Some(JointKind::Revolute); n],
             Some(k) if k.len() != n => {
                 return Err(value_error(format!(
                     "kinds: expected {n} entries (one per row), got {}",
@@ -267,9 +271,15 @@ impl Arm {
             Some(k) => k
                 .iter()
                 .enumerate()
-                .map(|(i, s)| {
-                    s.parse::<JointKind>()
-                        .map_err(|e| value_error(format!("kinds[{i}]: {e}")))
+                .map(|(i, s)| match s.as_str() {
+                    "cylindrical" => Ok(None),
+                    "universal" => Err(value_error(format!(
+                        "kinds[{i}]: a universal joint is two DH rows (two revolutes, the first with α = ±π/2 and a = 0), or use Arm.from_chain"
+                    ))),
+                    _ => s
+                        .parse::<JointKind>()
+                        .map(Some)
+                        .map_err(|e| value_error(format!("kinds[{i}]: {e} (or cylindrical)"))),
                 })
                 .collect::<PyResult<_>>()?,
         };
@@ -287,18 +297,33 @@ impl Arm {
             None => None,
             Some(t) => Some(Se3::from_matrix(&read_mat::<4>(t, "tip")?).map_err(core_err("tip"))?),
         };
-        let rows: Vec<DhRow> = (0..n)
-            .map(|i| DhRow {
-                alpha: values[4 * i],
-                a: values[4 * i + 1],
-                d: values[4 * i + 2],
-                theta: values[4 * i + 3],
-                kind: kinds[i],
-                active: active[i],
-                limits: None,
-                name: None,
-            })
-            .collect();
+        let mut rows: Vec<DhRow> = Vec::with_capacity(n);
+        for i in 0..n {
+            let v = (
+                values[4 * i],
+                values[4 * i + 1],
+                values[4 * i + 2],
+                values[4 * i + 3],
+            );
+            match kinds[i] {
+                Some(kind) => rows.push(DhRow {
+                    alpha: v.0,
+                    a: v.1,
+                    d: v.2,
+                    theta: v.3,
+                    kind,
+                    active: active[i],
+                    limits: None,
+                    name: None,
+                }),
+                None => rows.extend(DhRow::cylindrical(
+                    v,
+                    convention,
+                    active[i],
+                    &format!("joint{}", rows.len() + 1),
+                )),
+            }
+        }
         let model = ArmModel::from_dh(name, &rows, convention, tip).map_err(core_err("rows"))?;
         Ok(Self::new(model))
     }

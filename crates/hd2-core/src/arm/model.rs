@@ -112,6 +112,42 @@ pub struct DhRow {
 }
 
 impl DhRow {
+    /// A cylindrical joint's row `(α, a, d, θ)` as the two DH rows it is, exactly: a revolute
+    /// `(0, 0, d, θ)` (the angle adds to θ) then a prismatic `(α, a, 0, 0)` (the length adds to
+    /// d), both about the row's z axis — `Rz(θ + q₁) Tz(d + q₂) Tx(a) Rx(α)` in the standard
+    /// convention, `Rx(α) Tx(a) Rz(θ + q₁) Tz(d + q₂)`'s equal in the modified one (there the
+    /// first row carries α and a: `(α, a, d, θ)` revolute, then `(0, 0, 0, 0)` prismatic). Named
+    /// `<name>.r` and `<name>.p`; both `active` as given.
+    #[must_use]
+    pub fn cylindrical(
+        row: (f64, f64, f64, f64),
+        convention: DhConvention,
+        active: bool,
+        name: &str,
+    ) -> [Self; 2] {
+        let (alpha, a, d, theta) = row;
+        let make = |alpha, a, d, theta, kind, suffix: &str| Self {
+            alpha,
+            a,
+            d,
+            theta,
+            kind,
+            active,
+            limits: None,
+            name: Some(format!("{name}.{suffix}")),
+        };
+        match convention {
+            DhConvention::Standard => [
+                make(0.0, 0.0, d, theta, JointKind::Revolute, "r"),
+                make(alpha, a, 0.0, 0.0, JointKind::Prismatic, "p"),
+            ],
+            DhConvention::Modified => [
+                make(alpha, a, d, theta, JointKind::Revolute, "r"),
+                make(0.0, 0.0, 0.0, 0.0, JointKind::Prismatic, "p"),
+            ],
+        }
+    }
+
     /// An active revolute row without limits or name.
     #[must_use]
     pub fn revolute(alpha: f64, a: f64, d: f64, theta: f64) -> Self {
