@@ -476,7 +476,21 @@ fn arms_round_trip_through_their_own_toml_bit_for_bit() {
     let dh = dev.arms()[0].arm.clone();
     let urdf =
         hd2_io::urdf::arm_from_urdf(&hd2_io::urdf::arm_to_urdf(&dh), "base", "tip", None).unwrap();
-    for a in [dh, arm(), urdf] {
+    // A non-unit axis is normalised once; written out and read back it stays those bits (the
+    // fuzz target arm_toml found a last-bit change here).
+    let skew = ArmModel::new(
+        "skew",
+        vec![joint(
+            "w",
+            JointKind::Revolute,
+            true,
+            [0.01, 0.0, 0.0],
+            [1.0, -1.0, 0.0],
+        )],
+        Se3::identity(),
+    )
+    .unwrap();
+    for a in [dh, arm(), urdf, skew] {
         let text = hd2_io::device::arm_to_toml(&a);
         let back = hd2_io::device::arm_from_toml(&text).unwrap();
         assert_eq!(back, a, "{text}");

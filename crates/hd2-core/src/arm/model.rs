@@ -381,9 +381,15 @@ impl ArmModel {
             for x in j.axis.iter() {
                 check_finite(*x, || format!("{label} axis component"))?;
             }
-            j.axis = crate::lie::unit_direction(&j.axis).ok_or_else(|| Error::InvalidModel {
-                reason: format!("{label}: joint axis has zero length"),
-            })?;
+            // An axis already unit to a few ulps is kept bit for bit, so a model written out
+            // (`device_to_toml`, `arm_to_toml`) and read back is the same model: dividing a
+            // normalised vector by its norm again can move its last bits (fuzz target arm_toml).
+            if (j.axis.norm() - 1.0).abs() > 4.0 * f64::EPSILON {
+                j.axis =
+                    crate::lie::unit_direction(&j.axis).ok_or_else(|| Error::InvalidModel {
+                        reason: format!("{label}: joint axis has zero length"),
+                    })?;
+            }
             if j.kind == JointKind::Spherical {
                 // Its axis is not used: one canonical value, so equal models compare equal.
                 j.axis = Vector3::z();
