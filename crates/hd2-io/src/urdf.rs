@@ -114,6 +114,12 @@ pub const URDF_NODES_LIMIT: u32 = 2_000_000;
 /// declares XML entities is refused, so no entity is ever expanded (a few kilobytes of nested or
 /// repeated entities expand to gigabytes); at most [`URDF_NODES_LIMIT`] nodes are parsed.
 pub fn kinematic_core(text: &str) -> Result<String, UrdfError> {
+    Ok(kinematic_core_parts(text)?.0)
+}
+
+/// [`kinematic_core`] and, from the same parse, the names hd2's own export lists in a
+/// top-level `<hd2 spherical_joints="…"/>` element (see `merge_spherical`).
+fn kinematic_core_parts(text: &str) -> Result<(String, Vec<String>), UrdfError> {
     if text.contains("<!ENTITY") {
         return Err(UrdfError::Parse(
             "the document declares XML entities (<!ENTITY …>); hd2 expands none — expand them \
@@ -142,8 +148,14 @@ pub fn kinematic_core(text: &str) -> Result<String, UrdfError> {
             .collect()
     };
     let mut out = format!("<robot{}>\n", attrs(robot));
+    let mut spherical = Vec::new();
     for child in robot.children().filter(roxmltree::Node::is_element) {
         match child.tag_name().name() {
+            "hd2" => {
+                if let Some(v) = child.attribute("spherical_joints") {
+                    spherical.extend(v.split_whitespace().map(str::to_string));
+                }
+            }
             "link" => {
                 let _ = writeln!(out, "  <link{}/>", attrs(child));
             }
@@ -160,7 +172,7 @@ pub fn kinematic_core(text: &str) -> Result<String, UrdfError> {
         }
     }
     out.push_str("</robot>\n");
-    Ok(out)
+    Ok((out, spherical))
 }
 
 fn pose(xyz: &[f64; 3], rpy: &[f64; 3]) -> Se3 {
@@ -175,7 +187,7 @@ pub fn arm_from_urdf(
     tip_link: &str,
     active: Option<&[&str]>,
 ) -> Result<ArmModel, UrdfError> {
-    let core = kinematic_core(text)?;
+    let (core, spherical) = kinematic_core_parts(text)?;
     let robot = urdf_rs::read_from_string(&core).map_err(|e| UrdfError::Parse(e.to_string()))?;
     let mut links: HashSet<&str> = HashSet::new();
     for l in &robot.links {
@@ -338,7 +350,7 @@ pub fn arm_from_urdf(
             joint: (*bad).into(),
         });
     }
-    merge_spherical(text, &mut joints, &mut mimics)?;
+    merge_spherical(&spherical, &mut joints, &mut mimics)?;
     Ok(ArmModel::with_mimic(robot.name, joints, carry, mimics)?)
 }
 
@@ -348,24 +360,10 @@ pub fn arm_from_urdf(
 /// model (and a pickled arm unpickles with its spherical joints). A URDF without the element
 /// keeps its revolutes. Errors when a listed joint is not such a triple.
 fn merge_spherical(
-    text: &str,
+    listed: &[String],
     joints: &mut Vec<Joint>,
     mimics: &mut Vec<Option<Mimic>>,
 ) -> Result<(), UrdfError> {
-    let options = roxmltree::ParsingOptions {
-        allow_dtd: true,
-        nodes_limit: URDF_NODES_LIMIT,
-        ..Default::default()
-    };
-    let doc = roxmltree::Document::parse_with_options(text, options)
-        .map_err(|e| UrdfError::Parse(e.to_string()))?;
-    let listed: Vec<String> = doc
-        .root_element()
-        .children()
-        .filter(|n| n.is_element() && n.tag_name().name() == "hd2")
-        .filter_map(|n| n.attribute("spherical_joints"))
-        .flat_map(|v| v.split_whitespace().map(str::to_string).collect::<Vec<_>>())
-        .collect();
     for name in listed {
         let bad = |why: &str| {
             UrdfError::Parse(format!(
