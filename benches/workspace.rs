@@ -4,7 +4,7 @@
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use hd2::device::DeviceModel;
-use hd2::workspace::{Evaluator, Grid, sweep};
+use hd2::workspace::{Collect, Directions, Evaluator, Grid, SweepPlan};
 use nalgebra::Vector3;
 
 fn bench_workspace(c: &mut Criterion) {
@@ -29,8 +29,20 @@ fn bench_workspace(c: &mut Criterion) {
         ("sweep_past_35937_poses", &past),
     ] {
         g.throughput(Throughput::Elements(grid.len() as u64));
+        let plan = SweepPlan::new(
+            &dev,
+            *grid,
+            &Directions::Axes(vec![Vector3::y()]),
+            20.0,
+            false,
+        )
+        .unwrap();
         g.bench_function(name, |b| {
-            b.iter(|| sweep(&dev, grid, &[Vector3::y()], &|_| {}))
+            b.iter(|| {
+                let mut table = Collect::default();
+                plan.run(&mut table).unwrap();
+                table.poses
+            })
         });
     }
     g.finish();

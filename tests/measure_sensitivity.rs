@@ -4,6 +4,8 @@
 //! errors, tolerance specs, and the first-order tolerance bound against re-assembled devices
 //! with every parameter perturbed at once.
 
+mod common;
+
 use hd2::device::{AssemblyOptions, DeviceModel, ToleranceSpec};
 use hd2::workspace::{Grid, tolerance_sweep};
 use nalgebra::Vector3;
@@ -278,7 +280,7 @@ fn tolerance_sweep_covers_the_grid_and_checks_lengths() {
     // reaches past the workspace.
     let wide = Grid::new(c - Vector3::repeat(0.2), c + Vector3::repeat(0.2), 0.05).unwrap();
     let t = tolerance_sweep(&dev, &wide, &[axis], &tol).unwrap();
-    let w = hd2::workspace::sweep(&dev, &wide, &[axis], &|_| {});
+    let w = common::sweep(&dev, &wide, &[axis]);
     assert!(
         t.iter()
             .zip(&w)

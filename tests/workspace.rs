@@ -1,8 +1,13 @@
 //! Workspace sweeps (issue 6, first part): grid validation, measures against the device
 //! analysis, volume estimates converging with resolution, cone directions.
 
+mod common;
+
+use common::sweep;
 use hd2::device::{Classification, DeviceModel};
-use hd2::workspace::{Grid, cone_directions, evaluate_pose, orientation_sweep, summarize, sweep};
+use hd2::workspace::{
+    Directions, Grid, OrientationPlan, SweepPlan, cone_directions, evaluate_pose,
+};
 use nalgebra::Vector3;
 
 fn hd2() -> DeviceModel {
@@ -81,8 +86,11 @@ fn volume_estimates_converge() {
     let half = Vector3::new(0.16, 0.16, 0.16);
     let volume = |res: f64| {
         let g = Grid::new(c - half, c + half, res).unwrap();
-        let poses = sweep(&dev, &g, &[Vector3::y()], &|_| {});
-        let s = summarize(&g, 1, &poses, 100.0);
+        let poses = sweep(&dev, &g, &[Vector3::y()]);
+        let s = SweepPlan::new(&dev, g, &Directions::Axes(vec![Vector3::y()]), 100.0, true)
+            .unwrap()
+            .summarize(&poses, 0.0)
+            .unwrap();
         (s.reachable_volume, s)
     };
     let (coarse, _) = volume(0.04);
@@ -105,12 +113,43 @@ fn orientation_workspace_at_the_nominal_point() {
     let dev = hd2();
     let home = dev.home_handle().unwrap().unwrap();
     let axis = home.rotation().rotate(&Vector3::z());
-    let dirs = cone_directions(&axis, 0.5, 40).unwrap();
-    let poses = orientation_sweep(&dev, home.translation(), &dirs);
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let at = |axis: Vector3<f64>, tilt: f64, count: usize| {
+        let cone = Directions::Cone { axis, tilt, count };
+        OrientationPlan::new(&dev, *home.translation(), &cone, false)
+            .unwrap()
+            .run(&never)
+            .unwrap()
+    };
+    let (poses, summary) = at(axis, 0.5, 40);
     assert_eq!(poses.len(), 40);
     assert!(poses[0].reachable && poses.iter().filter(|p| p.reachable).count() >= 30);
-    let flipped = orientation_sweep(&dev, home.translation(), &[-axis]);
+    assert_eq!(
+        summary.reachable,
+        poses.iter().filter(|p| p.reachable).count()
+    );
+    let (flipped, _) = at(-axis, 0.0, 1);
     assert!(!flipped[0].reachable || flipped[0].condition > poses[0].condition);
+    // Checked before it runs: a non-finite point, a size past the limit (not allocated), and
+    // a stop.
+    let cone = Directions::Cone {
+        axis,
+        tilt: 0.5,
+        count: 100_000_000_000,
+    };
+    let e = OrientationPlan::new(&dev, *home.translation(), &cone, false).unwrap_err();
+    assert!(e.to_string().starts_with("size:"), "{e}");
+    let nan = Vector3::new(f64::NAN, 0.0, 0.0);
+    let one = Directions::Cone {
+        axis,
+        tilt: 0.0,
+        count: 1,
+    };
+    let e = OrientationPlan::new(&dev, nan, &one, false).unwrap_err();
+    assert!(e.to_string().starts_with("point:"), "{e}");
+    let stopped = std::sync::atomic::AtomicBool::new(true);
+    let plan = OrientationPlan::new(&dev, *home.translation(), &one, false).unwrap();
+    assert!(plan.run(&stopped).is_none());
 }
 
 /// The lean evaluator (Jacobi singular values of the four small matrices after one
@@ -166,7 +205,7 @@ fn lean_evaluator_equals_the_full_analysis() {
     // landed on the arms' other wrist branch (the same handle pose, other joint angles: on
     // this grid only for the tilted axis, with condition numbers a few per cent apart), while
     // the sweep follows the branch of the line's first point.
-    let swept = sweep(&dev, &g, &axes, &|_| {});
+    let swept = sweep(&dev, &g, &axes);
     let (mut same, mut both, mut fresh_reach) = (0, 0, 0);
     for (k, s) in swept.iter().enumerate() {
         let fresh = evaluate_pose(&dev, &g.point(k / 2), &axes[k % 2]);
@@ -190,16 +229,18 @@ fn lean_evaluator_equals_the_full_analysis() {
 /// and every row survives the table round trip `row` → `from_row`.
 #[test]
 fn slabs_of_lines_concatenate_to_the_sweep() {
-    use hd2::workspace::{PoseMeasures, sweep_lines};
+    use hd2::workspace::{Collect, PoseMeasures};
     let dev = hd2();
     let c = *dev.home_handle().unwrap().unwrap().translation();
     // Far enough out that some poses are unreachable.
     let d = Vector3::new(0.3, 0.2, 0.2);
     let grid = Grid::new(c - d, c + d, 0.05).unwrap();
     let dirs = [Vector3::y(), Vector3::new(0.0, 0.8, 0.6)];
-    let full = sweep(&dev, &grid, &dirs, &|_| {});
+    let plan = SweepPlan::new(&dev, grid, &Directions::Axes(dirs.to_vec()), 20.0, false).unwrap();
+    let full = sweep(&dev, &grid, &dirs);
+    let lines = plan.line_count();
     let [_, ny, nz] = grid.dims();
-    let lines = ny * nz;
+    assert_eq!(lines, ny * nz);
     for cuts in [
         vec![0, lines],
         vec![0, 1, 5, lines],
@@ -207,14 +248,27 @@ fn slabs_of_lines_concatenate_to_the_sweep() {
     ] {
         let mut joined = Vec::new();
         for w in cuts.windows(2) {
-            joined.extend(sweep_lines(&dev, &grid, &dirs, w[0]..w[1], &|_| {}).unwrap());
+            let slab = plan.lines(w[0]..w[1]).unwrap();
+            assert_eq!(slab.poses(), (w[1] - w[0]) * grid.dims()[0] * 2);
+            let mut rows = Collect::default();
+            slab.run(&mut rows).unwrap().unwrap();
+            joined.extend(rows.poses);
         }
         assert_eq!(joined.len(), full.len());
         for (a, b) in joined.iter().zip(&full) {
             assert_eq!(a.row().map(f64::to_bits), b.row().map(f64::to_bits));
         }
+        // The whole plan's summary of the joined slabs is the whole sweep's.
+        let mut whole = Collect::default();
+        let mut expect = plan.run(&mut whole).unwrap().unwrap().summary;
+        let mut got = plan.summarize(&joined, 0.0).unwrap();
+        (got.wall_time_s, got.poses_per_second) = (0.0, 0.0);
+        (expect.wall_time_s, expect.poses_per_second) = (0.0, 0.0);
+        assert_eq!(got, expect);
     }
-    assert!(sweep_lines(&dev, &grid, &dirs, 0..lines + 1, &|_| {}).is_err());
+    assert!(plan.lines(0..lines + 1).is_err());
+    assert!(plan.summarize(&full[1..], 0.0).is_err());
+    assert!(plan.summarize(&full, f64::NAN).is_err());
     for p in &full {
         let back = PoseMeasures::from_row(&p.row()).unwrap();
         assert_eq!(back.row().map(f64::to_bits), p.row().map(f64::to_bits));
@@ -226,96 +280,234 @@ fn slabs_of_lines_concatenate_to_the_sweep() {
     assert!(PoseMeasures::from_row(&bad).is_err());
 }
 
-/// Issue 14: the streaming sweep `hd2 workspace` runs hands out slabs that concatenate to
-/// exactly the whole sweep's table, with the whole sweep's summary (but timing), whatever the
-/// slab size; a stop gives `None`; a sink error ends the sweep with that error.
+/// A test observer: counts slabs, keeps the rows, replays them or not, can stop or fail.
+struct Rows {
+    rows: Vec<hd2::workspace::PoseMeasures>,
+    slabs: usize,
+    replays: bool,
+    replayed: usize,
+    stop: bool,
+    fail_at: Option<usize>,
+}
+
+impl Rows {
+    fn new(replays: bool) -> Self {
+        Self {
+            rows: Vec::new(),
+            slabs: 0,
+            replays,
+            replayed: 0,
+            stop: false,
+            fail_at: None,
+        }
+    }
+}
+
+impl hd2::workspace::SweepObserver for Rows {
+    type Error = hd2::Error;
+    fn stopped(&self) -> bool {
+        self.stop
+    }
+    fn poses(&mut self, p: &[hd2::workspace::PoseMeasures]) -> hd2::Result<()> {
+        self.slabs += 1;
+        if Some(self.slabs) == self.fail_at {
+            return Err(hd2::Error::InvalidArgument {
+                reason: "disk full".into(),
+            });
+        }
+        self.rows.extend_from_slice(p);
+        Ok(())
+    }
+    fn replays(&self) -> bool {
+        self.replays
+    }
+    fn replay(&mut self, visit: &mut dyn FnMut(&hd2::workspace::PoseMeasures)) -> hd2::Result<()> {
+        self.replayed += 1;
+        self.rows.iter().for_each(visit);
+        Ok(())
+    }
+}
+
+/// Issue 14: the plan hands out slabs that concatenate to exactly the whole sweep's table,
+/// with the whole sweep's summary (but timing) — medians included, found by the core from the
+/// observer's replay or from the values it kept — whatever the slab size; a stop gives `None`;
+/// an observer error ends the sweep with that error.
 #[test]
 fn streamed_slabs_are_the_whole_sweep() {
-    use hd2::workspace::{PoseMeasures, run_sweep, run_sweep_streaming, select_ranks, slab_lines};
-    use std::sync::atomic::AtomicBool;
+    use hd2::workspace::Collect;
     let dev = hd2();
     let c = *dev.home_handle().unwrap().unwrap().translation();
     let grid = Grid::new(c - Vector3::repeat(0.08), c + Vector3::repeat(0.08), 0.04).unwrap();
     let axis = dev.home_axis().unwrap().unwrap();
-    let dirs = cone_directions(&axis, 0.3, 3).unwrap();
-    let (whole, mut expect) = run_sweep(&dev, &grid, &dirs, 20.0, false, &|_| {}).unwrap();
+    let cone = Directions::Cone {
+        axis,
+        tilt: 0.3,
+        count: 3,
+    };
+    let plan = SweepPlan::new(&dev, grid, &cone, 20.0, false).unwrap();
+    assert_eq!(plan.directions(), cone_directions(&axis, 0.3, 3).unwrap());
+    let mut table = Collect::default();
+    let mut expect = plan.run(&mut table).unwrap().unwrap().summary;
+    let whole = table.poses;
     assert_eq!(whole.len(), 125 * 3);
-    let go = AtomicBool::new(false);
+    // The medians against a sort of the reachable values (rank ⌊n / 2⌋).
+    let mut cond: Vec<f64> = whole
+        .iter()
+        .filter(|p| p.reachable)
+        .map(|p| p.condition)
+        .collect();
+    cond.sort_by(f64::total_cmp);
+    assert_eq!(expect.median_condition, cond[cond.len() / 2]);
+    assert!(expect.median_sigma_min.is_finite());
     for lines in [1, 2, 7, 25, 100] {
-        let mut rows: Vec<PoseMeasures> = Vec::new();
-        let mut slabs = 0;
-        let mut got = run_sweep_streaming::<hd2::Error>(
-            &dev,
-            &grid,
-            &dirs,
-            20.0,
-            false,
-            lines,
-            &|_| {},
-            &go,
-            &mut |p| {
-                slabs += 1;
-                rows.extend_from_slice(p);
-                Ok(())
-            },
-        )
-        .unwrap()
-        .unwrap();
-        assert_eq!(slabs, 25usize.div_ceil(lines));
-        assert_eq!(rows, whole, "{lines} lines a slab");
-        // The medians are left to the caller (NaN), which finds them from its rows by radix
-        // selection: then the summary is the whole sweep's.
-        assert!(got.median_condition.is_nan() && got.median_sigma_min.is_nan());
-        let k = got.reachable_poses / 2;
-        let [s, c] = select_ranks::<(), 2>([k, k], &mut |visit| {
-            for p in rows.iter().filter(|p| p.reachable) {
-                visit(0, p.sigma_min);
-                visit(1, p.condition);
-            }
-            Ok(())
-        })
-        .unwrap();
-        (got.median_sigma_min, got.median_condition) = (s.unwrap(), c.unwrap());
-        (got.wall_time_s, got.poses_per_second) = (0.0, 0.0);
-        (expect.wall_time_s, expect.poses_per_second) = (0.0, 0.0);
-        assert_eq!(got, expect);
+        for replays in [true, false] {
+            let mut rows = Rows::new(replays);
+            let mut got = plan
+                .clone()
+                .with_slab_poses(lines * 15)
+                .run(&mut rows)
+                .unwrap()
+                .unwrap()
+                .summary;
+            assert_eq!(rows.slabs, 25usize.div_ceil(lines));
+            assert_eq!(rows.rows, whole, "{lines} lines a slab");
+            assert_eq!(rows.replayed, if replays { 4 } else { 0 });
+            (got.wall_time_s, got.poses_per_second) = (0.0, 0.0);
+            (expect.wall_time_s, expect.poses_per_second) = (0.0, 0.0);
+            assert_eq!(got, expect);
+        }
     }
-    assert_eq!(slab_lines(&grid, 3, 15), 1);
-    assert_eq!(slab_lines(&grid, 3, 100), 6);
-    let stopped = AtomicBool::new(true);
-    let r = run_sweep_streaming::<hd2::Error>(
-        &dev,
-        &grid,
-        &dirs,
-        20.0,
-        false,
-        1,
-        &|_| {},
-        &stopped,
-        &mut |_| Ok(()),
-    );
-    assert_eq!(r.unwrap(), None);
-    let mut n = 0;
-    let r = run_sweep_streaming::<hd2::Error>(
-        &dev,
-        &grid,
-        &dirs,
-        20.0,
-        false,
-        1,
-        &|_| {},
-        &go,
-        &mut |_| {
-            n += 1;
-            if n == 3 {
-                Err(hd2::Error::InvalidArgument {
-                    reason: "disk full".into(),
-                })
-            } else {
-                Ok(())
-            }
-        },
-    );
+    let mut stopped = Rows::new(true);
+    stopped.stop = true;
+    assert_eq!(plan.run(&mut stopped).unwrap(), None);
+    let mut failing = Rows::new(true);
+    failing.fail_at = Some(3);
+    let r = plan.clone().with_slab_poses(15).run(&mut failing);
     assert!(r.unwrap_err().to_string().contains("disk full"));
-    assert_eq!(n, 3);
+    assert_eq!(failing.slabs, 3);
+}
+
+/// The plan checks everything before it runs: the threshold, the axes, the size (counted
+/// before the axes are made), and it reports its size for a budget.
+#[test]
+fn plans_check_before_they_run() {
+    use hd2::workspace::{Keeping, MAX_POSES};
+    let dev = hd2();
+    let c = *dev.home_handle().unwrap().unwrap().translation();
+    let grid = Grid::new(c - Vector3::repeat(0.08), c + Vector3::repeat(0.08), 0.04).unwrap();
+    let y = Directions::Axes(vec![Vector3::y()]);
+    for t in [0.5, 1.0, f64::NAN, f64::INFINITY] {
+        let e = SweepPlan::new(&dev, grid, &y, t, false).unwrap_err();
+        assert!(e.to_string().contains("threshold"), "{e}");
+    }
+    let e = SweepPlan::new(&dev, grid, &Directions::Axes(vec![]), 20.0, false).unwrap_err();
+    assert!(e.to_string().contains("at least one handle axis"), "{e}");
+    let e = SweepPlan::new(
+        &dev,
+        grid,
+        &Directions::Axes(vec![Vector3::y(), Vector3::zeros()]),
+        20.0,
+        false,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("axis 1"), "{e}");
+    // 1e11 axes: refused by count, never allocated; with force the cone itself refuses.
+    let huge = Directions::Cone {
+        axis: Vector3::z(),
+        tilt: 0.5,
+        count: 100_000_000_000,
+    };
+    let e = SweepPlan::new(&dev, grid, &huge, 20.0, false).unwrap_err();
+    assert!(
+        e.to_string().contains(&format!("limit of {MAX_POSES}")),
+        "{e}"
+    );
+    assert!(SweepPlan::new(&dev, grid, &huge, 20.0, true).is_err());
+    // A tilt of 0 is the axis alone, whatever the count.
+    let flat = Directions::Cone {
+        axis: Vector3::z(),
+        tilt: 0.0,
+        count: 9,
+    };
+    assert_eq!(flat.count(), 1);
+    let plan = SweepPlan::new(&dev, grid, &flat, 20.0, false).unwrap();
+    assert_eq!((plan.poses(), plan.directions().len()), (125, 1));
+    // Sizes: a table held costs at least its rows; a streamed run holds less a pose than it
+    // writes, and its maps are bounded.
+    let table = plan.estimate(Keeping::Table);
+    assert_eq!(table.count, 125);
+    assert!(table.held_each >= 8 * 16 && table.written_each == 0);
+    let streamed = plan.clone().with_maps().estimate(Keeping::Streamed);
+    assert!(streamed.written_each >= 8 * 16 + 48);
+    assert_eq!(streamed.held(), streamed.count * streamed.held_each);
+}
+
+/// The maps a plan collects: the cloud is every reachable pose (one stride, under the cloud's
+/// bound), each slice cell the best condition over the axes at its point, computed here from
+/// the table; the same over slabs of lines and whole.
+#[test]
+fn plan_maps_come_from_the_table() {
+    use hd2::workspace::Collect;
+    let dev = hd2();
+    let c = *dev.home_handle().unwrap().unwrap().translation();
+    let grid = Grid::new(c - Vector3::repeat(0.2), c + Vector3::repeat(0.2), 0.04).unwrap();
+    let axis = dev.home_axis().unwrap().unwrap();
+    let cone = Directions::Cone {
+        axis,
+        tilt: 0.3,
+        count: 2,
+    };
+    let plan = SweepPlan::new(&dev, grid, &cone, 20.0, false)
+        .unwrap()
+        .with_maps();
+    for slab in [7, 1 << 20] {
+        let mut table = Collect::default();
+        let r = plan
+            .clone()
+            .with_slab_poses(slab)
+            .run(&mut table)
+            .unwrap()
+            .unwrap();
+        let maps = r.maps.unwrap();
+        let poses = table.poses;
+        assert_eq!(maps.cloud_stride, 1);
+        let reach: Vec<_> = poses.iter().filter(|p| p.reachable).collect();
+        assert_eq!(maps.cloud.len(), reach.len());
+        for (q, p) in maps.cloud.iter().zip(&reach) {
+            assert_eq!(
+                q[..5],
+                [p.point.x, p.point.y, p.point.z, p.condition, p.sigma_min]
+            );
+        }
+        let [nx, ny, nz] = grid.dims();
+        let heights = grid.slice_heights();
+        assert_eq!(heights, vec![0, (nz - 1) / 3, 2 * (nz - 1) / 3, nz - 1]);
+        assert_eq!(maps.slices.len(), 4);
+        for (s, &iz) in maps.slices.iter().zip(&heights) {
+            assert_eq!((s.nx, s.ny), (nx, ny));
+            assert!((s.z - (grid.min.z + iz as f64 * grid.resolution)).abs() < 1e-15);
+            for iy in 0..ny {
+                for ix in 0..nx {
+                    let point = ix + nx * (iy + ny * iz);
+                    let best = poses[2 * point..2 * point + 2]
+                        .iter()
+                        .filter(|p| p.reachable)
+                        .map(|p| p.condition)
+                        .fold(f64::NAN, f64::min);
+                    let v = s.values[iy * nx + ix];
+                    assert!(v == best || (v.is_nan() && best.is_nan()), "{v} vs {best}");
+                }
+            }
+        }
+        assert!(
+            maps.slices
+                .iter()
+                .any(|s| s.values.iter().any(|v| v.is_nan()))
+        );
+        assert!(
+            maps.slices
+                .iter()
+                .any(|s| s.values.iter().any(|v| v.is_finite()))
+        );
+    }
 }

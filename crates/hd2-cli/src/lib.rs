@@ -99,6 +99,42 @@ pub(crate) fn bad_argument(msg: String) -> anyhow::Error {
     anyhow::Error::new(BadArgument(msg))
 }
 
+/// A plan's refusal as a [`BadArgument`] naming this command's flags: `flags` maps the
+/// plan's argument names to the flags that set them (`("threshold", "--threshold")`), and
+/// `size_hint` is said after a size refusal ("reduce --directions … or pass --force"). Any
+/// other error is the run's own (exit 1).
+pub(crate) fn plan_error(
+    e: hd2_core::Error,
+    flags: &[(&str, &str)],
+    size_hint: &str,
+) -> anyhow::Error {
+    match e {
+        hd2_core::Error::PlanArgument { argument, reason } => {
+            let flag = flags
+                .iter()
+                .find(|(a, _)| *a == argument)
+                .map_or(argument, |(_, f)| f);
+            if argument == "size" {
+                bad_argument(format!("{reason}; {size_hint}"))
+            } else {
+                bad_argument(format!("{flag}: {reason}"))
+            }
+        }
+        e => e.into(),
+    }
+}
+
+/// A budget refusal ([`hd2_io::memory::check_estimate`]) as a [`BadArgument`]: the run is too
+/// large for this machine's memory or disk, which the arguments decide.
+pub(crate) fn check_budget(
+    estimate: &hd2_core::budget::Estimate,
+    max_memory: Option<f64>,
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
+    let limit = hd2_io::memory::limit_from_gib(max_memory).map_err(bad_argument)?;
+    hd2_io::memory::check_estimate(estimate, limit, "--max-memory", Some(out)).map_err(bad_argument)
+}
+
 /// The progress bar's layout.
 const PROGRESS: &str = "{msg} [{wide_bar}] {pos}/{len}  {elapsed_precise} elapsed, ETA {eta}";
 

@@ -7,8 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use hd2_core::workspace::{
-    COLUMNS, Grid, MAX_POSES, OrientationSummary, PoseMeasures, check_threshold, class_code,
-    cone_directions,
+    COLUMNS, Directions, Grid, Keeping, OrientationPlan, PoseMeasures, SweepObserver, SweepPlan,
 };
 use nalgebra::Vector3;
 
@@ -80,21 +79,10 @@ pub fn parse3(s: &str, what: &str, n: usize) -> anyhow::Result<Vec<f64>> {
     Ok(v)
 }
 
-/// The grid heights (z indices) of the heat-map slices: all of them up to four, else four
-/// spread evenly from bottom to top.
-pub(crate) fn slice_heights(grid: &Grid) -> Vec<usize> {
-    let nz = grid.dims()[2];
-    if nz <= 4 {
-        (0..nz).collect()
-    } else {
-        (0..4).map(|k| k * (nz - 1) / 3).collect()
-    }
-}
-
-/// x-y heat-map slices at [`slice_heights`]; `value(i)` is the value at grid point `i`.
+/// x-y heat-map slices at [`Grid::slice_heights`]; `value(i)` is the value at grid point `i`.
 pub(crate) fn xy_slices(grid: &Grid, value: impl Fn(usize) -> f64) -> Vec<Slice> {
     let [nx, ny, _] = grid.dims();
-    slice_heights(grid)
+    grid.slice_heights()
         .iter()
         .map(|&iz| Slice {
             title: format!("z = {:.3} m", grid.min.z + iz as f64 * grid.resolution),
@@ -107,18 +95,6 @@ pub(crate) fn xy_slices(grid: &Grid, value: impl Fn(usize) -> f64) -> Vec<Slice>
         })
         .collect()
 }
-
-/// Poses a workspace sweep holds at a time (a slab of grid lines), written to the tables
-/// before the next slab is swept.
-const SLAB_POSES: usize = 65_536;
-
-/// The most cells a side of a heat-map slice: a finer grid is drawn in blocks of
-/// `⌈points / MAP_CELLS⌉²` points, each the block's best condition.
-const MAP_CELLS: usize = 100;
-
-/// The most points of the Foxglove point cloud: a larger sweep puts every
-/// `⌈poses / CLOUD_POINTS⌉`-th pose in it (the tables keep every pose).
-const CLOUD_POINTS: usize = 250_000;
 
 /// The grid from `--bounds` (default: ±`half` m around the home handle point) and
 /// `--resolution`.
@@ -160,8 +136,59 @@ pub(crate) fn axis_arg(a: &str) -> anyhow::Result<Vector3<f64>> {
     Ok(axis)
 }
 
-fn row(p: &PoseMeasures) -> Vec<f64> {
-    p.row().to_vec()
+/// The flags that set a workspace plan's arguments.
+const FLAGS: [(&str, &str); 2] = [
+    ("threshold", "--threshold"),
+    ("axes", "--axis/--tilt/--directions"),
+];
+
+/// The size hint of a refused plan.
+const SIZE_HINT: &str = "reduce --directions or coarsen --resolution, or pass --force";
+
+/// What `hd2 workspace` does with each slab of the plan: the CSV and NPY rows and the progress
+/// bar; it replays the NPY written so far for the core's exact medians.
+struct Tables {
+    csv: hd2_io::table::CsvStream,
+    npy: hd2_io::table::NpyStream,
+    bar: indicatif::ProgressBar,
+    stop: &'static std::sync::atomic::AtomicBool,
+}
+
+impl SweepObserver for Tables {
+    type Error = anyhow::Error;
+
+    fn progress(&self, done: usize) {
+        self.bar.set_position(done as u64);
+    }
+
+    fn stopped(&self) -> bool {
+        self.stop.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    fn poses(&mut self, poses: &[PoseMeasures]) -> anyhow::Result<()> {
+        for p in poses {
+            let r = p.row();
+            self.csv.row(&r)?;
+            self.npy.row(&r)?;
+        }
+        Ok(())
+    }
+
+    fn replays(&self) -> bool {
+        true
+    }
+
+    fn replay(&mut self, visit: &mut dyn FnMut(&PoseMeasures)) -> anyhow::Result<()> {
+        let mut bad = None;
+        self.npy
+            .for_each_row(&mut |r| match PoseMeasures::from_row(
+                r.try_into().expect("the table's 16 columns"),
+            ) {
+                Ok(p) => visit(&p),
+                Err(e) => bad = Some(e),
+            })?;
+        bad.map_or(Ok(()), |e| Err(e.into()))
+    }
 }
 
 pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
@@ -171,191 +198,67 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
         Some(a) => axis_arg(a)?,
         None => dev.home_axis()?.unwrap_or_else(Vector3::z),
     };
-    check_threshold(args.threshold)
-        .map_err(|e| crate::bad_argument(format!("--threshold: {e}")))?;
-    // The sweep's size is known before its axes are made: refuse it first (a huge
-    // --directions aborted on allocating the axes).
-    let n_dirs = if args.tilt > 0.0 { args.directions } else { 1 };
-    let (limit, what) = if args.point.is_some() {
-        (
-            hd2_core::workspace::MAX_TOLERANCE_POSES,
-            "an orientation sweep's",
-        )
-    } else {
-        (MAX_POSES, "a sweep's")
+    let cone = Directions::Cone {
+        axis,
+        tilt: args.tilt.to_radians(),
+        count: if args.tilt > 0.0 { args.directions } else { 1 },
     };
-    let planned = if args.point.is_some() {
-        n_dirs
-    } else {
-        grid.len().saturating_mul(n_dirs)
-    };
-    if planned > limit && !args.force {
-        crate::bail_arg!(
-            "the sweep has {planned} poses ({n_dirs} axes), more than {what} limit of {limit}; reduce --directions or coarsen --resolution, or pass --force"
-        );
-    }
-    let dirs = cone_directions(
-        &axis,
-        args.tilt.to_radians(),
-        if args.tilt > 0.0 { args.directions } else { 1 },
-    )
-    .map_err(|e| crate::bad_argument(format!("--axis/--tilt/--directions: {e}")))?;
     if let Some(p) = &args.point {
         let v = parse3(p, "--point", 3)?;
-        let mut out = crate::outdir::OutDir::open(&args.out)?;
-        return orientation(
-            &dev,
-            Vector3::new(v[0], v[1], v[2]),
-            &axis,
-            &dirs,
-            &args,
-            &mut out,
-        );
+        return orientation(&dev, Vector3::new(v[0], v[1], v[2]), &cone, &args);
     }
-    let total = grid.len().saturating_mul(dirs.len());
-    if total > MAX_POSES && !args.force {
-        crate::bail_arg!(
-            "the sweep has {total} poses (> {MAX_POSES}); coarsen --resolution or pass --force"
-        );
-    }
-    // The sweep streams a slab of lines at a time into the tables, so its memory does not grow
-    // with its size but for the heat-map slices (a value per point of four x-y layers) and the
-    // point cloud (at most CLOUD_POINTS); the medians are found from the table on disk. Slabs
-    // of SLAB_POSES poses are held while they are written.
-    let [nx, ny, _] = grid.dims();
-    // Heat-map cells: a block of `f × f` grid points each above MAP_CELLS points a side (the
-    // figure's size, and its rendering's memory, stop growing with the grid).
-    let f = nx.max(ny).div_ceil(MAP_CELLS).max(1);
-    let (cx, cy) = (nx.div_ceil(f), ny.div_ceil(f));
-    let slice_points = slice_heights(&grid).len() * cx * cy;
-    let cloud_stride = total.div_ceil(CLOUD_POINTS).max(1);
-    let held = 8 * slice_points as u128
-        + 48 * total.div_ceil(cloud_stride) as u128
-        + (SLAB_POSES.min(total) * (std::mem::size_of::<PoseMeasures>() + 8 * COLUMNS.len()))
-            as u128;
-    if let Err(e) = hd2_io::memory::check(
-        "the sweep's poses (poses × bytes held a pose: cloud, slices, one slab)",
-        total as u128,
-        held.div_ceil(total.max(1) as u128),
-        hd2_io::memory::limit_from_gib(args.max_memory).map_err(crate::bad_argument)?,
-    ) {
-        crate::bail_arg!("{e}");
-    }
-    // On disk: the CSV (measured 255 B a pose), the NPY rows (8 B a column) and the cloud (48
-    // B a reachable pose, 16 B a pose measured after compression).
-    let per_pose_disk = (8 * COLUMNS.len() + 260 + 48) as u128;
-    if let Err(e) = hd2_io::memory::check_disk(
-        "the sweep's tables (poses × bytes per pose)",
-        total as u128,
-        per_pose_disk,
+    let plan = SweepPlan::new(&dev, grid, &cone, args.threshold, args.force)
+        .map_err(|e| crate::plan_error(e, &FLAGS, SIZE_HINT))?
+        .with_maps();
+    crate::check_budget(
+        &plan.estimate(Keeping::Streamed),
+        args.max_memory,
         &args.out,
-    ) {
-        crate::bail_arg!("{e}");
-    }
+    )?;
     let mut out = crate::outdir::OutDir::open(&args.out)?;
-    let stop = crate::stop_flag();
+    let total = plan.poses();
     let bar = if args.quiet || args.json || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
         crate::progress_bar(total as u64, "workspace")
     };
-    let mut csv = hd2_io::table::CsvStream::create(&out.file("workspace.csv")?, &COLUMNS)?;
-    let mut npy =
-        hd2_io::table::NpyStream::create(&out.file("workspace.npy")?, total, COLUMNS.len())?;
-    let heights = slice_heights(&grid);
-    let layer = nx * ny;
-    // Best (smallest) condition over the directions at each point of the slices.
-    let mut best = vec![f64::NAN; slice_points];
-    let mut cloud: Vec<[f64; 6]> = Vec::new();
-    let nd = dirs.len();
-    let mut index = 0usize;
-    let summary = hd2_core::workspace::run_sweep_streaming(
-        &dev,
-        &grid,
-        &dirs,
-        args.threshold,
-        args.force,
-        hd2_core::workspace::slab_lines(&grid, nd, SLAB_POSES),
-        &|n| bar.set_position(n as u64),
-        stop,
-        &mut |poses: &[PoseMeasures]| -> anyhow::Result<()> {
-            for p in poses {
-                let r = p.row();
-                csv.row(&r)?;
-                npy.row(&r)?;
-                if p.reachable {
-                    if index.is_multiple_of(cloud_stride) {
-                        cloud.push([
-                            p.point.x,
-                            p.point.y,
-                            p.point.z,
-                            p.condition,
-                            p.sigma_min,
-                            class_code(p.class),
-                        ]);
-                    }
-                    let point = index / nd;
-                    if let Some(k) = heights.iter().position(|&iz| iz == point / layer) {
-                        let (ix, iy) = ((point % layer) % nx / f, (point % layer) / nx / f);
-                        let b = &mut best[k * cx * cy + iy * cx + ix];
-                        *b = b.min(p.condition);
-                    }
-                }
-                index += 1;
-            }
-            Ok(())
-        },
-    )
-    .context("--threshold")?;
-    bar.finish_and_clear();
-    let Some(summary) = summary else {
-        drop((csv, npy));
+    let mut tables = Tables {
+        csv: hd2_io::table::CsvStream::create(&out.file("workspace.csv")?, &COLUMNS)?,
+        npy: hd2_io::table::NpyStream::create(&out.file("workspace.npy")?, total, COLUMNS.len())?,
+        bar,
+        stop: crate::stop_flag(),
+    };
+    let report = plan.run(&mut tables)?;
+    tables.bar.finish_and_clear();
+    let Some(report) = report else {
+        drop(tables);
         eprintln!("hd2: interrupted; the sweep's tables were discarded (nothing written)");
         return Ok(130);
     };
-    csv.commit()?;
-    let npy_path = out.file("workspace.npy")?;
-    npy.commit()?;
-    // The exact medians (rank ⌊reachable / 2⌋, as the core's summarize), from the table just
-    // written: four reads of it, nothing held per pose.
-    let (sigma_col, cond_col) = (8, 10);
-    debug_assert_eq!(
-        (COLUMNS[sigma_col], COLUMNS[cond_col]),
-        ("sigma_min", "condition")
-    );
-    let k = summary.reachable_poses / 2;
-    let [m_sigma, m_cond] = hd2_core::workspace::select_ranks([k, k], &mut |visit| {
-        hd2_io::table::for_each_npy_row(&npy_path, COLUMNS.len(), &mut |r| {
-            if r[6] == 1.0 {
-                visit(0, r[sigma_col]);
-                visit(1, r[cond_col]);
-            }
-        })
-    })?;
-    let mut summary = summary;
-    summary.median_sigma_min = m_sigma.unwrap_or(f64::NAN);
-    summary.median_condition = m_cond.unwrap_or(f64::NAN);
-    hd2_io::mcap_log::write_point_cloud(&out.file("workspace.mcap")?, &dev, &cloud)?;
-    if cloud_stride > 1 && !(args.quiet || args.json) {
+    tables.csv.commit()?;
+    tables.npy.commit()?;
+    let maps = report.maps.expect("the plan was made with maps");
+    hd2_io::mcap_log::write_point_cloud(&out.file("workspace.mcap")?, &dev, &maps.cloud)?;
+    if maps.cloud_stride > 1 && !(args.quiet || args.json) {
         println!(
-            "point cloud: every {cloud_stride}th pose's point ({} points; the tables hold all)",
-            cloud.len()
+            "point cloud: every {}th pose's point ({} points; the tables hold all)",
+            maps.cloud_stride,
+            maps.cloud.len()
         );
     }
     // Heat maps: best condition over the directions (and over each cell's block of points),
     // x-y slices at up to four heights.
-    let slices: Vec<Slice> = heights
-        .iter()
-        .enumerate()
-        .map(|(k, &iz)| Slice {
-            title: format!("z = {:.3} m", grid.min.z + iz as f64 * grid.resolution),
-            nx: cx,
-            ny: cy,
-            // Centre of the first cell: the middle of its block of points.
-            x0: grid.min.x + (f - 1) as f64 * grid.resolution / 2.0,
-            y0: grid.min.y + (f - 1) as f64 * grid.resolution / 2.0,
-            step: f as f64 * grid.resolution,
-            values: best[k * cx * cy..(k + 1) * cx * cy].to_vec(),
+    let slices: Vec<Slice> = maps
+        .slices
+        .into_iter()
+        .map(|c| Slice {
+            title: format!("z = {:.3} m", c.z),
+            nx: c.nx,
+            ny: c.ny,
+            x0: c.x0,
+            y0: c.y0,
+            step: c.step,
+            values: c.values,
         })
         .collect();
     out.figure(
@@ -366,14 +269,14 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
             &slices,
         ),
     )?;
-    let s = &summary;
+    let s = &report.summary;
     crate::write_summary(&out.file("summary.json")?, s, args.json)?;
     if !(args.quiet || args.json) {
         println!(
             "poses {} ({} points × {} axes), reachable {}",
             s.poses,
             grid.len(),
-            nd,
+            plan.directions().len(),
             s.reachable_poses
         );
         println!(
@@ -398,16 +301,20 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
 fn orientation(
     dev: &hd2_core::device::DeviceModel,
     point: Vector3<f64>,
-    axis: &Vector3<f64>,
-    dirs: &[Vector3<f64>],
+    cone: &Directions,
     args: &WorkspaceArgs,
-    out: &mut crate::outdir::OutDir,
 ) -> anyhow::Result<u8> {
-    let poses = hd2_core::workspace::orientation_sweep(dev, &point, dirs);
-    let rows: Vec<Vec<f64>> = poses.iter().map(row).collect();
+    let plan = OrientationPlan::new(dev, point, cone, args.force)
+        .map_err(|e| crate::plan_error(e, &[("point", "--point"), FLAGS[1]], SIZE_HINT))?;
+    crate::check_budget(&plan.estimate(), args.max_memory, &args.out)?;
+    let mut out = crate::outdir::OutDir::open(&args.out)?;
+    let Some((poses, summary)) = plan.run(crate::stop_flag()) else {
+        eprintln!("hd2: interrupted; nothing written");
+        return Ok(130);
+    };
+    let rows: Vec<Vec<f64>> = poses.iter().map(|p| p.row().to_vec()).collect();
     hd2_io::table::write_csv(&out.file("orientation.csv")?, &COLUMNS, &rows)?;
     hd2_io::table::write_npy(&out.file("orientation.npy")?, &rows, COLUMNS.len())?;
-    let summary = OrientationSummary::new(&point, axis, &poses);
     crate::write_summary(&out.file("orientation.json")?, &summary, args.json)?;
     if !(args.quiet || args.json) {
         println!(

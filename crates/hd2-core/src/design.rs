@@ -10,7 +10,7 @@ use rayon::prelude::*;
 
 use crate::device::{DeviceModel, Hd2Dimensions};
 use crate::error::{Error, Result};
-use crate::workspace::{Grid, summarize, sweep};
+use crate::workspace::{Collect, Directions, Grid, SweepPlan};
 
 /// A named dimension of the HD² family ([`Hd2Dimensions`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -335,8 +335,26 @@ pub fn score(dimensions: Hd2Dimensions, options: &ScoreOptions) -> DesignScore {
         Err(e) => return fail(e),
     };
     let axis = crate::device::handle_axis(&home);
-    let poses = sweep(&dev, &grid, &[axis], &|_| {});
-    let s = summarize(&grid, 1, &poses, options.threshold);
+    let plan = match SweepPlan::new(
+        &dev,
+        grid,
+        &Directions::Axes(vec![axis]),
+        options.threshold,
+        true,
+    ) {
+        Ok(p) => p,
+        Err(e) => return fail(e),
+    };
+    let mut table = Collect::default();
+    let s = match plan.run(&mut table) {
+        Ok(Some(r)) => r.summary,
+        Ok(None) => {
+            return fail(Error::InvalidArgument {
+                reason: "the design's sweep was stopped".into(),
+            });
+        }
+        Err(e) => return fail(e),
+    };
     DesignScore {
         dimensions,
         feasible: true,

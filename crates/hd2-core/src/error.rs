@@ -144,6 +144,15 @@ pub enum Error {
         /// Which argument, its value and what it must be.
         reason: String,
     },
+    /// A workflow plan's argument is bad (a sweep's threshold, its axes, its size): `argument`
+    /// is the plan's own name for it, so a frontend can name its flag or keyword instead.
+    #[error("{argument}: {reason}")]
+    PlanArgument {
+        /// The plan's name for the argument: `"threshold"`, `"axes"`, `"size"`, …
+        argument: &'static str,
+        /// Its value and what it must be.
+        reason: String,
+    },
     /// A name (parameter, key) that the model does not know.
     #[error("unknown {what} '{name}' (known: {known})")]
     UnknownName {

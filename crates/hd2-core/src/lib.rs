@@ -52,7 +52,7 @@
 //! | — | the admissible law `N (J_v N)⁺ (ẋ_d + K e)` | [`track::Controller::Admissible`] | — |
 //! | constraint error | loop-closure errors from both arms | [`track::StepRecord`] | Fig. 8 |
 //! | — | the one run loop and its observer | [`track::run`], [`track::TrackObserver`], [`track::TrackSummary`] | §5.1 |
-//! | "workspace" (promised, not shown) | poses × measures, the sweep and its summary | [`workspace::run_sweep`], [`workspace::sweep`], [`workspace::Evaluator`], [`workspace::PoseMeasures`], [`workspace::WorkspaceSummary`] | §1 |
+//! | "workspace" (promised, not shown) | poses × measures, the sweep and its summary | [`workspace::SweepPlan`], [`workspace::SweepObserver`], [`workspace::Evaluator`], [`workspace::PoseMeasures`], [`workspace::WorkspaceSummary`] | §1 |
 //! | "design sensitivities" (promised) | handle twist per DH / base parameter | [`arm::parameter_jacobian`], [`device::DeviceModel::sensitivity`] | §1 |
 //! | — | `∂σ_min/∂p`, `∂κ/∂p` | [`device::DeviceModel::measure_sensitivity`] | — |
 //! | — | first-order tolerance bound `Σ ‖v_j‖ t_j` | [`device::Sensitivity::tolerance_bound`], [`device::Sensitivity::contributions`], [`device::SensitivityReport`], [`workspace::tolerance_sweep`] | — |
@@ -62,6 +62,7 @@
 #![forbid(unsafe_code)]
 
 pub mod arm;
+pub mod budget;
 pub mod design;
 pub mod device;
 pub mod error;

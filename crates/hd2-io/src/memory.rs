@@ -84,6 +84,34 @@ fn check_against_with(
     }
 }
 
+/// Checks a plan's [`Estimate`](hd2_core::budget::Estimate): its memory against `limit` (as
+/// [`check_with`], the escape named `option`) and, when `out` is given, the files it writes
+/// against the free space there ([`check_disk`]). The one budget check of every frontend.
+pub fn check_estimate(
+    estimate: &hd2_core::budget::Estimate,
+    limit: Option<u64>,
+    option: &str,
+    out: Option<&std::path::Path>,
+) -> Result<(), String> {
+    let e = estimate;
+    check_with(
+        &format!("{} (count × bytes held each)", e.what),
+        e.count,
+        e.held_each,
+        limit,
+        option,
+    )?;
+    match out {
+        Some(dir) if e.written_each > 0 => check_disk(
+            &format!("{} (count × bytes written each)", e.what),
+            e.count,
+            e.written_each,
+            dir,
+        ),
+        _ => Ok(()),
+    }
+}
+
 /// `--max-memory` in GiB as bytes (a positive, finite number).
 pub fn limit_from_gib(gib: Option<f64>) -> Result<Option<u64>, String> {
     limit_from_gib_named(gib, "--max-memory")

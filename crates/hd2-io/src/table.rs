@@ -43,6 +43,15 @@ impl AtomicFile {
         &self.path
     }
 
+    /// A second handle on the temporary file, from its start, for reading back what was
+    /// written (after a flush).
+    pub fn reopen(&self) -> std::io::Result<std::fs::File> {
+        self.tmp
+            .get_ref()
+            .reopen()
+            .map_err(|e| named(&self.path, e))
+    }
+
     /// Flushes, syncs and renames the file to its final name, which must hold nothing or a plain
     /// regular file ([`crate::files::ensure_replaceable`]).
     pub fn commit(self) -> std::io::Result<()> {
@@ -170,6 +179,19 @@ pub fn for_each_npy_row(
     cols: usize,
     f: &mut dyn FnMut(&[f64]),
 ) -> std::io::Result<()> {
+    let file = std::fs::File::open(path).map_err(|e| named(path, e))?;
+    read_npy_rows(file, path, cols, None, f)
+}
+
+/// The rows of an NPY table read from `file` (named `path` in errors): the first `limit` rows
+/// when given, else every row the header announces.
+fn read_npy_rows(
+    file: std::fs::File,
+    path: &Path,
+    cols: usize,
+    limit: Option<usize>,
+    f: &mut dyn FnMut(&[f64]),
+) -> std::io::Result<()> {
     use std::io::Read;
     let bad = |what: String| {
         std::io::Error::new(
@@ -177,7 +199,6 @@ pub fn for_each_npy_row(
             format!("{}: {what}", path.display()),
         )
     };
-    let file = std::fs::File::open(path).map_err(|e| named(path, e))?;
     let mut r = std::io::BufReader::with_capacity(1 << 16, file);
     let mut head = [0u8; 10];
     r.read_exact(&mut head).map_err(|e| named(path, e))?;
@@ -209,7 +230,8 @@ pub fn for_each_npy_row(
     }
     let mut bytes = vec![0u8; 8 * cols];
     let mut row = vec![0.0; cols];
-    for i in 0..dims[0] {
+    let n = limit.map_or(dims[0], |l| l.min(dims[0]));
+    for i in 0..n {
         r.read_exact(&mut bytes)
             .map_err(|e| bad(format!("row {i} of {}: {e}", dims[0])))?;
         for (v, b) in row.iter_mut().zip(bytes.chunks_exact(8)) {
@@ -305,6 +327,15 @@ impl NpyStream {
         }
         self.written += 1;
         Ok(())
+    }
+
+    /// Hands the rows written so far to `f`, in order, read back from the file being written
+    /// (flushed first; constant memory): how a sweep streamed to disk is replayed for its
+    /// exact medians before the file gets its name.
+    pub fn for_each_row(&mut self, f: &mut dyn FnMut(&[f64])) -> std::io::Result<()> {
+        self.f.flush()?;
+        let file = self.f.reopen()?;
+        read_npy_rows(file, self.f.path(), self.cols, Some(self.written), f)
     }
 
     /// Finishes the file and gives it its name, when every announced row was written.

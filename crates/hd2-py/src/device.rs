@@ -34,14 +34,7 @@ fn grid_and_axes(
 ) -> PyResult<(hd2_core::workspace::Grid, Vec<nalgebra::Vector3<f64>>)> {
     let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
     let grid = hd2_core::workspace::Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
-    let n = axes
-        .len()
-        .map_err(|_| value_error("axes: expected a list of (3,) handle axes".into()))?;
-    let axes = read(axes, "axes", &[n, 3])?;
-    let dirs: Vec<nalgebra::Vector3<f64>> = axes
-        .chunks_exact(3)
-        .map(|a| nalgebra::Vector3::new(a[0], a[1], a[2]))
-        .collect();
+    let dirs = read_axes(axes)?;
     if dirs.is_empty()
         || dirs
             .iter()
@@ -60,6 +53,18 @@ fn grid_and_axes(
             .filter_map(hd2_core::lie::unit_direction)
             .collect(),
     ))
+}
+
+/// Handle axes from a list of (3,) (each checked by the plan).
+fn read_axes(axes: &Bound<'_, PyAny>) -> PyResult<Vec<nalgebra::Vector3<f64>>> {
+    let n = axes
+        .len()
+        .map_err(|_| value_error("axes: expected a list of (3,) handle axes".into()))?;
+    let axes = read(axes, "axes", &[n, 3])?;
+    Ok(axes
+        .chunks_exact(3)
+        .map(|a| nalgebra::Vector3::new(a[0], a[1], a[2]))
+        .collect())
 }
 
 /// The workspace table of `poses` (poses × 16, [`hd2_core::workspace::COLUMNS`]).
@@ -207,6 +212,23 @@ impl NativeDevice {
         d.set_item("floated", floated)?;
         d.set_item("iterations", st.iterations)?;
         Ok(d)
+    }
+
+    /// The workspace plan of a grid `lo`..`hi` at `resolution` × `axes` (a list of (3,)).
+    fn sweep_plan(
+        &self,
+        lo: &Bound<'_, PyAny>,
+        hi: &Bound<'_, PyAny>,
+        resolution: f64,
+        axes: &Bound<'_, PyAny>,
+        threshold: f64,
+    ) -> PyResult<hd2_core::workspace::SweepPlan<'_>> {
+        use hd2_core::workspace::{Directions, Grid, SweepPlan};
+        let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
+        let grid = Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
+        let dirs = read_axes(axes)?;
+        SweepPlan::new(&self.model, grid, &Directions::Axes(dirs), threshold, false)
+            .map_err(core_err("workspace"))
     }
 
     fn updated(&self, q: &[f64]) -> PyResult<DeviceData> {
@@ -679,7 +701,7 @@ impl NativeDevice {
     /// Workspace sweep over a grid (lo, hi: (3,), resolution m) × handle axes (list of (3,)).
     /// Returns a dict: "table" (poses × 16, the columns of `hd2 workspace`), "columns",
     /// "summary". Runs on all cores with the GIL released. The poses are held (the table), so
-    /// their memory is estimated first and refused with MemoryError above `max_memory` GiB
+    /// the plan's memory is estimated first and refused with MemoryError above `max_memory` GiB
     /// (default: 80 % of the available memory).
     #[pyo3(signature = (lo, hi, resolution, axes, threshold = 20.0, max_memory = None))]
     #[allow(clippy::too_many_arguments)]
@@ -693,21 +715,15 @@ impl NativeDevice {
         threshold: f64,
         max_memory: Option<f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{COLUMNS, MAX_POSES, PoseMeasures, run_sweep_until};
-        let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, MAX_POSES)?;
-        // Per pose: its measures and its table row (the numpy array built from them).
-        let per = std::mem::size_of::<PoseMeasures>() + 8 * COLUMNS.len();
-        crate::errors::memory_budget(
-            "the sweep's poses (poses × bytes per pose)",
-            grid.len().saturating_mul(dirs.len()) as u128,
-            per as u128,
-            max_memory,
-        )?;
+        use hd2_core::workspace::{COLUMNS, Collect, Keeping};
+        let plan = self.sweep_plan(lo, hi, resolution, axes, threshold)?;
+        crate::errors::budget(&plan.estimate(Keeping::Table), max_memory)?;
         // On a helper thread, with this one watching for Ctrl-C (KeyboardInterrupt within
         // ~20 ms plus one grid line).
-        let model = &self.model;
         let swept = crate::interrupt::run_interruptible(py, |stop| {
-            run_sweep_until(model, &grid, &dirs, threshold, false, &|_| {}, stop)
+            let mut table = Collect::until(stop);
+            let report = plan.run(&mut table);
+            report.map(|r| r.map(|r| (table.poses, r.summary)))
         })?;
         let (poses, summary) = swept.map_err(core_err("workspace"))?.ok_or_else(|| {
             pyo3::exceptions::PyKeyboardInterrupt::new_err("workspace sweep stopped")
@@ -733,12 +749,15 @@ impl NativeDevice {
         start: usize,
         stop: usize,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        use hd2_core::workspace::{MAX_POSES, sweep_lines};
-        let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, MAX_POSES)?;
-        let poses = py
-            .detach(|| sweep_lines(&self.model, &grid, &dirs, start..stop, &|_| {}))
+        use hd2_core::workspace::Collect;
+        let plan = self
+            .sweep_plan(lo, hi, resolution, axes, 20.0)?
+            .lines(start..stop)
             .map_err(core_err("lines"))?;
-        Ok(poses_table(py, &poses))
+        let mut table = Collect::default();
+        py.detach(|| plan.run(&mut table))
+            .map_err(core_err("workspace"))?;
+        Ok(poses_table(py, &table.poses))
     }
 
     /// The number of grid lines (`ny · nz`) of the sweep grid `lo`..`hi` at `resolution`.
@@ -749,9 +768,9 @@ impl NativeDevice {
         resolution: f64,
         axes: &Bound<'_, PyAny>,
     ) -> PyResult<usize> {
-        let (grid, _) = grid_and_axes(lo, hi, resolution, axes, hd2_core::workspace::MAX_POSES)?;
-        let [_, ny, nz] = grid.dims();
-        Ok(ny * nz)
+        Ok(self
+            .sweep_plan(lo, hi, resolution, axes, 20.0)?
+            .line_count())
     }
 
     /// The summary `workspace` reports, of a full table (rows in sweep order, e.g. the slabs
@@ -768,10 +787,9 @@ impl NativeDevice {
         table: &Bound<'py, PyAny>,
         wall_time: f64,
     ) -> PyResult<Bound<'py, PyAny>> {
-        use hd2_core::workspace::{COLUMNS, MAX_POSES, PoseMeasures, check_threshold, summarize};
-        check_threshold(threshold).map_err(core_err("threshold"))?;
-        let (grid, dirs) = grid_and_axes(lo, hi, resolution, axes, MAX_POSES)?;
-        let n = grid.len() * dirs.len();
+        use hd2_core::workspace::{COLUMNS, PoseMeasures};
+        let plan = self.sweep_plan(lo, hi, resolution, axes, threshold)?;
+        let n = plan.poses();
         let values = {
             // NaN measures (unreachable poses) are valid table entries: read without the
             // finiteness check.
@@ -792,13 +810,9 @@ impl NativeDevice {
             .map(|r| PoseMeasures::from_row(r.try_into().expect("16 columns")))
             .collect::<Result<_, _>>()
             .map_err(core_err("table"))?;
-        let mut summary = summarize(&grid, dirs.len(), &poses, threshold);
-        summary.wall_time_s = wall_time;
-        summary.poses_per_second = if wall_time > 0.0 {
-            poses.len() as f64 / wall_time
-        } else {
-            0.0
-        };
+        let summary = plan
+            .summarize(&poses, wall_time)
+            .map_err(core_err("wall_time"))?;
         Ok(pythonize::pythonize(py, &summary)?)
     }
 
@@ -813,22 +827,20 @@ impl NativeDevice {
         tilt: f64,
         count: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{COLUMNS, cone_directions, orientation_sweep_until};
+        use hd2_core::workspace::{COLUMNS, Directions, OrientationPlan};
         let (point, axis) = (read_vec3(point, "point")?, read_vec3(axis, "axis")?);
-        let dirs = cone_directions(&axis, tilt, count).map_err(core_err("cone"))?;
-        hd2_core::workspace::check_size(dirs.len(), hd2_core::workspace::MAX_TOLERANCE_POSES)
-            .map_err(core_err("count"))?;
+        let cone = Directions::Cone { axis, tilt, count };
+        let plan = OrientationPlan::new(&self.model, point, &cone, false)
+            .map_err(core_err("orientation_workspace"))?;
+        crate::errors::budget(&plan.estimate(), None)?;
         // On a helper thread, with this one watching for Ctrl-C.
-        let model = &self.model;
-        let poses = crate::interrupt::run_interruptible(py, |stop| {
-            orientation_sweep_until(model, &point, &dirs, stop)
-        })?
-        .ok_or_else(|| {
-            pyo3::exceptions::PyKeyboardInterrupt::new_err("orientation sweep stopped")
-        })?;
+        let (poses, summary) = crate::interrupt::run_interruptible(py, |stop| plan.run(stop))?
+            .ok_or_else(|| {
+                pyo3::exceptions::PyKeyboardInterrupt::new_err("orientation sweep stopped")
+            })?;
+        let dirs = plan.directions();
         let table = poses_table(py, &poses);
         let axes = Array2::from_shape_fn((dirs.len(), 3), |(i, j)| dirs[i][j]);
-        let summary = hd2_core::workspace::OrientationSummary::new(&point, &axis, &poses);
         let d = PyDict::new(py);
         d.set_item("axes", axes.into_pyarray(py))?;
         d.set_item("table", table)?;

@@ -85,6 +85,16 @@ pub(crate) fn memory_budget(
         .map_err(pyo3::exceptions::PyMemoryError::new_err)
 }
 
+/// The memory budget of a plan ([`hd2_core::budget::Estimate`]), as [`memory_budget`].
+pub(crate) fn budget(
+    estimate: &hd2_core::budget::Estimate,
+    max_memory: Option<f64>,
+) -> PyResult<()> {
+    let limit = hd2_io::memory::limit_from_gib_named(max_memory, "max_memory").map_err(invalid)?;
+    hd2_io::memory::check_estimate(estimate, limit, "max_memory", None)
+        .map_err(pyo3::exceptions::PyMemoryError::new_err)
+}
+
 /// Adds the exception classes to the native module.
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();

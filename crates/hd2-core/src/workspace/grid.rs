@@ -90,6 +90,18 @@ impl Grid {
     pub fn cell_volume(&self) -> f64 {
         self.resolution.powi(3)
     }
+
+    /// The grid heights (z indices) of heat-map slices: all of them up to four, else four
+    /// spread evenly from bottom to top.
+    #[must_use]
+    pub fn slice_heights(&self) -> Vec<usize> {
+        let nz = self.dims()[2];
+        if nz <= 4 {
+            (0..nz).collect()
+        } else {
+            (0..4).map(|k| k * (nz - 1) / 3).collect()
+        }
+    }
 }
 
 /// Handle-axis directions: `count` directions spread (Fibonacci lattice) over the cone of

@@ -5,12 +5,14 @@
 
 mod evaluator;
 mod grid;
+mod plan;
 mod summary;
 mod sweeps;
 mod tolerance;
 
 pub use evaluator::*;
 pub use grid::*;
+pub use plan::*;
 pub use summary::*;
 pub use sweeps::*;
 pub use tolerance::*;

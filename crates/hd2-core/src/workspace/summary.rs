@@ -1,9 +1,7 @@
-//! The aggregates of a sweep, the sizes and thresholds it checks, and the timed workflow `run_sweep`.
-
-use nalgebra::Vector3;
+//! The aggregates of a sweep, the sizes and thresholds it checks, and the exact medians in constant memory.
 
 use super::{Grid, PoseMeasures};
-use crate::device::{Classification, DeviceModel};
+use crate::device::Classification;
 use crate::error::{Error, Result};
 
 /// The most poses a workspace sweep takes unless the caller forces it (`hd2 workspace
@@ -61,7 +59,7 @@ pub struct WorkspaceSummary {
     /// Counts per class: regular, serial, parallel, idle.
     #[serde(serialize_with = "class_counts")]
     pub class_counts: [usize; 4],
-    /// Wall-clock time of the sweep (s; 0 from [`summarize`] alone, set by [`run_sweep`]).
+    /// Wall-clock time of the sweep (s).
     pub wall_time_s: f64,
     /// Poses per wall-clock second (0 when not timed).
     pub poses_per_second: f64,
@@ -90,46 +88,6 @@ pub fn check_threshold(threshold: f64) -> Result<()> {
     }
 }
 
-/// [`sweep`](super::sweep) then [`summarize`], timed: the workflow `hd2 workspace` and Python's
-/// `dev.workspace` both run. Checks the threshold (a condition number above 1) and the size
-/// ([`MAX_POSES`] unless `force`) before any work.
-pub fn run_sweep(
-    model: &DeviceModel,
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    threshold: f64,
-    force: bool,
-    progress: &(dyn Fn(usize) + Sync),
-) -> Result<(Vec<PoseMeasures>, WorkspaceSummary)> {
-    let never = std::sync::atomic::AtomicBool::new(false);
-    run_sweep_until(model, grid, directions, threshold, force, progress, &never)?.ok_or_else(|| {
-        Error::InvalidArgument {
-            reason: "the sweep was stopped".into(),
-        }
-    })
-}
-
-/// [`run_sweep`] that gives up (`Ok(None)`) when `stop` is set, checked before each grid line.
-pub fn run_sweep_until(
-    model: &DeviceModel,
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    threshold: f64,
-    force: bool,
-    progress: &(dyn Fn(usize) + Sync),
-    stop: &std::sync::atomic::AtomicBool,
-) -> Result<Option<(Vec<PoseMeasures>, WorkspaceSummary)>> {
-    check_sweep(grid, directions, threshold, force)?;
-    let start = std::time::Instant::now();
-    let Some(poses) = super::sweep_until(model, grid, directions, progress, stop) else {
-        return Ok(None);
-    };
-    let wall = start.elapsed().as_secs_f64();
-    let mut summary = summarize(grid, directions.len(), &poses, threshold);
-    set_timing(&mut summary, wall);
-    Ok(Some((poses, summary)))
-}
-
 pub(super) fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
@@ -138,28 +96,14 @@ pub(super) fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Summarises poses in the order [`sweep`](super::sweep) returns them ([`SummaryAccumulator`]
-/// over every grid point's `directions` poses).
-#[must_use]
-pub fn summarize(
-    grid: &Grid,
-    directions: usize,
-    poses: &[PoseMeasures],
-    threshold: f64,
-) -> WorkspaceSummary {
-    let mut acc = SummaryAccumulator::new(grid, directions, threshold);
-    acc.push(poses);
-    acc.finish()
-}
-
 /// A [`WorkspaceSummary`] built a slab at a time, so a sweep can stream its poses to files
-/// instead of holding them ([`run_sweep_streaming`]). The volumes, counts and minima are
-/// running totals. For the exact medians, [`SummaryAccumulator::new`] keeps σ_min and the
-/// condition of every reachable pose (16 B each); [`SummaryAccumulator::without_medians`]
-/// keeps nothing and leaves them NaN, for a caller that finds them from its table on disk
-/// ([`select_ranks`]): then memory does not grow with the sweep at all.
+/// instead of holding them. The volumes, counts and minima are running totals. For the exact
+/// medians, [`SummaryAccumulator::new`] keeps σ_min and the condition of every reachable pose
+/// (16 B each); [`SummaryAccumulator::without_medians`] keeps nothing and leaves them NaN, for
+/// the plan to find from its observer's replay ([`select_ranks`]): then memory does not grow
+/// with the sweep at all.
 #[derive(Clone, Debug)]
-pub struct SummaryAccumulator {
+pub(super) struct SummaryAccumulator {
     dims: [usize; 3],
     resolution: f64,
     cell: f64,
@@ -181,7 +125,7 @@ pub struct SummaryAccumulator {
 impl SummaryAccumulator {
     /// Nothing counted yet, for a sweep of `grid` with `directions` axes a point.
     #[must_use]
-    pub fn new(grid: &Grid, directions: usize, threshold: f64) -> Self {
+    pub(super) fn new(grid: &Grid, directions: usize, threshold: f64) -> Self {
         Self {
             dims: grid.dims(),
             resolution: grid.resolution,
@@ -205,16 +149,21 @@ impl SummaryAccumulator {
     /// [`SummaryAccumulator::new`] that keeps no per-pose values: the summary's medians are
     /// NaN, for the caller to fill.
     #[must_use]
-    pub fn without_medians(grid: &Grid, directions: usize, threshold: f64) -> Self {
+    pub(super) fn without_medians(grid: &Grid, directions: usize, threshold: f64) -> Self {
         Self {
             medians: false,
             ..Self::new(grid, directions, threshold)
         }
     }
 
+    /// Poses counted so far.
+    pub(super) fn poses(&self) -> usize {
+        self.poses
+    }
+
     /// Counts the poses of whole grid points, in sweep order (`poses.len()` a multiple of the
     /// directions; a slab of lines always is).
-    pub fn push(&mut self, poses: &[PoseMeasures]) {
+    pub(super) fn push(&mut self, poses: &[PoseMeasures]) {
         self.poses += poses.len();
         for chunk in poses.chunks(self.directions.max(1)) {
             let r = chunk.iter().filter(|p| p.reachable).count();
@@ -247,7 +196,7 @@ impl SummaryAccumulator {
 
     /// The summary of everything pushed (not timed: `wall_time_s` and `poses_per_second` 0).
     #[must_use]
-    pub fn finish(self) -> WorkspaceSummary {
+    pub(super) fn finish(self) -> WorkspaceSummary {
         WorkspaceSummary {
             poses: self.poses,
             directions: self.directions,
@@ -293,7 +242,7 @@ fn from_order_key(k: u64) -> f64 {
 /// order but the same each time, to the visitor it is given.
 pub type Replay<'a, E> = dyn FnMut(&mut dyn FnMut(usize, f64)) -> std::result::Result<(), E> + 'a;
 
-/// The values of rank `ks[j]` (0-based, in `f64::total_cmp` order, the order [`summarize`]'s
+/// The values of rank `ks[j]` (0-based, in `f64::total_cmp` order, the order the summary's
 /// medians sort by) among the values of stream `j`, in constant memory: radix selection on
 /// each value's order-preserving 64-bit key, 16 bits a pass, so `replay` is called four times
 /// and must yield the same `(stream, value)` pairs each time. This is how a sweep streamed to
@@ -352,90 +301,19 @@ pub fn select_ranks<E, const N: usize>(
     Ok(out)
 }
 
-/// Grid lines per slab of [`run_sweep_streaming`] for about `target` poses a slab (at least
-/// one line).
-#[must_use]
-pub fn slab_lines(grid: &Grid, directions: usize, target: usize) -> usize {
+/// Grid lines per slab of a sweep for about `target` poses a slab (at least one line).
+pub(super) fn slab_lines(grid: &Grid, directions: usize, target: usize) -> usize {
     let per_line = grid.dims()[0].saturating_mul(directions).max(1);
     (target / per_line).max(1)
 }
 
-/// [`run_sweep_until`] that hands the poses to `sink` a slab of `lines_per_slab` grid lines at
-/// a time, in sweep order, and keeps none of them: what `hd2 workspace` runs, so its memory
-/// does not grow with the sweep. Concatenated, the slabs are exactly
-/// [`sweep`](super::sweep)'s table (each line starts from home), and the summary is
-/// [`summarize`]'s but for the two medians, which are NaN
-/// ([`SummaryAccumulator::without_medians`]): the caller finds them from what it wrote with
-/// [`select_ranks`] at rank `reachable_poses / 2` (as [`summarize`] does). `Ok(None)` when
-/// `stop` was set (checked before each line); a `sink` error ends the sweep with it.
-#[allow(clippy::too_many_arguments)]
-pub fn run_sweep_streaming<E: From<Error>>(
-    model: &DeviceModel,
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    threshold: f64,
-    force: bool,
-    lines_per_slab: usize,
-    progress: &(dyn Fn(usize) + Sync),
-    stop: &std::sync::atomic::AtomicBool,
-    sink: &mut dyn FnMut(&[PoseMeasures]) -> std::result::Result<(), E>,
-) -> std::result::Result<Option<WorkspaceSummary>, E> {
-    check_sweep(grid, directions, threshold, force)?;
-    let start = std::time::Instant::now();
-    let [_, ny, nz] = grid.dims();
-    let lines = ny * nz;
-    let step = lines_per_slab.max(1);
-    let mut acc = SummaryAccumulator::without_medians(grid, directions.len(), threshold);
-    let mut first = 0;
-    while first < lines {
-        let slab = first..(first + step).min(lines);
-        let offset = acc.poses;
-        let poses = super::sweeps::sweep_line_range_until(
-            model,
-            grid,
-            directions,
-            slab.clone(),
-            &|n| progress(offset + n),
-            stop,
-        );
-        if stop.load(std::sync::atomic::Ordering::Relaxed) {
-            return Ok(None);
-        }
-        acc.push(&poses);
-        sink(&poses)?;
-        first = slab.end;
-    }
-    let wall = start.elapsed().as_secs_f64();
-    let mut summary = acc.finish();
-    set_timing(&mut summary, wall);
-    Ok(Some(summary))
-}
-
-fn set_timing(summary: &mut WorkspaceSummary, wall: f64) {
+pub(super) fn set_timing(summary: &mut WorkspaceSummary, wall: f64) {
     summary.wall_time_s = wall;
     summary.poses_per_second = if wall > 0.0 {
         summary.poses as f64 / wall
     } else {
         0.0
     };
-}
-
-fn check_sweep(
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    threshold: f64,
-    force: bool,
-) -> Result<()> {
-    check_threshold(threshold)?;
-    if directions.is_empty() {
-        return Err(Error::InvalidArgument {
-            reason: "a sweep needs at least one handle axis".into(),
-        });
-    }
-    if !force {
-        check_size(grid.len().saturating_mul(directions.len()), MAX_POSES)?;
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -6,75 +6,11 @@ use rayon::prelude::*;
 use super::{Evaluator, Grid, PoseMeasures};
 use crate::device::DeviceModel;
 
-/// Sweeps every grid point × direction in parallel; `progress` is called with the number of
-/// poses done so far (from worker threads). Poses are returned in grid order, directions
-/// innermost.
-///
-/// Work is split by grid lines along x; along a line each pose's IK is seeded first by the
-/// previous points' solutions for the same direction, extrapolated linearly (continuation: the
-/// assembly mode is followed from point to point, and Newton needs two or three steps instead
-/// of a dozen from home),
-/// then by home and zeros as in [`evaluate_pose`](super::evaluate_pose). The first point of every line starts from
-/// home, so the result does not depend on how the lines are shared among threads.
-pub fn sweep(
-    model: &DeviceModel,
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    progress: &(dyn Fn(usize) + Sync),
-) -> Vec<PoseMeasures> {
-    walk_lines(model, grid, directions, progress, |_, pm| pm)
-}
-
-/// The part of [`sweep`] on grid lines `lines` (a line is the points along x at one `(y, z)`;
-/// line `iy + ny·iz`, `0..ny·nz`): exactly those rows of [`sweep`]'s result, since every line
-/// starts from home. Splitting a sweep into slabs of lines (one per worker process or
-/// machine) and concatenating their results in order gives the single-process table.
-/// Errors: a range past the grid's lines.
-pub fn sweep_lines(
-    model: &DeviceModel,
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    lines: std::ops::Range<usize>,
-    progress: &(dyn Fn(usize) + Sync),
-) -> crate::Result<Vec<PoseMeasures>> {
-    let [_, ny, nz] = grid.dims();
-    if lines.start > lines.end || lines.end > ny * nz {
-        return Err(crate::Error::InvalidArgument {
-            reason: format!(
-                "grid lines {}..{}: the grid has {} lines (ny · nz)",
-                lines.start,
-                lines.end,
-                ny * nz
-            ),
-        });
-    }
-    Ok(walk_line_range(
-        model,
-        grid,
-        directions,
-        lines,
-        progress,
-        None,
-        |_, pm| pm,
-    ))
-}
-
-/// The traversal of [`sweep`]: lines along x in parallel, continuation seeds along each line;
-/// `each` maps the evaluator (holding the pose's joint vector in
-/// [`Evaluator::solution`] when reachable) and the pose's measures to the output.
-pub(super) fn walk_lines<T: Send>(
-    model: &DeviceModel,
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    progress: &(dyn Fn(usize) + Sync),
-    each: impl Fn(&Evaluator<'_>, PoseMeasures) -> T + Sync,
-) -> Vec<T> {
-    let [_, ny, nz] = grid.dims();
-    walk_line_range(model, grid, directions, 0..ny * nz, progress, None, each)
-}
-
-/// [`walk_lines`] that skips the remaining grid lines once `stop` is set (the caller then
-/// discards the rows).
+/// The traversal of a sweep ([`SweepPlan::run`](super::SweepPlan::run)): lines along x in
+/// parallel, continuation seeds along each line; `each` maps the evaluator (holding the pose's
+/// joint vector in [`Evaluator::solution`] when reachable) and the pose's measures to the
+/// output. Skips the remaining grid lines once `stop` is set (the caller then discards the
+/// rows).
 pub(super) fn walk_lines_until<T: Send>(
     model: &DeviceModel,
     grid: &Grid,
@@ -89,62 +25,22 @@ pub(super) fn walk_lines_until<T: Send>(
         directions,
         0..ny * nz,
         &|_| {},
-        Some(stop),
+        &|| stop.load(std::sync::atomic::Ordering::Relaxed),
         each,
     )
 }
 
-/// [`sweep`] that gives up when `stop` is set (checked before each grid line): `None` then,
-/// the full result otherwise. For callers that must stay interruptible (Python's Ctrl-C).
-pub fn sweep_until(
-    model: &DeviceModel,
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    progress: &(dyn Fn(usize) + Sync),
-    stop: &std::sync::atomic::AtomicBool,
-) -> Option<Vec<PoseMeasures>> {
-    let [_, ny, nz] = grid.dims();
-    let out = walk_line_range(
-        model,
-        grid,
-        directions,
-        0..ny * nz,
-        progress,
-        Some(stop),
-        |_, pm| pm,
-    );
-    (!stop.load(std::sync::atomic::Ordering::Relaxed)).then_some(out)
-}
-
-/// [`sweep_lines`] that returns early (with fewer rows) when `stop` is set, checked before each
-/// line; its caller must then discard the rows.
-pub(super) fn sweep_line_range_until(
+/// The sweep's traversal on the grid lines `lines`: lines in parallel (one evaluator a
+/// worker), each from home, continuation seeds along it; `progress` gets the poses done so far
+/// (from worker threads), `stop` is asked before each line (a stopped walk returns fewer rows,
+/// for its caller to discard).
+pub(super) fn walk_line_range<T: Send>(
     model: &DeviceModel,
     grid: &Grid,
     directions: &[Vector3<f64>],
     lines: std::ops::Range<usize>,
     progress: &(dyn Fn(usize) + Sync),
-    stop: &std::sync::atomic::AtomicBool,
-) -> Vec<PoseMeasures> {
-    walk_line_range(
-        model,
-        grid,
-        directions,
-        lines,
-        progress,
-        Some(stop),
-        |_, pm| pm,
-    )
-}
-
-/// [`walk_lines`] on the lines `lines` only.
-fn walk_line_range<T: Send>(
-    model: &DeviceModel,
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    lines: std::ops::Range<usize>,
-    progress: &(dyn Fn(usize) + Sync),
-    stop: Option<&std::sync::atomic::AtomicBool>,
+    stop: &(dyn Fn() -> bool + Sync),
     each: impl Fn(&Evaluator<'_>, PoseMeasures) -> T + Sync,
 ) -> Vec<T> {
     let done = std::sync::atomic::AtomicUsize::new(0);
@@ -165,7 +61,7 @@ fn walk_line_range<T: Send>(
                 )
             },
             |(ev, last, run, seed), line| {
-                if stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed)) {
+                if stop() {
                     return Vec::new();
                 }
                 run.iter_mut().for_each(|r| *r = 0);
@@ -207,36 +103,106 @@ fn walk_line_range<T: Send>(
         .collect()
 }
 
-/// Orientation workspace at one point: every direction evaluated from home (in parallel), in
-/// order.
-pub fn orientation_sweep(
-    model: &DeviceModel,
-    point: &Vector3<f64>,
-    directions: &[Vector3<f64>],
-) -> Vec<PoseMeasures> {
-    let never = std::sync::atomic::AtomicBool::new(false);
-    orientation_sweep_until(model, point, directions, &never).unwrap_or_default()
+/// The orientation workspace at one point as a plan: which handle axes of a cone are
+/// reachable there, each evaluated from home (in parallel). Checked and sized before it runs,
+/// like [`SweepPlan`](super::SweepPlan).
+#[derive(Clone, Debug)]
+pub struct OrientationPlan<'m> {
+    model: &'m DeviceModel,
+    point: Vector3<f64>,
+    axis: Vector3<f64>,
+    directions: Vec<Vector3<f64>>,
 }
 
-/// [`orientation_sweep`] that gives up when `stop` is set (checked before each axis): `None`
-/// then. For callers that must stay interruptible (Python's Ctrl-C).
-pub fn orientation_sweep_until(
-    model: &DeviceModel,
-    point: &Vector3<f64>,
-    directions: &[Vector3<f64>],
-    stop: &std::sync::atomic::AtomicBool,
-) -> Option<Vec<PoseMeasures>> {
-    let out: Vec<Option<PoseMeasures>> = directions
-        .par_iter()
-        .map_init(
-            || Evaluator::new(model),
-            |ev, d| {
-                (!stop.load(std::sync::atomic::Ordering::Relaxed))
-                    .then(|| ev.measure(point, d, None))
-            },
-        )
-        .collect();
-    out.into_iter().collect()
+impl<'m> OrientationPlan<'m> {
+    /// Checks an orientation sweep of `model` at `point` over the axes of `cone` (a
+    /// [`Directions::Cone`](super::Directions::Cone)): the point finite, at most
+    /// [`MAX_TOLERANCE_POSES`](super::MAX_TOLERANCE_POSES) axes unless `force` (counted before
+    /// they are made).
+    ///
+    /// # Errors
+    /// [`Error::PlanArgument`](crate::Error::PlanArgument) naming `point`, `axes` or `size`.
+    pub fn new(
+        model: &'m DeviceModel,
+        point: Vector3<f64>,
+        cone: &super::Directions,
+        force: bool,
+    ) -> crate::Result<Self> {
+        let arg = |argument, reason| crate::Error::PlanArgument { argument, reason };
+        if !point.iter().all(|v| v.is_finite()) {
+            return Err(arg(
+                "point",
+                format!(
+                    "({}, {}, {}) is not a finite point",
+                    point.x, point.y, point.z
+                ),
+            ));
+        }
+        let super::Directions::Cone { axis, .. } = cone else {
+            return Err(arg(
+                "axes",
+                "an orientation sweep takes a cone of axes".into(),
+            ));
+        };
+        let n = cone.count();
+        if n > super::MAX_TOLERANCE_POSES && !force {
+            return Err(arg(
+                "size",
+                format!(
+                    "the orientation sweep has {n} axes, more than the limit of {}",
+                    super::MAX_TOLERANCE_POSES
+                ),
+            ));
+        }
+        let directions = cone.make().map_err(|e| arg("axes", e.to_string()))?;
+        Ok(Self {
+            model,
+            point,
+            axis: *axis,
+            directions,
+        })
+    }
+
+    /// The handle axes (unit), in sweep order.
+    #[must_use]
+    pub fn directions(&self) -> &[Vector3<f64>] {
+        &self.directions
+    }
+
+    /// The memory the run holds (each axis's measures and its table row) and the bytes its
+    /// tables take (NPY and CSV rows).
+    #[must_use]
+    pub fn estimate(&self) -> crate::budget::Estimate {
+        crate::budget::Estimate {
+            what: "the orientation sweep's axes",
+            count: self.directions.len() as u128,
+            held_each: (std::mem::size_of::<PoseMeasures>() + 8 * super::COLUMNS.len()) as u128,
+            written_each: (8 * super::COLUMNS.len() + 260) as u128,
+        }
+    }
+
+    /// Runs the plan: every axis's measures, in order, and their summary; `None` when `stop`
+    /// was set (checked before each axis).
+    #[must_use]
+    pub fn run(
+        &self,
+        stop: &std::sync::atomic::AtomicBool,
+    ) -> Option<(Vec<PoseMeasures>, OrientationSummary)> {
+        let out: Vec<Option<PoseMeasures>> = self
+            .directions
+            .par_iter()
+            .map_init(
+                || Evaluator::new(self.model),
+                |ev, d| {
+                    (!stop.load(std::sync::atomic::Ordering::Relaxed))
+                        .then(|| ev.measure(&self.point, d, None))
+                },
+            )
+            .collect();
+        let poses: Vec<PoseMeasures> = out.into_iter().collect::<Option<_>>()?;
+        let summary = OrientationSummary::new(&self.point, &self.axis, &poses);
+        Some((poses, summary))
+    }
 }
 
 /// One handle axis of an orientation sweep: its tilt from the cone's axis, whether it is
@@ -271,7 +237,7 @@ pub struct OrientationSummary {
 }
 
 impl OrientationSummary {
-    /// Aggregates the poses of [`orientation_sweep`] at `point` around the cone axis `axis`.
+    /// Aggregates the poses of an [`OrientationPlan`] at `point` around the cone axis `axis`.
     #[must_use]
     pub fn new(point: &Vector3<f64>, axis: &Vector3<f64>, poses: &[PoseMeasures]) -> Self {
         let a = crate::lie::unit_direction(axis).unwrap_or_else(Vector3::z);

@@ -53,10 +53,10 @@ impl ToleranceAt {
 }
 
 /// Tolerance analysis over the workspace: at every grid point × direction, the configuration
-/// [`sweep`](super::sweep) finds there (the same traversal and IK), the handle sensitivities
+/// [`SweepPlan::run`](super::SweepPlan::run) finds there (the same traversal and IK), the handle sensitivities
 /// ([`DeviceModel::sensitivity`]) and the first-order worst-case bounds for parameter
 /// tolerances `±tolerances[j]` (one per [`DeviceModel::parameter_names`] entry). Order as
-/// [`sweep`](super::sweep).
+/// [`SweepPlan::run`](super::SweepPlan::run).
 pub fn tolerance_sweep(
     model: &DeviceModel,
     grid: &Grid,
