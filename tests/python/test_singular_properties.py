@@ -8,7 +8,7 @@ on random dimensions."""
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 import hd2
@@ -94,6 +94,9 @@ def test_inverse_a_hair_from_the_wrist_lock(m, dev, seed, eps):
 
 @SETTINGS
 @given(seed=st.integers(0, 10_000))
+# Seed 794: past the lock (t = 1.10, 1.14) the warm-started Newton did not converge in 20
+# iterations (the floated motor chosen at the held cycle); the servo now retries cold.
+@example(seed=794)
 def test_servo_through_a_singular_configuration(m, dev, seed):
     # Motor angles swept linearly from home through a configuration on the U-joint lock and on:
     # every cycle outputs a finite pose and finite torques; only a cycle exactly on the lock may

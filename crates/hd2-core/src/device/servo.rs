@@ -212,7 +212,20 @@ impl Servo {
             self.trial[model.arm_range(k).start + j] = self.measured[g];
         }
         let iterations = if self.data.valid {
-            model.close_loop_warm(&mut self.data, &mut self.trial, &self.options)?
+            match model.close_loop_warm(&mut self.data, &mut self.trial, &self.options) {
+                // The warm start floats the motor chosen at the last cycle and starts from the
+                // predictor: across a singular set (or after held cycles) both can be wrong.
+                // Retry once cold: from the last good configuration at the measured angles,
+                // the floated motor chosen afresh there.
+                Err(Error::NotConverged { .. }) => {
+                    self.trial.copy_from_slice(&self.q);
+                    for (g, &(k, j)) in actives.iter().enumerate() {
+                        self.trial[model.arm_range(k).start + j] = self.measured[g];
+                    }
+                    model.close_loop(&mut self.data, &mut self.trial, &self.options)?
+                }
+                r => r?,
+            }
         } else {
             model.close_loop(&mut self.data, &mut self.trial, &self.options)?
         };
