@@ -7,10 +7,20 @@ use std::ops::ControlFlow;
 use hd2::device::{Classification, DeviceData, DeviceModel, update};
 use hd2::track::{
     Controller, Integrator, Keep, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
-    TrackTotals, Trajectory, TrajectoryKind, run, run_keeping, track,
+    TrackPlan, TrackRun, TrackTotals, Trajectory, TrajectoryKind, track,
 };
 use hd2::workspace::Evaluator;
 use nalgebra::Vector3;
+
+/// A run of every record with `observer` (the plan's one run loop).
+fn run<O: TrackObserver>(
+    dev: &DeviceModel,
+    traj: Trajectory,
+    options: TrackOptions,
+    observer: &mut O,
+) -> hd2::Result<TrackRun> {
+    TrackPlan::new(dev, traj, options, Keep::All)?.run(observer)
+}
 
 fn hd2() -> DeviceModel {
     DeviceModel::hd2().unwrap()
@@ -177,15 +187,16 @@ fn a_decimated_run_keeps_a_stride_and_summarises_every_record() {
         stop_after: usize::MAX,
         frames_match: true,
     };
-    let few = run_keeping(
+    let plan = TrackPlan::new(
         &dev,
         traj.clone(),
         TrackOptions::default(),
-        &mut seen,
         Keep::AtMost(40),
     )
-    .unwrap()
-    .result;
+    .unwrap();
+    assert_eq!(plan.steps(), 500);
+    assert_eq!(plan.kept(), 500 / 13 + 2);
+    let few = plan.run(&mut seen).unwrap().result;
     assert_eq!(seen.seen, full.records, "the observer sees every record");
     assert_eq!(few.stride, 13); // ⌈501 / 39⌉
     let expect: Vec<usize> = (0..n).filter(|i| i % 13 == 0 || *i == n - 1).collect();
@@ -395,4 +406,55 @@ fn a_resolution_far_below_the_box_is_an_error_not_an_empty_grid() {
     let g = Grid::new(lo, hi, 0.04).unwrap();
     assert_eq!(g.dims(), [9, 9, 9]);
     assert!(!g.is_empty());
+}
+
+/// Issue 23: a tracking run is a plan checked before it runs — each bad option named by the
+/// plan's own argument name (the frontends put their flag beside it), a duration below one
+/// step, more than `MAX_STEPS` steps — and it knows its size before it runs.
+#[test]
+fn track_plans_check_and_size_before_they_run() {
+    use hd2::track::{MAX_STEPS, TrackHolding};
+    let dev = hd2();
+    let traj = Trajectory::preset(&dev, Some(TrajectoryKind::Hold), None, Some(0.2)).unwrap();
+    let arg = |options: TrackOptions| match TrackPlan::new(&dev, traj.clone(), options, Keep::All) {
+        Err(hd2::Error::PlanArgument { argument, reason }) => (argument, reason),
+        other => panic!(
+            "expected a plan argument error, got {:?}",
+            other.map(|_| ())
+        ),
+    };
+    let base = TrackOptions::default();
+    assert_eq!(arg(TrackOptions { dt: -1.0, ..base }).0, "dt");
+    assert_eq!(
+        arg(TrackOptions {
+            dt: f64::NAN,
+            ..base
+        })
+        .0,
+        "dt"
+    );
+    assert_eq!(arg(TrackOptions { gain: -1.0, ..base }).0, "gain");
+    let (a, r) = arg(TrackOptions { dt: 1.0, ..base });
+    assert!(a == "duration" && r.contains("at least one dt"), "{a}: {r}");
+    let (a, r) = arg(TrackOptions { dt: 1e-12, ..base });
+    assert!(a == "size" && r.contains("2.000e11 steps"), "{a}: {r}");
+    assert_eq!(MAX_STEPS, 100_000_000);
+    // Sizes: every record kept, or at most a bounded number; the log grows with the steps.
+    let all = TrackPlan::new(&dev, traj.clone(), base, Keep::All).unwrap();
+    assert_eq!((all.steps(), all.kept()), (200, 202));
+    let few = TrackPlan::new(&dev, traj.clone(), base, Keep::AtMost(11)).unwrap();
+    assert_eq!(few.kept(), 200 / 21 + 2);
+    let arrays = all.estimate(TrackHolding::Arrays);
+    assert_eq!(arrays.memory.count, 202);
+    assert!(arrays.memory.each >= 3 * 8 * dev.joint_count() as u128);
+    assert_eq!(arrays.files.total(), 0);
+    let log = few.estimate(TrackHolding::Log);
+    assert_eq!(
+        (log.memory.count, log.files.count),
+        (few.kept() as u128, 201)
+    );
+    assert!(log.files.each > 0);
+    // A planned run is the run.
+    let (plain, _) = track(&dev, traj.clone(), base).unwrap();
+    assert_eq!(all.run(&mut ()).unwrap().result.records, plain.records);
 }

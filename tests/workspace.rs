@@ -138,7 +138,16 @@ fn orientation_workspace_at_the_nominal_point() {
         count: 100_000_000_000,
     };
     let e = OrientationPlan::new(&dev, *home.translation(), &cone, false).unwrap_err();
-    assert!(e.to_string().starts_with("size:"), "{e}");
+    assert!(
+        matches!(
+            e,
+            hd2::Error::PlanArgument {
+                argument: "size",
+                ..
+            }
+        ),
+        "{e}"
+    );
     let nan = Vector3::new(f64::NAN, 0.0, 0.0);
     let one = Directions::Cone {
         axis,
@@ -146,7 +155,16 @@ fn orientation_workspace_at_the_nominal_point() {
         count: 1,
     };
     let e = OrientationPlan::new(&dev, nan, &one, false).unwrap_err();
-    assert!(e.to_string().starts_with("point:"), "{e}");
+    assert!(
+        matches!(
+            e,
+            hd2::Error::PlanArgument {
+                argument: "point",
+                ..
+            }
+        ),
+        "{e}"
+    );
     let stopped = std::sync::atomic::AtomicBool::new(true);
     let plan = OrientationPlan::new(&dev, *home.translation(), &one, false).unwrap();
     assert!(plan.run(&stopped).is_none());
@@ -435,11 +453,15 @@ fn plans_check_before_they_run() {
     // Sizes: a table held costs at least its rows; a streamed run holds less a pose than it
     // writes, and its maps are bounded.
     let table = plan.estimate(Keeping::Table);
-    assert_eq!(table.count, 125);
-    assert!(table.held_each >= 8 * 16 && table.written_each == 0);
+    assert_eq!(table.memory.count, 125);
+    assert!(table.memory.each >= 8 * 16 && table.files.each == 0);
     let streamed = plan.clone().with_maps().estimate(Keeping::Streamed);
-    assert!(streamed.written_each >= 8 * 16 + 48);
-    assert_eq!(streamed.held(), streamed.count * streamed.held_each);
+    assert!(streamed.files.each >= 8 * 16 + 48);
+    assert!(streamed.memory.each < table.memory.each + 8 * 16 + 48);
+    assert_eq!(
+        streamed.clone().times(2).memory.total(),
+        2 * streamed.memory.total()
+    );
 }
 
 /// The maps a plan collects: the cloud is every reachable pose (one stride, under the cloud's

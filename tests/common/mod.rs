@@ -23,14 +23,7 @@ pub fn sweep(
     dirs: &[nalgebra::Vector3<f64>],
 ) -> Vec<hd2::workspace::PoseMeasures> {
     use hd2::workspace::{Collect, Directions, SweepPlan};
-    let plan = SweepPlan::new(
-        dev,
-        *grid,
-        &Directions::Axes(dirs.to_vec()),
-        20.0,
-        true,
-    )
-    .unwrap();
+    let plan = SweepPlan::new(dev, *grid, &Directions::Axes(dirs.to_vec()), 20.0, true).unwrap();
     let mut table = Collect::default();
     plan.run(&mut table).unwrap().expect("not stopped");
     table.poses

@@ -8,8 +8,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use clap::Args;
 use hd2_core::device::DeviceModel;
 use hd2_core::track::{
-    Controller, Integrator, Keep, Simulation, StepRecord, TrackEnd, TrackObserver, TrackOptions,
-    TrackResult, TrackRun, TrackWarning, Trajectory, TrajectoryKind,
+    Controller, Integrator, Keep, Simulation, StepRecord, TrackEnd, TrackHolding, TrackObserver,
+    TrackOptions, TrackPlan, TrackResult, TrackRun, TrackWarning, Trajectory, TrajectoryKind,
 };
 use hd2_io::mcap_log::{Level, TrackLog};
 use serde_json::Value;
@@ -85,8 +85,31 @@ struct Plan {
 /// only, while `track.mcap` and `summary.json` cover every step.
 const FIGURE_RECORDS: usize = 20_000;
 
-/// Bytes a step adds to `track.mcap`, measured (940 B; rounded up).
-const LOG_BYTES_PER_STEP: u128 = 1000;
+/// The run of `options` along `trajectory`, planned, keeping the figures' records; a refusal
+/// names the flag.
+fn track_plan<'m>(
+    device: &'m DeviceModel,
+    trajectory: &Trajectory,
+    options: TrackOptions,
+) -> anyhow::Result<TrackPlan<'m>> {
+    TrackPlan::new(
+        device,
+        trajectory.clone(),
+        options,
+        Keep::AtMost(FIGURE_RECORDS),
+    )
+    .map_err(|e| {
+        crate::plan_error(
+            e,
+            &[
+                ("dt", "--dt"),
+                ("gain", "--gain"),
+                ("duration", "--duration"),
+            ],
+            "reduce --duration or increase --dt",
+        )
+    })
+}
 
 /// The `--trajectory` argument: a preset name (`paper`, `circle`, `hold`, with `--scale` and
 /// `--duration`), a CSV file, or (`None`) the device's own default trajectory.
@@ -123,12 +146,6 @@ pub(crate) fn trajectory_arg(
 
 fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
     let device = crate::device::load(args.device.as_deref())?;
-    if !(args.dt.is_finite() && args.dt > 0.0) {
-        crate::bail_arg!("--dt must be a positive number of seconds, got {}", args.dt);
-    }
-    if !(args.gain.is_finite() && args.gain >= 0.0) {
-        crate::bail_arg!("--gain must be non-negative, got {}", args.gain);
-    }
     let trajectory = trajectory_arg(
         &device,
         args.trajectory.as_deref(),
@@ -150,41 +167,6 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
         project,
         ..TrackOptions::default()
     };
-    let steps = trajectory.duration() / args.dt;
-    if steps > 1e8 {
-        crate::bail_arg!("{steps:.3e} steps (at most 1e8): reduce --duration or increase --dt");
-    }
-    if steps.round() < 1.0 {
-        crate::bail_arg!(
-            "{steps:.3e} steps: --duration ({:?} s) must be at least one --dt ({:?} s)",
-            trajectory.duration(),
-            args.dt
-        );
-    }
-    // The MCAP log streams every record to disk, the summary accumulates over all of them, and
-    // the figures need no more than FIGURE_RECORDS points a run, so each run keeps at most that
-    // many records: memory is flat in the run's length. Still checked, for a machine too small
-    // for even that.
-    let per_step = (std::mem::size_of::<StepRecord>() + 8 * device.joint_count()) * 5 / 2;
-    let runs_n = if args.compare { 2 } else { 1 };
-    if let Err(e) = hd2_io::memory::check(
-        "the track runs' kept records (records × bytes per record)",
-        (steps.min(FIGURE_RECORDS as f64) as u128 + 2) * runs_n,
-        per_step as u128,
-        hd2_io::memory::limit_from_gib(args.max_memory).map_err(crate::bad_argument)?,
-    ) {
-        crate::bail_arg!("{e}");
-    }
-    // What does grow with the run is its log: measured 940 B a step in track.mcap (zstd chunks
-    // of the joint frames, handle poses and metrics; 5.9 MB for the default 6 283 steps).
-    if let Err(e) = hd2_io::memory::check_disk(
-        "the track logs (steps × bytes per step)",
-        (steps as u128 + 1) * runs_n,
-        LOG_BYTES_PER_STEP,
-        &args.out,
-    ) {
-        crate::bail_arg!("{e}");
-    }
     let name = |c: Controller| c.to_string();
     let mut runs = vec![(name(base.controller), base)];
     if args.compare {
@@ -202,10 +184,18 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
             },
         ));
     }
-    // Every run's start pose is solved now, before `--out` is touched: an unreachable start
-    // leaves the previous run's files (and no header-only `track.mcap.partial`).
+    // Every run is planned now, before `--out` is touched: bad options, a duration below one
+    // step, too many steps, an unreachable start pose leave the previous run's files (and no
+    // header-only `track.mcap.partial`). The MCAP log streams every record to disk, the
+    // summary accumulates over all of them, and the figures need no more than FIGURE_RECORDS
+    // points a run, so memory is flat in the run's length; what grows is the log.
+    let mut estimate = None;
     for (_, options) in &runs {
-        hd2_core::track::Simulation::new(&device, trajectory.clone(), *options)?;
+        let p = track_plan(&device, &trajectory, *options)?;
+        estimate.get_or_insert(p.estimate(TrackHolding::Log));
+    }
+    if let Some(e) = estimate {
+        crate::check_budget(&e.times(runs.len() as u128), args.max_memory, &args.out)?;
     }
     Ok(Plan {
         device,
@@ -302,13 +292,8 @@ fn simulate(
         stop,
         error: None,
     };
-    let TrackRun { result, end } = hd2_core::track::run_keeping(
-        dev,
-        plan.trajectory.clone(),
-        options,
-        &mut observer,
-        Keep::AtMost(FIGURE_RECORDS),
-    )?;
+    let TrackRun { result, end } =
+        track_plan(dev, &plan.trajectory, options)?.run(&mut observer)?;
     let Observer {
         mut log,
         bar,

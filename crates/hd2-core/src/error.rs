@@ -145,8 +145,9 @@ pub enum Error {
         reason: String,
     },
     /// A workflow plan's argument is bad (a sweep's threshold, its axes, its size): `argument`
-    /// is the plan's own name for it, so a frontend can name its flag or keyword instead.
-    #[error("{argument}: {reason}")]
+    /// is the plan's own name for it, so a frontend can name its flag or keyword beside it;
+    /// `reason` names it too, and is the whole message.
+    #[error("{reason}")]
     PlanArgument {
         /// The plan's name for the argument: `"threshold"`, `"axes"`, `"size"`, …
         argument: &'static str,

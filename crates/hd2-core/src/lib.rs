@@ -51,7 +51,7 @@
 //! | `θ̇_a = J_v⁺ ẋ` | Eq. 23 taken literally | [`track::Controller::Paper`] | 23 |
 //! | — | the admissible law `N (J_v N)⁺ (ẋ_d + K e)` | [`track::Controller::Admissible`] | — |
 //! | constraint error | loop-closure errors from both arms | [`track::StepRecord`] | Fig. 8 |
-//! | — | the one run loop and its observer | [`track::run`], [`track::TrackObserver`], [`track::TrackSummary`] | §5.1 |
+//! | — | the one run loop and its observer | [`track::TrackPlan`], [`track::TrackObserver`], [`track::TrackSummary`] | §5.1 |
 //! | "workspace" (promised, not shown) | poses × measures, the sweep and its summary | [`workspace::SweepPlan`], [`workspace::SweepObserver`], [`workspace::Evaluator`], [`workspace::PoseMeasures`], [`workspace::WorkspaceSummary`] | §1 |
 //! | "design sensitivities" (promised) | handle twist per DH / base parameter | [`arm::parameter_jacobian`], [`device::DeviceModel::sensitivity`] | §1 |
 //! | — | `∂σ_min/∂p`, `∂κ/∂p` | [`device::DeviceModel::measure_sensitivity`] | — |

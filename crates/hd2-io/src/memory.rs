@@ -93,19 +93,19 @@ pub fn check_estimate(
     option: &str,
     out: Option<&std::path::Path>,
 ) -> Result<(), String> {
-    let e = estimate;
+    let (m, f) = (&estimate.memory, &estimate.files);
     check_with(
-        &format!("{} (count × bytes held each)", e.what),
-        e.count,
-        e.held_each,
+        &format!("{} (count × bytes held each)", m.what),
+        m.count,
+        m.each,
         limit,
         option,
     )?;
     match out {
-        Some(dir) if e.written_each > 0 => check_disk(
-            &format!("{} (count × bytes written each)", e.what),
-            e.count,
-            e.written_each,
+        Some(dir) if f.each > 0 => check_disk(
+            &format!("{} (count × bytes written each)", f.what),
+            f.count,
+            f.each,
             dir,
         ),
         _ => Ok(()),

@@ -70,22 +70,9 @@ pub(crate) fn from_io(path: &str, what: &str, e: &std::io::Error) -> PyErr {
     }
 }
 
-/// The memory budget of a call that holds `count` records of `bytes_each` bytes (`what` names
-/// them): `max_memory` GiB when given (else 80 % of the available memory), refused with
-/// `MemoryError` naming the estimate, the limit and the `max_memory=GIB` escape; a bad
-/// `max_memory` is a `ValueError`.
-pub(crate) fn memory_budget(
-    what: &str,
-    count: u128,
-    bytes_each: u128,
-    max_memory: Option<f64>,
-) -> PyResult<()> {
-    let limit = hd2_io::memory::limit_from_gib_named(max_memory, "max_memory").map_err(invalid)?;
-    hd2_io::memory::check_with(what, count, bytes_each, limit, "max_memory")
-        .map_err(pyo3::exceptions::PyMemoryError::new_err)
-}
-
-/// The memory budget of a plan ([`hd2_core::budget::Estimate`]), as [`memory_budget`].
+/// The memory budget of a plan ([`hd2_core::budget::Estimate`]): `max_memory` GiB when given
+/// (else 80 % of the available memory), refused with `MemoryError` naming the estimate, the
+/// limit and the `max_memory=GIB` escape; a bad `max_memory` is a `ValueError`.
 pub(crate) fn budget(
     estimate: &hd2_core::budget::Estimate,
     max_memory: Option<f64>,

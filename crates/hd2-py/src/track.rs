@@ -222,27 +222,18 @@ pub fn track_native(
         ..TrackOptions::default()
     };
     // Every record is kept (the arrays), so the run's memory is estimated before it starts and
-    // refused with MemoryError, not left to the OOM killer: a record and its joint vector, held
-    // three times over (the result, and the arrays and the pickle built from it). A bad `dt`
-    // is left to the simulation's own check.
-    let steps = traj.duration() / dt;
-    let per = 3 * (std::mem::size_of::<hd2_core::track::StepRecord>() + 8 * model.joint_count());
-    let count = if steps.is_finite() && steps >= 0.0 {
-        steps as u128 + 1
-    } else {
-        0
-    };
-    crate::errors::memory_budget(
-        "the run's records (steps × bytes per step)",
-        count,
-        per as u128,
+    // refused with MemoryError, not left to the OOM killer.
+    let plan = hd2_core::track::TrackPlan::new(&model, traj, options, hd2_core::track::Keep::All)
+        .map_err(|e| crate::errors::from_core("", &e))?;
+    crate::errors::budget(
+        &plan.estimate(hd2_core::track::TrackHolding::Arrays),
         max_memory,
     )?;
     // The run releases the GIL and, every 256 records, takes it back for a moment to run
     // Python's signal handlers: Ctrl-C raises KeyboardInterrupt within ~10 ms instead of
     // after the whole run.
     let mut watcher = crate::interrupt::SignalWatcher::default();
-    let run = py.detach(|| hd2_core::track::run(&model, traj, options, &mut watcher));
+    let run = py.detach(|| plan.run(&mut watcher));
     if let Some(e) = watcher.error {
         return Err(e);
     }

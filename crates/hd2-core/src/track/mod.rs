@@ -23,7 +23,9 @@ mod summary;
 mod trajectory;
 
 pub use options::{Controller, Integrator, LOOP_OPEN_FRACTION, TrackOptions, TrackWarning};
-pub use run::{TrackEnd, TrackObserver, TrackRun, run, run_keeping, track};
-pub use stepper::{Simulation, StepRecord};
+pub use run::{
+    LOG_BYTES_PER_STEP, TrackEnd, TrackHolding, TrackObserver, TrackPlan, TrackRun, track,
+};
+pub use stepper::{MAX_STEPS, Simulation, StepRecord};
 pub use summary::{Keep, TrackResult, TrackSummary, TrackTotals};
 pub use trajectory::{Trajectory, TrajectoryKind};

@@ -84,6 +84,9 @@ fn attachment(model: &DeviceModel, data: &DeviceData, k: usize) -> Vector3<f64> 
     model.attachment(k, data.arm_data(k).frames())
 }
 
+/// The most integration steps of a run.
+pub const MAX_STEPS: usize = 100_000_000;
+
 impl<'m> Simulation<'m> {
     /// Validates the options, assembles the start pose (the trajectory's first point plus the
     /// start offset along z, the device's home handle axis unless the trajectory gives one)
@@ -93,39 +96,55 @@ impl<'m> Simulation<'m> {
         trajectory: Trajectory,
         options: TrackOptions,
     ) -> Result<Self> {
-        let bad = |reason: String| Err(Error::InvalidModel { reason });
+        let bad = |argument, reason: String| Err(Error::PlanArgument { argument, reason });
         trajectory.validate()?;
         if !(options.dt.is_finite() && options.dt > 0.0) {
-            return bad(format!(
-                "dt must be positive and finite, got {}",
-                options.dt
-            ));
+            return bad(
+                "dt",
+                format!("dt must be positive and finite, got {}", options.dt),
+            );
         }
         if !(options.gain.is_finite() && options.gain >= 0.0) {
-            return bad(format!(
-                "gain must be non-negative and finite, got {}",
-                options.gain
-            ));
+            return bad(
+                "gain",
+                format!("gain must be non-negative and finite, got {}", options.gain),
+            );
         }
         if !(options.start_offset.is_none_or(f64::is_finite)
             && options.damping_threshold.is_finite()
             && options.damping_threshold >= 0.0)
         {
-            return bad("start_offset and damping_threshold must be finite".into());
+            return bad(
+                "options",
+                "start_offset and damping_threshold must be finite".into(),
+            );
         }
         let duration = trajectory.duration();
         if !(duration.is_finite() && duration > 0.0) {
-            return bad(format!(
-                "trajectory duration must be positive, got {duration:?}"
-            ));
+            return bad(
+                "duration",
+                format!("trajectory duration must be positive, got {duration:?}"),
+            );
         }
         // Decided on the float (a count past usize saturates, 1e300 s / 1e-3 s included).
         let exact = (duration / options.dt).round();
-        if !(1.0..=1e8).contains(&exact) {
-            return bad(format!(
-                "{exact:.3e} steps (duration {duration:?} s, dt {:?} s) is out of range 1..=1e8",
-                options.dt
-            ));
+        if exact < 1.0 {
+            return bad(
+                "duration",
+                format!(
+                    "{exact:.3e} steps: the duration ({duration:?} s) must be at least one dt ({:?} s)",
+                    options.dt
+                ),
+            );
+        }
+        if exact > MAX_STEPS as f64 {
+            return bad(
+                "size",
+                format!(
+                    "{exact:.3e} steps (duration {duration:?} s, dt {:?} s), more than the limit of {:.0e}",
+                    options.dt, MAX_STEPS as f64
+                ),
+            );
         }
         let steps = exact as usize;
         let t0 = trajectory.start();

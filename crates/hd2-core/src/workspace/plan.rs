@@ -12,7 +12,7 @@ use nalgebra::Vector3;
 
 use super::summary::{SummaryAccumulator, set_timing, slab_lines};
 use super::{COLUMNS, Grid, MAX_POSES, PoseMeasures, WorkspaceSummary, class_code, select_ranks};
-pub use crate::budget::Estimate;
+pub use crate::budget::{Estimate, Need};
 use crate::device::DeviceModel;
 use crate::error::{Error, Result};
 
@@ -87,9 +87,9 @@ pub enum Keeping {
 
 /// An error's message without the "invalid argument: " of its kind (it becomes a plan
 /// argument's reason).
-fn plain(e: Error) -> String {
+pub(super) fn plain(e: Error) -> String {
     match e {
-        Error::InvalidArgument { reason } => reason,
+        Error::InvalidArgument { reason } | Error::InvalidModel { reason } => reason,
         e => e.to_string(),
     }
 }
@@ -272,7 +272,7 @@ impl<'m> SweepPlan<'m> {
         if !(threshold.is_finite() && threshold > 1.0) {
             return Err(arg(
                 "threshold",
-                format!("must be a condition number above 1, got {threshold}"),
+                format!("threshold must be a condition number above 1, got {threshold}"),
             ));
         }
         let n = directions.count();
@@ -408,10 +408,16 @@ impl<'m> SweepPlan<'m> {
             Keeping::Table => (pm + row, 0),
         };
         Estimate {
-            what: "the sweep's poses",
-            count: poses,
-            held_each: each + fixed.div_ceil(poses.max(1)),
-            written_each: written,
+            memory: Need {
+                what: "the sweep's poses",
+                count: poses,
+                each: each + fixed.div_ceil(poses.max(1)),
+            },
+            files: Need {
+                what: "the sweep's tables",
+                count: poses,
+                each: written,
+            },
         }
     }
 

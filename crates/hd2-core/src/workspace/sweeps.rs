@@ -154,7 +154,9 @@ impl<'m> OrientationPlan<'m> {
                 ),
             ));
         }
-        let directions = cone.make().map_err(|e| arg("axes", e.to_string()))?;
+        let directions = cone
+            .make()
+            .map_err(|e| arg("axes", super::plan::plain(e)))?;
         Ok(Self {
             model,
             point,
@@ -173,11 +175,18 @@ impl<'m> OrientationPlan<'m> {
     /// tables take (NPY and CSV rows).
     #[must_use]
     pub fn estimate(&self) -> crate::budget::Estimate {
+        let count = self.directions.len() as u128;
         crate::budget::Estimate {
-            what: "the orientation sweep's axes",
-            count: self.directions.len() as u128,
-            held_each: (std::mem::size_of::<PoseMeasures>() + 8 * super::COLUMNS.len()) as u128,
-            written_each: (8 * super::COLUMNS.len() + 260) as u128,
+            memory: crate::budget::Need {
+                what: "the orientation sweep's axes",
+                count,
+                each: (std::mem::size_of::<PoseMeasures>() + 8 * super::COLUMNS.len()) as u128,
+            },
+            files: crate::budget::Need {
+                what: "the orientation sweep's tables",
+                count,
+                each: (8 * super::COLUMNS.len() + 260) as u128,
+            },
         }
     }
 
