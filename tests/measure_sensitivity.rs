@@ -7,7 +7,7 @@
 mod common;
 
 use hd2::device::{AssemblyOptions, DeviceModel, ToleranceSpec};
-use hd2::workspace::{Grid, tolerance_sweep};
+use hd2::workspace::{Directions, Grid, ToleranceAt, TolerancePlan};
 use nalgebra::Vector3;
 
 fn moved(dev: &DeviceModel, which: usize, by: f64) -> Vec<f64> {
@@ -243,6 +243,18 @@ fn tolerance_bound_bounds_reassembled_devices() {
     assert!(worst > 0.3 * pos, "worst {worst:.3e} of bound {pos:.3e}");
 }
 
+/// The bounds of a tolerance plan over `grid` × `axes`, run to the end.
+fn tolerance_sweep(
+    dev: &DeviceModel,
+    grid: &Grid,
+    axes: &[Vector3<f64>],
+    tol: &[f64],
+) -> hd2::Result<Vec<ToleranceAt>> {
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let plan = TolerancePlan::new(dev, *grid, &Directions::Axes(axes.to_vec()), tol)?;
+    Ok(plan.run(&never).expect("not stopped").bounds)
+}
+
 #[test]
 fn tolerance_sweep_covers_the_grid_and_checks_lengths() {
     let dev = DeviceModel::hd2().unwrap();
@@ -275,7 +287,47 @@ fn tolerance_sweep_covers_the_grid_and_checks_lengths() {
         (l.min(t.position), h.max(t.position))
     });
     assert!(hi > 1.05 * lo, "{lo} {hi}");
-    assert!(tolerance_sweep(&dev, &grid, &[axis], &tol[1..]).is_err());
+    // Checked before it runs, each refusal naming its argument: the tolerance count, a negative
+    // or NaN tolerance, no axis, a zero axis, a size past the limit (not allocated), and a stop.
+    let refused = |grid: &Grid, axes: Vec<Vector3<f64>>, tol: &[f64]| match TolerancePlan::new(
+        &dev,
+        *grid,
+        &Directions::Axes(axes),
+        tol,
+    ) {
+        Err(hd2::Error::PlanArgument { argument, .. }) => argument,
+        other => panic!("not refused as a plan argument: {other:?}"),
+    };
+    assert_eq!(refused(&grid, vec![axis], &tol[1..]), "tolerances");
+    let mut bad = tol.clone();
+    bad[3] = -1e-4;
+    assert_eq!(refused(&grid, vec![axis], &bad), "tolerances");
+    bad[3] = f64::NAN;
+    assert_eq!(refused(&grid, vec![axis], &bad), "tolerances");
+    assert_eq!(refused(&grid, vec![], &tol), "axes");
+    assert_eq!(refused(&grid, vec![Vector3::zeros()], &tol), "axes");
+    let huge = Grid::new(c - Vector3::repeat(1.0), c + Vector3::repeat(1.0), 1e-3).unwrap();
+    assert_eq!(refused(&huge, vec![axis], &tol), "size");
+    let plan = TolerancePlan::new(&dev, grid, &Directions::Axes(vec![axis]), &tol).unwrap();
+    assert_eq!(plan.poses(), 27);
+    let e = plan.estimate();
+    assert_eq!((e.memory.count, e.files.count), (27, 27));
+    assert!(e.memory.each >= 9 * 8 && e.files.each >= 9 * 8);
+    let stopped = std::sync::atomic::AtomicBool::new(true);
+    assert!(plan.run(&stopped).is_none());
+    // The summary aggregates the reachable bounds: its median is the 14th smallest of 27.
+    let never = std::sync::atomic::AtomicBool::new(false);
+    let report = plan.run(&never).unwrap();
+    let mut sorted: Vec<f64> = out.iter().map(|t| t.position).collect();
+    sorted.sort_by(f64::total_cmp);
+    let s = &report.summary;
+    assert_eq!((s.points, s.reachable), (27, 27));
+    assert_eq!(s.position_bound_m.median, Some(sorted[13]));
+    assert_eq!(
+        (s.position_bound_m.min, s.position_bound_m.max),
+        (Some(sorted[0]), Some(sorted[26]))
+    );
+    assert!(s.wall_time_s > 0.0);
     // The same traversal as the workspace sweep: the same poses are reachable, on a grid that
     // reaches past the workspace.
     let wide = Grid::new(c - Vector3::repeat(0.2), c + Vector3::repeat(0.2), 0.05).unwrap();

@@ -276,7 +276,13 @@ class Device:
     def sensitivity(self, q: Sequence[npt.ArrayLike], measures: bool = True, step: float = 1e-5) -> dict[str, Any]: ...
     def resolve_tolerances(self, length: float, angle: float, overrides: Sequence[tuple[str, float]]) -> list[float]: ...
     def tolerance_workspace(
-        self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float, axes: npt.ArrayLike, tolerances: npt.ArrayLike
+        self,
+        lo: npt.ArrayLike,
+        hi: npt.ArrayLike,
+        resolution: float,
+        axes: npt.ArrayLike,
+        tolerances: npt.ArrayLike,
+        max_memory: Optional[float] = None,
     ) -> dict[str, Any]: ...
     @property
     def name(self) -> str: ...

@@ -770,13 +770,17 @@ class Device:
     def tolerance_workspace(self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float,
                             axes: Optional[Sequence[npt.ArrayLike]] = None, length: float = 1e-4,
                             angle: float = 1e-3,
-                            overrides: Optional[Mapping[str, float]] = None) -> ToleranceWorkspace:
+                            overrides: Optional[Mapping[str, float]] = None,
+                            max_memory: Optional[float] = None) -> ToleranceWorkspace:
         """The first-order tolerance bound over the grid ``lo``..``hi`` × ``axes`` (all cores, GIL
         released): ``table`` (poses × 9, ``columns``: x, y, z, ax, ay, az, reachable,
-        position_bound m, orientation_bound rad — the layout of ``hd2 sensitivity --workspace``)."""
+        position_bound m, orientation_bound rad — the layout of ``hd2 sensitivity --workspace``).
+        Refused before it runs when it would take more than ``max_memory`` GiB (default: 80 % of
+        the available memory)."""
         dirs = self._default_axes(axes)
         tol = self._native.resolve_tolerances(float(length), float(angle), list((overrides or {}).items()))
-        return ToleranceWorkspace(self._native.tolerance_workspace(lo, hi, resolution, dirs, np.asarray(tol)))
+        return ToleranceWorkspace(self._native.tolerance_workspace(lo, hi, resolution, dirs, np.asarray(tol),
+                                                                   max_memory))
 
     def orientation_workspace(self, point: npt.ArrayLike, axis: Optional[npt.ArrayLike] = None,
                               tilt: float = 0.5, count: int = 50) -> OrientationWorkspace:

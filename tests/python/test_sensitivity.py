@@ -133,6 +133,11 @@ def test_tolerance_workspace(dev):
         dev.tolerance_workspace(c - 0.03, c + 0.03, 0.03, overrides={"C.base.x": 1.0})
     with pytest.raises(ValueError, match="x max"):
         dev.tolerance_workspace(c + 0.03, c - 0.03, 0.03)
+    # Checked by the core's plan before it runs: a size past the limit, and the memory budget.
+    with pytest.raises(ValueError, match="limit"):
+        dev.tolerance_workspace(c - 1.0, c + 1.0, 1e-3)
+    with pytest.raises(MemoryError, match="max_memory"):
+        dev.tolerance_workspace(c - 0.1, c + 0.1, 0.005, max_memory=1e-6)
 
 
 def run(*args):

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use hd2_core::device::{DeviceModel, SensitivityReport, ToleranceSpec, is_length_parameter};
-use hd2_core::workspace::{TOLERANCE_COLUMNS, ToleranceSummary, tolerance_sweep};
+use hd2_core::workspace::{Directions, TOLERANCE_COLUMNS, TolerancePlan};
 use nalgebra::Vector3;
 
 use crate::plot::render_heatmaps;
@@ -49,6 +49,10 @@ pub struct SensitivityArgs {
     /// Grid spacing for --workspace (m).
     #[arg(long, default_value_t = 0.03, allow_negative_numbers = true)]
     resolution: f64,
+    /// Memory (GiB) the --workspace sweep may take; default: 80 % of what this machine has
+    /// available.
+    #[arg(long, value_name = "GIB", allow_negative_numbers = true)]
+    max_memory: Option<f64>,
     /// Rows printed, largest position contribution first.
     #[arg(long, default_value_t = 10)]
     top: usize,
@@ -195,18 +199,26 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<u8> {
 /// `--workspace`: the bound at every grid point (one handle axis).
 fn over_workspace(dev: &DeviceModel, args: &SensitivityArgs, tol: &[f64]) -> anyhow::Result<u8> {
     let grid = grid_from(dev, args.bounds.as_deref(), args.resolution, 0.12)?;
-    if grid.len() > 10_000_000 {
-        crate::bail_arg!("--workspace: {} points; coarsen --resolution", grid.len());
-    }
     let axis = axis_of(dev, args.axis.as_deref())?;
-    let start = std::time::Instant::now();
-    let out = tolerance_sweep(dev, &grid, &[axis], tol)?;
-    let wall = start.elapsed().as_secs_f64();
-    let rows: Vec<Vec<f64>> = out.iter().map(|t| t.row().to_vec()).collect();
+    let plan = TolerancePlan::new(dev, grid, &Directions::Axes(vec![axis]), tol).map_err(|e| {
+        crate::plan_error(
+            e,
+            &[("tolerances", "tolerances"), ("axes", "--axis")],
+            "coarsen --resolution or shrink --bounds",
+        )
+    })?;
+    crate::check_budget(&plan.estimate(), args.max_memory, &args.out)?;
     let mut dir = crate::outdir::OutDir::open(&args.out)?;
+    let Some(report) = plan.run(crate::stop_flag()) else {
+        eprintln!("hd2: interrupted; nothing written");
+        return Ok(130);
+    };
+    let (grid, out, summary) = (plan.grid(), &report.bounds, &report.summary);
+    let wall = summary.wall_time_s;
+    let rows: Vec<Vec<f64>> = out.iter().map(|t| t.row().to_vec()).collect();
     hd2_io::table::write_csv(&dir.file("tolerance.csv")?, &TOLERANCE_COLUMNS, &rows)?;
     hd2_io::table::write_npy(&dir.file("tolerance.npy")?, &rows, TOLERANCE_COLUMNS.len())?;
-    let slices = xy_slices(&grid, |i| out[i].position * 1e3);
+    let slices = xy_slices(grid, |i| out[i].position * 1e3);
     dir.figure(
         "tolerance_slices",
         &render_heatmaps(
@@ -215,9 +227,7 @@ fn over_workspace(dev: &DeviceModel, args: &SensitivityArgs, tol: &[f64]) -> any
             &slices,
         ),
     )?;
-    let mut summary = ToleranceSummary::new(dev, &grid, &axis, &out);
-    summary.wall_time_s = wall;
-    crate::write_summary(&dir.file("summary.json")?, &summary, args.json)?;
+    crate::write_summary(&dir.file("summary.json")?, summary, args.json)?;
     if !(args.quiet || args.json) {
         let mm = |x: Option<f64>| x.map_or("-".into(), |v| format!("{:.3}", v * 1e3));
         println!(

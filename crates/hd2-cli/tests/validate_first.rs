@@ -71,6 +71,12 @@ fn sensitivity_validates_before_it_touches_the_folder() {
             (&["--workspace", "--resolution", "0"], "resolution"),
             (&["--tol-length", "-1"], "tol"),
             (&["--workspace", "--axis", "0,0,0"], "axis"),
+            // The tolerance plan's size and its memory budget, checked before the sweep runs.
+            (&["--workspace", "--resolution", "1e-4"], "limit"),
+            (
+                &["--workspace", "--resolution", "0.003", "--max-memory", "1e-6"],
+                "--max-memory",
+            ),
         ],
     );
 }

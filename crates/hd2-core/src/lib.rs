@@ -55,7 +55,7 @@
 //! | "workspace" (promised, not shown) | poses × measures, the sweep and its summary | [`workspace::SweepPlan`], [`workspace::SweepObserver`], [`workspace::Evaluator`], [`workspace::PoseMeasures`], [`workspace::WorkspaceSummary`] | §1 |
 //! | "design sensitivities" (promised) | handle twist per DH / base parameter | [`arm::parameter_jacobian`], [`device::DeviceModel::sensitivity`] | §1 |
 //! | — | `∂σ_min/∂p`, `∂κ/∂p` | [`device::DeviceModel::measure_sensitivity`] | — |
-//! | — | first-order tolerance bound `Σ ‖v_j‖ t_j` | [`device::Sensitivity::tolerance_bound`], [`device::Sensitivity::contributions`], [`device::SensitivityReport`], [`workspace::tolerance_sweep`] | — |
+//! | — | first-order tolerance bound `Σ ‖v_j‖ t_j` | [`device::Sensitivity::tolerance_bound`], [`device::Sensitivity::contributions`], [`device::SensitivityReport`], [`workspace::TolerancePlan`] | — |
 //! | "symbolic equations" (Maple, §1) | closed forms of FK, twists, `J^A`, `J^B`, closure, `c`; the `$6` identity; factored `det J_a` and serial / wrist-lock conditions; LaTeX and generated Rust / C / Python | Python `hd2.symbolic` (`Model.forward`, `jacobian`, `closure`, `compatibility`, `dependency`, `singularities`, `code`) | 4–21 |
 //! | `L1 … L7`, spacing (design) | design parameters, space, score, Pareto front | [`design::DesignParameter`], [`design::DesignSpace`], [`design::score`], [`design::pareto_front`] | — |
 #![deny(missing_docs)]

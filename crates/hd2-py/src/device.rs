@@ -23,38 +23,6 @@ fn vec1<'py>(py: Python<'py>, v: &[f64]) -> Bound<'py, PyArray1<f64>> {
     PyArray1::from_slice(py, v)
 }
 
-/// A validated grid (`lo`, `hi`: (3,), `resolution` m) and unit handle axes (list of (3,)),
-/// at most `limit` poses.
-fn grid_and_axes(
-    lo: &Bound<'_, PyAny>,
-    hi: &Bound<'_, PyAny>,
-    resolution: f64,
-    axes: &Bound<'_, PyAny>,
-    limit: usize,
-) -> PyResult<(hd2_core::workspace::Grid, Vec<nalgebra::Vector3<f64>>)> {
-    let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
-    let grid = hd2_core::workspace::Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
-    let dirs = read_axes(axes)?;
-    if dirs.is_empty()
-        || dirs
-            .iter()
-            .any(|d| hd2_core::lie::unit_direction(d).is_none())
-    {
-        return Err(value_error("axes: need at least one non-zero axis".into()));
-    }
-    if grid.len().saturating_mul(dirs.len()) > limit {
-        return Err(value_error(format!(
-            "the sweep exceeds {limit:.0e} poses: coarsen the resolution"
-        )));
-    }
-    Ok((
-        grid,
-        dirs.iter()
-            .filter_map(hd2_core::lie::unit_direction)
-            .collect(),
-    ))
-}
-
 /// Handle axes from a list of (3,) (each checked by the plan).
 fn read_axes(axes: &Bound<'_, PyAny>) -> PyResult<Vec<nalgebra::Vector3<f64>>> {
     let n = axes
@@ -895,8 +863,11 @@ impl NativeDevice {
         .map_err(core_err("tolerances"))
     }
 
-    /// Tolerance bound over a grid × axes: dict "table" (poses × 9), "columns". GIL released;
-    /// Ctrl-C stops it.
+    /// Tolerance bound over a grid × axes: dict "table" (poses × 9), "columns". Checked and
+    /// sized by the core's plan (`max_memory` GiB, default 80 % of the available memory);
+    /// GIL released; Ctrl-C stops it.
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (lo, hi, resolution, axes, tolerances, max_memory=None))]
     fn tolerance_workspace<'py>(
         &self,
         py: Python<'py>,
@@ -905,25 +876,23 @@ impl NativeDevice {
         resolution: f64,
         axes: &Bound<'py, PyAny>,
         tolerances: &Bound<'py, PyAny>,
+        max_memory: Option<f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{TOLERANCE_COLUMNS, tolerance_sweep_until};
-        let (grid, dirs) = grid_and_axes(
-            lo,
-            hi,
-            resolution,
-            axes,
-            hd2_core::workspace::MAX_TOLERANCE_POSES,
-        )?;
+        use hd2_core::workspace::{Directions, Grid, TOLERANCE_COLUMNS, TolerancePlan};
+        let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
+        let grid = Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
+        let dirs = read_axes(axes)?;
         let np = self.model.parameter_names().len();
         let tol = read(tolerances, "tolerances", &[np])?;
-        let model = &self.model;
-        let out = crate::interrupt::run_interruptible(py, |stop| {
-            tolerance_sweep_until(model, &grid, &dirs, &tol, stop)
-        })?
-        .map_err(core_err("tolerance sweep"))?
-        .ok_or_else(|| pyo3::exceptions::PyKeyboardInterrupt::new_err("tolerance sweep stopped"))?;
-        let flat: Vec<f64> = out.iter().flat_map(|t| t.row()).collect();
-        let table = Array2::from_shape_vec((out.len(), TOLERANCE_COLUMNS.len()), flat)
+        let plan = TolerancePlan::new(&self.model, grid, &Directions::Axes(dirs), &tol)
+            .map_err(core_err("tolerance sweep"))?;
+        crate::errors::budget(&plan.estimate(), max_memory)?;
+        let report =
+            crate::interrupt::run_interruptible(py, |stop| plan.run(stop))?.ok_or_else(|| {
+                pyo3::exceptions::PyKeyboardInterrupt::new_err("tolerance sweep stopped")
+            })?;
+        let flat: Vec<f64> = report.bounds.iter().flat_map(|t| t.row()).collect();
+        let table = Array2::from_shape_vec((report.bounds.len(), TOLERANCE_COLUMNS.len()), flat)
             .expect("poses × columns");
         let d = PyDict::new(py);
         d.set_item("table", table.into_pyarray(py))?;

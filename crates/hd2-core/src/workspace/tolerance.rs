@@ -6,7 +6,7 @@ use super::{Grid, walk_lines_until};
 use crate::device::DeviceModel;
 use crate::error::{Error, Result};
 
-/// First-order tolerance bounds at one pose (see [`tolerance_sweep`]).
+/// First-order tolerance bounds at one pose (see [`TolerancePlan`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ToleranceAt {
     /// Handle point (m).
@@ -52,71 +52,161 @@ impl ToleranceAt {
     }
 }
 
-/// Tolerance analysis over the workspace: at every grid point × direction, the configuration
-/// [`SweepPlan::run`](super::SweepPlan::run) finds there (the same traversal and IK), the handle sensitivities
-/// ([`DeviceModel::sensitivity`]) and the first-order worst-case bounds for parameter
-/// tolerances `±tolerances[j]` (one per [`DeviceModel::parameter_names`] entry). Order as
-/// [`SweepPlan::run`](super::SweepPlan::run).
-pub fn tolerance_sweep(
-    model: &DeviceModel,
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    tolerances: &[f64],
-) -> Result<Vec<ToleranceAt>> {
-    let never = std::sync::atomic::AtomicBool::new(false);
-    Ok(tolerance_sweep_until(model, grid, directions, tolerances, &never)?.unwrap_or_default())
+/// The first-order tolerance bound over a workspace, as a plan: at every grid point ×
+/// handle axis, the configuration [`SweepPlan::run`](super::SweepPlan::run) finds there (the
+/// same traversal and IK, in the same order), the handle sensitivities
+/// ([`DeviceModel::sensitivity`]) and the worst-case bounds for parameter tolerances
+/// `±tolerances[j]` (one per [`DeviceModel::parameter_names`] entry). Checked and sized
+/// before it runs, like [`SweepPlan`](super::SweepPlan).
+#[derive(Clone, Debug)]
+pub struct TolerancePlan<'m> {
+    model: &'m DeviceModel,
+    grid: Grid,
+    directions: Vec<Vector3<f64>>,
+    tolerances: Vec<f64>,
 }
 
-/// [`tolerance_sweep`] that gives up when `stop` is set (checked before each grid line):
-/// `Ok(None)` then. For callers that must stay interruptible (Python's Ctrl-C).
-pub fn tolerance_sweep_until(
-    model: &DeviceModel,
-    grid: &Grid,
-    directions: &[Vector3<f64>],
-    tolerances: &[f64],
-    stop: &std::sync::atomic::AtomicBool,
-) -> Result<Option<Vec<ToleranceAt>>> {
-    let n = model.parameter_names().len();
-    if tolerances.len() != n {
-        return Err(Error::WrongLength {
-            what: "tolerances (one per parameter)",
-            expected: n,
-            got: tolerances.len(),
-        });
-    }
-    if let Some(j) = tolerances.iter().position(|t| !t.is_finite() || *t < 0.0) {
-        return Err(Error::InvalidArgument {
-            reason: format!(
-                "tolerance {j} must be finite and non-negative, got {}",
-                tolerances[j]
-            ),
-        });
-    }
-    let rows = walk_lines_until(model, grid, directions, stop, |ev, pm| {
-        let unreachable = ToleranceAt {
-            point: pm.point,
-            axis: pm.axis,
-            reachable: false,
-            position: f64::NAN,
-            orientation: f64::NAN,
-        };
-        if !pm.reachable {
-            return unreachable;
+/// What a [`TolerancePlan`] gives: the bounds at every pose and their aggregates.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ToleranceReport {
+    /// The bounds, one per pose in sweep order (the rows of the tolerance table).
+    pub bounds: Vec<ToleranceAt>,
+    /// Their aggregates (`summary.json`), timed.
+    pub summary: ToleranceSummary,
+}
+
+impl<'m> TolerancePlan<'m> {
+    /// Checks a tolerance sweep of `model` over `grid` × `directions`: one finite,
+    /// non-negative tolerance per parameter, at least one axis, each a direction, and at most
+    /// [`MAX_TOLERANCE_POSES`](super::MAX_TOLERANCE_POSES) poses (counted before the axes are
+    /// made).
+    ///
+    /// # Errors
+    /// [`Error::PlanArgument`] naming `tolerances`, `axes` or `size`.
+    pub fn new(
+        model: &'m DeviceModel,
+        grid: Grid,
+        directions: &super::Directions,
+        tolerances: &[f64],
+    ) -> Result<Self> {
+        let arg = |argument, reason| Error::PlanArgument { argument, reason };
+        let n = model.parameter_names().len();
+        if tolerances.len() != n {
+            return Err(arg(
+                "tolerances",
+                format!(
+                    "expected one tolerance per parameter ({n}), got {}",
+                    tolerances.len()
+                ),
+            ));
         }
-        match model
-            .sensitivity(ev.solution())
-            .and_then(|s| s.tolerance_bound(tolerances))
-        {
-            Ok((position, orientation)) => ToleranceAt {
-                reachable: true,
-                position,
-                orientation,
-                ..unreachable
+        if let Some(j) = tolerances.iter().position(|t| !t.is_finite() || *t < 0.0) {
+            return Err(arg(
+                "tolerances",
+                format!(
+                    "tolerance {j} ({}) must be finite and non-negative, got {}",
+                    model.parameter_names()[j],
+                    tolerances[j]
+                ),
+            ));
+        }
+        let count = directions.count();
+        if count == 0 {
+            return Err(arg("axes", "a sweep needs at least one handle axis".into()));
+        }
+        let poses = grid.len().saturating_mul(count);
+        if poses > super::MAX_TOLERANCE_POSES {
+            return Err(arg(
+                "size",
+                format!(
+                    "the tolerance sweep has {poses} poses ({} points × {count} axes), more than the limit of {}",
+                    grid.len(),
+                    super::MAX_TOLERANCE_POSES
+                ),
+            ));
+        }
+        let directions = directions
+            .make()
+            .map_err(|e| arg("axes", super::plan::plain(e)))?;
+        Ok(Self {
+            model,
+            grid,
+            directions,
+            tolerances: tolerances.to_vec(),
+        })
+    }
+
+    /// Poses the plan evaluates (grid points × axes).
+    #[must_use]
+    pub fn poses(&self) -> usize {
+        self.grid.len() * self.directions.len()
+    }
+
+    /// The grid.
+    #[must_use]
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// The memory the run holds (each pose's bounds and its table row) and the bytes its
+    /// tables take (NPY and CSV rows).
+    #[must_use]
+    pub fn estimate(&self) -> crate::budget::Estimate {
+        let count = self.poses() as u128;
+        let row = 8 * TOLERANCE_COLUMNS.len() as u128;
+        crate::budget::Estimate {
+            memory: crate::budget::Need {
+                what: "the tolerance sweep's poses",
+                count,
+                each: std::mem::size_of::<ToleranceAt>() as u128 + row,
             },
-            Err(_) => unreachable,
+            files: crate::budget::Need {
+                what: "the tolerance sweep's tables",
+                // NPY: 8 bytes a value; CSV: at most 25 characters a value (`{:?}` of an f64).
+                count,
+                each: row + 25 * TOLERANCE_COLUMNS.len() as u128,
+            },
         }
-    });
-    Ok((!stop.load(std::sync::atomic::Ordering::Relaxed)).then_some(rows))
+    }
+
+    /// Runs the plan: the bounds at every pose, in order, and their summary (its `axis` the
+    /// first handle axis); `None` when `stop` was set (checked before each grid line).
+    #[must_use]
+    pub fn run(&self, stop: &std::sync::atomic::AtomicBool) -> Option<ToleranceReport> {
+        let start = std::time::Instant::now();
+        let model = self.model;
+        let tolerances = &self.tolerances;
+        let bounds = walk_lines_until(model, &self.grid, &self.directions, stop, |ev, pm| {
+            let unreachable = ToleranceAt {
+                point: pm.point,
+                axis: pm.axis,
+                reachable: false,
+                position: f64::NAN,
+                orientation: f64::NAN,
+            };
+            if !pm.reachable {
+                return unreachable;
+            }
+            match model
+                .sensitivity(ev.solution())
+                .and_then(|s| s.tolerance_bound(tolerances))
+            {
+                Ok((position, orientation)) => ToleranceAt {
+                    reachable: true,
+                    position,
+                    orientation,
+                    ..unreachable
+                },
+                Err(_) => unreachable,
+            }
+        });
+        if stop.load(std::sync::atomic::Ordering::Relaxed) {
+            return None;
+        }
+        let mut summary = ToleranceSummary::new(model, &self.grid, &self.directions[0], &bounds);
+        summary.wall_time_s = start.elapsed().as_secs_f64();
+        Some(ToleranceReport { bounds, summary })
+    }
 }
 
 /// Smallest, median and largest of a measure over the reachable poses (`None` when none is).
