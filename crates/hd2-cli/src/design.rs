@@ -7,8 +7,8 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use hd2_core::design::{
-    self, DesignParameter, DesignScore, DesignSpace, DesignSummary, ParameterSpec, ScoreOptions,
-    score_all,
+    DESIGN_COLUMNS, DesignParameter, DesignPlan, DesignScore, DesignSpace, ParameterSpec, Sampling,
+    ScoreOptions,
 };
 use hd2_core::device::Hd2Dimensions;
 
@@ -44,6 +44,10 @@ pub struct DesignArgs {
     /// Condition number below which a pose counts as well conditioned.
     #[arg(long, default_value_t = 20.0)]
     threshold: f64,
+    /// Memory (GiB) the designs' sweeps may take; default: 80 % of what this machine has
+    /// available.
+    #[arg(long, value_name = "GIB", allow_negative_numbers = true)]
+    max_memory: Option<f64>,
     /// Output folder.
     #[arg(long, default_value = "out/design", value_name = "DIR")]
     out: PathBuf,
@@ -99,51 +103,48 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
         resolution: args.resolution,
         threshold: args.threshold,
     };
-    options.validate().map_err(|e| {
-        crate::bad_argument(format!("--half-extent / --resolution / --threshold: {e}"))
-    })?;
-    // Too many designs, or a range without --samples, is bad input (exit 2).
-    let variants = match args.samples {
-        None => space.grid().map_err(|e| {
-            crate::bad_argument(format!(
-                "the grid takes listed values (a range lo:hi needs --samples N): {e}"
-            ))
-        })?,
-        Some(n) => space
-            .samples(n, args.seed)
-            .map_err(|e| crate::bad_argument(format!("--samples: {e}")))?,
+    let sampling = match args.samples {
+        None => Sampling::Grid,
+        Some(samples) => Sampling::Random {
+            samples,
+            seed: args.seed,
+        },
     };
+    // Too many designs, a range without --samples or bad options are bad input (exit 2),
+    // found before --out is touched.
+    let plan = DesignPlan::new(&space, sampling, options).map_err(|e| match e {
+        hd2_core::Error::PlanArgument { argument, reason } => crate::bad_argument(match argument {
+            "options" => format!("--half-extent / --resolution / --threshold: {reason}"),
+            "samples" => format!("--samples: {reason}"),
+            _ => {
+                format!("the grid takes listed values (a range lo:hi needs --samples N): {reason}")
+            }
+        }),
+        e => e.into(),
+    })?;
+    crate::check_budget(&plan.estimate(), args.max_memory, &args.out)?;
     let mut out = crate::outdir::OutDir::open(&args.out)?;
-    let scored = score_all(&variants, &options);
-    let columns = [
-        "l2",
-        "l3",
-        "l7",
-        "spacing",
-        "feasible",
-        "reachable_volume",
-        "well_conditioned_volume",
-        "min_condition",
-        "median_condition",
-    ];
-    let rows: Vec<Vec<f64>> = scored
-        .iter()
-        .map(|s| {
-            vec![
-                s.dimensions.l2,
-                s.dimensions.l3,
-                s.dimensions.l7,
-                s.dimensions.spacing,
-                f64::from(u8::from(s.feasible)),
-                s.reachable_volume,
-                s.well_conditioned_volume,
-                s.min_condition,
-                s.median_condition,
-            ]
-        })
-        .collect();
-    hd2_io::table::write_csv(&out.file("designs.csv")?, &columns, &rows)?;
-    let best = &scored[design::best(&scored).context("no design reached its nominal pose")?];
+    let bar = (!(args.quiet || args.json))
+        .then(|| crate::progress_bar(plan.designs().len() as u64, "scoring designs"));
+    let report = plan.run(crate::stop_flag(), &|done| {
+        if let Some(b) = &bar {
+            b.set_position(done as u64);
+        }
+    });
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let Some(report) = report else {
+        eprintln!("hd2: interrupted; nothing written");
+        return Ok(130);
+    };
+    let scored = &report.scores;
+    let rows: Vec<Vec<f64>> = scored.iter().map(|s| s.row().to_vec()).collect();
+    hd2_io::table::write_csv(&out.file("designs.csv")?, &DESIGN_COLUMNS, &rows)?;
+    let summary = report
+        .summary
+        .context("no design reached its nominal pose")?;
+    let best = &summary.best;
     crate::write_file(
         out.file("best.toml")?,
         hd2_io::device::hd2_device_toml("HD2 best design", &best.dimensions),
@@ -153,9 +154,10 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
         .iter()
         .map(|s| (s.reachable_volume, s.well_conditioned_volume))
         .collect();
-    let front: Vec<(f64, f64)> = design::pareto(&scored)
-        .into_iter()
-        .map(|i| {
+    let front: Vec<(f64, f64)> = report
+        .front
+        .iter()
+        .map(|&i| {
             (
                 scored[i].reachable_volume,
                 scored[i].well_conditioned_volume,
@@ -212,15 +214,13 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
         ],
     };
     out.figure("tradeoff", &render("Design trade-off", &[panel]))?;
-    let summary = DesignSummary::new(&scored, args.samples.map(|_| args.seed))
-        .context("no design reached its nominal pose")?;
     crate::write_summary(&out.file("summary.json")?, &summary, args.json)?;
     if !(args.quiet || args.json) {
         println!(
             "{:>7} {:>7} {:>7} {:>8} {:>12} {:>12} {:>9}",
             "L2", "L3", "L7", "spacing", "reach m³", "well m³", "median κ"
         );
-        for s in &scored {
+        for s in scored {
             let d = &s.dimensions;
             println!(
                 "{:>7.3} {:>7.3} {:>7.3} {:>8.3} {:>12.5} {:>12.5} {:>9.2}",

@@ -74,7 +74,13 @@ fn sensitivity_validates_before_it_touches_the_folder() {
             // The tolerance plan's size and its memory budget, checked before the sweep runs.
             (&["--workspace", "--resolution", "1e-4"], "limit"),
             (
-                &["--workspace", "--resolution", "0.003", "--max-memory", "1e-6"],
+                &[
+                    "--workspace",
+                    "--resolution",
+                    "0.003",
+                    "--max-memory",
+                    "1e-6",
+                ],
                 "--max-memory",
             ),
         ],
@@ -141,6 +147,8 @@ fn design_validates_before_it_touches_the_folder() {
             (&["--l2", "abc"], "l2"),
             (&["--l2", "0.3:0.1", "--samples", "4"], "l2"),
             (&["--spacing", "0"], "spacing"),
+            // The plan's memory budget, checked before the designs are scored.
+            (&["--l2", "0.21", "--max-memory", "1e-9"], "--max-memory"),
         ],
     );
 }

@@ -366,12 +366,6 @@ pub fn score(dimensions: Hd2Dimensions, options: &ScoreOptions) -> DesignScore {
     }
 }
 
-/// Scores every design in parallel (rayon), in design order.
-#[must_use]
-pub fn score_all(designs: &[Hd2Dimensions], options: &ScoreOptions) -> Vec<DesignScore> {
-    designs.par_iter().map(|d| score(*d, options)).collect()
-}
-
 /// Indices of the points that no other beats in both coordinates (larger is better), by
 /// decreasing `x` (ties: larger `y` first). NaN coordinates are never on the front.
 #[must_use]
@@ -455,6 +449,178 @@ impl DesignSummary {
             sampled: seed.is_some(),
             seed,
             best: scores[best(scores)?].clone(),
+        })
+    }
+}
+
+/// How a [`DesignPlan`] picks its designs from a [`DesignSpace`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sampling {
+    /// Every combination of the listed values ([`DesignSpace::grid`]).
+    Grid,
+    /// `samples` random designs from `seed` ([`DesignSpace::samples`]).
+    Random {
+        /// Designs drawn (≥ 1).
+        samples: usize,
+        /// The generator's seed.
+        seed: u64,
+    },
+}
+
+/// The columns of the designs table (`hd2 design`'s `designs.csv`), in [`DesignScore::row`]
+/// order.
+pub const DESIGN_COLUMNS: [&str; 9] = [
+    "l2",
+    "l3",
+    "l7",
+    "spacing",
+    "feasible",
+    "reachable_volume",
+    "well_conditioned_volume",
+    "min_condition",
+    "median_condition",
+];
+
+impl DesignScore {
+    /// The score as one row of the designs table, in [`DESIGN_COLUMNS`] order.
+    #[must_use]
+    pub fn row(&self) -> [f64; 9] {
+        let d = &self.dimensions;
+        [
+            d.l2,
+            d.l3,
+            d.l7,
+            d.spacing,
+            f64::from(u8::from(self.feasible)),
+            self.reachable_volume,
+            self.well_conditioned_volume,
+            self.min_condition,
+            self.median_condition,
+        ]
+    }
+}
+
+/// A design exploration — a design space, how its designs are picked, how each is scored —
+/// checked and sized, not yet run (`hd2 design`; Python's `hd2.design.explore` maps the same
+/// designs and scores over Dask).
+#[derive(Clone, Debug)]
+pub struct DesignPlan {
+    designs: Vec<Hd2Dimensions>,
+    options: ScoreOptions,
+    seed: Option<u64>,
+}
+
+/// A design exploration's complete result.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DesignReport {
+    /// Every design's score, in design order (the rows of the designs table).
+    pub scores: Vec<DesignScore>,
+    /// The Pareto front ([`pareto`]), as indices into `scores`.
+    pub front: Vec<usize>,
+    /// The summary (`summary.json`); `None` when no design is feasible.
+    pub summary: Option<DesignSummary>,
+}
+
+impl DesignPlan {
+    /// Checks an exploration of `space` picked by `sampling`, each design scored with
+    /// `options`: the options valid, a grid of listed values only, at least one sample, at most
+    /// [`MAX_DESIGNS`] designs (counted before they are made).
+    ///
+    /// # Errors
+    /// [`Error::PlanArgument`] naming `options`, `designs` or `samples`.
+    pub fn new(space: &DesignSpace, sampling: Sampling, options: ScoreOptions) -> Result<Self> {
+        let arg = |argument| {
+            move |e: Error| Error::PlanArgument {
+                argument,
+                reason: crate::workspace::plain(e),
+            }
+        };
+        options.validate().map_err(arg("options"))?;
+        let (designs, seed) = match sampling {
+            Sampling::Grid => (space.grid().map_err(arg("designs"))?, None),
+            Sampling::Random { samples, seed } => (
+                space.samples(samples, seed).map_err(arg("samples"))?,
+                Some(seed),
+            ),
+        };
+        Ok(Self {
+            designs,
+            options,
+            seed,
+        })
+    }
+
+    /// The designs, in order.
+    #[must_use]
+    pub fn designs(&self) -> &[Hd2Dimensions] {
+        &self.designs
+    }
+
+    /// The scoring options.
+    #[must_use]
+    pub fn options(&self) -> &ScoreOptions {
+        &self.options
+    }
+
+    /// The memory the run holds (one design's sweep table on each worker thread at a time,
+    /// and every score) and the bytes its table takes.
+    #[must_use]
+    pub fn estimate(&self) -> crate::budget::Estimate {
+        let per_axis =
+            (2.0 * self.options.half_extent / self.options.resolution).floor() as u128 + 1;
+        let poses = per_axis.saturating_pow(3);
+        let pose = (std::mem::size_of::<crate::workspace::PoseMeasures>()
+            + 8 * crate::workspace::COLUMNS.len()) as u128;
+        let count = self.designs.len() as u128;
+        let side_by_side = count.min(rayon::current_num_threads() as u128);
+        let held = side_by_side.saturating_mul(poses).saturating_mul(pose);
+        crate::budget::Estimate {
+            memory: crate::budget::Need {
+                what: "the designs' sweeps",
+                count,
+                each: std::mem::size_of::<DesignScore>() as u128 + 64 + held.div_ceil(count.max(1)),
+            },
+            files: crate::budget::Need {
+                what: "the designs table",
+                count,
+                each: 25 * DESIGN_COLUMNS.len() as u128,
+            },
+        }
+    }
+
+    /// Runs the plan: every design scored (in parallel), the front and the summary;
+    /// `progress(done)` after each design (from worker threads); `None` when `stop` was set
+    /// (checked before each design).
+    #[must_use]
+    pub fn run(
+        &self,
+        stop: &std::sync::atomic::AtomicBool,
+        progress: &(dyn Fn(usize) + Sync),
+    ) -> Option<DesignReport> {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let done = AtomicUsize::new(0);
+        let scores: Vec<Option<DesignScore>> = self
+            .designs
+            .par_iter()
+            .map(|d| {
+                if stop.load(Ordering::Relaxed) {
+                    return None;
+                }
+                let s = score(*d, &self.options);
+                progress(done.fetch_add(1, Ordering::Relaxed) + 1);
+                Some(s)
+            })
+            .collect();
+        if stop.load(Ordering::Relaxed) {
+            return None;
+        }
+        let scores: Vec<DesignScore> = scores.into_iter().collect::<Option<_>>()?;
+        let front = pareto(&scores);
+        let summary = DesignSummary::new(&scores, self.seed);
+        Some(DesignReport {
+            scores,
+            front,
+            summary,
         })
     }
 }
@@ -546,6 +712,66 @@ mod tests {
         assert!(ranged.samples(MAX_DESIGNS + 1, 1).is_err());
         assert!("l9".parse::<DesignParameter>().is_err());
         assert_eq!("spacing".parse::<DesignParameter>().unwrap(), Spacing);
+    }
+
+    #[test]
+    fn design_plans_check_size_and_run_to_a_complete_report() {
+        use DesignParameter::*;
+        use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+        let refused = |space: &DesignSpace, sampling, options| match DesignPlan::new(
+            space, sampling, options,
+        ) {
+            Err(Error::PlanArgument { argument, .. }) => argument,
+            other => panic!("not refused as a plan argument: {other:?}"),
+        };
+        let listed = space(vec![(L2, ParameterSpec::Values(vec![0.2, 0.215]))]).unwrap();
+        let ranged = space(vec![(L2, ParameterSpec::Range { lo: 0.2, hi: 0.3 })]).unwrap();
+        let coarse = ScoreOptions {
+            resolution: 0.08,
+            ..ScoreOptions::default()
+        };
+        let bad = ScoreOptions {
+            threshold: 0.5,
+            ..coarse
+        };
+        assert_eq!(refused(&listed, Sampling::Grid, bad), "options");
+        assert_eq!(refused(&ranged, Sampling::Grid, coarse), "designs");
+        let none = Sampling::Random {
+            samples: 0,
+            seed: 1,
+        };
+        assert_eq!(refused(&ranged, none, coarse), "samples");
+        let many = Sampling::Random {
+            samples: MAX_DESIGNS + 1,
+            seed: 1,
+        };
+        assert_eq!(refused(&ranged, many, coarse), "samples");
+        // Sized before it runs: 2 designs, each a sweep of 5³ poses (±0.16 m at 0.08 m).
+        let plan = DesignPlan::new(&listed, Sampling::Grid, coarse).unwrap();
+        let e = plan.estimate();
+        assert_eq!((e.memory.count, e.files.count), (2, 2));
+        let pose = std::mem::size_of::<crate::workspace::PoseMeasures>() as u128;
+        assert!(e.memory.total() >= 125 * pose, "{e:?}");
+        // A stop before the first design gives nothing.
+        let stopped = AtomicBool::new(true);
+        assert!(plan.run(&stopped, &|_| {}).is_none());
+        // The report is each design's own score, in order, with the front and the summary.
+        let seen = AtomicUsize::new(0);
+        let never = AtomicBool::new(false);
+        let report = plan
+            .run(&never, &|d| {
+                seen.fetch_max(d, Ordering::Relaxed);
+            })
+            .unwrap();
+        assert_eq!(seen.load(Ordering::Relaxed), 2);
+        let each: Vec<DesignScore> = plan.designs().iter().map(|d| score(*d, &coarse)).collect();
+        assert_eq!(report.scores, each);
+        assert_eq!(report.front, pareto(&each));
+        let summary = report.summary.unwrap();
+        assert_eq!((summary.designs, summary.seed), (2, None));
+        assert_eq!(summary.best, each[best(&each).unwrap()]);
+        assert_eq!(report.scores[0].row()[0], 0.2);
+        assert_eq!(report.scores[1].row().len(), DESIGN_COLUMNS.len());
     }
 
     #[test]

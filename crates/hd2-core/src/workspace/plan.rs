@@ -87,7 +87,7 @@ pub enum Keeping {
 
 /// An error's message without the "invalid argument: " of its kind (it becomes a plan
 /// argument's reason).
-pub(super) fn plain(e: Error) -> String {
+pub(crate) fn plain(e: Error) -> String {
     match e {
         Error::InvalidArgument { reason } | Error::InvalidModel { reason } => reason,
         e => e.to_string(),
