@@ -5,6 +5,7 @@ mod common;
 
 use common::sweep;
 use hd2::device::{Classification, DeviceModel};
+use hd2::record::Record;
 use hd2::workspace::{
     Directions, Grid, OrientationPlan, SweepPlan, cone_directions, evaluate_pose,
 };
@@ -296,6 +297,15 @@ fn slabs_of_lines_concatenate_to_the_sweep() {
     let mut bad = full[0].row();
     bad[6] = 0.5;
     assert!(PoseMeasures::from_row(&bad).is_err());
+    bad[6] = 1.0;
+    bad[15] = 7.0;
+    assert!(PoseMeasures::from_row(&bad).is_err());
+    assert!(PoseMeasures::from_row(&bad[..15]).is_err());
+    // The schema: one name per row value, the point and the axis each one 3-column field.
+    assert_eq!(PoseMeasures::names().len(), bad.len());
+    let fields = PoseMeasures::fields();
+    assert_eq!((fields[0].0, fields[0].2.clone()), ("point", 0..3));
+    assert_eq!((fields[1].0, fields[1].2.clone()), ("axis", 3..6));
 }
 
 /// A test observer: counts slabs, keeps the rows, replays them or not, can stop or fail.

@@ -6,11 +6,16 @@ All arrays are float64 numpy arrays; rigid transforms are 4×4 homogeneous matri
 Errors: every failure is an ``hd2.Error`` (a ``ValueError``) naming the argument, or one of its
 subclasses ``UnreachableError``, ``NotConvergedError``, ``SingularError``; a missing or
 unreadable file is ``FileNotFoundError``/``OSError``. Paths are ``str`` or ``os.PathLike``.
+
+Tables: ``SCHEMAS`` maps each record with a table (``"workspace row"``, ``"tolerance row"``,
+``"design row"``, ``"tracking step"``) to its columns as ``(name, unit, field)``, in order — the
+one schema behind the CLI's CSV/NPY files, the ``table``/``columns`` of the results and the
+``/metrics`` fields of the logs.
 """
 
 from . import design, lie
-from ._hd2 import CLOSURE_TOLERANCE, Arm, Error, NotConvergedError, Servo, SingularError, UnreachableError, __version__
+from ._hd2 import CLOSURE_TOLERANCE, SCHEMAS, Arm, Error, NotConvergedError, Servo, SingularError, UnreachableError, __version__
 from .device import Analysis, AssemblyMode, Device, OpenLoopWarning, Sensitivity, State
 from .track import TrackResult, track
 
-__all__ = ["__version__", "Error", "UnreachableError", "NotConvergedError", "SingularError", "design", "lie", "Arm", "Device", "Servo", "OpenLoopWarning", "CLOSURE_TOLERANCE", "Analysis", "AssemblyMode", "State", "Sensitivity", "track", "TrackResult"]
+__all__ = ["__version__", "Error", "UnreachableError", "NotConvergedError", "SingularError", "design", "lie", "Arm", "Device", "Servo", "OpenLoopWarning", "CLOSURE_TOLERANCE", "SCHEMAS", "Analysis", "AssemblyMode", "State", "Sensitivity", "track", "TrackResult"]

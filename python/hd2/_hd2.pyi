@@ -12,6 +12,7 @@ from typing_extensions import final
 __all__ = [
     "__version__",
     "WORKSPACE_COLUMNS",
+    "SCHEMAS",
     "CLOSURE_TOLERANCE",
     "Error",
     "UnreachableError",
@@ -34,6 +35,7 @@ __all__ = [
 _F64 = npt.NDArray[np.float64]
 
 WORKSPACE_COLUMNS: list[str]
+SCHEMAS: dict[str, list[tuple[str, str, str]]]
 CLOSURE_TOLERANCE: float
 
 __version__: str

@@ -63,3 +63,28 @@ def test_every_result_has_to_dict_and_the_tables_pickle():
     assert rd["summary"] == r.summary and len(rd["t"]) == len(r.t) and rd["joint_names"] == r.joint_names
     s = dev.sensitivity(dev.home, measures=True)
     assert s.matrix.shape == (6, 60) and set(s.d_sigma_min) == set(s.names) - set(s.structural)
+
+
+def test_one_schema_per_record():
+    """Every table's columns come from its record's schema (issue 23 item 2): the workspace
+    and tolerance tables, the tracking arrays (one per field, a vector as (n, 3)) and the CLI's
+    CSV headers."""
+    s = hd2.SCHEMAS
+    assert set(s) == {"workspace row", "tolerance row", "design row", "tracking step"}
+    assert [c for c, _, _ in s["workspace row"]] == list(hd2._hd2.WORKSPACE_COLUMNS)
+    units = {c: u for c, u, _ in s["tracking step"]}
+    assert units["t"] == "s" and units["closure_error_axis_angle"] == "rad" and units["x"] == "m"
+    dev = hd2.Device.hd2()
+    c = dev.handle_pose(0, dev.home[0])[:3, 3]
+    tol = dev.tolerance_workspace(c - 0.02, c + 0.02, 0.04)
+    assert tol.columns == [c for c, _, _ in s["tolerance row"]]
+    assert tol.table.shape == (8, len(tol.columns))
+    run = hd2.track(dev, duration=0.01)
+    a = run._native.arrays()
+    n = len(run.t)
+    assert n > 1 and run.x.shape == (n, 3) and run.closure_error.shape == (n, 3)
+    for _, _, f in s["tracking step"]:
+        assert f in a, f
+    assert a["axis"].shape == (n, 3) and a["index"].shape == (n,)
+    np.testing.assert_array_equal(a["index"], np.arange(n))
+    np.testing.assert_array_equal(run.closure_error[:, 1], a["closure_error_axis_angle"])

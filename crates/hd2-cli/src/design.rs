@@ -2,13 +2,13 @@
 //! parallel; write the table, a trade-off plot and the best design's device file.
 //! (Past one machine, the Python API `hd2.design.explore` runs the same evaluation on Dask.)
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
 use hd2_core::design::{
-    DESIGN_COLUMNS, DesignParameter, DesignPlan, DesignScore, DesignSpace, ParameterSpec, Sampling,
-    ScoreOptions,
+    DesignParameter, DesignPlan, DesignScore, DesignSpace, ParameterSpec, Sampling, ScoreOptions,
 };
 use hd2_core::device::Hd2Dimensions;
 
@@ -124,7 +124,7 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
     })?;
     crate::check_budget(&plan.estimate(), args.max_memory, &args.out)?;
     let mut out = crate::outdir::OutDir::open(&args.out)?;
-    let bar = (!(args.quiet || args.json))
+    let bar = (!(args.quiet || args.json) && std::io::stderr().is_terminal())
         .then(|| crate::progress_bar(plan.designs().len() as u64, "scoring designs"));
     let report = plan.run(crate::stop_flag(), &|done| {
         if let Some(b) = &bar {
@@ -139,8 +139,7 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
         return Ok(130);
     };
     let scored = &report.scores;
-    let rows: Vec<Vec<f64>> = scored.iter().map(|s| s.row().to_vec()).collect();
-    hd2_io::table::write_csv(&out.file("designs.csv")?, &DESIGN_COLUMNS, &rows)?;
+    hd2_io::table::write_records(&out.file("designs.csv")?, None, scored)?;
     let summary = report
         .summary
         .context("no design reached its nominal pose")?;

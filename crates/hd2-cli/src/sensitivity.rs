@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use clap::Args;
 use hd2_core::device::{DeviceModel, SensitivityReport, ToleranceSpec, is_length_parameter};
-use hd2_core::workspace::{Directions, TOLERANCE_COLUMNS, TolerancePlan};
+use hd2_core::workspace::{Directions, TolerancePlan};
 use nalgebra::Vector3;
 
 use crate::plot::render_heatmaps;
@@ -215,9 +215,11 @@ fn over_workspace(dev: &DeviceModel, args: &SensitivityArgs, tol: &[f64]) -> any
     };
     let (grid, out, summary) = (plan.grid(), &report.bounds, &report.summary);
     let wall = summary.wall_time_s;
-    let rows: Vec<Vec<f64>> = out.iter().map(|t| t.row().to_vec()).collect();
-    hd2_io::table::write_csv(&dir.file("tolerance.csv")?, &TOLERANCE_COLUMNS, &rows)?;
-    hd2_io::table::write_npy(&dir.file("tolerance.npy")?, &rows, TOLERANCE_COLUMNS.len())?;
+    hd2_io::table::write_records(
+        &dir.file("tolerance.csv")?,
+        Some(&dir.file("tolerance.npy")?),
+        out,
+    )?;
     let slices = xy_slices(grid, |i| out[i].position * 1e3);
     dir.figure(
         "tolerance_slices",

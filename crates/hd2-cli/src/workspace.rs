@@ -6,8 +6,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
+use hd2_core::record::Record;
 use hd2_core::workspace::{
-    COLUMNS, Directions, Grid, Keeping, OrientationPlan, PoseMeasures, SweepObserver, SweepPlan,
+    Directions, Grid, Keeping, OrientationPlan, PoseMeasures, SweepObserver, SweepPlan,
 };
 use nalgebra::Vector3;
 
@@ -181,9 +182,7 @@ impl SweepObserver for Tables {
     fn replay(&mut self, visit: &mut dyn FnMut(&PoseMeasures)) -> anyhow::Result<()> {
         let mut bad = None;
         self.npy
-            .for_each_row(&mut |r| match PoseMeasures::from_row(
-                r.try_into().expect("the table's 16 columns"),
-            ) {
+            .for_each_row(&mut |r| match PoseMeasures::from_row(r) {
                 Ok(p) => visit(&p),
                 Err(e) => bad = Some(e),
             })?;
@@ -223,8 +222,12 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
         crate::progress_bar(total as u64, "workspace")
     };
     let mut tables = Tables {
-        csv: hd2_io::table::CsvStream::create(&out.file("workspace.csv")?, &COLUMNS)?,
-        npy: hd2_io::table::NpyStream::create(&out.file("workspace.npy")?, total, COLUMNS.len())?,
+        csv: hd2_io::table::CsvStream::create(&out.file("workspace.csv")?, &PoseMeasures::names())?,
+        npy: hd2_io::table::NpyStream::create(
+            &out.file("workspace.npy")?,
+            total,
+            PoseMeasures::COLUMNS.len(),
+        )?,
         bar,
         stop: crate::stop_flag(),
     };
@@ -312,9 +315,11 @@ fn orientation(
         eprintln!("hd2: interrupted; nothing written");
         return Ok(130);
     };
-    let rows: Vec<Vec<f64>> = poses.iter().map(|p| p.row().to_vec()).collect();
-    hd2_io::table::write_csv(&out.file("orientation.csv")?, &COLUMNS, &rows)?;
-    hd2_io::table::write_npy(&out.file("orientation.npy")?, &rows, COLUMNS.len())?;
+    hd2_io::table::write_records(
+        &out.file("orientation.csv")?,
+        Some(&out.file("orientation.npy")?),
+        &poses,
+    )?;
     crate::write_summary(&out.file("orientation.json")?, &summary, args.json)?;
     if !(args.quiet || args.json) {
         println!(

@@ -10,6 +10,7 @@ use rayon::prelude::*;
 
 use crate::device::{DeviceModel, Hd2Dimensions};
 use crate::error::{Error, Result};
+use crate::record::{Column, Record, check_len, col, flag};
 use crate::workspace::{Collect, Directions, Grid, SweepPlan};
 
 /// A named dimension of the HD² family ([`Hd2Dimensions`]).
@@ -467,24 +468,25 @@ pub enum Sampling {
     },
 }
 
-/// The columns of the designs table (`hd2 design`'s `designs.csv`), in [`DesignScore::row`]
-/// order.
-pub const DESIGN_COLUMNS: [&str; 9] = [
-    "l2",
-    "l3",
-    "l7",
-    "spacing",
-    "feasible",
-    "reachable_volume",
-    "well_conditioned_volume",
-    "min_condition",
-    "median_condition",
-];
+/// The layout of the designs table (`hd2 design`'s `designs.csv`): the varied dimensions
+/// and the score. The table does not hold `l1`, `l6` or the reason a design is infeasible:
+/// [`Record::from_row`] gives them the preset's values and an empty reason.
+impl Record for DesignScore {
+    const NAME: &'static str = "design row";
+    const COLUMNS: &'static [Column] = &[
+        col("l2", "m", "l2"),
+        col("l3", "m", "l3"),
+        col("l7", "m", "l7"),
+        col("spacing", "m", "spacing"),
+        col("feasible", "", "feasible"),
+        col("reachable_volume", "m³", "reachable_volume"),
+        col("well_conditioned_volume", "m³", "well_conditioned_volume"),
+        col("min_condition", "1", "min_condition"),
+        col("median_condition", "1", "median_condition"),
+    ];
+    type Row = [f64; 9];
 
-impl DesignScore {
-    /// The score as one row of the designs table, in [`DESIGN_COLUMNS`] order.
-    #[must_use]
-    pub fn row(&self) -> [f64; 9] {
+    fn row(&self) -> [f64; 9] {
         let d = &self.dimensions;
         [
             d.l2,
@@ -497,6 +499,26 @@ impl DesignScore {
             self.min_condition,
             self.median_condition,
         ]
+    }
+
+    fn from_row(r: &[f64]) -> Result<Self> {
+        check_len::<Self>(r)?;
+        let dimensions = Hd2Dimensions {
+            l2: r[0],
+            l3: r[1],
+            l7: r[2],
+            spacing: r[3],
+            ..Hd2Dimensions::default()
+        };
+        Ok(Self {
+            dimensions,
+            feasible: flag::<Self>(r, 4)?,
+            error: String::new(),
+            reachable_volume: r[5],
+            well_conditioned_volume: r[6],
+            min_condition: r[7],
+            median_condition: r[8],
+        })
     }
 }
 
@@ -570,7 +592,8 @@ impl DesignPlan {
             (2.0 * self.options.half_extent / self.options.resolution).floor() as u128 + 1;
         let poses = per_axis.saturating_pow(3);
         let pose = (std::mem::size_of::<crate::workspace::PoseMeasures>()
-            + 8 * crate::workspace::COLUMNS.len()) as u128;
+            + 8 * <crate::workspace::PoseMeasures as Record>::COLUMNS.len())
+            as u128;
         let count = self.designs.len() as u128;
         let side_by_side = count.min(rayon::current_num_threads() as u128);
         let held = side_by_side.saturating_mul(poses).saturating_mul(pose);
@@ -583,7 +606,7 @@ impl DesignPlan {
             files: crate::budget::Need {
                 what: "the designs table",
                 count,
-                each: 25 * DESIGN_COLUMNS.len() as u128,
+                each: 25 * <DesignScore as Record>::COLUMNS.len() as u128,
             },
         }
     }
@@ -771,7 +794,11 @@ mod tests {
         assert_eq!((summary.designs, summary.seed), (2, None));
         assert_eq!(summary.best, each[best(&each).unwrap()]);
         assert_eq!(report.scores[0].row()[0], 0.2);
-        assert_eq!(report.scores[1].row().len(), DESIGN_COLUMNS.len());
+        assert_eq!(report.scores[1].row().len(), DesignScore::COLUMNS.len());
+        assert_eq!(
+            DesignScore::from_row(&report.scores[0].row()).unwrap(),
+            report.scores[0]
+        );
     }
 
     #[test]

@@ -70,6 +70,7 @@ pub mod haptic;
 pub mod lie;
 mod linalg;
 pub mod names;
+pub mod record;
 mod serialize;
 pub mod track;
 pub mod workspace;

@@ -242,6 +242,32 @@ fn read_npy_rows(
     Ok(())
 }
 
+/// Writes typed records as a CSV table at `csv` (header: [`Record::names`]) and, with `npy`,
+/// the same rows as an NPY table: both streamed row by row (no copy of the table) and each
+/// appearing under its name whole, when it is complete.
+///
+/// [`Record::names`]: hd2_core::record::Record::names
+pub fn write_records<R: hd2_core::record::Record>(
+    csv: &Path,
+    npy: Option<&Path>,
+    records: &[R],
+) -> std::io::Result<()> {
+    let names = R::names();
+    let mut c = CsvStream::create(csv, &names)?;
+    let mut n = npy
+        .map(|p| NpyStream::create(p, records.len(), names.len()))
+        .transpose()?;
+    for r in records {
+        let row = r.row();
+        c.row(row.as_ref())?;
+        if let Some(n) = &mut n {
+            n.row(row.as_ref())?;
+        }
+    }
+    c.commit()?;
+    n.map_or(Ok(()), NpyStream::commit)
+}
+
 /// A CSV table written row by row (the same cells as [`write_csv`]) through an
 /// [`AtomicFile`]: it appears under its name at [`CsvStream::commit`], whole.
 pub struct CsvStream {

@@ -3,6 +3,7 @@
 
 use hd2_core::device::{AssemblyOptions, DeviceData, DeviceModel, torques, update, wrench};
 use hd2_core::lie::{Se3, Wrench};
+use hd2_core::record::Record;
 use nalgebra::{DMatrix, Vector6};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2};
@@ -35,14 +36,17 @@ fn read_axes(axes: &Bound<'_, PyAny>) -> PyResult<Vec<nalgebra::Vector3<f64>>> {
         .collect())
 }
 
-/// The workspace table of `poses` (poses × 16, [`hd2_core::workspace::COLUMNS`]).
-fn poses_table<'py>(
+/// The table of `records` (records × columns, in the record's [`Record::COLUMNS`] order).
+pub(crate) fn records_table<'py, R: Record>(
     py: Python<'py>,
-    poses: &[hd2_core::workspace::PoseMeasures],
+    records: &[R],
 ) -> Bound<'py, PyArray2<f64>> {
-    let flat: Vec<f64> = poses.iter().flat_map(|p| p.row()).collect();
-    Array2::from_shape_vec((poses.len(), hd2_core::workspace::COLUMNS.len()), flat)
-        .expect("poses × columns")
+    let mut flat: Vec<f64> = Vec::with_capacity(records.len() * R::COLUMNS.len());
+    for r in records {
+        flat.extend_from_slice(r.row().as_ref());
+    }
+    Array2::from_shape_vec((records.len(), R::COLUMNS.len()), flat)
+        .expect("records × columns")
         .into_pyarray(py)
 }
 
@@ -683,7 +687,7 @@ impl NativeDevice {
         threshold: f64,
         max_memory: Option<f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{COLUMNS, Collect, Keeping};
+        use hd2_core::workspace::{Collect, Keeping, PoseMeasures};
         let plan = self.sweep_plan(lo, hi, resolution, axes, threshold)?;
         crate::errors::budget(&plan.estimate(Keeping::Table), max_memory)?;
         // On a helper thread, with this one watching for Ctrl-C (KeyboardInterrupt within
@@ -697,8 +701,8 @@ impl NativeDevice {
             pyo3::exceptions::PyKeyboardInterrupt::new_err("workspace sweep stopped")
         })?;
         let d = PyDict::new(py);
-        d.set_item("table", poses_table(py, &poses))?;
-        d.set_item("columns", COLUMNS.to_vec())?;
+        d.set_item("table", records_table(py, &poses))?;
+        d.set_item("columns", PoseMeasures::names())?;
         d.set_item("summary", pythonize::pythonize(py, &summary)?)?;
         Ok(d)
     }
@@ -725,7 +729,7 @@ impl NativeDevice {
         let mut table = Collect::default();
         py.detach(|| plan.run(&mut table))
             .map_err(core_err("workspace"))?;
-        Ok(poses_table(py, &table.poses))
+        Ok(records_table(py, &table.poses))
     }
 
     /// The number of grid lines (`ny · nz`) of the sweep grid `lo`..`hi` at `resolution`.
@@ -755,7 +759,8 @@ impl NativeDevice {
         table: &Bound<'py, PyAny>,
         wall_time: f64,
     ) -> PyResult<Bound<'py, PyAny>> {
-        use hd2_core::workspace::{COLUMNS, PoseMeasures};
+        use hd2_core::workspace::PoseMeasures;
+        let width = PoseMeasures::COLUMNS.len();
         let plan = self.sweep_plan(lo, hi, resolution, axes, threshold)?;
         let n = plan.poses();
         let values = {
@@ -764,18 +769,17 @@ impl NativeDevice {
             let arr: numpy::PyReadonlyArray2<'_, f64> = table.extract().map_err(|e| {
                 value_error(format!("table: expected a float64 (poses, 16) array ({e})"))
             })?;
-            if arr.as_array().shape() != [n, COLUMNS.len()] {
+            if arr.as_array().shape() != [n, width] {
                 return Err(value_error(format!(
-                    "table: expected shape ({n}, {}) for this grid, got {:?}",
-                    COLUMNS.len(),
+                    "table: expected shape ({n}, {width}) for this grid, got {:?}",
                     arr.as_array().shape()
                 )));
             }
             arr.as_array().iter().copied().collect::<Vec<f64>>()
         };
         let poses: Vec<PoseMeasures> = values
-            .chunks_exact(COLUMNS.len())
-            .map(|r| PoseMeasures::from_row(r.try_into().expect("16 columns")))
+            .chunks_exact(width)
+            .map(PoseMeasures::from_row)
             .collect::<Result<_, _>>()
             .map_err(core_err("table"))?;
         let summary = plan
@@ -795,7 +799,7 @@ impl NativeDevice {
         tilt: f64,
         count: usize,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{COLUMNS, Directions, OrientationPlan};
+        use hd2_core::workspace::{Directions, OrientationPlan, PoseMeasures};
         let (point, axis) = (read_vec3(point, "point")?, read_vec3(axis, "axis")?);
         let cone = Directions::Cone { axis, tilt, count };
         let plan = OrientationPlan::new(&self.model, point, &cone, false)
@@ -807,12 +811,12 @@ impl NativeDevice {
                 pyo3::exceptions::PyKeyboardInterrupt::new_err("orientation sweep stopped")
             })?;
         let dirs = plan.directions();
-        let table = poses_table(py, &poses);
+        let table = records_table(py, &poses);
         let axes = Array2::from_shape_fn((dirs.len(), 3), |(i, j)| dirs[i][j]);
         let d = PyDict::new(py);
         d.set_item("axes", axes.into_pyarray(py))?;
         d.set_item("table", table)?;
-        d.set_item("columns", COLUMNS.to_vec())?;
+        d.set_item("columns", PoseMeasures::names())?;
         d.set_item("summary", pythonize::pythonize(py, &summary)?)?;
         Ok(d)
     }
@@ -878,7 +882,7 @@ impl NativeDevice {
         tolerances: &Bound<'py, PyAny>,
         max_memory: Option<f64>,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use hd2_core::workspace::{Directions, Grid, TOLERANCE_COLUMNS, TolerancePlan};
+        use hd2_core::workspace::{Directions, Grid, ToleranceAt, TolerancePlan};
         let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
         let grid = Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
         let dirs = read_axes(axes)?;
@@ -891,12 +895,9 @@ impl NativeDevice {
             crate::interrupt::run_interruptible(py, |stop| plan.run(stop))?.ok_or_else(|| {
                 pyo3::exceptions::PyKeyboardInterrupt::new_err("tolerance sweep stopped")
             })?;
-        let flat: Vec<f64> = report.bounds.iter().flat_map(|t| t.row()).collect();
-        let table = Array2::from_shape_vec((report.bounds.len(), TOLERANCE_COLUMNS.len()), flat)
-            .expect("poses × columns");
         let d = PyDict::new(py);
-        d.set_item("table", table.into_pyarray(py))?;
-        d.set_item("columns", TOLERANCE_COLUMNS.to_vec())?;
+        d.set_item("table", records_table(py, &report.bounds))?;
+        d.set_item("columns", ToleranceAt::names())?;
         Ok(d)
     }
 

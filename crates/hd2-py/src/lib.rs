@@ -13,6 +13,8 @@ mod lie;
 mod servo;
 mod track;
 
+use hd2_core::record::Record;
+use hd2_core::workspace::PoseMeasures;
 use pyo3::prelude::*;
 
 /// Runs the `hd2` command line (the cargo binary's, `hd2_cli::main_embedded`) on `argv` (program
@@ -46,12 +48,39 @@ fn cli_main(py: Python<'_>, argv: Vec<std::ffi::OsString>) -> PyResult<u8> {
     code.map_err(|_| pyo3::exceptions::PyRuntimeError::new_err("the hd2 command panicked"))
 }
 
+/// `{record name: [(column, unit, field)]}` for every record with a table.
+fn record_schemas(py: Python<'_>) -> PyResult<Bound<'_, pyo3::types::PyDict>> {
+    fn schema<R: Record>() -> (
+        &'static str,
+        Vec<(&'static str, &'static str, &'static str)>,
+    ) {
+        let cols = R::COLUMNS
+            .iter()
+            .map(|c| (c.name, c.unit, c.field))
+            .collect();
+        (R::NAME, cols)
+    }
+    let d = pyo3::types::PyDict::new(py);
+    for (name, cols) in [
+        schema::<PoseMeasures>(),
+        schema::<hd2_core::workspace::ToleranceAt>(),
+        schema::<hd2_core::design::DesignScore>(),
+        schema::<hd2_core::track::StepRecord>(),
+    ] {
+        d.set_item(name, cols)?;
+    }
+    Ok(d)
+}
+
 /// The native module `hd2._hd2`; the public Python API is the `hd2` package around it.
 #[pymodule]
 fn _hd2(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    // The column names of every workspace table (`hd2_core::workspace::COLUMNS`).
-    m.add("WORKSPACE_COLUMNS", hd2_core::workspace::COLUMNS.to_vec())?;
+    // The column names of every workspace table (the `PoseMeasures` record's schema).
+    m.add("WORKSPACE_COLUMNS", PoseMeasures::names())?;
+    // Every record's column schema: record name → [(column, unit, field)], the one source of
+    // the tables' columns, the column arrays and the `/metrics` fields.
+    m.add("SCHEMAS", record_schemas(m.py())?)?;
     // The one closure rule (`hd2_core::device::CLOSURE_TOLERANCE`, rad and m).
     m.add("CLOSURE_TOLERANCE", hd2_core::device::CLOSURE_TOLERANCE)?;
     errors::register(m)?;

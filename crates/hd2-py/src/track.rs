@@ -1,13 +1,15 @@
 //! `hd2.track`: the tracking simulation from Python (GIL released while it runs).
 
 use hd2_core::device::DeviceModel;
+use hd2_core::record::Record;
 use hd2_core::track::{
-    Controller, Integrator, TrackOptions, TrackResult, Trajectory, TrajectoryKind,
+    Controller, Integrator, StepRecord, TrackOptions, TrackResult, Trajectory, TrajectoryKind,
 };
 use hd2_io::mcap_log::TrackLog;
 use nalgebra::Vector3;
+use numpy::IntoPyArray;
 use numpy::ndarray::Array2;
-use numpy::{IntoPyArray, PyArray1, PyArray2};
+use numpy::ndarray::s;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -70,30 +72,27 @@ impl TrackRun {
         let r = &self.result.records;
         let n = r.len();
         let d = PyDict::new(py);
-        let col = |f: &dyn Fn(usize) -> f64| -> Bound<'py, PyArray1<f64>> {
-            PyArray1::from_vec(py, (0..n).map(f).collect())
-        };
-        d.set_item("t", col(&|i| r[i].t))?;
-        d.set_item("tracking_error", col(&|i| r[i].tracking_error))?;
-        d.set_item("condition", col(&|i| r[i].condition))?;
-        d.set_item("sigma_min", col(&|i| r[i].sigma_min))?;
-        d.set_item("sigma_max", col(&|i| r[i].sigma_max))?;
-        let v3 = |f: &dyn Fn(usize) -> Vector3<f64>| -> Bound<'py, PyArray2<f64>> {
-            Array2::from_shape_fn((n, 3), |(i, j)| f(i)[j]).into_pyarray(py)
-        };
-        d.set_item("x", v3(&|i| r[i].x))?;
-        d.set_item("x_desired", v3(&|i| r[i].x_desired))?;
-        d.set_item("axis", v3(&|i| r[i].axis))?;
-        d.set_item(
-            "closure_error",
-            v3(&|i| {
-                Vector3::new(
-                    r[i].closure_error_midpoint,
-                    r[i].closure_error_axis_angle,
-                    r[i].closure_error_attachment,
-                )
-            }),
-        )?;
+        // Every field of the step record by its schema: a scalar as (n,), a vector as (n, 3);
+        // and the three closure errors side by side as "closure_error" (m, rad, m).
+        let width = StepRecord::COLUMNS.len();
+        let mut flat = Vec::with_capacity(n * width);
+        for rec in r {
+            flat.extend_from_slice(&rec.row());
+        }
+        let table = Array2::from_shape_vec((n, width), flat).expect("n × columns");
+        let columns = |c: std::ops::Range<usize>| table.slice(s![.., c]).to_owned();
+        for (field, _, c) in StepRecord::fields() {
+            if c.len() == 1 {
+                d.set_item(field, table.column(c.start).to_owned().into_pyarray(py))?;
+            } else {
+                d.set_item(field, columns(c).into_pyarray(py))?;
+            }
+        }
+        let first = StepRecord::names()
+            .iter()
+            .position(|c| *c == "closure_error_midpoint")
+            .expect("a closure error column");
+        d.set_item("closure_error", columns(first..first + 3).into_pyarray(py))?;
         let nq = self.result.nq;
         d.set_item(
             "q",

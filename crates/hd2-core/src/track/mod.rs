@@ -17,15 +17,17 @@
 //! warning that records the time), so no rate is ever NaN.
 
 mod options;
+mod record;
 mod run;
 mod stepper;
 mod summary;
 mod trajectory;
 
 pub use options::{Controller, Integrator, LOOP_OPEN_FRACTION, TrackOptions, TrackWarning};
+pub use record::StepRecord;
 pub use run::{
     LOG_BYTES_PER_STEP, TrackEnd, TrackHolding, TrackObserver, TrackPlan, TrackRun, track,
 };
-pub use stepper::{MAX_STEPS, Simulation, StepRecord};
+pub use stepper::{MAX_STEPS, Simulation};
 pub use summary::{Keep, TrackResult, TrackSummary, TrackTotals};
 pub use trajectory::{Trajectory, TrajectoryKind};

@@ -2,54 +2,12 @@
 
 use nalgebra::{DMatrix, Matrix3, Vector3};
 
+use super::StepRecord;
 use super::trajectory::Trajectory;
 use super::{Controller, Integrator, LOOP_OPEN_FRACTION, TrackOptions, TrackWarning};
 use crate::device::{AssemblyOptions, DeviceData, DeviceModel, update, update_for_rates};
 use crate::error::{Error, Result};
 use crate::linalg::singular_values_jacobi;
-
-/// The measures of one step. Serialises with vectors as `[x, y, z]` (the `/metrics` topic's
-/// fields).
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct StepRecord {
-    /// Step index (0: the start pose).
-    pub index: usize,
-    /// Time (s).
-    pub t: f64,
-    /// Handle point of arm 0 (m).
-    #[serde(
-        serialize_with = "crate::serialize::vector3",
-        deserialize_with = "crate::serialize::vector3_from"
-    )]
-    pub x: Vector3<f64>,
-    /// Desired point (m).
-    #[serde(
-        serialize_with = "crate::serialize::vector3",
-        deserialize_with = "crate::serialize::vector3_from"
-    )]
-    pub x_desired: Vector3<f64>,
-    /// Handle axis (arm 0's handle z axis).
-    #[serde(
-        serialize_with = "crate::serialize::vector3",
-        deserialize_with = "crate::serialize::vector3_from"
-    )]
-    pub axis: Vector3<f64>,
-    /// `|x_d − x|` (m).
-    pub tracking_error: f64,
-    /// Closure error: distance between the arms' handle points (m).
-    pub closure_error_midpoint: f64,
-    /// Closure error: angle between the arms' handle axes, `atan2(|a×b|, a·b)` (rad).
-    pub closure_error_axis_angle: f64,
-    /// Closure error: change of the distance between the arms' attachments (last joint
-    /// origins) from its starting value (m).
-    pub closure_error_attachment: f64,
-    /// Smallest singular value of the controlled device Jacobian (dimensionless).
-    pub sigma_min: f64,
-    /// Largest singular value of the controlled device Jacobian (dimensionless).
-    pub sigma_max: f64,
-    /// `σ_max / σ_min` (∞ at a singularity).
-    pub condition: f64,
-}
 
 /// A running simulation: set up once, then [`Simulation::step`] until it returns `None`.
 /// The step loop does not allocate.

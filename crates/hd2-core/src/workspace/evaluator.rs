@@ -7,6 +7,7 @@ use crate::device::classify::{PassiveMotion, classify};
 use crate::device::{Classification, DeviceData, DeviceModel, fit_limits, handle_rotation, update};
 use crate::error::{Error, Result};
 use crate::lie::Se3;
+use crate::record::{Column, Record, check_len, col, flag};
 
 /// The measures at one pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -33,27 +34,6 @@ pub struct PoseMeasures {
     pub class: Option<Classification>,
 }
 
-/// Columns of [`PoseMeasures::row`]: the layout of `hd2 workspace`'s table and of
-/// Python's `dev.workspace(...).table`.
-pub const COLUMNS: [&str; 16] = [
-    "x",
-    "y",
-    "z",
-    "ax",
-    "ay",
-    "az",
-    "reachable",
-    "closure_residual",
-    "sigma_min",
-    "sigma_max",
-    "condition",
-    "manipulability",
-    "paper_min_active",
-    "paper_min_passive",
-    "paper_min_rate_map",
-    "class",
-];
-
 /// Numeric class code of the table: 0 regular, 1 serial, 2 parallel, 3 idle, −1 unreachable.
 #[must_use]
 pub fn class_code(c: Option<Classification>) -> f64 {
@@ -66,49 +46,46 @@ pub fn class_code(c: Option<Classification>) -> f64 {
     }
 }
 
-impl PoseMeasures {
-    /// The inverse of [`PoseMeasures::row`]: the measures from one table row (e.g. rows of
-    /// slabs computed elsewhere). Errors: a class code other than −1, 0, 1, 2, 3, or a
-    /// reachable flag other than 0 or 1.
-    pub fn from_row(r: &[f64; 16]) -> crate::Result<Self> {
-        let class = match r[15] {
-            -1.0 => None,
-            0.0 => Some(Classification::Regular),
-            1.0 => Some(Classification::Serial),
-            2.0 => Some(Classification::Parallel),
-            3.0 => Some(Classification::IdlePassiveMotion),
-            c => {
-                return Err(crate::Error::InvalidArgument {
-                    reason: format!("workspace row: class code {c} is not -1, 0, 1, 2 or 3"),
-                });
-            }
-        };
-        let reachable = match r[6] {
-            0.0 => false,
-            1.0 => true,
-            x => {
-                return Err(crate::Error::InvalidArgument {
-                    reason: format!("workspace row: reachable flag {x} is not 0 or 1"),
-                });
-            }
-        };
-        Ok(Self {
-            point: Vector3::new(r[0], r[1], r[2]),
-            axis: Vector3::new(r[3], r[4], r[5]),
-            reachable,
-            closure_residual: r[7],
-            sigma_min: r[8],
-            sigma_max: r[9],
-            condition: r[10],
-            manipulability: r[11],
-            paper_minima: [r[12], r[13], r[14]],
-            class,
-        })
-    }
+/// The class of a [`class_code`].
+fn class_of(code: f64) -> Result<Option<Classification>> {
+    Ok(match code {
+        -1.0 => None,
+        0.0 => Some(Classification::Regular),
+        1.0 => Some(Classification::Serial),
+        2.0 => Some(Classification::Parallel),
+        3.0 => Some(Classification::IdlePassiveMotion),
+        c => {
+            return Err(Error::InvalidArgument {
+                reason: format!("workspace row: class code {c} is not -1, 0, 1, 2 or 3"),
+            });
+        }
+    })
+}
 
-    /// The measures as one table row, in [`COLUMNS`] order.
-    #[must_use]
-    pub fn row(&self) -> [f64; 16] {
+/// The layout of `hd2 workspace`'s table and of Python's `dev.workspace(...).table`.
+impl Record for PoseMeasures {
+    const NAME: &'static str = "workspace row";
+    const COLUMNS: &'static [Column] = &[
+        col("x", "m", "point"),
+        col("y", "m", "point"),
+        col("z", "m", "point"),
+        col("ax", "1", "axis"),
+        col("ay", "1", "axis"),
+        col("az", "1", "axis"),
+        col("reachable", "", "reachable"),
+        col("closure_residual", "m|rad", "closure_residual"),
+        col("sigma_min", "1", "sigma_min"),
+        col("sigma_max", "1", "sigma_max"),
+        col("condition", "1", "condition"),
+        col("manipulability", "1", "manipulability"),
+        col("paper_min_active", "1", "paper_minima"),
+        col("paper_min_passive", "1", "paper_minima"),
+        col("paper_min_rate_map", "1", "paper_minima"),
+        col("class", "", "class"),
+    ];
+    type Row = [f64; 16];
+
+    fn row(&self) -> [f64; 16] {
         [
             self.point.x,
             self.point.y,
@@ -127,6 +104,26 @@ impl PoseMeasures {
             self.paper_minima[2],
             class_code(self.class),
         ]
+    }
+
+    /// The measures from one table row (e.g. rows of slabs computed elsewhere). Errors: a
+    /// class code other than −1, 0, 1, 2, 3, or a reachable flag other than 0 or 1.
+    fn from_row(r: &[f64]) -> Result<Self> {
+        check_len::<Self>(r)?;
+        let class = class_of(r[15])?;
+        let reachable = flag::<Self>(r, 6)?;
+        Ok(Self {
+            point: Vector3::new(r[0], r[1], r[2]),
+            axis: Vector3::new(r[3], r[4], r[5]),
+            reachable,
+            closure_residual: r[7],
+            sigma_min: r[8],
+            sigma_max: r[9],
+            condition: r[10],
+            manipulability: r[11],
+            paper_minima: [r[12], r[13], r[14]],
+            class,
+        })
     }
 }
 

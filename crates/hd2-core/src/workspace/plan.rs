@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use nalgebra::Vector3;
 
 use super::summary::{SummaryAccumulator, set_timing, slab_lines};
-use super::{COLUMNS, Grid, MAX_POSES, PoseMeasures, WorkspaceSummary, class_code, select_ranks};
+use super::{Grid, MAX_POSES, PoseMeasures, WorkspaceSummary, class_code, select_ranks};
 pub use crate::budget::{Estimate, Need};
 use crate::device::DeviceModel;
 use crate::error::{Error, Result};
@@ -394,7 +394,7 @@ impl<'m> SweepPlan<'m> {
     pub fn estimate(&self, keeping: Keeping) -> Estimate {
         let poses = self.poses() as u128;
         let pm = std::mem::size_of::<PoseMeasures>() as u128;
-        let row = 8 * COLUMNS.len() as u128;
+        let row = 8 * <PoseMeasures as crate::record::Record>::COLUMNS.len() as u128;
         let slab = self.slab_poses.min(self.poses()) as u128 * pm;
         let mut fixed = slab;
         if self.maps {

@@ -180,12 +180,14 @@ impl<'m> OrientationPlan<'m> {
             memory: crate::budget::Need {
                 what: "the orientation sweep's axes",
                 count,
-                each: (std::mem::size_of::<PoseMeasures>() + 8 * super::COLUMNS.len()) as u128,
+                each: (std::mem::size_of::<PoseMeasures>()
+                    + 8 * <PoseMeasures as crate::record::Record>::COLUMNS.len())
+                    as u128,
             },
             files: crate::budget::Need {
                 what: "the orientation sweep's tables",
                 count,
-                each: (8 * super::COLUMNS.len() + 260) as u128,
+                each: (8 * <PoseMeasures as crate::record::Record>::COLUMNS.len() + 260) as u128,
             },
         }
     }

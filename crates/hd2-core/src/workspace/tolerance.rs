@@ -5,6 +5,7 @@ use nalgebra::Vector3;
 use super::{Grid, walk_lines_until};
 use crate::device::DeviceModel;
 use crate::error::{Error, Result};
+use crate::record::{Column, Record, check_len, col, flag};
 
 /// First-order tolerance bounds at one pose (see [`TolerancePlan`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -21,23 +22,24 @@ pub struct ToleranceAt {
     pub orientation: f64,
 }
 
-/// Columns of the tolerance table (`hd2 sensitivity --workspace`).
-pub const TOLERANCE_COLUMNS: [&str; 9] = [
-    "x",
-    "y",
-    "z",
-    "ax",
-    "ay",
-    "az",
-    "reachable",
-    "position_bound",
-    "orientation_bound",
-];
+/// The layout of the tolerance table (`hd2 sensitivity --workspace`, Python's
+/// `dev.tolerance_workspace(...).table`).
+impl Record for ToleranceAt {
+    const NAME: &'static str = "tolerance row";
+    const COLUMNS: &'static [Column] = &[
+        col("x", "m", "point"),
+        col("y", "m", "point"),
+        col("z", "m", "point"),
+        col("ax", "1", "axis"),
+        col("ay", "1", "axis"),
+        col("az", "1", "axis"),
+        col("reachable", "", "reachable"),
+        col("position_bound", "m", "position"),
+        col("orientation_bound", "rad", "orientation"),
+    ];
+    type Row = [f64; 9];
 
-impl ToleranceAt {
-    /// The bounds as one row, in [`TOLERANCE_COLUMNS`] order.
-    #[must_use]
-    pub fn row(&self) -> [f64; 9] {
+    fn row(&self) -> [f64; 9] {
         [
             self.point.x,
             self.point.y,
@@ -49,6 +51,17 @@ impl ToleranceAt {
             self.position,
             self.orientation,
         ]
+    }
+
+    fn from_row(r: &[f64]) -> Result<Self> {
+        check_len::<Self>(r)?;
+        Ok(Self {
+            point: Vector3::new(r[0], r[1], r[2]),
+            axis: Vector3::new(r[3], r[4], r[5]),
+            reachable: flag::<Self>(r, 6)?,
+            position: r[7],
+            orientation: r[8],
+        })
     }
 }
 
@@ -136,6 +149,10 @@ impl<'m> TolerancePlan<'m> {
         })
     }
 
+    fn columns() -> usize {
+        <ToleranceAt as Record>::COLUMNS.len()
+    }
+
     /// Poses the plan evaluates (grid points × axes).
     #[must_use]
     pub fn poses(&self) -> usize {
@@ -153,7 +170,7 @@ impl<'m> TolerancePlan<'m> {
     #[must_use]
     pub fn estimate(&self) -> crate::budget::Estimate {
         let count = self.poses() as u128;
-        let row = 8 * TOLERANCE_COLUMNS.len() as u128;
+        let row = 8 * Self::columns() as u128;
         crate::budget::Estimate {
             memory: crate::budget::Need {
                 what: "the tolerance sweep's poses",
@@ -164,7 +181,7 @@ impl<'m> TolerancePlan<'m> {
                 what: "the tolerance sweep's tables",
                 // NPY: 8 bytes a value; CSV: at most 25 characters a value (`{:?}` of an f64).
                 count,
-                each: row + 25 * TOLERANCE_COLUMNS.len() as u128,
+                each: row + 25 * Self::columns() as u128,
             },
         }
     }

@@ -99,18 +99,6 @@ pub const TOPICS: [(&str, &str); 8] = [
     ("/log", "foxglove.Log"),
 ];
 
-/// The plotted numbers of `/metrics`, in order (each a JSON number; omitted when not finite).
-pub const METRICS: [&str; 8] = [
-    "t",
-    "tracking_error",
-    "closure_error_midpoint",
-    "closure_error_axis_angle",
-    "closure_error_attachment",
-    "sigma_min",
-    "sigma_max",
-    "condition",
-];
-
 /// How often (in steps) the actual trail is republished, and at most how many points it has.
 const TRAIL_EVERY: usize = 50;
 const TRAIL_POINTS: usize = 1000;
@@ -150,16 +138,21 @@ fn vec3_schema() -> Value {
     json!({"type": "object", "properties": {"x": n, "y": n, "z": n}})
 }
 
-/// The JSON schema of `hd2.TrackMetrics`: numbers only, one type each.
+/// The JSON schema of `hd2.TrackMetrics`: the timestamp and every field of a
+/// [`StepRecord`] (its [`Record`](hd2_core::record::Record) schema), a scalar as a number,
+/// a vector as an object `{x, y, z}`; one type each.
 #[must_use]
 pub fn metrics_schema() -> Value {
+    use hd2_core::record::Record;
     let mut props = Map::new();
     props.insert("timestamp".into(), time_schema());
-    for k in METRICS {
-        props.insert(k.into(), json!({"type": "number"}));
-    }
-    for k in ["x", "x_desired", "axis"] {
-        props.insert(k.into(), vec3_schema());
+    for (field, _, columns) in StepRecord::fields() {
+        let schema = if columns.len() == 3 {
+            vec3_schema()
+        } else {
+            json!({"type": "number"})
+        };
+        props.insert(field.into(), schema);
     }
     json!({"type": "object", "title": "hd2.TrackMetrics",
         "description": "Per-step tracking measures; lengths in m, angles in rad. A non-finite value (a singular step's condition) is omitted.",

@@ -37,6 +37,16 @@ fn custom_schemas_are_single_typed() {
     assert!(m.get("condition").is_none() && m["sigma_max"] == json!(1.0));
     rec.condition = 3.0;
     assert_eq!(metrics(&rec, 0)["condition"], json!(3.0));
+    // The message and its schema are the record's fields, by the record's own schema: a
+    // scalar as a number, a vector as {x, y, z}.
+    let m = metrics(&rec, 0);
+    let props = metrics_schema()["properties"].as_object().unwrap().clone();
+    let keys: Vec<&String> = m.as_object().unwrap().keys().collect();
+    assert_eq!(keys, props.keys().collect::<Vec<_>>());
+    assert_eq!(props.len(), 1 + 12);
+    assert_eq!(m["t"], json!(0.5));
+    assert_eq!(m["axis"], json!({"x": 0.0, "y": 0.0, "z": 1.0}));
+    assert_eq!(props["x_desired"], vec3_schema());
 }
 
 #[test]

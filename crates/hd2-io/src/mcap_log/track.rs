@@ -274,35 +274,24 @@ impl<W: LogStream> TrackLog<W> {
     }
 }
 
-/// One `/metrics` message: every finite number of the record (a non-finite one is left out,
-/// which Foxglove plots as a gap).
+/// One `/metrics` message: every field of the record by its schema
+/// ([`metrics_schema`](super::metrics_schema)), a vector as `{x, y, z}`, a scalar as a number
+/// — left out when not finite, which Foxglove plots as a gap.
 pub(super) fn metrics(rec: &StepRecord, t_ns: u64) -> Value {
-    let values = [
-        rec.t,
-        rec.tracking_error,
-        rec.closure_error_midpoint,
-        rec.closure_error_axis_angle,
-        rec.closure_error_attachment,
-        rec.sigma_min,
-        rec.sigma_max,
-        rec.condition,
-    ];
+    use hd2_core::record::Record;
+    let row = rec.row();
     let mut m = Map::new();
     m.insert(
         "timestamp".into(),
         json!({"sec": t_ns / 1_000_000_000, "nsec": t_ns % 1_000_000_000}),
     );
-    for (k, v) in METRICS.iter().zip(values) {
-        if v.is_finite() {
-            m.insert((*k).into(), json!(v));
+    for (field, _, columns) in StepRecord::fields() {
+        let v = &row[columns];
+        if let [x, y, z] = v {
+            m.insert(field.into(), vec_json(&Vector3::new(*x, *y, *z)));
+        } else if v[0].is_finite() {
+            m.insert(field.into(), json!(v[0]));
         }
-    }
-    for (k, v) in [
-        ("x", &rec.x),
-        ("x_desired", &rec.x_desired),
-        ("axis", &rec.axis),
-    ] {
-        m.insert(k.into(), vec_json(v));
     }
     Value::Object(m)
 }
