@@ -277,7 +277,7 @@ impl DeviceModel {
     /// one by SVD.
     fn reported_rate_map(&self, data: &DeviceData) -> DMatrix<f64> {
         let (ja, jp) = (&data.ja, &data.jp);
-        if data.rank_p == jp.ncols() {
+        if data.jp_qr.rank == jp.ncols() {
             return data.s.clone();
         }
         let svd = jp.clone().svd(true, true);

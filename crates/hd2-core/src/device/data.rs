@@ -8,7 +8,7 @@ use super::model::DeviceModel;
 use crate::arm::ArmData;
 use crate::error::{Error, Result};
 use crate::lie::Se3;
-use crate::linalg::RANK_TOL;
+use crate::linalg::{PivotedQr, RANK_TOL};
 
 /// Preallocated working memory for one [`DeviceModel`]; [`update`](super::update) fills it. Accessors
 /// document the layout of each matrix (rows and columns in the [orders](super#model-frames-and-orders)).
@@ -28,52 +28,31 @@ pub struct DeviceData {
     pub(super) ja: DMatrix<f64>,
     /// `J_p` (Eq. 16), 6(N−1) × n_passive.
     pub(super) jp: DMatrix<f64>,
-    /// Pivoted Householder QR of `J_p` (R and the reflectors), its `β`, its column permutation.
-    pub(super) jp_qr: DMatrix<f64>,
-    /// See `jp_qr`.
-    pub(super) jp_beta: Vec<f64>,
-    /// See `jp_qr`.
-    pub(super) jp_perm: Vec<usize>,
-    /// Numerical rank of `J_p`.
-    pub(super) rank_p: usize,
-    /// The QR's full `Q` (6(N−1) × 6(N−1)); columns past `rank_p` are the internal wrenches.
+    /// Pivoted Householder QR of `J_p`; its rank is the numerical rank of `J_p`.
+    pub(super) jp_qr: PivotedQr,
+    /// The QR's full `Q` (6(N−1) × 6(N−1)); columns past the rank of `J_p` are the internal wrenches.
     pub(super) q_loop: DMatrix<f64>,
-    /// `Qᵀ J_a`; rows past `rank_p` are the compatibility rows.
+    /// `Qᵀ J_a`; rows past the rank of `J_p` are the compatibility rows.
     pub(super) qt_ja: DMatrix<f64>,
     /// `S = J_p⁺ J_a` (Eq. 18 as a left inverse), n_passive × n_active.
     pub(super) s: DMatrix<f64>,
-    /// Pivoted QR of `Cᵀ` (the compatibility rows as columns), its `β`, permutation, rank.
-    pub(super) ct_qr: DMatrix<f64>,
-    /// See `ct_qr`.
-    pub(super) ct_beta: Vec<f64>,
-    /// See `ct_qr`.
-    pub(super) ct_perm: Vec<usize>,
-    /// Rank of `C`.
-    pub(super) rank_c: usize,
-    /// Full `Q` of `Cᵀ`'s QR (n_active × n_active); columns past `rank_c` are `N`.
+    /// Pivoted QR of `Cᵀ` (the compatibility rows as columns); its rank is the rank of `C`.
+    pub(super) ct_qr: PivotedQr,
+    /// Full `Q` of `Cᵀ`'s QR (n_active × n_active); columns past the rank of `C` are `N`.
     pub(super) q_active: DMatrix<f64>,
     /// Per arm: `J_t` (Eq. 21) through that arm, 6 × n_active.
     pub(super) jt: Vec<DMatrix<f64>>,
     /// `J_T N` through arm 0 (first `admissible_dim` columns used).
     pub(super) jtn: DMatrix<f64>,
-    /// Pivoted QR of the idle twists (the dependent joints' columns), its `β`, permutation, rank.
-    pub(super) idle_qr: DMatrix<f64>,
-    /// See `idle_qr`.
-    pub(super) idle_beta: Vec<f64>,
-    /// See `idle_qr`.
-    pub(super) idle_perm: Vec<usize>,
-    /// Number of independent idle twists.
-    pub(super) rank_idle: usize,
-    /// Full 6 × 6 `Q` of the idle QR; columns past `rank_idle` are the controlled basis `B_c`.
+    /// Pivoted QR of the idle twists (the dependent joints' columns); its rank is the number of
+    /// independent idle twists.
+    pub(super) idle_qr: PivotedQr,
+    /// Full 6 × 6 `Q` of the idle QR; columns past the idle rank are the controlled basis `B_c`.
     pub(super) q_out: DMatrix<f64>,
     /// `D = B_cᵀ J_T N` (n_controlled × admissible_dim used).
     pub(super) d: DMatrix<f64>,
-    /// Pivoted QR of `D` for the statics, its `β`, permutation.
-    pub(super) d_qr: DMatrix<f64>,
-    /// See `d_qr`.
-    pub(super) d_beta: Vec<f64>,
-    /// See `d_qr`.
-    pub(super) d_perm: Vec<usize>,
+    /// Pivoted QR of `Dᵀ` for the statics.
+    pub(super) d_qr: PivotedQr,
     /// Statics right-hand side and solution columns.
     pub(super) rhs: DMatrix<f64>,
     /// See `rhs`.
@@ -87,17 +66,13 @@ pub struct DeviceData {
     pub(super) floated: Vec<usize>,
     /// See `floated`.
     pub(super) n_floated: usize,
-    /// Newton buffers of assembly: the step matrix (6(N−1) × (n_passive + n_active) at most),
-    /// the error, the step, and the QR's `β` and permutation.
-    pub(super) newton_a: DMatrix<f64>,
-    /// See `newton_a`.
+    /// Newton buffers of assembly: the step matrix (6(N−1) × (n_passive + n_active) at most)
+    /// and its pivoted QR, the error and the step.
+    pub(super) newton: PivotedQr,
+    /// See `newton`.
     pub(super) newton_e: DMatrix<f64>,
-    /// See `newton_a`.
+    /// See `newton`.
     pub(super) newton_x: DMatrix<f64>,
-    /// See `newton_a`.
-    pub(super) newton_beta: Vec<f64>,
-    /// See `newton_a`.
-    pub(super) newton_perm: Vec<usize>,
     /// A step in the rates of every joint (concatenated), for the group update of spherical
     /// joints (empty for a device without one).
     pub(super) newton_dv: Vec<f64>,
@@ -135,41 +110,28 @@ impl DeviceData {
                 .collect(),
             ja: DMatrix::zeros(m, na),
             jp: DMatrix::zeros(m, np),
-            jp_qr: DMatrix::zeros(m, np),
-            jp_beta: vec![0.0; m.min(np).max(1)],
-            jp_perm: vec![0; np.max(1)],
-            rank_p: 0,
+            jp_qr: PivotedQr::new(m, np),
             q_loop: DMatrix::zeros(m, m),
             qt_ja: DMatrix::zeros(m, na),
             s: DMatrix::zeros(np, na),
-            ct_qr: DMatrix::zeros(na, m),
-            ct_beta: vec![0.0; na.min(m).max(1)],
-            ct_perm: vec![0; m.max(1)],
-            rank_c: 0,
+            ct_qr: PivotedQr::new(na, m),
             q_active: DMatrix::zeros(na, na),
             jt: model.arms.iter().map(|_| DMatrix::zeros(6, na)).collect(),
             jtn: DMatrix::zeros(6, na),
             // Room for a point task's ignored directions too (up to 6).
-            idle_qr: DMatrix::zeros(6, ne.max(6)),
-            idle_beta: vec![0.0; ne.max(6)],
-            idle_perm: vec![0; ne.max(6)],
-            rank_idle: 0,
+            idle_qr: PivotedQr::with_room(6, ne.max(6), ne.max(6), ne.max(6)),
             q_out: DMatrix::zeros(6, 6),
             d: DMatrix::zeros(6, na),
-            d_qr: DMatrix::zeros(na, 6),
-            d_beta: vec![0.0; na.clamp(1, 6)],
-            d_perm: vec![0; 6],
+            d_qr: PivotedQr::with_room(na, 6, na.clamp(1, 6), 6),
             rhs: DMatrix::zeros(na.max(6).max(m), 1),
             sol: DMatrix::zeros(na.max(6).max(m), 1),
             tau_buf: DMatrix::zeros(na, 1),
             valid: false,
             floated: vec![0; m],
             n_floated: 0,
-            newton_a: DMatrix::zeros(m, np + na),
+            newton: PivotedQr::new(m, np + na),
             newton_e: DMatrix::zeros(m, 1),
             newton_x: DMatrix::zeros(np + na, 1),
-            newton_beta: vec![0.0; m.min(np + na).max(1)],
-            newton_perm: vec![0; (np + na).max(1)],
             newton_dv: vec![
                 0.0;
                 if model.has_spherical {
@@ -220,7 +182,7 @@ impl DeviceData {
         let ja_scale = crate::linalg::abs_max(self.ja.as_slice());
         self.n_floated = 0;
         for i in 0..self.internal_wrench_count() {
-            let row = self.rank_p + i;
+            let row = self.jp_qr.rank + i;
             let mut best: Option<(usize, f64)> = None;
             for g in 0..self.ja.ncols() {
                 if self.floated[..self.n_floated].contains(&g) {
@@ -304,14 +266,14 @@ impl DeviceData {
     /// Numerical rank of `J_p`.
     #[must_use]
     pub fn passive_rank(&self) -> usize {
-        self.rank_p
+        self.jp_qr.rank
     }
 
     /// Rank of the compatibility rows `C = nᵀ J_a` (the update's pivoted QR, [`RANK_TOLERANCE`](super::RANK_TOLERANCE) times
     /// the size of `J_a`): the admissible rates are `n_active −` this.
     #[must_use]
     pub fn compatibility_rank(&self) -> usize {
-        self.rank_c
+        self.ct_qr.rank
     }
 
     /// How far the passive joints can move the handle with the motors locked: over the null
@@ -330,7 +292,7 @@ impl DeviceData {
     /// controlled device Jacobian (`σ_max ≤ ‖D‖_F ≤ √rank · σ_max`).
     #[must_use]
     pub fn device_gain(&self) -> f64 {
-        let (nc, nd) = (6 - self.rank_idle, self.admissible_dim());
+        let (nc, nd) = (6 - self.idle_qr.rank, self.admissible_dim());
         let ld = self.d.nrows();
         let d = self.d.as_slice();
         (0..nd)
@@ -366,7 +328,7 @@ impl DeviceData {
     /// Number of independent internal wrenches (left null space of `J_p`): `6(N−1) − rank J_p`.
     #[must_use]
     pub fn internal_wrench_count(&self) -> usize {
-        self.ja.nrows() - self.rank_p
+        self.ja.nrows() - self.jp_qr.rank
     }
 
     /// The `i`-th unit internal wrench `n_i` (a column of 6(N−1) entries; block `k−1` is the
@@ -374,27 +336,28 @@ impl DeviceData {
     /// `i` is not below [`DeviceData::internal_wrench_count`].
     pub fn internal_wrench(&self, i: usize) -> Result<nalgebra::DVectorView<'_, f64>> {
         self.check_internal(i)?;
-        Ok(self.q_loop.column(self.rank_p + i))
+        Ok(self.q_loop.column(self.jp_qr.rank + i))
     }
 
     /// The compatibility row `c_i = n_iᵀ J_a` (admissible rates satisfy `c θ̇_a = 0`). Errors
     /// when `i` is not below [`DeviceData::internal_wrench_count`].
     pub fn compatibility(&self, i: usize) -> Result<nalgebra::RowDVector<f64>> {
         self.check_internal(i)?;
-        Ok(self.qt_ja.row(self.rank_p + i).into_owned())
+        Ok(self.qt_ja.row(self.jp_qr.rank + i).into_owned())
     }
 
     /// Every internal wrench as a column: 6(N−1) × [`DeviceData::internal_wrench_count`].
     #[must_use]
     pub fn internal_wrenches(&self) -> nalgebra::DMatrixView<'_, f64> {
         self.q_loop
-            .columns(self.rank_p, self.internal_wrench_count())
+            .columns(self.jp_qr.rank, self.internal_wrench_count())
     }
 
     /// Every compatibility row `c_i`: [`DeviceData::internal_wrench_count`] × n_active.
     #[must_use]
     pub fn compatibilities(&self) -> nalgebra::DMatrixView<'_, f64> {
-        self.qt_ja.rows(self.rank_p, self.internal_wrench_count())
+        self.qt_ja
+            .rows(self.jp_qr.rank, self.internal_wrench_count())
     }
 
     fn check_internal(&self, i: usize) -> Result<()> {
@@ -413,14 +376,15 @@ impl DeviceData {
     /// Dimension of the admissible active rates: `n_active − rank C`.
     #[must_use]
     pub fn admissible_dim(&self) -> usize {
-        self.ja.ncols() - self.rank_c
+        self.ja.ncols() - self.ct_qr.rank
     }
 
     /// Orthonormal basis `N` of admissible active rates (n_active × admissible_dim).
     #[must_use]
     pub fn admissible_basis(&self) -> nalgebra::DMatrixView<'_, f64> {
         let na = self.ja.ncols();
-        self.q_active.view((0, self.rank_c), (na, na - self.rank_c))
+        self.q_active
+            .view((0, self.ct_qr.rank), (na, na - self.ct_qr.rank))
     }
 
     /// `J_T` (Eq. 21) through arm `k`: 6 × n_active, maps active rates to the handle twist in
@@ -443,7 +407,7 @@ impl DeviceData {
     /// [`DeviceData::admissible_basis`]'s entries, column-major (n_active per column).
     pub(crate) fn admissible_basis_slice(&self) -> &[f64] {
         let na = self.ja.ncols();
-        &self.q_active.as_slice()[self.rank_c * na..]
+        &self.q_active.as_slice()[self.ct_qr.rank * na..]
     }
 
     /// The device Jacobian `J_T N` (through arm 0): 6 × admissible_dim.
@@ -456,18 +420,18 @@ impl DeviceData {
     /// complement of the idle (dependent-joint) twists.
     #[must_use]
     pub fn controlled_basis(&self) -> nalgebra::DMatrixView<'_, f64> {
-        self.q_out.columns(self.rank_idle, 6 - self.rank_idle)
+        self.q_out.columns(self.idle_qr.rank, 6 - self.idle_qr.rank)
     }
 
     /// [`DeviceData::controlled_basis`]'s entries, column-major (6 per column).
     pub(crate) fn controlled_basis_slice(&self) -> &[f64] {
-        &self.q_out.as_slice()[6 * self.rank_idle..]
+        &self.q_out.as_slice()[6 * self.idle_qr.rank..]
     }
 
     /// The controlled device Jacobian `D = B_cᵀ J_T N` (n_controlled × admissible_dim).
     #[must_use]
     pub fn controlled_jacobian(&self) -> nalgebra::DMatrixView<'_, f64> {
         self.d
-            .view((0, 0), (6 - self.rank_idle, self.admissible_dim()))
+            .view((0, 0), (6 - self.idle_qr.rank, self.admissible_dim()))
     }
 }

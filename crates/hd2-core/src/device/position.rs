@@ -14,7 +14,7 @@ use crate::arm::ik::{limit_step, scaled_norm, wrap};
 use crate::arm::{ArmIk, JointKind};
 use crate::error::{Error, Result};
 use crate::lie::{Se3, So3};
-use crate::linalg::{apply_qt, qr_col_piv, solve_r};
+use crate::linalg::{apply_qt, solve_r};
 
 /// Settings of the Newton solves.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -352,7 +352,7 @@ impl DeviceModel {
             if residual < options.tolerance || iterations >= options.max_iterations {
                 break;
             }
-            let lda = data.newton_a.nrows();
+            let lda = data.newton.a.nrows();
             for c in 0..nu {
                 let (k, j) = self.unknown_joint(&data.floated[..data.n_floated], c);
                 let col = &data.jw[k].as_slice()[6 * j..6 * j + 6];
@@ -360,7 +360,7 @@ impl DeviceModel {
                 // v of the arm's own handle point: v(p_W) + ω × (p_k − p_W).
                 let lever = data.handles[k].translation() - data.handles[0].translation();
                 let v = Vector3::new(col[3], col[4], col[5]) + w.cross(&lever);
-                let dst = &mut data.newton_a.as_mut_slice()[c * lda..c * lda + m];
+                let dst = &mut data.newton.a.as_mut_slice()[c * lda..c * lda + m];
                 for (b, blk) in dst.chunks_exact_mut(6).enumerate() {
                     let sign = loop_sign(k, b);
                     for r in 0..3 {
@@ -369,26 +369,19 @@ impl DeviceModel {
                     }
                 }
             }
-            let rank = qr_col_piv(
-                &mut data.newton_a,
-                m,
-                nu,
-                &mut data.newton_beta,
-                &mut data.newton_perm,
-                RANK_TOL,
-            );
+            let rank = data.newton.factor(m, nu, RANK_TOL);
             apply_qt(
-                &data.newton_a,
+                &data.newton.a,
                 m,
                 nu,
-                &data.newton_beta,
+                &data.newton.beta,
                 &mut data.newton_e,
                 1,
             );
             solve_r(
-                &data.newton_a,
+                &data.newton.a,
                 nu,
-                &data.newton_perm,
+                &data.newton.perm,
                 rank,
                 &data.newton_e,
                 &mut data.newton_x,

@@ -5,7 +5,7 @@
 use super::update::{DeviceData, require_valid};
 use crate::error::{Error, Result};
 use crate::lie::Wrench;
-use crate::linalg::{RANK_TOL, apply_qt, qr_col_piv};
+use crate::linalg::{RANK_TOL, apply_qt};
 
 /// What the statics calls report besides their result.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -22,7 +22,7 @@ fn refuse_parallel(data: &DeviceData) -> Result<()> {
     if data.parallel_singular() {
         return Err(Error::Singular {
             what: "passive Jacobian J_p (a parallel singularity: the passive joints move the handle with the motors held, so no torque holds it)",
-            rank: data.rank_p,
+            rank: data.jp_qr.rank,
             expected: data.jp.ncols(),
         });
     }
@@ -72,7 +72,7 @@ pub fn torques(
         tau.fill(0.0);
         return Err(e);
     }
-    let (nc, nd) = (6 - data.rank_idle, data.admissible_dim());
+    let (nc, nd) = (6 - data.idle_qr.rank, data.admissible_dim());
     // Fewer admissible rates than controlled directions (a U-joint locked with the forearm
     // along the handle): a direction is lost and no torque renders a wrench along it — the
     // same configurations where `wrench` refuses, so both refuse.
@@ -87,7 +87,7 @@ pub fn torques(
     // w_c = B_cᵀ w, dropped = w − B_c w_c.
     let mut kept = nalgebra::Vector6::zeros();
     for r in 0..nc {
-        let c = data.rank_idle + r;
+        let c = data.idle_qr.rank + r;
         let wc: f64 = (0..6).map(|i| data.q_out[(i, c)] * wv[i]).sum();
         data.rhs[(r, 0)] = wc;
         for i in 0..6 {
@@ -102,12 +102,12 @@ pub fn torques(
             y += data.d[(r, c)] * data.rhs[(r, 0)];
         }
         for (g, t) in tau.iter_mut().enumerate() {
-            *t += data.q_active[(g, data.rank_c + c)] * y;
+            *t += data.q_active[(g, data.ct_qr.rank + c)] * y;
         }
     }
     for (i, s) in squeeze.iter().enumerate() {
         for (g, t) in tau.iter_mut().enumerate() {
-            *t += s * data.qt_ja[(data.rank_p + i, g)];
+            *t += s * data.qt_ja[(data.jp_qr.rank + i, g)];
         }
     }
     // Finite inputs near f64's range (a 1e308 wrench) can overflow on the way: an error, not
@@ -141,21 +141,14 @@ pub fn wrench(data: &mut DeviceData, tau: &[f64], squeeze: &mut [f64]) -> Result
         return Err(Error::NotFinite { what: "torques" });
     }
     refuse_parallel(data)?;
-    let (nc, nd) = (6 - data.rank_idle, data.admissible_dim());
+    let (nc, nd) = (6 - data.idle_qr.rank, data.admissible_dim());
     // Nᵀ τ = Dᵀ w_c, solved by QR of Dᵀ (nd × nc) padded with zeros to the buffer's na × 6.
     for r in 0..nc {
         for c in 0..nd {
-            data.d_qr[(c, r)] = data.d[(r, c)];
+            data.d_qr.a[(c, r)] = data.d[(r, c)];
         }
     }
-    let rank = qr_col_piv(
-        &mut data.d_qr,
-        nd,
-        nc,
-        &mut data.d_beta,
-        &mut data.d_perm,
-        RANK_TOL,
-    );
+    let rank = data.d_qr.factor(nd, nc, RANK_TOL);
     if rank < nc {
         return Err(Error::Singular {
             what: "controlled device Jacobian D (the wrench is not determined)",
@@ -166,22 +159,22 @@ pub fn wrench(data: &mut DeviceData, tau: &[f64], squeeze: &mut [f64]) -> Result
     data.tau_buf.fill(0.0);
     for c in 0..nd {
         data.tau_buf[(c, 0)] = (0..na)
-            .map(|g| data.q_active[(g, data.rank_c + c)] * tau[g])
+            .map(|g| data.q_active[(g, data.ct_qr.rank + c)] * tau[g])
             .sum();
     }
-    apply_qt(&data.d_qr, nd, nc, &data.d_beta, &mut data.tau_buf, 1);
+    apply_qt(&data.d_qr.a, nd, nc, &data.d_qr.beta, &mut data.tau_buf, 1);
     let mut wc = [0.0; 6];
     for j in (0..nc).rev() {
         let mut s = data.tau_buf[(j, 0)];
         for l in j + 1..nc {
-            s -= data.d_qr[(j, l)] * wc[data.d_perm[l]];
+            s -= data.d_qr.a[(j, l)] * wc[data.d_qr.perm[l]];
         }
-        wc[data.d_perm[j]] = s / data.d_qr[(j, j)];
+        wc[data.d_qr.perm[j]] = s / data.d_qr.a[(j, j)];
     }
     let mut w = nalgebra::Vector6::zeros();
     for (r, x) in wc.iter().enumerate().take(nc) {
         for i in 0..6 {
-            w[i] += data.q_out[(i, data.rank_idle + r)] * x;
+            w[i] += data.q_out[(i, data.idle_qr.rank + r)] * x;
         }
     }
     // Squeezes: least squares Cᵀ s = τ through the QR of Cᵀ from update().
@@ -191,21 +184,21 @@ pub fn wrench(data: &mut DeviceData, tau: &[f64], squeeze: &mut [f64]) -> Result
     }
     let m = data.ja.nrows();
     apply_qt(
-        &data.ct_qr,
+        &data.ct_qr.a,
         na,
-        m - data.rank_p,
-        &data.ct_beta,
+        m - data.jp_qr.rank,
+        &data.ct_qr.beta,
         &mut data.tau_buf,
         1,
     );
     let mut x = data.sol.view_mut((0, 0), (m, 1));
     x.fill(0.0);
-    for j in (0..data.rank_c).rev() {
+    for j in (0..data.ct_qr.rank).rev() {
         let mut s = data.tau_buf[(j, 0)];
-        for l in j + 1..data.rank_c {
-            s -= data.ct_qr[(j, l)] * x[(data.ct_perm[l], 0)];
+        for l in j + 1..data.ct_qr.rank {
+            s -= data.ct_qr.a[(j, l)] * x[(data.ct_qr.perm[l], 0)];
         }
-        x[(data.ct_perm[j], 0)] = s / data.ct_qr[(j, j)];
+        x[(data.ct_qr.perm[j], 0)] = s / data.ct_qr.a[(j, j)];
     }
     let ni = data.internal_wrench_count();
     for (i, sq) in squeeze.iter_mut().enumerate().take(ni) {

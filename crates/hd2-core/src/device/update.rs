@@ -7,7 +7,7 @@ pub use super::data::DeviceData;
 use super::model::DeviceModel;
 use crate::arm::{JacobianFrame, compute_jacobian, forward_kinematics};
 use crate::error::{Error, Result};
-use crate::linalg::{abs_max, apply_qt, form_q_columns, qr_col_piv, solve_r};
+use crate::linalg::{abs_max, apply_qt, form_q_columns, solve_r};
 
 pub(crate) use crate::linalg::RANK_TOL;
 
@@ -113,20 +113,14 @@ pub(crate) fn update_elimination_head(model: &DeviceModel, data: &mut DeviceData
     scatter_loop_columns(&mut data.jp, &model.passive, &data.jw, 1.0, nk);
     // Rank-revealing QR of J_p: rank, left null space (internal wrenches), S.
     data.jp_qr
+        .a
         .as_mut_slice()
         .copy_from_slice(data.jp.as_slice());
-    data.rank_p = qr_col_piv(
-        &mut data.jp_qr,
-        m,
-        np,
-        &mut data.jp_beta,
-        &mut data.jp_perm,
-        RANK_TOL,
-    );
+    data.jp_qr.factor(m, np, RANK_TOL);
     data.qt_ja
         .as_mut_slice()
         .copy_from_slice(data.ja.as_slice());
-    apply_qt(&data.jp_qr, m, np, &data.jp_beta, &mut data.qt_ja, na);
+    apply_qt(&data.jp_qr.a, m, np, &data.jp_qr.beta, &mut data.qt_ja, na);
 }
 
 /// The rest of [`update`] after [`update_head`]: internal wrenches, `S`, the admissible basis,
@@ -156,18 +150,18 @@ pub(crate) fn update_for_rates(
 fn update_admissible(model: &DeviceModel, data: &mut DeviceData) {
     let (m, na, np) = (data.ja.nrows(), data.ja.ncols(), data.jp.ncols());
     form_q_columns(
-        &data.jp_qr,
+        &data.jp_qr.a,
         m,
         np,
-        &data.jp_beta,
+        &data.jp_qr.beta,
         &mut data.q_loop,
-        data.rank_p,
+        data.jp_qr.rank,
     );
     solve_r(
-        &data.jp_qr,
+        &data.jp_qr.a,
         np,
-        &data.jp_perm,
-        data.rank_p,
+        &data.jp_qr.perm,
+        data.jp_qr.rank,
         &data.qt_ja,
         &mut data.s,
         na,
@@ -175,7 +169,7 @@ fn update_admissible(model: &DeviceModel, data: &mut DeviceData) {
     // Sign convention for each internal wrench: its largest entry is positive (the first of
     // equal magnitudes, as `iamax`).
     let ldq = data.q_loop.nrows();
-    for i in data.rank_p..m {
+    for i in data.jp_qr.rank..m {
         let col = &mut data.q_loop.as_mut_slice()[i * ldq..i * ldq + m];
         let mut big = 0;
         for (r, x) in col.iter().enumerate().skip(1) {
@@ -192,48 +186,41 @@ fn update_admissible(model: &DeviceModel, data: &mut DeviceData) {
             }
         }
     }
-    // Admissible basis N = null(C), C = rows rank_p.. of Qᵀ J_a (= nᵀ J_a).
-    let mc = m - data.rank_p;
+    // Admissible basis N = null(C), C = rows past rank(J_p) of Qᵀ J_a (= nᵀ J_a).
+    let mc = m - data.jp_qr.rank;
     {
-        let (ldt, ldc) = (data.qt_ja.nrows(), data.ct_qr.nrows());
+        let (ldt, ldc) = (data.qt_ja.nrows(), data.ct_qr.a.nrows());
         let t = data.qt_ja.as_slice();
-        let c = data.ct_qr.as_mut_slice();
+        let c = data.ct_qr.a.as_mut_slice();
         for i in 0..mc {
             for g in 0..na {
-                c[i * ldc + g] = t[g * ldt + data.rank_p + i];
+                c[i * ldc + g] = t[g * ldt + data.jp_qr.rank + i];
             }
         }
     }
     // Absolute rank tolerance for C, relative to the size of J_a (C may vanish entirely).
     let ja_scale = abs_max(data.ja.as_slice()).max(f64::MIN_POSITIVE);
-    let rank_c_rel = qr_col_piv(
-        &mut data.ct_qr,
-        na,
-        mc,
-        &mut data.ct_beta,
-        &mut data.ct_perm,
-        RANK_TOL,
-    );
-    data.rank_c = (0..rank_c_rel)
-        .take_while(|&k| data.ct_qr[(k, k)].abs() > RANK_TOL * ja_scale)
+    let rank_c_rel = data.ct_qr.factor(na, mc, RANK_TOL);
+    data.ct_qr.rank = (0..rank_c_rel)
+        .take_while(|&k| data.ct_qr.a[(k, k)].abs() > RANK_TOL * ja_scale)
         .count();
     form_q_columns(
-        &data.ct_qr,
+        &data.ct_qr.a,
         na,
         mc,
-        &data.ct_beta,
+        &data.ct_qr.beta,
         &mut data.q_active,
-        data.rank_c,
+        data.ct_qr.rank,
     );
     // J_T through arm 0, then the device Jacobian J_T N.
     fill_system_jacobian(model, data, 0);
-    let nd = na - data.rank_c;
+    let nd = na - data.ct_qr.rank;
     {
         // J_T N with slices: column c = Σ_g J_T[:, g] N[g, c] (g in order).
         let jt = data.jt[0].as_slice();
         let nq = data.q_active.as_slice();
         let out = data.jtn.as_mut_slice();
-        let ncols = nq.chunks_exact(na).skip(data.rank_c);
+        let ncols = nq.chunks_exact(na).skip(data.ct_qr.rank);
         for (o, ncol) in out.chunks_exact_mut(6).zip(ncols).take(nd) {
             let mut col = [0.0; 6];
             for (jg, &w) in jt.chunks_exact(6).zip(ncol) {
@@ -254,37 +241,30 @@ fn update_controlled(model: &DeviceModel, data: &mut DeviceData) {
     // (the handle's rotations, and the translations off its plane or line), so `D` is the
     // point's Jacobian and a straight elbow that only turns the handle is a lost direction.
     let mut n_idle = 0;
-    let ldi = data.idle_qr.nrows();
+    let ldi = data.idle_qr.a.nrows();
     if let Some(t) = model.task.filter(super::Task::point_only) {
         for col in t.ignored_directions().iter().take(6 - t.translations) {
-            data.idle_qr.as_mut_slice()[n_idle * ldi..n_idle * ldi + 6].copy_from_slice(col);
+            data.idle_qr.a.as_mut_slice()[n_idle * ldi..n_idle * ldi + 6].copy_from_slice(col);
             n_idle += 1;
         }
     } else {
         for d in model.dependent.iter().filter(|d| d.eliminated) {
             let src = &data.jw[d.first_arm].as_slice()[6 * d.first_joint..6 * d.first_joint + 6];
-            data.idle_qr.as_mut_slice()[n_idle * ldi..n_idle * ldi + 6].copy_from_slice(src);
+            data.idle_qr.a.as_mut_slice()[n_idle * ldi..n_idle * ldi + 6].copy_from_slice(src);
             n_idle += 1;
         }
     }
-    data.rank_idle = qr_col_piv(
-        &mut data.idle_qr,
-        6,
-        n_idle,
-        &mut data.idle_beta,
-        &mut data.idle_perm,
-        RANK_TOL,
-    );
+    data.idle_qr.factor(6, n_idle, RANK_TOL);
     form_q_columns(
-        &data.idle_qr,
+        &data.idle_qr.a,
         6,
         n_idle,
-        &data.idle_beta,
+        &data.idle_qr.beta,
         &mut data.q_out,
-        data.rank_idle,
+        data.idle_qr.rank,
     );
-    let nc = 6 - data.rank_idle;
-    data.passive_motion = if data.rank_p < data.jp.ncols() {
+    let nc = 6 - data.idle_qr.rank;
+    data.passive_motion = if data.jp_qr.rank < data.jp.ncols() {
         passive_handle_motion(model, data)
     } else {
         0.0
@@ -298,7 +278,7 @@ fn update_controlled(model: &DeviceModel, data: &mut DeviceData) {
         for c in 0..nd {
             let jc: &[f64; 6] = jtn[c * 6..c * 6 + 6].try_into().expect("six rows");
             for r in 0..nc {
-                let k = (data.rank_idle + r) * 6;
+                let k = (data.idle_qr.rank + r) * 6;
                 let br: &[f64; 6] = b[k..k + 6].try_into().expect("six rows");
                 let mut acc = -0.0;
                 for i in 0..6 {
@@ -317,11 +297,11 @@ fn update_controlled(model: &DeviceModel, data: &mut DeviceData) {
 /// over its passive columns (v rows over the length scale), projected on the controlled basis,
 /// per unit `|x|`. Allocation-free.
 fn passive_handle_motion(model: &DeviceModel, data: &mut DeviceData) -> f64 {
-    let (np, r) = (data.jp.ncols(), data.rank_p);
-    let ld = data.jp_qr.nrows();
-    let rq = data.jp_qr.as_slice();
+    let (np, r) = (data.jp.ncols(), data.jp_qr.rank);
+    let ld = data.jp_qr.a.nrows();
+    let rq = data.jp_qr.a.as_slice();
     let l = model.length_scale;
-    let nc = 6 - data.rank_idle;
+    let nc = 6 - data.idle_qr.rank;
     let mut worst: f64 = 0.0;
     for j in r..np {
         let x = &mut data.null_x[..np];
@@ -337,7 +317,7 @@ fn passive_handle_motion(model: &DeviceModel, data: &mut DeviceData) -> f64 {
         let norm = x.iter().map(|v| v * v).sum::<f64>().sqrt();
         let mut t = [0.0; 6];
         for (pos, &xv) in x.iter().enumerate() {
-            let (k, joint) = model.passive[data.jp_perm[pos]];
+            let (k, joint) = model.passive[data.jp_qr.perm[pos]];
             if k == 0 && xv != 0.0 {
                 let col = &data.jw[0].as_slice()[6 * joint..6 * joint + 6];
                 for i in 0..6 {
@@ -350,7 +330,7 @@ fn passive_handle_motion(model: &DeviceModel, data: &mut DeviceData) -> f64 {
         }
         let b = data.q_out.as_slice();
         for c in 0..nc {
-            let bc = &b[(data.rank_idle + c) * 6..(data.rank_idle + c) * 6 + 6];
+            let bc = &b[(data.idle_qr.rank + c) * 6..(data.idle_qr.rank + c) * 6 + 6];
             let moved = (0..6).map(|i| bc[i] * t[i]).sum::<f64>().abs() / norm;
             // NaN (a degenerate factor) counts as moving: never call it regular.
             if moved.is_nan() || moved > worst {

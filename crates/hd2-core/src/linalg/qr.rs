@@ -3,6 +3,47 @@
 
 use nalgebra::DMatrix;
 
+/// A preallocated pivoted Householder QR (the storage of [`qr_col_piv`]): the factored block
+/// (`R` above the diagonal, the reflectors below), the reflectors' `β`, the column
+/// permutation and the numerical rank of the last factorisation. Made once with the data it
+/// belongs to; factoring into it does not allocate.
+#[derive(Clone, Debug)]
+pub(crate) struct PivotedQr {
+    /// The factored block (`R` and the Householder vectors), or the matrix to factor.
+    pub(crate) a: DMatrix<f64>,
+    /// `β_k` of each reflector.
+    pub(crate) beta: Vec<f64>,
+    /// `perm[j]`: the original index of column `j`.
+    pub(crate) perm: Vec<usize>,
+    /// Numerical rank of the last factorisation (or what its user set from it).
+    pub(crate) rank: usize,
+}
+
+impl PivotedQr {
+    /// Room for the QR of a `rows × cols` matrix (at least one reflector and one column).
+    pub(crate) fn new(rows: usize, cols: usize) -> Self {
+        Self::with_room(rows, cols, rows.min(cols).max(1), cols.max(1))
+    }
+
+    /// Room for a `rows × cols` block with `reflectors` β entries and `columns` permutation
+    /// entries (for blocks that change shape between uses).
+    pub(crate) fn with_room(rows: usize, cols: usize, reflectors: usize, columns: usize) -> Self {
+        Self {
+            a: DMatrix::zeros(rows, cols),
+            beta: vec![0.0; reflectors],
+            perm: vec![0; columns],
+            rank: 0,
+        }
+    }
+
+    /// Factors the top-left `m × n` block of [`a`](Self::a) in place ([`qr_col_piv`]) and
+    /// returns (and keeps) its numerical rank at `tol`.
+    pub(crate) fn factor(&mut self, m: usize, n: usize, tol: f64) -> usize {
+        self.rank = qr_col_piv(&mut self.a, m, n, &mut self.beta, &mut self.perm, tol);
+        self.rank
+    }
+}
+
 /// In-place QR with column pivoting of the top-left `m × n` block, `A P = Q R` (LAPACK
 /// `geqp3` without blocking).
 ///
