@@ -16,6 +16,7 @@ one schema behind the CLI's CSV/NPY files, the ``table``/``columns`` of the resu
 from . import design, lie
 from ._hd2 import CLOSURE_TOLERANCE, SCHEMAS, Arm, Error, NotConvergedError, Servo, SingularError, UnreachableError, __version__
 from .device import Analysis, AssemblyMode, Device, OpenLoopWarning, Sensitivity, State
-from .track import TrackResult, track
+from .device import OrientationSummary, WorkspaceSummary
+from .track import TrackResult, TrackSummary, track
 
-__all__ = ["__version__", "Error", "UnreachableError", "NotConvergedError", "SingularError", "design", "lie", "Arm", "Device", "Servo", "OpenLoopWarning", "CLOSURE_TOLERANCE", "SCHEMAS", "Analysis", "AssemblyMode", "State", "Sensitivity", "track", "TrackResult"]
+__all__ = ["__version__", "Error", "UnreachableError", "NotConvergedError", "SingularError", "design", "lie", "Arm", "Device", "Servo", "OpenLoopWarning", "CLOSURE_TOLERANCE", "SCHEMAS", "Analysis", "AssemblyMode", "State", "Sensitivity", "track", "TrackResult", "TrackSummary", "WorkspaceSummary", "OrientationSummary"]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import copy
 import os
 import warnings
-from typing import Any, Callable, ClassVar, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, ClassVar, Iterator, Mapping, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -30,6 +30,10 @@ __all__ = [
     "WorkspaceResult",
     "ToleranceWorkspace",
     "OrientationWorkspace",
+    "WorkspaceSummary",
+    "OrientationSummary",
+    "TiltResult",
+    "ClassCounts",
 ]
 
 F64 = npt.NDArray[np.float64]
@@ -65,7 +69,9 @@ def _plain_dict(d: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _plain(v: Any) -> Any:
-    """Numpy arrays and tuples as plain lists, recursively."""
+    """Numpy arrays and tuples as plain lists, typed results as their records, recursively."""
+    if isinstance(v, Result):
+        return v.to_dict()
     if isinstance(v, np.ndarray):
         return v.tolist()
     if isinstance(v, dict):
@@ -75,12 +81,14 @@ def _plain(v: Any) -> Any:
     return v
 
 
-class Result:
+class Result(Mapping[str, Any]):
     """Base of the typed results. Each is built from the core's serialised record, so its keys
     are the core's one key list (the same as the CLI's JSON); every key is a declared, typed
     attribute (a record whose keys differ from the declaration raises ``TypeError``, so the two
     cannot drift). Vectors and matrices are float64 arrays. ``to_dict()`` gives the record back as
-    plain Python values; results compare equal when their records do, and pickle as them."""
+    plain Python values; results compare equal when their records do, and pickle as them. A
+    result is also a read-only mapping of its attributes (``r["steps"]``, ``dict(r)``, ``for k
+    in r``), so code written for the dicts they replace keeps working."""
 
     _nested: ClassVar[Mapping[str, Callable[[Any], Any]]] = {}
     _fields: dict[str, Any]
@@ -116,12 +124,30 @@ class Result:
         return copy.deepcopy(self._fields)
 
     def __eq__(self, other: object) -> bool:
-        return isinstance(other, Result) and type(other) is type(self) and other._fields == self._fields
+        """Equal to a result of the same type with the same record, or to a plain mapping equal
+        to ``to_dict()`` (so a summary still compares equal to the dict it replaces)."""
+        if isinstance(other, Result):
+            return type(other) is type(self) and other._fields == self._fields
+        if isinstance(other, Mapping):
+            return bool(self._fields == _plain(dict(other)))
+        return NotImplemented
 
     __hash__ = None  # type: ignore[assignment]
 
     def __reduce__(self) -> tuple[Any, ...]:
         return (type(self), (self._fields,))
+
+    def __getitem__(self, key: str) -> Any:
+        """``result[key]``: the attribute ``key`` (a result reads like the dict it replaces)."""
+        if key not in self._declared():
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._declared())
+
+    def __len__(self) -> int:
+        return len(self._declared())
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({', '.join(self._declared())})"
@@ -339,6 +365,88 @@ class AssemblyMode(State):
         return f"AssemblyMode({self.classification}, point={np.round(p, 6).tolist()}, hits={self.hits})"
 
 
+class ClassCounts(Result):
+    """Reachable poses of each class (the core's class counts)."""
+
+    regular: int
+    """Regular poses."""
+    serial: int
+    """Serial (active-side) singular poses."""
+    parallel: int
+    """Parallel (passive-side) singular poses."""
+    idle: int
+    """Poses with an idle passive motion."""
+
+
+class WorkspaceSummary(Result):
+    """The aggregates of a workspace sweep: the core's ``WorkspaceSummary``, key for key
+    ``hd2 workspace``'s summary.json."""
+
+    _nested: ClassVar[Mapping[str, Callable[[Any], Any]]] = {"class_counts": ClassCounts}
+    poses: int
+    """Poses evaluated (grid points × axes)."""
+    directions: int
+    """Handle axes per point."""
+    grid: list[int]
+    """Grid points along x, y, z."""
+    resolution: float
+    """Grid spacing (m)."""
+    reachable_poses: int
+    """Poses every arm reached."""
+    reachable_volume: float
+    """Volume of the points reached along at least one axis (m³)."""
+    dexterous_volume: float
+    """Volume of the points reached along every axis (m³)."""
+    well_conditioned_volume: float
+    """Volume of the points reached with condition below the threshold (m³)."""
+    condition_threshold: float
+    """The threshold."""
+    min_sigma_min: float
+    """Smallest σ_min over the reachable poses (NaN when none is)."""
+    median_sigma_min: float
+    """Median σ_min (the upper one of an even count)."""
+    min_condition: float
+    """Smallest condition number."""
+    median_condition: float
+    """Median condition number."""
+    class_counts: ClassCounts
+    """Reachable poses of each class."""
+    wall_time_s: float
+    """Wall-clock time of the sweep (s)."""
+    poses_per_second: float
+    """Poses per wall-clock second."""
+
+
+class TiltResult(Result):
+    """One handle axis of an orientation sweep."""
+
+    tilt_deg: float
+    """Angle from the cone's axis (degrees)."""
+    reachable: bool
+    """The pose was reached."""
+    condition: Optional[float]
+    """Condition number there (None when unreachable or singular)."""
+
+
+class OrientationSummary(Result):
+    """The aggregates of an orientation sweep at one point: the core's
+    ``OrientationSummary``, as ``hd2 workspace --point``'s orientation.json."""
+
+    _nested: ClassVar[Mapping[str, Callable[[Any], Any]]] = {"tilts": TiltResult}
+    point: F64
+    """The handle point (m)."""
+    directions: int
+    """Axes tried."""
+    reachable: int
+    """Of which reachable."""
+    max_reachable_tilt_deg: float
+    """The largest tilt reached (degrees)."""
+    min_unreachable_tilt_deg: Optional[float]
+    """The smallest tilt not reached (degrees; None when every axis is)."""
+    tilts: list[TiltResult]
+    """Every axis, in order."""
+
+
 class WorkspaceResult:
     """A workspace sweep (``Device.workspace``): the table of ``hd2 workspace``'s workspace.npy
     and its summary (the core's ``WorkspaceSummary``, as ``hd2 workspace``'s summary.json)."""
@@ -347,13 +455,13 @@ class WorkspaceResult:
     """Poses × 16, the columns below."""
     columns: list[str]
     """Column names of ``table``."""
-    summary: dict[str, Any]
+    summary: WorkspaceSummary
     """Volumes (m³), min/median measures, class counts, grid, timing."""
 
     def __init__(self, fields: Mapping[str, Any]):
         self.table = fields["table"]
         self.columns = list(fields["columns"])
-        self.summary = dict(fields["summary"])
+        self.summary = WorkspaceSummary(fields["summary"])
 
     def to_dict(self) -> dict[str, Any]:
         """The table (list of rows), columns and summary as plain Python values."""
@@ -365,7 +473,7 @@ class WorkspaceResult:
     __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
-        return f"WorkspaceResult(poses={len(self.table)}, reachable={self.summary.get('reachable_poses')})"
+        return f"WorkspaceResult(poses={len(self.table)}, reachable={self.summary.reachable_poses})"
 
 
 class ToleranceWorkspace:
@@ -405,15 +513,15 @@ class OrientationWorkspace:
     """Column names of ``table``."""
     tilt: F64
     """Each axis's angle from the cone's axis (rad)."""
-    summary: dict[str, Any]
+    summary: OrientationSummary
     """The core's ``OrientationSummary`` (as ``hd2 workspace --point``'s orientation.json)."""
 
     def __init__(self, fields: Mapping[str, Any]):
         self.axes = fields["axes"]
         self.table = fields["table"]
         self.columns = list(fields["columns"])
-        self.summary = dict(fields["summary"])
-        self.tilt = np.radians(np.asarray([t["tilt_deg"] for t in self.summary["tilts"]], dtype=float))
+        self.summary = OrientationSummary(fields["summary"])
+        self.tilt = np.radians(np.asarray([t.tilt_deg for t in self.summary.tilts], dtype=float))
 
     def to_dict(self) -> dict[str, Any]:
         """Axes, table, columns and summary as plain Python values."""

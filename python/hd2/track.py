@@ -3,13 +3,63 @@
 from __future__ import annotations
 
 import os
-from typing import Any, Optional
+from typing import Any, Callable, ClassVar, Mapping, Optional
 
 from ._hd2 import TrackRun
 from ._hd2 import track_native as _track_native
-from .device import F64, Device, PathLike
+from .device import F64, Device, PathLike, Result
 
-__all__ = ["track", "TrackResult"]
+__all__ = ["track", "TrackResult", "TrackSummary", "TrackWarning"]
+
+
+class TrackWarning(Result):
+    """A warning raised during a run."""
+
+    t: float
+    """Simulation time (s)."""
+    message: str
+    """What happened."""
+
+
+class TrackSummary(Result):
+    """The aggregates of a tracking run: the core's ``TrackSummary``, key for key
+    ``hd2 track``'s summary.json."""
+
+    _nested: ClassVar[Mapping[str, Callable[[Any], Any]]] = {"warnings": TrackWarning}
+    controller: str
+    """``admissible`` or ``paper``."""
+    steps: int
+    """Integration steps run."""
+    interrupted: bool
+    """The run was stopped before its end."""
+    max_tracking_error: float
+    """Largest ``|x_d − x|`` (m)."""
+    final_tracking_error: float
+    """``|x_d − x|`` at the end (m)."""
+    max_tracking_error_second_half: float
+    """Largest tracking error over the second half of the run (m)."""
+    max_closure_error_midpoint: float
+    """Largest distance between the arms' handle points (m)."""
+    max_closure_error_axis_angle: float
+    """Largest angle between the arms' handle axes (rad)."""
+    max_closure_error_attachment: float
+    """Largest change of the distance between the arms' attachments (m)."""
+    min_condition: float
+    """Smallest condition number met."""
+    max_condition: float
+    """Largest condition number met (None in JSON when singular)."""
+    handle_length: float
+    """The handle length (m), the reference of ``loop_opened``."""
+    loop_opened: bool
+    """The loop opened (a closure error past a fraction of the handle length)."""
+    verdict: str
+    """One sentence on the closure."""
+    warnings: list[TrackWarning]
+    """Every warning, in order."""
+    wall_time_s: float
+    """Wall-clock time (s)."""
+    steps_per_second: float
+    """Steps per wall-clock second."""
 
 
 class TrackResult:
@@ -35,7 +85,7 @@ class TrackResult:
     """Its smallest singular value (n,)."""
     sigma_max: F64
     """Its largest singular value (n,)."""
-    summary: dict[str, Any]
+    summary: TrackSummary
     """The core's ``TrackSummary``: the numbers of ``hd2 track``'s summary.json."""
     warnings: list[tuple[float, str]]
     """``(t, message)`` of each warning."""
@@ -48,7 +98,7 @@ class TrackResult:
         self.t, self.q, self.x, self.x_desired = a["t"], a["q"], a["x"], a["x_desired"]
         self.axis, self.tracking_error, self.closure_error = a["axis"], a["tracking_error"], a["closure_error"]
         self.condition, self.sigma_min, self.sigma_max = a["condition"], a["sigma_min"], a["sigma_max"]
-        self.summary = dict(a["summary"])
+        self.summary = TrackSummary(a["summary"])
         self.warnings = [(float(t), str(m)) for t, m in a["warnings"]]
         self.joint_names = list(a["joint_names"])
 
@@ -65,7 +115,7 @@ class TrackResult:
         self._native.write_mcap(path)
 
     def __repr__(self) -> str:
-        return f"TrackResult(steps={self.summary['steps']}, loop_opened={self.summary['loop_opened']})"
+        return f"TrackResult(steps={self.summary.steps}, loop_opened={self.summary.loop_opened})"
 
 
 def track(

@@ -72,8 +72,10 @@ def test_results_compare_by_value():
     w1 = dev.workspace(p - 0.02, p + 0.02, 0.02)
     w2 = dev.workspace(p - 0.02, p + 0.02, 0.02)
     for w in (w1, w2):
-        for k in [k for k in w.summary if "time" in k or "per_second" in k]:
-            w.summary.pop(k)
+        # The timing differs from run to run: compare the rest (the summary is a typed record).
+        timing = {k: 0.0 for k in w.summary if "time" in k or "per_second" in k}
+        assert len(timing) == 2
+        w.summary = hd2.WorkspaceSummary({**w.summary.to_dict(), **timing})
     assert w1 == w2
     s1, s2 = dev.sensitivity(home), dev.sensitivity(home)
     assert s1 == s2

@@ -81,7 +81,7 @@ def test_analyze_to_dict_is_the_cli_json():
 def test_track_summary_is_the_cli_summary():
     want = golden("track", "summary.json")
     for controller in ("admissible", "paper"):
-        got = hd2.track(controller=controller).summary
+        got = hd2.track(controller=controller).summary.to_dict()
         assert differences("track/summary.json", {controller: got}, {controller: want[controller]}) == []
 
 
@@ -93,7 +93,7 @@ def test_workspace_summary_is_the_cli_summary():
     dev = hd2.Device.hd2()
     c = dev.handle_pose(0, dev.home[0])[:3, 3]
     ws = dev.workspace(c - 0.16, c + 0.16, 0.04)
-    assert differences("workspace/summary.json", ws.summary) == []
+    assert differences("workspace/summary.json", ws.summary.to_dict()) == []
     with open(os.path.join(GOLDEN, "workspace", "workspace.csv"), encoding="utf-8") as f:
         header = f.readline().strip()
     assert ws.table.shape == (729, len(header.split(",")))
