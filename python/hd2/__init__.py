@@ -13,10 +13,10 @@ one schema behind the CLI's CSV/NPY files, the ``table``/``columns`` of the resu
 ``/metrics`` fields of the logs.
 """
 
-from . import design, lie
+from . import design, lie, results
 from ._hd2 import CLOSURE_TOLERANCE, SCHEMAS, Arm, Error, NotConvergedError, Servo, SingularError, UnreachableError, __version__
 from .device import Analysis, AssemblyMode, Device, OpenLoopWarning, Sensitivity, State
 from .device import OrientationSummary, WorkspaceSummary
 from .track import TrackResult, TrackSummary, track
 
-__all__ = ["__version__", "Error", "UnreachableError", "NotConvergedError", "SingularError", "design", "lie", "Arm", "Device", "Servo", "OpenLoopWarning", "CLOSURE_TOLERANCE", "SCHEMAS", "Analysis", "AssemblyMode", "State", "Sensitivity", "track", "TrackResult", "TrackSummary", "WorkspaceSummary", "OrientationSummary"]
+__all__ = ["__version__", "Error", "UnreachableError", "NotConvergedError", "SingularError", "design", "lie", "results", "Arm", "Device", "Servo", "OpenLoopWarning", "CLOSURE_TOLERANCE", "SCHEMAS", "Analysis", "AssemblyMode", "State", "Sensitivity", "track", "TrackResult", "TrackSummary", "WorkspaceSummary", "OrientationSummary"]

@@ -7,7 +7,8 @@ from typing import Any, Callable, ClassVar, Mapping, Optional
 
 from ._hd2 import TrackRun
 from ._hd2 import track_native as _track_native
-from .device import F64, Device, PathLike, Result
+from .device import Device
+from .results import F64, PathLike, Result, _plain_dict, _values_equal
 
 __all__ = ["track", "TrackResult", "TrackSummary", "TrackWarning"]
 
@@ -104,11 +105,17 @@ class TrackResult:
 
     def to_dict(self) -> dict[str, Any]:
         """Every array (as lists), the summary, warnings and joint names as plain Python values."""
-        from .device import _plain_dict
 
         keys = ("t", "q", "x", "x_desired", "axis", "tracking_error", "closure_error", "condition",
                 "sigma_min", "sigma_max", "summary", "warnings", "joint_names")
         return _plain_dict({k: getattr(self, k) for k in keys})
+
+    def __eq__(self, other: object) -> bool:
+        """Runs compare by their records (every array element for element, NaN equal to NaN,
+        the summary, the warnings and the joint names)."""
+        return isinstance(other, TrackResult) and _values_equal(self.to_dict(), other.to_dict())
+
+    __hash__ = None  # type: ignore[assignment]
 
     def write_mcap(self, path: PathLike) -> None:
         """Writes the same MCAP log as ``hd2 track`` (Foxglove opens it)."""

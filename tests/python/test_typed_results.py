@@ -88,3 +88,30 @@ def test_one_schema_per_record():
     assert a["axis"].shape == (n, 3) and a["index"].shape == (n,)
     np.testing.assert_array_equal(a["index"], np.arange(n))
     np.testing.assert_array_equal(run.closure_error[:, 1], a["closure_error_axis_angle"])
+
+
+def test_every_result_is_on_the_checked_base_and_compares_by_value():
+    from hd2 import results
+
+    for cls in (results.State, results.AssemblyMode, results.WorkspaceResult, results.ToleranceWorkspace,
+                results.OrientationWorkspace, results.Sensitivity, results.WorkspaceSummary,
+                results.OrientationSummary, hd2.TrackSummary):
+        assert issubclass(cls, Result), cls
+    dev = hd2.Device.hd2()
+    home = dev.home
+    # A record missing a key is refused for the former hand-written classes too.
+    st = dev.assemble(np.concatenate([home[0][:3], home[1][:3]]))
+    d = st.to_dict()
+    d.pop("iterations")
+    with pytest.raises(TypeError, match="missing \\['iterations'\\]"):
+        results.State(d)
+    # Sensitivity: a mapping of parameter names, pickled with its device, equal by value.
+    s = dev.sensitivity(home)
+    back = pickle.loads(pickle.dumps(s))
+    assert back == s and back.matrix.shape == (6, len(s)) and list(back) == s.names
+    assert back.tolerance_bound() == s.tolerance_bound()
+    # Tracking runs compare by their records, not by identity.
+    r1, r2 = hd2.track(duration=0.01), hd2.track(duration=0.01)
+    r2.summary = hd2.TrackSummary({**r2.summary.to_dict(), "wall_time_s": r1.summary.wall_time_s,
+                                   "steps_per_second": r1.summary.steps_per_second})
+    assert r1 == r2 and r1 != hd2.track(duration=0.02)
