@@ -190,13 +190,13 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
         equal_aspect: false,
         series: vec![
             series(
-                format!("{} feasible designs", points.len()),
+                designs(points.len(), "feasible designs"),
                 &points,
                 COLORS[0],
                 true,
             ),
             series(
-                format!("Pareto front ({} designs)", front.len()),
+                format!("Pareto front ({})", designs(front.len(), "designs")),
                 &front,
                 COLORS[3],
                 false,
@@ -243,4 +243,24 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
         println!("{}", out.wrote_line());
     }
     Ok(0)
+}
+
+/// `n` and a plural noun phrase, singular for one ("1 feasible design", "3 designs").
+fn designs(n: usize, plural: &str) -> String {
+    if n == 1 {
+        format!("1 {}", plural.strip_suffix('s').unwrap_or(plural))
+    } else {
+        format!("{n} {plural}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn counts_agree_with_their_noun() {
+        assert_eq!(super::designs(1, "designs"), "1 design");
+        assert_eq!(super::designs(1, "feasible designs"), "1 feasible design");
+        assert_eq!(super::designs(0, "designs"), "0 designs");
+        assert_eq!(super::designs(12, "designs"), "12 designs");
+    }
 }

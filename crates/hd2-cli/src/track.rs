@@ -321,8 +321,20 @@ fn simulate(
     })
 }
 
-fn column(r: &[StepRecord], f: impl Fn(&StepRecord) -> f64) -> Vec<f64> {
-    r.iter().map(f).collect()
+/// Column `name` of the tracking records, read by the records' one schema
+/// ([`hd2_core::record::column`]), floored at `floor` when given (log axes take no zeros).
+fn column(r: &[StepRecord], name: &str, floor: Option<f64>) -> anyhow::Result<Vec<f64>> {
+    let v = hd2_core::record::column(r, name)?;
+    Ok(match floor {
+        Some(f) => v.into_iter().map(|x| x.max(f)).collect(),
+        None => v,
+    })
+}
+
+/// An axis label: `what` and the unit of column `name` from the schema (`closure error (m)`).
+fn label(what: &str, name: &str) -> anyhow::Result<String> {
+    let (_, c) = hd2_core::record::find_column::<StepRecord>(name)?;
+    Ok(format!("{what} ({})", c.unit))
 }
 
 fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Result<()> {
@@ -332,18 +344,19 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
     // Fig. 5: desired vs actual, three projections at equal aspect. The actual paths are
     // thick and drawn first, the desired path thin, dashed and on top, so all stay visible
     // where they coincide.
-    let proj = [("x", "y", 0, 1), ("x", "z", 0, 2), ("y", "z", 1, 2)];
+    let proj = [("x", "y"), ("x", "z"), ("y", "z")];
     let widths = [5.0, 2.5, 1.8];
     let actual_colors = [COLORS[5], COLORS[3], COLORS[2]];
+    let free = None;
     let panels: Vec<Panel> = proj
         .iter()
-        .map(|&(a, b, i, j)| {
+        .map(|&(a, b)| -> anyhow::Result<Panel> {
             let r0 = &runs[0].result.records;
             let mut series = vec![
                 Series::line(
                     "desired",
-                    column(r0, |s| s.x_desired[i]),
-                    column(r0, |s| s.x_desired[j]),
+                    column(r0, &format!("{a}d"), free)?,
+                    column(r0, &format!("{b}d"), free)?,
                     COLORS[6],
                 )
                 .styled(Style::Line {
@@ -356,8 +369,8 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
                 series.push(
                     Series::line(
                         format!("actual ({})", run.name),
-                        column(r, |s| s.x[i]),
-                        column(r, |s| s.x[j]),
+                        column(r, a, free)?,
+                        column(r, b, free)?,
                         actual_colors[k % 3],
                     )
                     .styled(Style::Line {
@@ -366,23 +379,23 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
                     }),
                 );
             }
-            Panel {
+            Ok(Panel {
                 title: format!("{a}–{b}"),
-                x_label: format!("{a} (m)"),
-                y_label: format!("{b} (m)"),
+                x_label: label(a, a)?,
+                y_label: label(b, b)?,
                 log_y: false,
                 equal_aspect: true,
                 series,
-            }
+            })
         })
-        .collect();
+        .collect::<anyhow::Result<_>>()?;
     save(
         "fig5_trajectory.svg",
         render("Fig. 5: desired and actual handle path", &panels),
     )?;
     // Fig. 6: every joint angle (first run).
     let r0 = &runs[0].result;
-    let t = column(&r0.records, |s| s.t);
+    let t = column(&r0.records, "t", free)?;
     let names: Vec<String> = dev.joint_labels().concat();
     let mut panels = Vec::new();
     for (k, a) in dev.arms().iter().enumerate() {
@@ -405,7 +418,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
             .collect();
         panels.push(Panel {
             title: format!("arm {} ({})", a.arm.name(), runs[0].name),
-            x_label: "t (s)".into(),
+            x_label: label("t", "t")?,
             y_label: "joint angle (rad)".into(),
             log_y: false,
             equal_aspect: false,
@@ -417,7 +430,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
         render("Fig. 6: joint angles (dashed: passive)", &panels),
     )?;
     // Fig. 8: closure errors on log axes, lengths and angles on separate panels.
-    let floor = |v: f64| v.max(1e-17);
+    let floor = Some(1e-17);
     let style = |k: usize| Style::Line {
         width: if k == 0 { 3.0 } else { 2.0 },
         dashed: k > 0,
@@ -425,12 +438,12 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
     let (mut metres, mut radians) = (Vec::new(), Vec::new());
     for (k, run) in runs.iter().enumerate() {
         let r = &run.result.records;
-        let tt = column(r, |s| s.t);
+        let tt = column(r, "t", free)?;
         metres.push(
             Series::line(
                 format!("mid-point, {}", run.name),
                 tt.clone(),
-                column(r, |s| floor(s.closure_error_midpoint)),
+                column(r, "closure_error_midpoint", floor)?,
                 COLORS[0],
             )
             .styled(style(k)),
@@ -439,7 +452,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
             Series::line(
                 format!("attachment, {}", run.name),
                 tt.clone(),
-                column(r, |s| floor(s.closure_error_attachment)),
+                column(r, "closure_error_attachment", floor)?,
                 COLORS[1],
             )
             .styled(style(k)),
@@ -448,7 +461,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
             Series::line(
                 format!("axis angle, {}", run.name),
                 tt,
-                column(r, |s| floor(s.closure_error_axis_angle)),
+                column(r, "closure_error_axis_angle", floor)?,
                 COLORS[2],
             )
             .styled(style(k)),
@@ -457,16 +470,16 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
     let panels = [
         Panel {
             title: "positions, from both arms' FK".into(),
-            x_label: "t (s)".into(),
-            y_label: "closure error (m)".into(),
+            x_label: label("t", "t")?,
+            y_label: label("closure error", "closure_error_midpoint")?,
             log_y: true,
             equal_aspect: false,
             series: metres,
         },
         Panel {
             title: "handle axes".into(),
-            x_label: "t (s)".into(),
-            y_label: "closure error (rad)".into(),
+            x_label: label("t", "t")?,
+            y_label: label("closure error", "closure_error_axis_angle")?,
             log_y: true,
             equal_aspect: false,
             series: radians,
@@ -480,21 +493,21 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
     let series = runs
         .iter()
         .enumerate()
-        .map(|(k, run)| {
+        .map(|(k, run)| -> anyhow::Result<Series> {
             let r = &run.result.records;
-            Series::line(
+            Ok(Series::line(
                 run.name.clone(),
-                column(r, |s| s.t),
-                column(r, |s| s.tracking_error.max(1e-17)),
+                column(r, "t", free)?,
+                column(r, "tracking_error", floor)?,
                 COLORS[k],
             )
-            .styled(style(k))
+            .styled(style(k)))
         })
-        .collect();
+        .collect::<anyhow::Result<_>>()?;
     let p = Panel {
         title: "|x_d − x| of arm A's handle point".into(),
-        x_label: "t (s)".into(),
-        y_label: "tracking error (m)".into(),
+        x_label: label("t", "t")?,
+        y_label: label("tracking error", "tracking_error")?,
         log_y: true,
         equal_aspect: false,
         series,

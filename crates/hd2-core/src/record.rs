@@ -76,6 +76,36 @@ pub trait Record: Sized {
     }
 }
 
+/// The schema's column `name` of `R`: its index in the row and its [`Column`].
+///
+/// # Errors
+/// [`Error::InvalidArgument`] naming the record and its columns when `R` has no such column.
+pub fn find_column<R: Record>(name: &str) -> Result<(usize, Column)> {
+    R::COLUMNS
+        .iter()
+        .position(|c| c.name == name)
+        .map(|i| (i, R::COLUMNS[i]))
+        .ok_or_else(|| Error::InvalidArgument {
+            reason: format!(
+                "{} has no column {name:?} (its columns: {})",
+                R::NAME,
+                R::names().join(", ")
+            ),
+        })
+}
+
+/// The values of column `name` over `records`, in order: how a figure reads a record's series by
+/// the schema's name (so a figure, a table and a log message cannot disagree on what a column
+/// holds). Identity: `column::<R>(rs, c.name)?[n] == rs[n].row().as_ref()[i]` for the `i`-th
+/// column `c`.
+///
+/// # Errors
+/// As [`find_column`].
+pub fn column<R: Record>(records: &[R], name: &str) -> Result<Vec<f64>> {
+    let (i, _) = find_column::<R>(name)?;
+    Ok(records.iter().map(|r| r.row().as_ref()[i]).collect())
+}
+
 /// Checks a row's length for [`Record::from_row`].
 pub(crate) fn check_len<R: Record>(row: &[f64]) -> Result<()> {
     if row.len() == R::COLUMNS.len() {
@@ -140,6 +170,28 @@ mod tests {
                 v: [row[1], row[2]],
             })
         }
+    }
+
+    #[test]
+    fn columns_are_read_by_the_schemas_name() {
+        let rs = [
+            Two {
+                a: 1.0,
+                v: [2.0, 3.0],
+            },
+            Two {
+                a: 4.0,
+                v: [5.0, 6.0],
+            },
+        ];
+        assert_eq!(column(&rs, "vy").unwrap(), [3.0, 6.0]);
+        assert_eq!(column(&rs, "a").unwrap(), [1.0, 4.0]);
+        assert_eq!(find_column::<Two>("vx").unwrap(), (1, col("vx", "1", "v")));
+        let e = column(&rs, "vz").unwrap_err().to_string();
+        assert!(
+            e.contains("two has no column \"vz\"") && e.contains("a, vx, vy"),
+            "{e}"
+        );
     }
 
     #[test]
