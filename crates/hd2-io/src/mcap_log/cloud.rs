@@ -7,13 +7,30 @@ use super::*;
 /// fields `x, y, z, condition, sigma_min, class` per reachable pose; the shipped Foxglove
 /// layout colours it by `condition`), with the device at home on `/tf` and `/scene` and its
 /// arms' URDFs, so the 3D panel shows the cloud around the mechanism.
+///
+/// The `.partial` file is a valid MCAP from its first checkpoint on: the device and the scene
+/// are checkpointed before the cloud is packed and compressed, so a kill while the cloud is
+/// written leaves a log with the mechanism and no cloud, never a file a reader rejects.
 pub fn write_point_cloud(
     path: &Path,
     model: &DeviceModel,
     points: &[[f64; 6]],
 ) -> Result<(), LogError> {
     let p = partial_path(path).display().to_string();
-    let mut sink = Sink::new(create_partial(path)?, &p)?;
+    write_point_cloud_to(create_partial(path)?, &p, model, points)?;
+    publish(path)
+}
+
+/// [`write_point_cloud`] into any log stream (`label` names it in errors), without the rename;
+/// returns the completed stream.
+pub(super) fn write_point_cloud_to<W: LogStream>(
+    stream: W,
+    label: &str,
+    model: &DeviceModel,
+    points: &[[f64; 6]],
+) -> Result<W, LogError> {
+    let mut sink = Sink::new(stream, label)?;
+    sink.flush()?;
     sink.add_foxglove::<PointCloud>("/workspace")?;
     sink.add_foxglove::<FrameTransforms>("/tf")?;
     sink.add_foxglove::<SceneUpdate>("/scene")?;
@@ -27,6 +44,8 @@ pub fn write_point_cloud(
         sink.send("/tf", 0, &frame_transforms(model, &views, 0))?;
         sink.send("/scene", 0, &scene(model, &[], 0))?;
     }
+    // On disk before the long part (packing, compressing and writing the cloud).
+    sink.flush()?;
     let mut bytes = Vec::with_capacity(points.len() * 48);
     for pt in points {
         for v in pt {
@@ -52,6 +71,5 @@ pub fn write_point_cloud(
         data: bytes.into(),
     };
     sink.send("/workspace", 0, &cloud)?;
-    sink.finish()?;
-    publish(path)
+    sink.finish()
 }

@@ -181,13 +181,15 @@ impl<W: LogStream> Sink<W> {
         done.map_err(|e| self.err(e))
     }
 
-    pub(super) fn finish(mut self) -> Result<(), LogError> {
+    /// Finishes the MCAP and completes the stream, handing it back.
+    pub(super) fn finish(mut self) -> Result<W, LogError> {
         self.writer.finish().map_err(|e| self.err(e))?;
         let path = self.path.clone();
         let mut w = self.writer.into_inner();
         w.complete().map_err(|e| LogError {
             path,
             message: e.to_string(),
-        })
+        })?;
+        Ok(w)
     }
 }

@@ -1,4 +1,5 @@
 //! Tests of the MCAP logs: crash safety, topics, schemas and the scene.
+use super::cloud::write_point_cloud_to;
 use super::store::{CHECKPOINT_OP, END_LEN, MAGIC, TRAILER_LEN, end_footer};
 use super::track::metrics;
 use super::*;
@@ -274,4 +275,70 @@ fn a_kill_at_any_page_of_any_write_leaves_a_valid_file() {
             .all(|&l| (TRAILER_LEN..TRAILER_LEN + END_LEN).contains(&l))
     );
     assert!(records.iter().any(|&l| l > TRAILER_LEN));
+}
+
+/// Issue 25 (minor): `workspace.mcap.partial` stayed 0 bytes while the cloud was packed and
+/// written, so a kill in that window left a file the reader rejects. Replayed write by write
+/// and page by page as in the test above: from the end of the first write on, every state of
+/// the cloud's log reads as a valid MCAP; the mechanism (`/tf`, `/scene`) is on disk before
+/// the cloud is, and the finished file holds the cloud with its summary.
+#[test]
+fn a_kill_while_the_cloud_is_written_leaves_a_valid_file() {
+    let model = hd2_core::device::DeviceModel::hd2().unwrap();
+    let points: Vec<[f64; 6]> = (0..20_000)
+        .map(|i| {
+            let x = f64::from(i);
+            [x.sin(), x.cos(), 1e-3 * x, 1.0 + x, 0.5, 0.0]
+        })
+        .collect();
+    let file = write_point_cloud_to(
+        DurableFile::new(Recorder::default()),
+        "cloud",
+        &model,
+        &points,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let writes = &file.store().0;
+    let mut image: Vec<u8> = Vec::new();
+    let (mut states, mut seen) = (0, std::collections::BTreeSet::new());
+    for (i, (at, op)) in writes.iter().enumerate() {
+        let mut check = |image: &[u8]| {
+            let (n, _) =
+                readable(image).unwrap_or_else(|e| panic!("killed in write {i}: not valid: {e}"));
+            seen.insert(n);
+            states += 1;
+        };
+        match op {
+            None => {
+                image.truncate(*at as usize);
+                check(&image);
+            }
+            Some(bytes) => {
+                let (start, stop) = (*at as usize, *at as usize + bytes.len());
+                let mut from = start;
+                while from < stop {
+                    let to = ((from / 4096 + 1) * 4096).min(stop);
+                    if image.len() < to {
+                        image.resize(to, 0);
+                    }
+                    image[from..to].copy_from_slice(&bytes[from - start..to - start]);
+                    from = to;
+                    if i > 0 {
+                        check(&image);
+                    }
+                }
+            }
+        }
+    }
+    // The finished file: the device's description, /tf, /scene and the cloud, with the
+    // summary; before it, the empty log and then everything but the cloud (while the cloud was
+    // written) were what a kill left.
+    let (all, summary) = readable(&image).unwrap();
+    assert!(summary);
+    assert_eq!(
+        seen.into_iter().collect::<Vec<_>>(),
+        [0, all - 1, all],
+        "{states} states"
+    );
+    assert!(states > 10, "{states} states");
 }

@@ -266,7 +266,7 @@ impl<W: LogStream> TrackLog<W> {
     /// Writes the summary and footer; the file is complete (and, made by
     /// [`TrackLog::create`], renamed from `.partial` to its final name).
     pub fn finish(self) -> Result<(), LogError> {
-        self.sink.finish()?;
+        self.sink.finish().map(drop)?;
         match &self.publish {
             Some(path) => publish(path),
             None => Ok(()),
