@@ -215,7 +215,29 @@ fn update_admissible(model: &DeviceModel, data: &mut DeviceData) {
     // J_T through arm 0, then the device Jacobian J_T N.
     fill_system_jacobian(model, data, 0);
     let nd = na - data.ct_qr.rank;
-    {
+    if mc == 1 {
+        // One compatibility row (the HD²): Q = H = I − β v vᵀ is one reflector, so
+        // J_T N = (J_T H)[:, rank..] = J_T[:, c] − β (J_T v) v_c — 12 multiply-adds a column
+        // instead of the product's 6·na.
+        let jt = data.jt[0].as_slice();
+        let v = data.ct_qr.a.as_slice();
+        let b = data.ct_qr.beta[0];
+        let mut w = [0.0; 6];
+        for (g, jg) in jt.chunks_exact(6).take(na).enumerate() {
+            let vg = if g == 0 { 1.0 } else { v[g] };
+            for r in 0..6 {
+                w[r] += jg[r] * vg;
+            }
+        }
+        let out = data.jtn.as_mut_slice();
+        for (c, o) in (data.ct_qr.rank..na).zip(out.chunks_exact_mut(6)) {
+            let bv = b * if c == 0 { 1.0 } else { v[c] };
+            let jc = &jt[6 * c..6 * c + 6];
+            for r in 0..6 {
+                o[r] = jc[r] - bv * w[r];
+            }
+        }
+    } else {
         // J_T N with slices: column c = Σ_g J_T[:, g] N[g, c] (g in order).
         let jt = data.jt[0].as_slice();
         let nq = data.q_active.as_slice();
@@ -269,7 +291,29 @@ fn update_controlled(model: &DeviceModel, data: &mut DeviceData) {
     } else {
         0.0
     };
-    {
+    if n_idle == 1 {
+        // One idle twist (the HD²'s handle spin): B_c is columns rank.. of one reflector
+        // H = I − β v vᵀ (symmetric), so D = rows rank.. of H (J_T N):
+        // D[r, c] = (J_T N)[k, c] − β v_k (vᵀ (J_T N)[:, c]), k = rank + r.
+        let v = data.idle_qr.a.as_slice();
+        let b = data.idle_qr.beta[0];
+        let vk = |k: usize| if k == 0 { 1.0 } else { v[k] };
+        let jtn = data.jtn.as_slice();
+        let ld = data.d.nrows();
+        let d = data.d.as_mut_slice();
+        for c in 0..nd {
+            let jc: &[f64; 6] = jtn[c * 6..c * 6 + 6].try_into().expect("six rows");
+            let mut dot = 0.0;
+            for (i, x) in jc.iter().enumerate() {
+                dot += vk(i) * x;
+            }
+            let bd = b * dot;
+            for r in 0..nc {
+                let k = data.idle_qr.rank + r;
+                d[c * ld + r] = jc[k] - bd * vk(k);
+            }
+        }
+    } else {
         // D = B_cᵀ (J_T N) with slices (each entry summed in row order, as `Iterator::sum`).
         let b = data.q_out.as_slice();
         let jtn = data.jtn.as_slice();
@@ -433,6 +477,34 @@ pub(crate) fn require_valid(data: &DeviceData) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The one-reflector forms of `J_T N` and `D` (one compatibility row, one idle twist: the
+    /// HD²) equal the explicit products with the formed bases `N` and `B_c` to round-off.
+    #[test]
+    fn one_reflector_forms_equal_the_products_with_the_bases() {
+        let dev = DeviceModel::hd2().unwrap();
+        let home = dev.home().unwrap().to_vec();
+        let mut data = DeviceData::new(&dev);
+        for i in 0..50 {
+            let q: Vec<f64> = home
+                .iter()
+                .enumerate()
+                .map(|(j, x)| x + 0.2 * ((i * 5 + j * 11) as f64).sin())
+                .collect();
+            update(&dev, &mut data, &q).unwrap();
+            assert_eq!((data.ct_qr.rank, data.idle_qr.rank), (1, 1));
+            let jtn = data.system_jacobian(0) * data.admissible_basis();
+            let scale = data.system_jacobian(0).amax();
+            let e = (&jtn - data.device_jacobian()).amax();
+            assert!(
+                e <= 1e-15 * scale.max(1.0),
+                "J_T N off by {e:e} (scale {scale:e})"
+            );
+            let d = data.controlled_basis().transpose() * data.device_jacobian();
+            let e = (&d - data.controlled_jacobian()).amax();
+            assert!(e <= 1e-15 * scale.max(1.0), "D off by {e:e}");
+        }
+    }
 
     #[test]
     fn the_rates_update_is_the_full_update_without_the_controlled_part() {
