@@ -164,9 +164,20 @@ class Device:
         return self._native.length_scale
 
     @property
-    def home(self) -> Optional[list[F64]]:
-        """Per-arm home configuration (None if the device has none)."""
-        return self._native.home()
+    def home(self) -> list[F64]:
+        """Per-arm home configuration. Raises ``hd2.Error`` when the device has none (a device
+        built ``from_arms`` without ``home``, or a file without ``[home]``); ``has_home`` tells
+        beforehand."""
+        home = self._native.home()
+        if home is None:
+            raise Error(f"device {self.name!r} has no home configuration: give one (from_arms(home=…), "
+                        "a [home] table) or use assemble()/inverse()")
+        return home
+
+    @property
+    def has_home(self) -> bool:
+        """Whether the device has a home configuration (``home`` raises ``hd2.Error`` when not)."""
+        return self._native.home() is not None
 
     def info(self) -> dict[str, Any]:
         """Name, arms, orders, dependent twists, assumptions and the mobility report at home."""
@@ -333,9 +344,9 @@ class Device:
     def _default_axes(self, axes: Optional[Sequence[npt.ArrayLike]]) -> F64:
         """The given handle axes as an (m, 3) array, or the home handle axis."""
         if axes is None:
-            home = self.home
-            if home is None:
+            if not self.has_home:
                 raise Error("axes: the device has no home configuration; give the axes")
+            home = self.home
             return np.asarray([self.handle_pose(0, home[0])[:3, 2]], dtype=float)
         return np.asarray(axes, dtype=float)
 

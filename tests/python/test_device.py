@@ -191,6 +191,10 @@ def test_devices_from_python_and_back(dev, tmp_path):
     # Without a home; and a home that does not close the loop is refused.
     bare = hd2.Device.from_arms(dev.arms, bases=dev.base_poses, handles=dev.handle_poses)
     assert bare.inverse([0.2, -0.15, -0.05], [0, 1, 0], guess=dev.home).closure_residual < 1e-12
+    # `home` is a list, never None (issue 24): a device without one says so by has_home and an error.
+    assert dev.has_home and not bare.has_home
+    with pytest.raises(hd2.Error, match="no home configuration"):
+        bare.home
     bad = [np.array(q) for q in dev.home]
     bad[0][1] += 0.2
     with pytest.raises(hd2.Error, match="not closed"):

@@ -17,6 +17,34 @@ def test_hierarchy():
         assert issubclass(cls, hd2.Error)
 
 
+def test_errors_pickle_as_themselves():
+    # Issue 24: the classes were registered under a module `_hd2` that does not exist, so a
+    # process pool got PicklingError and Dask a look-alike class `except hd2.Error` missed.
+    for cls in (hd2.Error, hd2.UnreachableError, hd2.NotConvergedError, hd2.SingularError):
+        assert cls.__module__ == "hd2"
+        e = pickle.loads(pickle.dumps(cls("why")))
+        assert type(e) is cls and str(e) == "why" and isinstance(e, hd2.Error)
+    dev = hd2.Device.hd2()
+    try:
+        dev.inverse([5.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    except hd2.Error as raised:
+        back = pickle.loads(pickle.dumps(raised))
+        assert type(back) is hd2.UnreachableError and str(back) == str(raised)
+
+
+def test_errors_cross_a_process_pool():
+    import concurrent.futures
+    import multiprocessing
+
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with pytest.raises(hd2.UnreachableError, match="unreachable"):
+            pool.submit(_unreachable).result(timeout=120)
+
+
+def _unreachable() -> None:
+    hd2.Device.hd2().inverse([5.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+
+
 def test_unreachable_pose_is_catchable():
     dev = hd2.Device.hd2()
     with pytest.raises(hd2.UnreachableError) as e:

@@ -42,4 +42,11 @@ def test_pip_installs_the_same_cli():
     assert bad.returncode == 2 and "--dt" in bad.stderr  # a bad argument value: 2 (issue 14)
     usage = subprocess.run([script, "no-such-command"], capture_output=True, text=True, timeout=120)
     assert usage.returncode == 2
+    # A bare `hd2` is a usage error too: the help on stderr, exit 2 (issue 24).
+    bare = subprocess.run([script], capture_output=True, text=True, timeout=120)
+    assert bare.returncode == 2 and bare.stdout == "" and "Usage" in bare.stderr
+    # `python -m hd2` is the same command (issue 24).
+    mod = subprocess.run([sys.executable, "-m", "hd2", "info", "--json"], capture_output=True, text=True,
+                         timeout=120)
+    assert mod.returncode == 0 and mod.stdout == cargo_cli.stdout, mod.stderr
     assert shutil.which("hd2", path=os.path.dirname(sys.executable)) == script

@@ -12,9 +12,9 @@ from hd2 import design, lie
 
 def use_everything() -> float:
     dev = hd2.Device.hd2()
+    # `home` is a list (no Optional to narrow: issue 24), so the README's call type-checks.
+    a: hd2.Analysis = dev.analyze(dev.home)
     home = dev.home
-    assert home is not None
-    a: hd2.Analysis = dev.analyze(home)
     total: float = a.condition + a.manipulability + a.closure_residual
     total += float(a.singular_values.device[-1]) + float(a.singular_values.arms[0][0])
     total += a.mobility.controlled + a.mobility.redundancy + len(a.serial_arms)

@@ -34,7 +34,7 @@ use clap::{Args, Parser, Subcommand};
 
 /// Kinematics of in-parallel haptic devices (the Quanser HD² and its kin).
 #[derive(Debug, Parser)]
-#[command(name = "hd2", version, about, long_about = None)]
+#[command(name = "hd2", version, about, long_about = None, arg_required_else_help = true)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -176,13 +176,9 @@ pub(crate) fn write_summary(
 
 fn run(cli: Cli) -> anyhow::Result<u8> {
     match cli.command {
-        None => {
-            println!(
-                "hd2 {}: see `hd2 --help` for the commands.",
-                env!("CARGO_PKG_VERSION")
-            );
-            Ok(0)
-        }
+        // Unreachable from the command line (`arg_required_else_help`: a bare `hd2` prints the
+        // help on stderr and exits 2, a usage error); kept as the same usage error.
+        None => Err(bad_argument("a subcommand is required (see `hd2 --help`)".into())),
         Some(Command::Info(d)) => info::run(&device::load(d.device.as_deref())?, d.json),
         Some(Command::Analyze(a)) => analyze::run(a),
         Some(Command::Assemble(a)) => assemble::run(a),

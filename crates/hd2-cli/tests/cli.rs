@@ -27,6 +27,11 @@ fn version_and_help() {
     assert!(o.status.success() && stdout(&o).contains(env!("CARGO_PKG_VERSION")));
     let o = hd2(&["--help"]);
     assert!(stdout(&o).contains("info") && stdout(&o).contains("analyze"));
+    // A bare `hd2` is a usage error (issue 24): the help on stderr, nothing on stdout, exit 2.
+    let o = hd2(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(o.stdout.is_empty(), "{}", stdout(&o));
+    assert!(stderr(&o).contains("Usage") && stderr(&o).contains("workspace"), "{}", stderr(&o));
 }
 
 #[test]

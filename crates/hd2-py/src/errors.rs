@@ -10,25 +10,25 @@ use pyo3::exceptions::{
 use pyo3::prelude::*;
 
 create_exception!(
-    _hd2,
+    hd2,
     Error,
     PyValueError,
     "Base class of every hd2 error: bad input (shape, NaN, unknown name), or a kinematic failure (subclasses)."
 );
 create_exception!(
-    _hd2,
+    hd2,
     UnreachableError,
     Error,
     "A requested pose is outside the reach of an arm or of the device."
 );
 create_exception!(
-    _hd2,
+    hd2,
     NotConvergedError,
     Error,
     "An iterative solve (inverse kinematics, assembly) stopped before meeting its tolerance."
 );
 create_exception!(
-    _hd2,
+    hd2,
     SingularError,
     Error,
     "A matrix the computation must invert is singular: the configuration is singular."

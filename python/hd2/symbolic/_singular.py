@@ -22,9 +22,9 @@ def random_closed(model: "Model", rng: np.random.Generator, spread: float = 0.04
     handle point within ``spread`` (m, per axis) of the home handle point and an axis tilted up
     to ``tilt`` (rad) from the home axis, with a random handle spin."""
     dev = model._need_device("random_closed()")
-    home = dev.home
-    if home is None:
+    if not dev.has_home:
         raise Error("random_closed(): the device has no home configuration")
+    home = dev.home
     h = dev.handle_pose(0, home[0])
     p0, a0 = h[:3, 3], h[:3, 2]
     for _ in range(50):
