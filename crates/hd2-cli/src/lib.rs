@@ -178,7 +178,9 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
     match cli.command {
         // Unreachable from the command line (`arg_required_else_help`: a bare `hd2` prints the
         // help on stderr and exits 2, a usage error); kept as the same usage error.
-        None => Err(bad_argument("a subcommand is required (see `hd2 --help`)".into())),
+        None => Err(bad_argument(
+            "a subcommand is required (see `hd2 --help`)".into(),
+        )),
         Some(Command::Info(d)) => info::run(&device::load(d.device.as_deref())?, d.json),
         Some(Command::Analyze(a)) => analyze::run(a),
         Some(Command::Assemble(a)) => assemble::run(a),

@@ -31,7 +31,11 @@ fn version_and_help() {
     let o = hd2(&[]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(o.stdout.is_empty(), "{}", stdout(&o));
-    assert!(stderr(&o).contains("Usage") && stderr(&o).contains("workspace"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("Usage") && stderr(&o).contains("workspace"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
