@@ -40,6 +40,22 @@ fn bad_grids_are_errors() {
     assert!(Grid::new(Vector3::new(f64::INFINITY, 0.0, 0.0), hi, 0.01).is_err());
     let g = Grid::new(lo, hi, 0.05).unwrap();
     assert_eq!(g.dims(), [3, 3, 3]);
+    assert_eq!(g.count(), 27.0);
+    // Issue 24: a grid too large to count in a usize said "18446744073709551615 poses".
+    let huge = Grid::new(lo, Vector3::repeat(0.32), 1e-9).unwrap();
+    let dirs = Directions::Axes(vec![Vector3::y()]);
+    let e = SweepPlan::new(&hd2(), huge, &dirs, 20.0, false)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("has 3.277e25 poses (3.277e25 points × 1 axes)")
+            && !e.contains("18446744073709551615"),
+        "{e}"
+    );
+    let e = SweepPlan::new(&hd2(), Grid::new(lo, hi, 1e-4).unwrap(), &dirs, 20.0, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("has 1003003001 poses"), "{e}");
     assert_eq!(g.point(26), hi);
     assert!(cone_directions(&Vector3::zeros(), 0.1, 3).is_err());
     // Issue 14: 1e11 axes aborted on allocation; above a sweep's limit it is an error.

@@ -71,6 +71,15 @@ impl Grid {
         a.saturating_mul(b).saturating_mul(c)
     }
 
+    /// Total points as a float, exact below 2⁵³ and never saturated: what a message states
+    /// when [`len`](Self::len) (which saturates at `usize::MAX`) is too large to hold.
+    #[must_use]
+    pub fn count(&self) -> f64 {
+        (0..3)
+            .map(|i| ((self.max[i] - self.min[i]) / self.resolution + 1e-9).floor() + 1.0)
+            .product()
+    }
+
     /// Never empty once validated.
     #[must_use]
     pub fn is_empty(&self) -> bool {

@@ -87,6 +87,16 @@ pub enum Keeping {
 
 /// An error's message without the "invalid argument: " of its kind (it becomes a plan
 /// argument's reason).
+/// A count for a message: the whole number below 1e15, else three significant digits
+/// (`3.200e22`), never a saturated `18446744073709551615`.
+pub(crate) fn count_text(n: f64) -> String {
+    if n < 1e15 {
+        format!("{n:.0}")
+    } else {
+        format!("{n:.3e}")
+    }
+}
+
 pub(crate) fn plain(e: Error) -> String {
     match e {
         Error::InvalidArgument { reason } | Error::InvalidModel { reason } => reason,
@@ -284,8 +294,9 @@ impl<'m> SweepPlan<'m> {
             return Err(arg(
                 "size",
                 format!(
-                    "the sweep has {poses} poses ({} points × {n} axes), more than the limit of {MAX_POSES}",
-                    grid.len()
+                    "the sweep has {} poses ({} points × {n} axes), more than the limit of {MAX_POSES}",
+                    count_text(grid.count() * n as f64),
+                    count_text(grid.count())
                 ),
             ));
         }

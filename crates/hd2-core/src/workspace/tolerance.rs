@@ -132,8 +132,9 @@ impl<'m> TolerancePlan<'m> {
             return Err(arg(
                 "size",
                 format!(
-                    "the tolerance sweep has {poses} poses ({} points × {count} axes), more than the limit of {}",
-                    grid.len(),
+                    "the tolerance sweep has {} poses ({} points × {count} axes), more than the limit of {}",
+                    super::plan::count_text(grid.count() * count as f64),
+                    super::plan::count_text(grid.count()),
                     super::MAX_TOLERANCE_POSES
                 ),
             ));
