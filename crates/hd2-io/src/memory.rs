@@ -3,13 +3,76 @@
 //! and the escape (`--max-memory`); and its files' size against the free space where they go.
 
 /// Bytes the machine can give a new run without swapping: Linux's `MemAvailable` (from
-/// `/proc/meminfo`); `None` where it cannot be read (another OS), and then no check is made.
+/// `/proc/meminfo`), or less when the process's cgroup (a container's limit) allows less
+/// ([`cgroup_headroom`]); `None` where neither can be read (another OS), and then no check is
+/// made.
 #[must_use]
 pub fn available() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    kib.checked_mul(1024)
+    available_and_source().map(|(bytes, _)| bytes)
+}
+
+/// [`available`] and whether the cgroup's limit is what binds (`true`: a container's limit).
+fn available_and_source() -> Option<(u64, bool)> {
+    let machine = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|text| {
+            let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+            let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+            kib.checked_mul(1024)
+        });
+    let cgroup = std::fs::read_to_string("/proc/self/cgroup")
+        .ok()
+        .and_then(|c| cgroup_headroom(std::path::Path::new("/sys/fs/cgroup"), &c));
+    match (machine, cgroup) {
+        (Some(m), Some(c)) if c < m => Some((c, true)),
+        (Some(m), _) => Some((m, false)),
+        (None, c) => c.map(|c| (c, true)),
+    }
+}
+
+/// Bytes the process's cgroup still allows: over the cgroup and its ancestors up to `root`
+/// (the cgroup file system's mount), the least of `limit − usage` (v2: `memory.max` and
+/// `memory.current`; v1: the memory controller's `memory.limit_in_bytes` and
+/// `memory.usage_in_bytes`, a limit ≥ 2⁶² meaning none). `self_cgroup` is
+/// `/proc/self/cgroup`. `None` when no level sets a limit or the files are not there.
+#[must_use]
+pub fn cgroup_headroom(root: &std::path::Path, self_cgroup: &str) -> Option<u64> {
+    let read = |p: std::path::PathBuf| -> Option<u64> {
+        std::fs::read_to_string(p).ok()?.trim().parse().ok()
+    };
+    // (the controller's mount, the cgroup's path in it, limit file, usage file)
+    let mut views = Vec::new();
+    for line in self_cgroup.lines() {
+        let mut parts = line.splitn(3, ':');
+        let (_, controllers, path) = (parts.next(), parts.next(), parts.next());
+        let (Some(controllers), Some(path)) = (controllers, path) else {
+            continue;
+        };
+        let path = path.trim_start_matches('/');
+        if controllers.is_empty() {
+            views.push((root.to_path_buf(), path, "memory.max", "memory.current"));
+        } else if controllers.split(',').any(|c| c == "memory") {
+            let base = root.join("memory");
+            views.push((base, path, "memory.limit_in_bytes", "memory.usage_in_bytes"));
+        }
+    }
+    let mut best: Option<u64> = None;
+    for (base, path, limit_file, usage_file) in views {
+        // A namespaced view may mount the cgroup itself at `base`: then its path is not there.
+        let leaf = base.join(path);
+        let mut dir = if leaf.is_dir() { leaf } else { base.clone() };
+        loop {
+            if let Some(limit) = read(dir.join(limit_file)).filter(|&l| l < 1 << 62) {
+                let used = read(dir.join(usage_file)).unwrap_or(0);
+                let room = limit.saturating_sub(used);
+                best = Some(best.map_or(room, |b| b.min(room)));
+            }
+            if dir == base || !dir.pop() || !dir.starts_with(&base) {
+                break;
+            }
+        }
+    }
+    best
 }
 
 /// Checks that `count` records of `bytes_each` bytes (`what`: "a track run's records") fit in
@@ -30,10 +93,14 @@ pub fn check_with(
 ) -> Result<(), String> {
     let (limit, limit_name) = match limit {
         Some(l) => (u128::from(l), format!("the {option} limit")),
-        None => match available() {
-            Some(a) => (
+        None => match available_and_source() {
+            Some((a, container)) => (
                 u128::from(a) / 5 * 4,
-                "80 % of this machine's available memory".to_string(),
+                if container {
+                    "80 % of the memory this process's cgroup (container) still allows".to_string()
+                } else {
+                    "80 % of this machine's available memory".to_string()
+                },
             ),
             None => return Ok(()),
         },
@@ -184,6 +251,41 @@ fn gib(bytes: u128) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue 24: a container's limit (cgroup v2 or v1) bounds what a run may take; the
+    /// tightest level on the way to the root binds; no limit is `None`.
+    #[test]
+    fn a_cgroup_limit_bounds_the_budget() {
+        let d = tempfile::tempdir().unwrap();
+        let root = d.path();
+        let put = |rel: &str, file: &str, text: &str| {
+            let dir = root.join(rel);
+            std::fs::create_dir_all(&dir).unwrap();
+            std::fs::write(dir.join(file), text).unwrap();
+        };
+        // v2: the parent allows 4 GiB (1 used), the leaf is unlimited: 3 GiB left.
+        put("user.slice", "memory.max", "4294967296\n");
+        put("user.slice", "memory.current", "1073741824\n");
+        put("user.slice/run", "memory.max", "max\n");
+        put("user.slice/run", "memory.current", "536870912\n");
+        assert_eq!(cgroup_headroom(root, "0::/user.slice/run\n"), Some(3 << 30));
+        // No limit anywhere.
+        assert_eq!(cgroup_headroom(root, "0::/elsewhere\n"), None);
+        // v1: the memory controller, an unlimited value (2^63 rounded to a page) ignored.
+        put("memory/box", "memory.limit_in_bytes", "2147483648");
+        put("memory/box", "memory.usage_in_bytes", "1073741824");
+        put("memory", "memory.limit_in_bytes", "9223372036854771712");
+        let v1 = "4:memory:/box\n1:cpu:/\n0::/\n";
+        assert_eq!(cgroup_headroom(root, v1), Some(1 << 30));
+        // A namespaced v1 view: the path is not under the mount, the mount is the cgroup.
+        put("memory", "memory.limit_in_bytes", "1610612736");
+        put("memory", "memory.usage_in_bytes", "536870912");
+        assert_eq!(cgroup_headroom(root, "4:memory:/not/here\n"), Some(1 << 30));
+        // Over the limit: no room, not an underflow.
+        put("memory/box", "memory.usage_in_bytes", "4294967296");
+        assert_eq!(cgroup_headroom(root, v1), Some(0));
+        assert_eq!(cgroup_headroom(root, "garbage"), None);
+    }
 
     #[test]
     fn budgets() {
