@@ -59,6 +59,9 @@ class SingularError(Error):
 class Arm:
     """A serial arm (standard/modified DH or URDF) with FK and Jacobians."""
 
+    def __eq__(self, value: object, /) -> bool: ...
+    def __hash__(self) -> int: ...
+
     @staticmethod
     def from_dh(
         rows: npt.ArrayLike,

@@ -386,6 +386,15 @@ class Device:
         """Arm ``k``'s view of the handle frame (4×4, world) at its joint vector ``qk``."""
         return self._native.handle_pose(k, qk)
 
+    def __eq__(self, other: object) -> bool:
+        """Devices are equal when their models are: the same ``to_toml()`` text (which reads
+        back to the same model bit for bit: arms, bases, handles, home, options)."""
+        return isinstance(other, Device) and other.to_toml() == self.to_toml()
+
+    def __hash__(self) -> int:
+        # Consistent with __eq__ (a device is immutable).
+        return hash(self.to_toml())
+
     def __reduce__(self) -> tuple[Any, ...]:
         # The native device pickles as its source (preset or TOML text), so a device can be
         # sent to worker processes (e.g. Dask) and rebuilt there.

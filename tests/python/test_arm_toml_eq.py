@@ -82,3 +82,17 @@ def test_results_compare_by_value():
     s2.matrix = s2.matrix.copy()
     s2.matrix[0, 0] += 1.0
     assert s1 != s2
+
+
+def test_arms_and_devices_compare_by_model():
+    # Issue 24: they compared by identity.
+    dev1, dev2 = hd2.Device.hd2(), hd2.Device.hd2()
+    assert dev1 == dev2 and hash(dev1) == hash(dev2) and dev1 is not dev2
+    assert dev1 != hd2.Device.hd2(l2=0.2) and dev1 != "device"
+    a, b = dev1.arms[0], dev2.arms[0]
+    assert a == b and hash(a) == hash(b) and a is not b
+    assert a != dev1.arms[1]  # another name and base-side geometry
+    assert pickle.loads(pickle.dumps(a)) == a and pickle.loads(pickle.dumps(dev1)) == dev1
+    assert len({a, b, dev1.arms[1]}) == 2
+    arm = hd2.Arm.from_dh([[0, 0.1, 0, 0], [0, 0.2, 0, 0]])
+    assert arm != hd2.Arm.from_dh([[0, 0.1, 0, 0], [0, 0.2 + 1e-12, 0, 0]])

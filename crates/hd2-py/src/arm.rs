@@ -736,6 +736,22 @@ impl Arm {
         Ok((t.expect("poses were asked for"), j))
     }
 
+    /// Arms are equal when their models are: the same `to_toml()` text, which reads back to the
+    /// same model bit for bit (name, joints, kinds, DH table or chain, limits).
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other.cast::<Self>().is_ok_and(|o| {
+            hd2_io::device::arm_to_toml(&o.get().model) == hd2_io::device::arm_to_toml(&self.model)
+        })
+    }
+
+    /// Consistent with `__eq__` (an arm is immutable): the hash of its `to_toml()` text.
+    fn __hash__(&self) -> u64 {
+        use std::hash::{Hash, Hasher};
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        hd2_io::device::arm_to_toml(&self.model).hash(&mut h);
+        h.finish()
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Arm(name={:?}, dof={}, joints={:?})",
