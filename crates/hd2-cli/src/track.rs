@@ -505,7 +505,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
         })
         .collect::<anyhow::Result<_>>()?;
     let p = Panel {
-        title: "|x_d − x| of arm A's handle point".into(),
+        title: "|desired − actual| of arm A's handle point".into(),
         x_label: label("t", "t")?,
         y_label: label("tracking error", "tracking_error")?,
         log_y: true,
