@@ -197,6 +197,13 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
         Some(a) => axis_arg(a)?,
         None => dev.home_axis()?.unwrap_or_else(Vector3::z),
     };
+    // Said in the user's units (the core checks the cone again, in radians).
+    if !(args.tilt.is_finite() && (0.0..=180.0).contains(&args.tilt)) {
+        crate::bail_arg!("--tilt must be in [0, 180] degrees, got {}", args.tilt);
+    }
+    if args.directions == 0 {
+        crate::bail_arg!("--directions must be at least 1 (the number of handle axes in the cone)");
+    }
     let cone = Directions::Cone {
         axis,
         tilt: args.tilt.to_radians(),

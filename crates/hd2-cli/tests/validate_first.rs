@@ -99,6 +99,10 @@ fn workspace_validates_before_it_touches_the_folder() {
             (&["--point", "0.2,-0.15,-0.05", "--tilt", "-5"], "tilt"),
             (&["--tilt", "181"], "tilt"),
             (&["--tilt", "10", "--directions", "0"], "directions"),
+            // Issue 25: with no tilt the count was ignored and the run went ahead (exit 0); and a
+            // bad tilt is said in degrees, as given.
+            (&["--directions", "0"], "--directions must be at least 1"),
+            (&["--tilt", "181"], "[0, 180] degrees, got 181"),
             (&["--axis", "0,0,0"], "axis"),
         ],
     );
