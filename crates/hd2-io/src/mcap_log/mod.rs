@@ -206,6 +206,6 @@ pub use cloud::write_point_cloud;
 pub use store::{DurableFile, LogStream, Store, StreamEnd, checkpoint, partial_path};
 pub use track::TrackLog;
 
-use scenery::{decimate, device_metadata, frame_transforms, line, scene};
+use scenery::{Trail, decimate, device_metadata, frame_transforms, line, scene};
 use sink::Sink;
 use store::{create_partial, publish};

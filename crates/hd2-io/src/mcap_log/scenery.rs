@@ -154,6 +154,66 @@ pub(super) fn line(points: &[Vector3<f64>], c: [f64; 3], radius: f64) -> LinePri
 }
 
 /// At most `max` of `points`, evenly strided, always with the last one.
+/// A path kept in bounded memory: every `stride`-th point pushed, at most `2 max` of them;
+/// when full, every other kept point is dropped and the stride doubles. What it holds is an
+/// evenly spaced subsample of everything pushed (the handle's trail over a run of any length:
+/// it was every point, 24 B a step, issue 25).
+#[derive(Clone, Debug)]
+pub(super) struct Trail {
+    pub(super) kept: Vec<Vector3<f64>>,
+    stride: usize,
+    pushed: usize,
+    last: Option<Vector3<f64>>,
+    max: usize,
+}
+
+impl Trail {
+    pub(super) fn new(max: usize) -> Self {
+        let max = max.max(2);
+        Self {
+            kept: Vec::with_capacity(2 * max),
+            stride: 1,
+            pushed: 0,
+            last: None,
+            max,
+        }
+    }
+
+    /// Points pushed so far.
+    pub(super) fn len(&self) -> usize {
+        self.pushed
+    }
+
+    pub(super) fn push(&mut self, p: Vector3<f64>) {
+        if self.pushed.is_multiple_of(self.stride) {
+            if self.kept.len() == 2 * self.max {
+                let mut i = 0;
+                self.kept.retain(|_| {
+                    i += 1;
+                    i % 2 == 1
+                });
+                self.stride *= 2;
+            }
+            if self.pushed.is_multiple_of(self.stride) {
+                self.kept.push(p);
+            }
+        }
+        self.pushed += 1;
+        self.last = Some(p);
+    }
+
+    /// At most about `max` points (and the last pushed), evenly spaced over the whole path.
+    pub(super) fn points(&self) -> Vec<Vector3<f64>> {
+        let mut out = decimate(&self.kept, self.max);
+        if let Some(last) = self.last
+            && out.last() != Some(&last)
+        {
+            out.push(last);
+        }
+        out
+    }
+}
+
 pub(super) fn decimate(points: &[Vector3<f64>], max: usize) -> Vec<Vector3<f64>> {
     let stride = points.len().div_ceil(max.max(2)).max(1);
     let mut out: Vec<_> = points.iter().step_by(stride).copied().collect();

@@ -342,3 +342,38 @@ fn a_kill_while_the_cloud_is_written_leaves_a_valid_file() {
     );
     assert!(states > 10, "{states} states");
 }
+
+/// Issue 25 (minor): the trail held every handle point (24 B a step). Bounded now: at most
+/// twice its drawing size whatever the run's length, evenly spaced over the whole path, the
+/// first and the last point drawn.
+#[test]
+fn the_trail_is_bounded_and_spans_the_whole_path() {
+    for n in [1usize, 7, 999, 1000, 2001, 10_000, 1_000_003] {
+        let mut t = Trail::new(1000);
+        for i in 0..n {
+            t.push(Vector3::new(i as f64, 0.0, 0.0));
+        }
+        assert_eq!(t.len(), n);
+        assert!(
+            t.kept.len() <= 2000 && t.kept.capacity() <= 2000,
+            "{n}: {}",
+            t.kept.len()
+        );
+        let p = t.points();
+        assert!(
+            p.len() <= 1001 && p.len() >= n.min(500),
+            "{n}: {} points",
+            p.len()
+        );
+        assert_eq!(p[0].x, 0.0);
+        assert_eq!(p.last().unwrap().x, (n - 1) as f64);
+        // Even spacing: every gap but the last two (to the last kept and the newest point) is
+        // the same, and those are no longer.
+        let gaps: Vec<f64> = p.windows(2).map(|w| w[1].x - w[0].x).collect();
+        if gaps.len() > 3 {
+            let (g, k) = (gaps[0], gaps.len() - 2);
+            assert!(gaps[..k].iter().all(|&x| x == g), "{n}: {gaps:?}");
+            assert!(gaps[k..].iter().all(|&x| x <= g), "{n}");
+        }
+    }
+}

@@ -11,7 +11,7 @@ pub struct TrackLog<W: LogStream> {
     flush_every: usize,
     since_flush: usize,
     joint_names: Vec<String>,
-    trail: Vec<Vector3<f64>>,
+    trail: Trail,
     described: bool,
     radius: f64,
 }
@@ -75,7 +75,7 @@ impl<W: LogStream> TrackLog<W> {
             flush_every: flush_every.max(1),
             since_flush: 0,
             joint_names: model.joint_labels().concat(),
-            trail: Vec::new(),
+            trail: Trail::new(TRAIL_POINTS),
             described: false,
             radius,
         })
@@ -199,11 +199,8 @@ impl<W: LogStream> TrackLog<W> {
                 id: "trail".into(),
                 ..Default::default()
             };
-            e.lines.push(line(
-                &decimate(&self.trail, TRAIL_POINTS),
-                PALETTE[2],
-                self.radius,
-            ));
+            e.lines
+                .push(line(&self.trail.points(), PALETTE[2], self.radius));
             let update = SceneUpdate {
                 deletions: Vec::new(),
                 entities: vec![e],
