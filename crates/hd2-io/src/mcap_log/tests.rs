@@ -170,6 +170,38 @@ fn readable(image: &[u8]) -> Result<(u64, bool), String> {
     Ok((n, footer.summary_start != 0))
 }
 
+/// Replays a [`Recorder`]'s writes as a `SIGKILL` could leave the file: after every cut, and
+/// inside every write but the first after each page it reaches (where the kernel can stop a
+/// killed writer). `state(i, image, piece)` sees each state (`piece`: inside write `i`).
+/// Returns the final image.
+fn replay(writes: &[(u64, Option<Vec<u8>>)], mut state: impl FnMut(usize, &[u8], bool)) -> Vec<u8> {
+    let mut image: Vec<u8> = Vec::new();
+    for (i, (at, op)) in writes.iter().enumerate() {
+        match op {
+            None => {
+                image.truncate(*at as usize);
+                state(i, &image, false);
+            }
+            Some(bytes) => {
+                let (start, stop) = (*at as usize, *at as usize + bytes.len());
+                let mut from = start;
+                while from < stop {
+                    let to = ((from / 4096 + 1) * 4096).min(stop);
+                    if image.len() < to {
+                        image.resize(to, 0);
+                    }
+                    image[from..to].copy_from_slice(&bytes[from - start..to - start]);
+                    from = to;
+                    if i > 0 {
+                        state(i, &image, true);
+                    }
+                }
+            }
+        }
+    }
+    image
+}
+
 /// Issue 14 (CI of 2026-12-15): a `SIGKILL` during the overwrite of the provisional trailer
 /// left a file whose end was the middle of a chunk. Here a log of 100 checkpoints over
 /// incompressible messages (chunks of many pages, trailers at every page offset) is replayed
@@ -216,41 +248,20 @@ fn a_kill_at_any_page_of_any_write_leaves_a_valid_file() {
     let mut file = w.into_inner();
     file.complete().unwrap();
 
-    let mut image: Vec<u8> = Vec::new();
-    let mut last = 0;
-    let mut states = 0;
-    let mut pieces_over_one = 0;
-    for (i, (at, op)) in file.store().0.iter().enumerate() {
-        let check = |image: &[u8], last: &mut u64| {
-            let (n, _) =
-                readable(image).unwrap_or_else(|e| panic!("killed in write {i}: not valid: {e}"));
-            assert!(counts.contains(&n) && n >= *last, "write {i}: {n} messages");
-            *last = n;
-        };
-        match op {
-            None => {
-                image.truncate(*at as usize);
-                check(&image, &mut last);
-            }
-            Some(bytes) => {
-                let (start, stop) = (*at as usize, *at as usize + bytes.len());
-                let mut from = start;
-                pieces_over_one += usize::from(start / 4096 != (stop - 1) / 4096);
-                while from < stop {
-                    let to = ((from / 4096 + 1) * 4096).min(stop);
-                    if image.len() < to {
-                        image.resize(to, 0);
-                    }
-                    image[from..to].copy_from_slice(&bytes[from - start..to - start]);
-                    from = to;
-                    if i > 0 {
-                        check(&image, &mut last);
-                        states += 1;
-                    }
-                }
-            }
-        }
-    }
+    let writes = &file.store().0;
+    let (mut last, mut states) = (0, 0);
+    let image = replay(writes, |i, image, piece| {
+        let (n, _) =
+            readable(image).unwrap_or_else(|e| panic!("killed in write {i}: not valid: {e}"));
+        assert!(counts.contains(&n) && n >= last, "write {i}: {n} messages");
+        last = n;
+        states += usize::from(piece);
+    });
+    let pieces_over_one = writes
+        .iter()
+        .filter_map(|(at, op)| op.as_ref().map(|b| (*at as usize, *at as usize + b.len())))
+        .filter(|&(start, stop)| start / 4096 != (stop - 1) / 4096)
+        .count();
     assert_eq!(readable(&image), Ok((u64::from(sent), true)));
     assert!(
         states > 300 && pieces_over_one > 50,
@@ -298,38 +309,13 @@ fn a_kill_while_the_cloud_is_written_leaves_a_valid_file() {
         &points,
     )
     .unwrap_or_else(|e| panic!("{e}"));
-    let writes = &file.store().0;
-    let mut image: Vec<u8> = Vec::new();
     let (mut states, mut seen) = (0, std::collections::BTreeSet::new());
-    for (i, (at, op)) in writes.iter().enumerate() {
-        let mut check = |image: &[u8]| {
-            let (n, _) =
-                readable(image).unwrap_or_else(|e| panic!("killed in write {i}: not valid: {e}"));
-            seen.insert(n);
-            states += 1;
-        };
-        match op {
-            None => {
-                image.truncate(*at as usize);
-                check(&image);
-            }
-            Some(bytes) => {
-                let (start, stop) = (*at as usize, *at as usize + bytes.len());
-                let mut from = start;
-                while from < stop {
-                    let to = ((from / 4096 + 1) * 4096).min(stop);
-                    if image.len() < to {
-                        image.resize(to, 0);
-                    }
-                    image[from..to].copy_from_slice(&bytes[from - start..to - start]);
-                    from = to;
-                    if i > 0 {
-                        check(&image);
-                    }
-                }
-            }
-        }
-    }
+    let image = replay(&file.store().0, |i, image, _| {
+        let (n, _) =
+            readable(image).unwrap_or_else(|e| panic!("killed in write {i}: not valid: {e}"));
+        seen.insert(n);
+        states += 1;
+    });
     // The finished file: the device's description, /tf, /scene and the cloud, with the
     // summary; before it, the empty log and then everything but the cloud (while the cloud was
     // written) were what a kill left.
