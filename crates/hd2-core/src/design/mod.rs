@@ -3,10 +3,10 @@
 //! from the same seed), the workspace score of a design, and the Pareto front. `hd2 design` and
 //! Python's `hd2.design` are thin frontends over this module (Python adds only the Dask mapping).
 //!
-//! One concept per file: this file the design space (parameters, grid, samples);
-//! [`score`](self::score) how a design is scored (and its table row); [`pareto`](self::pareto)
-//! the front, the best design and the summary; [`plan`](self::plan) the checked, sized
-//! exploration.
+//! One concept per file: this file the design space (parameters, grid, samples); `score.rs`
+//! how a design is scored ([`score`], [`ScoreOptions`], [`DesignScore`] and its table row);
+//! `pareto.rs` the front, the best design and the summary ([`pareto`], [`best`],
+//! [`DesignSummary`]); `plan.rs` the checked, sized exploration ([`DesignPlan`]).
 
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;

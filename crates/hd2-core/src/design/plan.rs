@@ -45,7 +45,7 @@ pub struct DesignReport {
 impl DesignPlan {
     /// Checks an exploration of `space` picked by `sampling`, each design scored with
     /// `options`: the options valid, a grid of listed values only, at least one sample, at most
-    /// [`MAX_DESIGNS`] designs (counted before they are made).
+    /// [`MAX_DESIGNS`](super::MAX_DESIGNS) designs (counted before they are made).
     ///
     /// # Errors
     /// [`Error::PlanArgument`] naming `options`, `designs` or `samples`.
