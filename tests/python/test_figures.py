@@ -135,7 +135,7 @@ def test_design_tradeoff_draws_the_pareto_front(figures):
     series = {g.get("data-name"): g for g in root.iter(f"{NS}g") if g.get("class") == "series"}
     front = next(g for name, g in series.items() if name.startswith("Pareto front"))
     line = front.find(f"{NS}polyline")
-    n = int(re.search(r"\((\d+) designs\)", next(k for k in series if k.startswith("Pareto"))).group(1))
+    n = int(re.search(r"\((\d+) designs?\)", next(k for k in series if k.startswith("Pareto"))).group(1))
     if n >= 2:
         xs = [float(p.split(",")[0]) for p in line.get("points").split()]
         assert len(xs) >= 2 and xs == sorted(xs)  # a line, left to right

@@ -118,6 +118,33 @@ fn ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, f64) {
     ((0..n).map(|i| (first + i as f64) * step).collect(), step)
 }
 
+/// The x ticks of a frame `w` units wide over `[lo, hi]` (about one per 90 units) and which
+/// of them carry a label: every `k`-th (by the tick's multiple of the step, so labels land on
+/// round values), the fewest that keep neighbouring labels half a character apart
+/// (`−0.14−0.12−0.1` ran together on a narrow panel, issue 24). The others are unlabelled ticks.
+fn x_ticks(lo: f64, hi: f64, w: f64) -> (Vec<(f64, Option<String>)>, f64) {
+    let (t, step) = ticks(lo, hi, (w / 90.0).round().max(2.0) as usize);
+    let widest = t
+        .iter()
+        .map(|&v| text_width(&fmt_tick(v, step), FONT))
+        .fold(0.0, f64::max);
+    let spacing = w * step / (hi - lo);
+    let need = widest + 0.5 * FONT;
+    let k = if spacing > 0.0 && spacing.is_finite() {
+        ((need / spacing).ceil().max(1.0) as i64).min(64)
+    } else {
+        1
+    };
+    let labelled = t
+        .iter()
+        .map(|&v| {
+            let label = ((v / step).round() as i64).rem_euclid(k) == 0;
+            (v, label.then(|| fmt_tick(v, step)))
+        })
+        .collect();
+    (labelled, step)
+}
+
 /// Widens a degenerate span (equal ends, or a few ulps apart) to a visible one around its
 /// centre, so the axis has ticks and the data a line.
 fn widen(lo: f64, hi: f64) -> (f64, f64) {
@@ -294,14 +321,16 @@ pub fn render(title: &str, panels: &[Panel]) -> Figure {
             Anchor::Middle,
             FONT,
         );
-        // x ticks: 1-2-5, about one per 90 units.
+        // x ticks: 1-2-5, about one per 90 units, fewer where the labels would touch.
         f.group("ticks", vec![("axis", "x".into())]);
-        let (xt, step) = ticks(xmin, xmax, (w / 90.0).round().max(2.0) as usize);
-        for t in xt {
+        let (xt, _) = x_ticks(xmin, xmax, w);
+        for (t, label) in xt {
             let x = sx(t);
             f.line((x, y0), (x, y0 + h), grid, 1.0);
             f.line((x, y0 + h), (x, y0 + h + 7.0), frame, 1.0);
-            f.text(x, y0 + h + 28.0, fmt_tick(t, step), Anchor::Middle, FONT);
+            if let Some(label) = label {
+                f.text(x, y0 + h + 28.0, label, Anchor::Middle, FONT);
+            }
         }
         f.end();
         f.group("ticks", vec![("axis", "y".into())]);
@@ -630,6 +659,33 @@ mod tests {
 
     /// Issue 14's hang: a data span of one ulp gave a step below half an ulp, and the running
     /// sum `t += step` never passed the end. Ticks now come from their index, at most 64.
+    #[test]
+    fn x_tick_labels_never_touch() {
+        for (lo, hi, w) in [
+            (-0.145, -0.075, 250.0),
+            (-0.16, -0.06, 300.0),
+            (0.0, 6.283, 600.0),
+            (1e4, 1.3e4, 200.0),
+            (-1e-4, 3e-4, 180.0),
+        ] {
+            let (t, _) = x_ticks(lo, hi, w);
+            let px = |v: f64| w * (v - lo) / (hi - lo);
+            let labels: Vec<(f64, String)> = t
+                .iter()
+                .filter_map(|(v, l)| l.clone().map(|l| (px(*v), l)))
+                .collect();
+            assert!(!labels.is_empty() && t.len() >= 2, "{lo} {hi}: {t:?}");
+            for pair in labels.windows(2) {
+                let ((xa, a), (xb, b)) = (&pair[0], &pair[1]);
+                let need = 0.5 * (text_width(a, FONT) + text_width(b, FONT)) + 0.5 * FONT;
+                assert!(xb - xa >= need, "{lo}..{hi} in {w}: {a} and {b} overlap");
+            }
+        }
+        // Where they fit, every tick is labelled: one per 90 units on a wide panel.
+        let (t, _) = x_ticks(0.0, 6.0, 720.0);
+        assert!(t.len() == 7 && t.iter().all(|(_, l)| l.is_some()));
+    }
+
     #[test]
     fn ticks_terminate_on_degenerate_and_huge_spans() {
         let x = 0.2_f64;
