@@ -159,10 +159,11 @@ fn latency_figure(run: &ServoRun) -> crate::plot::Figure {
             counts[((u / width) as usize).min(bins - 1)] += 1;
         }
     }
-    // A step outline of the histogram (zero bins drawn at 0.5 so the log axis shows them).
+    // A step outline of the histogram (empty bins at 0: on the log axis's bottom edge, a
+    // decade below a count of one).
     let (mut hx, mut hy) = (Vec::new(), Vec::new());
     for (b, &n) in counts.iter().enumerate() {
-        let y = if n == 0 { 0.5 } else { n as f64 };
+        let y = n as f64;
         hx.extend([b as f64 * width, (b + 1) as f64 * width]);
         hy.extend([y, y]);
     }

@@ -251,7 +251,18 @@ fn ranges(p: &Panel, w: f64, h: f64) -> (f64, f64, f64, f64) {
         (xmin, xmax) = (xmin - pad, xmax + pad);
     }
     let (mut ymin, mut ymax) = if p.log_y {
-        (ymin.floor(), ymax.ceil().max(ymin.floor() + 1.0))
+        // Zeros of a line (drawn on the bottom edge) need a decade below the smallest value.
+        let zeros = p
+            .series
+            .iter()
+            .any(|se| matches!(se.style, Style::Line { .. }) && se.y.contains(&0.0));
+        let lo = ymin.floor()
+            - if zeros && ymin.floor() == ymin {
+                1.0
+            } else {
+                0.0
+            };
+        (lo, ymax.ceil().max(lo + 1.0))
     } else {
         let (lo, hi) = widen(ymin, ymax);
         let pad = 0.05 * (hi - lo);
@@ -270,6 +281,41 @@ fn text_width(s: &str, size: f64) -> f64 {
     0.62 * size * s.chars().count() as f64
 }
 
+/// A figure title broken at spaces into lines that fit the figure's width (a long title was
+/// clipped on both sides, issue 24); a word longer than a line stays whole on its own line.
+fn title_lines(title: &str) -> Vec<String> {
+    let room = WIDTH - 24.0;
+    let mut lines: Vec<String> = Vec::new();
+    for word in title.split(' ') {
+        match lines.last_mut() {
+            Some(line) if text_width(&format!("{line} {word}"), TITLE) <= room => {
+                line.push(' ');
+                line.push_str(word);
+            }
+            _ => lines.push(word.to_string()),
+        }
+    }
+    lines
+}
+
+/// Height the title takes above the panels (40 for one line, 28 more per extra line).
+fn title_height(lines: &[String]) -> f64 {
+    40.0 + 28.0 * lines.len().saturating_sub(1) as f64
+}
+
+/// Draws the title's lines, centred, from the top.
+fn draw_title(f: &mut Figure, lines: &[String]) {
+    for (k, line) in lines.iter().enumerate() {
+        f.text(
+            WIDTH / 2.0,
+            28.0 + 28.0 * k as f64,
+            line.as_str(),
+            Anchor::Middle,
+            TITLE,
+        );
+    }
+}
+
 /// Renders panels in a grid of at most two columns, with one legend below.
 pub fn render(title: &str, panels: &[Panel]) -> Figure {
     let cols = panels.len().clamp(1, 2);
@@ -277,7 +323,8 @@ pub fn render(title: &str, panels: &[Panel]) -> Figure {
     let cell_w = WIDTH / cols as f64;
     let cell_h = if cols == 1 { 470.0 } else { 360.0 };
     let (ml, mr, mt, mb) = (104.0, 18.0, 44.0, 78.0);
-    let top = 40.0;
+    let title = title_lines(title);
+    let top = title_height(&title);
     // The legend: one entry per distinct series name, in order.
     let mut entries: Vec<&Series> = Vec::new();
     for se in panels.iter().flat_map(|p| &p.series) {
@@ -294,7 +341,7 @@ pub fn render(title: &str, panels: &[Panel]) -> Figure {
     let height = top + rows as f64 * cell_h + 30.0 * legend_rows as f64 + 14.0;
     let (frame, grid) = (Rgb(0x33, 0x33, 0x33), Rgb(0xdd, 0xdd, 0xdd));
     let mut f = Figure::new(WIDTH, height);
-    f.text(WIDTH / 2.0, 28.0, title, Anchor::Middle, TITLE);
+    draw_title(&mut f, &title);
     for (i, p) in panels.iter().enumerate() {
         let x0 = (i % cols) as f64 * cell_w + ml;
         let y0 = top + (i / cols) as f64 * cell_h + mt;
@@ -380,13 +427,16 @@ pub fn render(title: &str, panels: &[Panel]) -> Figure {
             let n = se.x.len().min(se.y.len());
             let stride = n.div_ceil(2000).max(1);
             let color = Rgb::hex(se.color);
+            let line = matches!(se.style, Style::Line { .. });
             let points: Vec<(f64, f64)> = (0..n)
                 .step_by(stride)
                 .chain(std::iter::once(n.saturating_sub(1)))
                 .filter(|&k| k < n)
                 .map(|k| (se.x[k], se.y[k]))
-                .filter(|&(x, y)| x.is_finite() && y.is_finite() && !(p.log_y && y <= 0.0))
-                .map(|(x, y)| (sx(x), sy(y)))
+                .filter(|&(x, y)| x.is_finite() && y.is_finite() && !(p.log_y && y <= 0.0 && !line))
+                // A zero on a log axis (an empty histogram bin) lies on the frame's bottom
+                // edge, a decade below the smallest positive value (see `ranges`).
+                .map(|(x, y)| (sx(x), if p.log_y && y <= 0.0 { y0 + h } else { sy(y) }))
                 .collect();
             f.group("series", vec![("name", se.name.clone())]);
             match se.style {
@@ -490,7 +540,8 @@ pub fn render_heatmaps(title: &str, label: &str, slices: &[Slice]) -> Figure {
     let bar_w = 150.0;
     let cell = (WIDTH - bar_w) / cols as f64;
     let (ml, mr, mt, mb) = (96.0, 14.0, 40.0, 70.0);
-    let top = 40.0;
+    let title = title_lines(title);
+    let top = title_height(&title);
     let height = top + rows as f64 * (cell - ml - mr + mt + mb) + 10.0;
     let (lo, hi) = slices
         .iter()
@@ -510,7 +561,7 @@ pub fn render_heatmaps(title: &str, label: &str, slices: &[Slice]) -> Figure {
     };
     let frame = Rgb(0x33, 0x33, 0x33);
     let mut f = Figure::new(WIDTH, height);
-    f.text(WIDTH / 2.0, 28.0, title, Anchor::Middle, TITLE);
+    draw_title(&mut f, &title);
     let side = cell - ml - mr;
     for (i, sl) in slices.iter().enumerate() {
         let x0 = (i % cols) as f64 * cell + ml;
@@ -659,6 +710,36 @@ mod tests {
 
     /// Issue 14's hang: a data span of one ulp gave a step below half an ulp, and the running
     /// sum `t += step` never passed the end. Ticks now come from their index, at most 64.
+    #[test]
+    fn long_titles_wrap_inside_the_figure() {
+        let long = "Servo latency at 1000 Hz (wait: spin): 10000 cycles, 0 deadline misses, \
+                    compute p99 4.1 µs, achieved rate 1000 Hz";
+        let lines = title_lines(long);
+        assert!(lines.len() >= 2, "{lines:?}");
+        assert!(
+            lines.iter().all(|l| text_width(l, TITLE) <= WIDTH - 24.0),
+            "{lines:?}"
+        );
+        assert_eq!(lines.join(" "), long);
+        assert_eq!(title_lines("Tracking error"), ["Tracking error"]);
+        // The panels move down by the extra lines, and every line is drawn.
+        let p = || Panel {
+            title: "p".into(),
+            x_label: "x".into(),
+            y_label: "y".into(),
+            log_y: false,
+            equal_aspect: false,
+            series: vec![Series::line("s", vec![0.0, 1.0], vec![0.0, 1.0], COLORS[0])],
+        };
+        let (one, two) = (render("short", &[p()]), render(long, &[p()]));
+        assert!((two.height - one.height - 28.0 * (lines.len() - 1) as f64).abs() < 1e-9);
+        let svg = two.svg();
+        assert!(
+            lines.iter().all(|l| svg.contains(&l.replace('&', "&amp;"))),
+            "{svg}"
+        );
+    }
+
     #[test]
     fn x_tick_labels_never_touch() {
         for (lo, hi, w) in [
