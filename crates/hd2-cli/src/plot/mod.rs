@@ -511,25 +511,44 @@ fn ramp(t: f64) -> Rgb {
 /// Colour-bar ticks over `[lo, hi]` (log₁₀): every decade inside, and 2× and 5× when the range
 /// holds fewer than two decades, each with its label.
 fn bar_ticks(lo: f64, hi: f64) -> Vec<(f64, String)> {
-    let mut out = Vec::new();
+    // Decades; within two decades also 2× and 5×; and where that leaves fewer than two ticks
+    // (data spanning less than a decade, e.g. 2.8–4.7 mm: the bar had no labels, issue 24)
+    // every mantissa 1…9, then linear 1-2-5 ticks of the values themselves.
     let few = hi - lo < 2.0;
-    for e in (lo.floor() as i32)..=(hi.ceil() as i32) {
-        for d in [1.0f64, 2.0, 5.0] {
-            if d > 1.0 && !few {
-                continue;
-            }
-            let v = f64::from(e) + d.log10();
-            if (lo - 1e-9..=hi + 1e-9).contains(&v) {
-                let label = if d == 1.0 {
-                    pow10(e)
-                } else {
-                    format!("{}×{}", d as u8, pow10(e))
-                };
-                out.push((v, label));
+    let mantissas = |ds: &[u8]| {
+        let mut out = Vec::new();
+        for e in (lo.floor() as i32)..=(hi.ceil() as i32) {
+            for &d in ds {
+                if d > 1 && !few {
+                    continue;
+                }
+                let v = f64::from(e) + f64::from(d).log10();
+                if (lo - 1e-9..=hi + 1e-9).contains(&v) {
+                    let label = if d == 1 {
+                        pow10(e)
+                    } else {
+                        format!("{d}×{}", pow10(e))
+                    };
+                    out.push((v, label));
+                }
             }
         }
+        out
+    };
+    let out = mantissas(&[1, 2, 5]);
+    if out.len() >= 2 {
+        return out;
     }
-    out
+    let out = mantissas(&[1, 2, 3, 4, 5, 6, 7, 8, 9]);
+    if out.len() >= 2 {
+        return out;
+    }
+    let (a, b) = (10f64.powf(lo), 10f64.powf(hi));
+    let (t, step) = ticks(a, b, 3);
+    t.into_iter()
+        .filter(|&v| v > 0.0)
+        .map(|v| (v.log10(), fmt_tick(v, step)))
+        .collect()
 }
 
 /// Heat maps of slices in a grid of at most two columns on a shared log colour scale, with
@@ -816,6 +835,19 @@ mod tests {
         );
         let t = bar_ticks(0.0, 3.2);
         assert_eq!(t.len(), 4);
+        // Less than a decade (2.82–4.67 mm): every mantissa.
+        let t = bar_ticks(2.82e-3f64.log10(), 4.67e-3f64.log10());
+        assert_eq!(
+            t.iter().map(|x| x.1.as_str()).collect::<Vec<_>>(),
+            ["3×10⁻³", "4×10⁻³"]
+        );
+        // Narrower still (2.82–2.95 mm): linear ticks, at least two, inside the span.
+        let (lo, hi) = (2.82e-3f64.log10(), 2.95e-3f64.log10());
+        let t = bar_ticks(lo, hi);
+        assert!(
+            t.len() >= 2 && t.iter().all(|x| (lo..=hi).contains(&x.0)),
+            "{t:?}"
+        );
     }
 
     #[test]
