@@ -124,21 +124,30 @@ fn ticks(lo: f64, hi: f64, target: usize) -> (Vec<f64>, f64) {
 /// (`−0.14−0.12−0.1` ran together on a narrow panel, issue 24). The others are unlabelled ticks.
 fn x_ticks(lo: f64, hi: f64, w: f64) -> (Vec<(f64, Option<String>)>, f64) {
     let (t, step) = ticks(lo, hi, (w / 90.0).round().max(2.0) as usize);
-    let widest = t
-        .iter()
-        .map(|&v| text_width(&fmt_tick(v, step), FONT))
-        .fold(0.0, f64::max);
     let spacing = w * step / (hi - lo);
-    let need = widest + 0.5 * FONT;
+    let index = |v: f64| (v / step).round() as i64;
+    let width = |v: f64| text_width(&fmt_tick(v, step), FONT);
+    // The fewest skipped: neighbouring labels, k ticks apart, half a character clear.
+    let fits = |k: i64| {
+        let on: Vec<f64> = t
+            .iter()
+            .copied()
+            .filter(|&v| index(v).rem_euclid(k) == 0)
+            .collect();
+        on.windows(2).all(|p| {
+            let room = spacing * (index(p[1]) - index(p[0])) as f64;
+            room >= 0.5 * (width(p[0]) + width(p[1])) + 0.5 * FONT
+        })
+    };
     let k = if spacing > 0.0 && spacing.is_finite() {
-        ((need / spacing).ceil().max(1.0) as i64).min(64)
+        (1..=64).find(|&k| fits(k)).unwrap_or(64)
     } else {
         1
     };
     let labelled = t
         .iter()
         .map(|&v| {
-            let label = ((v / step).round() as i64).rem_euclid(k) == 0;
+            let label = index(v).rem_euclid(k) == 0;
             (v, label.then(|| fmt_tick(v, step)))
         })
         .collect();
@@ -781,9 +790,13 @@ mod tests {
                 assert!(xb - xa >= need, "{lo}..{hi} in {w}: {a} and {b} overlap");
             }
         }
-        // Where they fit, every tick is labelled: one per 90 units on a wide panel.
+        // Where they fit, every tick is labelled: one per 90 units on a wide panel, and short
+        // labels beside a long one (the gallery's −0.02, 0, 0.02 on a narrow panel).
         let (t, _) = x_ticks(0.0, 6.0, 720.0);
         assert!(t.len() == 7 && t.iter().all(|(_, l)| l.is_some()));
+        let (t, _) = x_ticks(-0.033, 0.033, 238.0);
+        let labels: Vec<String> = t.into_iter().filter_map(|(_, l)| l).collect();
+        assert_eq!(labels, ["−0.02", "0", "0.02"]);
     }
 
     #[test]
