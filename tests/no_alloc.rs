@@ -160,6 +160,7 @@ fn servo_steps_do_not_allocate() {
             active[4] = base[4] + 0.5 * s;
             std::hint::black_box(servo.step(&active, &w).unwrap());
             std::hint::black_box(servo.torques());
+            std::hint::black_box(servo.conditioning().unwrap());
         }
     });
     assert_eq!(n, 0, "{n} allocations in 200 servo steps");
@@ -188,6 +189,7 @@ fn spherical_and_point_task_devices_do_not_allocate() {
                 active[0] = base[0] + s;
                 active[1] = base[1] - s;
                 std::hint::black_box(servo.step(&active, &w).unwrap());
+                std::hint::black_box(servo.conditioning().unwrap());
             }
         });
         assert_eq!(n, 0, "{n} allocations in 100 servo steps of {name}");

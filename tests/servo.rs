@@ -281,3 +281,87 @@ fn multi_turn_readings_give_the_same_cycle() {
         }
     }
 }
+
+/// The servo's allocation-free conditioning (one-sided Jacobi on the scaled `D`) equals the
+/// full analysis (nalgebra's SVD of the same `D`) at every cycle: on the HD² along the path and
+/// on the gallery devices about their homes. Before any step, and after a failed one, it is
+/// an error, not a stale value.
+#[test]
+fn servo_conditioning_equals_the_analysis() {
+    let dev = DeviceModel::hd2().unwrap();
+    let mut servo = Servo::new(dev.clone(), None).unwrap();
+    assert!(servo.conditioning().is_err(), "no step yet");
+    let w = Wrench::new(Vector3::zeros(), Vector3::new(0.0, 0.0, 1.0));
+    let check = |servo: &mut Servo, dev: &DeviceModel, what: &str| {
+        let c = servo.conditioning().unwrap();
+        let a = dev.analyze(servo.q()).unwrap();
+        assert_eq!(c.classification, a.classification, "{what}");
+        let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1e-300);
+        assert!(
+            rel(c.condition, a.condition) < 1e-11,
+            "{what}: {} vs {}",
+            c.condition,
+            a.condition
+        );
+        assert!(rel(c.manipulability, a.manipulability) < 1e-11, "{what}");
+        let sv = &a.singular_values.device;
+        assert!(
+            rel(c.sigma_max, sv[0]) < 1e-12 && rel(c.sigma_min, sv[sv.len() - 1]) < 1e-11,
+            "{what}"
+        );
+        assert!(
+            c.condition.is_finite() && c.condition >= 1.0,
+            "{what}: regular here"
+        );
+    };
+    for (i, (_, q)) in path(&dev).iter().enumerate().step_by(5) {
+        servo.step(&dev.active_values(q).unwrap(), &w).unwrap();
+        check(&mut servo, &dev, &format!("HD² path point {i}"));
+    }
+    let mut bad = dev.active_values(dev.home().unwrap()).unwrap();
+    bad[0] = f64::NAN;
+    assert!(servo.step(&bad, &w).is_err());
+    assert!(servo.conditioning().is_err(), "after a failed step");
+    for name in ["gough_stewart.toml", "delta.toml", "five_bar.toml"] {
+        let path = format!("{}/examples/{name}", env!("CARGO_MANIFEST_DIR"));
+        let dev = hd2_io::device::device_from_toml_file(std::path::Path::new(&path)).unwrap();
+        let base = dev.active_values(dev.home().unwrap()).unwrap();
+        let mut servo = Servo::new(dev.clone(), None).unwrap();
+        for k in 0..5 {
+            let mut a = base.clone();
+            a[0] += 1e-4 * k as f64;
+            servo
+                .step(&a, &Wrench::new(Vector3::zeros(), Vector3::zeros()))
+                .unwrap();
+            check(&mut servo, &dev, &format!("{name} step {k}"));
+        }
+    }
+}
+
+/// `render` (the statics alone, at the last step's configuration) gives what `step` gives
+/// with the same wrench at the same angles, bit for bit; it refuses before a good step and
+/// zeroes the torques on a bad wrench.
+#[test]
+fn render_equals_a_step_with_that_wrench() {
+    let dev = DeviceModel::hd2().unwrap();
+    let mut split = Servo::new(dev.clone(), None).unwrap();
+    let mut whole = Servo::new(dev.clone(), None).unwrap();
+    let w0 = Wrench::new(Vector3::zeros(), Vector3::zeros());
+    assert!(split.render(&w0).is_err(), "no step yet");
+    for (i, (_, q)) in path(&dev).iter().enumerate().step_by(7) {
+        let a = dev.active_values(q).unwrap();
+        let w = Wrench::new(
+            Vector3::new(0.01 * i as f64, 0.0, -0.02),
+            Vector3::new(1.0, -0.5 * i as f64, 2.0),
+        );
+        split.step(&a, &w0).unwrap();
+        let dropped = split.render(&w).unwrap();
+        let s = whole.step(&a, &w).unwrap();
+        assert_eq!(split.torques(), whole.torques(), "point {i}");
+        assert_eq!(dropped, s.dropped, "point {i}");
+        assert!(split.torques().iter().any(|&t| t != 0.0));
+    }
+    let nan = Wrench::from_vector(&Vector6::new(f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0));
+    assert!(split.render(&nan).is_err());
+    assert!(split.torques().iter().all(|&t| t == 0.0));
+}

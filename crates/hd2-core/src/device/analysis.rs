@@ -65,6 +65,42 @@ pub struct Mobility {
     pub redundancy: usize,
 }
 
+/// The conditioning of one configuration, as [`Analysis`] reports it (`condition`,
+/// `manipulability`, the extreme device singular values, `classification`), computed without
+/// allocation ([`Servo::conditioning`](super::Servo::conditioning)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Conditioning {
+    /// Smallest singular value of the scaled controlled device Jacobian `D` (dimensionless;
+    /// 0 when a controlled direction is lost).
+    pub sigma_min: f64,
+    /// Largest singular value of `D`.
+    pub sigma_max: f64,
+    /// `σ_max / σ_min` (∞ at a serial or parallel singularity).
+    pub condition: f64,
+    /// Product of the singular values of `D` (0 when singular).
+    pub manipulability: f64,
+    /// The configuration's class.
+    pub classification: Classification,
+}
+
+/// Preallocated memory for [`Conditioning`]: one matrix and the singular values.
+#[derive(Clone, Debug)]
+pub(crate) struct ConditioningWork {
+    matrix: DMatrix<f64>,
+    sv: Vec<f64>,
+}
+
+impl ConditioningWork {
+    /// Room for any configuration of `model` (`D` has at most 6 rows and `n_active` columns).
+    pub(crate) fn new(model: &DeviceModel) -> Self {
+        let side = model.active_joints().len().max(6);
+        Self {
+            matrix: DMatrix::zeros(side, 6),
+            sv: vec![0.0; side],
+        }
+    }
+}
+
 /// Everything the device analysis reports at one configuration.
 ///
 /// It serialises (serde) to the one key list that `hd2 analyze --json`, Python's
@@ -340,6 +376,58 @@ impl DeviceModel {
         let d = data.controlled_basis().transpose()
             * scale_rows(&data.device_jacobian().into_owned(), self.length_scale);
         singular_values(&d)
+    }
+
+    /// [`DeviceModel::analyze`]'s `condition`, `manipulability`, device σ's and
+    /// `classification` at `data`'s last update, with no allocation (one-sided Jacobi on the
+    /// scaled `D = B_cᵀ diag(1, 1/l) J_T N` in `work`): what a controller reads each cycle
+    /// ([`Servo::conditioning`](super::Servo::conditioning)). The same rules as `analyze`:
+    /// fewer admissible rates than the generic controlled count is a lost direction (σ_min = 0),
+    /// and a singular class has condition ∞ and manipulability 0.
+    pub(crate) fn conditioning_with(
+        &self,
+        data: &DeviceData,
+        work: &mut ConditioningWork,
+    ) -> Conditioning {
+        let l = self.length_scale;
+        let (b, jtn) = (data.controlled_basis(), data.device_jacobian());
+        let (nc, nd) = (b.ncols(), jtn.ncols());
+        let scale = |r: usize| if r % 6 >= 3 { 1.0 / l } else { 1.0 };
+        let tall = nd <= nc;
+        let (m, n) = if tall { (nc, nd) } else { (nd, nc) };
+        for c in 0..n {
+            for r in 0..m {
+                let (i, j) = if tall { (r, c) } else { (c, r) };
+                work.matrix[(r, c)] = (0..6).map(|k| b[(k, i)] * jtn[(k, j)] * scale(k)).sum();
+            }
+        }
+        let sv = &mut work.sv;
+        if n > 0 {
+            crate::linalg::singular_values_jacobi(&mut work.matrix, m, n, sv);
+        }
+        let len = n.max(self.controlled_expected(nc));
+        sv[n..len].fill(0.0);
+        let sv = &sv[..len];
+        let (dmax, dmin) = (
+            sv.first().copied().unwrap_or(0.0),
+            sv.last().copied().unwrap_or(0.0),
+        );
+        let classification = classify(self.passive_motion(data), self.direction_lost(sv));
+        let singular = matches!(
+            classification,
+            Classification::Parallel | Classification::Serial
+        );
+        Conditioning {
+            sigma_min: dmin,
+            sigma_max: dmax,
+            condition: if dmin > 0.0 && !singular {
+                dmax / dmin
+            } else {
+                f64::INFINITY
+            },
+            manipulability: if singular { 0.0 } else { sv.iter().product() },
+            classification,
+        }
     }
 
     /// The one rule for a lost controlled direction (class serial), against the device's scale.

@@ -50,8 +50,8 @@ mod statics;
 mod update;
 
 pub use analysis::{
-    Analysis, CLOSURE_TOLERANCE, Classification, DeviceInfo, Mobility, PARALLEL_TOLERANCE,
-    RANK_TOLERANCE, SINGULAR_TOLERANCE, SingularValues,
+    Analysis, CLOSURE_TOLERANCE, Classification, Conditioning, DeviceInfo, Mobility,
+    PARALLEL_TOLERANCE, RANK_TOLERANCE, SINGULAR_TOLERANCE, SingularValues,
 };
 pub use model::{
     DependentTwist, DeviceArm, DeviceModel, MAX_ARMS, MAX_DEVICE_JOINTS, NamedTwist, PathDefaults,

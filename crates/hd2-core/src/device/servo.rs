@@ -1,6 +1,7 @@
 //! The per-cycle computation of a haptic controller, allocation-free: from the measured motor
 //! angles to the handle pose and the motor torques that render a wanted handle wrench.
 
+use super::analysis::{Conditioning, ConditioningWork};
 use super::model::DeviceModel;
 use super::position::AssemblyOptions;
 use super::statics::torques;
@@ -56,6 +57,9 @@ pub struct Servo {
     measured: Vec<f64>,
     tau: Vec<f64>,
     options: AssemblyOptions,
+    /// Whether the last step succeeded (its data then describe a configuration).
+    last_ok: bool,
+    conditioning: ConditioningWork,
 }
 
 impl Servo {
@@ -70,6 +74,7 @@ impl Servo {
             None => vec![0.0; model.joint_count()],
         };
         let data = DeviceData::new(&model);
+        let conditioning = ConditioningWork::new(&model);
         let na = model.active_joints().len();
         let ni = model.loop_equations();
         Ok(Self {
@@ -84,6 +89,8 @@ impl Servo {
                 tolerance: 1e-12,
                 ..AssemblyOptions::default()
             },
+            last_ok: false,
+            conditioning,
             model,
         })
     }
@@ -147,6 +154,7 @@ impl Servo {
         wrench_at: impl FnOnce(&Se3) -> Wrench,
     ) -> Result<ServoStep> {
         let r = self.step_inner(active, wrench_at);
+        self.last_ok = r.is_ok();
         match r {
             Ok(_) => self.q.copy_from_slice(&self.trial),
             Err(_) => {
@@ -285,6 +293,50 @@ impl Servo {
     #[must_use]
     pub fn device_jacobian(&self) -> nalgebra::DMatrixView<'_, f64> {
         self.data.device_jacobian()
+    }
+
+    /// The torques for the handle wrench `w` at the last good step's configuration, without
+    /// another FK: a cycle split as CHAI3D splits it (`getPosition` = [`Servo::step`] with no
+    /// wrench, then `setForce` = this). The result equals what `step` gives with `w` at the
+    /// same angles, bit for bit; [`Servo::torques`] holds the new torques. Returns the part of
+    /// `w` the device cannot render. Allocation-free. Errors (torques zeroed): no good step
+    /// (none has run or the last failed), a non-finite wrench, singular statics.
+    pub fn render(&mut self, w: &Wrench) -> Result<Wrench> {
+        if !self.last_ok {
+            self.tau.fill(0.0);
+            return Err(Error::InvalidArgument {
+                reason: "no configuration to render at: the last servo step failed or none has run"
+                    .into(),
+            });
+        }
+        let ni = self.data.internal_wrench_count();
+        match torques(
+            &mut self.data,
+            w,
+            &self.squeeze[..ni.min(self.squeeze.len())],
+            &mut self.tau,
+        ) {
+            Ok(statics) => Ok(statics.dropped),
+            Err(e) => {
+                self.tau.fill(0.0);
+                Err(e)
+            }
+        }
+    }
+
+    /// The conditioning of the last good step's configuration — `condition`,
+    /// `manipulability`, the device σ's and the class, equal to [`DeviceModel::analyze`]'s — with
+    /// no allocation, for a controller that scales its gains near a singularity. Errors when
+    /// the last step failed or no step has run.
+    pub fn conditioning(&mut self) -> Result<Conditioning> {
+        if !self.last_ok {
+            return Err(Error::InvalidArgument {
+                reason: "no conditioning: the last servo step failed or none has run".into(),
+            });
+        }
+        Ok(self
+            .model
+            .conditioning_with(&self.data, &mut self.conditioning))
     }
 
     /// The device data of the last step (every quantity of the [update](super::update)).

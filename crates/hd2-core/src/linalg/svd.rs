@@ -21,7 +21,15 @@ pub(crate) fn singular_values_jacobi(a: &mut DMatrix<f64>, m: usize, n: usize, o
         return;
     }
     let s = a.as_mut_slice();
-    let mut norms = vec![0.0; n];
+    // Up to six columns (any number of rows: a wide device Jacobian transposed) the norms live
+    // on the stack, so the servo's conditioning allocates nothing.
+    let (mut small, mut large) = ([0.0; 6], Vec::new());
+    let norms: &mut [f64] = if n <= 6 {
+        &mut small[..n]
+    } else {
+        large.resize(n, 0.0);
+        &mut large
+    };
     for _sweep in 0..60 {
         for (j, nj) in norms.iter_mut().enumerate() {
             *nj = s[j * ld..j * ld + m].iter().map(|x| x * x).sum();
