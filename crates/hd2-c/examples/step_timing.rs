@@ -14,7 +14,9 @@ fn main() {
     let n: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(200_000);
     let rounds: usize = args.next().and_then(|a| a.parse().ok()).unwrap_or(5);
     let dev = DeviceModel::hd2().expect("the HD² preset");
-    let home = dev.active_values(dev.home().expect("a home")).expect("home motors");
+    let home = dev
+        .active_values(dev.home().expect("a home"))
+        .expect("home motors");
     let mut servo = Servo::new(dev, None).expect("a servo");
     let sweep = [1.0, 0.0, -1.0, 0.0, 0.5, 0.0];
     let (mut angles, mut pose, mut tau) = ([0.0; 6], [0.0; 16], [0.0; 6]);

@@ -51,6 +51,10 @@ pub struct DesignArgs {
     /// Output folder.
     #[arg(long, default_value = "out/design", value_name = "DIR")]
     out: PathBuf,
+    /// Replace a previous run of another subcommand in --out (its files are removed; without
+    /// this the run refuses, exit 2, and names them).
+    #[arg(long)]
+    force: bool,
     /// No table on stdout.
     #[arg(long)]
     quiet: bool,
@@ -123,7 +127,7 @@ pub fn run(args: DesignArgs) -> anyhow::Result<u8> {
         e => e.into(),
     })?;
     crate::check_budget(&plan.estimate(), args.max_memory, &args.out)?;
-    let mut out = crate::outdir::OutDir::open(&args.out)?;
+    let mut out = crate::outdir::OutDir::open(&args.out, "design", args.force)?;
     let bar = (!(args.quiet || args.json) && std::io::stderr().is_terminal())
         .then(|| crate::progress_bar(plan.designs().len() as u64, "scoring designs"));
     let report = plan.run(crate::stop_flag(), &|done| {

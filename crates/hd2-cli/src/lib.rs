@@ -14,6 +14,7 @@ mod outdir;
 mod plot;
 mod sensitivity;
 mod servo;
+mod shell;
 mod track;
 mod workspace;
 
@@ -59,6 +60,10 @@ enum Command {
     /// Haptic servo loop at a fixed rate (default 1 kHz) against a simulated device: a virtual
     /// wall and a spring rendered as motor torques; compute per cycle, misses, jitter.
     Servo(servo::ServoArgs),
+    /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
+    Completions(shell::CompletionsArgs),
+    /// Print the manual page (`hd2.1`), or write every page with `--out DIR`.
+    Man(shell::ManArgs),
 }
 
 /// `hd2 info`'s arguments.
@@ -189,6 +194,8 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         Some(Command::Sensitivity(s)) => sensitivity::run(s),
         Some(Command::Design(d)) => design::run(d),
         Some(Command::Servo(s)) => servo::run(s),
+        Some(Command::Completions(c)) => shell::completions(&c),
+        Some(Command::Man(m)) => shell::man(&m),
     }
 }
 

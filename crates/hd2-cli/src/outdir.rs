@@ -37,6 +37,8 @@ const MANIFEST_LIMIT: u64 = 1 << 20;
 /// A run's output folder.
 pub struct OutDir {
     dir: PathBuf,
+    /// The subcommand writing the run (`track`, `workspace`, …), recorded in the manifest.
+    command: &'static str,
     files: Vec<String>,
     /// The run's start, nanoseconds since the epoch on the file system's clock.
     started_ns: i128,
@@ -54,14 +56,26 @@ enum Listed {
     Bare(String),
 }
 
-fn parse_manifest(text: &str) -> (Option<i128>, Vec<Listed>) {
+/// A previous run's manifest: its start, the subcommand that wrote it (absent in manifests of
+/// an older hd2), and its files.
+struct Manifest {
+    started: Option<i128>,
+    command: Option<String>,
+    listed: Vec<Listed>,
+}
+
+fn parse_manifest(text: &str) -> Manifest {
     let mut lines = text.lines();
-    let started = match lines.clone().next() {
+    let (started, command) = match lines.clone().next() {
         Some(h) if h.starts_with(HEADER) => {
             lines.next();
-            h[HEADER.len()..].trim().parse::<i128>().ok()
+            let mut words = h[HEADER.len()..].split_whitespace();
+            (
+                words.next().and_then(|w| w.parse::<i128>().ok()),
+                words.next().map(str::to_string),
+            )
         }
-        _ => None,
+        _ => (None, None),
     };
     let mut out = Vec::new();
     for line in lines {
@@ -88,14 +102,20 @@ fn parse_manifest(text: &str) -> (Option<i128>, Vec<Listed>) {
             _ => {}
         }
     }
-    (started, out)
+    Manifest {
+        started,
+        command,
+        listed: out,
+    }
 }
 
 impl OutDir {
     /// Creates `dir` if needed, locks it, removes the files of the previous run recorded there
     /// (only those that are still that run's; anything else in the way is refused with exit 2),
-    /// and starts this run's list.
-    pub fn open(dir: &Path) -> anyhow::Result<Self> {
+    /// and starts this run's list for the subcommand `command`. A previous run of *another*
+    /// subcommand is removed only with `force` (else exit 2, naming its files): `hd2 servo
+    /// --out out/track` does not silently delete a tracking run.
+    pub fn open(dir: &Path, command: &'static str, force: bool) -> anyhow::Result<Self> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let lock = hd2_io::files::lock_dir(dir).map_err(|e| {
             if e.kind() == std::io::ErrorKind::WouldBlock {
@@ -125,10 +145,11 @@ impl OutDir {
             }
         };
         if let Some(text) = text {
-            remove_previous(dir, &text)?;
+            remove_previous(dir, &text, command, force)?;
         }
         let mut out = Self {
             dir: dir.to_path_buf(),
+            command,
             files: Vec::new(),
             started_ns: 0,
             _lock: lock,
@@ -145,7 +166,7 @@ impl OutDir {
     /// Rewrites the manifest (a fresh temporary renamed over it): `pending` lines, or with
     /// `finished` a `done` line with the identity of every file that exists as a plain file.
     fn write_manifest(&self, finished: bool) -> anyhow::Result<()> {
-        let mut text = format!("{HEADER} {}\n", self.started_ns);
+        let mut text = format!("{HEADER} {} {}\n", self.started_ns, self.command);
         for name in &self.files {
             match entry(&self.dir.join(name)) {
                 Ok(Entry::Plain(id)) if finished => text.push_str(&format!(
@@ -225,8 +246,12 @@ fn temporaries(dir: &Path, name: &str) -> Vec<PathBuf> {
 
 /// Removes what the previous run's manifest lists and that is still that run's; refuses (exit 2,
 /// removing nothing) when a listed file is anything else.
-fn remove_previous(dir: &Path, text: &str) -> anyhow::Result<()> {
-    let (started, listed) = parse_manifest(text);
+fn remove_previous(dir: &Path, text: &str, command: &str, force: bool) -> anyhow::Result<()> {
+    let Manifest {
+        started,
+        command: previous,
+        listed,
+    } = parse_manifest(text);
     let mut remove: Vec<PathBuf> = Vec::new();
     let mut refuse: Vec<String> = Vec::new();
     // A killed run's file or temporary: a plain file modified since that run started.
@@ -281,6 +306,15 @@ fn remove_previous(dir: &Path, text: &str) -> anyhow::Result<()> {
                     .into_owned()
             })
             .collect();
+        if let Some(previous) = previous.filter(|p| p != command && !force) {
+            return Err(BadArgument(format!(
+                "{} holds a `hd2 {previous}` run ({}); this `hd2 {command}` run would remove \
+                 those files. Choose another --out, or pass --force to replace them",
+                dir.display(),
+                names.join(", ")
+            ))
+            .into());
+        }
         eprintln!(
             "hd2: removing the previous run's files in {}: {}",
             dir.display(),
@@ -324,12 +358,12 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path();
         std::fs::write(dir.join("mine.txt"), "a user's file").unwrap();
-        let mut out = OutDir::open(dir).unwrap();
+        let mut out = OutDir::open(dir, "track", false).unwrap();
         for name in ["track.mcap", "track_paper.mcap"] {
             std::fs::write(out.file(name).unwrap(), "x").unwrap();
         }
         drop(out);
-        let mut out = OutDir::open(dir).unwrap();
+        let mut out = OutDir::open(dir, "track", false).unwrap();
         assert!(!dir.join("track_paper.mcap").exists() && !dir.join("track.mcap").exists());
         std::fs::write(out.file("track.mcap").unwrap(), "y").unwrap();
         assert_eq!(
@@ -342,14 +376,14 @@ mod tests {
         // (no record of what was written: a hand-made or an older manifest) is never removed —
         // the run refuses instead (issue 25: such a list deleted user data).
         std::fs::write(dir.join(MANIFEST), "../outside\n/etc/passwd\ntrack.mcap\n").unwrap();
-        let e = refused(OutDir::open(dir));
+        let e = refused(OutDir::open(dir, "track", false));
         assert!(e.contains("track.mcap") && !e.contains("passwd"), "{e}");
         assert!(dir.join("track.mcap").exists() && dir.join("mine.txt").exists());
         std::fs::remove_file(dir.join(MANIFEST)).unwrap();
         std::fs::remove_file(dir.join("track.mcap")).unwrap();
         // A killed run's temporaries of its files go too (a streamed table is written as
         // `.<name>.XXXXXX.partial`), and a user's look-alike of another name stays.
-        let mut out = OutDir::open(dir).unwrap();
+        let mut out = OutDir::open(dir, "track", false).unwrap();
         out.file("workspace.csv").unwrap();
         for f in [
             ".workspace.csv.a1B2c3.partial",
@@ -359,7 +393,7 @@ mod tests {
             std::fs::write(dir.join(f), "half").unwrap();
         }
         drop(out);
-        OutDir::open(dir).unwrap();
+        OutDir::open(dir, "track", false).unwrap();
         assert!(!dir.join(".workspace.csv.a1B2c3.partial").exists());
         assert!(!dir.join("workspace.csv.partial").exists());
         assert!(dir.join(".mine.txt.x.partial").exists());
@@ -371,7 +405,7 @@ mod tests {
         let dir = tmp.path();
         std::fs::write(dir.join("notes.txt"), "mine").unwrap();
         std::fs::write(dir.join(MANIFEST), "notes.txt\n").unwrap();
-        let e = refused(OutDir::open(dir));
+        let e = refused(OutDir::open(dir, "track", false));
         assert!(e.contains("notes.txt"), "{e}");
         assert_eq!(
             std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
@@ -383,7 +417,7 @@ mod tests {
             format!("{HEADER} {}\npending\tnotes.txt\n", i128::MAX),
         )
         .unwrap();
-        refused(OutDir::open(dir));
+        refused(OutDir::open(dir, "track", false));
         assert!(dir.join("notes.txt").exists());
     }
 
@@ -391,13 +425,13 @@ mod tests {
     fn a_file_saved_over_an_output_is_kept() {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path();
-        let mut out = OutDir::open(dir).unwrap();
+        let mut out = OutDir::open(dir, "track", false).unwrap();
         std::fs::write(out.file("summary.json").unwrap(), "{}").unwrap();
         drop(out);
         // The user saves their own file under the output's name after the run.
         std::fs::remove_file(dir.join("summary.json")).unwrap();
         std::fs::write(dir.join("summary.json"), "my edited notes").unwrap();
-        let e = refused(OutDir::open(dir));
+        let e = refused(OutDir::open(dir, "track", false));
         assert!(e.contains("summary.json") && e.contains("changed"), "{e}");
         assert_eq!(
             std::fs::read_to_string(dir.join("summary.json")).unwrap(),
@@ -413,23 +447,23 @@ mod tests {
         std::fs::write(&victim, "keep").unwrap();
         // A link at the manifest: refused, its target untouched.
         std::os::unix::fs::symlink(&victim, dir.join(MANIFEST)).unwrap();
-        let e = refused(OutDir::open(&dir));
+        let e = refused(OutDir::open(&dir, "track", false));
         assert!(e.contains("symbolic link"), "{e}");
         assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
         std::fs::remove_file(dir.join(MANIFEST)).unwrap();
         // A hard link planted at a listed output: refused, kept.
-        let mut out = OutDir::open(&dir).unwrap();
+        let mut out = OutDir::open(&dir, "track", false).unwrap();
         std::fs::write(out.file("track.mcap").unwrap(), "log").unwrap();
         drop(out);
         std::fs::remove_file(dir.join("track.mcap")).unwrap();
         std::fs::hard_link(&victim, dir.join("track.mcap")).unwrap();
-        refused(OutDir::open(&dir));
+        refused(OutDir::open(&dir, "track", false));
         assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
         std::fs::remove_file(dir.join("track.mcap")).unwrap();
         // A first run never overwrites a file (or link) already at an output's name.
         std::fs::remove_file(dir.join(MANIFEST)).unwrap();
         std::os::unix::fs::symlink(&victim, dir.join("track.mcap")).unwrap();
-        let mut out = OutDir::open(&dir).unwrap();
+        let mut out = OutDir::open(&dir, "track", false).unwrap();
         let e = out.file("track.mcap").unwrap_err();
         assert!(e.chain().any(|c| c.is::<BadArgument>()), "{e:#}");
         assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
@@ -438,10 +472,36 @@ mod tests {
     #[test]
     fn two_runs_never_share_a_folder() {
         let tmp = tempfile::tempdir().unwrap();
-        let first = OutDir::open(tmp.path()).unwrap();
-        let e = refused(OutDir::open(tmp.path()));
+        let first = OutDir::open(tmp.path(), "track", false).unwrap();
+        let e = refused(OutDir::open(tmp.path(), "track", false));
         assert!(e.contains("another hd2 run"), "{e}");
         drop(first);
-        assert!(OutDir::open(tmp.path()).is_ok());
+        assert!(OutDir::open(tmp.path(), "track", false).is_ok());
+    }
+
+    #[test]
+    fn another_subcommands_run_is_replaced_only_with_force() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let mut out = OutDir::open(dir, "workspace", false).unwrap();
+        std::fs::write(out.file("workspace.csv").unwrap(), "x").unwrap();
+        drop(out);
+        let e = refused(OutDir::open(dir, "servo", false));
+        assert!(
+            e.contains("holds a `hd2 workspace` run (workspace.csv)")
+                && e.contains("`hd2 servo`")
+                && e.contains("--force"),
+            "{e}"
+        );
+        assert!(dir.join("workspace.csv").exists(), "nothing removed");
+        // The same subcommand replaces its own run; --force replaces another's.
+        drop(OutDir::open(dir, "workspace", false).unwrap());
+        let mut out = OutDir::open(dir, "workspace", false).unwrap();
+        std::fs::write(out.file("workspace.csv").unwrap(), "y").unwrap();
+        drop(out);
+        drop(OutDir::open(dir, "servo", true).unwrap());
+        assert!(!dir.join("workspace.csv").exists());
+        // An empty previous run (nothing left to remove) is no obstacle.
+        drop(OutDir::open(dir, "track", false).unwrap());
     }
 }

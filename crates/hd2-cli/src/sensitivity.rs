@@ -59,6 +59,10 @@ pub struct SensitivityArgs {
     /// Output folder.
     #[arg(long, default_value = "out/sensitivity", value_name = "DIR")]
     out: PathBuf,
+    /// Replace a previous run of another subcommand in --out (its files are removed; without
+    /// this the run refuses, exit 2, and names them).
+    #[arg(long)]
+    force: bool,
     /// Print nothing.
     #[arg(long)]
     quiet: bool,
@@ -155,7 +159,7 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<u8> {
             tol[c]
         ));
     }
-    let mut out = crate::outdir::OutDir::open(&args.out)?;
+    let mut out = crate::outdir::OutDir::open(&args.out, "sensitivity", args.force)?;
     hd2_io::table::atomic_write(&out.file("sensitivity.csv")?, csv.as_bytes())?;
     crate::write_summary(&out.file("summary.json")?, &report, args.json)?;
     if !(args.quiet || args.json) {
@@ -208,7 +212,7 @@ fn over_workspace(dev: &DeviceModel, args: &SensitivityArgs, tol: &[f64]) -> any
         )
     })?;
     crate::check_budget(&plan.estimate(), args.max_memory, &args.out)?;
-    let mut dir = crate::outdir::OutDir::open(&args.out)?;
+    let mut dir = crate::outdir::OutDir::open(&args.out, "sensitivity", args.force)?;
     let Some(report) = plan.run(crate::stop_flag()) else {
         eprintln!("hd2: interrupted; nothing written");
         return Ok(130);

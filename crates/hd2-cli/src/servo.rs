@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use hd2_core::haptic::{HapticScene, ServoLoopOptions, ServoRun, Wait, run_servo};
+use hd2_core::haptic::{HapticScene, ServoLoopOptions, ServoRun, Wait, run_servo_with};
 use hd2_core::track::StepRecord;
 use hd2_io::mcap_log::{Level, TrackLog};
 use nalgebra::Vector3;
@@ -13,6 +13,7 @@ use serde_json::json;
 
 use crate::outdir::OutDir;
 use crate::plot::{COLORS, Panel, Series, Style, render};
+use std::io::IsTerminal;
 
 #[derive(Debug, Args)]
 pub struct ServoArgs {
@@ -58,6 +59,10 @@ pub struct ServoArgs {
     /// Output folder.
     #[arg(long, default_value = "out/servo", value_name = "DIR")]
     out: PathBuf,
+    /// Replace a previous run of another subcommand in --out (its files are removed; without
+    /// this the run refuses, exit 2, and names them).
+    #[arg(long)]
+    force: bool,
     /// No table.
     #[arg(long)]
     quiet: bool,
@@ -289,9 +294,30 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
         unthrottled: args.unthrottled,
         squeeze: args.squeeze,
     };
-    let mut out = OutDir::open(&args.out)?;
+    let mut out = OutDir::open(&args.out, "servo", args.force)?;
     let stop = crate::stop_flag();
-    let run = run_servo(&dev, &trajectory, scene, options, stop)?;
+    // The bar is drawn by a thread of its own from a counter the loop stores into (one
+    // relaxed store a cycle), so drawing never delays a cycle.
+    let cycles = (args.duration * args.rate).round().max(1.0);
+    let bar = if args.quiet || args.json || !std::io::stderr().is_terminal() {
+        indicatif::ProgressBar::hidden()
+    } else {
+        crate::progress_bar(cycles as u64, "servo")
+    };
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let finished = std::sync::atomic::AtomicBool::new(false);
+    let run = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            while !finished.load(std::sync::atomic::Ordering::Relaxed) {
+                bar.set_position(done.load(std::sync::atomic::Ordering::Relaxed) as u64);
+                std::thread::sleep(std::time::Duration::from_millis(100));
+            }
+        });
+        let run = run_servo_with(&dev, &trajectory, scene, options, stop, Some(&done));
+        finished.store(true, std::sync::atomic::Ordering::Relaxed);
+        run
+    })?;
+    bar.finish_and_clear();
     crate::write_summary(&out.file("summary.json")?, &run.report, args.json)?;
     write_mcap(
         &out.file("servo.mcap")?,

@@ -57,6 +57,10 @@ pub struct TrackArgs {
     /// Output folder.
     #[arg(long, default_value = "out/track", value_name = "DIR")]
     out: PathBuf,
+    /// Replace a previous run of another subcommand in --out (its files are removed; without
+    /// this the run refuses, exit 2, and names them).
+    #[arg(long)]
+    force: bool,
     /// Run both controllers and plot them on the same axes.
     #[arg(long)]
     compare: bool,
@@ -76,6 +80,8 @@ struct Plan {
     trajectory: Trajectory,
     runs: Vec<(String, TrackOptions)>,
     out: PathBuf,
+    /// `--force`: replace another subcommand's run in `out`.
+    force: bool,
     quiet: bool,
     json: bool,
 }
@@ -202,6 +208,7 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
         trajectory,
         runs,
         out: args.out,
+        force: args.force,
         quiet: args.quiet || args.json,
         json: args.json,
     })
@@ -518,7 +525,7 @@ fn write_plots(dev: &DeviceModel, runs: &[Run], out: &mut OutDir) -> anyhow::Res
 
 pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
     let plan = plan(args)?;
-    let mut out = OutDir::open(&plan.out)?;
+    let mut out = OutDir::open(&plan.out, "track", plan.force)?;
     let stop = crate::stop_flag();
     let mut runs = Vec::new();
     for (i, (name, options)) in plan.runs.iter().enumerate() {

@@ -44,7 +44,8 @@ pub struct WorkspaceArgs {
     /// cone (--tilt, --directions) are reachable there.
     #[arg(long, allow_hyphen_values = true)]
     point: Option<String>,
-    /// Allow sweeps above 1e8 poses.
+    /// Allow sweeps above 1e8 poses, and replace a previous run of another subcommand in --out
+    /// (its files are removed; without this the run refuses, exit 2, and names them).
     #[arg(long)]
     force: bool,
     /// Memory (GiB) the sweep may take; default: 80 % of what this machine has available.
@@ -221,7 +222,7 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
         args.max_memory,
         &args.out,
     )?;
-    let mut out = crate::outdir::OutDir::open(&args.out)?;
+    let mut out = crate::outdir::OutDir::open(&args.out, "workspace", args.force)?;
     let total = plan.poses();
     let bar = if args.quiet || args.json || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
@@ -317,7 +318,7 @@ fn orientation(
     let plan = OrientationPlan::new(dev, point, cone, args.force)
         .map_err(|e| crate::plan_error(e, &[("point", "--point"), FLAGS[1]], SIZE_HINT))?;
     crate::check_budget(&plan.estimate(), args.max_memory, &args.out)?;
-    let mut out = crate::outdir::OutDir::open(&args.out)?;
+    let mut out = crate::outdir::OutDir::open(&args.out, "workspace", args.force)?;
     let Some((poses, summary)) = plan.run(crate::stop_flag()) else {
         eprintln!("hd2: interrupted; nothing written");
         return Ok(130);

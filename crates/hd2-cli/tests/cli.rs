@@ -395,3 +395,95 @@ fn a_run_writes_and_removes_only_its_own_files() {
         "edited\n"
     );
 }
+
+/// Issue 24 item 7: completion scripts and manual pages from the clap definition.
+#[test]
+fn completions_and_manual_pages() {
+    for (shell, marker) in [
+        ("bash", "complete -F _hd2"),
+        ("zsh", "#compdef hd2"),
+        ("fish", "complete -c hd2"),
+    ] {
+        let o = hd2(&["completions", shell]);
+        assert!(o.status.success(), "{shell}: {}", stderr(&o));
+        let text = stdout(&o);
+        assert!(text.contains(marker), "{shell}: {text}");
+        for sub in ["track", "workspace", "servo", "max-memory"] {
+            assert!(text.contains(sub), "{shell} completes {sub}");
+        }
+    }
+    let o = hd2(&["completions", "tcsh"]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "an unknown shell is a usage error"
+    );
+    let o = hd2(&["man"]);
+    assert!(o.status.success());
+    let page = stdout(&o);
+    assert!(
+        page.contains(".TH hd2 1") && page.contains("workspace"),
+        "{page}"
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("man1");
+    let o = hd2(&["man", "--out", &dir.display().to_string()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let track = std::fs::read_to_string(dir.join("hd2-track.1")).unwrap();
+    assert!(
+        track.contains(".TH hd2-track 1") && track.contains("\\-\\-duration"),
+        "{track}"
+    );
+    for sub in [
+        "info",
+        "analyze",
+        "assemble",
+        "workspace",
+        "sensitivity",
+        "design",
+        "servo",
+    ] {
+        assert!(dir.join(format!("hd2-{sub}.1")).is_file(), "hd2-{sub}.1");
+    }
+}
+
+/// Issue 24 item 7: a run never silently deletes another subcommand's run; it names the
+/// files and needs --force.
+#[test]
+fn another_subcommands_run_needs_force() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("shared");
+    let out_s = out.display().to_string();
+    let track = hd2(&["track", "--duration", "0.01", "--quiet", "--out", &out_s]);
+    assert!(track.status.success(), "{}", stderr(&track));
+    let servo = |force: bool| {
+        let mut args = vec![
+            "servo",
+            "--duration",
+            "0.01",
+            "--unthrottled",
+            "--out",
+            &out_s,
+        ];
+        if force {
+            args.push("--force");
+        }
+        hd2(&args)
+    };
+    let o = servo(false);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("holds a `hd2 track` run") && stderr(&o).contains("track.mcap"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(out.join("track.mcap").is_file(), "nothing removed");
+    let o = servo(true);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("removing the previous run's files"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.join("track.mcap").exists());
+}

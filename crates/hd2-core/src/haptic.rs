@@ -350,6 +350,19 @@ pub fn run_servo(
     options: ServoLoopOptions,
     stop: &AtomicBool,
 ) -> Result<ServoRun> {
+    run_servo_with(model, trajectory, scene, options, stop, None)
+}
+
+/// [`run_servo`] reporting the cycles done to `progress` (one relaxed store a cycle, nothing
+/// that could delay one): a progress bar reads it from another thread.
+pub fn run_servo_with(
+    model: &DeviceModel,
+    trajectory: &Trajectory,
+    scene: HapticScene,
+    options: ServoLoopOptions,
+    stop: &AtomicBool,
+    progress: Option<&std::sync::atomic::AtomicUsize>,
+) -> Result<ServoRun> {
     let scene = scene.validated()?;
     if !(options.rate_hz.is_finite() && (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&options.rate_hz)) {
         return Err(Error::InvalidArgument {
@@ -421,6 +434,9 @@ pub fn run_servo(
         });
         q_log.extend_from_slice(servo.q());
         tau_log.extend_from_slice(servo.torques());
+        if let Some(p) = progress {
+            p.store(i + 1, Ordering::Relaxed);
+        }
     }
     let wall = t0.elapsed().as_secs_f64();
     let compute: Vec<u64> = cycles.iter().map(|c| c.compute_ns).collect();
