@@ -127,6 +127,25 @@ class Device:
         (``Device.from_toml_text(dev.to_toml())``)."""
         return self._native.to_toml()
 
+    def to_urdf(self) -> str:
+        """The whole device as one URDF document: every arm at its base, the handle, the loop
+        closure as ``<hd2_closure type="weld">`` elements, a ``<transmission>`` per motor;
+        ``revolute`` joints, so Pinocchio's ``nq`` is the number of joints. Same as
+        ``hd2 export --format urdf``."""
+        return self._native.to_urdf()
+
+    def to_mjcf(self) -> str:
+        """The whole device as a MuJoCo MJCF document: the same tree, the closure as ``weld``
+        equality constraints, mimic joints as joint equalities, a ``motor`` per active joint,
+        the home as keyframe ``home`` (``mujoco.mj_resetDataKeyframe(m, d, 0)``). Same as
+        ``hd2 export --format mjcf``."""
+        return self._native.to_mjcf()
+
+    def mjcf_qpos(self, q: Sequence[npt.ArrayLike]) -> F64:
+        """MuJoCo's ``qpos`` on :meth:`to_mjcf`'s model for the per-arm joint vectors ``q``
+        (a mimic joint's value from its master, a ball joint's quaternion ``(w, x, y, z)``)."""
+        return self._native.mjcf_qpos(q)
+
     @property
     def name(self) -> str:
         """The device's name."""

@@ -97,6 +97,9 @@ def test_inverse_a_hair_from_the_wrist_lock(m, dev, seed, eps):
 # Seed 794: past the lock (t = 1.10, 1.14) the warm-started Newton did not converge in 20
 # iterations (the floated motor chosen at the held cycle); the servo now retries cold.
 @example(seed=794)
+# Seed 6959: one cycle just past the lock (t = 1.04) needed 22 Newton iterations cold; the cold
+# retry now has three times the warm budget.
+@example(seed=6959)
 def test_servo_through_a_singular_configuration(m, dev, seed):
     # Motor angles swept linearly from home through a configuration on the U-joint lock and on:
     # every cycle outputs a finite pose and finite torques; only a cycle exactly on the lock may

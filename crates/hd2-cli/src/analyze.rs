@@ -39,11 +39,9 @@ pub fn parse_list(s: &str, what: &str) -> anyhow::Result<Vec<f64>> {
         .collect()
 }
 
+/// A vector for people: five significant digits, rounding noise of a zero shown as `0`.
 fn fmt(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:.4}"))
-        .collect::<Vec<_>>()
-        .join("  ")
+    crate::numfmt::human_all(v, 5).join("  ")
 }
 
 /// The joint vector from `--joints` (every joint, arm by arm) or `--active` (assembled);
@@ -117,10 +115,10 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<u8> {
     }
     let sv = &a.singular_values;
     println!(
-        "device: {}   class: {}   closure residual: {:.2e}",
+        "device: {}   class: {}   closure residual: {}",
         dev.name(),
         a.classification.as_str(),
-        a.closure_residual
+        crate::numfmt::human(a.closure_residual, 3)
     );
     for (k, arm) in dev.arms().iter().enumerate() {
         println!("arm {:<3} q = {}", arm.arm.name(), fmt(&a.q[k]));

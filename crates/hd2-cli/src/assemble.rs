@@ -120,12 +120,12 @@ pub fn run(args: AssembleArgs) -> anyhow::Result<u8> {
     );
     for (i, r) in records.iter().enumerate() {
         println!(
-            "{:>4}  {:>10.6} {:>10.6} {:>10.6}  {:>10.1e}  {:<9} {:>5}",
+            "{:>4}  {:>10.6} {:>10.6} {:>10.6}  {:>10}  {:<9} {:>5}",
             i + 1,
             r.point[0],
             r.point[1],
             r.point[2],
-            r.closure_residual,
+            crate::numfmt::human(r.closure_residual, 2),
             r.classification,
             r.hits
         );

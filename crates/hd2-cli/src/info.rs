@@ -77,10 +77,10 @@ pub fn run(dev: &DeviceModel, json: bool) -> anyhow::Result<u8> {
             m.controlled, m.idle, m.active, m.redundancy
         );
         println!(
-            "  class {}  device condition {:.3}  closure {:.1e}",
+            "  class {}  device condition {:.3}  closure {}",
             a.classification.as_str(),
             a.condition,
-            a.closure_residual
+            crate::numfmt::human(a.closure_residual, 2)
         );
         if let Some(t) = dev.task() {
             println!("  task: {}", t.describe());

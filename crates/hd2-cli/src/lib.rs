@@ -9,7 +9,9 @@ mod analyze;
 mod assemble;
 mod design;
 mod device;
+mod export;
 mod info;
+mod numfmt;
 mod outdir;
 mod plot;
 mod sensitivity;
@@ -60,6 +62,8 @@ enum Command {
     /// Haptic servo loop at a fixed rate (default 1 kHz) against a simulated device: a virtual
     /// wall and a spring rendered as motor torques; compute per cycle, misses, jitter.
     Servo(servo::ServoArgs),
+    /// The whole device as one model file: URDF (Pinocchio, RViz) or MJCF (MuJoCo).
+    Export(export::ExportArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
     Completions(shell::CompletionsArgs),
     /// Print the manual page (`hd2.1`), or write every page with `--out DIR`.
@@ -194,6 +198,7 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         Some(Command::Sensitivity(s)) => sensitivity::run(s),
         Some(Command::Design(d)) => design::run(d),
         Some(Command::Servo(s)) => servo::run(s),
+        Some(Command::Export(e)) => export::run(&e),
         Some(Command::Completions(c)) => shell::completions(&c),
         Some(Command::Man(m)) => shell::man(&m),
     }

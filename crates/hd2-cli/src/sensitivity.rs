@@ -177,16 +177,30 @@ pub fn run(args: SensitivityArgs) -> anyhow::Result<u8> {
             "{:<16} {:>10} {:>11} {:>11} {:>12} {:>12}",
             "parameter", "tolerance", "Δp (mm)", "Δθ (mrad)", "∂σ_min/∂p", "∂κ/∂p"
         );
-        for t in &r.top_contributors {
-            let d = |x: Option<f64>| x.map_or("structural".into(), |v| format!("{v:.4e}"));
+        // Each derivative column for people: five digits, the noise of a zero derivative
+        // (below 1e-9 of the column's largest: finite differences) as 0; the CSV keeps every
+        // digit.
+        let column = |f: &dyn Fn(&hd2_core::device::ToleranceContribution) -> Option<f64>| {
+            let v: Vec<f64> = r.top_contributors.iter().filter_map(f).collect();
+            let mut shown = crate::numfmt::human_all_above(&v, 5, 1e-9).into_iter();
+            r.top_contributors
+                .iter()
+                .map(|t| match f(t) {
+                    Some(_) => shown.next().unwrap_or_default(),
+                    None => "structural".into(),
+                })
+                .collect::<Vec<String>>()
+        };
+        let (ds, dk) = (column(&|t| t.d_sigma_min), column(&|t| t.d_condition));
+        for (i, t) in r.top_contributors.iter().enumerate() {
             println!(
-                "{:<16} {:>10.2e} {:>11.4} {:>11.4} {:>12} {:>12}",
+                "{:<16} {:>10} {:>11.4} {:>11.4} {:>12} {:>12}",
                 t.parameter,
-                t.tolerance,
+                crate::numfmt::human(t.tolerance, 3),
                 t.position_m * 1e3,
                 t.orientation_rad * 1e3,
-                d(t.d_sigma_min),
-                d(t.d_condition)
+                ds[i],
+                dk[i]
             );
         }
         if !r.structural_parameters.is_empty() {

@@ -361,8 +361,9 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
         println!("{:<34} {:.0} Hz", "sustainable rate", s.sustainable_rate_hz);
         println!("{:<34} {}", "max Newton iterations", s.max_iterations);
         println!(
-            "{:<34} {:.1e} m",
-            "max FK error vs the device", s.max_pose_error
+            "{:<34} {} m",
+            "max FK error vs the device",
+            crate::numfmt::human(s.max_pose_error, 2)
         );
         println!(
             "{:<34} {} cycles, max force {:.2} N",

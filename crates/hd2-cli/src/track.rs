@@ -568,19 +568,19 @@ pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
         let idx = |r: &Run| runs.iter().position(|x| std::ptr::eq(x, r)).unwrap();
         row("steps", &|r| s[idx(r)].steps.to_string());
         row("max tracking error (m)", &|r| {
-            format!("{:.3e}", s[idx(r)].max_tracking_error)
+            crate::numfmt::human(s[idx(r)].max_tracking_error, 4)
         });
         row("final tracking error (m)", &|r| {
-            format!("{:.3e}", s[idx(r)].final_tracking_error)
+            crate::numfmt::human(s[idx(r)].final_tracking_error, 4)
         });
         row("max closure error, mid-point (m)", &|r| {
-            format!("{:.3e}", s[idx(r)].max_closure_error_midpoint)
+            crate::numfmt::human(s[idx(r)].max_closure_error_midpoint, 4)
         });
         row("max closure error, axis (rad)", &|r| {
-            format!("{:.3e}", s[idx(r)].max_closure_error_axis_angle)
+            crate::numfmt::human(s[idx(r)].max_closure_error_axis_angle, 4)
         });
         row("max closure error, attachment (m)", &|r| {
-            format!("{:.3e}", s[idx(r)].max_closure_error_attachment)
+            crate::numfmt::human(s[idx(r)].max_closure_error_attachment, 4)
         });
         row("condition (min)", &|r| {
             format!("{:.3}", s[idx(r)].min_condition)

@@ -487,3 +487,79 @@ fn another_subcommands_run_needs_force() {
     );
     assert!(!out.join("track.mcap").exists());
 }
+
+/// Issue 24 item 7: tables meant for people print plain decimals where they read well, no
+/// `e0`/`e1` exponents, no `0.0000e0` or `-0.0000`, and the noise of a zero as 0.
+#[test]
+fn tables_print_numbers_for_people() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("s").display().to_string();
+    let outputs = [
+        hd2(&["analyze", "--active", HOME_ACTIVES]),
+        hd2(&["sensitivity", "--out", &out]),
+        hd2(&["info"]),
+    ];
+    for o in &outputs {
+        assert!(o.status.success(), "{}", stderr(o));
+        let text = stdout(o);
+        for word in text.split_whitespace() {
+            let w = word.trim_end_matches([',', ';', ')']);
+            assert!(
+                !(w.ends_with("e0") || w.ends_with("e1") || w.ends_with("e2")),
+                "{w} in\n{text}"
+            );
+            assert!(
+                !w.starts_with("-0.0000") && w != "0.0000e0",
+                "{w} in\n{text}"
+            );
+        }
+    }
+    let sens = stdout(&outputs[1]);
+    assert!(sens.contains("-68.336"), "{sens}");
+    // Zero derivatives (B.base.rz turns the arm about its first motor's axis, which the motor
+    // takes up: no measure changes) are shown as 0, not as finite-difference noise.
+    let rz = sens.lines().find(|l| l.starts_with("B.base.rz")).unwrap();
+    assert!(
+        rz.split_whitespace().rev().take(2).all(|w| w == "0"),
+        "{rz}"
+    );
+}
+
+/// Issue 24 item 4: `hd2 export` prints or writes the whole-device model files (their loading
+/// in MuJoCo and Pinocchio is tests/python/test_export.py).
+#[test]
+fn export_writes_the_whole_device() {
+    let o = hd2(&["export", "--format", "mjcf"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mjcf = stdout(&o);
+    assert!(
+        mjcf.starts_with("<mujoco model=\"HD2 reference\">"),
+        "{mjcf}"
+    );
+    assert_eq!(mjcf.matches("<weld ").count(), 1);
+    assert_eq!(mjcf.matches("<motor ").count(), 6);
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("delta.urdf");
+    let delta = format!("{}/../../examples/delta.toml", env!("CARGO_MANIFEST_DIR"));
+    let o = hd2(&[
+        "export",
+        "--device",
+        &delta,
+        "--out",
+        &path.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let urdf = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(
+        urdf.matches("<hd2_closure ").count(),
+        2,
+        "three legs, two closures"
+    );
+    assert_eq!(urdf.matches("<transmission ").count(), 3);
+    assert!(
+        urdf.contains("<mimic joint=\"leg1.par1\""),
+        "mimic masters are prefixed"
+    );
+    let o = hd2(&["export", "--format", "sdf"]);
+    assert_eq!(o.status.code(), Some(2));
+}

@@ -11,6 +11,7 @@
 #![forbid(unsafe_code)]
 
 pub mod device;
+pub mod export;
 pub mod files;
 pub mod mcap_log;
 pub mod memory;

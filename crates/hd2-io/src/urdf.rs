@@ -117,9 +117,19 @@ pub fn kinematic_core(text: &str) -> Result<String, UrdfError> {
     Ok(kinematic_core_parts(text)?.0)
 }
 
-/// [`kinematic_core`] and, from the same parse, the names hd2's own export lists in a
-/// top-level `<hd2 spherical_joints="…"/>` element (see `merge_spherical`).
-fn kinematic_core_parts(text: &str) -> Result<(String, Vec<String>), UrdfError> {
+/// What hd2's own export records in top-level `<hd2 …/>` elements (urdfdom, Pinocchio and
+/// urdf-rs ignore them): the spherical joints written as three revolutes (`merge_spherical`),
+/// the passive joints, and the revolute joints without limits (written with hd2's chart
+/// `[−π, π]` as URDF's `revolute` requires a range).
+#[derive(Default)]
+struct Hd2Notes {
+    spherical: Vec<String>,
+    passive: Option<Vec<String>>,
+    unbounded: Vec<String>,
+}
+
+/// [`kinematic_core`] and, from the same parse, what hd2's own export noted ([`Hd2Notes`]).
+fn kinematic_core_parts(text: &str) -> Result<(String, Hd2Notes), UrdfError> {
     if text.contains("<!ENTITY") {
         return Err(UrdfError::Parse(
             "the document declares XML entities (<!ENTITY …>); hd2 expands none — expand them \
@@ -148,12 +158,19 @@ fn kinematic_core_parts(text: &str) -> Result<(String, Vec<String>), UrdfError> 
             .collect()
     };
     let mut out = format!("<robot{}>\n", attrs(robot));
-    let mut spherical = Vec::new();
+    let mut notes = Hd2Notes::default();
+    let words = |v: &str| v.split_whitespace().map(str::to_string).collect::<Vec<_>>();
     for child in robot.children().filter(roxmltree::Node::is_element) {
         match child.tag_name().name() {
             "hd2" => {
                 if let Some(v) = child.attribute("spherical_joints") {
-                    spherical.extend(v.split_whitespace().map(str::to_string));
+                    notes.spherical.extend(words(v));
+                }
+                if let Some(v) = child.attribute("passive_joints") {
+                    notes.passive.get_or_insert_with(Vec::new).extend(words(v));
+                }
+                if let Some(v) = child.attribute("unbounded_joints") {
+                    notes.unbounded.extend(words(v));
                 }
             }
             "link" => {
@@ -172,7 +189,7 @@ fn kinematic_core_parts(text: &str) -> Result<(String, Vec<String>), UrdfError> 
         }
     }
     out.push_str("</robot>\n");
-    Ok((out, spherical))
+    Ok((out, notes))
 }
 
 fn pose(xyz: &[f64; 3], rpy: &[f64; 3]) -> Se3 {
@@ -187,7 +204,7 @@ pub fn arm_from_urdf(
     tip_link: &str,
     active: Option<&[&str]>,
 ) -> Result<ArmModel, UrdfError> {
-    let (core, spherical) = kinematic_core_parts(text)?;
+    let (core, notes) = kinematic_core_parts(text)?;
     let robot = urdf_rs::read_from_string(&core).map_err(|e| UrdfError::Parse(e.to_string()))?;
     let mut links: HashSet<&str> = HashSet::new();
     for l in &robot.links {
@@ -350,7 +367,17 @@ pub fn arm_from_urdf(
             joint: (*bad).into(),
         });
     }
-    merge_spherical(&spherical, &mut joints, &mut mimics)?;
+    for j in &mut joints {
+        if notes.unbounded.contains(&j.name) {
+            j.limits = None;
+        }
+        // With no actives named, the passive joints hd2's export listed are passive and every
+        // other joint active (without the element: every joint is active).
+        if let (None, Some(passive)) = (active, &notes.passive) {
+            j.active = !passive.contains(&j.name);
+        }
+    }
+    merge_spherical(&notes.spherical, &mut joints, &mut mimics)?;
     Ok(ArmModel::with_mimic(robot.name, joints, carry, mimics)?)
 }
 
@@ -410,7 +437,8 @@ fn merge_spherical(
     Ok(())
 }
 
-fn escape(s: &str) -> String {
+/// `s` with XML's five special characters escaped.
+pub(crate) fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
@@ -418,7 +446,8 @@ fn escape(s: &str) -> String {
         .replace('\'', "&apos;")
 }
 
-fn origin_tag(t: &Se3) -> String {
+/// A URDF `<origin xyz rpy>` of `t`.
+pub(crate) fn origin_tag(t: &Se3) -> String {
     let p = t.translation();
     let [r, pi, y] = t.rotation().to_rpy();
     format!(
@@ -436,12 +465,17 @@ pub fn arm_to_urdf(arm: &ArmModel) -> String {
     arm_to_urdf_with_prefix(arm, "")
 }
 
-/// Velocity and effort limits written for joints (URDF requires them on bounded joints; the
-/// model has none): one turn per second and 1 N·m for revolute joints, 1 m/s and 10 N for
-/// prismatic ones — a desk-top haptic device's order of magnitude, to be replaced by the
-/// real actuator data.
-const REVOLUTE_LIMITS: (f64, f64) = (std::f64::consts::TAU, 1.0);
-const PRISMATIC_LIMITS: (f64, f64) = (1.0, 10.0);
+/// The `<limit>` of a joint with the position range `range` (`None`: a revolute joint without
+/// limits, written with hd2's chart `[−π, π]` and listed as unbounded; a prismatic one,
+/// ±1e9 m). The device file gives no actuator limits, and URDF requires `effort` and
+/// `velocity`: they are written as 0, meaning "not given" (no placeholder values).
+fn limit_tag(kind: JointKind, range: Option<[f64; 2]>) -> String {
+    let [lo, hi] = range.unwrap_or(match kind {
+        JointKind::Prismatic => [-1e9, 1e9],
+        _ => [-std::f64::consts::PI, std::f64::consts::PI],
+    });
+    format!("<limit lower=\"{lo:?}\" upper=\"{hi:?}\" effort=\"0\" velocity=\"0\"/>")
+}
 
 fn visual_tag(v: &crate::visual::LinkVisual) -> String {
     let geometry = match v.shape {
@@ -457,11 +491,13 @@ fn visual_tag(v: &crate::visual::LinkVisual) -> String {
 }
 
 /// Writes `arm` as URDF with every link name after `prefix` (the MCAP logs use `"<arm>/"`, the
-/// names of their `/tf` frames). Revolute joints with limits are `revolute`, without limits
-/// `continuous`; bounded joints carry the model's limits with the velocity and effort of
-/// `REVOLUTE_LIMITS`/`PRISMATIC_LIMITS`. Every link has simple visuals (cylinders along the
-/// links, spheres at the joints: [`crate::visual`]). Passive joints are listed in a top-level
-/// `<hd2 passive_joints="…"/>` element, which urdfdom, Pinocchio and urdf-rs ignore.
+/// names of their `/tf` frames). Every revolute joint is `revolute` (one coordinate, as in hd2:
+/// Pinocchio's `nq` is the number of joints) with the model's limits, or hd2's chart `[−π, π]`
+/// when it has none (listed in `<hd2 unbounded_joints="…"/>`, so the import gives no limits
+/// back); see `limit_tag` for effort and velocity. Every link has simple visuals (cylinders along
+/// the links, spheres at the joints: [`crate::visual`]). Passive joints are listed in a
+/// top-level `<hd2 passive_joints="…"/>` element, which urdfdom, Pinocchio and urdf-rs ignore
+/// and [`arm_from_urdf`] reads back.
 #[must_use]
 pub fn arm_to_urdf_with_prefix(arm: &ArmModel, prefix: &str) -> String {
     let mut s = String::new();
@@ -475,6 +511,50 @@ pub fn arm_to_urdf_with_prefix(arm: &ArmModel, prefix: &str) -> String {
         "<?xml version=\"1.0\"?>\n<robot name=\"{}\">",
         escape(name)
     );
+    let notes = write_chain(&mut s, arm, prefix, "");
+    notes.write(&mut s);
+    s.push_str("</robot>\n");
+    s
+}
+
+/// What [`write_chain`] wrote that the `<hd2 …/>` elements record (joint names as written).
+#[derive(Default)]
+pub(crate) struct ChainNotes {
+    pub(crate) passive: Vec<String>,
+    pub(crate) spherical: Vec<String>,
+    pub(crate) unbounded: Vec<String>,
+}
+
+impl ChainNotes {
+    pub(crate) fn extend(&mut self, other: ChainNotes) {
+        self.passive.extend(other.passive);
+        self.spherical.extend(other.spherical);
+        self.unbounded.extend(other.unbounded);
+    }
+
+    pub(crate) fn write(&self, s: &mut String) {
+        for (key, names) in [
+            ("passive_joints", &self.passive),
+            ("spherical_joints", &self.spherical),
+            ("unbounded_joints", &self.unbounded),
+        ] {
+            if !names.is_empty() {
+                let _ = writeln!(s, "  <hd2 {key}=\"{}\"/>", escape(&names.join(" ")));
+            }
+        }
+    }
+}
+
+/// Writes the links (`<prefix>base` … `<prefix>tip`) and joints of `arm`, joint names after
+/// `joint_prefix`, the last a fixed `<joint_prefix>tip_joint`; returns what the `<hd2>`
+/// elements must record.
+pub(crate) fn write_chain(
+    s: &mut String,
+    arm: &ArmModel,
+    prefix: &str,
+    joint_prefix: &str,
+) -> ChainNotes {
+    let mut notes = ChainNotes::default();
     let links = crate::visual::link_names(arm, prefix);
     let visuals = crate::visual::arm_visuals(arm);
     let link = |s: &mut String, i: usize| {
@@ -493,21 +573,21 @@ pub fn arm_to_urdf_with_prefix(arm: &ArmModel, prefix: &str) -> String {
             );
         }
     };
-    link(&mut s, 0);
+    link(s, 0);
     for (i, j) in arm.joints().iter().enumerate() {
+        let jname = format!("{joint_prefix}{}", j.name);
         if j.kind == JointKind::Spherical {
-            // URDF has no spherical joint: three continuous joints `<name>.x/.y/.z` about x,
+            // URDF has no spherical joint: three revolute joints `<name>.x/.y/.z` about x,
             // y, z through the centre, with two massless links between them. At zero they are
             // the joint at φ = 0; their chart (R = Rx Ry Rz) locks at `.y = ±π/2`, which is
             // the URDF's, not the device's.
-            let names = [".x", ".y", ".z"].map(|a| format!("{}{a}", j.name));
+            let names = [".x", ".y", ".z"].map(|a| format!("{jname}{a}"));
             let mid = [".x_link", ".y_link"].map(|a| format!("{prefix}{}{a}", j.name));
-            let (velocity, effort) = REVOLUTE_LIMITS;
             for (a, n) in names.iter().enumerate() {
                 let parent = if a == 0 { &links[i] } else { &mid[a - 1] };
                 let child = if a == 2 { &links[i + 1] } else { &mid[a] };
                 if a == 2 {
-                    link(&mut s, i + 1);
+                    link(s, i + 1);
                 } else {
                     let _ = writeln!(s, "  <link name=\"{}\"/>", escape(child));
                 }
@@ -515,7 +595,7 @@ pub fn arm_to_urdf_with_prefix(arm: &ArmModel, prefix: &str) -> String {
                 let axis = Vector3::ith(a, 1.0);
                 let _ = writeln!(
                     s,
-                    "  <joint name=\"{}\" type=\"continuous\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    {}\n    <axis xyz=\"{:?} {:?} {:?}\"/>\n    <limit effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>\n  </joint>",
+                    "  <joint name=\"{}\" type=\"revolute\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    {}\n    <axis xyz=\"{:?} {:?} {:?}\"/>\n    {}\n  </joint>",
                     escape(n),
                     escape(parent),
                     escape(child),
@@ -523,48 +603,43 @@ pub fn arm_to_urdf_with_prefix(arm: &ArmModel, prefix: &str) -> String {
                     axis.x,
                     axis.y,
                     axis.z,
+                    limit_tag(JointKind::Revolute, None),
                 );
+                notes.unbounded.push(n.clone());
+                notes.passive.push(n.clone());
             }
+            notes.spherical.push(jname);
             continue;
         }
         let motion = match j.kind {
             JointKind::Revolute => Se3::new(So3::exp(&(j.axis * j.offset)), Vector3::zeros()),
             JointKind::Prismatic | JointKind::Spherical => Se3::from_translation(j.axis * j.offset),
         };
-        let kind = match (j.kind, j.limits) {
-            (JointKind::Revolute, None) => "continuous",
-            (JointKind::Revolute, Some(_)) => "revolute",
-            (JointKind::Prismatic | JointKind::Spherical, _) => "prismatic",
+        let kind = match j.kind {
+            JointKind::Revolute => "revolute",
+            JointKind::Prismatic | JointKind::Spherical => "prismatic",
         };
-        let (velocity, effort) = match j.kind {
-            JointKind::Revolute | JointKind::Spherical => REVOLUTE_LIMITS,
-            JointKind::Prismatic => PRISMATIC_LIMITS,
-        };
-        let limit = match (j.kind, j.limits) {
-            (_, Some([lo, hi])) => format!(
-                "<limit lower=\"{lo:?}\" upper=\"{hi:?}\" effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>"
-            ),
-            // URDF requires a <limit> on prismatic joints; write an unbounded one.
-            (JointKind::Prismatic, None) => format!(
-                "<limit lower=\"-1e9\" upper=\"1e9\" effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>"
-            ),
-            // A continuous joint: velocity and effort only.
-            _ => format!("<limit effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>"),
-        };
+        if j.kind == JointKind::Revolute && j.limits.is_none() {
+            notes.unbounded.push(jname.clone());
+        }
+        if !j.active {
+            notes.passive.push(jname.clone());
+        }
+        let limit = limit_tag(j.kind, j.limits);
         let limit = match arm.mimic(i) {
             Some(m) => format!(
                 "{limit}\n    <mimic joint=\"{}\" multiplier=\"{:?}\" offset=\"{:?}\"/>",
-                escape(&m.master),
+                escape(&format!("{joint_prefix}{}", m.master)),
                 m.multiplier,
                 m.offset
             ),
             None => limit,
         };
-        link(&mut s, i + 1);
+        link(s, i + 1);
         let _ = writeln!(
             s,
             "  <joint name=\"{}\" type=\"{kind}\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    {}\n    <axis xyz=\"{:?} {:?} {:?}\"/>\n    {limit}\n  </joint>",
-            escape(&j.name),
+            escape(&jname),
             escape(&links[i]),
             escape(&links[i + 1]),
             origin_tag(&(j.placement * motion)),
@@ -574,48 +649,14 @@ pub fn arm_to_urdf_with_prefix(arm: &ArmModel, prefix: &str) -> String {
         );
     }
     let n = arm.joints().len();
-    link(&mut s, n + 1);
+    link(s, n + 1);
     let _ = writeln!(
         s,
-        "  <joint name=\"tip_joint\" type=\"fixed\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    {}\n  </joint>",
+        "  <joint name=\"{}tip_joint\" type=\"fixed\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    {}\n  </joint>",
+        escape(joint_prefix),
         escape(&links[n]),
         escape(&links[n + 1]),
         origin_tag(arm.tip())
     );
-    let passive: Vec<String> = arm
-        .joints()
-        .iter()
-        .filter(|j| !j.active)
-        .flat_map(|j| {
-            if j.kind == JointKind::Spherical {
-                [".x", ".y", ".z"]
-                    .map(|a| format!("{}{a}", j.name))
-                    .to_vec()
-            } else {
-                vec![j.name.clone()]
-            }
-        })
-        .collect();
-    if !passive.is_empty() {
-        let _ = writeln!(
-            s,
-            "  <hd2 passive_joints=\"{}\"/>",
-            escape(&passive.join(" "))
-        );
-    }
-    let spherical: Vec<&str> = arm
-        .joints()
-        .iter()
-        .filter(|j| j.kind == JointKind::Spherical)
-        .map(|j| j.name.as_str())
-        .collect();
-    if !spherical.is_empty() {
-        let _ = writeln!(
-            s,
-            "  <hd2 spherical_joints=\"{}\"/>",
-            escape(&spherical.join(" "))
-        );
-    }
-    s.push_str("</robot>\n");
-    s
+    notes
 }

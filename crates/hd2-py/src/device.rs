@@ -366,6 +366,31 @@ impl NativeDevice {
         hd2_io::device::device_to_toml(&self.model)
     }
 
+    /// The whole device as one URDF document (every arm at its base, the handle, the closure
+    /// as `<hd2_closure>` welds, a `<transmission>` per motor; `hd2 export --format urdf`).
+    fn to_urdf(&self) -> String {
+        hd2_io::export::device_to_urdf(&self.model)
+    }
+
+    /// The whole device as a MuJoCo MJCF document (the closure as `weld` equalities, a motor
+    /// per active joint, the home as keyframe `home`; `hd2 export --format mjcf`).
+    fn to_mjcf(&self) -> PyResult<String> {
+        hd2_io::export::device_to_mjcf(&self.model)
+            .map_err(|e| crate::errors::invalid(e.to_string()))
+    }
+
+    /// MuJoCo's `qpos` on `to_mjcf()`'s model for the per-arm joint vectors `q`.
+    fn mjcf_qpos<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = self.read_q(q, "q")?;
+        let v = hd2_io::export::mjcf_qpos(&self.model, &q)
+            .map_err(|e| crate::errors::invalid(e.to_string()))?;
+        Ok(PyArray1::from_vec(py, v))
+    }
+
     /// Rebuilds a pickled TOML device from its text and the URDF texts it read (no disk).
     #[staticmethod]
     fn _from_toml_parts(

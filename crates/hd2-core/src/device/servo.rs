@@ -230,7 +230,14 @@ impl Servo {
                     for (g, &(k, j)) in actives.iter().enumerate() {
                         self.trial[model.arm_range(k).start + j] = self.measured[g];
                     }
-                    model.close_loop(&mut self.data, &mut self.trial, &self.options)?
+                    // Beside a singular configuration Newton converges only linearly (the
+                    // Jacobian at the solution is nearly rank-deficient): the cold retry gets
+                    // three times the iterations (a rare cycle; ~0.2 ms on the HD² at worst).
+                    let patient = AssemblyOptions {
+                        max_iterations: self.options.max_iterations.saturating_mul(3),
+                        ..self.options
+                    };
+                    model.close_loop(&mut self.data, &mut self.trial, &patient)?
                 }
                 r => r?,
             }

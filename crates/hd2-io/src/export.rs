@@ -1,0 +1,375 @@
+//! Whole-device model files (issue 24 item 4): one tree with every arm at its base, the handle,
+//! and the loop closure, for MuJoCo (MJCF, closure as `weld` equality constraints) and for
+//! URDF consumers (Pinocchio, RViz, ros2_control: closure as a documented `<hd2_closure>`
+//! element, motors as `<transmission>`s).
+//!
+//! Names: links and bodies `<arm>/<joint>_link` (the MCAP logs' `/tf` frames), joints
+//! `<arm>.<joint>` (hd2's labels, so a `sensor_msgs/JointState` from hd2 names them as the
+//! model does). The handle is `handle`, a child of the first arm's tip; every other arm's tip
+//! carries `<arm>/handle`, which the closure welds to `handle`.
+//!
+//! What the device file does not give is not invented: no inertias (the MJCF bounds masses as
+//! MuJoCo requires, the URDF writes no `<inertial>`), no actuator limits (the MJCF motors are
+//! unbounded, the URDF's required `effort`/`velocity` are 0, "not given"). The XML is written
+//! by hand, as the per-arm URDF is: a few fixed element shapes with every text escaped.
+
+use std::fmt::Write as _;
+
+use hd2_core::arm::{ArmModel, JointKind};
+use hd2_core::device::DeviceModel;
+use hd2_core::lie::{Se3, So3};
+use nalgebra::Vector3;
+
+use crate::urdf::{ChainNotes, escape, origin_tag, write_chain};
+
+/// The whole device as one URDF document (see the [module docs](self)). Revolute joints are
+/// `revolute`, so Pinocchio's `nq` is the number of joints (12 on the HD²); the closure of arm
+/// `k > 0` is `<hd2_closure name="<arm>.closure" link1="handle" link2="<arm>/handle"
+/// type="weld"/>` (the two frames coincide), which URDF parsers ignore; each motor has a
+/// `transmission_interface/SimpleTransmission` with an effort interface and reduction 1 (hd2's
+/// torques are joint torques).
+#[must_use]
+pub fn device_to_urdf(model: &DeviceModel) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "<?xml version=\"1.0\"?>\n<robot name=\"{}\">\n  <link name=\"world\"/>",
+        escape(model.name())
+    );
+    let mut notes = ChainNotes::default();
+    for (k, a) in model.arms().iter().enumerate() {
+        let name = a.arm.name();
+        let _ = writeln!(
+            s,
+            "  <joint name=\"{}.base_joint\" type=\"fixed\">\n    <parent link=\"world\"/>\n    <child link=\"{}/base\"/>\n    {}\n  </joint>",
+            escape(name),
+            escape(name),
+            origin_tag(&a.base)
+        );
+        notes.extend(write_chain(
+            &mut s,
+            &a.arm,
+            &format!("{name}/"),
+            &format!("{name}."),
+        ));
+        let handle = handle_name(model, k);
+        let _ = writeln!(
+            s,
+            "  <link name=\"{}\"/>\n  <joint name=\"{}.handle_joint\" type=\"fixed\">\n    <parent link=\"{}/tip\"/>\n    <child link=\"{}\"/>\n    {}\n  </joint>",
+            escape(&handle),
+            escape(name),
+            escape(name),
+            escape(&handle),
+            origin_tag(&a.handle)
+        );
+    }
+    for k in 1..model.arms().len() {
+        let name = model.arms()[k].arm.name();
+        let _ = writeln!(
+            s,
+            "  <hd2_closure name=\"{}.closure\" link1=\"handle\" link2=\"{}\" type=\"weld\"/>",
+            escape(name),
+            escape(&handle_name(model, k))
+        );
+    }
+    for label in motor_joints(model) {
+        let _ = writeln!(
+            s,
+            "  <transmission name=\"{0}_transmission\">\n    <type>transmission_interface/SimpleTransmission</type>\n    <joint name=\"{0}\">\n      <hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface>\n    </joint>\n    <actuator name=\"{0}_motor\">\n      <hardwareInterface>hardware_interface/EffortJointInterface</hardwareInterface>\n      <mechanicalReduction>1</mechanicalReduction>\n    </actuator>\n  </transmission>",
+            escape(&label)
+        );
+    }
+    notes.write(&mut s);
+    s.push_str("</robot>\n");
+    s
+}
+
+/// The handle frame's link or body on arm `k`: `handle` on the first arm, `<arm>/handle` on
+/// the others.
+fn handle_name(model: &DeviceModel, k: usize) -> String {
+    if k == 0 {
+        "handle".into()
+    } else {
+        format!("{}/handle", model.arms()[k].arm.name())
+    }
+}
+
+/// The joints the motors drive, as `<arm>.<joint>` (active order).
+fn motor_joints(model: &DeviceModel) -> Vec<String> {
+    model
+        .active_joints()
+        .iter()
+        .map(|&(k, c)| {
+            let arm = &model.arms()[k].arm;
+            format!("{}.{}", arm.name(), arm.coordinate_joint(c).name)
+        })
+        .collect()
+}
+
+fn pos_quat(t: &Se3) -> String {
+    let p = t.translation();
+    let [w, x, y, z] = t.rotation().to_quaternion();
+    format!(
+        "pos=\"{:?} {:?} {:?}\" quat=\"{w:?} {x:?} {y:?} {z:?}\"",
+        p.x, p.y, p.z
+    )
+}
+
+/// The joint frame's placement in its parent body, the joint's constant offset included (so the
+/// MuJoCo joint's value is hd2's joint variable, as in the URDF).
+fn body_placement(j: &hd2_core::arm::Joint) -> Se3 {
+    let motion = match j.kind {
+        JointKind::Revolute => Se3::new(So3::exp(&(j.axis * j.offset)), Vector3::zeros()),
+        JointKind::Prismatic | JointKind::Spherical => Se3::from_translation(j.axis * j.offset),
+    };
+    j.placement * motion
+}
+
+fn geoms(link: usize, visuals: &[crate::visual::LinkVisual]) -> String {
+    let mut s = String::new();
+    for v in visuals.iter().filter(|v| v.link == link) {
+        let (kind, size) = match v.shape {
+            crate::visual::Shape::Cylinder { radius, length } => {
+                ("cylinder", format!("{radius:?} {:?}", 0.5 * length))
+            }
+            crate::visual::Shape::Sphere { radius } => ("sphere", format!("{radius:?}")),
+        };
+        let _ = write!(
+            s,
+            "<geom type=\"{kind}\" size=\"{size}\" {}/>",
+            pos_quat(&v.origin)
+        );
+    }
+    s
+}
+
+/// Why a device cannot be written as MJCF.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// A mimic joint follows a coordinate that no joint of its arm carries alone (a master
+    /// outside the chain): MJCF needs a joint for every coordinate.
+    #[error(
+        "arm '{arm}': joint '{joint}' follows a coordinate no joint of the arm carries (a mimic master outside the chain); MJCF needs a joint for it"
+    )]
+    MimicMasterOutside {
+        /// The arm.
+        arm: String,
+        /// The mimic joint.
+        joint: String,
+    },
+}
+
+/// For every joint of `arm`: `Some((carrier, multiplier, offset))` when it follows another
+/// joint `carrier` (`value = multiplier · value_carrier + offset`), `None` when it carries its
+/// coordinate itself.
+/// A mimic joint's `(carrier joint, multiplier, offset)`; `None` for a joint that carries its
+/// own coordinate.
+type Follows = Option<(usize, f64, f64)>;
+
+fn followers(arm: &ArmModel) -> Result<Vec<Follows>, ExportError> {
+    let n = arm.joints().len();
+    let carrier = |c: usize| (0..n).find(|&i| arm.mimic(i).is_none() && arm.coupling(i).0 == c);
+    (0..n)
+        .map(|i| {
+            if arm.mimic(i).is_none() {
+                return Ok(None);
+            }
+            let (c, m, b) = arm.coupling(i);
+            let Some(k) = carrier(c) else {
+                return Err(ExportError::MimicMasterOutside {
+                    arm: arm.name().into(),
+                    joint: arm.joints()[i].name.clone(),
+                });
+            };
+            // The carrier's value is `m0 q + b0` (1, 0 for a plain joint).
+            let (_, m0, b0) = arm.coupling(k);
+            Ok(Some((k, m / m0, b - m * b0 / m0)))
+        })
+        .collect()
+}
+
+/// The whole device as a MuJoCo MJCF document (see the [module docs](self)): one body tree per
+/// arm from the world, `hinge`, `slide` and `ball` joints for revolute, prismatic and spherical
+/// ones (ranges where the device file gives limits), the closure of every arm `k > 0` as a
+/// `weld` of `<arm>/handle` to `handle` (relative pose identity), mimic joints as `joint`
+/// equalities, a `motor` per active joint, visual geoms without collision, and the home (when
+/// the device has one) as keyframe `home`. Joint values map from hd2's coordinates by
+/// [`mjcf_qpos`].
+pub fn device_to_mjcf(model: &DeviceModel) -> Result<String, ExportError> {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "<mujoco model=\"{}\">\n  <!-- Written by hd2 from the device model: kinematics only. The device file gives no\n       inertias, so bodies carry MuJoCo's lower bounds on mass and inertia (boundmass,\n       boundinertia); no actuator limits, so the motors are unbounded. -->\n  <compiler angle=\"radian\" inertiafromgeom=\"false\" boundmass=\"1e-6\" boundinertia=\"1e-12\"/>\n  <option gravity=\"0 0 0\"/>\n  <default>\n    <geom contype=\"0\" conaffinity=\"0\" rgba=\"0.6 0.62 0.68 1\"/>\n  </default>\n  <worldbody>",
+        escape(model.name())
+    );
+    let mut equalities = String::new();
+    for (k, a) in model.arms().iter().enumerate() {
+        let arm = &a.arm;
+        let name = arm.name();
+        let follow = followers(arm)?;
+        let visuals = crate::visual::arm_visuals(arm);
+        let links = crate::visual::link_names(arm, &format!("{name}/"));
+        let mut indent = "    ".to_string();
+        let _ = writeln!(
+            s,
+            "{indent}<body name=\"{}\" {}>{}",
+            escape(&links[0]),
+            pos_quat(&a.base),
+            geoms(0, &visuals)
+        );
+        for (i, j) in arm.joints().iter().enumerate() {
+            indent.push_str("  ");
+            let jname = format!("{name}.{}", j.name);
+            let kind = match j.kind {
+                JointKind::Revolute => "hinge",
+                JointKind::Prismatic => "slide",
+                JointKind::Spherical => "ball",
+            };
+            let axis = if j.kind == JointKind::Spherical {
+                String::new()
+            } else {
+                format!(" axis=\"{:?} {:?} {:?}\"", j.axis.x, j.axis.y, j.axis.z)
+            };
+            let range = match j.limits {
+                Some([lo, hi]) if j.kind != JointKind::Spherical => {
+                    format!(" limited=\"true\" range=\"{lo:?} {hi:?}\"")
+                }
+                _ => String::new(),
+            };
+            let _ = writeln!(
+                s,
+                "{indent}<body name=\"{}\" {}>\n{indent}  <joint name=\"{}\" type=\"{kind}\"{axis}{range}/>{}",
+                escape(&links[i + 1]),
+                pos_quat(&body_placement(j)),
+                escape(&jname),
+                geoms(i + 1, &visuals)
+            );
+            if let Some((carrier, m, b)) = follow[i] {
+                let _ = writeln!(
+                    equalities,
+                    "    <joint name=\"{}.mimic\" joint1=\"{}\" joint2=\"{}\" polycoef=\"{b:?} {m:?} 0 0 0\"/>",
+                    escape(&jname),
+                    escape(&jname),
+                    escape(&format!("{name}.{}", arm.joints()[carrier].name))
+                );
+            }
+        }
+        let n = arm.joints().len();
+        indent.push_str("  ");
+        let _ = writeln!(
+            s,
+            "{indent}<body name=\"{}\" {}>{}\n{indent}  <body name=\"{}\" {}><site name=\"{}\"/></body>\n{indent}</body>",
+            escape(&links[n + 1]),
+            pos_quat(arm.tip()),
+            geoms(n + 1, &visuals),
+            escape(&handle_name(model, k)),
+            pos_quat(&a.handle),
+            escape(&handle_name(model, k)),
+        );
+        for _ in 0..=n {
+            indent.truncate(indent.len() - 2);
+            let _ = writeln!(s, "{indent}</body>");
+        }
+    }
+    s.push_str("  </worldbody>\n  <equality>\n");
+    for k in 1..model.arms().len() {
+        let _ = writeln!(
+            s,
+            "    <weld name=\"{}.closure\" body1=\"handle\" body2=\"{}\" relpose=\"0 0 0 1 0 0 0\"/>",
+            escape(model.arms()[k].arm.name()),
+            escape(&handle_name(model, k))
+        );
+    }
+    s.push_str(&equalities);
+    s.push_str("  </equality>\n  <actuator>\n");
+    for label in motor_joints(model) {
+        let _ = writeln!(
+            s,
+            "    <motor name=\"{0}\" joint=\"{0}\" gear=\"1\"/>",
+            escape(&label)
+        );
+    }
+    s.push_str("  </actuator>\n");
+    if let Some(home) = model.home() {
+        let qpos = mjcf_qpos(model, home)?;
+        let text: Vec<String> = qpos.iter().map(|x| format!("{x:?}")).collect();
+        let _ = writeln!(
+            s,
+            "  <keyframe>\n    <key name=\"home\" qpos=\"{}\"/>\n  </keyframe>",
+            text.join(" ")
+        );
+    }
+    s.push_str("</mujoco>\n");
+    Ok(s)
+}
+
+/// MuJoCo's `qpos` for hd2's concatenated joint vector `q` on [`device_to_mjcf`]'s model: per
+/// joint in tree order, a hinge's or slide's value (`multiplier · q_c + offset` for a mimic
+/// joint), a ball's unit quaternion `(w, x, y, z)` of `exp(φ)`. Errors as
+/// [`device_to_mjcf`]; `q` must have one value per coordinate (checked by the caller's model:
+/// a short `q` panics).
+pub fn mjcf_qpos(model: &DeviceModel, q: &[f64]) -> Result<Vec<f64>, ExportError> {
+    let mut out = Vec::new();
+    for (k, a) in model.arms().iter().enumerate() {
+        let arm = &a.arm;
+        let qk = &q[model.arm_range(k)];
+        followers(arm)?;
+        for (i, j) in arm.joints().iter().enumerate() {
+            let (c, m, b) = arm.coupling(i);
+            if j.kind == JointKind::Spherical {
+                let phi = Vector3::new(qk[c], qk[c + 1], qk[c + 2]);
+                out.extend(So3::exp(&phi).to_quaternion());
+            } else {
+                out.push(m * qk[c] + b);
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn delta() -> DeviceModel {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/delta.toml");
+        crate::device::device_from_toml_file(std::path::Path::new(path)).unwrap()
+    }
+
+    #[test]
+    fn mjcf_is_one_tree_with_welds_and_mimic_equalities() {
+        let dev = delta();
+        let text = device_to_mjcf(&dev).unwrap();
+        let doc = roxmltree::Document::parse(&text).unwrap();
+        let count = |tag: &str| doc.descendants().filter(|n| n.has_tag_name(tag)).count();
+        assert_eq!(count("weld"), 2);
+        assert_eq!(count("motor"), 3);
+        assert_eq!(
+            count("joint"),
+            3 * 5 + 3,
+            "15 joints and 3 mimic equalities"
+        );
+        assert_eq!(count("key"), 1);
+        // The mimic joint's value follows its master: par2 = −par1.
+        let home = dev.home().unwrap();
+        let qpos = mjcf_qpos(&dev, home).unwrap();
+        assert_eq!(qpos.len(), 15);
+        assert_eq!(qpos[3], -qpos[2]);
+        assert_eq!(&qpos[..3], &home[..3]);
+    }
+
+    #[test]
+    fn urdf_transmissions_name_the_motors() {
+        let dev = DeviceModel::hd2().unwrap();
+        let text = device_to_urdf(&dev);
+        let doc = roxmltree::Document::parse(&text).unwrap();
+        let names: Vec<&str> = doc
+            .descendants()
+            .filter(|n| n.has_tag_name("transmission"))
+            .filter_map(|t| t.children().find(|c| c.has_tag_name("joint")))
+            .filter_map(|j| j.attribute("name"))
+            .collect();
+        assert_eq!(names, ["A.q1", "A.q2", "A.q3", "B.q1", "B.q2", "B.q3"]);
+        assert!(!text.contains("continuous"));
+    }
+}
