@@ -92,3 +92,34 @@ def test_bad_arguments(tmp_path, args, message, code):
 def test_unknown_wait_is_a_usage_error(tmp_path):
     r = run("servo", "--wait", "nap", "--out", str(tmp_path))
     assert r.returncode == 2 and "unknown wait 'nap'" in r.stderr, r.stderr
+
+
+def test_foxglove_servo_layout_names_what_the_log_has(servo_run):
+    """examples/foxglove_servo_layout.json (issue 24 item 5): every panel of the layout tree is
+    configured, every 3D topic is in servo.mcap, every plotted /servo field is in its schema."""
+    from mcap.reader import make_reader
+
+    out, _ = servo_run
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    layout = json.load(open(os.path.join(root, "examples", "foxglove_servo_layout.json"), encoding="utf-8"))
+
+    def leaves(node):
+        return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
+
+    assert set(leaves(layout["layout"])) == set(layout["configById"])
+    with_messages = {t for t, *_ in read_all(out / "servo.mcap")}
+    assert set(layout["configById"]["3D!hd2scene"]["topics"]) <= with_messages
+    with open(out / "servo.mcap", "rb") as f:
+        summary = make_reader(f).get_summary()
+    channels = {c.topic for c in summary.channels.values()}
+    assert layout["configById"]["RosOut!log"]["topicToRender"] in channels  # warnings only
+    schema = next(json.loads(s.data) for s in summary.schemas.values() if s.name == "hd2.ServoCycle")
+    plotted = [p["value"] for cfg in layout["configById"].values() for p in cfg.get("paths", [])]
+    assert plotted
+    for value in plotted:
+        topic, *path = value.split(".")
+        assert topic == "/servo", value
+        node = schema
+        for key in path:
+            node = node["properties"][key]
+        assert node["type"] in ("number", "integer"), value

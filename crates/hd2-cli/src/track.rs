@@ -281,6 +281,7 @@ fn simulate(
 ) -> anyhow::Result<Run> {
     let dev = &plan.device;
     let mut log = TrackLog::create(mcap_path, dev, options.metadata(), 250)?;
+    log.set_desired_axes(&plan.trajectory);
     log.write_scene(
         dev,
         plan.trajectory.start(),

@@ -55,8 +55,8 @@ pub fn link_names(arm: &ArmModel, prefix: &str) -> Vec<String> {
         .collect()
 }
 
-/// The rotation taking the z axis onto the unit vector `d`.
-fn z_onto(d: &Vector3<f64>) -> So3 {
+/// The rotation taking the z axis onto the unit vector `d` (the shortest one).
+pub(crate) fn z_onto(d: &Vector3<f64>) -> So3 {
     let z = Vector3::z();
     let axis = z.cross(d);
     let s = axis.norm();

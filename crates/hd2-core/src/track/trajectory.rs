@@ -369,6 +369,42 @@ impl Trajectory {
             }
         }
     }
+
+    /// The handle axis the trajectory prescribes at `t`: for samples with axes, the
+    /// great-circle interpolation between the two samples around `t` (clamped to the span as
+    /// [`Trajectory::desired`]); `None` for a trajectory without axes. A unit vector.
+    #[must_use]
+    pub fn desired_axis(&self, t: f64) -> Option<Vector3<f64>> {
+        let Self::Samples {
+            t: ts,
+            axis: Some(a),
+            ..
+        } = self
+        else {
+            return None;
+        };
+        let n = ts.len().min(a.len());
+        if n == 0 {
+            return None;
+        }
+        if t <= ts[0] {
+            return Some(a[0].normalize());
+        }
+        if t >= ts[n - 1] {
+            return Some(a[n - 1].normalize());
+        }
+        let i = ts.partition_point(|&ti| ti <= t) - 1;
+        let s = (t - ts[i]) / (ts[i + 1] - ts[i]);
+        let (u, w) = (a[i].normalize(), a[i + 1].normalize());
+        let k = u.cross(&w);
+        let sin = k.norm();
+        if sin < 1e-12 {
+            // Parallel (or opposite: no one great circle; the nearer sample's axis).
+            return Some(if u.dot(&w) > 0.0 || s < 0.5 { u } else { w });
+        }
+        let angle = sin.atan2(u.dot(&w));
+        Some(crate::lie::So3::exp(&(k / sin * (s * angle))).rotate(&u))
+    }
 }
 
 #[cfg(test)]
@@ -388,6 +424,22 @@ mod tests {
         // By hand at t = 0: (0, R, 1) units from the centre.
         let (p, _) = traj.desired(0.0);
         assert!((p - Vector3::new(0.2, -0.10, 0.0)).amax() < 1e-15);
+    }
+
+    #[test]
+    fn desired_axes_follow_the_great_circle() {
+        let t = vec![0.0, 1.0, 2.0];
+        let x = vec![Vector3::zeros(); 3];
+        let axes = vec![Vector3::z(), Vector3::x(), Vector3::x()];
+        let traj = Trajectory::from_samples(t, x, Some(axes)).unwrap();
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        // Half way from z to x: 45° on the great circle, by hand.
+        let a = traj.desired_axis(0.5).unwrap();
+        assert!((a - Vector3::new(h, 0.0, h)).amax() < 1e-15, "{a}");
+        assert_eq!(traj.desired_axis(-1.0), Some(Vector3::z()));
+        assert_eq!(traj.desired_axis(1.5), Some(Vector3::x()));
+        assert_eq!(traj.desired_axis(9.0), Some(Vector3::x()));
+        assert_eq!(Trajectory::paper(Vector3::zeros()).desired_axis(0.3), None);
     }
 
     #[test]

@@ -71,6 +71,9 @@ pub(super) fn handle_length(model: &DeviceModel) -> f64 {
         .unwrap_or(0.1 * model.length_scale())
 }
 
+/// The handle's diameter in link radii: wider than the links' (2 radii) it encloses.
+pub(super) const HANDLE_DIAMETER: f64 = 2.6;
+
 /// `/scene`: every link's visuals locked to its frame, the handle, and the desired path.
 pub(super) fn scene(model: &DeviceModel, desired: &[Vector3<f64>], t_ns: u64) -> SceneUpdate {
     let mut entities = Vec::new();
@@ -108,12 +111,14 @@ pub(super) fn scene(model: &DeviceModel, desired: &[Vector3<f64>], t_ns: u64) ->
         }
         entities.extend(per_link.into_values());
     }
+    // The handle encloses the arms' last links (their half-handles lie along it, diameter
+    // 2 × radius), so it shows while the loop is closed.
     let mut handle = entity("handle", "handle");
     handle.cylinders.push(CylinderPrimitive {
         pose: pose(&Se3::identity()),
         size: fvec(&Vector3::new(
-            1.5 * radius,
-            1.5 * radius,
+            HANDLE_DIAMETER * radius,
+            HANDLE_DIAMETER * radius,
             handle_length(model),
         )),
         bottom_scale: 1.0,

@@ -1,7 +1,7 @@
 //! Tests of the MCAP logs: crash safety, topics, schemas and the scene.
 use super::cloud::write_point_cloud_to;
 use super::store::{CHECKPOINT_OP, END_LEN, MAGIC, TRAILER_LEN, end_footer};
-use super::track::metrics;
+use super::track::{desired_orientation, metrics};
 use super::*;
 
 /// Every JSON schema written uses one `type` string per field (Foxglove's parser rejects a
@@ -362,4 +362,62 @@ fn the_trail_is_bounded_and_spans_the_whole_path() {
             assert!(gaps[k..].iter().all(|&x| x <= g), "{n}");
         }
     }
+}
+
+/// Issue 24 item 5: the handle is drawn around the arms' last links (it was inside their
+/// half-handle cylinders, never visible with the loop closed), on every gallery device.
+#[test]
+fn the_handle_encloses_the_links() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/");
+    let mut devices = vec![DeviceModel::hd2().unwrap()];
+    for f in ["five_bar.toml", "delta.toml", "gough_stewart.toml"] {
+        devices.push(
+            crate::device::device_from_toml_file(std::path::Path::new(&format!("{dir}{f}")))
+                .unwrap(),
+        );
+    }
+    for dev in &devices {
+        let s = super::scenery::scene(dev, &[], 0);
+        let handle = s.entities.iter().find(|e| e.id == "handle").unwrap();
+        let width = |c: &CylinderPrimitive| c.size.as_ref().map_or(0.0, |v| v.x.max(v.y));
+        let h = width(&handle.cylinders[0]);
+        let widest = s
+            .entities
+            .iter()
+            .filter(|e| e.id != "handle")
+            .flat_map(|e| e.cylinders.iter())
+            .map(width)
+            .fold(0.0, f64::max);
+        assert!(
+            h > 1.2 * widest,
+            "{}: handle {h} vs links {widest}",
+            dev.name()
+        );
+    }
+}
+
+/// Issue 24 item 5: `/handle/desired` takes the trajectory's axis (its z on the axis), and
+/// stays the identity for a trajectory without axes.
+#[test]
+fn the_desired_pose_has_the_trajectorys_axis() {
+    let axes = vec![Vector3::z(), Vector3::x()];
+    let traj = hd2_core::track::Trajectory::from_samples(
+        vec![0.0, 1.0],
+        vec![Vector3::zeros(); 2],
+        Some(axes),
+    )
+    .unwrap();
+    for t in [0.0, 0.3, 1.0] {
+        let r = desired_orientation(Some(&traj), t);
+        let z = r.rotation().rotate(&Vector3::z());
+        assert!(
+            (z - traj.desired_axis(t).unwrap()).amax() < 1e-15,
+            "t = {t}"
+        );
+    }
+    let r = desired_orientation(Some(&traj), 1.0);
+    assert!((r.rotation().rotate(&Vector3::z()) - Vector3::x()).amax() < 1e-15);
+    let paper = hd2_core::track::Trajectory::paper(Vector3::zeros());
+    assert_eq!(desired_orientation(Some(&paper), 0.5), Se3::identity());
+    assert_eq!(desired_orientation(None, 0.5), Se3::identity());
 }

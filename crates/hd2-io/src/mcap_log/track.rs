@@ -14,6 +14,8 @@ pub struct TrackLog<W: LogStream> {
     trail: Trail,
     described: bool,
     radius: f64,
+    /// The trajectory, when its axes orient `/handle/desired` ([`TrackLog::set_desired_axes`]).
+    desired_axes: Option<hd2_core::track::Trajectory>,
 }
 
 impl TrackLog<DurableFile> {
@@ -78,7 +80,18 @@ impl<W: LogStream> TrackLog<W> {
             trail: Trail::new(TRAIL_POINTS),
             described: false,
             radius,
+            desired_axes: None,
         })
+    }
+
+    /// `/handle/desired` takes its orientation from `trajectory`'s axes (the handle's z on the
+    /// prescribed axis: [`Trajectory::desired_axis`](hd2_core::track::Trajectory::desired_axis));
+    /// a trajectory without axes leaves it the identity. Keeps a copy when it has axes.
+    pub fn set_desired_axes(&mut self, trajectory: &hd2_core::track::Trajectory) {
+        self.desired_axes = trajectory
+            .start_axis()
+            .is_some()
+            .then(|| trajectory.clone());
     }
 
     /// Publishes `/scene` (the mechanism and, when given, the desired path) at time `t`.
@@ -169,9 +182,10 @@ impl<W: LogStream> TrackLog<W> {
             frame_id: "world".into(),
             pose,
         };
+        let orientation = desired_orientation(self.desired_axes.as_ref(), rec.t);
         let desired = Pose {
             position: fvec(&rec.x_desired),
-            orientation: quat(&Se3::identity()),
+            orientation: quat(&orientation),
         };
         self.sink
             .send("/handle/desired", t_ns, &in_world(Some(desired)))?;
@@ -274,6 +288,16 @@ impl<W: LogStream> TrackLog<W> {
 /// One `/metrics` message: every field of the record by its schema
 /// ([`metrics_schema`](super::metrics_schema)), a vector as `{x, y, z}`, a scalar as a number
 /// — left out when not finite, which Foxglove plots as a gap.
+/// `/handle/desired`'s orientation at `t`: the handle's z on the trajectory's axis there (the
+/// shortest rotation from z; the spin is free), the identity without axes.
+pub(super) fn desired_orientation(trajectory: Option<&hd2_core::track::Trajectory>, t: f64) -> Se3 {
+    trajectory
+        .and_then(|traj| traj.desired_axis(t))
+        .map_or_else(Se3::identity, |a| {
+            Se3::new(crate::visual::z_onto(&a), Vector3::zeros())
+        })
+}
+
 pub(super) fn metrics(rec: &StepRecord, t_ns: u64) -> Value {
     use hd2_core::record::Record;
     let row = rec.row();
