@@ -64,6 +64,10 @@ pub struct TrackArgs {
     /// Run both controllers and plot them on the same axes.
     #[arg(long)]
     compare: bool,
+    /// Also write each run as a ROS 2 bag file (`track_ros2.mcap`: CDR `/tf`, `/joint_states`,
+    /// `/robot_description`), for `ros2 bag play` and RViz.
+    #[arg(long)]
+    ros2: bool,
     /// No progress bar and no table.
     #[arg(long)]
     quiet: bool,
@@ -82,6 +86,8 @@ struct Plan {
     out: PathBuf,
     /// `--force`: replace another subcommand's run in `out`.
     force: bool,
+    /// `--ros2`: a ROS 2 companion file per run.
+    ros2: bool,
     quiet: bool,
     json: bool,
 }
@@ -209,6 +215,7 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
         runs,
         out: args.out,
         force: args.force,
+        ros2: args.ros2,
         quiet: args.quiet || args.json,
         json: args.json,
     })
@@ -276,11 +283,14 @@ fn simulate(
     plan: &Plan,
     name: &str,
     options: TrackOptions,
-    mcap_path: &Path,
+    (mcap_path, ros2_path): (&Path, Option<&Path>),
     stop: &AtomicBool,
 ) -> anyhow::Result<Run> {
     let dev = &plan.device;
     let mut log = TrackLog::create(mcap_path, dev, options.metadata(), 250)?;
+    if let Some(p) = ros2_path {
+        log.add_ros2(p, dev)?;
+    }
     log.set_desired_axes(&plan.trajectory);
     log.write_scene(
         dev,
@@ -530,12 +540,18 @@ pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
     let stop = crate::stop_flag();
     let mut runs = Vec::new();
     for (i, (name, options)) in plan.runs.iter().enumerate() {
-        let file = if i == 0 {
-            "track.mcap".to_string()
+        let stem = if i == 0 {
+            "track".to_string()
         } else {
-            format!("track_{name}.mcap")
+            format!("track_{name}")
         };
-        let run = simulate(&plan, name, *options, &out.file(&file)?, stop)?;
+        let mcap = out.file(&format!("{stem}.mcap"))?;
+        let ros2 = if plan.ros2 {
+            Some(out.file(&format!("{stem}_ros2.mcap"))?)
+        } else {
+            None
+        };
+        let run = simulate(&plan, name, *options, (&mcap, ros2.as_deref()), stop)?;
         let interrupted = run.result.interrupted;
         runs.push(run);
         if interrupted {

@@ -11,14 +11,15 @@
 //! | `/tf` | `foxglove.FrameTransforms` | the tree `world → <arm>/base → <arm>/<joint>_link … → <arm>/tip`, and `world → handle` |
 //! | `/scene` | `foxglove.SceneUpdate` | once: every link as cylinders and spheres locked to its `/tf` frame, the handle, the desired path |
 //! | `/handle/trail` | `foxglove.SceneUpdate` | the actual path so far (a line strip, every 50 steps) |
-//! | `/handle/desired`, `/handle/actual` | `foxglove.PoseInFrame` | the desired point (identity orientation: the task prescribes none) and the actual handle pose |
+//! | `/handle/desired`, `/handle/actual` | `foxglove.PoseInFrame` | the desired point (its z along the trajectory's axis when it gives axes, else the identity) and the actual handle pose |
 //! | `/joints` | `foxglove.JointStates` | every joint of every arm |
 //! | `/metrics` | `hd2.TrackMetrics` (JSON) | the per-step numbers, plottable |
 //! | `/log` | `foxglove.Log` | warnings as they happen (singularity damping, loop opened, a failure) |
 //! | `/<arm>/robot_description` | `std_msgs/String` (JSON `{"data": …}`) | once: the arm's URDF, link names as the `/tf` frames, with visuals |
 //!
 //! Each arm's URDF is also an attachment (`<arm>.urdf`); the device and the options are
-//! metadata.
+//! metadata. [`TrackLog::add_ros2`] writes the same steps as ROS 2 messages to a second file
+//! ([`ros2`]).
 //!
 //! **Crash safety.** A log is written as `<name>.partial` and renamed to its final name only
 //! when complete (summary and footer written). Underneath is a [`DurableFile`]: the writer
@@ -195,6 +196,7 @@ fn vec_json(v: &Vector3<f64>) -> Value {
 }
 
 mod cloud;
+pub mod ros2;
 mod scenery;
 mod sink;
 mod store;

@@ -125,6 +125,13 @@ impl<W: LogStream> Sink<W> {
         self.write_bytes(topic, t_ns)
     }
 
+    /// A message already encoded (`data`), e.g. CDR.
+    pub(super) fn send_raw(&mut self, topic: &str, t_ns: u64, data: &[u8]) -> Result<(), LogError> {
+        self.buf.clear();
+        self.buf.extend_from_slice(data);
+        self.write_bytes(topic, t_ns)
+    }
+
     pub(super) fn send_json(
         &mut self,
         topic: &str,

@@ -16,6 +16,8 @@ pub struct TrackLog<W: LogStream> {
     radius: f64,
     /// The trajectory, when its axes orient `/handle/desired` ([`TrackLog::set_desired_axes`]).
     desired_axes: Option<hd2_core::track::Trajectory>,
+    /// The ROS 2 companion file, when asked for ([`TrackLog::add_ros2`]).
+    ros2: Option<super::ros2::Ros2File>,
 }
 
 impl TrackLog<DurableFile> {
@@ -81,7 +83,17 @@ impl<W: LogStream> TrackLog<W> {
             described: false,
             radius,
             desired_axes: None,
+            ros2: None,
         })
+    }
+
+    /// Also writes every step as ROS 2 messages (CDR, `ros2msg` schemas) to a second MCAP file
+    /// at `path`: `/tf`, `/joint_states` and `/robot_description` (the whole-device URDF), for
+    /// `ros2 bag play` and RViz (see [`super::ros2`]). Crash-safe as this log (`.partial`,
+    /// checkpointed with it, renamed by [`TrackLog::finish`]).
+    pub fn add_ros2(&mut self, path: &Path, model: &DeviceModel) -> Result<(), LogError> {
+        self.ros2 = Some(super::ros2::Ros2File::create(path, model)?);
+        Ok(())
     }
 
     /// `/handle/desired` takes its orientation from `trajectory`'s axes (the handle's z on the
@@ -168,6 +180,9 @@ impl<W: LogStream> TrackLog<W> {
         }
         let t_ns = nanos(rec.t);
         let tf = frame_transforms(model, arm_frames, t_ns);
+        if let Some(r) = &mut self.ros2 {
+            r.step(t_ns, &tf, q)?;
+        }
         let handle = tf
             .transforms
             .last()
@@ -261,13 +276,19 @@ impl<W: LogStream> TrackLog<W> {
     /// Finishes the current chunk and flushes it to the file.
     pub fn flush(&mut self) -> Result<(), LogError> {
         self.since_flush = 0;
+        if let Some(r) = &mut self.ros2 {
+            r.flush()?;
+        }
         self.sink.flush()
     }
 
     /// Gives the log up after a write error: a log made by [`TrackLog::create`] removes its
     /// `.partial` file (an incomplete log never survives a failed run).
-    pub fn abandon(self) {
+    pub fn abandon(mut self) {
         let path = self.publish.clone();
+        if let Some(r) = self.ros2.take() {
+            r.abandon();
+        }
         drop(self);
         if let Some(p) = path {
             let _ = std::fs::remove_file(partial_path(&p));
@@ -276,7 +297,10 @@ impl<W: LogStream> TrackLog<W> {
 
     /// Writes the summary and footer; the file is complete (and, made by
     /// [`TrackLog::create`], renamed from `.partial` to its final name).
-    pub fn finish(self) -> Result<(), LogError> {
+    pub fn finish(mut self) -> Result<(), LogError> {
+        if let Some(r) = self.ros2.take() {
+            r.finish()?;
+        }
         self.sink.finish().map(drop)?;
         match &self.publish {
             Some(path) => publish(path),
