@@ -11,6 +11,7 @@ mod design;
 mod device;
 mod export;
 mod info;
+mod live;
 mod numfmt;
 mod outdir;
 mod plot;

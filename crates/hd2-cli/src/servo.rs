@@ -63,6 +63,11 @@ pub struct ServoArgs {
     /// this the run refuses, exit 2, and names them).
     #[arg(long)]
     force: bool,
+    /// Serve the running loop live over the Foxglove WebSocket protocol on ADDR (default
+    /// 127.0.0.1:8765; port 0 picks a free one): `/tf`, `/scene` and `/joints` at 30 Hz,
+    /// sent by threads of their own, so the loop never waits for a viewer.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::live::DEFAULT_ADDR)]
+    live: Option<String>,
     /// No table.
     #[arg(long)]
     quiet: bool,
@@ -304,19 +309,37 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
     } else {
         crate::progress_bar(cycles as u64, "servo")
     };
-    let done = std::sync::atomic::AtomicUsize::new(0);
+    let live = args
+        .live
+        .as_deref()
+        .map(crate::live::Live::start)
+        .transpose()?;
+    let path = crate::track::desired_path(&trajectory);
+    let monitor = hd2_core::haptic::ServoMonitor::new(dev.joint_count());
     let finished = std::sync::atomic::AtomicBool::new(false);
     let run = std::thread::scope(|scope| {
         scope.spawn(|| {
             while !finished.load(std::sync::atomic::Ordering::Relaxed) {
-                bar.set_position(done.load(std::sync::atomic::Ordering::Relaxed) as u64);
+                let done = monitor.cycles.load(std::sync::atomic::Ordering::Relaxed);
+                bar.set_position(done as u64);
                 std::thread::sleep(std::time::Duration::from_millis(100));
             }
         });
-        let run = run_servo_with(&dev, &trajectory, scene, options, stop, Some(&done));
+        if let Some(live) = &live {
+            scope.spawn(|| live.stream(&dev, &path, &|| monitor.latest(), &finished));
+        }
+        let run = run_servo_with(&dev, &trajectory, scene, options, stop, Some(&monitor));
         finished.store(true, std::sync::atomic::Ordering::Relaxed);
         run
-    })?;
+    });
+    let clients = live.as_ref().map(crate::live::Live::clients);
+    if let Some(live) = live {
+        live.stop();
+    }
+    let run = run?;
+    if let Some(n) = clients {
+        eprintln!("hd2: live view closed ({n} client(s) connected at the end)");
+    }
     bar.finish_and_clear();
     crate::write_summary(&out.file("summary.json")?, &run.report, args.json)?;
     write_mcap(

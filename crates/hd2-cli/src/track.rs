@@ -64,6 +64,11 @@ pub struct TrackArgs {
     /// Run both controllers and plot them on the same axes.
     #[arg(long)]
     compare: bool,
+    /// Serve the run live over the Foxglove WebSocket protocol on ADDR (default
+    /// 127.0.0.1:8765; port 0 picks a free one) — `/tf`, `/scene`, `/joints` at 30 Hz — with
+    /// the simulation paced to real time so it can be watched.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::live::DEFAULT_ADDR)]
+    live: Option<String>,
     /// Also write each run as a ROS 2 bag file (`track_ros2.mcap`: CDR `/tf`, `/joint_states`,
     /// `/robot_description`), for `ros2 bag play` and RViz.
     #[arg(long)]
@@ -88,6 +93,8 @@ struct Plan {
     force: bool,
     /// `--ros2`: a ROS 2 companion file per run.
     ros2: bool,
+    /// `--live ADDR`.
+    live: Option<String>,
     quiet: bool,
     json: bool,
 }
@@ -216,6 +223,7 @@ fn plan(args: TrackArgs) -> anyhow::Result<Plan> {
         out: args.out,
         force: args.force,
         ros2: args.ros2,
+        live: args.live,
         quiet: args.quiet || args.json,
         json: args.json,
     })
@@ -230,14 +238,49 @@ struct Run {
 /// progress bar, warnings on stderr and in `/log`, and Ctrl-C as a stop.
 struct Observer<'a> {
     log: TrackLog<hd2_io::mcap_log::DurableFile>,
+    /// The live view, its wall-clock start, the run's start time and the next send.
+    live: Option<LiveView<'a>>,
     model: &'a DeviceModel,
     bar: indicatif::ProgressBar,
     stop: &'a AtomicBool,
     error: Option<hd2_io::mcap_log::LogError>,
 }
 
+/// A tracking run shown live, paced to real time.
+struct LiveView<'a> {
+    live: &'a crate::live::Live,
+    path: &'a [nalgebra::Vector3<f64>],
+    wall0: std::time::Instant,
+    t0: f64,
+    next_state: std::time::Instant,
+    next_scene: std::time::Instant,
+}
+
+impl LiveView<'_> {
+    /// Waits until the wall clock reaches the record's time, and sends the view when due.
+    fn show(&mut self, model: &DeviceModel, q: &[f64], t: f64) {
+        let due = self.wall0 + std::time::Duration::from_secs_f64((t - self.t0).max(0.0));
+        let now = std::time::Instant::now();
+        if due > now {
+            std::thread::sleep(due - now);
+        }
+        let now = std::time::Instant::now();
+        if now >= self.next_scene {
+            self.live.send_scene(model, self.path, t);
+            self.next_scene = now + std::time::Duration::from_secs(1);
+        }
+        if now >= self.next_state {
+            self.live.send_state(model, q, t);
+            self.next_state = now + std::time::Duration::from_secs_f64(1.0 / crate::live::LIVE_HZ);
+        }
+    }
+}
+
 impl TrackObserver for Observer<'_> {
     fn on_record(&mut self, sim: &Simulation<'_>, rec: &StepRecord) -> ControlFlow<()> {
+        if let Some(v) = &mut self.live {
+            v.show(self.model, sim.q(), rec.t);
+        }
         let written = self
             .log
             .write_live_step(self.model, rec, sim.q(), sim.data())
@@ -285,6 +328,7 @@ fn simulate(
     options: TrackOptions,
     (mcap_path, ros2_path): (&Path, Option<&Path>),
     stop: &AtomicBool,
+    live: Option<&crate::live::Live>,
 ) -> anyhow::Result<Run> {
     let dev = &plan.device;
     let mut log = TrackLog::create(mcap_path, dev, options.metadata(), 250)?;
@@ -303,8 +347,18 @@ fn simulate(
         let steps = plan.trajectory.duration() / options.dt;
         crate::progress_bar(steps.round() as u64, name)
     };
+    let path = desired_path(&plan.trajectory);
+    let now = std::time::Instant::now();
     let mut observer = Observer {
         log,
+        live: live.map(|live| LiveView {
+            live,
+            path: &path,
+            wall0: now,
+            t0: plan.trajectory.start(),
+            next_state: now,
+            next_scene: now,
+        }),
         model: dev,
         bar,
         stop,
@@ -538,6 +592,11 @@ pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
     let plan = plan(args)?;
     let mut out = OutDir::open(&plan.out, "track", plan.force)?;
     let stop = crate::stop_flag();
+    let live = plan
+        .live
+        .as_deref()
+        .map(crate::live::Live::start)
+        .transpose()?;
     let mut runs = Vec::new();
     for (i, (name, options)) in plan.runs.iter().enumerate() {
         let stem = if i == 0 {
@@ -551,12 +610,22 @@ pub fn run(args: TrackArgs) -> anyhow::Result<u8> {
         } else {
             None
         };
-        let run = simulate(&plan, name, *options, (&mcap, ros2.as_deref()), stop)?;
+        let run = simulate(
+            &plan,
+            name,
+            *options,
+            (&mcap, ros2.as_deref()),
+            stop,
+            live.as_ref(),
+        )?;
         let interrupted = run.result.interrupted;
         runs.push(run);
         if interrupted {
             break;
         }
+    }
+    if let Some(live) = live {
+        live.stop();
     }
     let summary = Value::Object(
         runs.iter()

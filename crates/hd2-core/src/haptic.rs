@@ -353,15 +353,50 @@ pub fn run_servo(
     run_servo_with(model, trajectory, scene, options, stop, None)
 }
 
-/// [`run_servo`] reporting the cycles done to `progress` (one relaxed store a cycle, nothing
-/// that could delay one): a progress bar reads it from another thread.
+/// What a running servo loop shows to other threads ([`run_servo_with`]): the cycles done and
+/// the latest configuration. The loop only ever *tries* the lock (and skips the copy when a
+/// reader holds it), so watching never delays a cycle; the copy reuses the slot's memory.
+#[derive(Debug, Default)]
+pub struct ServoMonitor {
+    /// Cycles done so far.
+    pub cycles: std::sync::atomic::AtomicUsize,
+    latest: std::sync::Mutex<Vec<f64>>,
+}
+
+impl ServoMonitor {
+    /// A monitor for a device of `joints` joints (the slot's memory reserved up front, so the
+    /// loop's copies never allocate).
+    #[must_use]
+    pub fn new(joints: usize) -> Self {
+        Self {
+            cycles: std::sync::atomic::AtomicUsize::new(0),
+            latest: std::sync::Mutex::new(Vec::with_capacity(joints)),
+        }
+    }
+
+    /// The latest configuration (concatenated joints; empty before the first cycle).
+    #[must_use]
+    pub fn latest(&self) -> Vec<f64> {
+        self.latest.lock().map(|q| q.clone()).unwrap_or_default()
+    }
+
+    fn offer(&self, q: &[f64]) {
+        if let Ok(mut slot) = self.latest.try_lock() {
+            slot.clear();
+            slot.extend_from_slice(q);
+        }
+    }
+}
+
+/// [`run_servo`] reporting to `monitor` each cycle (a relaxed store and a lock *tried*, nothing
+/// that could delay a cycle): a progress bar or a live view reads it from another thread.
 pub fn run_servo_with(
     model: &DeviceModel,
     trajectory: &Trajectory,
     scene: HapticScene,
     options: ServoLoopOptions,
     stop: &AtomicBool,
-    progress: Option<&std::sync::atomic::AtomicUsize>,
+    monitor: Option<&ServoMonitor>,
 ) -> Result<ServoRun> {
     let scene = scene.validated()?;
     if !(options.rate_hz.is_finite() && (MIN_RATE_HZ..=MAX_RATE_HZ).contains(&options.rate_hz)) {
@@ -434,8 +469,9 @@ pub fn run_servo_with(
         });
         q_log.extend_from_slice(servo.q());
         tau_log.extend_from_slice(servo.torques());
-        if let Some(p) = progress {
-            p.store(i + 1, Ordering::Relaxed);
+        if let Some(m) = monitor {
+            m.offer(servo.q());
+            m.cycles.store(i + 1, Ordering::Relaxed);
         }
     }
     let wall = t0.elapsed().as_secs_f64();

@@ -196,6 +196,7 @@ fn vec_json(v: &Vector3<f64>) -> Value {
 }
 
 mod cloud;
+mod live;
 pub mod ros2;
 mod scenery;
 mod sink;
@@ -205,6 +206,7 @@ mod tests;
 mod track;
 
 pub use cloud::write_point_cloud;
+pub use live::{live_joints, live_scene, live_tf};
 pub use store::{DurableFile, LogStream, Store, StreamEnd, checkpoint, partial_path};
 pub use track::TrackLog;
 
