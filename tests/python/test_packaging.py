@@ -50,3 +50,44 @@ def test_pip_installs_the_same_cli():
                          timeout=120)
     assert mod.returncode == 0 and mod.stdout == cargo_cli.stdout, mod.stderr
     assert shutil.which("hd2", path=os.path.dirname(sys.executable)) == script
+
+
+def test_the_sdist_builds_with_locked(tmp_path):
+    """Issue 24 item 6: the sdist holds the workspace and Cargo.lock as they are (maturin's
+    git generator), so `cargo --locked` accepts it: resolving the unpacked sdist's workspace
+    needs no change to its lock (what made `pip wheel` of the old sdist fail with --locked).
+    The sources are the tree's own, which the test command builds already; compiling them a
+    second time from the sdist (~5 min on 2 cores) is left out."""
+    import tarfile
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    maturin = shutil.which("maturin", path=os.path.dirname(sys.executable)) or "maturin"
+    r = subprocess.run([maturin, "sdist", "-o", str(tmp_path)], cwd=root, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    (sdist,) = list(tmp_path.glob("hd2-*.tar.gz"))
+    with tarfile.open(sdist) as t:
+        names = t.getnames()
+        t.extractall(tmp_path / "x", filter="data")
+    top = tmp_path / "x" / names[0].split("/")[0]
+    assert (top / "Cargo.lock").is_file() and (top / "crates" / "hd2-c" / "Cargo.toml").is_file()
+    r = subprocess.run(["cargo", "metadata", "--locked", "--offline", "--format-version", "1"],
+                       cwd=top, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    members = {p["name"] for p in __import__("json").loads(r.stdout)["packages"] if p["source"] is None}
+    assert {"hd2", "hd2-core", "hd2-io", "hd2-py", "hd2-cli", "hd2-c"} <= members
+
+
+def test_stubtest_passes_without_dask(tmp_path):
+    """Issue 24 item 6: the stubs match the runtime when dask is not installed too (the test
+    command's own stubtest runs with it): dask and distributed are made unimportable here."""
+    for name in ("dask", "distributed"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "__init__.py").write_text('raise ImportError("blocked for the test")\n')
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    check = subprocess.run([sys.executable, "-c", "import dask"], capture_output=True, env=env)
+    assert check.returncode != 0, "dask is blocked"
+    r = subprocess.run([sys.executable, "-m", "mypy.stubtest", "hd2"], cwd=run_dir, capture_output=True,
+                       text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
