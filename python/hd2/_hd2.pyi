@@ -160,6 +160,10 @@ class Servo:
         out: Optional[tuple[_F64, _F64]] = None,
     ) -> tuple[_F64, _F64]:
         """Motor angles (n_active,) and wrench [m; f] (6,) -> (handle pose (4, 4), torques)."""
+    def render(self, wrench: npt.ArrayLike, out: Optional[_F64] = None) -> _F64:
+        """Torques for wrench [m; f] (6,) at the last step's configuration, without another FK."""
+    @property
+    def conditioning(self) -> dict[str, Any]: ...
     @property
     def squeeze(self) -> float: ...
     @squeeze.setter

@@ -140,3 +140,28 @@ def test_overlapping_out_arrays_are_refused(dev):
         servo.step(a, np.zeros(6), out=(P, buf[15:21]))
     pose, tau = servo.step(a, np.zeros(6), out=(P, buf[16:22]))
     assert tau.base is buf and np.abs(pose[:3, 3]).max() > 0.01
+
+
+def test_render_and_conditioning_match_step_and_analyze():
+    """The CHAI3D split from Python (issue 24): step with no wrench, then render(wrench), gives
+    step(wrench)'s torques bit for bit; conditioning is analyze()'s at the servo's q."""
+    dev = hd2.Device.hd2()
+    split, whole = hd2.Servo(dev), hd2.Servo(dev)
+    with pytest.raises(hd2.Error, match="call step"):
+        split.render(np.zeros(6))
+    a = actives(dev, dev.home)
+    for k in range(5):
+        ak = a + 1e-3 * k * np.array([1.0, 0.0, -1.0, 0.0, 0.5, 0.0])
+        w = np.array([0.0, 0.01 * k, 0.0, 1.0, -0.5, 2.0])
+        split.step(ak, np.zeros(6))
+        tau = split.render(w)
+        _, expected = whole.step(ak, w)
+        assert np.array_equal(tau, expected)
+        c = split.conditioning
+        an = dev.analyze(split.q)
+        assert c["classification"] == an.classification == "regular"
+        assert abs(c["condition"] - an.condition) <= 1e-11 * an.condition
+    out = np.full(6, 7.0)
+    with pytest.raises(hd2.Error):
+        split.render([np.nan, 0, 0, 0, 0, 0], out=out)
+    assert np.all(out == 0.0), "a failed render zeroes out"

@@ -166,6 +166,57 @@ impl Servo {
         Ok((pose, tau))
     }
 
+    /// render(wrench, out=None) -> torques (n_active,): the torques for `wrench` (6,) `[m; f]`
+    /// at the last step's configuration, without another FK — the `setForce` half of a cycle
+    /// whose `getPosition` half was `step(active, zeros)`; equal to `step` with this wrench
+    /// at the same angles. `out`: an array (n_active,) to write into (returned). Fails safe:
+    /// on an error (no good step yet, a non-finite wrench, singular statics) `out` is zeroed
+    /// before the error is raised.
+    #[pyo3(signature = (wrench, out = None))]
+    fn render<'py>(
+        &mut self,
+        py: Python<'py>,
+        wrench: &Bound<'py, PyAny>,
+        out: Option<Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let na = self.active.len();
+        let tau = match &out {
+            Some(t) => check_out::<Ix1>(t, "out", &[na])?,
+            None => PyArray1::zeros(py, [na], false),
+        };
+        let r = (|| -> PyResult<()> {
+            let mut w = [0.0; 6];
+            read_into(wrench, "wrench", &mut w)?;
+            let w = Wrench::from_vector(&Vector6::from_column_slice(&w));
+            if self.last.is_none() {
+                self.last()?;
+            }
+            self.servo.render(&w).map_err(core_err("wrench"))?;
+            write_into(&tau, self.servo.torques().iter().copied())
+        })();
+        if r.is_err() {
+            write_into(&tau, std::iter::repeat(0.0))?;
+        }
+        r?;
+        Ok(tau)
+    }
+
+    /// The conditioning of the last step's configuration, as `Device.analyze` reports it:
+    /// `{"sigma_min", "sigma_max", "condition", "manipulability", "classification"}`, computed
+    /// without allocation in the core.
+    #[getter]
+    fn conditioning<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        self.last()?;
+        let c = self.servo.conditioning().map_err(core_err("servo"))?;
+        let d = pyo3::types::PyDict::new(py);
+        d.set_item("sigma_min", c.sigma_min)?;
+        d.set_item("sigma_max", c.sigma_max)?;
+        d.set_item("condition", c.condition)?;
+        d.set_item("manipulability", c.manipulability)?;
+        d.set_item("classification", c.classification.as_str())?;
+        Ok(d)
+    }
+
     /// The internal squeeze (N) added to every step's torques.
     #[getter]
     fn squeeze(&self) -> f64 {
