@@ -67,6 +67,9 @@ struct ChainJointSpec {
     /// A universal joint's two axes (default z, then y), in the joint frame.
     axes: Option<[[f64; 3]; 2]>,
     mimic: Option<MimicSpec>,
+    /// The motor's largest effort (N·m, N) and speed (rad/s, m/s), when known.
+    effort: Option<f64>,
+    velocity: Option<f64>,
 }
 
 fn z_axis() -> [f64; 3] {
@@ -78,6 +81,7 @@ fn z_axis() -> [f64; 3] {
 fn chain_arm(name: &str, chain: &[ChainJointSpec], tip: Se3) -> Result<ArmModel, String> {
     let mut joints = Vec::with_capacity(chain.len());
     let mut mimic = Vec::with_capacity(chain.len());
+    let mut actuators = Vec::with_capacity(chain.len());
     for (i, j) in chain.iter().enumerate() {
         let placement = pose(j.placement.as_ref())
             .map_err(|e| format!("chain joint {i}: key `placement`: {e}"))?;
@@ -85,6 +89,11 @@ fn chain_arm(name: &str, chain: &[ChainJointSpec], tip: Se3) -> Result<ArmModel,
             .map_err(|e| format!("chain joint {i} ('{}'): {e}", j.name))?
         {
             mimic.extend(expanded.iter().map(|_| None));
+            actuators.extend(
+                expanded
+                    .iter()
+                    .map(|_| hd2_core::arm::ActuatorLimits::default()),
+            );
             joints.extend(expanded);
             continue;
         }
@@ -112,8 +121,14 @@ fn chain_arm(name: &str, chain: &[ChainJointSpec], tip: Se3) -> Result<ArmModel,
             multiplier: m.multiplier,
             offset: m.offset,
         }));
+        actuators.push(hd2_core::arm::ActuatorLimits {
+            effort: j.effort,
+            velocity: j.velocity,
+        });
     }
-    ArmModel::with_mimic(name, joints, tip, mimic).map_err(|e| e.to_string())
+    ArmModel::with_mimic(name, joints, tip, mimic)
+        .and_then(|a| a.with_actuator_limits(actuators))
+        .map_err(|e| e.to_string())
 }
 
 /// An arm from a generic joint chain given as data with the device file's `chain` keys (per
@@ -141,9 +156,14 @@ fn compound_joint(
     if kind != "universal" && kind != "cylindrical" {
         return Ok(None);
     }
-    if j.limits.is_some() || j.offset != 0.0 || j.mimic.is_some() {
+    if j.limits.is_some()
+        || j.offset != 0.0
+        || j.mimic.is_some()
+        || j.effort.is_some()
+        || j.velocity.is_some()
+    {
         return Err(format!(
-            "a {kind} joint takes no `limits`, `offset` or `mimic`: write its joints out as revolute/prismatic ones to give them"
+            "a {kind} joint takes no `limits`, `offset`, `mimic`, `effort` or `velocity`: write its joints out as revolute/prismatic ones to give them"
         ));
     }
     let revolute =
@@ -229,6 +249,9 @@ struct JointSpec {
     limits: Option<[f64; 2]>,
     name: Option<String>,
     mimic: Option<MimicSpec>,
+    /// The motor's largest effort and speed, when known (as for chain joints).
+    effort: Option<f64>,
+    velocity: Option<f64>,
 }
 
 /// A coupling: this joint follows `joint` of the same arm, `q = multiplier · q_joint + offset`.
@@ -350,6 +373,7 @@ fn build_arm(
                     .map_err(|e| err(format!("key `dh`: {e}")))?;
             let mut rows = Vec::new();
             let mut mimic = Vec::new();
+            let mut actuators = Vec::new();
             for (i, j) in joints.iter().enumerate() {
                 let jl = line_of(text, j.span().start);
                 let js = j.get_ref();
@@ -363,8 +387,12 @@ fn build_arm(
                     if js.kind == "universal" {
                         return Err(at("a universal joint is two DH rows: revolute (α = ±π/2, a = 0, d, θ) then revolute (the row's α, a, d = 0); or write the arm as a `chain` with kind = \"universal\"".into()));
                     }
-                    if js.limits.is_some() || js.mimic.is_some() {
-                        return Err(at("a cylindrical row takes no `limits` or `mimic`: write its two rows (revolute, then prismatic) to give them".into()));
+                    if js.limits.is_some()
+                        || js.mimic.is_some()
+                        || js.effort.is_some()
+                        || js.velocity.is_some()
+                    {
+                        return Err(at("a cylindrical row takes no `limits`, `mimic`, `effort` or `velocity`: write its two rows (revolute, then prismatic) to give them".into()));
                     }
                     let name = js
                         .name
@@ -378,6 +406,7 @@ fn build_arm(
                     );
                     rows.extend(pair);
                     mimic.extend([None, None]);
+                    actuators.extend([hd2_core::arm::ActuatorLimits::default(); 2]);
                     continue;
                 }
                 let kind: JointKind = js.kind.parse().map_err(|e| {
@@ -395,6 +424,10 @@ fn build_arm(
                     active: js.active,
                     limits: js.limits,
                     name: js.name.clone(),
+                });
+                actuators.push(hd2_core::arm::ActuatorLimits {
+                    effort: js.effort,
+                    velocity: js.velocity,
                 });
                 mimic.push(js.mimic.as_ref().map(|m| hd2_core::arm::Mimic {
                     master: m.joint.clone(),
@@ -419,11 +452,13 @@ fn build_arm(
                     m.master
                 )));
             }
-            if mimic.iter().any(Option::is_some) {
+            let arm = if mimic.iter().any(Option::is_some) {
                 arm.with_couplings(mimic).map_err(|e| err(e.to_string()))?
             } else {
                 arm
-            }
+            };
+            arm.with_actuator_limits(actuators)
+                .map_err(|e| err(e.to_string()))?
         }
         (None, Some(path)) => {
             if a.dh.is_some() || a.tip.is_some() {
@@ -484,6 +519,14 @@ fn arm_table(arm: &ArmModel) -> toml::Table {
             t.insert("limits".into(), floats(&l));
         }
     };
+    let actuator = |t: &mut Table, i: usize| {
+        let a = arm.actuator_limits(i);
+        for (key, v) in [("effort", a.effort), ("velocity", a.velocity)] {
+            if let Some(v) = v {
+                t.insert(key.into(), Value::Float(v));
+            }
+        }
+    };
     let mut t = Table::new();
     t.insert("name".into(), Value::String(arm.name().to_string()));
     if let Some(dh) = arm.dh() {
@@ -501,6 +544,7 @@ fn arm_table(arm: &ArmModel) -> toml::Table {
             j.insert("kind".into(), Value::String(r.kind.as_str().into()));
             j.insert("active".into(), Value::Boolean(r.active));
             limits(&mut j, r.limits);
+            actuator(&mut j, i);
             if let Some(n) = &r.name {
                 j.insert("name".into(), Value::String(n.clone()));
             }
@@ -519,6 +563,7 @@ fn arm_table(arm: &ArmModel) -> toml::Table {
             j.insert("active".into(), Value::Boolean(jt.active));
             j.insert("offset".into(), Value::Float(jt.offset));
             limits(&mut j, jt.limits);
+            actuator(&mut j, i);
             j.insert("placement".into(), pose(&jt.placement));
             j.insert("axis".into(), floats(jt.axis.as_slice()));
             if let Some(m) = arm.mimic(i) {

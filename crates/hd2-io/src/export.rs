@@ -9,8 +9,9 @@
 //! carries `<arm>/handle`, which the closure welds to `handle`.
 //!
 //! What the device file does not give is not invented: no inertias (the MJCF bounds masses as
-//! MuJoCo requires, the URDF writes no `<inertial>`), no actuator limits (the MJCF motors are
-//! unbounded, the URDF's required `effort`/`velocity` are 0, "not given"). The XML is written
+//! MuJoCo requires, the URDF writes no `<inertial>`); actuator limits (`effort`, `velocity` on a
+//! joint of the device file) where it gives them — else the MJCF motor is unbounded and the
+//! URDF's required `effort`/`velocity` are 0, "not given". The XML is written
 //! by hand, as the per-arm URDF is: a few fixed element shapes with every text escaped.
 
 use std::fmt::Write as _;
@@ -199,7 +200,7 @@ pub fn device_to_mjcf(model: &DeviceModel) -> Result<String, ExportError> {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "<mujoco model=\"{}\">\n  <!-- Written by hd2 from the device model: kinematics only. The device file gives no\n       inertias, so bodies carry MuJoCo's lower bounds on mass and inertia (boundmass,\n       boundinertia); no actuator limits, so the motors are unbounded. -->\n  <compiler angle=\"radian\" inertiafromgeom=\"false\" boundmass=\"1e-6\" boundinertia=\"1e-12\"/>\n  <option gravity=\"0 0 0\"/>\n  <default>\n    <geom contype=\"0\" conaffinity=\"0\" rgba=\"0.6 0.62 0.68 1\"/>\n  </default>\n  <worldbody>",
+        "<mujoco model=\"{}\">\n  <!-- Written by hd2 from the device model: kinematics only. The device file gives no\n       inertias, so bodies carry MuJoCo's lower bounds on mass and inertia (boundmass,\n       boundinertia); a motor is bounded only by an effort limit the file gives. -->\n  <compiler angle=\"radian\" inertiafromgeom=\"false\" boundmass=\"1e-6\" boundinertia=\"1e-12\"/>\n  <option gravity=\"0 0 0\"/>\n  <default>\n    <geom contype=\"0\" conaffinity=\"0\" rgba=\"0.6 0.62 0.68 1\"/>\n  </default>\n  <worldbody>",
         escape(model.name())
     );
     let mut equalities = String::new();
@@ -282,11 +283,23 @@ pub fn device_to_mjcf(model: &DeviceModel) -> Result<String, ExportError> {
     }
     s.push_str(&equalities);
     s.push_str("  </equality>\n  <actuator>\n");
-    for label in motor_joints(model) {
+    for (label, &(k, c)) in motor_joints(model).iter().zip(model.active_joints()) {
+        // The device file's effort limit, when it gives one, bounds the motor (gear 1: the
+        // control is the joint torque); otherwise the motor is unbounded.
+        let arm = &model.arms()[k].arm;
+        let name = &arm.coordinate_joint(c).name;
+        let i = arm
+            .joints()
+            .iter()
+            .position(|j| &j.name == name)
+            .unwrap_or(0);
+        let range = arm.actuator_limits(i).effort.map_or(String::new(), |e| {
+            format!(" ctrllimited=\"true\" ctrlrange=\"{:?} {e:?}\"", -e)
+        });
         let _ = writeln!(
             s,
-            "    <motor name=\"{0}\" joint=\"{0}\" gear=\"1\"/>",
-            escape(&label)
+            "    <motor name=\"{0}\" joint=\"{0}\" gear=\"1\"{range}/>",
+            escape(label)
         );
     }
     s.push_str("  </actuator>\n");
@@ -371,5 +384,72 @@ mod tests {
             .collect();
         assert_eq!(names, ["A.q1", "A.q2", "A.q3", "B.q1", "B.q2", "B.q3"]);
         assert!(!text.contains("continuous"));
+    }
+
+    /// Actuator limits from a device file's chain reach the URDF (and back) and bound the MJCF
+    /// motor; absent ones stay absent; a non-positive one is refused, naming the joint.
+    #[test]
+    fn actuator_limits_from_the_file_reach_urdf_and_mjcf() {
+        let chain: toml::Value = toml::from_str(
+            "chain = [ { name = \"m\", active = true, effort = 1.5, velocity = 12.0 }, \
+             { name = \"p\", active = false, placement = { xyz = [0.1, 0.0, 0.0] } } ]",
+        )
+        .unwrap();
+        let arm =
+            crate::device::arm_from_chain("a", chain["chain"].clone(), Se3::identity()).unwrap();
+        let a = arm.actuator_limits(0);
+        assert_eq!((a.effort, a.velocity), (Some(1.5), Some(12.0)));
+        assert_eq!(
+            arm.actuator_limits(1),
+            hd2_core::arm::ActuatorLimits::default()
+        );
+        let urdf = crate::urdf::arm_to_urdf(&arm);
+        assert!(urdf.contains("effort=\"1.5\" velocity=\"12.0\""), "{urdf}");
+        assert!(
+            urdf.contains("effort=\"0.0\" velocity=\"0.0\""),
+            "the unknown ones: {urdf}"
+        );
+        let back = crate::urdf::arm_from_urdf(&urdf, "base", "tip", None).unwrap();
+        assert_eq!(back.actuator_limits(0), a);
+        assert_eq!(
+            back.actuator_limits(1),
+            hd2_core::arm::ActuatorLimits::default()
+        );
+        // Through a device file to MJCF: the motor with a known effort is bounded by it.
+        let toml_arm = crate::device::arm_to_toml(&arm);
+        assert!(toml_arm.contains("effort = 1.5") && toml_arm.contains("velocity = 12.0"));
+        assert_eq!(crate::device::arm_from_toml(&toml_arm).unwrap(), arm);
+        let bad: toml::Value =
+            toml::from_str("chain = [ { name = \"m\", effort = -1.0 } ]").unwrap();
+        let e =
+            crate::device::arm_from_chain("a", bad["chain"].clone(), Se3::identity()).unwrap_err();
+        assert!(
+            e.contains("joint 'm': effort limit -1 is not a positive number"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn an_effort_limit_bounds_the_mjcf_motor() {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../examples/five_bar.toml"
+        ))
+        .unwrap();
+        let plain =
+            crate::device::device_from_toml_str(&text, "five_bar", std::path::Path::new("."))
+                .unwrap();
+        assert!(!device_to_mjcf(&plain).unwrap().contains("ctrlrange"));
+        let i = text.find("active = true").expect("a motor in the file");
+        let limited = format!(
+            "{}active = true, effort = 0.8{}",
+            &text[..i],
+            &text[i + 13..]
+        );
+        let dev =
+            crate::device::device_from_toml_str(&limited, "five_bar", std::path::Path::new("."))
+                .unwrap();
+        let mjcf = device_to_mjcf(&dev).unwrap();
+        assert_eq!(mjcf.matches("ctrlrange=\"-0.8 0.8\"").count(), 1, "{mjcf}");
     }
 }

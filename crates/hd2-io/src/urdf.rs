@@ -304,6 +304,7 @@ pub fn arm_from_urdf(
     chain.reverse();
 
     let mut joints = Vec::new();
+    let mut actuators: HashMap<String, hd2_core::arm::ActuatorLimits> = HashMap::new();
     let mut mimics = Vec::new();
     let mut carry = Se3::identity();
     for j in chain {
@@ -346,6 +347,14 @@ pub fn arm_from_urdf(
         // A mimic joint takes the role of the coordinate it follows.
         let role = mimic.as_ref().map_or(j.name.clone(), |m| m.master.clone());
         mimics.push(mimic);
+        let positive = |v: f64| (v.is_finite() && v > 0.0).then_some(v);
+        actuators.insert(
+            j.name.clone(),
+            hd2_core::arm::ActuatorLimits {
+                effort: positive(j.limit.effort),
+                velocity: positive(j.limit.velocity),
+            },
+        );
         joints.push(Joint {
             name: j.name.clone(),
             kind,
@@ -378,7 +387,12 @@ pub fn arm_from_urdf(
         }
     }
     merge_spherical(&notes.spherical, &mut joints, &mut mimics)?;
-    Ok(ArmModel::with_mimic(robot.name, joints, carry, mimics)?)
+    // URDF's effort and velocity (0, "not given", reads as unknown), by joint name.
+    let limits = joints
+        .iter()
+        .map(|j| actuators.get(&j.name).copied().unwrap_or_default())
+        .collect();
+    Ok(ArmModel::with_mimic(robot.name, joints, carry, mimics)?.with_actuator_limits(limits)?)
 }
 
 /// The spherical joints hd2's own export wrote as three continuous joints (`<name>.x/.y/.z`
@@ -467,14 +481,18 @@ pub fn arm_to_urdf(arm: &ArmModel) -> String {
 
 /// The `<limit>` of a joint with the position range `range` (`None`: a revolute joint without
 /// limits, written with hd2's chart `[−π, π]` and listed as unbounded; a prismatic one,
-/// ±1e9 m). The device file gives no actuator limits, and URDF requires `effort` and
-/// `velocity`: they are written as 0, meaning "not given" (no placeholder values).
-fn limit_tag(kind: JointKind, range: Option<[f64; 2]>) -> String {
+/// ±1e9 m) and the actuator limits `a` from the device file. URDF requires `effort` and
+/// `velocity`: an unknown one is written as 0, meaning "not given" (never a placeholder value;
+/// the import reads 0 back as unknown).
+fn limit_tag(kind: JointKind, range: Option<[f64; 2]>, a: hd2_core::arm::ActuatorLimits) -> String {
     let [lo, hi] = range.unwrap_or(match kind {
         JointKind::Prismatic => [-1e9, 1e9],
         _ => [-std::f64::consts::PI, std::f64::consts::PI],
     });
-    format!("<limit lower=\"{lo:?}\" upper=\"{hi:?}\" effort=\"0\" velocity=\"0\"/>")
+    let (effort, velocity) = (a.effort.unwrap_or(0.0), a.velocity.unwrap_or(0.0));
+    format!(
+        "<limit lower=\"{lo:?}\" upper=\"{hi:?}\" effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>"
+    )
 }
 
 fn visual_tag(v: &crate::visual::LinkVisual) -> String {
@@ -603,7 +621,7 @@ pub(crate) fn write_chain(
                     axis.x,
                     axis.y,
                     axis.z,
-                    limit_tag(JointKind::Revolute, None),
+                    limit_tag(JointKind::Revolute, None, Default::default()),
                 );
                 notes.unbounded.push(n.clone());
                 notes.passive.push(n.clone());
@@ -625,7 +643,7 @@ pub(crate) fn write_chain(
         if !j.active {
             notes.passive.push(jname.clone());
         }
-        let limit = limit_tag(j.kind, j.limits);
+        let limit = limit_tag(j.kind, j.limits, arm.actuator_limits(i));
         let limit = match arm.mimic(i) {
             Some(m) => format!(
                 "{limit}\n    <mimic joint=\"{}\" multiplier=\"{:?}\" offset=\"{:?}\"/>",

@@ -35,5 +35,7 @@ mod sensitivity;
 
 pub use algorithms::{JacobianFrame, compute_jacobian, forward_kinematics, jacobian};
 pub use ik::ArmIk;
-pub use model::{ArmData, ArmModel, DhConvention, DhDescription, DhRow, Joint, JointKind, Mimic};
+pub use model::{
+    ActuatorLimits, ArmData, ArmModel, DhConvention, DhDescription, DhRow, Joint, JointKind, Mimic,
+};
 pub use sensitivity::parameter_jacobian;

@@ -178,6 +178,16 @@ crate::names::named_enum!(DhConvention, "DH convention", {
     Modified => "modified",
 });
 
+/// A motor's limits as a device file or URDF gives them: the largest effort (N·m; N for a
+/// prismatic joint) and speed (rad/s; m/s). Either may be unknown (`None`); hd2 invents none.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ActuatorLimits {
+    /// The largest effort (> 0).
+    pub effort: Option<f64>,
+    /// The largest speed (> 0).
+    pub velocity: Option<f64>,
+}
+
 /// An immutable serial arm. Build it once; run the algorithms on an [`ArmData`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct ArmModel {
@@ -202,6 +212,8 @@ pub struct ArmModel {
     spherical_start: Vec<bool>,
     /// Joint `i` is column `i` (no mimic and no spherical joint).
     direct_columns: bool,
+    /// Per joint: its actuator limits as given (all unknown by default).
+    actuators: Vec<ActuatorLimits>,
 }
 
 /// The DH table an arm was built from: rows, convention and the extra tip transform.
@@ -438,17 +450,54 @@ impl ArmModel {
             coupling,
             coordinates,
             coordinate_joint,
+            actuators: vec![ActuatorLimits::default(); mimic.len()],
             mimic,
         })
+    }
+
+    /// The same arm with actuator limits, one entry per joint (not used by the kinematics;
+    /// written to URDF and MJCF). Errors: a list of the wrong length, or a limit that is not a
+    /// positive finite number.
+    pub fn with_actuator_limits(mut self, limits: Vec<ActuatorLimits>) -> Result<Self> {
+        if limits.len() != self.joints.len() {
+            return Err(Error::WrongLength {
+                what: "actuator limits (one per joint)",
+                expected: self.joints.len(),
+                got: limits.len(),
+            });
+        }
+        for (j, l) in self.joints.iter().zip(&limits) {
+            for (what, v) in [("effort", l.effort), ("velocity", l.velocity)] {
+                if let Some(v) = v
+                    && !(v.is_finite() && v > 0.0)
+                {
+                    return Err(Error::InvalidModel {
+                        reason: format!(
+                            "joint '{}': {what} limit {v} is not a positive number",
+                            j.name
+                        ),
+                    });
+                }
+            }
+        }
+        self.actuators = limits;
+        Ok(self)
+    }
+
+    /// Joint `i`'s actuator limits (unknown ones `None`; an index past the joints: none known).
+    #[must_use]
+    pub fn actuator_limits(&self, i: usize) -> ActuatorLimits {
+        self.actuators.get(i).copied().unwrap_or_default()
     }
 
     /// The same arm with the joints coupled by `mimic` (one entry per joint, as in
     /// [`ArmModel::with_mimic`]), keeping its DH description: a parallelogram leg is one DH arm
     /// whose coupled joint follows another (`q = m · q_master + b`).
     pub fn with_couplings(self, mimic: Vec<Option<Mimic>>) -> Result<Self> {
-        let dh = self.dh.clone();
+        let (dh, actuators) = (self.dh.clone(), self.actuators.clone());
         let mut arm = Self::with_mimic(self.name, self.joints, self.tip, mimic)?;
         arm.dh = dh;
+        arm.actuators = actuators;
         Ok(arm)
     }
 
