@@ -83,3 +83,14 @@ def test_joint_names_and_description_are_the_whole_device_urdf(ros2_run):
     assert {x.child_frame_id for x in tf.transforms} <= links
     assert len({x.child_frame_id for x in tf.transforms}) == len(tf.transforms)
     assert np.isfinite([x.transform.translation.x for x in tf.transforms]).all()
+
+
+def test_servo_writes_the_ros2_file_too(tmp_path):
+    r = subprocess.run([HD2, "servo", "--duration", "0.05", "--unthrottled", "--ros2", "--quiet",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    schemas, msgs = ros2_messages(tmp_path / "servo_ros2.mcap")
+    assert schemas["/tf"] == ("tf2_msgs/msg/TFMessage", "ros2msg", "cdr")
+    fox = {t for topic, _, _, t in read_all(tmp_path / "servo.mcap") if topic == "/tf"}
+    ros = {t for topic, t, _ in msgs if topic == "/tf"}
+    assert ros == fox and ros, "the ROS 2 file has a /tf wherever the Foxglove log has one"

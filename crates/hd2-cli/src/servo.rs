@@ -68,6 +68,10 @@ pub struct ServoArgs {
     /// sent by threads of their own, so the loop never waits for a viewer.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::live::DEFAULT_ADDR)]
     live: Option<String>,
+    /// Also write the run as a ROS 2 bag file (`servo_ros2.mcap`: CDR `/tf`, `/joint_states`,
+    /// `/robot_description`), for `ros2 bag play` and RViz.
+    #[arg(long)]
+    ros2: bool,
     /// No table.
     #[arg(long)]
     quiet: bool,
@@ -91,7 +95,7 @@ fn servo_schema() -> serde_json::Value {
 /// Writes the run as MCAP: the mechanism on `/tf` and the handle (as `hd2 track`, from the
 /// logged joint vectors), the simulated device's point as `/handle/desired`, and `/servo`.
 fn write_mcap(
-    path: &std::path::Path,
+    (path, ros2): (&std::path::Path, Option<&std::path::Path>),
     dev: &hd2_core::device::DeviceModel,
     run: &ServoRun,
     desired_path: &[Vector3<f64>],
@@ -100,6 +104,9 @@ fn write_mcap(
     meta.insert("rate_hz".into(), run.report.options.rate_hz.to_string());
     meta.insert("wait".into(), run.report.options.wait.to_string());
     let mut log = TrackLog::create(path, dev, meta, 250)?;
+    if let Some(p) = ros2 {
+        log.add_ros2(p, dev)?;
+    }
     log.add_json_topic("/servo", "hd2.ServoCycle", &servo_schema())?;
     log.write_scene(dev, 0.0, desired_path)?;
     let (nq, na) = (dev.joint_count(), dev.active_joints().len());
@@ -342,8 +349,14 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
     }
     bar.finish_and_clear();
     crate::write_summary(&out.file("summary.json")?, &run.report, args.json)?;
+    let mcap = out.file("servo.mcap")?;
+    let ros2 = if args.ros2 {
+        Some(out.file("servo_ros2.mcap")?)
+    } else {
+        None
+    };
     write_mcap(
-        &out.file("servo.mcap")?,
+        (&mcap, ros2.as_deref()),
         &dev,
         &run,
         &crate::track::desired_path(&trajectory),
