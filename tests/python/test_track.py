@@ -60,6 +60,51 @@ def test_write_mcap(tmp_path):
     assert counts["/metrics"] == 201 and counts["/tf"] == 201 and counts["/scene"] == 1
 
 
+def _rotate_z(q):
+    """The handle's z after the unit quaternion q = (x, y, z, w): the third column of R(q)."""
+    x, y, z, w = q.x, q.y, q.z, q.w
+    return np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+
+
+def test_write_mcap_orients_the_desired_pose_along_the_trajectory_axes(tmp_path):
+    """Issue 24: the Python run's `/handle/desired` had the identity orientation even when the
+    trajectory gives axes (the CLI's had them). An (m, 7) trajectory from the home axis to one
+    tilted by 0.2 rad: the desired frame's z is the sample axis at both samples, a unit vector in
+    their plane turning monotonically between, and an unpickled run writes the same."""
+    import pickle
+
+    dev = hd2.Device.hd2()
+    pose = dev.handle_pose(0, dev.home[0])
+    p, a0 = pose[:3, 3], pose[:3, 2]
+    side = np.cross(a0, [1.0, 0.0, 0.0])
+    side /= np.linalg.norm(side)
+    a1 = np.cos(0.2) * a0 + np.sin(0.2) * side
+    traj = np.array([[0.0, *p, *a0], [0.2, *(p + [0.005, 0, 0]), *a1]])
+    run = hd2.track(dev, trajectory=traj)
+
+    def desired(path):
+        return [(t, d.pose.orientation) for topic, _, d, t in read_all(path) if topic == "/handle/desired"]
+
+    run.write_mcap(tmp_path / "run.mcap")
+    first = desired(tmp_path / "run.mcap")
+    assert len(first) == 201
+    zs = [_rotate_z(q) for _, q in first]
+    assert np.allclose(zs[0], a0, atol=1e-9) and np.allclose(zs[-1], a1, atol=1e-9)
+    angles = [np.arccos(np.clip(z @ a0, -1, 1)) for z in zs]
+    normal = np.cross(a0, a1) / np.linalg.norm(np.cross(a0, a1))
+    for z in zs:
+        assert abs(np.linalg.norm(z) - 1) < 1e-12 and abs(z @ normal) < 1e-9
+    assert all(b >= a - 1e-12 for a, b in zip(angles, angles[1:])) and abs(angles[-1] - 0.2) < 1e-9
+    back = pickle.loads(pickle.dumps(run))
+    back.write_mcap(tmp_path / "back.mcap")
+    second = desired(tmp_path / "back.mcap")
+    assert [(t, (q.x, q.y, q.z, q.w)) for t, q in second] == [(t, (q.x, q.y, q.z, q.w)) for t, q in first]
+    # A trajectory without axes keeps the identity.
+    hold = hd2.track(dev, trajectory="hold", duration=0.01)
+    hold.write_mcap(tmp_path / "hold.mcap")
+    assert all((q.x, q.y, q.z, q.w) == (0, 0, 0, 1) for _, q in desired(tmp_path / "hold.mcap"))
+
+
 def test_write_mcap_never_writes_through_a_link(tmp_path):
     """Issue 25, critical: write_mcap(path) wrote through a link planted at `<path>.partial` and
     renamed over whatever was at `path` (as root, a device node). A link, a hard link or a

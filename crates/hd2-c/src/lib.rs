@@ -596,6 +596,28 @@ unsafe fn with_servo(
     )
 }
 
+/// [`with_servo`] for an entry point that writes motor torques: on any failure (a NULL or bad
+/// argument, a failed computation, a caught panic) `torques_out` is zeroed before returning, so
+/// a controller that sends the array anyway never pushes with a stale cycle's torques.
+///
+/// # Safety
+/// As [`with_servo`]; `torques_out` is NULL or holds [`hd2_servo_active_count`] doubles.
+unsafe fn with_servo_torques(
+    servo: *mut hd2_servo,
+    torques_out: *mut f64,
+    f: impl FnOnce(&mut hd2_servo) -> Outcome,
+) -> hd2_status {
+    // SAFETY: the contract.
+    let na = unsafe { hd2_servo_active_count(servo) };
+    // SAFETY: the contract.
+    let status = unsafe { with_servo(servo, f) };
+    if status != hd2_status::HD2_OK && !torques_out.is_null() && torques_out.is_aligned() {
+        // SAFETY: aligned, non-NULL, `na` doubles (the contract; 0 for a NULL servo).
+        unsafe { std::ptr::write_bytes(torques_out, 0, na) };
+    }
+    status
+}
+
 /// Number of motors of the servo's device (the length of `angles` and `torques_out`); 0 for
 /// NULL.
 ///
@@ -697,10 +719,9 @@ pub unsafe extern "C" fn hd2_servo_step(
 ) -> hd2_status {
     // SAFETY: the contract.
     let na = unsafe { hd2_servo_active_count(servo) };
-    let tau_ok = !servo.is_null() && !torques_out.is_null() && torques_out.is_aligned();
     // SAFETY: the contract.
-    let status = unsafe {
-        with_servo(servo, |s| {
+    unsafe {
+        with_servo_torques(servo, torques_out, |s| {
             s.last = None;
             nonnull(pose_out.cast_const(), "pose_out")?;
             nonnull(torques_out.cast_const(), "torques_out")?;
@@ -725,12 +746,7 @@ pub unsafe extern "C" fn hd2_servo_step(
             s.last = Some(step);
             Ok(())
         })
-    };
-    if status != hd2_status::HD2_OK && tau_ok {
-        // SAFETY: aligned, non-NULL, `na` doubles (the contract).
-        unsafe { std::ptr::write_bytes(torques_out, 0, na) };
     }
-    status
 }
 
 /// The torques (into `torques_out`, [`hd2_servo_active_count`] values) that render `wrench`
@@ -752,11 +768,8 @@ pub unsafe extern "C" fn hd2_servo_render(
     dropped_out: *mut f64,
 ) -> hd2_status {
     // SAFETY: the contract.
-    let na = unsafe { hd2_servo_active_count(servo) };
-    let tau_ok = !servo.is_null() && !torques_out.is_null() && torques_out.is_aligned();
-    // SAFETY: the contract.
-    let status = unsafe {
-        with_servo(servo, |s| {
+    unsafe {
+        with_servo_torques(servo, torques_out, |s| {
             nonnull(torques_out.cast_const(), "torques_out")?;
             if !dropped_out.is_null() {
                 nonnull(dropped_out.cast_const(), "dropped_out")?;
@@ -764,9 +777,7 @@ pub unsafe extern "C" fn hd2_servo_render(
             let mut w = [0.0; 6];
             read_doubles(wrench, &mut w, "wrench")?;
             let w = Wrench::from_vector(&Vector6::from_column_slice(&w));
-            if s.last.is_none() {
-                last_step(s)?;
-            }
+            last_step(s)?;
             let dropped = s.servo.render(&w).map_err(core)?;
             write_doubles(torques_out, s.servo.torques());
             if !dropped_out.is_null() {
@@ -774,12 +785,7 @@ pub unsafe extern "C" fn hd2_servo_render(
             }
             Ok(())
         })
-    };
-    if status != hd2_status::HD2_OK && tau_ok {
-        // SAFETY: aligned, non-NULL, `na` doubles (the contract).
-        unsafe { std::ptr::write_bytes(torques_out, 0, na) };
     }
-    status
 }
 
 /// The last step's report (iterations, closure residual, floated motion, dropped wrench).

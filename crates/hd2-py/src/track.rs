@@ -26,6 +26,36 @@ pub struct TrackRun {
     device: NativeDevice,
     model: DeviceModel,
     result: TrackResult,
+    /// The trajectory when its samples carry handle axes (they orient `/handle/desired` in
+    /// [`TrackRun::write_mcap`]); `None` otherwise.
+    axes: Option<Trajectory>,
+}
+
+/// A sampled trajectory with axes as plain rows `(t, x, axis)`, for the pickle state.
+type AxisRows = (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>);
+
+/// `trajectory` when it has handle axes (only samples do).
+fn with_axes(trajectory: &Trajectory) -> Option<Trajectory> {
+    trajectory
+        .start_axis()
+        .is_some()
+        .then(|| trajectory.clone())
+}
+
+/// The rows of a sampled trajectory with axes (the pickle state), `None` for any other.
+fn axis_rows(trajectory: Option<&Trajectory>) -> Option<AxisRows> {
+    match trajectory? {
+        Trajectory::Samples {
+            t,
+            x,
+            axis: Some(a),
+        } => Some((
+            t.clone(),
+            x.iter().map(|v| [v.x, v.y, v.z]).collect(),
+            a.iter().map(|v| [v.x, v.y, v.z]).collect(),
+        )),
+        _ => None,
+    }
 }
 
 #[pymethods]
@@ -35,17 +65,32 @@ impl TrackRun {
     fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
         let state = pythonize::pythonize(py, &self.result)?;
         let device = Bound::new(py, self.device.clone())?;
+        let axes = axis_rows(self.axes.as_ref());
         Ok((
             py.get_type::<Self>().getattr("_from_state")?,
-            (device, state).into_pyobject(py)?.into_any(),
+            (device, state, axes).into_pyobject(py)?.into_any(),
         ))
     }
 
-    /// Rebuilds a pickled run.
+    /// Rebuilds a pickled run (`axes`: the trajectory's `(t, x, axis)` rows when it had axes;
+    /// absent from pickles made before they were kept).
     #[staticmethod]
-    fn _from_state(device: &NativeDevice, state: &Bound<'_, PyAny>) -> PyResult<Self> {
+    #[pyo3(signature = (device, state, axes = None))]
+    fn _from_state(
+        device: &NativeDevice,
+        state: &Bound<'_, PyAny>,
+        axes: Option<AxisRows>,
+    ) -> PyResult<Self> {
         let result: TrackResult = pythonize::depythonize(state)
             .map_err(|e| value_error(format!("not a pickled TrackRun: {e}")))?;
+        let axes = axes
+            .map(|(t, x, a)| {
+                let v = |r: Vec<[f64; 3]>| r.into_iter().map(Vector3::from).collect();
+                Trajectory::from_samples(t, v(x), Some(v(a))).map_err(|e| {
+                    value_error(format!("not a pickled TrackRun: its trajectory: {e}"))
+                })
+            })
+            .transpose()?;
         // A crafted state must not reach the arrays' shapes or the MCAP writer inconsistent.
         let nq = device.model().joint_count();
         let (n, rows) = (result.records.len(), result.q.len());
@@ -64,6 +109,7 @@ impl TrackRun {
             device: device.clone(),
             model: device.model().clone(),
             result,
+            axes,
         })
     }
 
@@ -115,11 +161,15 @@ impl TrackRun {
         Ok(d)
     }
 
-    /// Writes the run as the same MCAP log `hd2 track` writes.
+    /// Writes the run as the same MCAP log `hd2 track` writes (`/handle/desired` oriented
+    /// along the trajectory's axes when it has them).
     fn write_mcap(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
         py.detach(|| -> Result<(), hd2_io::mcap_log::LogError> {
             let meta = self.result.options.metadata();
             let mut log = TrackLog::create(&path, &self.model, meta, 250)?;
+            if let Some(t) = &self.axes {
+                log.set_desired_axes(t);
+            }
             let desired: Vec<_> = self.result.records.iter().map(|r| r.x_desired).collect();
             let t0 = self.result.records.first().map_or(0.0, |r| r.t);
             log.write_scene(&self.model, t0, &desired)?;
@@ -222,6 +272,7 @@ pub fn track_native(
     };
     // Every record is kept (the arrays), so the run's memory is estimated before it starts and
     // refused with MemoryError, not left to the OOM killer.
+    let axes = with_axes(&traj);
     let plan = hd2_core::track::TrackPlan::new(&model, traj, options, hd2_core::track::Keep::All)
         .map_err(|e| crate::errors::from_core("", &e))?;
     crate::errors::budget(
@@ -245,5 +296,6 @@ pub fn track_native(
         device: device.clone(),
         model,
         result,
+        axes,
     })
 }
