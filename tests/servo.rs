@@ -365,3 +365,169 @@ fn render_equals_a_step_with_that_wrench() {
     assert!(split.render(&nan).is_err());
     assert!(split.torques().iter().all(|&t| t == 0.0));
 }
+
+/// The scene and options the streamed-log tests share.
+fn stream_setup(
+    rate_hz: f64,
+    duration: f64,
+    unthrottled: bool,
+) -> (
+    DeviceModel,
+    hd2::track::Trajectory,
+    hd2::haptic::HapticScene,
+    hd2::haptic::ServoLoopOptions,
+) {
+    use hd2::haptic::{HapticScene, ServoLoopOptions, Wait};
+    let dev = DeviceModel::hd2().unwrap();
+    let c = *dev.home_handle().unwrap().unwrap().translation();
+    let scene = HapticScene {
+        wall_point: c - Vector3::new(0.0, 0.0, 0.025),
+        wall_normal: Vector3::z(),
+        wall_stiffness: 2000.0,
+        spring_anchor: c,
+        spring_stiffness: 50.0,
+    };
+    let options = ServoLoopOptions {
+        rate_hz,
+        duration,
+        wait: Wait::Spin,
+        unthrottled,
+        squeeze: 0.0,
+    };
+    (dev, hd2::track::Trajectory::paper(c), scene, options)
+}
+
+/// A log that takes `delay` per chunk and keeps what it is offered.
+struct SlowLog {
+    delay: std::time::Duration,
+    chunks: Vec<(usize, usize)>,
+    fail_at: Option<usize>,
+}
+
+impl hd2::haptic::ServoLog for SlowLog {
+    fn write(&mut self, chunk: &hd2::haptic::ServoChunk) -> Result<(), String> {
+        std::thread::sleep(self.delay);
+        assert_eq!(chunk.q.len(), chunk.len() * 12);
+        assert_eq!(chunk.torques.len(), chunk.len() * 6);
+        for (k, c) in chunk.cycles.iter().enumerate() {
+            // Each cycle's scheduled time says which cycle it is.
+            assert_eq!(c.t, (chunk.first + k) as f64 / 1e5);
+        }
+        self.chunks.push((chunk.first, chunk.len()));
+        if self.fail_at == Some(self.chunks.len()) {
+            return Err("disk full (test)".into());
+        }
+        Ok(())
+    }
+}
+
+/// Issue 25 (a servo that fails safe: `hd2 servo` kept every cycle in memory and wrote its log
+/// after the loop). The streamed loop hands its cycles to a logging thread in chunks; a log
+/// that cannot keep up makes a throttled loop drop whole chunks (counted, never waited for),
+/// and an unthrottled one wait (the wait left out of its rate); the report counts every cycle
+/// either way, and a failing log stops the run with its error.
+#[test]
+fn the_streamed_loop_never_waits_for_a_slow_log_when_throttled() {
+    use hd2::haptic::{LOG_CHUNKS, run_servo_logged};
+    use std::sync::atomic::AtomicBool;
+    let stop = AtomicBool::new(false);
+    let delay = std::time::Duration::from_millis(5);
+    for unthrottled in [false, true] {
+        let (dev, traj, scene, options) = stream_setup(1e5, 0.6, unthrottled);
+        let mut log = SlowLog {
+            delay,
+            chunks: Vec::new(),
+            fail_at: None,
+        };
+        let out = run_servo_logged(&dev, &traj, scene, options, &stop, None, &mut log).unwrap();
+        let r = &out.report;
+        assert!(out.failure.is_none() && out.log_error.is_none());
+        assert_eq!(r.cycles, 60_000);
+        assert_eq!(out.stats.compute.len(), 60_000);
+        let logged: usize = log.chunks.iter().map(|c| c.1).sum();
+        assert_eq!(
+            logged + r.unlogged_cycles,
+            60_000,
+            "unthrottled {unthrottled}"
+        );
+        // Chunks arrive in order and never overlap.
+        for w in log.chunks.windows(2) {
+            assert!(w[1].0 >= w[0].0 + w[0].1);
+        }
+        if unthrottled {
+            assert_eq!(
+                r.unlogged_cycles, 0,
+                "an unthrottled loop waits for its log"
+            );
+            assert!(r.rig_wait_s > 0.0);
+            assert!(
+                r.achieved_rate_hz * r.wall_time_s > 60_000.0,
+                "the waits are left out"
+            );
+        } else {
+            // 234 chunks in 0.6 s against a log taking 5 ms each: it falls more than the pool
+            // behind, so whole chunks are dropped rather than waited for.
+            assert!(r.unlogged_cycles > 0, "{}", r.unlogged_cycles);
+            assert!(log.chunks.len() >= LOG_CHUNKS, "{}", log.chunks.len());
+        }
+    }
+    // A log that fails stops the run, its error reported.
+    let (dev, traj, scene, options) = stream_setup(1e5, 0.6, true);
+    let mut log = SlowLog {
+        delay: std::time::Duration::ZERO,
+        chunks: Vec::new(),
+        fail_at: Some(3),
+    };
+    let out = run_servo_logged(&dev, &traj, scene, options, &stop, None, &mut log).unwrap();
+    assert_eq!(out.log_error.as_deref(), Some("disk full (test)"));
+    assert!(out.report.cycles < 60_000);
+    assert_eq!(log.chunks.len(), 3);
+}
+
+/// Issue 25: the simulated device's readings are computed a block ahead on a thread of their
+/// own (they used to be held for the whole run: 72 B a cycle). A path it cannot follow
+/// part-way ends the run after the last cycle it could, with the cycles before it reported and
+/// the error naming the time; `run_servo` (every cycle kept) returns that error.
+#[test]
+fn a_path_the_simulator_cannot_follow_part_way_ends_the_run_with_the_cycles_before_it() {
+    use hd2::haptic::{run_servo, run_servo_logged};
+    use std::sync::atomic::AtomicBool;
+    let (dev, _, scene, mut options) = stream_setup(1000.0, 3.0, true);
+    options.rate_hz = 1000.0;
+    let p = *dev.home_handle().unwrap().unwrap().translation();
+    let stop = AtomicBool::new(false);
+    /// Counts the cycles logged, checking the chunks are contiguous.
+    struct Count(usize);
+    impl hd2::haptic::ServoLog for Count {
+        fn write(&mut self, chunk: &hd2::haptic::ServoChunk) -> Result<(), String> {
+            assert_eq!(chunk.first, self.0, "contiguous");
+            self.0 += chunk.len();
+            Ok(())
+        }
+    }
+    // Leaving the workspace after the first block of readings, and within it.
+    for leave in [1.5, 0.3] {
+        let traj = hd2::track::Trajectory::from_samples(
+            vec![0.0, leave, 3.0],
+            vec![p, p, p + Vector3::new(10.0, 0.0, 0.0)],
+            None,
+        )
+        .unwrap();
+        let mut count = Count(0);
+        let out = run_servo_logged(&dev, &traj, scene, options, &stop, None, &mut count).unwrap();
+        let e = out.failure.expect("the path leaves the workspace");
+        assert!(
+            e.to_string().contains("cannot follow the path at t = "),
+            "{e}"
+        );
+        let r = &out.report;
+        // Every cycle up to the first unreachable point ran (the point moves ~3.7 mm per ms
+        // after `leave`, so it leaves the workspace within a few tenths of a second), and was
+        // logged.
+        let first = (leave * 1000.0) as usize;
+        assert!(r.cycles >= first && r.cycles < first + 500, "{}", r.cycles);
+        assert_eq!(count.0, r.cycles);
+        assert!(r.max_pose_error < 1e-9);
+        assert!(run_servo(&dev, &traj, scene, options, &stop).is_err());
+    }
+}

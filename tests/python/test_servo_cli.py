@@ -5,6 +5,7 @@ and bad arguments. No timing is asserted (that is the benchmarks' job)."""
 import json
 import os
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -62,6 +63,30 @@ def test_mcap_log(servo_run):
     assert max(times) == pytest.approx(s["compute_us"]["max"], rel=1e-9)
 
 
+def test_killed_servo_run_keeps_all_but_the_last_second(tmp_path):
+    """Issue 25: `hd2 servo` kept every cycle in memory (395 MB at 1e6 cycles) and wrote its
+    log after the loop, so a kill lost the whole run. The loop now hands its cycles to a logging
+    thread at least every 0.25 s, and the log is checkpointed every 0.5 s: killed (SIGKILL)
+    after 3 s, `servo.mcap.partial` opens with the standard reader and holds every cycle from
+    the first on, up to less than a second before the kill."""
+    p = subprocess.Popen([HD2, "servo", "--duration", "120", "--wait", "sleep", "--quiet", "--out", str(tmp_path)],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    started = time.monotonic()
+    time.sleep(3.0)
+    p.kill()
+    ran = time.monotonic() - started
+    p.wait(timeout=30)
+    assert not (tmp_path / "servo.mcap").exists()
+    msgs = read_all(tmp_path / "servo.mcap.partial")
+    times = [t / 1e9 for topic, _, _, t in msgs if topic == "/servo"]
+    assert times, "no cycle logged"
+    # Every cycle from the first, in order, none missing (1 kHz).
+    assert [round(t * 1000) for t in times] == list(range(len(times)))
+    # Up to less than a second before the kill; 0.5 s more for the process's start-up.
+    assert times[-1] >= ran - 1.0 - 0.5, (times[-1], ran)
+    assert any(topic == "/tf" for topic, _, _, _ in msgs)
+
+
 def test_unthrottled(tmp_path):
     r = run("servo", "--duration", "0.3", "--unthrottled", "--quiet", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -69,6 +94,10 @@ def test_unthrottled(tmp_path):
     assert s["options"]["unthrottled"] and s["deadline_misses"] == 0
     assert s["lateness_us"]["max"] == 0.0
     assert s["sustainable_rate_hz"] == s["achieved_rate_hz"]
+    # The log kept up (an unthrottled loop waits for it rather than drop a chunk).
+    assert s["unlogged_cycles"] == 0 and s["rig_wait_s"] >= 0
+    servo = [d for topic, _, d, _ in read_all(tmp_path / "servo.mcap") if topic == "/servo"]
+    assert len(servo) == s["cycles"] == 300
 
 
 @pytest.mark.parametrize("args,message,code", [

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::Args;
-use hd2_core::haptic::{HapticScene, ServoLoopOptions, ServoRun, Wait, run_servo_with};
+use hd2_core::haptic::{HapticScene, ServoLoopOptions, Wait, run_servo_logged};
 use hd2_core::track::StepRecord;
-use hd2_io::mcap_log::{Level, TrackLog};
+use hd2_io::mcap_log::{DurableFile, Level, TrackLog};
 use nalgebra::Vector3;
 use serde_json::json;
 
@@ -92,90 +92,204 @@ fn servo_schema() -> serde_json::Value {
             "force": v3, "torques": {"type": "array", "items": n}}})
 }
 
-/// Writes the run as MCAP: the mechanism on `/tf` and the handle (as `hd2 track`, from the
-/// logged joint vectors), the simulated device's point as `/handle/desired`, and `/servo`.
-fn write_mcap(
+/// One `/servo` message (the schema's fields, serialised without building a JSON tree).
+#[derive(serde::Serialize)]
+struct ServoMessage<'a> {
+    compute_us: f64,
+    lateness_us: f64,
+    missed: bool,
+    iterations: usize,
+    in_contact: bool,
+    force: Xyz,
+    torques: &'a [f64],
+}
+
+/// A vector as `{x, y, z}`.
+#[derive(serde::Serialize)]
+struct Xyz {
+    x: f64,
+    y: f64,
+    z: f64,
+}
+
+/// The longest wall time between two checkpoints of the servo log (s): with the loop's
+/// hand-off ([`hd2_core::haptic::HANDOFF_SECONDS`]), a kill loses at most ~0.75 s of cycles.
+const CHECKPOINT_SECONDS: f64 = 0.5;
+
+/// What the servo log's files take on disk, at most (bytes): measured on the HD² (zstd chunks)
+/// at ~108 B a cycle for `/servo` and ~910 B for each step of the mechanism (`/tf`, `/joints`,
+/// `/metrics`, the poses; written every `every`-th cycle), ~150 KB of header (URDFs, scene);
+/// the ROS 2 file ~750 B a mechanism step. The estimate takes 150 B, 1 500 B, 1 MB and 1 000 B,
+/// so a run that starts has room to finish.
+fn log_bytes(cycles: u128, every: u128, ros2: bool) -> u128 {
+    let steps = cycles / every.max(1) + 1;
+    let ros2_each = if ros2 { 1000 } else { 0 };
+    (1 << 20) + cycles * 150 + steps * (1500 + ros2_each)
+}
+
+/// Every how many cycles the mechanism is logged: at most 250 Hz, what a 3D panel can show.
+fn mechanism_every(rate_hz: f64) -> usize {
+    (rate_hz / 250.0).ceil().max(1.0) as usize
+}
+
+/// The servo log streamed from the loop's logging thread: every cycle on `/servo`, the mechanism
+/// on `/tf` (as `hd2 track`, from the logged joint vectors) at most at 250 Hz, the simulated
+/// device's point as `/handle/desired`; checkpointed every [`CHECKPOINT_SECONDS`].
+struct ServoMcap<'a> {
+    log: Option<TrackLog<DurableFile>>,
+    dev: &'a hd2_core::device::DeviceModel,
+    /// Every `every`-th cycle goes on `/tf`.
+    every: usize,
+    last_checkpoint: std::time::Instant,
+    /// The last cycle seen and its joint vector (written on `/tf` at the end if it was not).
+    last: Option<(usize, hd2_core::haptic::ServoCycle)>,
+    last_q: Vec<f64>,
+}
+
+impl ServoMcap<'_> {
+    fn step(
+        &mut self,
+        index: usize,
+        c: &hd2_core::haptic::ServoCycle,
+        q: &[f64],
+    ) -> Result<(), hd2_io::mcap_log::LogError> {
+        let rec = StepRecord {
+            index,
+            t: c.t,
+            x: c.x,
+            x_desired: c.x_device,
+            axis: Vector3::z(),
+            tracking_error: (c.x - c.x_device).norm(),
+            closure_error_midpoint: f64::NAN,
+            closure_error_axis_angle: f64::NAN,
+            closure_error_attachment: f64::NAN,
+            sigma_min: f64::NAN,
+            sigma_max: f64::NAN,
+            condition: f64::NAN,
+        };
+        let log = self.log.as_mut().expect("an open log");
+        log.write_step(self.dev, &rec, q)
+    }
+
+    /// Ends the log: the last cycle on `/tf`, a warning when interrupted or when cycles went
+    /// unlogged, the error that ended the run, the footer; renamed into place.
+    fn finish(
+        mut self,
+        report: &hd2_core::haptic::ServoReport,
+        failure: Option<&str>,
+    ) -> anyhow::Result<()> {
+        let t = self.last.as_ref().map_or(0.0, |(_, c)| c.t);
+        if let Some((i, c)) = self.last.take()
+            && !i.is_multiple_of(self.every)
+        {
+            let q = std::mem::take(&mut self.last_q);
+            self.step(i, &c, &q)?;
+        }
+        let mut log = self.log.take().expect("an open log");
+        if report.unlogged_cycles > 0 {
+            let msg = format!(
+                "{} cycles are not in this log: the disk fell behind the loop",
+                report.unlogged_cycles
+            );
+            log.write_log(t, Level::Warning, &msg)?;
+        }
+        if report.interrupted {
+            log.write_log(t, Level::Warning, "interrupted by the user")?;
+        }
+        if let Some(e) = failure {
+            log.write_log(t, Level::Error, &format!("the run failed: {e}"))?;
+        }
+        log.finish()?;
+        Ok(())
+    }
+}
+
+impl hd2_core::haptic::ServoLog for ServoMcap<'_> {
+    fn write(&mut self, chunk: &hd2_core::haptic::ServoChunk) -> Result<(), String> {
+        let (nq, na) = (self.dev.joint_count(), self.dev.active_joints().len());
+        let every = self.every;
+        for (k, c) in chunk.cycles.iter().enumerate() {
+            let i = chunk.first + k;
+            let tau = &chunk.torques[k * na..(k + 1) * na];
+            let q = &chunk.q[k * nq..(k + 1) * nq];
+            let msg = ServoMessage {
+                compute_us: c.compute_ns as f64 / 1e3,
+                lateness_us: c.lateness_ns as f64 / 1e3,
+                missed: c.missed,
+                iterations: c.iterations,
+                in_contact: c.in_contact,
+                force: Xyz {
+                    x: c.force.x,
+                    y: c.force.y,
+                    z: c.force.z,
+                },
+                torques: tau,
+            };
+            let log = self.log.as_mut().expect("an open log");
+            log.write_json("/servo", c.t, &msg)
+                .map_err(|e| e.to_string())?;
+            if i.is_multiple_of(every) {
+                self.step(i, c, q).map_err(|e| e.to_string())?;
+            }
+            self.last = Some((i, *c));
+            self.last_q.clear();
+            self.last_q.extend_from_slice(q);
+        }
+        if self.last_checkpoint.elapsed().as_secs_f64() >= CHECKPOINT_SECONDS {
+            self.log
+                .as_mut()
+                .expect("an open log")
+                .flush()
+                .map_err(|e| e.to_string())?;
+            self.last_checkpoint = std::time::Instant::now();
+        }
+        Ok(())
+    }
+}
+
+/// Opens the servo log (and its ROS 2 companion) with the scene and the `/servo` channel.
+fn open_log<'a>(
     (path, ros2): (&std::path::Path, Option<&std::path::Path>),
-    dev: &hd2_core::device::DeviceModel,
-    run: &ServoRun,
+    dev: &'a hd2_core::device::DeviceModel,
+    options: &ServoLoopOptions,
     desired_path: &[Vector3<f64>],
-) -> anyhow::Result<()> {
+) -> anyhow::Result<ServoMcap<'a>> {
     let mut meta = std::collections::BTreeMap::new();
-    meta.insert("rate_hz".into(), run.report.options.rate_hz.to_string());
-    meta.insert("wait".into(), run.report.options.wait.to_string());
-    let mut log = TrackLog::create(path, dev, meta, 250)?;
+    meta.insert("rate_hz".into(), options.rate_hz.to_string());
+    meta.insert("wait".into(), options.wait.to_string());
+    // Checkpointed by wall time (ServoMcap::write), not by step count.
+    let mut log = TrackLog::create(path, dev, meta, usize::MAX)?;
     if let Some(p) = ros2 {
         log.add_ros2(p, dev)?;
     }
     log.add_json_topic("/servo", "hd2.ServoCycle", &servo_schema())?;
     log.write_scene(dev, 0.0, desired_path)?;
-    let (nq, na) = (dev.joint_count(), dev.active_joints().len());
-    // Every cycle on /servo; the mechanism at most at 250 Hz (what a 3D panel can show).
-    let every = (run.report.options.rate_hz / 250.0).ceil().max(1.0) as usize;
-    for (i, c) in run.cycles.iter().enumerate() {
-        let tau = &run.torques[i * na..(i + 1) * na];
-        log.write_json(
-            "/servo",
-            c.t,
-            &json!({
-                "compute_us": c.compute_ns as f64 / 1e3,
-                "lateness_us": c.lateness_ns as f64 / 1e3,
-                "missed": c.missed,
-                "iterations": c.iterations,
-                "in_contact": c.in_contact,
-                "force": {"x": c.force.x, "y": c.force.y, "z": c.force.z},
-                "torques": tau,
-            }),
-        )?;
-        if i % every == 0 || i + 1 == run.cycles.len() {
-            let rec = StepRecord {
-                index: i,
-                t: c.t,
-                x: c.x,
-                x_desired: c.x_device,
-                axis: Vector3::z(),
-                tracking_error: (c.x - c.x_device).norm(),
-                closure_error_midpoint: f64::NAN,
-                closure_error_axis_angle: f64::NAN,
-                closure_error_attachment: f64::NAN,
-                sigma_min: f64::NAN,
-                sigma_max: f64::NAN,
-                condition: f64::NAN,
-            };
-            log.write_step(dev, &rec, &run.q[i * nq..(i + 1) * nq])?;
-        }
-    }
-    if run.report.interrupted {
-        let t = run.cycles.last().map_or(0.0, |c| c.t);
-        log.write_log(t, Level::Warning, "interrupted by the user")?;
-    }
-    log.finish()?;
-    Ok(())
+    log.flush()?;
+    Ok(ServoMcap {
+        log: Some(log),
+        dev,
+        // Every cycle on /servo; the mechanism at most at 250 Hz.
+        every: mechanism_every(options.rate_hz),
+        last_checkpoint: std::time::Instant::now(),
+        last: None,
+        last_q: Vec::with_capacity(dev.joint_count()),
+    })
 }
 
 /// The latency figure: a histogram of the compute per cycle (log counts) and the compute and
-/// start lateness over time.
-fn latency_figure(run: &ServoRun) -> crate::plot::Figure {
-    let us: Vec<f64> = run
-        .cycles
-        .iter()
-        .map(|c| c.compute_ns as f64 / 1e3)
-        .collect();
+/// start lateness over time (each point the largest of its stretch of cycles when the run has
+/// more than [`TimeEnvelope::MAX_BINS`](hd2_core::haptic::TimeEnvelope::MAX_BINS)), from the
+/// statistics the loop kept (no cycle is held).
+fn latency_figure(
+    s: &hd2_core::haptic::ServoReport,
+    stats: &hd2_core::haptic::ServoStats,
+) -> crate::plot::Figure {
     // Bins up to three times the p99 (a rare slow cycle would squash the rest); the cycles
     // beyond are counted in the legend.
-    let s = &run.report;
     let hi = (3.0 * s.compute_us.p99).min(s.compute_us.max).max(1e-3);
     let bins = 60usize;
     let width = hi / bins as f64;
-    let mut counts = vec![0usize; bins];
-    let mut beyond = 0usize;
-    for &u in &us {
-        if u > hi {
-            beyond += 1;
-        } else {
-            counts[((u / width) as usize).min(bins - 1)] += 1;
-        }
-    }
+    let (counts, beyond) = stats.compute.binned(hi * 1e3 * (1.0 + 1e-12), bins);
     // A step outline of the histogram (empty bins at 0: on the log axis's bottom edge, a
     // decade below a count of one).
     let (mut hx, mut hy) = (Vec::new(), Vec::new());
@@ -184,12 +298,15 @@ fn latency_figure(run: &ServoRun) -> crate::plot::Figure {
         hx.extend([b as f64 * width, (b + 1) as f64 * width]);
         hy.extend([y, y]);
     }
-    let t: Vec<f64> = run.cycles.iter().map(|c| c.t).collect();
-    let late: Vec<f64> = run
-        .cycles
-        .iter()
-        .map(|c| (c.lateness_ns as f64 / 1e3).max(1e-3))
-        .collect();
+    let bins_t = stats.envelope.bins();
+    let t: Vec<f64> = bins_t.iter().map(|b| b.t).collect();
+    let us = |ns: u64| (ns as f64 / 1e3).max(1e-3);
+    let per = stats.envelope.per_bin();
+    let each = if per > 1 {
+        format!(", largest of each {per} cycles")
+    } else {
+        String::new()
+    };
     let panels = [
         Panel {
             title: "compute per cycle".into(),
@@ -221,16 +338,16 @@ fn latency_figure(run: &ServoRun) -> crate::plot::Figure {
             equal_aspect: false,
             series: vec![
                 Series::line(
-                    "compute",
+                    format!("compute{each}"),
                     t.clone(),
-                    us.iter().map(|u| u.max(1e-3)).collect(),
+                    bins_t.iter().map(|b| us(b.compute_max_ns)).collect(),
                     COLORS[1],
                 )
                 .styled(Style::Markers),
                 Series::line(
                     format!("start lateness (p99 {:.1} µs)", s.lateness_us.p99),
                     t,
-                    late,
+                    bins_t.iter().map(|b| us(b.lateness_max_ns)).collect(),
                     COLORS[2],
                 )
                 .styled(Style::Markers),
@@ -299,6 +416,7 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
             "--wall-offset / --wall-stiffness / --spring-stiffness: {e}"
         ))
     })?;
+    let cycles = (args.duration * args.rate).round().max(1.0);
     let options = ServoLoopOptions {
         rate_hz: args.rate,
         duration: args.duration,
@@ -307,10 +425,22 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
         squeeze: args.squeeze,
     };
     let mut out = OutDir::open(&args.out, "servo", args.force)?;
+    // The loop's memory is fixed (the pools and histograms, a few MB); its log is not.
+    let bytes = log_bytes(
+        cycles as u128,
+        mechanism_every(args.rate) as u128,
+        args.ros2,
+    );
+    hd2_io::memory::check_disk(
+        "the servo log (runs × bytes written each)",
+        1,
+        bytes,
+        &args.out,
+    )
+    .map_err(crate::bad_argument)?;
     let stop = crate::stop_flag();
     // The bar is drawn by a thread of its own from a counter the loop stores into (one
     // relaxed store a cycle), so drawing never delays a cycle.
-    let cycles = (args.duration * args.rate).round().max(1.0);
     let bar = if args.quiet || args.json || !std::io::stderr().is_terminal() {
         indicatif::ProgressBar::hidden()
     } else {
@@ -322,6 +452,13 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
         .map(crate::live::Live::start)
         .transpose()?;
     let path = crate::track::desired_path(&trajectory);
+    let mcap = out.file("servo.mcap")?;
+    let ros2 = if args.ros2 {
+        Some(out.file("servo_ros2.mcap")?)
+    } else {
+        None
+    };
+    let mut log = open_log((&mcap, ros2.as_deref()), &dev, &options, &path)?;
     let monitor = hd2_core::haptic::ServoMonitor::new(dev.joint_count());
     let finished = std::sync::atomic::AtomicBool::new(false);
     let run = std::thread::scope(|scope| {
@@ -335,7 +472,15 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
         if let Some(live) = &live {
             scope.spawn(|| live.stream(&dev, &path, &|| monitor.latest(), &finished));
         }
-        let run = run_servo_with(&dev, &trajectory, scene, options, stop, Some(&monitor));
+        let run = run_servo_logged(
+            &dev,
+            &trajectory,
+            scene,
+            options,
+            stop,
+            Some(&monitor),
+            &mut log,
+        );
         finished.store(true, std::sync::atomic::Ordering::Relaxed);
         run
     });
@@ -343,25 +488,37 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
     if let Some(live) = live {
         live.stop();
     }
-    let run = run?;
+    bar.finish_and_clear();
+    let run = match run {
+        Ok(r) => r,
+        Err(e) => {
+            if let Some(l) = log.log.take() {
+                l.abandon();
+            }
+            return Err(e.into());
+        }
+    };
     if let Some(n) = clients {
         eprintln!("hd2: live view closed ({n} client(s) connected at the end)");
     }
-    bar.finish_and_clear();
+    if let Some(e) = &run.log_error {
+        if let Some(l) = log.log.take() {
+            l.abandon();
+        }
+        anyhow::bail!("writing the servo log {} failed: {e}", mcap.display());
+    }
+    let failure = run.failure.as_ref().map(ToString::to_string);
+    log.finish(&run.report, failure.as_deref())?;
+    if let Some(e) = run.failure {
+        eprintln!(
+            "hd2: the run failed after {} cycles; {} holds them",
+            run.report.cycles,
+            mcap.display()
+        );
+        return Err(e.into());
+    }
     crate::write_summary(&out.file("summary.json")?, &run.report, args.json)?;
-    let mcap = out.file("servo.mcap")?;
-    let ros2 = if args.ros2 {
-        Some(out.file("servo_ros2.mcap")?)
-    } else {
-        None
-    };
-    write_mcap(
-        (&mcap, ros2.as_deref()),
-        &dev,
-        &run,
-        &crate::track::desired_path(&trajectory),
-    )?;
-    out.figure("latency", &latency_figure(&run))?;
+    out.figure("latency", &latency_figure(&run.report, &run.stats))?;
     if !(args.quiet || args.json) {
         let s = &run.report;
         println!("{:<34} {}", "cycles", s.cycles);
@@ -412,4 +569,59 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
         return Ok(130);
     }
     Ok(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The disk check's estimate bounds what a run writes (from above, so a run that starts can
+    /// finish; and within 4× of it, so no run is refused for nothing), at the default 1 kHz
+    /// (the mechanism every 4th cycle), at 100 kHz (every 400th) and with the ROS 2 file.
+    #[test]
+    fn the_log_estimate_bounds_the_files_written() {
+        let dev = hd2_core::device::DeviceModel::hd2().unwrap();
+        let c = *dev.home_handle().unwrap().unwrap().translation();
+        let scene = HapticScene {
+            wall_point: c - Vector3::new(0.0, 0.0, 0.025),
+            wall_normal: Vector3::z(),
+            wall_stiffness: 2000.0,
+            spring_anchor: c,
+            spring_stiffness: 50.0,
+        };
+        let traj = hd2_core::track::Trajectory::paper(c);
+        let dir = tempfile::tempdir().unwrap();
+        for (rate_hz, ros2) in [(1000.0, false), (1e5, false), (1000.0, true)] {
+            let options = ServoLoopOptions {
+                rate_hz,
+                duration: 20_000.0 / rate_hz,
+                wait: Wait::Spin,
+                unthrottled: true,
+                squeeze: 0.0,
+            };
+            let path = dir.path().join(format!("{rate_hz}-{ros2}.mcap"));
+            let ros2_path = dir.path().join(format!("{rate_hz}-{ros2}_ros2.mcap"));
+            let desired = crate::track::desired_path(&traj);
+            let mut log = open_log(
+                (&path, ros2.then_some(ros2_path.as_path())),
+                &dev,
+                &options,
+                &desired,
+            )
+            .unwrap();
+            let stop = std::sync::atomic::AtomicBool::new(false);
+            let out = run_servo_logged(&dev, &traj, scene, options, &stop, None, &mut log).unwrap();
+            assert_eq!(out.report.cycles, 20_000);
+            log.finish(&out.report, None).unwrap();
+            let mut written = std::fs::metadata(&path).unwrap().len();
+            if ros2 {
+                written += std::fs::metadata(&ros2_path).unwrap().len();
+            }
+            let estimate = log_bytes(20_000, mechanism_every(rate_hz) as u128, ros2);
+            assert!(
+                u128::from(written) <= estimate && estimate <= 4 * u128::from(written),
+                "{rate_hz} Hz, ros2 {ros2}: wrote {written} B, estimated {estimate} B"
+            );
+        }
+    }
 }

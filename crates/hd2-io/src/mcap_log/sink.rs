@@ -136,7 +136,7 @@ impl<W: LogStream> Sink<W> {
         &mut self,
         topic: &str,
         t_ns: u64,
-        value: &Value,
+        value: &(impl serde::Serialize + ?Sized),
     ) -> Result<(), LogError> {
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, value).map_err(|e| self.err(e))?;

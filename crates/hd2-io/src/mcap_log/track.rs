@@ -254,8 +254,15 @@ impl<W: LogStream> TrackLog<W> {
         self.sink.add_json(topic, schema_name, &schema.to_string())
     }
 
-    /// One message on a channel added by [`TrackLog::add_json_topic`], at time `t`.
-    pub fn write_json(&mut self, topic: &str, t: f64, value: &Value) -> Result<(), LogError> {
+    /// One message on a channel added by [`TrackLog::add_json_topic`], at time `t`: any value
+    /// that serialises to the channel's schema (a `serde_json::Value`, or a typed record, which
+    /// skips building the tree).
+    pub fn write_json(
+        &mut self,
+        topic: &str,
+        t: f64,
+        value: &(impl serde::Serialize + ?Sized),
+    ) -> Result<(), LogError> {
         self.sink.send_json(topic, nanos(t), value)
     }
 
