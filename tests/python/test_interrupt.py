@@ -114,3 +114,52 @@ def test_the_pip_command_stops_a_run_and_finishes_its_files(tmp_path, sig):
     with open(out_dir / "track.mcap", "rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics.message_count > 100
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.parametrize("reader", ["Arm.from_urdf", "Device.from_toml"])
+def test_ctrl_c_interrupts_a_large_urdf_read(tmp_path, reader):
+    """Issue 25: `Arm.from_urdf` ignored Ctrl-C. A URDF near the 16 MiB limit (a 50 000-link
+    chain, ~6 s to parse) is read on a thread of its own while the caller watches the signals:
+    KeyboardInterrupt comes at once, from `Arm.from_urdf` and from a device file naming it."""
+    n = 50_000
+    parts = ['<robot name="big">']
+    parts += [f'<link name="l{i}"><visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual></link>'
+              for i in range(n + 1)]
+    parts += [f'<joint name="j{i}" type="revolute"><parent link="l{i}"/><child link="l{i + 1}"/>'
+              f'<origin xyz="0 0 0.1" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+              f'<limit lower="-1" upper="1" effort="1" velocity="1"/></joint>' for i in range(n)]
+    parts.append("</robot>")
+    urdf = tmp_path / "big.urdf"
+    urdf.write_text("\n".join(parts))
+    assert urdf.stat().st_size < 16 << 20
+    device = tmp_path / "big.toml"
+    device.write_text(
+        'name = "big"\n'
+        f'[[arms]]\nname = "A"\nurdf = "big.urdf"\nbase_link = "l0"\ntip_link = "l{n}"\n'
+        f'[[arms]]\nname = "B"\nurdf = "big.urdf"\nbase_link = "l0"\ntip_link = "l{n}"\n'
+    )
+    call = (f"hd2.Arm.from_urdf({str(urdf)!r}, 'l0', 'l{n}')" if reader == "Arm.from_urdf"
+            else f"hd2.Device.from_toml({str(device)!r})")
+    code = (
+        "import time, hd2\n"
+        "print('started', flush=True)\n"
+        "t0 = time.perf_counter()\n"
+        "try:\n"
+        f"    {call}\n"
+        "    print(f'finished {time.perf_counter() - t0:.3f}', flush=True)\n"
+        "except KeyboardInterrupt:\n"
+        "    print(f'interrupted {time.perf_counter() - t0:.3f}', flush=True)\n"
+        "except Exception as e:\n"
+        "    print(f'failed {type(e).__name__} {time.perf_counter() - t0:.3f}', flush=True)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout is not None
+    assert p.stdout.readline().strip() == "started"
+    time.sleep(1.0)
+    sent = time.perf_counter()
+    p.send_signal(signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    waited = time.perf_counter() - sent
+    assert "interrupted" in out, (out, err)
+    assert waited < 1.5, f"KeyboardInterrupt took {waited:.2f} s"

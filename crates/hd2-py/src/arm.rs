@@ -388,6 +388,7 @@ impl Arm {
     #[staticmethod]
     #[pyo3(signature = (path, base_link, tip_link, active = None))]
     fn from_urdf(
+        py: Python<'_>,
         path: &Bound<'_, PyAny>,
         base_link: &str,
         tip_link: &str,
@@ -399,7 +400,11 @@ impl Arm {
                     .into(),
             )
         })?;
-        let text = hd2_io::device::read_urdf_file(&path).map_err(|e| {
+        let read_path = path.clone();
+        let text = crate::interrupt::run_abandonable(py, move || {
+            Ok(hd2_io::device::read_urdf_file(&read_path))
+        })?
+        .map_err(|e| {
             let looks_like_text = path.to_string_lossy().trim_start().starts_with('<');
             if looks_like_text && e.kind() == std::io::ErrorKind::NotFound {
                 value_error(
@@ -409,7 +414,7 @@ impl Arm {
                 crate::errors::from_io(&path.display().to_string(), "cannot read URDF file", &e)
             }
         })?;
-        Self::from_urdf_text(&text, base_link, tip_link, active)
+        Self::from_urdf_text(py, &text, base_link, tip_link, active)
     }
 
     /// Arm.from_urdf_text(text, base_link, tip_link, active=None)
@@ -418,19 +423,28 @@ impl Arm {
     #[staticmethod]
     #[pyo3(signature = (text, base_link, tip_link, active = None))]
     fn from_urdf_text(
+        py: Python<'_>,
         text: &str,
         base_link: &str,
         tip_link: &str,
         active: Option<Vec<String>>,
     ) -> PyResult<Self> {
-        let names: Option<Vec<&str>> = active
-            .as_ref()
-            .map(|v| v.iter().map(String::as_str).collect());
-        let model =
-            arm_from_urdf(text, base_link, tip_link, names.as_deref()).map_err(|e| match &e {
+        // Parsed on a thread of its own so that Ctrl-C is answered at once (a URDF at the size
+        // limit takes seconds).
+        let (text, base, tip) = (
+            text.to_string(),
+            base_link.to_string(),
+            tip_link.to_string(),
+        );
+        let model = crate::interrupt::run_abandonable(py, move || {
+            let names: Option<Vec<&str>> = active
+                .as_ref()
+                .map(|v| v.iter().map(String::as_str).collect());
+            arm_from_urdf(&text, &base, &tip, names.as_deref()).map_err(|e| match &e {
                 hd2_io::urdf::UrdfError::Model(core) => crate::errors::from_core("URDF", core),
                 _ => value_error(e.to_string()),
-            })?;
+            })
+        })?;
         Ok(Self::new(model))
     }
 

@@ -87,8 +87,23 @@ impl NativeDevice {
         }
     }
 
-    /// A TOML device; `urdfs`: the URDF texts by resolved path (a pickle's), else from disk.
+    /// [`NativeDevice::read_toml_parts`] on a reader thread, Ctrl-C answered at once (a device
+    /// file naming URDFs at the size limit takes seconds).
     fn from_toml_parts(
+        py: Python<'_>,
+        text: &str,
+        file: &str,
+        dir: &str,
+        urdfs: Option<Vec<(String, String)>>,
+    ) -> PyResult<Self> {
+        let (text, file, dir) = (text.to_string(), file.to_string(), dir.to_string());
+        crate::interrupt::run_abandonable(py, move || {
+            Self::read_toml_parts(&text, &file, &dir, urdfs)
+        })
+    }
+
+    /// A TOML device; `urdfs`: the URDF texts by resolved path (a pickle's), else from disk.
+    fn read_toml_parts(
         text: &str,
         file: &str,
         dir: &str,
@@ -256,7 +271,7 @@ impl NativeDevice {
 
     /// Reads a device file (TOML).
     #[staticmethod]
-    fn from_toml(path: std::path::PathBuf) -> PyResult<Self> {
+    fn from_toml(py: Python<'_>, path: std::path::PathBuf) -> PyResult<Self> {
         let p = path.as_path();
         let path = p.display().to_string();
         let path = path.as_str();
@@ -272,13 +287,13 @@ impl NativeDevice {
             .unwrap_or(std::path::Path::new("."))
             .display()
             .to_string();
-        Self::from_toml_text(&text, path, &dir)
+        Self::from_toml_text(py, &text, path, &dir)
     }
 
     /// Builds a device from TOML text (`file` names it in messages, `dir` resolves `urdf` paths).
     #[staticmethod]
-    fn from_toml_text(text: &str, file: &str, dir: &str) -> PyResult<Self> {
-        Self::from_toml_parts(text, file, dir, None)
+    fn from_toml_text(py: Python<'_>, text: &str, file: &str, dir: &str) -> PyResult<Self> {
+        Self::from_toml_parts(py, text, file, dir, None)
     }
 
     /// A device from a dict of the device file's structure (the keys of `examples/hd2.toml`;
@@ -286,6 +301,7 @@ impl NativeDevice {
     /// message names the key. `dir` resolves `urdf` paths.
     #[staticmethod]
     fn from_dict(d: &Bound<'_, PyAny>, dir: &str) -> PyResult<Self> {
+        let py = d.py();
         let value: toml::Value = pythonize::depythonize(d).map_err(|e| {
             value_error(format!(
                 "d: not a device description of numbers, strings, lists and dicts ({e})"
@@ -298,7 +314,7 @@ impl NativeDevice {
         }
         let text = toml::to_string(&value)
             .map_err(|e| value_error(format!("d: cannot be written as TOML ({e})")))?;
-        Self::from_toml_parts(&text, "<dict>", dir, None)
+        Self::from_toml_parts(py, &text, "<dict>", dir, None)
     }
 
     /// A device from `Arm`s: `bases` and `handles` are 4×4 poses (world_from_base, tip_from_handle;
@@ -394,12 +410,13 @@ impl NativeDevice {
     /// Rebuilds a pickled TOML device from its text and the URDF texts it read (no disk).
     #[staticmethod]
     fn _from_toml_parts(
+        py: Python<'_>,
         text: &str,
         file: &str,
         dir: &str,
         urdfs: Vec<(String, String)>,
     ) -> PyResult<Self> {
-        Self::from_toml_parts(text, file, dir, Some(urdfs))
+        Self::from_toml_parts(py, text, file, dir, Some(urdfs))
     }
 
     /// Pickle support: the constructor and arguments that rebuild this device.

@@ -60,3 +60,39 @@ pub(crate) fn run_interruptible<T: Send>(
     }
     out.map_err(|_| pyo3::exceptions::PyRuntimeError::new_err("the native worker panicked"))
 }
+
+/// Runs `work` (a reader with no stop flag: parsing a URDF or a device file) on a thread of its
+/// own while the calling thread, with the GIL released, checks Python's signals every 20 ms. A
+/// raised signal (Ctrl-C) is returned at once; the work runs on to its end in the background
+/// and its result is dropped — bounded, since every reader has its input limits (a 16 MiB URDF
+/// parses in seconds).
+pub(crate) fn run_abandonable<T: Send + 'static>(
+    py: Python<'_>,
+    work: impl FnOnce() -> PyResult<T> + Send + 'static,
+) -> PyResult<T> {
+    use std::sync::mpsc::RecvTimeoutError;
+    let (tx, rx) = std::sync::mpsc::sync_channel(1);
+    std::thread::Builder::new()
+        .name("hd2-reader".into())
+        .spawn(move || {
+            let _ = tx.send(work());
+        })
+        .map_err(|e| {
+            pyo3::exceptions::PyRuntimeError::new_err(format!("cannot start a reader thread: {e}"))
+        })?;
+    let mut rx = rx;
+    loop {
+        // The receiver travels into the GIL-free closure and back (it is not `Sync`).
+        let (got, back) = py.detach(move || (rx.recv_timeout(Duration::from_millis(20)), rx));
+        rx = back;
+        match got {
+            Ok(out) => return out,
+            Err(RecvTimeoutError::Timeout) => py.check_signals()?,
+            Err(RecvTimeoutError::Disconnected) => {
+                return Err(pyo3::exceptions::PyRuntimeError::new_err(
+                    "the native reader panicked",
+                ));
+            }
+        }
+    }
+}
