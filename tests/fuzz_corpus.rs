@@ -48,3 +48,13 @@ fn csv_trajectory_corpus() {
 fn cli_options_corpus() {
     replay("cli_options", fuzz_targets::cli_options);
 }
+
+#[test]
+fn servo_step_corpus() {
+    replay("servo_step", fuzz_targets::servo_step);
+}
+
+#[test]
+fn manifest_corpus() {
+    replay("manifest", fuzz_targets::manifest);
+}

@@ -431,9 +431,12 @@ fn the_streamed_loop_never_waits_for_a_slow_log_when_throttled() {
     use hd2::haptic::{LOG_CHUNKS, run_servo_logged};
     use std::sync::atomic::AtomicBool;
     let stop = AtomicBool::new(false);
-    let delay = std::time::Duration::from_millis(5);
     for unthrottled in [false, true] {
         let (dev, traj, scene, options) = stream_setup(1e5, 0.6, unthrottled);
+        // Slow enough that the loop outruns the log by more than the pool even on a loaded
+        // machine (234 chunks; a throttled run takes ~0.6 s, the log 234 × 50 ms), yet short
+        // for the unthrottled run that waits for every chunk (234 × 10 ms).
+        let delay = std::time::Duration::from_millis(if unthrottled { 10 } else { 50 });
         let mut log = SlowLog {
             delay,
             chunks: Vec::new(),
@@ -465,7 +468,7 @@ fn the_streamed_loop_never_waits_for_a_slow_log_when_throttled() {
                 "the waits are left out"
             );
         } else {
-            // 234 chunks in 0.6 s against a log taking 5 ms each: it falls more than the pool
+            // 234 chunks in ~0.6 s against a log taking 50 ms each: it falls more than the pool
             // behind, so whole chunks are dropped rather than waited for.
             assert!(r.unlogged_cycles > 0, "{}", r.unlogged_cycles);
             assert!(log.chunks.len() >= LOG_CHUNKS, "{}", log.chunks.len());

@@ -21,6 +21,12 @@ mod shell;
 mod track;
 mod workspace;
 
+/// The output folder's bookkeeping (`.hd2-run`), public for the `manifest` fuzz target and its
+/// corpus replay: whatever the manifest holds, a run never removes a file it did not write.
+pub mod run_folder {
+    pub use crate::outdir::{MANIFEST, OutDir};
+}
+
 /// The CLI's list-option parsers, public for the fuzz targets (`fuzz/`) and their corpus replay
 /// in the tests: each returns a clear error for bad text, never panics.
 pub mod options {

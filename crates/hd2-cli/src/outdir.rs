@@ -4,13 +4,15 @@
 //! run's start (on the file system's clock), one `pending` line per file as it is about to be
 //! written, and, when the run ends, one `done` line per file with its identity (size, device,
 //! inode, modification time). The next run into the same folder removes a listed file only if it
-//! is still the file that run wrote: a `done` file with the same identity, a `pending` file (or
-//! a temporary of one: `<name>.partial`, `.<name>.XXXXXX.partial`) of a run that was killed
-//! that is a plain file modified since that run started. It says on stderr what it removes. A
-//! listed file that is anything else — replaced or edited since, a link, a hard-linked file, a
-//! name from a manifest that records no identities (an older hd2, or a hand-written list) — is
-//! never removed: the run refuses to start (exit 2) and says which file is in the way. A file
-//! already at an output's name that no previous run here wrote is never overwritten either.
+//! is still the file that run wrote: a `done` file with the same identity, or a temporary of a
+//! `pending` file (`<name>.partial`, `.<name>.XXXXXX.partial`: every output is written under one
+//! and renamed) of a run that was killed, a plain file modified since that run started. It says
+//! on stderr what it removes. A listed file that is anything else — replaced or edited since, a
+//! link, a hard-linked file, a `pending` name at its final place (the killed run never recorded
+//! it, so it may be the user's), a name from a manifest that records no identities (an older
+//! hd2, or a hand-written list) — is never removed: the run refuses to start (exit 2) and says
+//! which file is in the way. A file already at an output's name that no previous run here wrote
+//! is never overwritten either.
 //!
 //! The manifest itself is never followed (a link at `.hd2-run` is refused) and is replaced by a
 //! rename, never rewritten in place; the folder is locked for the length of a run, so two runs
@@ -261,10 +263,13 @@ fn remove_previous(dir: &Path, text: &str, command: &str, force: bool) -> anyhow
         let name = match l {
             Listed::Done(n, _) | Listed::Pending(n) | Listed::Bare(n) => n,
         };
+        // A `pending` name at its final place is never proven the run's: every output is
+        // written under a temporary and renamed, so the killed run had not recorded it, and a
+        // file there may as well be the user's (a crafted or stale manifest's start time
+        // proves nothing about it). Only its temporaries are removed.
         let still_ours = |e: &Entry| match l {
             Listed::Done(_, id) => *e == Entry::Plain(*id),
-            Listed::Pending(_) => since_start(e),
-            Listed::Bare(_) => false,
+            Listed::Pending(_) | Listed::Bare(_) => false,
         };
         let path = dir.join(name);
         let e = entry(&path)?;
@@ -274,6 +279,7 @@ fn remove_previous(dir: &Path, text: &str, command: &str, force: bool) -> anyhow
             } else {
                 let why = match (l, e) {
                     (Listed::Bare(_), _) => "listed without a record of what was written (a manifest of an older hd2, or not hd2's)".to_string(),
+                    (Listed::Pending(_), Entry::Plain(_)) => "listed as being written when the previous run stopped: hd2 cannot tell a file there from one of yours".to_string(),
                     (_, Entry::Other(kind)) => format!("now {kind}"),
                     _ => "changed since that run wrote it".to_string(),
                 };
@@ -419,6 +425,35 @@ mod tests {
         .unwrap();
         refused(OutDir::open(dir, "track", false));
         assert!(dir.join("notes.txt").exists());
+        // Nor one newer than the start a crafted (or stale) manifest claims: a `pending` name
+        // at its final place is never the run's to remove (found while writing the `manifest`
+        // fuzz target's property: a start of `0` made every file look written since).
+        for started in [0, i128::MIN] {
+            std::fs::write(
+                dir.join(MANIFEST),
+                format!("{HEADER} {started} track\npending\tnotes.txt\n"),
+            )
+            .unwrap();
+            let e = refused(OutDir::open(dir, "track", false));
+            assert!(
+                e.contains("notes.txt") && e.contains("being written"),
+                "{e}"
+            );
+            assert_eq!(
+                std::fs::read_to_string(dir.join("notes.txt")).unwrap(),
+                "mine"
+            );
+        }
+        // Its temporaries, hd2's own names, are removed.
+        std::fs::remove_file(dir.join("notes.txt")).unwrap();
+        std::fs::write(dir.join("notes.txt.partial"), "half").unwrap();
+        std::fs::write(
+            dir.join(MANIFEST),
+            format!("{HEADER} 0 track\npending\tnotes.txt\n"),
+        )
+        .unwrap();
+        drop(OutDir::open(dir, "track", false).unwrap());
+        assert!(!dir.join("notes.txt.partial").exists());
     }
 
     #[test]

@@ -908,7 +908,17 @@ def _resolve(symbols: SymbolSpec, known: list[str]) -> dict[str, sp.Expr]:
                     )
                 out[n] = sp.Symbol(expr, real=True)
             else:
-                out[n] = sp.sympify(expr)
+                # A SymPy expression or a plain number; anything else (an object, bytes, a list,
+                # a bool, NaN or ∞) is refused by name rather than passed to sympify's own errors.
+                try:
+                    value = sp.sympify(expr, strict=True)
+                except (sp.SympifyError, TypeError, ValueError) as err:
+                    raise Error(f"symbols: {pattern!r} → {expr!r} is neither a symbol name nor a SymPy "
+                                f"expression ({type(err).__name__})") from None
+                if (isinstance(expr, bool) or not isinstance(value, sp.Expr)
+                        or value.has(sp.nan, sp.zoo, sp.oo, -sp.oo)):
+                    raise Error(f"symbols: {pattern!r} → {expr!r} is not a finite SymPy expression")
+                out[n] = value
     return out
 
 
