@@ -145,7 +145,8 @@ def test_crafted_track_run_pickles_are_errors_not_panics():
     write_mcap(); unpickling it now raises hd2.Error naming the inconsistency."""
     import copy
     run = hd2.track(duration=0.01)
-    fn, (device, state) = run._native.__reduce__()
+    fn, (device, state, axes) = run._native.__reduce__()
+    assert axes is None  # the paper's path has no axes; a sampled one with axes pickles them
     good = fn(device, state)
     assert good.arrays()["q"].shape[1] == state["nq"]
     short = copy.deepcopy(state)
@@ -157,3 +158,7 @@ def test_crafted_track_run_pickles_are_errors_not_panics():
     for bad, why in ((short, "joint values"), (wide, "joints per record"), (empty, "at least one record")):
         with pytest.raises(hd2.Error, match=why):
             fn(device, bad)
+    # A crafted trajectory (axes without points, times not increasing) is an error too.
+    for bad_axes in (([0.0, 1.0], [[0, 0, 0]], [[0, 0, 1], [0, 0, 1]]), ([1.0, 0.0], [[0, 0, 0]] * 2, [[0, 0, 1]] * 2)):
+        with pytest.raises(hd2.Error, match="its trajectory"):
+            fn(device, state, bad_axes)
