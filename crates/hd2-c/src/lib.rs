@@ -674,7 +674,10 @@ pub unsafe extern "C" fn hd2_servo_set_max_floated_motion(
             if limit.is_nan() || limit < 0.0 {
                 return fail(
                     hd2_status::HD2_ERROR_INVALID,
-                    format!("max_floated_motion: must be a non-negative number, got {limit}"),
+                    format!(
+                        "max_floated_motion: must be a non-negative number, got {}",
+                        hd2_core::Num(limit)
+                    ),
                 );
             }
             let options = AssemblyOptions {

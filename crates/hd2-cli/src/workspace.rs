@@ -200,7 +200,10 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
     };
     // Said in the user's units (the core checks the cone again, in radians).
     if !(args.tilt.is_finite() && (0.0..=180.0).contains(&args.tilt)) {
-        crate::bail_arg!("--tilt must be in [0, 180] degrees, got {}", args.tilt);
+        crate::bail_arg!(
+            "--tilt must be in [0, 180] degrees, got {}",
+            hd2_core::Num(args.tilt)
+        );
     }
     if args.directions == 0 {
         crate::bail_arg!("--directions must be at least 1 (the number of handle axes in the cone)");

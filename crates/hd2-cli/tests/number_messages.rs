@@ -24,6 +24,13 @@ fn huge_and_tiny_arguments_are_printed_readably() {
         (&["track", "--dt", "1e-300"][..], "e300 steps"),
         (&["track", "--duration", "1e-300"][..], "1e-300"),
         (&["servo", "--duration", "1e300"][..], "e303 cycles"),
+        // The audit of every `got {…}` message (they printed 301 digits or a row of zeros).
+        (&["track", "--scale", "-1e300"][..], "got -1e300"),
+        (&["track", "--gain", "-1e300"][..], "got -1e300"),
+        (&["track", "--dt=-1e-300"][..], "got -1e-300"),
+        (&["workspace", "--tilt", "1e300"][..], "got 1e300"),
+        (&["workspace", "--resolution=-1e-300"][..], "-1e-300"),
+        (&["sensitivity", "--tol-length", "-1e300"][..], "got -1e300"),
     ] {
         let e = stderr_of(args);
         assert!(e.contains(needle), "{args:?}: {e}");

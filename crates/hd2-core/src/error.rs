@@ -174,3 +174,49 @@ pub enum Error {
 
 /// Shorthand for `Result<T, hd2_core::Error>`.
 pub type Result<T> = core::result::Result<T, Error>;
+
+/// A number as a message shows it (issue 25: `1e300` printed as 301 digits, `1e-300` as a row
+/// of zeros): Rust's shortest round-trip digits, plain for `1e-4 ≤ |x| < 1e15` (and 0), in
+/// scientific form beyond (`1e300`, `-2.5e-300`); NaN and ±∞ as `NaN`, `inf`, `-inf`.
+/// `format!("got {}", Num(x))`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Num(pub f64);
+
+impl core::fmt::Display for Num {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        let x = self.0;
+        if x == 0.0 || !x.is_finite() || (1e-4..1e15).contains(&x.abs()) {
+            write!(f, "{x}")
+        } else {
+            write!(f, "{x:e}")
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Num;
+
+    #[test]
+    fn numbers_in_messages_are_short_and_exact() {
+        for (x, s) in [
+            (1e300, "1e300"),
+            (-1e-300, "-1e-300"),
+            (2.5e-7, "2.5e-7"),
+            (0.05, "0.05"),
+            (-3.0, "-3"),
+            (123_456.789, "123456.789"),
+            (1e15, "1e15"),
+            (0.0, "0"),
+            (f64::NAN, "NaN"),
+            (f64::NEG_INFINITY, "-inf"),
+            (f64::MIN_POSITIVE / 4.0, "5.562684646268003e-309"),
+        ] {
+            assert_eq!(Num(x).to_string(), s);
+            // Shortest round-trip digits: the text reads back to the same number.
+            if x.is_finite() {
+                assert_eq!(s.parse::<f64>().unwrap(), x);
+            }
+        }
+    }
+}

@@ -75,4 +75,4 @@ mod serialize;
 pub mod track;
 pub mod workspace;
 
-pub use error::{Error, Result};
+pub use error::{Error, Num, Result};

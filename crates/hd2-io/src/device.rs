@@ -689,7 +689,8 @@ pub fn device_from_toml_with(
             && !(sc.is_finite() && sc > 0.0)
         {
             return Err(fail(format!(
-                "key `track`: scale must be a positive number of metres, got {sc}"
+                "key `track`: scale must be a positive number of metres, got {}",
+                hd2_core::Num(sc)
             )));
         }
         device = device.with_path_defaults(hd2_core::device::PathDefaults {

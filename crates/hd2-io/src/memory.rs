@@ -192,7 +192,8 @@ pub fn limit_from_gib_named(gib: Option<f64>, option: &str) -> Result<Option<u64
             Ok(Some((g * f64::from(1u32 << 30)).min(u64::MAX as f64) as u64))
         }
         Some(g) => Err(format!(
-            "{option} must be a positive number of GiB, got {g}"
+            "{option} must be a positive number of GiB, got {}",
+            hd2_core::Num(g)
         )),
     }
 }

@@ -89,7 +89,7 @@ impl ArmIk {
         arm.check_q(q)?;
         if !(l.is_finite() && l > 0.0) {
             return Err(Error::InvalidArgument {
-                reason: format!("IK length scale must be positive, got {l}"),
+                reason: format!("IK length scale must be positive, got {}", crate::Num(l)),
             });
         }
         let n = arm.dof();

@@ -41,7 +41,8 @@ impl ScoreOptions {
             return Err(Error::InvalidArgument {
                 reason: format!(
                     "half extent and resolution must be positive, got {} and {}",
-                    self.half_extent, self.resolution
+                    crate::Num(self.half_extent),
+                    crate::Num(self.resolution)
                 ),
             });
         }

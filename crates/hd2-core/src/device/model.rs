@@ -601,7 +601,7 @@ fn resolve_length_scale(arms: &[DeviceArm], length_scale: Option<f64>) -> Result
         Some(l) if l.is_finite() && l > 0.0 => l,
         Some(l) => {
             return Err(Error::InvalidModel {
-                reason: format!("length_scale must be positive, got {l}"),
+                reason: format!("length_scale must be positive, got {}", crate::Num(l)),
             });
         }
         None => {

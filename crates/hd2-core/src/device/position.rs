@@ -215,7 +215,10 @@ impl DeviceModel {
         let limit = options.max_floated_motion;
         if limit.is_nan() || limit < 0.0 {
             return Err(Error::InvalidArgument {
-                reason: format!("max_floated_motion must be a non-negative number, got {limit}"),
+                reason: format!(
+                    "max_floated_motion must be a non-negative number, got {}",
+                    crate::Num(limit)
+                ),
             });
         }
         data.check(self)?;

@@ -53,7 +53,8 @@ impl Sensitivity {
             return Err(Error::InvalidArgument {
                 reason: format!(
                     "tolerance of '{}' must be finite and non-negative, got {}",
-                    self.names[j], tolerances[j]
+                    self.names[j],
+                    crate::Num(tolerances[j])
                 ),
             });
         }
@@ -404,7 +405,10 @@ impl ToleranceSpec {
                 Ok(())
             } else {
                 Err(Error::InvalidArgument {
-                    reason: format!("tolerance {what} must be finite and non-negative, got {t}"),
+                    reason: format!(
+                        "tolerance {what} must be finite and non-negative, got {}",
+                        crate::Num(t)
+                    ),
                 })
             }
         };
@@ -605,7 +609,8 @@ impl DeviceModel {
             return Err(Error::InvalidArgument {
                 reason: format!(
                     "measure sensitivity step must be in [1e-8, 0.1) (relative to the length \
-                     scale for lengths; smaller steps measure round-off), got {step}"
+                     scale for lengths; smaller steps measure round-off), got {}",
+                    crate::Num(step)
                 ),
             });
         }

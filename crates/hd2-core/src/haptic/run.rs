@@ -334,7 +334,10 @@ fn cycles_of(options: &ServoLoopOptions) -> Result<usize> {
     }
     if !(options.duration.is_finite() && options.duration > 0.0) {
         return Err(Error::InvalidArgument {
-            reason: format!("duration must be positive, got {} s", options.duration),
+            reason: format!(
+                "duration must be positive, got {} s",
+                crate::Num(options.duration)
+            ),
         });
     }
     let cycles_f = (options.duration * options.rate_hz).round();

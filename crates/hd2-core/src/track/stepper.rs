@@ -59,13 +59,19 @@ impl<'m> Simulation<'m> {
         if !(options.dt.is_finite() && options.dt > 0.0) {
             return bad(
                 "dt",
-                format!("dt must be positive and finite, got {}", options.dt),
+                format!(
+                    "dt must be positive and finite, got {}",
+                    crate::Num(options.dt)
+                ),
             );
         }
         if !(options.gain.is_finite() && options.gain >= 0.0) {
             return bad(
                 "gain",
-                format!("gain must be non-negative and finite, got {}", options.gain),
+                format!(
+                    "gain must be non-negative and finite, got {}",
+                    crate::Num(options.gain)
+                ),
             );
         }
         if !(options.start_offset.is_none_or(f64::is_finite)

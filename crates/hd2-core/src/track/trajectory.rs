@@ -112,14 +112,15 @@ impl Trajectory {
         if let Some(sc) = scale
             && !(sc.is_finite() && sc > 0.0)
         {
-            return invalid(format!("scale must be positive, got {sc}"));
+            return invalid(format!("scale must be positive, got {}", crate::Num(sc)));
         }
         let scale = scale.or(defaults.scale).unwrap_or(0.05);
         if let Some(d) = duration
             && !(d.is_finite() && d > 0.0)
         {
             return invalid(format!(
-                "duration must be a positive number of seconds, got {d}"
+                "duration must be a positive number of seconds, got {}",
+                crate::Num(d)
             ));
         }
         let home = model.home_handle()?.ok_or_else(|| Error::InvalidModel {
@@ -131,7 +132,7 @@ impl Trajectory {
         Ok(match kind {
             TrajectoryKind::Paper => {
                 if !(scale.is_finite() && scale > 0.0) {
-                    return invalid(format!("scale must be positive, got {scale}"));
+                    return invalid(format!("scale must be positive, got {}", crate::Num(scale)));
                 }
                 Self::Paper {
                     scale,
@@ -142,7 +143,7 @@ impl Trajectory {
             }
             TrajectoryKind::Circle => {
                 if !(scale.is_finite() && scale > 0.0) {
-                    return invalid(format!("scale must be positive, got {scale}"));
+                    return invalid(format!("scale must be positive, got {}", crate::Num(scale)));
                 }
                 let task = model.task();
                 let normal = match task {

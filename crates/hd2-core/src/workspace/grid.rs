@@ -36,7 +36,8 @@ impl Grid {
         }
         if !(resolution.is_finite() && resolution > 0.0) {
             return bad(format!(
-                "workspace resolution must be positive, got {resolution}"
+                "workspace resolution must be positive, got {}",
+                crate::Num(resolution)
             ));
         }
         // Points per axis, counted in floating point first: a resolution far below the box
@@ -125,7 +126,10 @@ pub fn cone_directions(axis: &Vector3<f64>, tilt: f64, count: usize) -> Result<V
     };
     if !(tilt.is_finite() && (0.0..=std::f64::consts::PI).contains(&tilt)) || count == 0 {
         return Err(Error::InvalidModel {
-            reason: format!("cone: tilt must be in [0, π] and count ≥ 1, got {tilt}, {count}"),
+            reason: format!(
+                "cone: tilt must be in [0, π] and count ≥ 1, got {}, {count}",
+                crate::Num(tilt)
+            ),
         });
     }
     if count == 1 || tilt == 0.0 {

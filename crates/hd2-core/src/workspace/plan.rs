@@ -282,7 +282,10 @@ impl<'m> SweepPlan<'m> {
         if !(threshold.is_finite() && threshold > 1.0) {
             return Err(arg(
                 "threshold",
-                format!("threshold must be a condition number above 1, got {threshold}"),
+                format!(
+                    "threshold must be a condition number above 1, got {}",
+                    crate::Num(threshold)
+                ),
             ));
         }
         let n = directions.count();
@@ -523,7 +526,8 @@ impl<'m> SweepPlan<'m> {
         if !(wall_time_s.is_finite() && wall_time_s >= 0.0) {
             return Err(Error::InvalidArgument {
                 reason: format!(
-                    "wall time must be a finite number of seconds ≥ 0, got {wall_time_s}"
+                    "wall time must be a finite number of seconds ≥ 0, got {}",
+                    crate::Num(wall_time_s)
                 ),
             });
         }

@@ -83,7 +83,10 @@ pub fn check_threshold(threshold: f64) -> Result<()> {
         Ok(())
     } else {
         Err(Error::InvalidArgument {
-            reason: format!("threshold must be a condition number above 1, got {threshold}"),
+            reason: format!(
+                "threshold must be a condition number above 1, got {}",
+                crate::Num(threshold)
+            ),
         })
     }
 }

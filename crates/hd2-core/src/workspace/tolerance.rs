@@ -119,7 +119,7 @@ impl<'m> TolerancePlan<'m> {
                 format!(
                     "tolerance {j} ({}) must be finite and non-negative, got {}",
                     model.parameter_names()[j],
-                    tolerances[j]
+                    crate::Num(tolerances[j])
                 ),
             ));
         }
