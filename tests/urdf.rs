@@ -315,3 +315,32 @@ fn hostile_urdfs_fail_cleanly() {
     let nan = TWO_LINK.replace(r#"lower="-0.1""#, r#"lower="nan""#);
     expect_err(&nan, "base", "tool", None, "joint 'slide' has limits [NaN");
 }
+
+/// Issue 25 (noticed at the last stop): an arm had no joint limit of its own — a 40 000-joint
+/// URDF chain loaded (the 512-joint limit held only for a device). An arm longer than a device
+/// may be is refused, naming the limit; one at the limit loads.
+#[test]
+fn an_arm_longer_than_a_device_may_be_is_refused() {
+    let chain = |n: usize| {
+        let mut s = String::from("<robot name=\"long\"><link name=\"l0\"/>");
+        for i in 0..n {
+            s += &format!(
+                "<link name=\"l{}\"/><joint name=\"j{i}\" type=\"continuous\"><parent link=\"l{i}\"/>\
+                 <child link=\"l{}\"/><origin xyz=\"0 0 0.01\"/><axis xyz=\"0 0 1\"/></joint>",
+                i + 1,
+                i + 1
+            );
+        }
+        s + "</robot>"
+    };
+    let max = hd2::device::MAX_DEVICE_JOINTS;
+    let ok = arm_from_urdf(&chain(max), "l0", &format!("l{max}"), None).unwrap();
+    assert_eq!(ok.dof(), max);
+    expect_err(
+        &chain(max + 1),
+        "l0",
+        &format!("l{}", max + 1),
+        None,
+        "an arm may have at most 512 joints",
+    );
+}

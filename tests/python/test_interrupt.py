@@ -120,7 +120,7 @@ def test_the_pip_command_stops_a_run_and_finishes_its_files(tmp_path, sig):
 @pytest.mark.parametrize("reader", ["Arm.from_urdf", "Device.from_toml"])
 def test_ctrl_c_interrupts_a_large_urdf_read(tmp_path, reader):
     """Issue 25: `Arm.from_urdf` ignored Ctrl-C. A URDF near the 16 MiB limit (a 50 000-link
-    chain, ~6 s to parse) is read on a thread of its own while the caller watches the signals:
+    chain, seconds to parse) is read on a thread of its own while the caller watches the signals:
     KeyboardInterrupt comes at once, from `Arm.from_urdf` and from a device file naming it."""
     n = 50_000
     parts = ['<robot name="big">']
@@ -156,7 +156,7 @@ def test_ctrl_c_interrupts_a_large_urdf_read(tmp_path, reader):
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert p.stdout is not None
     assert p.stdout.readline().strip() == "started"
-    time.sleep(1.0)
+    time.sleep(0.5)  # the XML alone takes ~2 s to parse (the chain is then refused: > 512 joints)
     sent = time.perf_counter()
     p.send_signal(signal.SIGINT)
     out, err = p.communicate(timeout=60)

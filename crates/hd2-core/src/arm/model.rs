@@ -370,6 +370,17 @@ impl ArmModel {
         tip: Se3,
         mimic: Vec<Option<Mimic>>,
     ) -> Result<Self> {
+        // An arm longer than a whole device may be is refused before anything is built (a
+        // 40 000-joint URDF chain loaded, its Jacobians 40 000 columns wide).
+        if joints.len() > crate::device::MAX_DEVICE_JOINTS {
+            return Err(Error::InvalidModel {
+                reason: format!(
+                    "an arm may have at most {} joints (a device's limit), got {}",
+                    crate::device::MAX_DEVICE_JOINTS,
+                    joints.len()
+                ),
+            });
+        }
         if mimic.len() != joints.len() {
             return Err(Error::WrongLength {
                 what: "mimic relations (one per joint)",
