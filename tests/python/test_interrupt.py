@@ -97,7 +97,7 @@ def test_the_pip_command_stops_a_run_and_finishes_its_files(tmp_path, sig):
     code = (
         "import sys\n"
         "from hd2.cli import main\n"
-        f"main(['track', '--duration', '1000', '--quiet', '--out', {str(out_dir)!r}])\n"
+        f"main(['track', '--duration', '400', '--quiet', '--out', {str(out_dir)!r}])\n"
     )
     p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60

@@ -204,8 +204,14 @@ def test_png_figures_beside_the_svg_ones(compare_run, png_beside_svg):
         assert strokes and strokes <= painted, (name, strokes - painted)
 
 
+# A run that lasts well past the signal (~12 s here at ~33 k steps/s) and whose log estimate
+# (1 kB a step, ~380 MB) fits on a small CI disk: at 3600 s the run's disk check refused to start on
+# a machine with 1.5 GiB free in /tmp, and these tests failed there.
+LONG_RUN = "400"
+
+
 def test_sigint_finishes_the_file(tmp_path):
-    p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", "3600", "--quiet", "--out", str(tmp_path)],
+    p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", LONG_RUN, "--quiet", "--out", str(tmp_path)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(1.5)
     p.send_signal(signal.SIGINT)
@@ -222,7 +228,7 @@ def test_sigint_finishes_the_file(tmp_path):
 def test_sigterm_and_sighup_finish_the_file_too(tmp_path, sig):
     """Issue 14: only SIGINT was handled; a service manager's SIGTERM or a closed terminal's
     SIGHUP left a file without its footer. Now they end the run as Ctrl-C does."""
-    p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", "3600", "--quiet", "--out", str(tmp_path)],
+    p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", LONG_RUN, "--quiet", "--out", str(tmp_path)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(1.5)
     p.send_signal(sig)
@@ -241,7 +247,7 @@ def test_killed_run_stays_readable_up_to_the_last_chunk(tmp_path):
     old footer in place, and a kill during that write failed this test in CI), renamed to
     `track.mcap` only when complete; the next run into the folder removes the leftover. The
     Rust unit test `a_kill_at_any_page_of_any_write_leaves_a_valid_file` replays every write."""
-    p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", "3600", "--quiet", "--out", str(tmp_path)],
+    p = subprocess.Popen([HD2, "track", "--trajectory", "hold", "--duration", LONG_RUN, "--quiet", "--out", str(tmp_path)],
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(1.5)
     p.kill()
