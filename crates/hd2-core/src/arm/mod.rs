@@ -1,6 +1,7 @@
 //! Serial arms: an immutable [`ArmModel`], its preallocated [`ArmData`], and the algorithms
 //! over both ([`forward_kinematics`], [`compute_jacobian`]), as in Pinocchio's
-//! `Model`/`Data` split. The algorithms never allocate.
+//! `Model`/`Data` split, and the arm's rigid-body dynamics ([`rnea`], [`mass_matrix`],
+//! [`gravity_torques`]). The algorithms never allocate.
 //!
 //! # The generic joint form
 //!
@@ -29,11 +30,13 @@
 //! ignores them; inverse kinematics honours them.
 
 mod algorithms;
+mod dynamics;
 pub(crate) mod ik;
 mod model;
 mod sensitivity;
 
 pub use algorithms::{JacobianFrame, compute_jacobian, forward_kinematics, jacobian};
+pub use dynamics::{STANDARD_GRAVITY, gravity_torques, mass_matrix, rnea};
 pub use ik::ArmIk;
 pub use model::{
     ActuatorLimits, ArmData, ArmModel, DhConvention, DhDescription, DhRow, Joint, JointKind, Mimic,

@@ -3,7 +3,7 @@
 use nalgebra::{Matrix6xX, Vector3};
 
 use crate::error::{Error, Result};
-use crate::lie::{Se3, So3};
+use crate::lie::{Inertia, Se3, So3};
 
 /// Revolute (rotation about the axis), prismatic (translation along it) or spherical (any
 /// rotation about the joint origin).
@@ -214,6 +214,10 @@ pub struct ArmModel {
     direct_columns: bool,
     /// Per joint: its actuator limits as given (all unknown by default).
     actuators: Vec<ActuatorLimits>,
+    /// Per joint: the inertia of the body it moves, in its joint frame (massless by default).
+    inertias: Vec<Inertia>,
+    /// Per joint: the rotor inertia reflected through its gear, `J_rotor · G²` (0 by default).
+    armature: Vec<f64>,
 }
 
 /// The DH table an arm was built from: rows, convention and the extra tip transform.
@@ -462,6 +466,8 @@ impl ArmModel {
             coordinates,
             coordinate_joint,
             actuators: vec![ActuatorLimits::default(); mimic.len()],
+            inertias: vec![Inertia::zero(); mimic.len()],
+            armature: vec![0.0; mimic.len()],
             mimic,
         })
     }
@@ -506,10 +512,115 @@ impl ArmModel {
     /// whose coupled joint follows another (`q = m · q_master + b`).
     pub fn with_couplings(self, mimic: Vec<Option<Mimic>>) -> Result<Self> {
         let (dh, actuators) = (self.dh.clone(), self.actuators.clone());
+        let (inertias, armature) = (self.inertias.clone(), self.armature.clone());
         let mut arm = Self::with_mimic(self.name, self.joints, self.tip, mimic)?;
         arm.dh = dh;
         arm.actuators = actuators;
+        arm.inertias = inertias;
+        arm.armature = armature;
         Ok(arm)
+    }
+
+    /// The same arm under another name (everything else kept: DH table, couplings, actuator
+    /// limits, inertias).
+    #[must_use]
+    pub fn renamed(mut self, name: impl Into<String>) -> Self {
+        self.name = name.into();
+        self
+    }
+
+    /// The same arm with inertial parameters: per joint, the inertia of the body the joint
+    /// moves (its child link and everything rigidly fixed to it) in the joint's frame
+    /// (`base_from_joint[i + 1]` of [`crate::arm::forward_kinematics`]; URDF's child link frame).
+    /// The dynamics ([`crate::arm::rnea`], [`crate::arm::mass_matrix`]) read them; the
+    /// kinematics does not. Errors: a list of the wrong length.
+    pub fn with_inertias(mut self, inertias: Vec<Inertia>) -> Result<Self> {
+        if inertias.len() != self.joints.len() {
+            return Err(Error::WrongLength {
+                what: "inertias (one per joint)",
+                expected: self.joints.len(),
+                got: inertias.len(),
+            });
+        }
+        self.inertias = inertias;
+        Ok(self)
+    }
+
+    /// The same arm with motor rotor inertias: per joint, `J_rotor · G²` (kg·m²; kg for a
+    /// prismatic joint), the rotor's inertia reflected through a gear of ratio `G` (rotor turns
+    /// per joint turn). It adds to the mass matrix's diagonal as Pinocchio's `armature` does
+    /// (times `m²` on a mimic joint's master coordinate). Errors: a list of the wrong length, a
+    /// negative or non-finite entry, or one on a spherical joint.
+    pub fn with_armature(mut self, armature: Vec<f64>) -> Result<Self> {
+        if armature.len() != self.joints.len() {
+            return Err(Error::WrongLength {
+                what: "rotor inertias (one per joint)",
+                expected: self.joints.len(),
+                got: armature.len(),
+            });
+        }
+        for (j, a) in self.joints.iter().zip(&armature) {
+            if !(a.is_finite() && *a >= 0.0) || (*a != 0.0 && j.kind == JointKind::Spherical) {
+                return Err(Error::InvalidModel {
+                    reason: format!(
+                        "joint '{}': rotor inertia {} is not a finite number ≥ 0 on a revolute or prismatic joint",
+                        j.name,
+                        crate::Num(*a)
+                    ),
+                });
+            }
+        }
+        self.armature = armature;
+        Ok(self)
+    }
+
+    /// Joint `i`'s body inertia, in its joint frame (see [`ArmModel::with_inertias`]).
+    #[must_use]
+    pub fn inertia(&self, i: usize) -> &Inertia {
+        &self.inertias[i]
+    }
+
+    /// Every joint's body inertia, in order.
+    #[must_use]
+    pub fn inertias(&self) -> &[Inertia] {
+        &self.inertias
+    }
+
+    /// Every joint's reflected rotor inertia `J_rotor · G²` (see [`ArmModel::with_armature`]).
+    #[must_use]
+    pub fn armature(&self) -> &[f64] {
+        &self.armature
+    }
+
+    /// `true` when some body has mass or inertia, or some joint a rotor inertia: the arm has
+    /// dynamics to compute (a massless arm's mass matrix is zero).
+    #[must_use]
+    pub fn has_inertia(&self) -> bool {
+        self.inertias.iter().any(|i| !i.is_zero()) || self.armature.iter().any(|a| *a != 0.0)
+    }
+
+    /// For an arm built from a DH table: joint `i`'s frame from its DH link frame `{i}`, the
+    /// frame a DH table's link inertias are given in (Robotics Toolbox, Corke; Craig's frame
+    /// `{i}` in the modified convention, where it is the joint frame itself). In the standard
+    /// convention DH frame `{i}` is joint frame `i` moved on by the row's constant part:
+    /// `Tz(d) Tx(a) Rx(α)` (a revolute row), `Rz(θ) Tx(a) Rx(α)` (a prismatic one), with the
+    /// row's constant `θ`/`d` as the joint offset. `None` for a non-DH arm or a row past the end.
+    #[must_use]
+    pub fn dh_link_frame(&self, i: usize) -> Option<Se3> {
+        let dh = self.dh.as_ref()?;
+        let r = dh.rows.get(i)?;
+        Some(match dh.convention {
+            DhConvention::Modified => Se3::identity(),
+            DhConvention::Standard => {
+                let rest = Se3::new(So3::rx(r.alpha), Vector3::new(r.a, 0.0, 0.0));
+                let constant = match r.kind {
+                    JointKind::Revolute => Se3::from_translation(Vector3::new(0.0, 0.0, r.d)),
+                    JointKind::Prismatic => Se3::new(So3::rz(r.theta), Vector3::zeros()),
+                    JointKind::Spherical => Se3::new(So3::rz(r.theta), Vector3::new(0.0, 0.0, r.d)),
+                };
+                constant * rest
+            }
+        })
     }
 
     /// Builds an arm from a DH table (see the [module docs](super) for how each convention maps
@@ -801,6 +912,7 @@ pub struct ArmData {
     pub(crate) frames: Vec<Se3>,
     pub(crate) tip: Se3,
     pub(crate) jacobian: Matrix6xX<f64>,
+    pub(crate) dynamics: super::dynamics::DynamicsBuffers,
 }
 
 impl ArmData {
@@ -811,6 +923,7 @@ impl ArmData {
             frames: vec![Se3::identity(); model.joint_count() + 1],
             tip: Se3::identity(),
             jacobian: Matrix6xX::zeros(model.dof()),
+            dynamics: super::dynamics::DynamicsBuffers::new(model),
         }
     }
 
@@ -831,5 +944,18 @@ impl ArmData {
     #[must_use]
     pub fn jacobian(&self) -> &Matrix6xX<f64> {
         &self.jacobian
+    }
+
+    /// The torques from the last [`rnea`](super::rnea) or
+    /// [`gravity_torques`](super::gravity_torques).
+    #[must_use]
+    pub fn torques(&self) -> &nalgebra::DVector<f64> {
+        &self.dynamics.tau
+    }
+
+    /// The mass matrix from the last [`mass_matrix`](super::mass_matrix).
+    #[must_use]
+    pub fn mass_matrix(&self) -> &nalgebra::DMatrix<f64> {
+        &self.dynamics.mass
     }
 }

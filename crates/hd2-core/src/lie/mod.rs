@@ -22,11 +22,13 @@
 //! quaternion chosen by the largest diagonal term (Shepperd's method), so it stays exact at
 //! `θ = π` and just short of it, where `acos` of the trace loses half the digits.
 
+mod inertia;
 mod se3;
 mod series;
 mod so3;
 mod twist;
 
+pub use inertia::Inertia;
 pub use se3::Se3;
 pub use so3::{So3, skew, try_unskew, unskew};
 pub use twist::{Twist, Wrench};
