@@ -344,3 +344,75 @@ fn an_arm_longer_than_a_device_may_be_is_refused() {
         "an arm may have at most 512 joints",
     );
 }
+
+#[test]
+fn inertials_merge_into_the_moving_bodies() {
+    // Issue 26: `<inertial>` was dropped. Body of j1 = l1 (inertial frame turned by Rz(π/2)) +
+    // l1b fixed 0.2 above it; body of j2 = l2 + a sensor fixed off it; the base's own mass and a
+    // movable side branch are not part of the arm. Expected values from the point-mass sums
+    // Σ m_k c_k and Σ [Ī_k + m_k (|d_k|² 1 − d_k d_kᵀ)], written out here.
+    let text = r#"<robot name="r">
+  <link name="base_link"><inertial><mass value="10"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <link name="l1"><inertial><origin xyz="0.1 0 0" rpy="0 0 1.5707963267948966"/><mass value="2"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.03"/></inertial></link>
+  <link name="l1b"><inertial><mass value="1"/><inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>
+  <link name="side"><inertial><mass value="5"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0 0 0.05"/><mass value="0.5"/><inertia ixx="0.004" ixy="0" ixz="0" iyy="0.004" iyz="0" izz="0.001"/></inertial></link>
+  <link name="sensor"><inertial><origin xyz="0 0.1 0"/><mass value="0.2"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+  <joint name="j1" type="continuous"><parent link="base_link"/><child link="l1"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/></joint>
+  <joint name="f1" type="fixed"><parent link="l1"/><child link="l1b"/><origin xyz="0 0 0.2"/></joint>
+  <joint name="js" type="continuous"><parent link="l1"/><child link="side"/><axis xyz="0 0 1"/></joint>
+  <joint name="j2" type="continuous"><parent link="l1b"/><child link="l2"/><origin xyz="0.3 0 0"/><axis xyz="1 0 0"/></joint>
+  <joint name="fs" type="fixed"><parent link="l2"/><child link="sensor"/><origin xyz="0 0 0"/></joint>
+</robot>"#;
+    let arm = arm_from_urdf(text, "base_link", "l2", None).unwrap();
+    assert!(arm.has_inertia());
+    let b0 = arm.inertia(0);
+    assert!((b0.mass() - 3.0).abs() < 1e-15);
+    let c0 = Vector3::new(0.2 / 3.0, 0.0, 0.2 / 3.0);
+    assert!((b0.com() - c0).amax() < 1e-15);
+    // l1: Ī = diag(0.02, 0.01, 0.03) (turned), d = (0.1, 0, 0) − c0; l1b: diag(0.001), d = (0, 0, 0.2) − c0.
+    let par = |m: f64, d: Vector3<f64>| {
+        (nalgebra::Matrix3::identity() * d.norm_squared() - d * d.transpose()) * m
+    };
+    let expected = nalgebra::Matrix3::from_diagonal(&Vector3::new(0.02, 0.01, 0.03))
+        + par(2.0, Vector3::new(0.1, 0.0, 0.0) - c0)
+        + nalgebra::Matrix3::identity() * 0.001
+        + par(1.0, Vector3::new(0.0, 0.0, 0.2) - c0);
+    assert!(
+        (b0.rotational() - expected).amax() < 1e-15,
+        "{}",
+        b0.rotational()
+    );
+    let b1 = arm.inertia(1);
+    assert!((b1.mass() - 0.7).abs() < 1e-15);
+    let c1 = Vector3::new(0.0, 0.02 / 0.7, 0.025 / 0.7);
+    assert!((b1.com() - c1).amax() < 1e-15);
+    let expected = nalgebra::Matrix3::from_diagonal(&Vector3::new(0.004, 0.004, 0.001))
+        + par(0.5, Vector3::new(0.0, 0.0, 0.05) - c1)
+        + par(0.2, Vector3::new(0.0, 0.1, 0.0) - c1);
+    assert!((b1.rotational() - expected).amax() < 1e-15);
+    // Written and read back: the same bodies, bit for bit but the symmetrisation.
+    let back = arm_from_urdf(&arm_to_urdf(&arm), "base", "tip", None).unwrap();
+    for i in 0..2 {
+        let (a, b) = (arm.inertia(i), back.inertia(i));
+        assert_eq!(a.mass(), b.mass());
+        assert!(
+            (a.com() - b.com()).amax() == 0.0 && (a.rotational() - b.rotational()).amax() < 1e-18
+        );
+    }
+    // An unphysical inertial names its link.
+    let bad = text.replace(
+        r#"ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.03""#,
+        r#"ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.03""#,
+    );
+    let e = arm_from_urdf(&bad, "base_link", "l2", None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("link 'l1'") && e.contains("triangle"), "{e}");
+    let bad = text.replace(r#"<mass value="0.5"/>"#, r#"<mass value="-0.5"/>"#);
+    let e = arm_from_urdf(&bad, "base_link", "l2", None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("link 'l2'") && e.contains("mass"), "{e}");
+}

@@ -478,10 +478,9 @@ fn build_arm(
                 .map(|v| v.iter().map(String::as_str).collect());
             let m = arm_from_urdf(&urdf, base_link, tip_link, names.as_deref())
                 .map_err(|e| err(e.to_string()))?;
-            // Name the arm as the file says, not as the URDF robot.
-            let mimic = (0..m.joint_count()).map(|i| m.mimic(i).cloned()).collect();
-            ArmModel::with_mimic(a.name.clone(), m.joints().to_vec(), *m.tip(), mimic)
-                .map_err(|e| err(e.to_string()))?
+            // Name the arm as the file says, not as the URDF robot (keeping its actuator
+            // limits and inertias).
+            m.renamed(a.name.clone())
         }
     };
     Ok(model)

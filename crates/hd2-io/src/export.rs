@@ -8,8 +8,9 @@
 //! model does). The handle is `handle`, a child of the first arm's tip; every other arm's tip
 //! carries `<arm>/handle`, which the closure welds to `handle`.
 //!
-//! What the device file does not give is not invented: no inertias (the MJCF bounds masses as
-//! MuJoCo requires, the URDF writes no `<inertial>`); actuator limits (`effort`, `velocity` on a
+//! What the device file does not give is not invented: the URDF writes a link's `<inertial>`
+//! only where the arm has one (the MJCF writes no inertias yet: its bodies carry MuJoCo's lower
+//! bounds on mass and inertia); actuator limits (`effort`, `velocity` on a
 //! joint of the device file) where it gives them — else the MJCF motor is unbounded and the
 //! URDF's required `effort`/`velocity` are 0, "not given". The XML is written
 //! by hand, as the per-arm URDF is: a few fixed element shapes with every text escaped.

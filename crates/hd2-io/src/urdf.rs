@@ -5,9 +5,14 @@
 //! `continuous` is a revolute joint without limits; origins (`xyz`, `rpy` = `Rz(y) Ry(p) Rx(r)`),
 //! axes and limits are honoured; a `<mimic>` joint follows its master (`q = m·q_master +
 //! offset`, [`ArmModel::with_mimic`]: no entry of its own in `q`, its Jacobian column folded
-//! into the master's). Only links, joints, limits and mimic relations are read
-//! ([`kinematic_core`]): materials, textures, visuals, collisions, inertials, transmissions,
-//! sensors and gazebo tags are ignored. Floating and planar joints, links that are missing or
+//! into the master's). Links, joints, limits, mimic relations and the links' `<inertial>` are
+//! read ([`kinematic_core`]): materials, textures, visuals, collisions, transmissions, sensors
+//! and gazebo tags are ignored. Each movable joint's body inertia
+//! ([`ArmModel::with_inertias`]) is its child link's `<inertial>` plus those of every link
+//! rigidly fixed to it (the fixed joints after it on the chain, and fixed-joint subtrees hanging
+//! off those links), moved into the joint frame, as Pinocchio merges fixed bodies; links before
+//! the first movable joint belong to the fixed base, and subtrees behind movable joints that are
+//! not on the chain are not part of the arm. Floating and planar joints, links that are missing or
 //! have two parents, loops, and a tip that is not below the base are errors naming the joint
 //! or link. Every joint is active unless `active` names a subset (a mimic joint takes its
 //! master's role).
@@ -21,7 +26,7 @@ use std::collections::{HashMap, HashSet};
 use std::fmt::Write as _;
 
 use hd2_core::arm::{ArmModel, Joint, JointKind, Mimic};
-use hd2_core::lie::{Se3, So3};
+use hd2_core::lie::{Inertia, Se3, So3};
 use nalgebra::Vector3;
 
 /// What can go wrong reading a URDF.
@@ -101,12 +106,15 @@ pub enum UrdfError {
 /// inertials, meshes) is ignored, as urdfdom ignores what it does not model.
 const JOINT_PARTS: [&str; 6] = ["origin", "parent", "child", "axis", "limit", "mimic"];
 
+/// The elements of a link's `<inertial>` that the dynamics reads.
+const INERTIAL_PARTS: [&str; 3] = ["origin", "mass", "inertia"];
+
 /// The most XML nodes read from one URDF document (a 69-robot corpus needs under 100 000).
 pub const URDF_NODES_LIMIT: u32 = 2_000_000;
 
-/// The kinematic core of a URDF document, as URDF text: the robot's name, its links (names
-/// only) and its joints with only their `origin`, `parent`, `child`, `axis`, `limit` and
-/// `mimic` elements. Parsed with roxmltree, so any well-formed
+/// The kinematic core of a URDF document, as URDF text: the robot's name, its links (names and
+/// their `<inertial>`'s `origin`, `mass` and `inertia`) and its joints with only their
+/// `origin`, `parent`, `child`, `axis`, `limit` and `mimic` elements. Parsed with roxmltree, so any well-formed
 /// file that urdfdom or Pinocchio loads gets this far whatever else it holds (a `<texture/>`
 /// without a file name, a `<gazebo>` block); urdf-rs then reads the core.
 ///
@@ -174,7 +182,29 @@ fn kinematic_core_parts(text: &str) -> Result<(String, Hd2Notes), UrdfError> {
                 }
             }
             "link" => {
-                let _ = writeln!(out, "  <link{}/>", attrs(child));
+                // A link's <inertial> (origin, mass, inertia) is kept for the dynamics.
+                let inertial = child
+                    .children()
+                    .find(|n| n.is_element() && n.tag_name().name() == "inertial");
+                match inertial {
+                    None => {
+                        let _ = writeln!(out, "  <link{}/>", attrs(child));
+                    }
+                    Some(inertial) => {
+                        let _ = writeln!(out, "  <link{}>\n    <inertial>", attrs(child));
+                        for part in inertial.children().filter(roxmltree::Node::is_element) {
+                            if INERTIAL_PARTS.contains(&part.tag_name().name()) {
+                                let _ = writeln!(
+                                    out,
+                                    "      <{}{}/>",
+                                    part.tag_name().name(),
+                                    attrs(part)
+                                );
+                            }
+                        }
+                        out.push_str("    </inertial>\n  </link>\n");
+                    }
+                }
             }
             "joint" => {
                 let _ = writeln!(out, "  <joint{}>", attrs(child));
@@ -307,11 +337,17 @@ pub fn arm_from_urdf(
     let mut actuators: HashMap<String, hd2_core::arm::ActuatorLimits> = HashMap::new();
     let mut mimics = Vec::new();
     let mut carry = Se3::identity();
+    // Per link on the arm: the movable joint whose body it is part of (None: the base) and the
+    // link frame in that joint's frame.
+    let mut on_body: HashMap<&str, (Option<usize>, Se3)> = HashMap::new();
+    on_body.insert(base_link, (None, Se3::identity()));
     for j in chain {
         let origin = pose(&j.origin.xyz, &j.origin.rpy);
         let kind = match j.joint_type {
             urdf_rs::JointType::Fixed => {
                 carry = carry * origin;
+                let body = joints.len().checked_sub(1);
+                on_body.insert(j.child.link.as_str(), (body, carry));
                 continue;
             }
             urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => JointKind::Revolute,
@@ -364,8 +400,13 @@ pub fn arm_from_urdf(
             placement: carry * origin,
             axis: Vector3::from(*j.axis.xyz),
         });
+        on_body.insert(
+            j.child.link.as_str(),
+            (Some(joints.len() - 1), Se3::identity()),
+        );
         carry = Se3::identity();
     }
+    let mut inertias = body_inertias(&robot, on_body, joints.len())?;
     if let Some(names) = active
         && let Some(bad) = names.iter().find(|n| {
             !joints.iter().any(|j| j.name == **n)
@@ -386,13 +427,68 @@ pub fn arm_from_urdf(
             j.active = !passive.contains(&j.name);
         }
     }
-    merge_spherical(&notes.spherical, &mut joints, &mut mimics)?;
+    merge_spherical(&notes.spherical, &mut joints, &mut mimics, &mut inertias)?;
     // URDF's effort and velocity (0, "not given", reads as unknown), by joint name.
     let limits = joints
         .iter()
         .map(|j| actuators.get(&j.name).copied().unwrap_or_default())
         .collect();
-    Ok(ArmModel::with_mimic(robot.name, joints, carry, mimics)?.with_actuator_limits(limits)?)
+    Ok(ArmModel::with_mimic(robot.name, joints, carry, mimics)?
+        .with_actuator_limits(limits)?
+        .with_inertias(inertias)?)
+}
+
+/// Every movable joint's body inertia, in its joint frame, from the links `on_body` assigns
+/// (the chain's) and the fixed-joint subtrees hanging off them.
+fn body_inertias<'r>(
+    robot: &'r urdf_rs::Robot,
+    mut on_body: HashMap<&'r str, (Option<usize>, Se3)>,
+    joints: usize,
+) -> Result<Vec<Inertia>, UrdfError> {
+    let mut children: HashMap<&str, Vec<&urdf_rs::Joint>> = HashMap::new();
+    for j in &robot.joints {
+        if matches!(j.joint_type, urdf_rs::JointType::Fixed) {
+            children.entry(j.parent.link.as_str()).or_default().push(j);
+        }
+    }
+    let mut queue: Vec<&str> = on_body.keys().copied().collect();
+    while let Some(link) = queue.pop() {
+        let (body, frame) = on_body[link];
+        for j in children.get(link).into_iter().flatten() {
+            let child = j.child.link.as_str();
+            if !on_body.contains_key(child) {
+                let origin = pose(&j.origin.xyz, &j.origin.rpy);
+                on_body.insert(child, (body, frame * origin));
+                queue.push(child);
+            }
+        }
+    }
+    let mut out = vec![Inertia::zero(); joints];
+    for l in &robot.links {
+        let Some(&(Some(body), frame)) = on_body.get(l.name.as_str()) else {
+            continue;
+        };
+        let i = &l.inertial;
+        let six = [
+            i.inertia.ixx,
+            i.inertia.ixy,
+            i.inertia.ixz,
+            i.inertia.iyy,
+            i.inertia.iyz,
+            i.inertia.izz,
+        ];
+        let what = format!("link '{}' <inertial>", l.name);
+        let inertial = Inertia::from_urdf(
+            i.mass.value,
+            &pose(&i.origin.xyz, &i.origin.rpy),
+            six,
+            &what,
+        )?;
+        if !inertial.is_zero() {
+            out[body] = out[body].combined(&inertial.transformed(&frame));
+        }
+    }
+    Ok(out)
 }
 
 /// The spherical joints hd2's own export wrote as three continuous joints (`<name>.x/.y/.z`
@@ -404,6 +500,7 @@ fn merge_spherical(
     listed: &[String],
     joints: &mut Vec<Joint>,
     mimics: &mut Vec<Option<Mimic>>,
+    inertias: &mut Vec<Inertia>,
 ) -> Result<(), UrdfError> {
     for name in listed {
         let bad = |why: &str| {
@@ -426,10 +523,11 @@ fn merge_spherical(
                 && j.limits.is_none()
                 && (j.axis - Vector3::ith(a, 1.0)).amax() < 1e-12
                 && (a == 0 || j.placement.difference(&Se3::identity()).amax() < 1e-12)
-                && mimics[i + a].is_none();
+                && mimics[i + a].is_none()
+                && (a == 2 || inertias[i + a].is_zero());
             if !ok {
                 return Err(bad(
-                    "three passive continuous joints about x, y, z at one origin, in order",
+                    "three passive continuous joints about x, y, z at one origin, in order, with massless links between them",
                 ));
             }
         }
@@ -447,6 +545,8 @@ fn merge_spherical(
             }],
         );
         mimics.splice(i..i + 3, [None]);
+        let body = inertias[i + 2];
+        inertias.splice(i..i + 3, [body]);
     }
     Ok(())
 }
@@ -492,6 +592,25 @@ fn limit_tag(kind: JointKind, range: Option<[f64; 2]>, a: hd2_core::arm::Actuato
     let (effort, velocity) = (a.effort.unwrap_or(0.0), a.velocity.unwrap_or(0.0));
     format!(
         "<limit lower=\"{lo:?}\" upper=\"{hi:?}\" effort=\"{effort:?}\" velocity=\"{velocity:?}\"/>"
+    )
+}
+
+/// A URDF `<inertial>`: the centre of mass as its origin (axes of the link), the mass, and the
+/// rotational inertia about the centre (shortest round-trip digits: read back exactly).
+fn inertial_tag(i: &Inertia) -> String {
+    let (c, r) = (i.com(), i.rotational());
+    format!(
+        "    <inertial>\n      <origin xyz=\"{:?} {:?} {:?}\" rpy=\"0 0 0\"/>\n      <mass value=\"{:?}\"/>\n      <inertia ixx=\"{:?}\" ixy=\"{:?}\" ixz=\"{:?}\" iyy=\"{:?}\" iyz=\"{:?}\" izz=\"{:?}\"/>\n    </inertial>\n",
+        c.x,
+        c.y,
+        c.z,
+        i.mass(),
+        r[(0, 0)],
+        r[(0, 1)],
+        r[(0, 2)],
+        r[(1, 1)],
+        r[(1, 2)],
+        r[(2, 2)]
     )
 }
 
@@ -576,11 +695,17 @@ pub(crate) fn write_chain(
     let links = crate::visual::link_names(arm, prefix);
     let visuals = crate::visual::arm_visuals(arm);
     let link = |s: &mut String, i: usize| {
-        let body: String = visuals
+        let mut body: String = visuals
             .iter()
             .filter(|v| v.link == i)
             .map(visual_tag)
             .collect();
+        // Link i (1 ≤ i ≤ n) is joint i − 1's body, in its joint frame.
+        if let Some(inertia) = i.checked_sub(1).and_then(|k| arm.inertias().get(k))
+            && !inertia.is_zero()
+        {
+            body.push_str(&inertial_tag(inertia));
+        }
         if body.is_empty() {
             let _ = writeln!(s, "  <link name=\"{}\"/>", escape(&links[i]));
         } else {
