@@ -421,3 +421,89 @@ fn devices_round_trip_through_toml_bit_for_bit() {
     .unwrap();
     assert!(back(&legs) == legs, "couplings");
 }
+
+#[test]
+fn links_give_dh_and_chain_arms_their_inertias() {
+    use hd2::arm::{ArmData, gravity_torques, mass_matrix};
+    use hd2::io::device::{arm_from_toml, arm_to_toml};
+    use nalgebra::Vector3;
+    // Issue 26: a planar 2R arm (standard DH, a = 0.3 and 0.2), each link a uniform rod of mass
+    // m_k given in its DH frame {k} at the far end, so its centre is at (−a_k/2, 0, 0) there (the
+    // Robotics Toolbox convention), I_zz = m a²/12 about it. Closed forms with gravity along −y
+    // (derived by hand): g₁ = (m₁ a₁/2 + m₂ a₁) g cos q₁ + m₂ (a₂/2) g cos(q₁ + q₂),
+    // g₂ = m₂ (a₂/2) g cos(q₁ + q₂); M₂₂ = m₂ a₂²/4 + I₂ + J G² (rotor 2e-6 through a 10:1 gear).
+    let text = r#"
+name = "2R"
+dh = "standard"
+joints = [ { alpha = 0.0, a = 0.3, d = 0.0, theta = 0.0 }, { alpha = 0.0, a = 0.2, d = 0.0, theta = 0.0 } ]
+[[links]]
+mass = 0.6
+com = [-0.15, 0.0, 0.0]
+inertia = { ixx = 1e-5, iyy = 0.0045, izz = 0.0045 }
+[[links]]
+mass = 0.4
+com = [-0.1, 0.0, 0.0]
+inertia = { ixx = 1e-5, iyy = 0.0013333333333333333, izz = 0.0013333333333333333 }
+rotor_inertia = 2e-6
+gear_ratio = 10.0
+"#;
+    let arm = arm_from_toml(text).unwrap();
+    let (m1, m2, a1, a2, g) = (0.6, 0.4, 0.3, 0.2, 9.81);
+    let mut data = ArmData::new(&arm);
+    for (q1, q2) in [(0.0, 0.0), (0.7, -1.1), (-2.0, 2.5)] {
+        let tau = gravity_torques(&arm, &mut data, &[q1, q2], &Vector3::new(0.0, -g, 0.0)).unwrap();
+        let g2 = m2 * a2 / 2.0 * g * (q1 + q2).cos();
+        let g1 = (m1 * a1 / 2.0 + m2 * a1) * g * q1.cos() + g2;
+        assert!(
+            (tau[0] - g1).abs() < 1e-14 && (tau[1] - g2).abs() < 1e-14,
+            "{tau} vs {g1} {g2}"
+        );
+        let m = mass_matrix(&arm, &mut data, &[q1, q2]).unwrap();
+        let m22 = m2 * a2 * a2 / 4.0 + m2 * a2 * a2 / 12.0 + 2e-6 * 100.0;
+        assert!((m[(1, 1)] - m22).abs() < 1e-15, "{} vs {m22}", m[(1, 1)]);
+    }
+    // Written (joint frames) and read back: the same model, bit for bit.
+    let back = arm_from_toml(&arm_to_toml(&arm)).unwrap();
+    assert_eq!(back, arm);
+    assert!(arm_to_toml(&arm).contains("frame = \"joint\""));
+    // A chain arm's links are in its joint frames.
+    let chain = arm_from_toml(
+        r#"
+name = "A"
+chain = [ { name = "j1", axis = [0.0, 0.0, 1.0] } ]
+tip = { xyz = [0.1, 0.0, 0.0] }
+[[links]]
+mass = 2.0
+com = [0.05, 0.0, 0.0]
+"#,
+    )
+    .unwrap();
+    assert_eq!(chain.inertia(0).mass(), 2.0);
+    assert_eq!(chain.inertia(0).com().x, 0.05);
+    // Errors name the line and the key.
+    for (bad, needle) in [
+        (
+            text.replacen("[[links]]\nmass = 0.4", "[[nope]]\nmass = 0.4", 1),
+            "unknown field",
+        ),
+        (
+            text.replace("gear_ratio = 10.0", "gear_ratio = -1.0"),
+            "gear_ratio",
+        ),
+        (text.replace("mass = 0.6", "mass = -0.6"), "mass"),
+        (
+            text.replace("mass = 0.6", "mass = 0.6\nframe = \"world\""),
+            "frame",
+        ),
+        (
+            text.replace("iyy = 0.0045, izz = 0.0045", "iyy = 0.0045, izz = 0.01"),
+            "triangle",
+        ),
+    ] {
+        let e = arm_from_toml(&bad).unwrap_err().to_string();
+        assert!(e.contains(needle), "{needle}: {e}");
+    }
+    let one = text.rsplit_once("[[links]]").unwrap().0;
+    let e = arm_from_toml(one).unwrap_err().to_string();
+    assert!(e.contains("1 tables for 2 joints"), "{e}");
+}

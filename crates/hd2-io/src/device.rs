@@ -79,6 +79,16 @@ fn z_axis() -> [f64; 3] {
 /// The arm a generic joint `chain` describes (compound kinds expanded), with its `tip`.
 /// Errors name the chain joint and the key.
 fn chain_arm(name: &str, chain: &[ChainJointSpec], tip: Se3) -> Result<ArmModel, String> {
+    chain_arm_expanded(name, chain, tip).map(|(arm, _)| arm)
+}
+
+/// [`chain_arm`] and, per chain entry, the index of the last joint it expanded to.
+fn chain_arm_expanded(
+    name: &str,
+    chain: &[ChainJointSpec],
+    tip: Se3,
+) -> Result<(ArmModel, Vec<usize>), String> {
+    let mut last = Vec::with_capacity(chain.len());
     let mut joints = Vec::with_capacity(chain.len());
     let mut mimic = Vec::with_capacity(chain.len());
     let mut actuators = Vec::with_capacity(chain.len());
@@ -95,6 +105,7 @@ fn chain_arm(name: &str, chain: &[ChainJointSpec], tip: Se3) -> Result<ArmModel,
                     .map(|_| hd2_core::arm::ActuatorLimits::default()),
             );
             joints.extend(expanded);
+            last.push(joints.len() - 1);
             continue;
         }
         if j.axes.is_some() {
@@ -125,10 +136,12 @@ fn chain_arm(name: &str, chain: &[ChainJointSpec], tip: Se3) -> Result<ArmModel,
             effort: j.effort,
             velocity: j.velocity,
         });
+        last.push(joints.len() - 1);
     }
-    ArmModel::with_mimic(name, joints, tip, mimic)
+    let arm = ArmModel::with_mimic(name, joints, tip, mimic)
         .and_then(|a| a.with_actuator_limits(actuators))
-        .map_err(|e| e.to_string())
+        .map_err(|e| e.to_string())?;
+    Ok((arm, last))
 }
 
 /// An arm from a generic joint chain given as data with the device file's `chain` keys (per
@@ -290,6 +303,105 @@ struct ArmSpec {
     base_link: Option<String>,
     tip_link: Option<String>,
     active: Option<Vec<String>>,
+    /// Inertial parameters, one table per DH row or chain joint (`[[arms.links]]`).
+    links: Option<Vec<Spanned<LinkSpec>>>,
+}
+
+/// A link's inertial parameters (`[[arms.links]]`): the body a row or chain joint moves.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LinkSpec {
+    #[serde(default)]
+    mass: f64,
+    /// Centre of mass (m), in the link frame.
+    #[serde(default)]
+    com: [f64; 3],
+    /// Rotational inertia about the centre of mass, link axes (kg·m²).
+    inertia: Option<InertiaSpec>,
+    /// `"link"` (default: DH frame {i} of the row, or a chain joint's own frame) or `"joint"`
+    /// (hd2's joint frame, what `arm_to_toml` writes).
+    frame: Option<String>,
+    /// The motor rotor's inertia (kg·m²) and its gear ratio (rotor turns per joint turn).
+    #[serde(default)]
+    rotor_inertia: f64,
+    gear_ratio: Option<f64>,
+}
+
+/// URDF's six inertia entries; off-diagonal ones default to 0.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InertiaSpec {
+    ixx: f64,
+    iyy: f64,
+    izz: f64,
+    #[serde(default)]
+    ixy: f64,
+    #[serde(default)]
+    ixz: f64,
+    #[serde(default)]
+    iyz: f64,
+}
+
+/// `model` with the inertias and rotor inertias of `links`: entry `k` is the body after joint
+/// `last[k]` (a compound row or chain joint expands to several joints; its body is the last
+/// one's). Errors name the entry's line and the key.
+fn apply_links(
+    model: ArmModel,
+    links: &[Spanned<LinkSpec>],
+    last: &[usize],
+    text: &str,
+) -> Result<ArmModel, String> {
+    if links.len() != last.len() {
+        return Err(format!(
+            "key `links`: {} tables for {} joints (give one `[[arms.links]]` per DH row or chain joint, in order; a massless link is an empty table)",
+            links.len(),
+            last.len()
+        ));
+    }
+    let n = model.joint_count();
+    let mut inertias = vec![hd2_core::lie::Inertia::zero(); n];
+    let mut armature = vec![0.0; n];
+    for (k, (l, &i)) in links.iter().zip(last).enumerate() {
+        let line = line_of(text, l.span().start);
+        let spec = l.get_ref();
+        let at = |m: String| format!("line {line}: link {k}: {m}");
+        let six = spec
+            .inertia
+            .as_ref()
+            .map_or([0.0; 6], |t| [t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz]);
+        let frame = match spec.frame.as_deref() {
+            None | Some("link") => model.dh_link_frame(i).unwrap_or_default(),
+            Some("joint") => Se3::identity(),
+            Some(other) => {
+                return Err(at(format!(
+                    "key `frame`: '{other}' is not \"link\" or \"joint\""
+                )));
+            }
+        };
+        let inertia = hd2_core::lie::Inertia::from_urdf(
+            spec.mass,
+            &Se3::from_translation(Vector3::from(spec.com)),
+            six,
+            "inertial parameters",
+        )
+        .map_err(|e| at(e.to_string()))?;
+        inertias[i] = inertia.transformed(&frame);
+        let ratio = spec.gear_ratio.unwrap_or(1.0);
+        if !(ratio.is_finite() && ratio > 0.0) {
+            return Err(at(format!(
+                "key `gear_ratio`: {} is not a positive number",
+                hd2_core::Num(ratio)
+            )));
+        }
+        if spec.rotor_inertia != 0.0 && (k > 0 && last[k - 1] + 1 != i || k == 0 && i != 0) {
+            return Err(at("key `rotor_inertia`: a compound row (cylindrical, universal) has several joints; give its joints as rows to put a rotor on one".into()));
+        }
+        armature[i] = spec.rotor_inertia * ratio * ratio;
+    }
+    model
+        .with_inertias(inertias)
+        .and_then(|m| m.with_armature(armature))
+        .map_err(|e| e.to_string())
 }
 
 fn pose(p: Option<&PoseSpec>) -> Result<Se3, String> {
@@ -353,7 +465,11 @@ fn build_arm(
             return Err(err("`dh`, `base_link`, `tip_link` and `active` do not belong to a `chain` arm (each chain joint sets `active`)".into()));
         }
         let tip = pose(a.tip.as_ref()).map_err(|e| err(format!("key `tip`: {e}")))?;
-        return chain_arm(&a.name, chain, tip).map_err(err);
+        let (arm, last) = chain_arm_expanded(&a.name, chain, tip).map_err(err)?;
+        return match &a.links {
+            Some(links) => apply_links(arm, links, &last, text).map_err(err),
+            None => Ok(arm),
+        };
     }
     let model = match (&a.joints, &a.urdf) {
         (Some(_), Some(_)) => unreachable!("checked above"),
@@ -372,6 +488,7 @@ fn build_arm(
                     .parse()
                     .map_err(|e| err(format!("key `dh`: {e}")))?;
             let mut rows = Vec::new();
+            let mut last = Vec::new();
             let mut mimic = Vec::new();
             let mut actuators = Vec::new();
             for (i, j) in joints.iter().enumerate() {
@@ -405,6 +522,7 @@ fn build_arm(
                         &name,
                     );
                     rows.extend(pair);
+                    last.push(rows.len() - 1);
                     mimic.extend([None, None]);
                     actuators.extend([hd2_core::arm::ActuatorLimits::default(); 2]);
                     continue;
@@ -425,6 +543,7 @@ fn build_arm(
                     limits: js.limits,
                     name: js.name.clone(),
                 });
+                last.push(rows.len() - 1);
                 actuators.push(hd2_core::arm::ActuatorLimits {
                     effort: js.effort,
                     velocity: js.velocity,
@@ -457,14 +576,22 @@ fn build_arm(
             } else {
                 arm
             };
-            arm.with_actuator_limits(actuators)
-                .map_err(|e| err(e.to_string()))?
+            let arm = arm
+                .with_actuator_limits(actuators)
+                .map_err(|e| err(e.to_string()))?;
+            match &a.links {
+                Some(links) => apply_links(arm, links, &last, text).map_err(err)?,
+                None => arm,
+            }
         }
         (None, Some(path)) => {
             if a.dh.is_some() || a.tip.is_some() {
                 return Err(err(
                     "`dh` and `tip` belong to DH arms, not `urdf` arms".into()
                 ));
+            }
+            if a.links.is_some() {
+                return Err(err("`links` belongs to DH and chain arms: a `urdf` arm's inertias are its links' <inertial> elements".into()));
             }
             let (Some(base_link), Some(tip_link)) = (&a.base_link, &a.tip_link) else {
                 return Err(err("a `urdf` arm needs `base_link` and `tip_link`".into()));
@@ -572,6 +699,33 @@ fn arm_table(arm: &ArmModel) -> toml::Table {
         });
         t.insert("chain".into(), Value::Array(chain.collect()));
         t.insert("tip".into(), pose(arm.tip()));
+    }
+    if arm.has_inertia() {
+        // In hd2's joint frames (`frame = "joint"`): read back bit for bit.
+        let links = (0..arm.joint_count()).map(|i| {
+            let (b, mut l) = (arm.inertia(i), Table::new());
+            l.insert("frame".into(), Value::String("joint".into()));
+            l.insert("mass".into(), Value::Float(b.mass()));
+            l.insert("com".into(), floats(b.com().as_slice()));
+            let r = b.rotational();
+            let mut it = Table::new();
+            for (key, v) in [
+                ("ixx", r[(0, 0)]),
+                ("iyy", r[(1, 1)]),
+                ("izz", r[(2, 2)]),
+                ("ixy", r[(0, 1)]),
+                ("ixz", r[(0, 2)]),
+                ("iyz", r[(1, 2)]),
+            ] {
+                it.insert(key.into(), Value::Float(v));
+            }
+            l.insert("inertia".into(), Value::Table(it));
+            if arm.armature()[i] != 0.0 {
+                l.insert("rotor_inertia".into(), Value::Float(arm.armature()[i]));
+            }
+            Value::Table(l)
+        });
+        t.insert("links".into(), Value::Array(links.collect()));
     }
     t
 }
