@@ -129,6 +129,30 @@ class Arm:
         out: Optional[_F64] = None,
     ) -> _F64:
         """(n,) -> (6, n), rows [w; v]; frame "spatial" | "aligned" | "body"; out: (6, n)."""
+    def rnea(
+        self,
+        q: npt.ArrayLike,
+        v: npt.ArrayLike,
+        a: npt.ArrayLike,
+        gravity: Optional[npt.ArrayLike] = None,
+    ) -> _F64:
+        """Inverse dynamics: (n,) torques M(q) a + C(q, v) v + g(q); gravity default (0, 0, -9.80665)."""
+    def mass_matrix(self, q: npt.ArrayLike) -> _F64:
+        """(n,) -> (n, n) joint-space mass matrix M(q) (CRBA)."""
+    def gravity(self, q: npt.ArrayLike, gravity: Optional[npt.ArrayLike] = None) -> _F64:
+        """(n,) -> (n,) torques holding the arm against gravity."""
+    @property
+    def inertias(self) -> list[tuple[float, _F64, _F64]]:
+        """Per joint (mass, com (3,), inertia (3, 3) about the com), in the joint frame."""
+    @property
+    def armature(self) -> list[float]:
+        """Per joint, the reflected rotor inertia J G²."""
+    def with_inertias(
+        self,
+        inertias: Sequence[tuple[float, npt.ArrayLike, npt.ArrayLike]],
+        armature: Optional[Sequence[float]] = None,
+    ) -> "Arm":
+        """The same arm with per-joint body inertias (joint frames) and rotor inertias."""
     def to_urdf(self) -> str: ...
     def structure(self) -> dict[str, Any]: ...
     def forward_batch(self, q: npt.ArrayLike) -> _F64:

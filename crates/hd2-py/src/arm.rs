@@ -180,6 +180,14 @@ fn read_batch(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<(usize, Vec<f64>)> {
     Ok((shape[0], read(obj, "Q", &shape)?))
 }
 
+/// A gravity vector argument (default: standard gravity along −z).
+fn gravity_arg(g: Option<&Bound<'_, PyAny>>) -> PyResult<Vector3<f64>> {
+    match g {
+        None => Ok(Vector3::new(0.0, 0.0, -hd2_core::arm::STANDARD_GRAVITY)),
+        Some(g) => read_vec3(g, "gravity"),
+    }
+}
+
 impl Arm {
     fn q(&self, obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         read(obj, "q", &[self.model.dof()])
@@ -664,6 +672,128 @@ impl Arm {
             }
         }
         Ok(out)
+    }
+
+    /// rnea(q, v, a, gravity=(0, 0, -9.80665)) -> (n,): inverse dynamics (recursive
+    /// Newton–Euler), the joint torques (forces on prismatic joints) `τ = M(q) a + C(q, v) v +
+    /// g(q)` that move the arm with rates `v` and accelerations `a` at `q`, under `gravity`
+    /// (m/s², base coordinates; Pinocchio's `rnea`). Mimic joints fold onto their master; a
+    /// spherical joint's rates are its local angular velocity.
+    #[pyo3(signature = (q, v, a, gravity = None))]
+    fn rnea<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        v: &Bound<'py, PyAny>,
+        a: &Bound<'py, PyAny>,
+        gravity: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let n = self.model.dof();
+        let (q, v, a) = (self.q(q)?, read(v, "v", &[n])?, read(a, "a", &[n])?);
+        let g = gravity_arg(gravity)?;
+        let tau = self.with_data(|d| {
+            hd2_core::arm::rnea(&self.model, d, &q, &v, &a, &g)
+                .map(|t| t.as_slice().to_vec())
+                .map_err(core_err("q"))
+        })?;
+        Ok(tau.into_pyarray(py))
+    }
+
+    /// mass_matrix(q) -> (n, n): the joint-space mass matrix `M(q)` (composite-rigid-body
+    /// algorithm; symmetric; rotor inertias on the diagonal; Pinocchio's `crba`).
+    fn mass_matrix<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let q = self.q(q)?;
+        let n = self.model.dof();
+        let m = self.with_data(|d| {
+            hd2_core::arm::mass_matrix(&self.model, d, &q)
+                .map(|m| numpy::ndarray::Array2::from_shape_fn((n, n), |(i, j)| m[(i, j)]))
+                .map_err(core_err("q"))
+        })?;
+        Ok(m.into_pyarray(py))
+    }
+
+    /// gravity(q, gravity=(0, 0, -9.80665)) -> (n,): the torques that hold the arm still at
+    /// `q` against `gravity` (`g(q) = ∂V/∂q`; Pinocchio's `computeGeneralizedGravity`).
+    #[pyo3(signature = (q, gravity = None))]
+    fn gravity<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        gravity: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let q = self.q(q)?;
+        let g = gravity_arg(gravity)?;
+        let tau = self.with_data(|d| {
+            hd2_core::arm::gravity_torques(&self.model, d, &q, &g)
+                .map(|t| t.as_slice().to_vec())
+                .map_err(core_err("q"))
+        })?;
+        Ok(tau.into_pyarray(py))
+    }
+
+    /// inertias -> list of (mass, com (3,), inertia (3, 3)): per joint, the body it moves in
+    /// its joint frame (URDF's child link frame); the inertia is about the centre of mass.
+    #[getter]
+    fn inertias<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> Vec<(f64, Bound<'py, numpy::PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+        self.model
+            .inertias()
+            .iter()
+            .map(|b| {
+                let r = b.rotational();
+                (
+                    b.mass(),
+                    b.com().as_slice().to_vec().into_pyarray(py),
+                    numpy::ndarray::Array2::from_shape_fn((3, 3), |(i, j)| r[(i, j)])
+                        .into_pyarray(py),
+                )
+            })
+            .collect()
+    }
+
+    /// armature -> list[float]: per joint, the reflected rotor inertia `J_rotor · G²`.
+    #[getter]
+    fn armature(&self) -> Vec<f64> {
+        self.model.armature().to_vec()
+    }
+
+    /// with_inertias(inertias, armature=None) -> Arm: the same arm with, per joint, the body it
+    /// moves as `(mass, com, inertia)` in its joint frame (inertia (3, 3) about the centre of
+    /// mass), and optionally per joint the reflected rotor inertia. Errors name the joint: a
+    /// negative mass, an unsymmetric or unphysical inertia (triangle inequality), a wrong count.
+    #[pyo3(signature = (inertias, armature = None))]
+    fn with_inertias(
+        &self,
+        inertias: Vec<(f64, Bound<'_, PyAny>, Bound<'_, PyAny>)>,
+        armature: Option<Vec<f64>>,
+    ) -> PyResult<Self> {
+        let mut bodies = Vec::with_capacity(inertias.len());
+        for (i, (m, c, r)) in inertias.iter().enumerate() {
+            let what = match self.model.joints().get(i) {
+                Some(j) => format!("inertias[{i}] (joint '{}')", j.name),
+                None => format!("inertias[{i}]"),
+            };
+            let com = read_vec3(c, &format!("{what} com"))?;
+            let rot = read_mat::<3>(r, &format!("{what} inertia"))?;
+            bodies.push(
+                hd2_core::lie::Inertia::new(*m, com, rot, &what).map_err(core_err("inertias"))?,
+            );
+        }
+        let mut model = self
+            .model
+            .clone()
+            .with_inertias(bodies)
+            .map_err(core_err("inertias"))?;
+        if let Some(a) = armature {
+            model = model.with_armature(a).map_err(core_err("armature"))?;
+        }
+        Ok(Self::new(model))
     }
 
     /// to_urdf() -> str: the arm as URDF (links "base", "<joint>_link", "tip").

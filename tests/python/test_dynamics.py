@@ -1,0 +1,137 @@
+"""Per-arm dynamics (issue 26 item 2) against Pinocchio: `Arm.rnea`, `Arm.mass_matrix` and
+`Arm.gravity` equal Pinocchio's `rnea`, `crba` and `computeGeneralizedGravity` to 1e-12 at random
+configurations, on the arm's own URDF export (with `<inertial>`) and on a hand-written URDF whose
+fixed links Pinocchio merges itself; inertias survive pickling and bad inertias are hd2.Error."""
+
+import pickle
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import hd2
+
+
+def random_body(rng):
+    """(mass, com, inertia) of a turned box: a physical inertia."""
+    m = 0.1 + rng.random()
+    e = 0.01 + 0.1 * rng.random(3)
+    d = m / 3 * np.array([e[1] ** 2 + e[2] ** 2, e[0] ** 2 + e[2] ** 2, e[0] ** 2 + e[1] ** 2])
+    r, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    return m, 0.1 * rng.standard_normal(3), r @ np.diag(d) @ r.T
+
+
+def arms():
+    rng = np.random.default_rng(3)
+    hd2_arm = hd2.Device.hd2().arms[0]
+    dh = hd2.Arm.from_dh(
+        [[0.3, 0.1, 0.05, 0.2], [-1.1, 0.2, 0.0, 0.0], [0.7, 0.0, 0.1, 0.4], [1.5, 0.15, 0.02, 0.0]],
+        convention="modified",
+        kinds=["revolute", "prismatic", "revolute", "revolute"],
+        name="mdh",
+    )
+    chain = hd2.Arm.from_chain(
+        [
+            {"name": "a", "axis": [1.0, 2.0, 3.0], "placement": {"xyz": [0.1, 0.0, 0.2], "rpy": [0.3, 0.0, 0.1]}},
+            {"name": "b", "kind": "prismatic", "axis": [0.0, 1.0, 1.0], "placement": {"xyz": [0.0, 0.3, 0.0]}},
+            {"name": "c", "axis": [0.0, 0.0, 1.0], "offset": 0.4, "placement": {"xyz": [0.2, 0.0, 0.0], "rpy": [1.0, -0.5, 0.2]}},
+        ],
+        tip=np.eye(4),
+        name="chain",
+    )
+    out = []
+    for arm in [hd2_arm, dh, chain]:
+        n = len(arm.joint_names)
+        out.append(arm.with_inertias([random_body(rng) for _ in range(n)]))
+    return out
+
+
+def pinocchio_of(text, armature=None):
+    model = pin.buildModelFromXML(text)
+    if armature is not None:
+        model.armature = np.asarray(armature)
+    return model, model.createData()
+
+
+def full(m):
+    """Pinocchio's crba fills the upper triangle."""
+    return np.triu(m) + np.triu(m, 1).T
+
+
+def compare(arm, model, data, rng, gravity):
+    for _ in range(10):
+        q, v, a = (rng.uniform(-1.5, 1.5, arm.dof) for _ in range(3))
+        tau = pin.rnea(model, data, q, v, a)
+        assert np.abs(arm.rnea(q, v, a, gravity=gravity) - tau).max() <= 1e-12 * max(1.0, np.abs(tau).max())
+        m = full(pin.crba(model, data, q))
+        assert np.abs(arm.mass_matrix(q) - m).max() <= 1e-12 * max(1.0, np.abs(m).max())
+        g = pin.computeGeneralizedGravity(model, data, q)
+        assert np.abs(arm.gravity(q, gravity=gravity) - g).max() <= 1e-12 * max(1.0, np.abs(g).max())
+
+
+@pytest.mark.parametrize("k", range(3))
+def test_rnea_crba_and_gravity_equal_pinocchio_on_the_urdf_export(k):
+    arm = arms()[k]
+    armature = [0.002 * (i + 1) for i in range(arm.dof)]
+    arm = arm.with_inertias(arm.inertias, armature=armature)
+    model, data = pinocchio_of(arm.to_urdf(), armature)
+    assert model.nq == arm.dof
+    compare(arm, model, data, np.random.default_rng(10 + k), gravity=model.gravity.linear)
+    # A gravity of hd2's own choice, given to both.
+    model.gravity.linear = np.array([0.5, -2.0, -9.0])
+    compare(arm, model, data, np.random.default_rng(20 + k), gravity=[0.5, -2.0, -9.0])
+
+
+URDF = """<robot name="r">
+  <link name="base_link"><inertial><mass value="10"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>
+  <link name="l1"><inertial><origin xyz="0.1 0.02 -0.03" rpy="0.2 0.5 1.1"/><mass value="2"/>
+    <inertia ixx="0.01" ixy="0.001" ixz="0" iyy="0.02" iyz="-0.002" izz="0.025"/></inertial></link>
+  <link name="l1b"><inertial><origin xyz="0 0.05 0"/><mass value="1"/><inertia ixx="0.001" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.0015"/></inertial></link>
+  <link name="l2"><inertial><origin xyz="0 0 0.05"/><mass value="0.5"/><inertia ixx="0.004" ixy="0" ixz="0" iyy="0.004" iyz="0" izz="0.001"/></inertial></link>
+  <link name="sensor"><inertial><origin xyz="0 0.1 0"/><mass value="0.2"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial></link>
+  <link name="l3"><inertial><origin xyz="0.02 0 0"/><mass value="0.3"/><inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.001"/></inertial></link>
+  <link name="tool"><inertial><mass value="0.25"/><inertia ixx="0.0002" ixy="0" ixz="0" iyy="0.0002" iyz="0" izz="0.0001"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base_link"/><child link="l1"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="f1" type="fixed"><parent link="l1"/><child link="l1b"/><origin xyz="0 0 0.2" rpy="0.3 0 0"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1b"/><child link="l2"/><origin xyz="0.3 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="fs" type="fixed"><parent link="l2"/><child link="sensor"/><origin xyz="0 0 0.1" rpy="0 0.4 0"/></joint>
+  <joint name="j3" type="prismatic"><parent link="l2"/><child link="l3"/><origin xyz="0 0.2 0"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="ft" type="fixed"><parent link="l3"/><child link="tool"/><origin xyz="0.1 0 0"/></joint>
+</robot>"""
+
+
+def test_fixed_links_merge_as_pinocchio_merges_them():
+    arm = hd2.Arm.from_urdf_text(URDF, "base_link", "tool")
+    model, data = pinocchio_of(URDF)
+    assert model.nq == arm.dof == 3
+    compare(arm, model, data, np.random.default_rng(5), gravity=model.gravity.linear)
+    # The export of what was read is the same arm to Pinocchio.
+    model, data = pinocchio_of(arm.to_urdf())
+    compare(arm, model, data, np.random.default_rng(6), gravity=model.gravity.linear)
+
+
+def test_inertias_pickle_and_bad_ones_are_errors():
+    arm = arms()[1].with_inertias(arms()[1].inertias, armature=[0.0, 0.01, 0.0, 0.02])
+    back = pickle.loads(pickle.dumps(arm))
+    assert back == arm and back.armature == arm.armature
+    q = np.array([0.1, 0.2, -0.3, 0.4])
+    assert np.array_equal(back.mass_matrix(q), arm.mass_matrix(q))
+    assert np.array_equal(hd2.Arm.from_toml_text(arm.to_toml()).gravity(q), arm.gravity(q))
+    body = arm.inertias[0]
+    for bad, needle in [
+        ([(-1.0, body[1], body[2])] + arm.inertias[1:], "mass"),
+        ([(1.0, body[1], np.diag([1.0, 1.0, 3.0]))] + arm.inertias[1:], "triangle"),
+        ([(1.0, [0.0, np.nan, 0.0], body[2])] + arm.inertias[1:], "com"),
+        (arm.inertias[1:], "inertias"),
+    ]:
+        with pytest.raises(hd2.Error, match=needle):
+            arm.with_inertias(bad)
+    with pytest.raises(hd2.Error, match="rotor inertia"):
+        arm.with_inertias(arm.inertias, armature=[0.0, -1.0, 0.0, 0.0])
+    with pytest.raises(hd2.Error, match=r"^v: .*non-finite"):
+        arm.rnea(q, [0.0, np.inf, 0.0, 0.0], q)
+    with pytest.raises(hd2.Error, match="gravity"):
+        arm.gravity(q, gravity=[0.0, 0.0])
