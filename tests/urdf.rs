@@ -401,15 +401,22 @@ fn inertials_merge_into_the_moving_bodies() {
             (a.com() - b.com()).amax() == 0.0 && (a.rotational() - b.rotational()).amax() < 1e-18
         );
     }
-    // An unphysical inertial names its link.
-    let bad = text.replace(
+    // Moments that break the triangle inequality are kept as written (as Pinocchio keeps
+    // them: CAD exports have them), and told apart; a negative mass names its link.
+    let odd = text.replace(
         r#"ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.03""#,
         r#"ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.03""#,
     );
-    let e = arm_from_urdf(&bad, "base_link", "l2", None)
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("link 'l1'") && e.contains("triangle"), "{e}");
+    let odd = arm_from_urdf(&odd, "base_link", "l2", None).unwrap();
+    assert!(odd.inertia(0).mass() == 3.0 && arm.inertia(0).is_physical());
+    let written = hd2::lie::Inertia::from_urdf_as_written(
+        2.0,
+        &hd2::lie::Se3::identity(),
+        [0.01, 0.0, 0.0, 0.01, 0.0, 0.03],
+        "l1",
+    )
+    .unwrap();
+    assert!(!written.is_physical());
     let bad = text.replace(r#"<mass value="0.5"/>"#, r#"<mass value="-0.5"/>"#);
     let e = arm_from_urdf(&bad, "base_link", "l2", None)
         .unwrap_err()

@@ -10,7 +10,9 @@
 //! and gazebo tags are ignored. Each movable joint's body inertia
 //! ([`ArmModel::with_inertias`]) is its child link's `<inertial>` plus those of every link
 //! rigidly fixed to it (the fixed joints after it on the chain, and fixed-joint subtrees hanging
-//! off those links), moved into the joint frame, as Pinocchio merges fixed bodies; links before
+//! off those links), moved into the joint frame, as Pinocchio merges fixed bodies (a non-finite
+//! entry or a negative mass is an error naming the link; unphysical principal moments are kept
+//! as written, as Pinocchio keeps them: [`Inertia::from_urdf_as_written`]); links before
 //! the first movable joint belong to the fixed base, and subtrees behind movable joints that are
 //! not on the chain are not part of the arm. Floating and planar joints, links that are missing or
 //! have two parents, loops, and a tip that is not below the base are errors naming the joint
@@ -478,7 +480,7 @@ fn body_inertias<'r>(
             i.inertia.izz,
         ];
         let what = format!("link '{}' <inertial>", l.name);
-        let inertial = Inertia::from_urdf(
+        let inertial = Inertia::from_urdf_as_written(
             i.mass.value,
             &pose(&i.origin.xyz, &i.origin.rpy),
             six,

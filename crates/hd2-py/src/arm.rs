@@ -180,6 +180,46 @@ fn read_batch(obj: &Bound<'_, PyAny>, n: usize) -> PyResult<(usize, Vec<f64>)> {
     Ok((shape[0], read(obj, "Q", &shape)?))
 }
 
+/// A joint vector read without allocating for arms of up to 16 coordinates (the dynamics'
+/// per-call arguments, as `fk_then` reads `q`).
+struct Rates {
+    stack: [f64; 16],
+    heap: Vec<f64>,
+    n: usize,
+}
+
+impl Rates {
+    fn read(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Self> {
+        let mut r = Self {
+            stack: [0.0; 16],
+            heap: Vec::new(),
+            n,
+        };
+        if n > r.stack.len() {
+            r.heap.resize(n, 0.0);
+            read_into(obj, name, &mut r.heap)?;
+        } else {
+            read_into(obj, name, &mut r.stack[..n])?;
+        }
+        Ok(r)
+    }
+
+    fn slice(&self) -> &[f64] {
+        if self.n > self.stack.len() {
+            &self.heap
+        } else {
+            &self.stack[..self.n]
+        }
+    }
+}
+
+/// One body's `(mass, com, inertia)` as `Arm.inertias` gives it.
+type BodyInertia<'py> = (
+    f64,
+    Bound<'py, numpy::PyArray1<f64>>,
+    Bound<'py, PyArray2<f64>>,
+);
+
 /// A gravity vector argument (default: standard gravity along −z).
 fn gravity_arg(g: Option<&Bound<'_, PyAny>>) -> PyResult<Vector3<f64>> {
     match g {
@@ -689,14 +729,17 @@ impl Arm {
         gravity: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
         let n = self.model.dof();
-        let (q, v, a) = (self.q(q)?, read(v, "v", &[n])?, read(a, "a", &[n])?);
+        let (q, v, a) = (
+            Rates::read(q, "q", n)?,
+            Rates::read(v, "v", n)?,
+            Rates::read(a, "a", n)?,
+        );
         let g = gravity_arg(gravity)?;
-        let tau = self.with_data(|d| {
-            hd2_core::arm::rnea(&self.model, d, &q, &v, &a, &g)
-                .map(|t| t.as_slice().to_vec())
+        self.with_data(|d| {
+            hd2_core::arm::rnea(&self.model, d, q.slice(), v.slice(), a.slice(), &g)
+                .map(|t| numpy::PyArray1::from_slice(py, t.as_slice()))
                 .map_err(core_err("q"))
-        })?;
-        Ok(tau.into_pyarray(py))
+        })
     }
 
     /// mass_matrix(q) -> (n, n): the joint-space mass matrix `M(q)` (composite-rigid-body
@@ -706,10 +749,10 @@ impl Arm {
         py: Python<'py>,
         q: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let q = self.q(q)?;
         let n = self.model.dof();
+        let q = Rates::read(q, "q", n)?;
         let m = self.with_data(|d| {
-            hd2_core::arm::mass_matrix(&self.model, d, &q)
+            hd2_core::arm::mass_matrix(&self.model, d, q.slice())
                 .map(|m| numpy::ndarray::Array2::from_shape_fn((n, n), |(i, j)| m[(i, j)]))
                 .map_err(core_err("q"))
         })?;
@@ -725,23 +768,19 @@ impl Arm {
         q: &Bound<'py, PyAny>,
         gravity: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-        let q = self.q(q)?;
+        let q = Rates::read(q, "q", self.model.dof())?;
         let g = gravity_arg(gravity)?;
-        let tau = self.with_data(|d| {
-            hd2_core::arm::gravity_torques(&self.model, d, &q, &g)
-                .map(|t| t.as_slice().to_vec())
+        self.with_data(|d| {
+            hd2_core::arm::gravity_torques(&self.model, d, q.slice(), &g)
+                .map(|t| numpy::PyArray1::from_slice(py, t.as_slice()))
                 .map_err(core_err("q"))
-        })?;
-        Ok(tau.into_pyarray(py))
+        })
     }
 
     /// inertias -> list of (mass, com (3,), inertia (3, 3)): per joint, the body it moves in
     /// its joint frame (URDF's child link frame); the inertia is about the centre of mass.
     #[getter]
-    fn inertias<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> Vec<(f64, Bound<'py, numpy::PyArray1<f64>>, Bound<'py, PyArray2<f64>>)> {
+    fn inertias<'py>(&self, py: Python<'py>) -> Vec<BodyInertia<'py>> {
         self.model
             .inertias()
             .iter()

@@ -106,12 +106,39 @@ impl Inertia {
 
     /// From URDF's six entries `ixx ixy ixz iyy iyz izz` of the inertia about the centre of
     /// mass in the frame `frame` (URDF's `<inertial><origin>`, relative to the link frame):
-    /// the body's inertia in the link frame, `c = p`, `Ī = R I Rᵀ`.
+    /// the body's inertia in the link frame, `c = p`, `Ī = R I Rᵀ`, validated as
+    /// [`Inertia::new`] does.
     pub fn from_urdf(mass: f64, frame: &Se3, six: [f64; 6], what: &str) -> Result<Self> {
         let [xx, xy, xz, yy, yz, zz] = six;
         let local = Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz);
         let inertial = Self::new(mass, Vector3::zeros(), local, what)?;
         Ok(inertial.transformed(frame))
+    }
+
+    /// [`Inertia::from_urdf`] for files written by others: only a non-finite entry or a negative
+    /// mass is an error; principal moments that are negative or break the triangle inequality
+    /// are kept as written, as urdfdom and Pinocchio keep them (CAD exports often have them:
+    /// 1 of the 69 files of the URDF corpus the tests read), so such a file still loads for its
+    /// kinematics and gives the dynamics its author wrote. [`Inertia::is_physical`] tells them
+    /// apart.
+    pub fn from_urdf_as_written(mass: f64, frame: &Se3, six: [f64; 6], what: &str) -> Result<Self> {
+        if !(mass.is_finite() && mass >= 0.0 && six.iter().all(|x| x.is_finite())) {
+            return Self::from_urdf(mass, frame, six, what);
+        }
+        let [xx, xy, xz, yy, yz, zz] = six;
+        let local = Self {
+            mass,
+            com: Vector3::zeros(),
+            rotational: Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz),
+        };
+        Ok(local.transformed(frame))
+    }
+
+    /// `true` when [`Inertia::new`] would accept this body: its principal moments are
+    /// non-negative and satisfy the triangle inequality (to 1e-9 of the trace).
+    #[must_use]
+    pub fn is_physical(&self) -> bool {
+        Self::new(self.mass, self.com, self.rotational, "").is_ok()
     }
 
     /// The mass (kg).
