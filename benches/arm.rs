@@ -66,5 +66,50 @@ fn bench_arm(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_arm);
+/// The same arm with a body on every joint (issue 26): RNEA, CRBA and gravity torques.
+fn bench_dynamics(c: &mut Criterion) {
+    use hd2::arm::{gravity_torques, mass_matrix, rnea};
+    use hd2::lie::Inertia;
+    use nalgebra::{Matrix3, Vector3};
+    let bodies = (0..6)
+        .map(|i| {
+            let k = i as f64;
+            Inertia::new(
+                0.1 + 0.02 * k,
+                Vector3::new(0.01 * k, -0.02, 0.03),
+                Matrix3::from_diagonal(&Vector3::new(2e-4, 3e-4, 4e-4)),
+                "bench body",
+            )
+            .unwrap()
+        })
+        .collect();
+    let arm = phantom().with_inertias(bodies).unwrap();
+    let mut data = ArmData::new(&arm);
+    let (q, v, a) = (
+        [0.1, 0.3, -0.2, 0.4, -0.3, 0.6],
+        [0.5, -0.2, 0.3, 0.1, 0.4, -0.6],
+        [1.0, 0.2, -0.4, 0.3, 0.0, 0.5],
+    );
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    alloc_count::report("arm6_rnea", || {
+        black_box(rnea(&arm, &mut data, black_box(&q), &v, &a, &g).unwrap());
+    });
+    c.bench_function("arm6_rnea", |b| {
+        b.iter(|| black_box(rnea(&arm, &mut data, black_box(&q), &v, &a, &g).unwrap()[0]))
+    });
+    alloc_count::report("arm6_crba", || {
+        black_box(mass_matrix(&arm, &mut data, black_box(&q)).unwrap());
+    });
+    c.bench_function("arm6_crba", |b| {
+        b.iter(|| black_box(mass_matrix(&arm, &mut data, black_box(&q)).unwrap()[(0, 0)]))
+    });
+    alloc_count::report("arm6_gravity", || {
+        black_box(gravity_torques(&arm, &mut data, black_box(&q), &g).unwrap());
+    });
+    c.bench_function("arm6_gravity", |b| {
+        b.iter(|| black_box(gravity_torques(&arm, &mut data, black_box(&q), &g).unwrap()[0]))
+    });
+}
+
+criterion_group!(benches, bench_arm, bench_dynamics);
 criterion_main!(benches);

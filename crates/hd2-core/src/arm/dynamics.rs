@@ -251,8 +251,44 @@ pub fn gravity_torques<'d>(
     check_gravity(gravity)?;
     check_buffers(model, data)?;
     forward_kinematics(model, data, q)?;
-    prepare(model, data);
-    newton_euler(model, data, None, None, gravity);
+    // With v = a = 0 the Newton–Euler pass reduces to the weights: body k's wrench at the base
+    // origin is `w_k = [c_k × m_k g; m_k g]` (c_k its centre in the base frame), and
+    // `τ_i = −S_iᵀ Σ_{k ≥ i} w_k`; no 6×6 inertia is needed.
+    let b = &mut data.dynamics;
+    let n = model.joint_count();
+    b.tau.fill(0.0);
+    let mut total = Vector6::zeros();
+    for i in (0..n).rev() {
+        let f = &data.frames[i + 1];
+        let body = model.inertia(i);
+        if body.mass() != 0.0 {
+            let c = f.transform_point(body.com());
+            let w = gravity * body.mass();
+            let m = c.cross(&w);
+            total += Vector6::new(m.x, m.y, m.z, w.x, w.y, w.z);
+        }
+        let joint = &model.joints()[i];
+        let (r, p) = (f.rotation().matrix(), f.translation());
+        let k0 = b.first_column[i];
+        let column = |a: usize| -> Vector6<f64> {
+            let (w, v) = match joint.kind {
+                JointKind::Revolute => {
+                    let z = r * joint.axis;
+                    (z, p.cross(&z))
+                }
+                JointKind::Prismatic => (Vector3::zeros(), r * joint.axis),
+                JointKind::Spherical => {
+                    let z: Vector3<f64> = r.column(a).into_owned();
+                    (z, p.cross(&z))
+                }
+            };
+            Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z)
+        };
+        for k in k0..b.first_column[i + 1] {
+            let (c, m) = (b.column_coordinate[k], b.column_multiplier[k]);
+            b.tau[c] -= m * column(k - k0).dot(&total);
+        }
+    }
     Ok(&data.dynamics.tau)
 }
 
