@@ -135,3 +135,62 @@ def test_inertias_pickle_and_bad_ones_are_errors():
         arm.rnea(q, [0.0, np.inf, 0.0, 0.0], q)
     with pytest.raises(hd2.Error, match="gravity"):
         arm.gravity(q, gravity=[0.0, 0.0])
+
+
+def hd2_with_links(rng):
+    """The HD2 device file with a physical body and a rotor on every joint of both arms (links
+    given in the DH link frames, the device file's default)."""
+    import tomllib
+    from pathlib import Path
+
+    spec = tomllib.loads((Path(__file__).resolve().parents[2] / "examples" / "hd2.toml").read_text())
+    for arm in spec["arms"]:
+        links = []
+        for i in range(len(arm["joints"])):
+            m, c, inertia = random_body(rng)
+            links.append({
+                "mass": m, "com": list(c),
+                "inertia": {"ixx": inertia[0, 0], "iyy": inertia[1, 1], "izz": inertia[2, 2],
+                            "ixy": inertia[0, 1], "ixz": inertia[0, 2], "iyz": inertia[1, 2]},
+                "rotor_inertia": 1e-5 * (i + 1), "gear_ratio": 3.0,
+            })
+        arm["links"] = links
+    return hd2.Device.from_dict(spec)
+
+
+def test_the_mjcf_carries_the_inertias_mujoco_computes_the_same_dynamics():
+    """MuJoCo, on the whole-device MJCF, computes each arm's mass matrix (mj_fullM, rotor
+    inertias as armature) and bias forces (qfrc_bias = C v + g, gravity switched on) as hd2 does,
+    to 1e-12 at open configurations near home (the weld does not enter either)."""
+    import mujoco
+
+    rng = np.random.default_rng(8)
+    dev = hd2_with_links(rng)
+    m = mujoco.MjModel.from_xml_string(dev.to_mjcf())
+    m.opt.gravity[:] = [0.0, 0.0, -9.81]
+    # Bodies hd2 gives no inertia (tips, handle frames) carry MuJoCo's lower bounds (boundmass
+    # 1e-6 kg): zero them here, so both sides hold the same bodies.
+    bound = m.body_mass == 1e-6
+    assert bound.sum() == 3 * len(dev.arms), m.body_mass  # per arm: its base, tip and handle bodies
+    m.body_mass[bound] = 0.0
+    m.body_inertia[bound] = 0.0
+    d = mujoco.MjData(m)
+    for _ in range(3):
+        q = [np.asarray(h) + 0.1 * rng.standard_normal(len(h)) for h in dev.home]
+        v = [rng.standard_normal(len(h)) for h in dev.home]
+        d.qpos[:] = dev.mjcf_qpos(q)
+        d.qvel[:] = np.concatenate(v)
+        mujoco.mj_forward(m, d)
+        full = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, full)
+        at = 0
+        for k, arm in enumerate(dev.arms):
+            n = arm.dof
+            block = full[at:at + n, at:at + n]
+            assert np.abs(arm.mass_matrix(q[k]) - block).max() <= 1e-12, k
+            assert np.abs(full[at:at + n, :at]).max(initial=0.0) == 0.0  # arms are separate trees
+            bias = arm.rnea(q[k], v[k], np.zeros(n), gravity=[0.0, 0.0, -9.81])
+            assert np.abs(bias - d.qfrc_bias[at:at + n]).max() <= 1e-12, k
+            at += n
+    # The rotor inertia is J G² on the diagonal: the armature MuJoCo was given.
+    assert np.allclose(dev.arms[0].armature, [1e-5 * (i + 1) * 9.0 for i in range(6)], rtol=0, atol=1e-18)

@@ -8,9 +8,9 @@
 //! model does). The handle is `handle`, a child of the first arm's tip; every other arm's tip
 //! carries `<arm>/handle`, which the closure welds to `handle`.
 //!
-//! What the device file does not give is not invented: the URDF writes a link's `<inertial>`
-//! only where the arm has one (the MJCF writes no inertias yet: its bodies carry MuJoCo's lower
-//! bounds on mass and inertia); actuator limits (`effort`, `velocity` on a
+//! What the device file does not give is not invented: a link's `<inertial>` (and in the MJCF a
+//! joint's rotor `armature`) only where the arm has one — a massless MJCF body carries MuJoCo's
+//! lower bounds on mass and inertia; actuator limits (`effort`, `velocity` on a
 //! joint of the device file) where it gives them — else the MJCF motor is unbounded and the
 //! URDF's required `effort`/`velocity` are 0, "not given". The XML is written
 //! by hand, as the per-arm URDF is: a few fixed element shapes with every text escaped.
@@ -127,6 +127,28 @@ fn body_placement(j: &hd2_core::arm::Joint) -> Se3 {
     j.placement * motion
 }
 
+/// A body's `<inertial>` (centre, mass, full inertia about the centre in the body's axes), or
+/// nothing for a massless body (MuJoCo's `boundmass`/`boundinertia` then apply).
+fn inertial_tag(b: &hd2_core::lie::Inertia, indent: &str) -> String {
+    if b.is_zero() {
+        return String::new();
+    }
+    let (c, r) = (b.com(), b.rotational());
+    format!(
+        "\n{indent}  <inertial pos=\"{:?} {:?} {:?}\" mass=\"{:?}\" fullinertia=\"{:?} {:?} {:?} {:?} {:?} {:?}\"/>",
+        c.x,
+        c.y,
+        c.z,
+        b.mass(),
+        r[(0, 0)],
+        r[(1, 1)],
+        r[(2, 2)],
+        r[(0, 1)],
+        r[(0, 2)],
+        r[(1, 2)]
+    )
+}
+
 fn geoms(link: usize, visuals: &[crate::visual::LinkVisual]) -> String {
     let mut s = String::new();
     for v in visuals.iter().filter(|v| v.link == link) {
@@ -157,6 +179,17 @@ pub enum ExportError {
         /// The arm.
         arm: String,
         /// The mimic joint.
+        joint: String,
+    },
+    /// A body's inertia is not a rigid body's (a URDF's moments break the triangle inequality,
+    /// or one is negative): MuJoCo refuses it, and hd2 does not change it.
+    #[error(
+        "arm '{arm}': the body of joint '{joint}' has an inertia no rigid body has (principal moments negative or breaking the triangle inequality); MuJoCo refuses it — correct the URDF's <inertial>"
+    )]
+    UnphysicalInertia {
+        /// The arm.
+        arm: String,
+        /// The joint whose body it is.
         joint: String,
     },
 }
@@ -201,7 +234,7 @@ pub fn device_to_mjcf(model: &DeviceModel) -> Result<String, ExportError> {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "<mujoco model=\"{}\">\n  <!-- Written by hd2 from the device model: kinematics only. The device file gives no\n       inertias, so bodies carry MuJoCo's lower bounds on mass and inertia (boundmass,\n       boundinertia); a motor is bounded only by an effort limit the file gives. -->\n  <compiler angle=\"radian\" inertiafromgeom=\"false\" boundmass=\"1e-6\" boundinertia=\"1e-12\"/>\n  <option gravity=\"0 0 0\"/>\n  <default>\n    <geom contype=\"0\" conaffinity=\"0\" rgba=\"0.6 0.62 0.68 1\"/>\n  </default>\n  <worldbody>",
+        "<mujoco model=\"{}\">\n  <!-- Written by hd2 from the device model. Bodies carry the inertias the device gives\n       (<inertial>, rotor inertias as joint armature); a body without one carries MuJoCo's lower\n       bounds on mass and inertia (boundmass, boundinertia); gravity is off (set\n       option/gravity to simulate it); a motor is bounded only by an effort limit the file gives. -->\n  <compiler angle=\"radian\" inertiafromgeom=\"false\" boundmass=\"1e-6\" boundinertia=\"1e-12\"/>\n  <option gravity=\"0 0 0\"/>\n  <default>\n    <geom contype=\"0\" conaffinity=\"0\" rgba=\"0.6 0.62 0.68 1\"/>\n  </default>\n  <worldbody>",
         escape(model.name())
     );
     let mut equalities = String::new();
@@ -238,12 +271,24 @@ pub fn device_to_mjcf(model: &DeviceModel) -> Result<String, ExportError> {
                 }
                 _ => String::new(),
             };
+            let body = arm.inertia(i);
+            if !body.is_physical() {
+                return Err(ExportError::UnphysicalInertia {
+                    arm: name.to_string(),
+                    joint: j.name.clone(),
+                });
+            }
+            let armature = match arm.armature()[i] {
+                0.0 => String::new(),
+                a => format!(" armature=\"{a:?}\""),
+            };
             let _ = writeln!(
                 s,
-                "{indent}<body name=\"{}\" {}>\n{indent}  <joint name=\"{}\" type=\"{kind}\"{axis}{range}/>{}",
+                "{indent}<body name=\"{}\" {}>\n{indent}  <joint name=\"{}\" type=\"{kind}\"{axis}{range}{armature}/>{}{}",
                 escape(&links[i + 1]),
                 pos_quat(&body_placement(j)),
                 escape(&jname),
+                inertial_tag(body, &indent),
                 geoms(i + 1, &visuals)
             );
             if let Some((carrier, m, b)) = follow[i] {
