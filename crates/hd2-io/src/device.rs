@@ -707,16 +707,9 @@ fn arm_table(arm: &ArmModel) -> toml::Table {
             l.insert("frame".into(), Value::String("joint".into()));
             l.insert("mass".into(), Value::Float(b.mass()));
             l.insert("com".into(), floats(b.com().as_slice()));
-            let r = b.rotational();
             let mut it = Table::new();
-            for (key, v) in [
-                ("ixx", r[(0, 0)]),
-                ("iyy", r[(1, 1)]),
-                ("izz", r[(2, 2)]),
-                ("ixy", r[(0, 1)]),
-                ("ixz", r[(0, 2)]),
-                ("iyz", r[(1, 2)]),
-            ] {
+            let keys = ["ixx", "ixy", "ixz", "iyy", "iyz", "izz"];
+            for (key, v) in keys.into_iter().zip(b.urdf_entries()) {
                 it.insert(key.into(), Value::Float(v));
             }
             l.insert("inertia".into(), Value::Table(it));

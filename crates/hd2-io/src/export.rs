@@ -133,19 +133,13 @@ fn inertial_tag(b: &hd2_core::lie::Inertia, indent: &str) -> String {
     if b.is_zero() {
         return String::new();
     }
-    let (c, r) = (b.com(), b.rotational());
+    let (c, [xx, xy, xz, yy, yz, zz]) = (b.com(), b.urdf_entries());
     format!(
-        "\n{indent}  <inertial pos=\"{:?} {:?} {:?}\" mass=\"{:?}\" fullinertia=\"{:?} {:?} {:?} {:?} {:?} {:?}\"/>",
+        "\n{indent}  <inertial pos=\"{:?} {:?} {:?}\" mass=\"{:?}\" fullinertia=\"{xx:?} {yy:?} {zz:?} {xy:?} {xz:?} {yz:?}\"/>",
         c.x,
         c.y,
         c.z,
         b.mass(),
-        r[(0, 0)],
-        r[(1, 1)],
-        r[(2, 2)],
-        r[(0, 1)],
-        r[(0, 2)],
-        r[(1, 2)]
     )
 }
 

@@ -600,19 +600,13 @@ fn limit_tag(kind: JointKind, range: Option<[f64; 2]>, a: hd2_core::arm::Actuato
 /// A URDF `<inertial>`: the centre of mass as its origin (axes of the link), the mass, and the
 /// rotational inertia about the centre (shortest round-trip digits: read back exactly).
 fn inertial_tag(i: &Inertia) -> String {
-    let (c, r) = (i.com(), i.rotational());
+    let (c, [xx, xy, xz, yy, yz, zz]) = (i.com(), i.urdf_entries());
     format!(
-        "    <inertial>\n      <origin xyz=\"{:?} {:?} {:?}\" rpy=\"0 0 0\"/>\n      <mass value=\"{:?}\"/>\n      <inertia ixx=\"{:?}\" ixy=\"{:?}\" ixz=\"{:?}\" iyy=\"{:?}\" iyz=\"{:?}\" izz=\"{:?}\"/>\n    </inertial>\n",
+        "    <inertial>\n      <origin xyz=\"{:?} {:?} {:?}\" rpy=\"0 0 0\"/>\n      <mass value=\"{:?}\"/>\n      <inertia ixx=\"{xx:?}\" ixy=\"{xy:?}\" ixz=\"{xz:?}\" iyy=\"{yy:?}\" iyz=\"{yz:?}\" izz=\"{zz:?}\"/>\n    </inertial>\n",
         c.x,
         c.y,
         c.z,
         i.mass(),
-        r[(0, 0)],
-        r[(0, 1)],
-        r[(0, 2)],
-        r[(1, 1)],
-        r[(1, 2)],
-        r[(2, 2)]
     )
 }
 

@@ -159,6 +159,22 @@ impl Inertia {
         &self.rotational
     }
 
+    /// The rotational inertia's six distinct entries in URDF's order `[ixx, ixy, ixz, iyy, iyz,
+    /// izz]` (what [`Inertia::from_urdf`] takes, and what the URDF, MJCF and device-file writers
+    /// print).
+    #[must_use]
+    pub fn urdf_entries(&self) -> [f64; 6] {
+        let r = &self.rotational;
+        [
+            r[(0, 0)],
+            r[(0, 1)],
+            r[(0, 2)],
+            r[(1, 1)],
+            r[(1, 2)],
+            r[(2, 2)],
+        ]
+    }
+
     /// `true` when the body has neither mass nor rotational inertia.
     #[must_use]
     pub fn is_zero(&self) -> bool {
