@@ -532,3 +532,43 @@ fn huge_rotation_vectors_and_singular_jacobians() {
         assert!((So3::left_jacobian(&w) * ji - nalgebra::Matrix3::identity()).amax() < 1e-9);
     }
 }
+
+/// A physical inertia from a mass, three box half-extents and a rotation vector.
+fn inertia_from(m: f64, e: &Vector6<f64>, com: &Vector3<f64>) -> hd2::lie::Inertia {
+    let (a, b, c) = (e[0].abs() + 1e-3, e[1].abs() + 1e-3, e[2].abs() + 1e-3);
+    let d = Vector3::new(b * b + c * c, a * a + c * c, a * a + b * b) * (m / 3.0);
+    let r = So3::exp(&Vector3::new(e[3], e[4], e[5]));
+    let i = r.matrix() * nalgebra::Matrix3::from_diagonal(&d) * r.matrix().transpose();
+    hd2::lie::Inertia::new(m, *com, i, "proptest body").unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    /// Issue 26: the spatial inertia is symmetric positive semi-definite (definite for m > 0),
+    /// moves between frames by the co-adjoint congruence `Ad*(T) I Ad(T)⁻¹`, combining bodies
+    /// adds their matrices, and kinetic energy is frame-invariant: `½ tᵀ I t` of a body equals
+    /// `½ (Ad(T) t)ᵀ I' (Ad(T) t)` with `I'` the body seen from `T`'s target frame.
+    #[test]
+    fn random_inertia_identities(
+        m in 0.01..10.0f64, e in vec6(), c in vec6(), x in gen_::tangent(6, PI), t in vec6(),
+    ) {
+        let b = inertia_from(m, &(e / 10.0), &Vector3::new(c[0], c[1], c[2]));
+        let other = inertia_from(m * 0.5, &(e.map(|v| -v) / 7.0), &Vector3::new(c[3], c[4], c[5]));
+        let mat = b.matrix();
+        prop_assert!((mat - mat.transpose()).amax() == 0.0);
+        prop_assert!(mat.cholesky().is_some());
+        let tf = Se3::exp(&Twist::from_vector(&Vector6::from_column_slice(x.as_slice())));
+        let moved = b.transformed(&tf).matrix();
+        let want = tf.coadjoint() * mat * tf.inverse().adjoint();
+        let scale = 1.0 + want.amax();
+        prop_assert!((moved - want).amax() < 1e-11 * scale, "{}", (moved - want).amax());
+        let sum = b.combined(&other).matrix() - mat - other.matrix();
+        prop_assert!(sum.amax() < 1e-11 * (1.0 + mat.amax() + other.matrix().amax()));
+        let e1 = 0.5 * t.dot(&(mat * t));
+        let t2 = tf.adjoint() * t;
+        let e2 = 0.5 * t2.dot(&(moved * t2));
+        prop_assert!((e1 - e2).abs() < 1e-10 * (1.0 + e1.abs()), "{e1} vs {e2}");
+        prop_assert!(e1 >= 0.0 && b.is_physical());
+    }
+}

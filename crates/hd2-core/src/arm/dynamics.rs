@@ -123,8 +123,9 @@ fn base_inertia(inertia: &crate::lie::Inertia, r: &Matrix3<f64>, p: &Vector3<f64
     let cx = skew(&c);
     let mc = cx * m;
     let mut out = Matrix6::zeros();
+    let top = rot + mc * cx.transpose();
     out.fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&(rot + mc * cx.transpose()));
+        .copy_from(&((top + top.transpose()) * 0.5));
     out.fixed_view_mut::<3, 3>(0, 3).copy_from(&mc);
     out.fixed_view_mut::<3, 3>(3, 0).copy_from(&mc.transpose());
     for k in 3..6 {

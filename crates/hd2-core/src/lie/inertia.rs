@@ -189,7 +189,7 @@ impl Inertia {
         Self {
             mass: self.mass,
             com: r * self.com + target_from_body.translation(),
-            rotational: r * self.rotational * r.transpose(),
+            rotational: symmetric(r * self.rotational * r.transpose()),
         }
     }
 
@@ -226,8 +226,10 @@ impl Inertia {
         let c = skew(&self.com);
         let mc = c * self.mass;
         let mut m = Matrix6::zeros();
+        // Symmetrised: (m c)·c and c·(m c) round differently.
+        let top = self.rotational + mc * c.transpose();
         m.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(self.rotational + mc * c.transpose()));
+            .copy_from(&((top + top.transpose()) * 0.5));
         m.fixed_view_mut::<3, 3>(0, 3).copy_from(&mc);
         m.fixed_view_mut::<3, 3>(3, 0).copy_from(&mc.transpose());
         m.fixed_view_mut::<3, 3>(3, 3)
@@ -241,6 +243,11 @@ impl Inertia {
     pub fn momentum(&self, t: &Twist) -> Wrench {
         Wrench::from_vector(&(self.matrix() * t.to_vector()))
     }
+}
+
+/// `(A + Aᵀ)/2`: a product like `R Ī Rᵀ` is symmetric only to rounding.
+fn symmetric(a: Matrix3<f64>) -> Matrix3<f64> {
+    (a + a.transpose()) * 0.5
 }
 
 #[cfg(test)]
