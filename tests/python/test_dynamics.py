@@ -194,3 +194,12 @@ def test_the_mjcf_carries_the_inertias_mujoco_computes_the_same_dynamics():
             at += n
     # The rotor inertia is J G² on the diagonal: the armature MuJoCo was given.
     assert np.allclose(dev.arms[0].armature, [1e-5 * (i + 1) * 9.0 for i in range(6)], rtol=0, atol=1e-18)
+
+
+def test_a_device_with_links_pickles_with_its_inertias():
+    dev = hd2_with_links(np.random.default_rng(1))
+    back = pickle.loads(pickle.dumps(dev))
+    assert back == dev
+    q = dev.home[1]
+    assert np.array_equal(back.arms[1].mass_matrix(q), dev.arms[1].mass_matrix(q))
+    assert back.arms[0].armature == dev.arms[0].armature
