@@ -27,12 +27,12 @@
 //! `V = −Σ m_k gᵀ c_k`; and Pinocchio's `rnea`, `crba` and `computeGeneralizedGravity` on the
 //! arm's URDF export agree to 1e-12.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix6, Vector3, Vector6};
 
 use super::algorithms::forward_kinematics;
-use super::model::{ArmData, ArmModel, JointKind};
+use super::model::{ArmData, ArmModel, Joint, JointKind};
 use crate::error::{Error, Result};
-use crate::lie::skew;
+use crate::lie::Se3;
 
 /// Standard gravity (m/s²), pointing along −z of a base with z up: `[0, 0, −STANDARD_GRAVITY]`
 /// is the default gravity vector of the frontends (Pinocchio's, MuJoCo's).
@@ -43,9 +43,7 @@ pub const STANDARD_GRAVITY: f64 = 9.80665;
 pub(crate) struct DynamicsBuffers {
     /// Per joint: the body's spatial inertia in the base frame, at the base origin.
     inertia: Vec<Matrix6<f64>>,
-    /// Per joint: the body's spatial velocity and acceleration, and the wrench it needs.
-    velocity: Vec<Vector6<f64>>,
-    acceleration: Vec<Vector6<f64>>,
+    /// Per joint: the wrench its body needs (Newton–Euler's forward pass).
     force: Vec<Vector6<f64>>,
     /// Per joint rate (one per revolute or prismatic joint, three per spherical): its spatial
     /// column, the coordinate it moves and the multiplier.
@@ -54,8 +52,8 @@ pub(crate) struct DynamicsBuffers {
     column_multiplier: Vec<f64>,
     /// Per joint: its first column.
     first_column: Vec<usize>,
-    /// Per joint: the composite inertia of the bodies from it to the tip, times each of its
-    /// columns (scratch of the mass matrix).
+    /// The composite inertia of the bodies from the current joint to the tip (scratch of the
+    /// mass matrix).
     composite: Matrix6<f64>,
     pub(crate) tau: DVector<f64>,
     pub(crate) mass: DMatrix<f64>,
@@ -78,8 +76,6 @@ impl DynamicsBuffers {
         let cols = column_coordinate.len();
         Self {
             inertia: vec![Matrix6::zeros(); n],
-            velocity: vec![Vector6::zeros(); n],
-            acceleration: vec![Vector6::zeros(); n],
             force: vec![Vector6::zeros(); n],
             columns: vec![Vector6::zeros(); cols],
             column_coordinate,
@@ -112,26 +108,6 @@ fn cross_force(a: &Vector6<f64>, f: &Vector6<f64>) -> Vector6<f64> {
     let top = w.cross(&m) + v.cross(&force);
     let bottom = w.cross(&force);
     Vector6::new(top.x, top.y, top.z, bottom.x, bottom.y, bottom.z)
-}
-
-/// The spatial inertia of `inertia` moved by the base-from-joint transform `(r, p)`, at the
-/// base origin: `Ad*(T) I Ad(T)⁻¹`, built from the moved centre and rotational inertia.
-fn base_inertia(inertia: &crate::lie::Inertia, r: &Matrix3<f64>, p: &Vector3<f64>) -> Matrix6<f64> {
-    let m = inertia.mass();
-    let c = r * inertia.com() + p;
-    let rot = r * inertia.rotational() * r.transpose();
-    let cx = skew(&c);
-    let mc = cx * m;
-    let mut out = Matrix6::zeros();
-    let top = rot + mc * cx.transpose();
-    out.fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&((top + top.transpose()) * 0.5));
-    out.fixed_view_mut::<3, 3>(0, 3).copy_from(&mc);
-    out.fixed_view_mut::<3, 3>(3, 0).copy_from(&mc.transpose());
-    for k in 3..6 {
-        out[(k, k)] = m;
-    }
-    out
 }
 
 fn check_rates(model: &ArmModel, x: &[f64], what: &'static str) -> Result<()> {
@@ -181,29 +157,36 @@ fn check_buffers(model: &ArmModel, data: &ArmData) -> Result<()> {
     Ok(())
 }
 
+/// Column `a` of a joint moved to `base_from_joint`, as a spatial twist at the base origin:
+/// `[z; p × z]` (revolute, and a spherical joint's moved axis `a`), `[0; z]` (prismatic).
+fn joint_column(joint: &Joint, base_from_joint: &Se3, a: usize) -> Vector6<f64> {
+    let (r, p) = (
+        base_from_joint.rotation().matrix(),
+        base_from_joint.translation(),
+    );
+    let (w, v) = match joint.kind {
+        JointKind::Revolute => {
+            let z = r * joint.axis;
+            (z, p.cross(&z))
+        }
+        JointKind::Prismatic => (Vector3::zeros(), r * joint.axis),
+        JointKind::Spherical => {
+            let z: Vector3<f64> = r.column(a).into_owned();
+            (z, p.cross(&z))
+        }
+    };
+    Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z)
+}
+
 /// After [`forward_kinematics`]: every body's base-frame inertia and every joint column.
 fn prepare(model: &ArmModel, data: &mut ArmData) {
     let b = &mut data.dynamics;
     for (i, joint) in model.joints().iter().enumerate() {
         let f = &data.frames[i + 1];
-        let (r, p) = (f.rotation().matrix(), f.translation());
-        b.inertia[i] = base_inertia(model.inertia(i), r, p);
+        b.inertia[i] = model.inertia(i).transformed(f).matrix();
         let k0 = b.first_column[i];
-        let mut put = |k: usize, w: Vector3<f64>, v: Vector3<f64>| {
-            b.columns[k] = Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z);
-        };
-        match joint.kind {
-            JointKind::Revolute => {
-                let z = r * joint.axis;
-                put(k0, z, p.cross(&z));
-            }
-            JointKind::Prismatic => put(k0, Vector3::zeros(), r * joint.axis),
-            JointKind::Spherical => {
-                for a in 0..3 {
-                    let z: Vector3<f64> = r.column(a).into_owned();
-                    put(k0 + a, z, p.cross(&z));
-                }
-            }
+        for k in k0..b.first_column[i + 1] {
+            b.columns[k] = joint_column(joint, f, k - k0);
         }
     }
 }
@@ -236,7 +219,7 @@ pub fn rnea<'d>(
     check_buffers(model, data)?;
     forward_kinematics(model, data, q)?;
     prepare(model, data);
-    newton_euler(model, data, Some(v), Some(a), gravity);
+    newton_euler(model, data, v, a, gravity);
     Ok(&data.dynamics.tau)
 }
 
@@ -268,26 +251,10 @@ pub fn gravity_torques<'d>(
             let m = c.cross(&w);
             total += Vector6::new(m.x, m.y, m.z, w.x, w.y, w.z);
         }
-        let joint = &model.joints()[i];
-        let (r, p) = (f.rotation().matrix(), f.translation());
-        let k0 = b.first_column[i];
-        let column = |a: usize| -> Vector6<f64> {
-            let (w, v) = match joint.kind {
-                JointKind::Revolute => {
-                    let z = r * joint.axis;
-                    (z, p.cross(&z))
-                }
-                JointKind::Prismatic => (Vector3::zeros(), r * joint.axis),
-                JointKind::Spherical => {
-                    let z: Vector3<f64> = r.column(a).into_owned();
-                    (z, p.cross(&z))
-                }
-            };
-            Vector6::new(w.x, w.y, w.z, v.x, v.y, v.z)
-        };
+        let (joint, k0) = (&model.joints()[i], b.first_column[i]);
         for k in k0..b.first_column[i + 1] {
             let (c, m) = (b.column_coordinate[k], b.column_multiplier[k]);
-            b.tau[c] -= m * column(k - k0).dot(&total);
+            b.tau[c] -= m * joint_column(joint, f, k - k0).dot(&total);
         }
     }
     Ok(&data.dynamics.tau)
@@ -296,8 +263,8 @@ pub fn gravity_torques<'d>(
 fn newton_euler(
     model: &ArmModel,
     data: &mut ArmData,
-    v: Option<&[f64]>,
-    a: Option<&[f64]>,
+    v: &[f64],
+    a: &[f64],
     gravity: &Vector3<f64>,
 ) {
     let b = &mut data.dynamics;
@@ -308,17 +275,11 @@ fn newton_euler(
         let (mut vj, mut aj) = (Vector6::zeros(), Vector6::zeros());
         for k in b.first_column[i]..b.first_column[i + 1] {
             let (c, m) = (b.column_coordinate[k], b.column_multiplier[k]);
-            if let Some(v) = v {
-                vj += b.columns[k] * (m * v[c]);
-            }
-            if let Some(a) = a {
-                aj += b.columns[k] * (m * a[c]);
-            }
+            vj += b.columns[k] * (m * v[c]);
+            aj += b.columns[k] * (m * a[c]);
         }
         vel += vj;
         acc += aj + cross_motion(&vel, &vj);
-        b.velocity[i] = vel;
-        b.acceleration[i] = acc;
         let iv = b.inertia[i] * vel;
         b.force[i] = b.inertia[i] * acc + cross_force(&vel, &iv);
     }
@@ -331,12 +292,10 @@ fn newton_euler(
             b.tau[c] += m * b.columns[k].dot(&total);
         }
     }
-    if let Some(a) = a {
-        for (i, arm) in model.armature().iter().enumerate() {
-            if *arm != 0.0 {
-                let (c, m, _) = model.coupling(i);
-                b.tau[c] += arm * m * m * a[c];
-            }
+    for (i, arm) in model.armature().iter().enumerate() {
+        if *arm != 0.0 {
+            let (c, m, _) = model.coupling(i);
+            b.tau[c] += arm * m * m * a[c];
         }
     }
 }
