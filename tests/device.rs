@@ -1223,7 +1223,10 @@ fn assembly_never_silently_moves_a_motor() {
         ..AssemblyOptions::default()
     };
     let st = dev.assemble(&bad, None, &lenient).unwrap();
-    assert!(st.floated.iter().any(|(_, m)| m.abs() > 0.05));
+    // The inconsistency is shared over the motors (issue 25): their correction as a whole (the
+    // weighted 2-norm the limit bounds) exceeds the tolerance.
+    let correction = st.floated.iter().map(|(_, m)| m * m).sum::<f64>().sqrt();
+    assert!(correction > 0.05, "{:?}", st.floated);
 }
 
 /// Issue 22 item 4: inverse kinematics for a whole handle pose; the solution's handle frame is
@@ -1249,4 +1252,119 @@ fn inverse_for_a_whole_pose() {
             "spin {spin}"
         );
     }
+}
+
+/// Issue 25 (minor): with inconsistent encoders, which motor floated depended on the path — a
+/// warm servo (floating the previous cycle's choice) and a fresh one gave poses 0.23 mm apart
+/// where two motors tie for the largest coupling (near x = −9 cm, z = −2.2 cm from the nominal
+/// point). Now every coupled motor shares the inconsistency by the smallest correction, which
+/// is checked here against its own definition: the corrected readings `a*` are compatible
+/// (they close the loop with the motors held), and the correction `a* − a` is orthogonal to
+/// every compatible motion — the motor changes that handle moves make, by central differences
+/// of inverse kinematics (no part of the closure solve) — so `a*` is the nearest compatible
+/// reading set to first order. Assembly from different starts and a warm servo along a path
+/// through the tie agree to 1e-10.
+#[test]
+fn inconsistent_readings_are_shared_by_the_smallest_correction() {
+    use hd2::device::Servo;
+    let dev = hd2();
+    let dims = Hd2Dimensions::default();
+    let home = dev.home().unwrap().to_vec();
+    let axis0 = dims.nominal_axis();
+    let mut servo = Servo::new(dev.clone(), None).unwrap();
+    let mut checked = 0;
+    for (step, s) in (0..=40).map(|i| (i, -0.11 + 0.001 * i as f64)) {
+        let point = dims.nominal_point() + Vector3::new(s, 0.0, -0.022);
+        let truth = dev.inverse(&point, &axis0, 0.0, Some(&home)).unwrap();
+        let mut readings = actives(&dev, &truth.q);
+        readings[2] += 5e-3; // one encoder 5 mrad off
+        let st = dev
+            .assemble(&readings, Some(&truth.q), &AssemblyOptions::default())
+            .unwrap();
+        assert!(st.closure_residual < 1e-12);
+        let corrected = actives(&dev, &st.q);
+        let delta: Vec<f64> = corrected
+            .iter()
+            .zip(&readings)
+            .map(|(c, r)| c - r)
+            .collect();
+        let size = delta.iter().map(|d| d * d).sum::<f64>().sqrt();
+        assert!(size > 1e-4 && size < 5e-3, "correction {size:e}");
+        // The moves reported are the correction.
+        for (g, m) in &st.floated {
+            assert!((m - delta[*g]).abs() < 1e-15);
+        }
+        // Compatible: the corrected readings close the loop with every motor held.
+        let held = dev
+            .assemble(
+                &corrected,
+                Some(&st.q),
+                &AssemblyOptions {
+                    float_active: false,
+                    ..AssemblyOptions::default()
+                },
+            )
+            .unwrap();
+        assert!(held.closure_residual < 1e-12, "{:e}", held.closure_residual);
+        // Orthogonal to the compatible motions at a*: a(pose) by IK, moved along x, y, z and
+        // two tilts of the axis (the spin moves no motor).
+        let pose = st.handle_pose;
+        let axis = pose.rotation().rotate(&Vector3::z());
+        let (e1, e2) = (
+            axis.cross(&Vector3::x()).normalize(),
+            axis.cross(&Vector3::z()).normalize(),
+        );
+        let h = 1e-6;
+        let motors = |p: Vector3<f64>, a: Vector3<f64>| {
+            actives(
+                &dev,
+                &dev.inverse(&p, &a, spin_of(&pose).1, Some(&st.q))
+                    .unwrap()
+                    .q,
+            )
+        };
+        let p0 = *pose.translation();
+        let moves = [
+            (Vector3::x() * h, Vector3::zeros()),
+            (Vector3::y() * h, Vector3::zeros()),
+            (Vector3::z() * h, Vector3::zeros()),
+            (Vector3::zeros(), e1 * h),
+            (Vector3::zeros(), e2 * h),
+        ];
+        for (dp, da) in moves {
+            let (ap, am) = (motors(p0 + dp, axis + da), motors(p0 - dp, axis - da));
+            let u: Vec<f64> = ap
+                .iter()
+                .zip(&am)
+                .map(|(x, y)| (x - y) / (2.0 * h))
+                .collect();
+            let un = u.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let dot: f64 = u.iter().zip(&delta).map(|(x, y)| x * y).sum();
+            assert!(
+                dot.abs() < 1e-6 * un * size,
+                "x = {s}: the correction is not orthogonal to a compatible motion ({:e})",
+                dot / (un * size)
+            );
+        }
+        // The same answer from another start, and from the warm servo walking the path.
+        let cold = dev
+            .assemble(&readings, Some(&home), &AssemblyOptions::default())
+            .unwrap();
+        assert!(
+            (cold.handle_pose.translation() - p0).norm() < 1e-10,
+            "x = {s}: {:e}",
+            (cold.handle_pose.translation() - p0).norm()
+        );
+        let warm = servo.step(&readings, &Wrench::default()).unwrap();
+        if step > 0 {
+            assert!(
+                (warm.handle_pose.translation() - p0).norm() < 1e-10,
+                "x = {s}: warm servo {:e} from the assembly",
+                (warm.handle_pose.translation() - p0).norm()
+            );
+            assert!((warm.floated_motion - size).abs() < 1e-10);
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 41);
 }

@@ -327,7 +327,7 @@ fn four_arms() -> DeviceModel {
 }
 
 #[test]
-fn assembly_floats_as_many_actives_as_there_are_internal_wrenches() {
+fn assembly_floats_at_least_as_many_actives_as_there_are_internal_wrenches() {
     use hd2::device::{AssemblyOptions, Hd2Dimensions};
     let dev = four_arms();
     let dims = Hd2Dimensions::default();
@@ -353,7 +353,10 @@ fn assembly_floats_as_many_actives_as_there_are_internal_wrenches() {
         "{}",
         closed.closure_residual
     );
-    assert_eq!(closed.floated.len(), n);
+    // Every coupled active shares the inconsistency (issue 25), so at least one per internal
+    // wrench floats, the most coupled first.
+    assert!(closed.floated.len() >= n, "{} < {n}", closed.floated.len());
+    assert_eq!(closed.floated[0].0, data.choose_floated()[0]);
 }
 
 #[test]

@@ -212,11 +212,13 @@ class Device:
     def assemble(self, active: npt.ArrayLike, guess: Optional[Sequence[npt.ArrayLike]] = None,
                  float_active: bool = True, max_floated_motion: float = 0.05) -> State:
         """Closed-chain forward kinematics from the active angles. With ``float_active`` the
-        active most coupled to the loop moves to make the set compatible (see ``floated``);
-        otherwise a least-squares fit reports the residual. The floated motor never moves
-        further than ``max_floated_motion`` (rad, or m over the length scale; default 0.05)
-        from its reading: past it (inconsistent readings, or a start on another assembly
-        branch) an ``hd2.Error`` names the motor and the move; ``float("inf")`` accepts any."""
+        actives coupled to the loop move by the smallest correction that makes the set
+        compatible (each one's share in ``floated``; independent encoder errors make it the
+        likeliest, and it depends on the readings only, not on the start); otherwise a
+        least-squares fit reports the residual. The correction (the 2-norm of the moves) never
+        exceeds ``max_floated_motion`` (rad, or m over the length scale; default 0.05): past it
+        (inconsistent readings, or a start on another assembly branch) an ``hd2.Error`` names
+        the motor that would move most and the moves; ``float("inf")`` accepts any."""
         return State(self._native.assemble(active, guess, float_active, max_floated_motion))
 
     def inverse(self, point: Any, axis: Optional[npt.ArrayLike] = None, spin: float = 0.0,

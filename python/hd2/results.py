@@ -315,7 +315,9 @@ class State(Result):
     closure_residual: float
     """How far the loop is from closed (rad, m)."""
     floated: list[tuple[str, float]]
-    """For assembly: ``(active name, how far it moved)`` of each floated active."""
+    """For assembly: ``(active name, how far it moved)`` of each floated active — every one
+    coupled to the loop, the most coupled first; the moves are the smallest correction that
+    makes the readings compatible."""
     iterations: int
     """Newton iterations used."""
 
@@ -489,7 +491,8 @@ class Sensitivity(Result):
     matrix: F64
     """6 × P handle twists per unit parameter change."""
     floated: Optional[str]
-    """The active that floats to keep the loop closed."""
+    """The active most coupled to the loop (every coupled active floats, by its share of the
+    smallest correction)."""
     sigma_min: Optional[float]
     """Device σ_min (with measures)."""
     condition: Optional[float]

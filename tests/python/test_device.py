@@ -80,7 +80,10 @@ def test_assembly_never_silently_moves_a_motor(dev):
     with pytest.raises(hd2.Error, match=r"would move motor '[AB]\.q\d' by 0\.\d+"):
         dev.assemble(a)
     st = dev.assemble(a, max_floated_motion=float("inf"))
-    assert max(abs(m) for _, m in st.floated) > 0.05 and st.closure_residual < 1e-12
+    # Every coupled motor shares the inconsistency (issue 25): the correction as a whole (the
+    # 2-norm the limit bounds) exceeds the tolerance.
+    correction = np.linalg.norm([m for _, m in st.floated])
+    assert correction > 0.05 and st.closure_residual < 1e-12
     with pytest.raises(hd2.Error, match="max_floated_motion"):
         dev.assemble(a, max_floated_motion=float("nan"))
 
@@ -256,3 +259,28 @@ def test_handle_pose_with_a_negative_arm_index_is_an_hd2_error():
     for k in (-1, 2, 99):
         with pytest.raises(hd2.Error, match="arm index"):
             dev.handle_pose(k, dev.home[0])
+
+
+def test_inconsistent_readings_take_the_smallest_correction(dev):
+    """Issue 25: every coupled motor shares the readings' inconsistency by the smallest
+    correction — orthogonal to every compatible motor motion (the admissible motor directions,
+    and the motor change of a small handle move by inverse kinematics), the same from any start."""
+    a = np.concatenate([np.asarray(h)[:3] for h in dev.home])
+    a[2] += 5e-3
+    st = dev.assemble(a)
+    delta = np.concatenate([np.asarray(q)[:3] for q in st.q]) - a
+    assert 1e-4 < np.linalg.norm(delta) < 5e-3
+    np.testing.assert_allclose(sorted(m for _, m in st.floated), sorted(delta), atol=1e-15)
+    basis = dev.analyze(st.q).admissible_basis
+    assert np.abs(basis.T @ delta).max() < 1e-9 * np.linalg.norm(delta)
+    h = 1e-6
+    p, axis = st.handle_pose[:3, 3], st.handle_pose[:3, 2]
+    for d in np.eye(3):
+        plus = dev.inverse(p + h * d, axis, guess=st.q).q
+        minus = dev.inverse(p - h * d, axis, guess=st.q).q
+        u = np.concatenate([np.asarray(x)[:3] - np.asarray(y)[:3] for x, y in zip(plus, minus)])
+        assert abs(u @ delta) < 1e-6 * np.linalg.norm(u) * np.linalg.norm(delta)
+    moved = [np.asarray(q) + 0.2 for q in dev.home]
+    other = dev.assemble(a, guess=moved)
+    # (The spin about the handle axis is the free passive: it depends on the start.)
+    np.testing.assert_allclose(other.handle_pose[:3, 2:], st.handle_pose[:3, 2:], atol=1e-10)

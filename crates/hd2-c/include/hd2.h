@@ -105,7 +105,8 @@ typedef struct hd2_step_info {
    */
   double closure_residual;
   /**
-   * How far the floated redundant motor moved from its reading (rad; 0 if none floats).
+   * How far the floated motors moved from their readings, as the 2-norm of the moves (rad;
+   * the encoders' inconsistency, shared by the smallest correction; 0 if none floats).
    */
   double floated_motion;
   /**
@@ -248,7 +249,7 @@ enum hd2_status hd2_device_home_active(const struct hd2_device *device, double *
  * A servo for `device` (copied: the device may be freed afterwards), starting from `start`
  * — a configuration of [`hd2_device_joint_count`] values near the first cycle's, arm by arm —
  * or, when `start` is NULL, from the device's home (zeros without one). `*out` is the new
- * servo, or NULL on failure. Defaults: no squeeze, a floated motor may move 0.05 rad.
+ * servo, or NULL on failure. Defaults: no squeeze, the floated motors may move 0.05 rad.
  *
  * # Safety
  * `device` is NULL or a live device; `start` is NULL or holds the joint count of doubles;
@@ -287,9 +288,9 @@ size_t hd2_servo_active_count(const struct hd2_servo *servo);
 enum hd2_status hd2_servo_set_squeeze(struct hd2_servo *servo, const double *squeeze, size_t n);
 
 /**
- * Sets how far (rad; m over the length scale for a prismatic motor) the floated redundant
- * motor may move from its reading before a step fails with `HD2_ERROR_FLOATED_MOTOR`
- * (default 0.05). `HD2_ERROR_INVALID` for a negative or NaN limit.
+ * Sets how far (rad; m over the length scale for a prismatic motor; the 2-norm of the moves)
+ * the floated motors may move from their readings before a step fails with
+ * `HD2_ERROR_FLOATED_MOTOR` (default 0.05). `HD2_ERROR_INVALID` for a negative or NaN limit.
  *
  * # Safety
  * `servo` is NULL or a live servo.

@@ -85,7 +85,8 @@ pub struct hd2_step_info {
     pub iterations: u32,
     /// Max over arms of the closure error left (rad, m).
     pub closure_residual: f64,
-    /// How far the floated redundant motor moved from its reading (rad; 0 if none floats).
+    /// How far the floated motors moved from their readings, as the 2-norm of the moves (rad;
+    /// the encoders' inconsistency, shared by the smallest correction; 0 if none floats).
     pub floated_motion: f64,
     /// The part of the wrench the device cannot render, `[m; f]` (the HD²: the moment about
     /// the handle axis).
@@ -508,7 +509,7 @@ pub unsafe extern "C" fn hd2_device_home_active(
 /// A servo for `device` (copied: the device may be freed afterwards), starting from `start`
 /// — a configuration of [`hd2_device_joint_count`] values near the first cycle's, arm by arm —
 /// or, when `start` is NULL, from the device's home (zeros without one). `*out` is the new
-/// servo, or NULL on failure. Defaults: no squeeze, a floated motor may move 0.05 rad.
+/// servo, or NULL on failure. Defaults: no squeeze, the floated motors may move 0.05 rad.
 ///
 /// # Safety
 /// `device` is NULL or a live device; `start` is NULL or holds the joint count of doubles;
@@ -657,9 +658,9 @@ pub unsafe extern "C" fn hd2_servo_set_squeeze(
     }
 }
 
-/// Sets how far (rad; m over the length scale for a prismatic motor) the floated redundant
-/// motor may move from its reading before a step fails with `HD2_ERROR_FLOATED_MOTOR`
-/// (default 0.05). `HD2_ERROR_INVALID` for a negative or NaN limit.
+/// Sets how far (rad; m over the length scale for a prismatic motor; the 2-norm of the moves)
+/// the floated motors may move from their readings before a step fails with
+/// `HD2_ERROR_FLOATED_MOTOR` (default 0.05). `HD2_ERROR_INVALID` for a negative or NaN limit.
 ///
 /// # Safety
 /// `servo` is NULL or a live servo.

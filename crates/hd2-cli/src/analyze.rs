@@ -87,13 +87,18 @@ pub(crate) fn configuration(
         let st = dev
             .assemble(&a, None, &AssemblyOptions::default())
             .context("--active: assembling the device")?;
-        for (g, moved) in &st.floated {
-            if moved.abs() > 1e-9 {
-                eprintln!(
-                    "hd2: note: the actives were not compatible; {} moved by {moved:.3e} rad to close the loop",
-                    dev.active_names()[*g]
-                );
-            }
+        let size = st.floated.iter().map(|(_, m)| m * m).sum::<f64>().sqrt();
+        if size > 1e-9 {
+            let moves: Vec<String> = st
+                .floated
+                .iter()
+                .map(|(g, m)| format!("{} {m:.3e}", dev.active_names()[*g]))
+                .collect();
+            eprintln!(
+                "hd2: note: the actives were not compatible; the smallest correction that closes \
+                 the loop ({size:.3e} rad in all) moved {}",
+                moves.join(", ")
+            );
         }
         Ok(st.q)
     }

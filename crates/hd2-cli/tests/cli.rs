@@ -496,7 +496,7 @@ fn tables_print_numbers_for_people() {
     let out = tmp.path().join("s").display().to_string();
     let outputs = [
         hd2(&["analyze", "--active", HOME_ACTIVES]),
-        hd2(&["sensitivity", "--out", &out]),
+        hd2(&["sensitivity", "--out", &out, "--top", "60"]),
         hd2(&["info"]),
     ];
     for o in &outputs {
@@ -515,13 +515,21 @@ fn tables_print_numbers_for_people() {
         }
     }
     let sens = stdout(&outputs[1]);
-    assert!(sens.contains("-68.336"), "{sens}");
-    // Zero derivatives (B.base.rz turns the arm about its first motor's axis, which the motor
-    // takes up: no measure changes) are shown as 0, not as finite-difference noise.
-    let rz = sens.lines().find(|l| l.starts_with("B.base.rz")).unwrap();
+    // (Issue 25: every coupled motor now shares a parameter's effect on the readings, so the
+    // mirror-symmetric home gives mirror-symmetric rows: B.row5.d is −A.row5.d.)
     assert!(
-        rz.split_whitespace().rev().take(2).all(|w| w == "0"),
-        "{rz}"
+        sens.contains("-74.140") && sens.contains(" 74.140"),
+        "{sens}"
+    );
+    // Zero derivatives (B.row5.theta turns B's last joint about the handle axis, the device's
+    // free spin: no measure changes) are shown as 0, not as finite-difference noise.
+    let spin = sens
+        .lines()
+        .find(|l| l.starts_with("B.row5.theta"))
+        .unwrap();
+    assert!(
+        spin.split_whitespace().rev().take(2).all(|w| w == "0"),
+        "{spin}"
     );
 }
 

@@ -104,18 +104,22 @@ pub enum Error {
         /// Final residual (rad and length-scaled metres, max norm).
         residual: f64,
     },
-    /// Assembly from motor readings had to move a floated motor further than the readings'
+    /// Assembly from motor readings had to move the floated motors further than the readings'
     /// consistency allows ([`crate::device::AssemblyOptions::max_floated_motion`]).
     #[error(
-        "assembly would move motor '{joint}' by {moved:.4} (rad, or m over the length scale) to \
-         close the loop, more than the {limit} the motor readings allow \
+        "assembly would move motor '{joint}' by {largest:.4}, and the motors by {moved:.4} in all \
+         (the smallest correction of the readings that closes the loop; rad, or m over the length \
+         scale), more than the {limit} the motor readings allow \
          (AssemblyOptions::max_floated_motion): the readings are inconsistent, or the start lies on \
          another assembly branch — give a guess near the solution, or allow the move"
     )]
     FloatedMotorMoved {
-        /// The motor's label (`A.q1`).
+        /// The label (`A.q1`) of the motor that would move furthest.
         joint: String,
-        /// How far it would move (rad, or m divided by the length scale).
+        /// How far that motor would move (rad, or m divided by the length scale).
+        largest: f64,
+        /// The whole correction's size: the weighted 2-norm of every floated motor's move (the
+        /// quantity compared with the limit).
         moved: f64,
         /// The tolerance it exceeds.
         limit: f64,

@@ -869,8 +869,9 @@ impl NativeDevice {
     }
 
     /// Design sensitivities at `q` (per-arm vectors): "names", "matrix" (6 × P handle twists
-    /// `[ω; v]` per unit parameter change), "floated" (the active that closes the loop, or
-    /// None); with `measures`, "sigma_min", "condition", "d_sigma_min" and "d_condition"
+    /// `[ω; v]` per unit parameter change), "floated" (the most coupled active, or None;
+    /// every coupled active takes its share of the smallest correction that keeps the loop
+    /// closed, as in assembly); with `measures`, "sigma_min", "condition", "d_sigma_min" and "d_condition"
     /// (dicts name → derivative, structural parameters left out) and "structural".
     #[pyo3(signature = (q, measures = true, step = 1e-5))]
     fn sensitivity<'py>(

@@ -19,12 +19,12 @@ use crate::device::NativeDevice;
 ///
 /// `step(active, wrench)` does one controller cycle with no allocation in the core: the
 /// closed-chain FK from the motor angles (Newton warm-started from the previous cycle; the
-/// redundant motor floats), the admissible device Jacobian, and the motor torques for the
+/// motors coupled to the loop share the encoders' inconsistency by the smallest correction), the admissible device Jacobian, and the motor torques for the
 /// handle wrench `[m; f]` (at the handle point, world axes) plus `squeeze` along the internal
 /// wrench. start: per-arm joint vectors near the first cycle (default: the device's home).
-/// After a failed step (NaN angles, no convergence, a floated motor that would move more than
-/// `max_floated_motion` — rad, or m over the length scale: inconsistent readings or a jump onto
-/// another assembly branch) the servo keeps its last good configuration and the torques are
+/// After a failed step (NaN angles, no convergence, floated motors that would move more than
+/// `max_floated_motion` in all — the 2-norm of the moves, rad or m over the length scale:
+/// inconsistent readings or a jump onto another assembly branch) the servo keeps its last good configuration and the torques are
 /// zero.
 #[pyclass(module = "hd2")]
 pub struct Servo {
@@ -259,8 +259,8 @@ impl Servo {
         Ok(self.last()?.closure_residual)
     }
 
-    /// How far the floated (redundant) motor moved from its measured angle in the last step
-    /// (rad): the encoders' inconsistency.
+    /// How far the floated motors moved from their measured angles in the last step, the 2-norm
+    /// of the moves (rad): the encoders' inconsistency, shared by the smallest correction.
     #[getter]
     fn floated_motion(&self) -> PyResult<f64> {
         Ok(self.last()?.floated_motion)

@@ -61,8 +61,8 @@ pub struct DeviceData {
     pub(super) tau_buf: DMatrix<f64>,
     /// `true` after a successful [`update`](super::update); the statics refuse stale data.
     pub(super) valid: bool,
-    /// The floated actives chosen by [`DeviceData::choose_floated`] (capacity: one per loop
-    /// equation, the most there can be), and how many.
+    /// The floated actives chosen by [`DeviceData::choose_floated`] or
+    /// [`DeviceData::choose_coupled`] (capacity: every active), and how many.
     pub(super) floated: Vec<usize>,
     /// See `floated`.
     pub(super) n_floated: usize,
@@ -73,6 +73,15 @@ pub struct DeviceData {
     pub(super) newton_e: DMatrix<f64>,
     /// See `newton`.
     pub(super) newton_x: DMatrix<f64>,
+    /// Assembly's floated-active columns and right-hand side after `Qᵀ` of `J_p`'s QR
+    /// (6(N−1) × (n_active + 1)).
+    pub(super) newton_b: DMatrix<f64>,
+    /// The QR of the (weighted) compatibility rows' transpose, `n_active × 6(N−1)` at most: the
+    /// minimum-norm share of the readings' inconsistency.
+    pub(super) newton_c: PivotedQr,
+    /// The floated actives' readings (their values at the start of the closure), their
+    /// weights, their moves so far, then work entries (4 × n_active + 6(N−1) in all).
+    pub(super) newton_t: Vec<f64>,
     /// A step in the rates of every joint (concatenated), for the group update of spherical
     /// joints (empty for a device without one).
     pub(super) newton_dv: Vec<f64>,
@@ -127,11 +136,14 @@ impl DeviceData {
             sol: DMatrix::zeros(na.max(6).max(m), 1),
             tau_buf: DMatrix::zeros(na, 1),
             valid: false,
-            floated: vec![0; m],
+            floated: vec![0; na.max(m)],
             n_floated: 0,
             newton: PivotedQr::new(m, np + na),
             newton_e: DMatrix::zeros(m, 1),
             newton_x: DMatrix::zeros(np + na, 1),
+            newton_b: DMatrix::zeros(m, na + 1),
+            newton_c: PivotedQr::new(na, m),
+            newton_t: vec![0.0; 4 * na + m],
             newton_dv: vec![
                 0.0;
                 if model.has_spherical {
@@ -204,8 +216,35 @@ impl DeviceData {
         self.floated_actives()
     }
 
+    /// Chooses the actives that share the readings' inconsistency in assembly and the servo:
+    /// every active coupled to a compatibility row (some `|c_g|` above the rank tolerance
+    /// times `max |J_a|`), the most coupled one first (the first of
+    /// [`DeviceData::choose_floated`]), then the others in active order. The closure moves
+    /// them by the smallest (weighted) change that makes the readings compatible, so which
+    /// motor "floats" is no longer a choice that can depend on the path. Reads the QR of the
+    /// last update's head; allocation-free.
+    pub fn choose_coupled(&mut self) -> &[usize] {
+        let ja_scale = crate::linalg::abs_max(self.ja.as_slice());
+        let first = self.choose_floated().first().copied();
+        let rows = self.jp_qr.rank..self.ja.nrows();
+        self.n_floated = usize::from(first.is_some());
+        for g in 0..self.ja.ncols() {
+            if Some(g) == first {
+                continue;
+            }
+            let coupling = rows
+                .clone()
+                .fold(0.0f64, |a, r| a.max(self.qt_ja[(r, g)].abs()));
+            if coupling > RANK_TOL * ja_scale {
+                self.floated[self.n_floated] = g;
+                self.n_floated += 1;
+            }
+        }
+        self.floated_actives()
+    }
+
     /// The floated actives (indices in active order) of the last
-    /// [`DeviceData::choose_floated`].
+    /// [`DeviceData::choose_floated`] or [`DeviceData::choose_coupled`].
     #[must_use]
     pub fn floated_actives(&self) -> &[usize] {
         &self.floated[..self.n_floated]

@@ -14,7 +14,7 @@ use crate::arm::ik::{limit_step, scaled_norm, wrap};
 use crate::arm::{ArmIk, JointKind};
 use crate::error::{Error, Result};
 use crate::lie::{Se3, So3};
-use crate::linalg::{apply_qt, solve_r};
+use crate::linalg::{apply_q, apply_qt, solve_r};
 
 /// Settings of the Newton solves.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -25,15 +25,19 @@ pub struct AssemblyOptions {
     pub tolerance: f64,
     /// Largest joint step per iteration (rad or length-scaled m); longer steps are shortened.
     pub max_step: f64,
-    /// `true`: float the active joints most coupled to the loop (largest `|c_k|`) so the given
-    /// actives become compatible, and report how far they moved. `false`: least squares over
-    /// the passives only, reporting the closure residual left by incompatible actives.
+    /// `true`: float the actives coupled to the loop's compatibility rows so the given actives
+    /// become compatible, by the smallest weighted correction of the readings (every coupled
+    /// motor takes its least-squares share, which is what independent encoder errors make most
+    /// likely, and which depends on the readings only, never on the path), and report how far
+    /// each moved. `false`: least squares over the passives only, reporting the closure
+    /// residual left by incompatible actives.
     pub float_active: bool,
-    /// The encoder-consistency tolerance of a floated motor: [`DeviceModel::assemble`] and the
-    /// [`Servo`](super::Servo) never return a configuration whose floated motor moved further
-    /// than this from its reading (rad for a revolute motor, m divided by the device's length
-    /// scale for a prismatic one); assembly retries from the passives alone first, then fails
-    /// with [`Error::FloatedMotorMoved`] naming the motor and the move. Default 0.05 (about 3°:
+    /// The encoder-consistency tolerance: [`DeviceModel::assemble`] and the
+    /// [`Servo`](super::Servo) never return a configuration whose floated motors moved further
+    /// than this from their readings, measured as the 2-norm of the moves (rad for a revolute
+    /// motor, m divided by the device's length scale for a prismatic one: the size of the
+    /// readings' correction); assembly retries from the passives alone first, then fails with
+    /// [`Error::FloatedMotorMoved`] naming the motor that moved most and the moves. Default 0.05 (about 3°:
     /// readings of a real device agree to 1e-3, and a Newton run that lands on another assembly
     /// branch moves a motor by tenths of a radian). `f64::INFINITY` accepts any move (then read
     /// [`DeviceState::floated`]).
@@ -61,7 +65,9 @@ pub struct DeviceState {
     pub handle_pose: Se3,
     /// Max over arms of the closure error (rad, m).
     pub closure_residual: f64,
-    /// For assembly with `float_active`: `(active index, how far it moved)` for each floated one.
+    /// For assembly with `float_active`: `(active index, how far it moved)` for each floated
+    /// one — every active coupled to the compatibility rows, the most coupled first; the moves
+    /// are the smallest weighted correction that makes the readings compatible.
     pub floated: Vec<(usize, f64)>,
     /// Newton iterations used.
     pub iterations: usize,
@@ -128,15 +134,17 @@ impl DeviceModel {
         Ok(())
     }
 
-    /// The floated active of `data` that moved furthest from its reading in `active` at `q`, and
-    /// how far (rad, or m over the length scale): `(0, 0.0)` when none floats.
+    /// How far the floated actives of `data` moved from their readings in `active` at `q`:
+    /// the one that moved furthest, its move, and the weighted 2-norm of all the moves (rad, or m
+    /// over the length scale; the size of the readings' correction, which
+    /// [`AssemblyOptions::max_floated_motion`] bounds). `(0, 0.0, 0.0)` when none floats.
     pub(crate) fn worst_floated(
         &self,
         data: &DeviceData,
         q: &[f64],
         active: &[f64],
-    ) -> (usize, f64) {
-        let mut worst = (0, 0.0);
+    ) -> (usize, f64, f64) {
+        let (mut worst, mut sq) = ((0, 0.0), 0.0);
         for &g in data.floated_actives() {
             let (k, j) = self.active[g];
             let d = q[self.q_offsets[k] + j] - active[g];
@@ -145,11 +153,12 @@ impl DeviceModel {
             } else {
                 d.abs() / self.length_scale
             };
+            sq += moved * moved;
             if moved.is_nan() || moved > worst.1 {
                 worst = (g, moved);
             }
         }
-        worst
+        (worst.0, worst.1, sq.sqrt())
     }
 
     /// Closed-chain forward kinematics: from the active angles (active order) find every
@@ -227,7 +236,7 @@ impl DeviceModel {
             data.retry_q.copy_from_slice(&q);
         }
         let mut iterations = self.close_loop(data, &mut q, options)?;
-        if retry && self.worst_floated(data, &q, active).1 > limit {
+        if retry && self.worst_floated(data, &q, active).2 > limit {
             // Newton from far away can close the loop on another branch by moving the floated
             // motor: fit the passives to the readings alone first (least squares, motors held),
             // then float from there, where the floated motor needs only the readings' own
@@ -239,11 +248,12 @@ impl DeviceModel {
             };
             iterations += self.close_loop(data, &mut q, &held)?;
             iterations += self.close_loop(data, &mut q, options)?;
-            let (g, moved) = self.worst_floated(data, &q, active);
+            let (g, largest, moved) = self.worst_floated(data, &q, active);
             if moved > limit {
                 let (k, j) = self.active[g];
                 return Err(Error::FloatedMotorMoved {
                     joint: self.joint_label(k, j),
+                    largest,
                     moved,
                     limit,
                 });
@@ -300,7 +310,7 @@ impl DeviceModel {
         update_head(self, data, q)?;
         // Which actives float: the elimination's choice (one per compatibility row).
         if options.float_active {
-            data.choose_floated();
+            data.choose_coupled();
         } else {
             data.n_floated = 0;
         }
@@ -319,7 +329,7 @@ impl DeviceModel {
     ) -> Result<usize> {
         data.check(self)?;
         if options.float_active {
-            data.choose_floated();
+            data.choose_coupled();
         } else {
             data.n_floated = 0;
         }
@@ -329,6 +339,15 @@ impl DeviceModel {
 
     /// The Newton iterations of [`DeviceModel::close_loop`] from the kinematics in `data`
     /// (`head_done`: the first part of the update is there too).
+    ///
+    /// With floated actives each step solves `J_p Δp + J_a,f Δa = −e` for the passives and the
+    /// smallest weighted move of the floated actives from their readings: with `Qᵀ J_p = [R; 0]`,
+    /// the compatibility rows `C Δa = r` (`C`, `r`: the bottom rows of `Qᵀ J_a,f` and `−Qᵀ e`)
+    /// are met by `W(δa + Δa) = (C W⁻¹)⁺ (r + C δa)`, `δa` the move so far and `W` the weights
+    /// (1 for a revolute motor, 1 / length scale for a prismatic one), and the passives take the
+    /// top rows (basic solution). At convergence `W² δa` lies in the row space of `C`: the
+    /// first-order condition of the nearest (weighted) compatible readings, which depends on
+    /// the readings and the branch only, not on the start.
     fn newton_closure(
         &self,
         data: &mut DeviceData,
@@ -337,10 +356,20 @@ impl DeviceModel {
         head_done: bool,
     ) -> Result<usize> {
         let np = self.passive.len();
-        let nu = np + data.n_floated;
+        let nf = data.n_floated;
+        let nu = np + nf;
         let (m, l) = (self.loop_equations(), self.length_scale);
+        // The floated actives' readings (their values at the start) and weights.
+        for i in 0..nf {
+            let (k, j) = self.active[data.floated[i]];
+            data.newton_t[i] = q[self.q_offsets[k] + j];
+        }
+        self.floated_weights(data);
         let mut iterations = 0;
         let mut residual;
+        // The weighted size of the floated actives' last step: the first-order condition of the
+        // smallest move is met once it is negligible (the start, at the readings, meets it).
+        let mut active_step = 0.0;
         loop {
             // Residual (−e) and its Jacobian in the unknowns.
             let mut worst: f64 = 0.0;
@@ -352,47 +381,44 @@ impl DeviceModel {
                 }
             }
             residual = worst;
-            if residual < options.tolerance || iterations >= options.max_iterations {
+            let converged = residual < options.tolerance && active_step < STATIONARY;
+            if converged || iterations >= options.max_iterations {
                 break;
             }
             let lda = data.newton.a.nrows();
-            for c in 0..nu {
-                let (k, j) = self.unknown_joint(&data.floated[..data.n_floated], c);
-                let col = &data.jw[k].as_slice()[6 * j..6 * j + 6];
-                let w = Vector3::new(col[0], col[1], col[2]);
-                // v of the arm's own handle point: v(p_W) + ω × (p_k − p_W).
-                let lever = data.handles[k].translation() - data.handles[0].translation();
-                let v = Vector3::new(col[3], col[4], col[5]) + w.cross(&lever);
+            for c in 0..np {
+                let (k, j) = self.passive[c];
                 let dst = &mut data.newton.a.as_mut_slice()[c * lda..c * lda + m];
-                for (b, blk) in dst.chunks_exact_mut(6).enumerate() {
-                    let sign = loop_sign(k, b);
-                    for r in 0..3 {
-                        blk[r] = sign * w[r];
-                        blk[3 + r] = sign * v[r];
-                    }
-                }
+                closure_column(&data.jw, &data.handles, k, j, dst);
             }
-            let rank = data.newton.factor(m, nu, RANK_TOL);
-            apply_qt(
-                &data.newton.a,
-                m,
-                nu,
-                &data.newton.beta,
-                &mut data.newton_e,
-                1,
-            );
-            solve_r(
-                &data.newton.a,
-                nu,
-                &data.newton.perm,
-                rank,
-                &data.newton_e,
-                &mut data.newton_x,
-                1,
-            );
+            if nf == 0 {
+                let rank = data.newton.factor(m, np, RANK_TOL);
+                apply_qt(
+                    &data.newton.a,
+                    m,
+                    np,
+                    &data.newton.beta,
+                    &mut data.newton_e,
+                    1,
+                );
+                solve_r(
+                    &data.newton.a,
+                    np,
+                    &data.newton.perm,
+                    rank,
+                    &data.newton_e,
+                    &mut data.newton_x,
+                    1,
+                );
+            } else {
+                self.floated_step(data, q);
+            }
             let delta = &mut data.newton_x.as_mut_slice()[..nu];
             limit_step(delta, options.max_step);
             let step = delta.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            active_step = (0..nf).fold(0.0f64, |a, i| {
+                a.max((delta[np + i] * data.newton_t[nf + i]).abs())
+            });
             if self.has_spherical {
                 // Steps in a spherical joint's rates go on the group (all three together).
                 data.newton_dv.fill(0.0);
@@ -433,6 +459,41 @@ impl DeviceModel {
             });
         }
         Ok(iterations)
+    }
+
+    /// One step of [`DeviceModel::newton_closure`] with floated actives, into `newton_x`
+    /// (passives, then floated actives): `newton.a` holds `J_p`'s columns and `newton_e` the
+    /// residual `−e`. Allocation-free.
+    fn floated_step(&self, data: &mut DeviceData, q: &[f64]) {
+        let nf = data.n_floated;
+        let m = self.loop_equations();
+        let ldb = data.newton_b.nrows();
+        for i in 0..nf {
+            let (k, j) = self.active[data.floated[i]];
+            let dst = &mut data.newton_b.as_mut_slice()[i * ldb..i * ldb + m];
+            closure_column(&data.jw, &data.handles, k, j, dst);
+            data.newton_t[2 * nf + i] = q[self.q_offsets[k] + j] - data.newton_t[i];
+        }
+        for r in 0..m {
+            data.newton_b[(r, nf)] = data.newton_e[(r, 0)];
+        }
+        floated_solve(data, m, self.passive.len());
+    }
+
+    /// The weights of the floated actives of `data` (1 for a revolute motor, 1 / length scale
+    /// for a prismatic one: the units of [`AssemblyOptions::max_floated_motion`]) into
+    /// `newton_t[nf..2nf]`.
+    pub(super) fn floated_weights(&self, data: &mut DeviceData) {
+        let nf = data.n_floated;
+        for i in 0..nf {
+            let (k, j) = self.active[data.floated[i]];
+            data.newton_t[nf + i] =
+                if self.arms[k].arm.coordinate_joint(j).kind == JointKind::Revolute {
+                    1.0
+                } else {
+                    1.0 / self.length_scale
+                };
+        }
     }
 
     /// `(arm, joint)` of unknown `c` of the closure Newton: the passives, then the floated actives.
@@ -717,4 +778,104 @@ pub(crate) fn fit_limits(model: &DeviceModel, k: usize, qk: &mut [f64]) -> Resul
         qk[j] = x;
     }
     Ok(())
+}
+
+/// The weighted active step (rad, or m over the length scale) below which a closure with
+/// floated actives counts as stationary: the move's first-order condition then holds to
+/// `|δa| · STATIONARY` (≤ 5e-12 at the default `max_floated_motion`).
+const STATIONARY: f64 = 1e-10;
+
+/// Column of unknown joint `(k, j)` in the closure Newton's matrix (`dst`: 6(N−1) entries): per
+/// loop block `b` (arms 0 and b + 1), `±[ω; v]` of the joint's twist with `v` taken at arm `k`'s
+/// own handle point (`v(p_W) + ω × (p_k − p_W)`).
+fn closure_column(
+    jw: &[nalgebra::Matrix6xX<f64>],
+    handles: &[Se3],
+    k: usize,
+    j: usize,
+    dst: &mut [f64],
+) {
+    let col = &jw[k].as_slice()[6 * j..6 * j + 6];
+    let w = Vector3::new(col[0], col[1], col[2]);
+    let lever = handles[k].translation() - handles[0].translation();
+    let v = Vector3::new(col[3], col[4], col[5]) + w.cross(&lever);
+    for (b, blk) in dst.chunks_exact_mut(6).enumerate() {
+        let sign = loop_sign(k, b);
+        for r in 0..3 {
+            blk[r] = sign * w[r];
+            blk[3 + r] = sign * v[r];
+        }
+    }
+}
+
+/// The linear solve of a closure step with floated actives: `J_p Δp + A_f Δa = b` for the
+/// passives and the floated actives' smallest weighted total move. On entry `newton.a` holds
+/// `J_p` (m × np), `newton_b` the floated columns `A_f` and then `b` (m × (nf + 1)), and
+/// `newton_t` the floated actives' weights `W` (`[nf..2nf]`) and moves so far `δa`
+/// (`[2nf..3nf]`); on return `newton_x` holds `[Δp; Δa]`.
+///
+/// With `Qᵀ J_p = [R; 0]` (pivoted QR), the compatibility rows `C Δa = r` (the bottom rows of
+/// `Qᵀ A_f` and `Qᵀ b`) are met by the minimum-norm `y = W(δa + Δa)` of `C W⁻¹ y = r + C δa`,
+/// from the QR of its transpose (`Bᵀ P = Q₂ R₂`, so `R₂ᵀ Q₂ᵀ y = Pᵀ(r + C δa)`); the passives
+/// then take the top rows, `R Δp = (Qᵀ b)₁ − (Qᵀ A_f)₁ Δa` (basic solution, `J_p`'s null motion
+/// left at zero). Allocation-free.
+pub(super) fn floated_solve(data: &mut DeviceData, m: usize, np: usize) {
+    let nf = data.n_floated;
+    let rank = data.newton.factor(m, np, RANK_TOL);
+    apply_qt(
+        &data.newton.a,
+        m,
+        np,
+        &data.newton.beta,
+        &mut data.newton_b,
+        nf + 1,
+    );
+    let rc = m - rank;
+    let (head, work) = data.newton_t.split_at_mut(3 * nf);
+    let (weight, moved) = head[nf..].split_at(nf);
+    let (y, z) = work.split_at_mut(nf);
+    for (r, zr) in z.iter_mut().enumerate().take(rc) {
+        let mut b = data.newton_b[(rank + r, nf)];
+        for i in 0..nf {
+            let c = data.newton_b[(rank + r, i)];
+            b += c * moved[i];
+            data.newton_c.a[(i, r)] = c / weight[i];
+        }
+        *zr = b;
+    }
+    y.fill(0.0);
+    if rc > 0 {
+        let rank2 = data.newton_c.factor(nf, rc, RANK_TOL);
+        let (r2, perm) = (&data.newton_c.a, &data.newton_c.perm);
+        for jc in 0..rank2 {
+            let mut s = z[perm[jc]];
+            for i in 0..jc {
+                s -= r2[(i, jc)] * y[i];
+            }
+            y[jc] = s / r2[(jc, jc)];
+        }
+        apply_q(&data.newton_c.a, nf, rc, &data.newton_c.beta, y);
+    }
+    for i in 0..nf {
+        y[i] = y[i] / weight[i] - moved[i];
+    }
+    for r in 0..rank {
+        let mut s = data.newton_b[(r, nf)];
+        for (i, da) in y.iter().enumerate() {
+            s -= data.newton_b[(r, i)] * da;
+        }
+        data.newton_e[(r, 0)] = s;
+    }
+    solve_r(
+        &data.newton.a,
+        np,
+        &data.newton.perm,
+        rank,
+        &data.newton_e,
+        &mut data.newton_x,
+        1,
+    );
+    for (i, da) in y.iter().enumerate() {
+        data.newton_x[(np + i, 0)] = *da;
+    }
 }

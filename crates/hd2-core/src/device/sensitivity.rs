@@ -1,15 +1,15 @@
 //! Design sensitivities of a device at a configuration: how the handle moves when a geometric
-//! parameter changes and the motors hold their angles (the passives and the most loop-coupled
-//! active adjust so the loop stays closed, exactly as in assembly).
+//! parameter changes and the motors hold their angles (the passives adjust, and the coupled
+//! actives take the smallest correction, so the loop stays closed exactly as in assembly).
 
 use nalgebra::{DMatrix, Vector3, Vector6};
 
 use super::model::DeviceModel;
-use super::update::{DeviceData, RANK_TOL, loop_sign, update};
+use super::position::floated_solve;
+use super::update::{DeviceData, loop_sign, update};
 use crate::arm::{ArmModel, parameter_jacobian};
 use crate::error::{Error, Result};
 use crate::lie::{Se3, Twist};
-use crate::linalg::{apply_qt, qr_col_piv, solve_r};
 
 /// Handle-twist sensitivities: `matrix` is 6 × parameters, column `j` the twist `[ω; v]` of the
 /// handle (world axes, `v` of the handle point) per unit change of parameter `names[j]`.
@@ -20,10 +20,11 @@ pub struct Sensitivity {
     pub names: Vec<String>,
     /// The twists, one column per parameter.
     pub matrix: DMatrix<f64>,
-    /// The active (index in active order) that floats to keep the loop closed, as in assembly
-    /// (the largest `|c_k|`; at a symmetric configuration two can tie); with several internal
-    /// wrenches the first of [`DeviceData::choose_floated`](super::DeviceData::choose_floated)'s
-    /// choice (all of them float in the solve).
+    /// The active (index in active order) most coupled to the loop (the largest `|c_k|`; at a
+    /// symmetric configuration two can tie; with several internal wrenches the first of
+    /// [`DeviceData::choose_floated`](super::DeviceData::choose_floated)'s choice). Every coupled
+    /// active floats in the solve, by its share of the smallest correction, as in assembly (so
+    /// a tie changes nothing but this name).
     pub floated: Option<usize>,
 }
 
@@ -82,7 +83,7 @@ pub struct SensitivityRecord {
     /// 6 × P handle twists per unit parameter change, as rows.
     #[serde(serialize_with = "crate::serialize::rows")]
     pub matrix: DMatrix<f64>,
-    /// The (first) floated active's name.
+    /// The most coupled active's name (every coupled active floats; see [`Sensitivity::floated`]).
     pub floated: Option<String>,
     /// Device `σ_min` (with measures).
     pub sigma_min: Option<f64>,
@@ -162,7 +163,7 @@ pub struct SensitivityReport {
     pub device: String,
     /// The configuration (concatenated joint vector).
     pub q: Vec<f64>,
-    /// The active that floats to keep the loop closed.
+    /// The most coupled active's name (every coupled active floats; see [`Sensitivity::floated`]).
     pub floated_active: Option<String>,
     /// Device `σ_min` at `q`.
     pub sigma_min: f64,
@@ -225,8 +226,9 @@ impl SensitivityReport {
 impl DeviceModel {
     /// Sensitivities of the handle pose at the (closed) configuration `q` to every DH parameter
     /// of every DH-built arm and to each arm's base pose. The loop equations with a parameter
-    /// twist `g_k` on arm `k` read `J_p δθ_p − J_a[:, f] δθ_f = g_0 − g_k`, solved by QR with the
-    /// floated active `f` of assembly; the handle twist is arm 0's `J^0 δθ^0 + g_0`.
+    /// twist `g_k` on arm `k` read `J_p δθ_p − J_a[:, f] δθ_f = g_0 − g_k`, solved as assembly
+    /// solves a closure step: the floated actives `f` (every coupled one) by the smallest
+    /// weighted `δθ_f`, the passives by QR; the handle twist is arm 0's `J^0 δθ^0 + g_0`.
     pub fn sensitivity(&self, q: &[f64]) -> Result<Sensitivity> {
         self.sensitivity_with(&mut DeviceData::new(self), q)
     }
@@ -279,35 +281,37 @@ impl DeviceModel {
         });
         let names: Vec<String> = order.iter().map(|&i| names[i].clone()).collect();
         let cols: Vec<(usize, Vector6<f64>)> = order.iter().map(|&i| cols[i]).collect();
-        // The floated actives, as in assembly (the elimination's choice).
-        let floated_all = data.choose_floated().to_vec();
+        // The floated actives, as in assembly: every coupled active shares the closure by its
+        // smallest weighted move (the most coupled first).
+        let floated_all = data.choose_coupled().to_vec();
         let floated = floated_all.first().copied();
         let np = self.passive.len();
-        let nu = np + floated_all.len();
+        let nf = floated_all.len();
         let m = self.loop_equations();
-        let mut a = DMatrix::zeros(m, nu);
-        a.columns_mut(0, np).copy_from(&data.jp);
-        for (i, &f) in floated_all.iter().enumerate() {
-            a.column_mut(np + i).copy_from(&(-data.ja.column(f)));
-        }
-        let mut b = DMatrix::zeros(m, cols.len());
+        self.floated_weights(data);
+        data.newton_t[2 * nf..3 * nf].fill(0.0);
+        let mut x = DMatrix::zeros(np + nf, cols.len());
         for (c, (k, g)) in cols.iter().enumerate() {
+            data.newton.a.view_mut((0, 0), (m, np)).copy_from(&data.jp);
+            for (i, &f) in floated_all.iter().enumerate() {
+                for r in 0..m {
+                    data.newton_b[(r, i)] = -data.ja[(r, f)];
+                }
+            }
+            for r in 0..m {
+                data.newton_b[(r, nf)] = 0.0;
+            }
             for blk in 0..nk - 1 {
                 // g_0 − g_k in block (k − 1): + for arm 0, − for arm blk + 1.
                 let sign = -loop_sign(*k, blk);
                 for r in 0..6 {
-                    b[(6 * blk + r, c)] += sign * g[r];
+                    data.newton_b[(6 * blk + r, nf)] += sign * g[r];
                 }
             }
+            floated_solve(data, m, np);
+            x.column_mut(c)
+                .copy_from(&data.newton_x.view((0, 0), (np + nf, 1)));
         }
-        let mut qr = a.clone();
-        let mut beta = vec![0.0; m.min(nu).max(1)];
-        let mut perm = vec![0; nu.max(1)];
-        let rank = qr_col_piv(&mut qr, m, nu, &mut beta, &mut perm, RANK_TOL);
-        let mut qtb = b.clone();
-        apply_qt(&qr, m, nu, &beta, &mut qtb, cols.len());
-        let mut x = DMatrix::zeros(nu.max(1), cols.len());
-        solve_r(&qr, nu, &perm, rank, &qtb, &mut x, cols.len());
         // Handle twist through arm 0.
         let mut out = DMatrix::zeros(6, cols.len());
         for (c, (k, g)) in cols.iter().enumerate() {

@@ -20,10 +20,11 @@ pub struct ServoStep {
     pub iterations: usize,
     /// Max over arms of the closure error left (rad, m).
     pub closure_residual: f64,
-    /// How far the floated active (the one redundant motor of the HD²) had to move from its
-    /// measured angle for the loop to close (rad; m over the length scale for a prismatic
-    /// motor): the encoders' inconsistency, at most `AssemblyOptions::max_floated_motion` (a
-    /// larger move fails the step). `0` when no active floats.
+    /// How far the floated actives had to move from their measured angles for the loop to
+    /// close, as the 2-norm of the moves (rad; m over the length scale for a prismatic motor):
+    /// the encoders' inconsistency, shared over every coupled motor by the smallest correction,
+    /// at most `AssemblyOptions::max_floated_motion` (a larger one fails the step). `0` when no
+    /// active floats.
     pub floated_motion: f64,
     /// The part of the wrench the device cannot render (for the HD²: the moment about the
     /// handle axis).
@@ -35,8 +36,9 @@ pub struct ServoStep {
 ///
 /// Each [`Servo::step`] does what a haptic controller does each cycle, with no allocation:
 /// 1. closed-chain FK from the measured motor angles, by Newton from the previous cycle's
-///    configuration ([`DeviceModel::close_loop`]; with a redundant motor, the one most coupled to
-///    the loop floats, as in [`AssemblyOptions::float_active`]);
+///    configuration ([`DeviceModel::close_loop`]; with a redundant motor, the motors coupled to
+///    the loop share the readings' inconsistency by the smallest correction, as in
+///    [`AssemblyOptions::float_active`]);
 /// 2. the per-cycle update at the closed configuration: the admissible device Jacobian `J_T N`
 ///    ([`Servo::device_jacobian`]);
 /// 3. the motor torques `τ = N Dᵀ B_cᵀ w + Σ s_i c_iᵀ` for the handle wrench `w` plus the chosen
@@ -221,10 +223,10 @@ impl Servo {
         }
         let iterations = if self.data.valid {
             match model.close_loop_warm(&mut self.data, &mut self.trial, &self.options) {
-                // The warm start floats the motor chosen at the last cycle and starts from the
+                // The warm start floats the motors coupled at the last cycle and starts from the
                 // predictor: across a singular set (or after held cycles) both can be wrong.
                 // Retry once cold: from the last good configuration at the measured angles,
-                // the floated motor chosen afresh there.
+                // the coupled motors chosen afresh there.
                 Err(Error::NotConverged { .. }) => {
                     self.trial.copy_from_slice(&self.q);
                     for (g, &(k, j)) in actives.iter().enumerate() {
@@ -249,13 +251,15 @@ impl Servo {
         for &(k, j) in model.passive_joints() {
             model.normalize_at(&mut self.trial, k, j);
         }
-        let (worst, floated_motion) = model.worst_floated(&self.data, &self.trial, &self.measured);
+        let (worst, largest, floated_motion) =
+            model.worst_floated(&self.data, &self.trial, &self.measured);
         // A jump onto another assembly branch (or inconsistent readings) is reported, never
         // followed: the servo keeps its last good configuration and outputs zero torques.
         if floated_motion > self.options.max_floated_motion {
             let (k, j) = actives[worst];
             return Err(Error::FloatedMotorMoved {
                 joint: model.joint_label(k, j),
+                largest,
                 moved: floated_motion,
                 limit: self.options.max_floated_motion,
             });

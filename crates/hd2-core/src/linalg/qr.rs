@@ -383,6 +383,21 @@ fn apply_qt6(
     }
 }
 
+/// `x ← Q x` for one column `x` (`m` entries), with `Q` from [`qr_col_piv`] of an `m × n`
+/// block: the reflectors applied last to first (`Q = H_0 H_1 ⋯`), so `apply_q` undoes
+/// [`apply_qt`] (`QᵀQ = I`).
+pub(crate) fn apply_q(qr: &DMatrix<f64>, m: usize, n: usize, beta: &[f64], x: &mut [f64]) {
+    let ld = qr.nrows();
+    let kmax = m.min(n);
+    assert!(m <= ld && n <= qr.ncols() && m <= x.len() && beta.len() >= kmax);
+    let r = qr.as_slice();
+    for k in (0..kmax).rev() {
+        if beta[k] != 0.0 {
+            reflect(r, ld, k, m, beta[k], x);
+        }
+    }
+}
+
 /// Writes columns `from..m` of the orthogonal `Q` (m × m) of [`qr_col_piv`] into the same
 /// columns of `q` (other columns are left untouched).
 pub(crate) fn form_q_columns(
