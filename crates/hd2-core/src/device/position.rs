@@ -367,9 +367,9 @@ impl DeviceModel {
         self.floated_weights(data);
         let mut iterations = 0;
         let mut residual;
-        // The weighted size of the floated actives' last step: the first-order condition of the
-        // smallest move is met once it is negligible (the start, at the readings, meets it).
-        let mut active_step = 0.0;
+        // The last weighted step of the floated actives times the size of their move: how far
+        // the move can be from its first-order condition (the start, at the readings, meets it).
+        let mut stationarity = 0.0;
         loop {
             // Residual (−e) and its Jacobian in the unknowns.
             let mut worst: f64 = 0.0;
@@ -381,7 +381,7 @@ impl DeviceModel {
                 }
             }
             residual = worst;
-            let converged = residual < options.tolerance && active_step < STATIONARY;
+            let converged = residual < options.tolerance && stationarity < STATIONARY;
             if converged || iterations >= options.max_iterations {
                 break;
             }
@@ -416,7 +416,7 @@ impl DeviceModel {
             let delta = &mut data.newton_x.as_mut_slice()[..nu];
             limit_step(delta, options.max_step);
             let step = delta.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-            active_step = (0..nf).fold(0.0f64, |a, i| {
+            let active_step = (0..nf).fold(0.0f64, |a, i| {
                 a.max((delta[np + i] * data.newton_t[nf + i]).abs())
             });
             if self.has_spherical {
@@ -438,6 +438,12 @@ impl DeviceModel {
                     q[self.q_offsets[k] + j] += d;
                 }
             }
+            let correction = (0..nf).fold(0.0f64, |a, i| {
+                let (k, j) = self.active[data.floated[i]];
+                let d = q[self.q_offsets[k] + j] - data.newton_t[i];
+                a.max((d * data.newton_t[nf + i]).abs())
+            });
+            stationarity = active_step * correction;
             update_kinematics(self, data, q)?;
             iterations += 1;
             if !options.float_active && step < 1e-15 {
@@ -780,10 +786,12 @@ pub(crate) fn fit_limits(model: &DeviceModel, k: usize, qk: &mut [f64]) -> Resul
     Ok(())
 }
 
-/// The weighted active step (rad, or m over the length scale) below which a closure with
-/// floated actives counts as stationary: the move's first-order condition then holds to
-/// `|δa| · STATIONARY` (≤ 5e-12 at the default `max_floated_motion`).
-const STATIONARY: f64 = 1e-10;
+/// A closure with floated actives is stationary once its last weighted active step times the
+/// size of the move so far (rad², or with m over the length scale) is below this: the step
+/// rotates the move into the row space of the compatibility rows at `C(q)` while `C` turns by
+/// about the step, so what is left of the move's first-order condition is of that product
+/// (≤ 1e-13 rad: far below any encoder, and the answers from different starts agree to it).
+const STATIONARY: f64 = 1e-13;
 
 /// Column of unknown joint `(k, j)` in the closure Newton's matrix (`dst`: 6(N−1) entries): per
 /// loop block `b` (arms 0 and b + 1), `±[ω; v]` of the joint's twist with `v` taken at arm `k`'s
