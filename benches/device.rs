@@ -97,6 +97,48 @@ fn bench_device(c: &mut Criterion) {
             black_box(servo.torques());
         })
     });
+    // The same lap with gravity compensation (issue 26 item 4), on the HD² with a 0.1 kg body
+    // on every joint (the preset has none: with no bodies the compensation skips its arithmetic).
+    let body = hd2::lie::Inertia::new(
+        0.1,
+        Vector3::new(0.01, 0.02, 0.03),
+        nalgebra::Matrix3::from_diagonal(&Vector3::new(2e-4, 3e-4, 4e-4)),
+        "bench body",
+    )
+    .unwrap();
+    let arms: Vec<_> = dev
+        .arms()
+        .iter()
+        .map(|da| {
+            let mut da = da.clone();
+            da.arm = da
+                .arm
+                .clone()
+                .with_inertias(vec![body; da.arm.joint_count()])
+                .unwrap();
+            da
+        })
+        .collect();
+    let heavy = DeviceModel::new(dev.name(), arms, Some(dev.length_scale()))
+        .unwrap()
+        .with_home(home.clone())
+        .unwrap();
+    let mut servo_g = hd2::device::Servo::new(heavy, None).unwrap();
+    servo_g
+        .set_gravity(Some(Vector3::new(0.0, 0.0, -9.80665)))
+        .unwrap();
+    alloc_count::report("hd2_servo_step_gravity", || {
+        k = (k + 1) % lap.len();
+        servo_g.step(black_box(&lap[k]), black_box(&w)).unwrap();
+        black_box(servo_g.torques());
+    });
+    c.bench_function("hd2_servo_step_gravity", |b| {
+        b.iter(|| {
+            k = (k + 1) % lap.len();
+            servo_g.step(black_box(&lap[k]), black_box(&w)).unwrap();
+            black_box(servo_g.torques());
+        })
+    });
     alloc_count::report("hd2_analyze", || {
         let _ = dev.analyze(black_box(&home)).unwrap();
     });

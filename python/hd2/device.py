@@ -306,6 +306,34 @@ class Device:
             )
         return tau
 
+    def gravity(self, q: Sequence[npt.ArrayLike], gravity: Optional[npt.ArrayLike] = None,
+                allow_open: bool = False) -> F64:
+        """Motor torques (active order) that hold the device still at ``q`` against ``gravity``
+        (world axes, m/s²; default ``(0, 0, -9.80665)``), from the arms' bodies and rotors: the
+        smallest torques whose work on every admissible motion is the potential energy's change
+        (a squeeze may be added). Gravity's torque on the idle motion, which no motor holds (the
+        HD²'s handle spin, when the bodies it turns are off its axis), is warned about with a
+        ``RuntimeWarning``. An open loop warns with ``OpenLoopWarning`` unless ``allow_open``."""
+        tau, idle = self._native.gravity(q, gravity)
+        _warn_if_open(self, q, allow_open, "gravity()")
+        if abs(idle) > 1e-12 * max(float(np.max(np.abs(tau), initial=0.0)), 1.0):
+            warnings.warn(
+                f"hd2: gravity turns the device along its idle motion with {idle:.6g} N·m "
+                "(the handle spin: no motor holds it; the hand must)",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+        return tau
+
+    def mass_matrix(self, q: Sequence[npt.ArrayLike], allow_open: bool = False) -> F64:
+        """The closed chain's mass matrix on the admissible coordinates ``u`` (motor rates
+        ``N u``, ``N = analyze(q).admissible_basis``): every arm's joint-space mass matrix
+        projected on the admissible motions, ``Wᵀ M W``; ``½ uᵀ M_a u`` is the kinetic energy.
+        An open loop warns with ``OpenLoopWarning`` unless ``allow_open``."""
+        m = self._native.mass_matrix(q)
+        _warn_if_open(self, q, allow_open, "mass_matrix()")
+        return m
+
     def wrench(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike, allow_open: bool = False) -> F64:
         """The handle wrench ``[m; f]`` (controlled part) that motor ``torques`` produce (an open
         loop warns unless ``allow_open``)."""

@@ -203,3 +203,65 @@ def test_a_device_with_links_pickles_with_its_inertias():
     q = dev.home[1]
     assert np.array_equal(back.arms[1].mass_matrix(q), dev.arms[1].mass_matrix(q))
     assert back.arms[0].armature == dev.arms[0].armature
+
+
+def test_device_gravity_and_mass_matrix_are_pinocchio_per_arm_projected_on_assembled_motions():
+    """Issue 26 item 3: the closed chain's gravity torques and mass matrix equal an independent
+    projection — Pinocchio's per-arm computeGeneralizedGravity and crba (each arm's URDF
+    export, gravity turned into its base frame), projected on joint motions obtained by
+    differencing assembled configurations (loop closure alone, never hd2's S or N): the motors'
+    work τ·δθ_a equals Σ_k g_kᵀ δq_k, and uᵀ M_a u equals Σ_k δq_kᵀ M_k δq_k for δθ_a = N u."""
+    import warnings
+
+    rng = np.random.default_rng(12)
+    dev = hd2_with_links(rng)
+    g = np.array([0.4, -1.0, -9.81])
+    pins = [pinocchio_of(arm.to_urdf(), arm.armature) for arm in dev.arms]
+    for (model, _), base in zip(pins, dev.base_poses):
+        model.gravity.linear = np.asarray(base)[:3, :3].T @ g
+    home = dev.home
+    motors0 = np.concatenate([np.asarray(q)[:3] for q in home])
+    configs = [home] + [dev.assemble(motors0 + 0.1 * rng.standard_normal(6), guess=home,
+                                     max_floated_motion=float("inf")).q for _ in range(2)]
+    h = 1e-6
+    for q in configs:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # random bodies: the spin has gravity work
+            tau = dev.gravity(q, gravity=g)
+        ma = dev.mass_matrix(q)
+        n = dev.analyze(q).admissible_basis
+        motors = np.concatenate([np.asarray(x)[:3] for x in q])
+        gk = [pin.computeGeneralizedGravity(m, d, np.asarray(qk)) for (m, d), qk in zip(pins, q)]
+        mk = [full(pin.crba(m, d, np.asarray(qk))) for (m, d), qk in zip(pins, q)]
+        for _ in range(3):
+            u = rng.standard_normal(n.shape[1])
+            plus = dev.assemble(motors + h * (n @ u), guess=q).q
+            minus = dev.assemble(motors - h * (n @ u), guess=q).q
+            dq = [(np.asarray(p) - np.asarray(m)) / (2 * h) for p, m in zip(plus, minus)]
+            da = np.concatenate([x[:3] for x in dq])
+            work = float(tau @ da)
+            want = sum(float(gi @ d) for gi, d in zip(gk, dq))
+            assert abs(work - want) <= 1e-7 * max(1.0, abs(want)), (work, want)
+            ke = float(u @ ma @ u)
+            ke_pin = sum(float(d @ m @ d) for m, d in zip(mk, dq))
+            assert abs(ke - ke_pin) <= 1e-7 * ke_pin, (ke, ke_pin)
+
+
+def test_servo_with_gravity_adds_the_device_gravity_torques():
+    import warnings
+
+    dev = hd2_with_links(np.random.default_rng(13))
+    g = [0.0, 0.0, -9.80665]
+    plain, comp = hd2.Servo(dev), hd2.Servo(dev, gravity=g)
+    assert plain.gravity is None and np.allclose(comp.gravity, g)
+    motors = np.concatenate([np.asarray(q)[:3] for q in dev.home])
+    w = np.array([0.0, 0.0, 0.0, 0.5, -1.0, 0.2])
+    _, tp = plain.step(motors, w)
+    _, tc = comp.step(motors, w)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        tg = dev.gravity(comp.q, gravity=g)
+    assert np.abs(tc - (tp + tg)).max() <= 1e-12 * max(1.0, np.abs(tc).max())
+    assert plain.gravity_idle == 0.0 and comp.gravity_idle != 0.0
+    with pytest.raises(hd2.Error, match="gravity"):
+        hd2.Servo(dev, gravity=[float("nan"), 0.0, 0.0])

@@ -221,7 +221,7 @@ type BodyInertia<'py> = (
 );
 
 /// A gravity vector argument (default: standard gravity along −z).
-fn gravity_arg(g: Option<&Bound<'_, PyAny>>) -> PyResult<Vector3<f64>> {
+pub(crate) fn gravity_arg(g: Option<&Bound<'_, PyAny>>) -> PyResult<Vector3<f64>> {
     match g {
         None => Ok(Vector3::new(0.0, 0.0, -hd2_core::arm::STANDARD_GRAVITY)),
         Some(g) => read_vec3(g, "gravity"),

@@ -697,6 +697,41 @@ impl NativeDevice {
         ))
     }
 
+    /// gravity(q, gravity=None) -> (torques (n_active,), idle): the motor torques that hold the
+    /// device still at `q` against `gravity` (world axes; default (0, 0, -9.80665)), the
+    /// minimum-norm solution of the virtual work on every admissible motion, and gravity's
+    /// torque on the idle motion that no motor holds (N·m per rad of the eliminated joint: the
+    /// HD²'s handle spin).
+    #[pyo3(signature = (q, gravity = None))]
+    fn gravity<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        gravity: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<(Bound<'py, PyArray1<f64>>, f64)> {
+        let q = self.read_q(q, "q")?;
+        let g = crate::arm::gravity_arg(gravity)?;
+        let mut data = DeviceData::new(&self.model);
+        let mut tau = vec![0.0; self.model.active_joints().len()];
+        let hold = hd2_core::device::gravity_torques(&self.model, &mut data, &q, &g, &mut tau)
+            .map_err(core_err("q"))?;
+        Ok((vec1(py, &tau), hold.idle))
+    }
+
+    /// mass_matrix(q) -> (admissible_dim, admissible_dim): the closed chain's mass matrix on
+    /// the admissible coordinates `u` (motor rates `N u`, `N` = `analyze(q).admissible_basis`):
+    /// `W^T M W`, every arm's joint-space mass matrix projected on the admissible motions.
+    fn mass_matrix<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let q = self.read_q(q, "q")?;
+        let mut data = DeviceData::new(&self.model);
+        let m = hd2_core::device::mass_matrix(&self.model, &mut data, &q).map_err(core_err("q"))?;
+        Ok(Array2::from_shape_fn(m.shape(), |(i, j)| m[(i, j)]).into_pyarray(py))
+    }
+
     /// The handle wrench [m; f] (controlled part) and the squeeze produced by motor torques.
     fn wrench<'py>(
         &self,

@@ -12,8 +12,10 @@ use pyo3::types::PyList;
 use crate::convert::{check_out, core_err, read_into, write_into};
 use crate::device::NativeDevice;
 
-/// Servo(device, start=None, squeeze=0.0, max_floated_motion=0.05): a haptic servo loop's
-/// state for `device`.
+/// Servo(device, start=None, squeeze=0.0, max_floated_motion=0.05, gravity=None): a haptic
+/// servo loop's state for `device`. With `gravity` (world axes, m/s², e.g. (0, 0, -9.80665))
+/// each cycle adds the motor torques that hold the device against it (from the arms' bodies
+/// and rotors), and `gravity_idle` reports what no motor holds.
 ///
 /// (In Rust: `hd2::device::Servo`.)
 ///
@@ -84,12 +86,13 @@ impl Servo {
 #[pymethods]
 impl Servo {
     #[new]
-    #[pyo3(signature = (device, start = None, squeeze = 0.0, max_floated_motion = 0.05))]
+    #[pyo3(signature = (device, start = None, squeeze = 0.0, max_floated_motion = 0.05, gravity = None))]
     fn new(
         device: &Bound<'_, PyAny>,
         start: Option<&Bound<'_, PyAny>>,
         squeeze: f64,
         max_floated_motion: f64,
+        gravity: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         if max_floated_motion.is_nan() || max_floated_motion < 0.0 {
             return Err(crate::errors::invalid(format!(
@@ -109,6 +112,11 @@ impl Servo {
             max_floated_motion,
             ..*servo.options()
         });
+        if let Some(g) = gravity {
+            servo
+                .set_gravity(Some(crate::convert::read_vec3(g, "gravity")?))
+                .map_err(core_err("gravity"))?;
+        }
         Ok(Self {
             device: native.clone(),
             servo,
@@ -257,6 +265,21 @@ impl Servo {
     #[getter]
     fn closure_residual(&self) -> PyResult<f64> {
         Ok(self.last()?.closure_residual)
+    }
+
+    /// Gravity's torque on the idle motion in the last step (N·m; the HD²'s handle spin), which
+    /// no motor holds; 0 without gravity compensation.
+    #[getter]
+    fn gravity_idle(&self) -> PyResult<f64> {
+        Ok(self.last()?.gravity_idle)
+    }
+
+    /// The gravity compensated each cycle (world axes, m/s²), or None.
+    #[getter]
+    fn gravity<'py>(&self, py: Python<'py>) -> Option<Bound<'py, numpy::PyArray1<f64>>> {
+        self.servo
+            .gravity()
+            .map(|g| numpy::PyArray1::from_slice(py, g.as_slice()))
     }
 
     /// How far the floated motors moved from their measured angles in the last step, the 2-norm

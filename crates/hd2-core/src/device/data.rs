@@ -85,6 +85,8 @@ pub struct DeviceData {
     /// A step in the rates of every joint (concatenated), for the group update of spherical
     /// joints (empty for a device without one).
     pub(super) newton_dv: Vec<f64>,
+    /// Every joint's gravity torque (n_joints), for the device's gravity compensation.
+    pub(super) gravity_q: Vec<f64>,
     /// Assembly's start, kept for its retry from the passives alone (n_joints).
     pub(super) retry_q: Vec<f64>,
     /// A null direction of `J_p` in the QR's column order (n_passive), see `passive_motion`.
@@ -153,6 +155,7 @@ impl DeviceData {
                 }
             ],
             retry_q: vec![0.0; model.joint_count()],
+            gravity_q: vec![0.0; model.joint_count()],
             null_x: vec![0.0; np.max(1)],
             passive_motion: 0.0,
         }

@@ -39,6 +39,7 @@
 pub(crate) mod analysis;
 pub(crate) mod classify;
 mod data;
+mod dynamics;
 mod home;
 mod model;
 mod modes;
@@ -53,6 +54,7 @@ pub use analysis::{
     Analysis, CLOSURE_TOLERANCE, Classification, Conditioning, DeviceInfo, Mobility,
     PARALLEL_TOLERANCE, RANK_TOLERANCE, SINGULAR_TOLERANCE, SingularValues,
 };
+pub use dynamics::{GravityHold, gravity_torques, mass_matrix};
 pub use model::{
     DependentTwist, DeviceArm, DeviceModel, MAX_ARMS, MAX_DEVICE_JOINTS, NamedTwist, PathDefaults,
     Task, handle_axis,

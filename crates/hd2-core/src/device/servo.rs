@@ -10,6 +10,9 @@ use crate::arm::JointKind;
 use crate::arm::ik::wrap;
 use crate::error::{Error, Result};
 use crate::lie::{Se3, Wrench};
+use nalgebra::Vector3;
+
+use super::dynamics::gravity_at_update;
 
 /// What one [`Servo::step`] reports besides the torques ([`Servo::torques`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,6 +32,10 @@ pub struct ServoStep {
     /// The part of the wrench the device cannot render (for the HD²: the moment about the
     /// handle axis).
     pub dropped: Wrench,
+    /// With gravity compensation ([`Servo::set_gravity`]): gravity's torque on the idle motion
+    /// ([`GravityHold::idle`](super::GravityHold::idle), N·m; the HD²'s handle spin), which no
+    /// motor holds. `0` without compensation.
+    pub gravity_idle: f64,
 }
 
 /// A haptic servo loop's state for one device: the model, preallocated [`DeviceData`], the
@@ -58,6 +65,11 @@ pub struct Servo {
     /// This cycle's motor angles, revolute ones beyond (−π, π] wrapped (multi-turn encoders).
     measured: Vec<f64>,
     tau: Vec<f64>,
+    /// Gravity (world axes, m/s²) to compensate each cycle, and its torques' buffer.
+    gravity: Option<Vector3<f64>>,
+    gravity_tau: Vec<f64>,
+    /// Whether `gravity_tau` holds the compensation at the last good step's configuration.
+    gravity_fresh: bool,
     options: AssemblyOptions,
     /// Whether the last step succeeded (its data then describe a configuration).
     last_ok: bool,
@@ -86,6 +98,9 @@ impl Servo {
             squeeze: vec![0.0; ni],
             measured: vec![0.0; na],
             tau: vec![0.0; na],
+            gravity: None,
+            gravity_tau: vec![0.0; na],
+            gravity_fresh: false,
             options: AssemblyOptions {
                 max_iterations: 20,
                 tolerance: 1e-12,
@@ -113,6 +128,29 @@ impl Servo {
     /// Replaces the Newton settings.
     pub fn set_options(&mut self, options: AssemblyOptions) {
         self.options = options;
+    }
+
+    /// Turns gravity compensation on (`Some(g)`, world axes, m/s²: e.g. `[0, 0, −9.80665]`) or
+    /// off (`None`, the default): each cycle then adds the motor torques that hold the device
+    /// against `g` ([`gravity_torques`](super::gravity_torques), from the arms' bodies and
+    /// rotors) to the rendered wrench's, and reports the gravity torque on the idle motion
+    /// that no motor can hold ([`ServoStep::gravity_idle`]). A cycle at a parallel singularity
+    /// fails (zero torques) as the statics do. Errors for a non-finite `g`.
+    pub fn set_gravity(&mut self, gravity: Option<Vector3<f64>>) -> Result<()> {
+        if let Some(g) = gravity
+            && !g.iter().all(|x| x.is_finite())
+        {
+            return Err(Error::NotFinite { what: "gravity" });
+        }
+        self.gravity = gravity;
+        self.gravity_fresh = false;
+        Ok(())
+    }
+
+    /// The gravity being compensated ([`Servo::set_gravity`]).
+    #[must_use]
+    pub fn gravity(&self) -> Option<Vector3<f64>> {
+        self.gravity
     }
 
     /// Sets the internal squeezes (one value per internal wrench, N; fewer entries leave the
@@ -278,7 +316,24 @@ impl Servo {
             &self.squeeze[..ni.min(self.squeeze.len())],
             &mut self.tau,
         )?;
+        let mut gravity_idle = 0.0;
+        self.gravity_fresh = false;
+        if let Some(g) = self.gravity {
+            let hold = gravity_at_update(
+                model,
+                &mut self.data,
+                &self.trial,
+                &g,
+                &mut self.gravity_tau,
+            )?;
+            for (t, gt) in self.tau.iter_mut().zip(&self.gravity_tau) {
+                *t += gt;
+            }
+            gravity_idle = hold.idle;
+            self.gravity_fresh = true;
+        }
         Ok(ServoStep {
+            gravity_idle,
             handle_pose: *self.data.handle_pose(0),
             iterations,
             closure_residual: self.data.closure_residual(),
@@ -327,7 +382,28 @@ impl Servo {
             &self.squeeze[..ni.min(self.squeeze.len())],
             &mut self.tau,
         ) {
-            Ok(statics) => Ok(statics.dropped),
+            Ok(statics) => {
+                if let Some(g) = self.gravity {
+                    if !self.gravity_fresh {
+                        let done = gravity_at_update(
+                            &self.model,
+                            &mut self.data,
+                            &self.q,
+                            &g,
+                            &mut self.gravity_tau,
+                        );
+                        if let Err(e) = done {
+                            self.tau.fill(0.0);
+                            return Err(e);
+                        }
+                        self.gravity_fresh = true;
+                    }
+                    for (t, gt) in self.tau.iter_mut().zip(&self.gravity_tau) {
+                        *t += gt;
+                    }
+                }
+                Ok(statics.dropped)
+            }
             Err(e) => {
                 self.tau.fill(0.0);
                 Err(e)
