@@ -363,3 +363,59 @@ fn servo_adds_gravity_compensation() {
     assert!(comp.step(&bad, &w).is_err());
     assert!(comp.torques().iter().all(|t| *t == 0.0));
 }
+
+/// Issue 26 item 4: the apparent inertia `Λ` is the kinetic energy per handle twist along
+/// assembled motions (`½ t_cᵀ Λ t_c`, the handle twist from differences of the handle pose, the
+/// energy from the bodies' frames), the mobility's force block bounds the apparent mass along
+/// every direction by its extremes, and a device without bodies is an error.
+#[test]
+fn apparent_inertia_is_the_kinetic_energy_per_handle_twist() {
+    use hd2::device::apparent_inertia;
+    let h = 1e-6;
+    let dev = hd2_with_bodies(21, false);
+    let mut data = DeviceData::new(&dev);
+    for (ci, q) in configurations(&dev).iter().enumerate() {
+        let ai = apparent_inertia(&dev, &mut data, q).unwrap();
+        assert_eq!(ai.matrix.shape(), (5, 5));
+        assert!(ai.mass_min > 0.0 && ai.mass_min <= ai.mass_max && ai.mass_max.is_finite());
+        update(&dev, &mut data, q).unwrap();
+        let n = data.admissible_basis().into_owned();
+        let a = dev.active_values(q).unwrap();
+        let mut r = Stream(60 + ci as u64);
+        for _ in 0..4 {
+            let u = DVector::from_iterator(5, (0..5).map(|_| r.next()));
+            let rate = &n * &u;
+            let moved = |s: f64| {
+                let t: Vec<f64> = a
+                    .iter()
+                    .zip(rate.iter())
+                    .map(|(x, y)| x + s * h * y)
+                    .collect();
+                dev.assemble(&t, Some(q), &AssemblyOptions::default())
+                    .unwrap()
+            };
+            let (p, m) = (moved(1.0), moved(-1.0));
+            let e = kinetic(&dev, &m.q, &p.q, h);
+            let (hp, hm) = (p.handle_pose, m.handle_pose);
+            let w = (*hp.rotation() * hm.rotation().inverse()).log() / (2.0 * h);
+            let v = (hp.translation() - hm.translation()) / (2.0 * h);
+            let t = DVector::from_vec(vec![w.x, w.y, w.z, v.x, v.y, v.z]);
+            let tc = ai.basis.transpose() * t;
+            let predicted = 0.5 * (tc.transpose() * &ai.matrix * &tc)[(0, 0)];
+            assert!(
+                (e - predicted).abs() < 1e-6 * predicted,
+                "config {ci}: kinetic energy {e:e} vs ½ t_cᵀ Λ t_c {predicted:e}"
+            );
+        }
+        for _ in 0..20 {
+            let d = Vector3::new(r.next(), r.next(), r.next()).normalize();
+            let block = ai.mobility.fixed_view::<3, 3>(3, 3).into_owned();
+            let mass = 1.0 / d.dot(&(block * d));
+            assert!(mass >= ai.mass_min * (1.0 - 1e-12) && mass <= ai.mass_max * (1.0 + 1e-12));
+        }
+    }
+    let bare = DeviceModel::hd2().unwrap();
+    let mut bd = DeviceData::new(&bare);
+    let e = apparent_inertia(&bare, &mut bd, bare.home().unwrap()).unwrap_err();
+    assert!(e.to_string().contains("moves no mass"), "{e}");
+}

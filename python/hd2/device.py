@@ -334,6 +334,17 @@ class Device:
         _warn_if_open(self, q, allow_open, "mass_matrix()")
         return m
 
+    def apparent_inertia(self, q: Sequence[npt.ArrayLike], allow_open: bool = False) -> dict[str, Any]:
+        """The inertia a hand feels at the handle: ``"matrix"`` ``Λ = (D M_a⁻¹ Dᵀ)⁻¹`` on the
+        controlled directions (coordinates in ``"basis"`` ``B_c``, 6 × n_controlled; ``½ t_cᵀ Λ
+        t_c`` is the kinetic energy at controlled handle twist ``t_c``), ``"mobility"`` (6 × 6:
+        the handle's twist acceleration ``[α; a]`` per wrench ``[m; f]`` from rest, the idle
+        motion held), and ``"mass_min"``/``"mass_max"`` (kg), the translational apparent mass's
+        extremes. An open loop warns with ``OpenLoopWarning`` unless ``allow_open``."""
+        out = self._native.apparent_inertia(q)
+        _warn_if_open(self, q, allow_open, "apparent_inertia()")
+        return out
+
     def wrench(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike, allow_open: bool = False) -> F64:
         """The handle wrench ``[m; f]`` (controlled part) that motor ``torques`` produce (an open
         loop warns unless ``allow_open``)."""

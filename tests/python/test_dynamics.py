@@ -265,3 +265,33 @@ def test_servo_with_gravity_adds_the_device_gravity_torques():
     assert plain.gravity_idle == 0.0 and comp.gravity_idle != 0.0
     with pytest.raises(hd2.Error, match="gravity"):
         hd2.Servo(dev, gravity=[float("nan"), 0.0, 0.0])
+
+
+def test_apparent_inertia_equals_pinocchio_projected_on_assembled_motions():
+    """Issue 26 item 4: Λ = (D M_a⁻¹ Dᵀ)⁻¹ from Pinocchio's per-arm CRBA projected on joint
+    motions differenced from assembled configurations (W by columns), with D the handle twist
+    of those motions (differences of the handle pose) in hd2's controlled basis."""
+    rng = np.random.default_rng(14)
+    dev = hd2_with_links(rng)
+    pins = [pinocchio_of(arm.to_urdf(), arm.armature) for arm in dev.arms]
+    q = dev.home
+    ai = dev.apparent_inertia(q)
+    n = dev.analyze(q).admissible_basis
+    motors = np.concatenate([np.asarray(x)[:3] for x in q])
+    mk = [full(pin.crba(m, d, np.asarray(qk))) for (m, d), qk in zip(pins, q)]
+    h = 1e-6
+    w_cols, d_cols = [], []
+    for i in range(n.shape[1]):
+        plus = dev.assemble(motors + h * n[:, i], guess=q)
+        minus = dev.assemble(motors - h * n[:, i], guess=q)
+        w_cols.append([(np.asarray(p) - np.asarray(m)) / (2 * h) for p, m in zip(plus.q, minus.q)])
+        rp, rm = plus.handle_pose[:3, :3], minus.handle_pose[:3, :3]
+        omega = pin.log3(rp @ rm.T) / (2 * h)
+        v = (plus.handle_pose[:3, 3] - minus.handle_pose[:3, 3]) / (2 * h)
+        d_cols.append(ai["basis"].T @ np.concatenate([omega, v]))
+    ma = np.array([[sum(float(wi[k] @ mk[k] @ wj[k]) for k in range(len(mk))) for wj in w_cols] for wi in w_cols])
+    assert np.abs(ma - dev.mass_matrix(q)).max() <= 1e-7 * np.abs(ma).max()
+    d = np.array(d_cols).T
+    lam = np.linalg.inv(d @ np.linalg.solve(ma, d.T))
+    assert np.abs(lam - ai["matrix"]).max() <= 1e-6 * np.abs(lam).max(), (lam, ai["matrix"])
+    assert 0.0 < ai["mass_min"] <= ai["mass_max"] < np.inf

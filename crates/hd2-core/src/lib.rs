@@ -59,6 +59,8 @@
 //! | "symbolic equations" (Maple, §1) | closed forms of FK, twists, `J^A`, `J^B`, closure, `c`; the `$6` identity; factored `det J_a` and serial / wrist-lock conditions; LaTeX and generated Rust / C / Python | Python `hd2.symbolic` (`Model.forward`, `jacobian`, `closure`, `compatibility`, `dependency`, `singularities`, `code`) | 4–21 |
 //! | — (the paper has no dynamics) | link mass `m`, centre `c`, inertia `Ī` about `c`; the 6×6 spatial inertia on `[ω; v]` | [`lie::Inertia`], [`arm::ArmModel::with_inertias`], [`arm::ArmModel::with_armature`] (rotor `J G²`) | — |
 //! | — | `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)` of one arm: RNEA, CRBA, gravity torques | [`arm::rnea`], [`arm::mass_matrix`], [`arm::gravity_torques`] | — |
+//! | — | the closed chain's admissible motions `W = [N; S N]`, gravity hold `τ = N Nᵀ (g_a + Sᵀ g_p)` and its idle torque, `M_a = Wᵀ M W` | [`device::gravity_torques`], [`device::GravityHold`], [`device::mass_matrix`], [`device::Servo::set_gravity`] | — |
+//! | — | apparent inertia `Λ = (D M_a⁻¹ Dᵀ)⁻¹` on the controlled directions, the handle mobility | [`device::apparent_inertia`], [`device::ApparentInertia`] | — |
 //! | `L1 … L7`, spacing (design) | design parameters, space, score, Pareto front | [`design::DesignParameter`], [`design::DesignSpace`], [`design::score`], [`design::pareto_front`] | — |
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]

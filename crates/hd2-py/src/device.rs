@@ -732,6 +732,30 @@ impl NativeDevice {
         Ok(Array2::from_shape_fn(m.shape(), |(i, j)| m[(i, j)]).into_pyarray(py))
     }
 
+    /// apparent_inertia(q) -> dict: "matrix" (Λ = (D M_a⁻¹ Dᵀ)⁻¹ on the controlled directions),
+    /// "basis" (B_c, 6 × n_controlled), "mobility" (6 × 6 twist acceleration per wrench [m; f]),
+    /// "mass_min" and "mass_max" (kg: the translational apparent mass's extremes).
+    fn apparent_inertia<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let q = self.read_q(q, "q")?;
+        let mut data = DeviceData::new(&self.model);
+        let ai = hd2_core::device::apparent_inertia(&self.model, &mut data, &q)
+            .map_err(core_err("q"))?;
+        let arr = |m: &DMatrix<f64>| {
+            Array2::from_shape_fn(m.shape(), |(i, j)| m[(i, j)]).into_pyarray(py)
+        };
+        let d = PyDict::new(py);
+        d.set_item("matrix", arr(&ai.matrix))?;
+        d.set_item("basis", arr(&ai.basis))?;
+        d.set_item("mobility", arr(&ai.mobility))?;
+        d.set_item("mass_min", ai.mass_min)?;
+        d.set_item("mass_max", ai.mass_max)?;
+        Ok(d)
+    }
+
     /// The handle wrench [m; f] (controlled part) and the squeeze produced by motor torques.
     fn wrench<'py>(
         &self,

@@ -185,3 +185,88 @@ pub(crate) fn admissible_motions(model: &DeviceModel, data: &DeviceData) -> DMat
     }
     w
 }
+
+/// The inertia a hand feels at the handle ([`apparent_inertia`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ApparentInertia {
+    /// `Λ = (D M_a⁻¹ Dᵀ)⁻¹` (n_controlled × n_controlled) in the controlled basis: the
+    /// operational-space inertia on the controlled handle directions (`D` the controlled device
+    /// Jacobian, [`DeviceData::controlled_jacobian`]); `½ t_cᵀ Λ t_c` is the kinetic energy
+    /// when the handle moves with controlled twist `t_c = B_cᵀ t`.
+    pub matrix: DMatrix<f64>,
+    /// The controlled basis `B_c` (6 × n_controlled, orthonormal columns in `[ω; v]`).
+    pub basis: DMatrix<f64>,
+    /// The handle's mobility `B_c Λ⁻¹ B_cᵀ` (6 × 6): its twist acceleration `[α; a]` per wrench
+    /// `[m; f]` at the handle point (world axes), from rest, with the motors free and the idle
+    /// motion held.
+    pub mobility: DMatrix<f64>,
+    /// The smallest translational apparent mass (kg): `1 / λ_max` of the mobility's force
+    /// block — what a hand pushing along the easiest direction feels.
+    pub mass_min: f64,
+    /// The largest (kg; `∞` along a direction the device cannot translate the handle).
+    pub mass_max: f64,
+}
+
+/// The handle's apparent inertia at the closed configuration `q` ([`ApparentInertia`]), from
+/// the closed chain's mass matrix ([`mass_matrix`]) and the controlled device Jacobian `D`.
+/// Allocates the result.
+///
+/// Errors: those of [`mass_matrix`]; [`Error::Singular`] when `M_a` is not positive definite
+/// (an admissible motion moves no mass: bodies missing) or `D M_a⁻¹ Dᵀ` is (a controlled
+/// direction is lost, where the hand would feel an infinite inertia).
+pub fn apparent_inertia(
+    model: &DeviceModel,
+    data: &mut DeviceData,
+    q: &[f64],
+) -> Result<ApparentInertia> {
+    let ma = mass_matrix(model, data, q)?;
+    let nd = ma.nrows();
+    let Some(chol) = ma.clone().cholesky() else {
+        return Err(Error::Singular {
+            what: "closed-chain mass matrix M_a (an admissible motion moves no mass: give the arms' bodies)",
+            rank: numerical_rank(&ma),
+            expected: nd,
+        });
+    };
+    let d = data.controlled_jacobian().into_owned();
+    let nc = d.nrows();
+    let x = chol.solve(&d.transpose());
+    let inv = &d * x;
+    let inv = (&inv + inv.transpose()) * 0.5;
+    let Some(lc) = inv.clone().cholesky() else {
+        return Err(Error::Singular {
+            what: "D M_a⁻¹ Dᵀ (a controlled direction is lost: the hand would feel an infinite inertia)",
+            rank: numerical_rank(&inv),
+            expected: nc,
+        });
+    };
+    let lambda = lc.inverse();
+    let lambda = (&lambda + lambda.transpose()) * 0.5;
+    let basis = data.controlled_basis().into_owned();
+    let mobility = &basis * &inv * basis.transpose();
+    let block = mobility.fixed_view::<3, 3>(3, 3).into_owned();
+    let block = (block + block.transpose()) * 0.5;
+    let eig = nalgebra::SymmetricEigen::new(block).eigenvalues;
+    let (lo, hi) = eig
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(l, h), &e| (l.min(e), h.max(e)));
+    let scale = hi.max(f64::MIN_POSITIVE);
+    Ok(ApparentInertia {
+        matrix: lambda,
+        basis,
+        mobility,
+        mass_min: 1.0 / scale,
+        mass_max: if lo > 1e-12 * scale {
+            1.0 / lo
+        } else {
+            f64::INFINITY
+        },
+    })
+}
+
+/// The rank of a symmetric positive semi-definite matrix at 1e-12 of its largest eigenvalue.
+fn numerical_rank(m: &DMatrix<f64>) -> usize {
+    let e = nalgebra::SymmetricEigen::new(m.clone()).eigenvalues;
+    let top = e.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    e.iter().filter(|x| **x > 1e-12 * top && top > 0.0).count()
+}

@@ -54,7 +54,7 @@ pub use analysis::{
     Analysis, CLOSURE_TOLERANCE, Classification, Conditioning, DeviceInfo, Mobility,
     PARALLEL_TOLERANCE, RANK_TOLERANCE, SINGULAR_TOLERANCE, SingularValues,
 };
-pub use dynamics::{GravityHold, gravity_torques, mass_matrix};
+pub use dynamics::{ApparentInertia, GravityHold, apparent_inertia, gravity_torques, mass_matrix};
 pub use model::{
     DependentTwist, DeviceArm, DeviceModel, MAX_ARMS, MAX_DEVICE_JOINTS, NamedTwist, PathDefaults,
     Task, handle_axis,
