@@ -345,6 +345,20 @@ class Device:
         _warn_if_open(self, q, allow_open, "apparent_inertia()")
         return out
 
+    def force_capability(self, q: Sequence[npt.ArrayLike], torque_limits: Optional[npt.ArrayLike] = None,
+                         allow_open: bool = False) -> dict[str, Any]:
+        """Which handle forces (no moment, world axes) the motors' torque limits render at ``q``:
+        ``"isotropic"`` (N, the largest force in every direction: the force polytope's inscribed
+        radius) with its ``"isotropic_direction"`` and ``"limiting_motor"``, ``"max"`` (N, the
+        farthest vertex) with ``"max_direction"``, and ``"squeeze"`` (whether the internal
+        squeeze shares the load: exact with one internal wrench, as on the HD²; otherwise the
+        minimum-norm torques' polytope, a lower bound). ``torque_limits``: one per motor (N·m,
+        or N for a prismatic motor); default the motors' effort limits from the device file or
+        URDF. An open loop warns with ``OpenLoopWarning`` unless ``allow_open``."""
+        out = self._native.force_capability(q, torque_limits)
+        _warn_if_open(self, q, allow_open, "force_capability()")
+        return out
+
     def wrench(self, q: Sequence[npt.ArrayLike], torques: npt.ArrayLike, allow_open: bool = False) -> F64:
         """The handle wrench ``[m; f]`` (controlled part) that motor ``torques`` produce (an open
         loop warns unless ``allow_open``)."""

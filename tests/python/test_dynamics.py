@@ -295,3 +295,22 @@ def test_apparent_inertia_equals_pinocchio_projected_on_assembled_motions():
     lam = np.linalg.inv(d @ np.linalg.solve(ma, d.T))
     assert np.abs(lam - ai["matrix"]).max() <= 1e-6 * np.abs(lam).max(), (lam, ai["matrix"])
     assert 0.0 < ai["mass_min"] <= ai["mass_max"] < np.inf
+
+
+def test_force_capability_from_python():
+    """The force polytope's extremes through Python: along the weakest and the farthest
+    directions, the torques the statics give (with the best squeeze, found by a scan) put a
+    motor exactly at its limit; with no limits known, an error names a motor."""
+    dev = hd2.Device.hd2()
+    q = dev.home
+    limits = np.array([0.3, 0.25, 0.2, 0.3, 0.28, 0.18])
+    fc = dev.force_capability(q, torque_limits=limits)
+    assert fc["squeeze"] and 0.0 < fc["isotropic"] <= fc["max"]
+    assert fc["limiting_motor"] in dev.active_names
+    for key in ("isotropic", "max"):
+        d = fc[key + "_direction"] * fc[key]
+        loads = [np.max(np.abs(dev.torques(q, np.concatenate([np.zeros(3), d]), squeeze=s)) / limits)
+                 for s in np.linspace(-5.0, 5.0, 20001)]
+        assert abs(min(loads) - 1.0) < 1e-3, (key, min(loads))
+    with pytest.raises(hd2.Error, match="has no effort limit"):
+        dev.force_capability(q)

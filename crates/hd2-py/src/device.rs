@@ -756,6 +756,41 @@ impl NativeDevice {
         Ok(d)
     }
 
+    /// force_capability(q, torque_limits=None) -> dict: "isotropic" (N, the largest force in
+    /// every direction), "isotropic_direction", "limiting_motor" (name), "max" (N, the force
+    /// polytope's farthest vertex), "max_direction", "squeeze" (whether the internal squeeze was
+    /// used). torque_limits: one per motor (default: the motors' effort limits).
+    #[pyo3(signature = (q, torque_limits = None))]
+    fn force_capability<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        torque_limits: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let q = self.read_q(q, "q")?;
+        let na = self.model.active_joints().len();
+        let limits = torque_limits
+            .map(|l| read(l, "torque_limits", &[na]))
+            .transpose()?;
+        let mut data = DeviceData::new(&self.model);
+        let fc = hd2_core::device::force_capability(&self.model, &mut data, &q, limits.as_deref())
+            .map_err(core_err("q"))?;
+        let d = PyDict::new(py);
+        d.set_item("isotropic", fc.isotropic)?;
+        d.set_item(
+            "isotropic_direction",
+            vec1(py, fc.isotropic_direction.as_slice()),
+        )?;
+        d.set_item(
+            "limiting_motor",
+            self.model.active_names()[fc.limiting_motor].clone(),
+        )?;
+        d.set_item("max", fc.max)?;
+        d.set_item("max_direction", vec1(py, fc.max_direction.as_slice()))?;
+        d.set_item("squeeze", fc.squeeze)?;
+        Ok(d)
+    }
+
     /// The handle wrench [m; f] (controlled part) and the squeeze produced by motor torques.
     fn wrench<'py>(
         &self,

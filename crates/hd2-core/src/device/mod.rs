@@ -37,6 +37,7 @@
 //! rank-revealing QR and never allocates; [`DeviceModel::analyze`] adds SVD-based measures.
 
 pub(crate) mod analysis;
+mod capability;
 pub(crate) mod classify;
 mod data;
 mod dynamics;
@@ -54,6 +55,7 @@ pub use analysis::{
     Analysis, CLOSURE_TOLERANCE, Classification, Conditioning, DeviceInfo, Mobility,
     PARALLEL_TOLERANCE, RANK_TOLERANCE, SINGULAR_TOLERANCE, SingularValues,
 };
+pub use capability::{ForceCapability, force_capability};
 pub use dynamics::{ApparentInertia, GravityHold, apparent_inertia, gravity_torques, mass_matrix};
 pub use model::{
     DependentTwist, DeviceArm, DeviceModel, MAX_ARMS, MAX_DEVICE_JOINTS, NamedTwist, PathDefaults,
