@@ -133,6 +133,19 @@ fn kinetic(dev: &DeviceModel, minus: &[f64], plus: &[f64], h: f64) -> f64 {
     e
 }
 
+/// The device assembled from the motors `a + step · rate`, starting at `q`.
+fn assembled(
+    dev: &DeviceModel,
+    q: &[f64],
+    a: &[f64],
+    rate: &[f64],
+    step: f64,
+) -> hd2::device::DeviceState {
+    let t: Vec<f64> = a.iter().zip(rate).map(|(x, y)| x + step * y).collect();
+    dev.assemble(&t, Some(q), &AssemblyOptions::default())
+        .unwrap()
+}
+
 /// Closed configurations: home and a few assembled from moved motors.
 fn configurations(dev: &DeviceModel) -> Vec<Vec<f64>> {
     let home = dev.home().unwrap().to_vec();
@@ -244,16 +257,7 @@ fn mass_matrix_is_the_kinetic_energy_along_assembled_motions() {
         for _ in 0..4 {
             let u = DVector::from_iterator(5, (0..5).map(|_| r.next()));
             let rate = &n * &u;
-            let moved = |s: f64| {
-                let t: Vec<f64> = a
-                    .iter()
-                    .zip(rate.iter())
-                    .map(|(x, y)| x + s * h * y)
-                    .collect();
-                dev.assemble(&t, Some(q), &AssemblyOptions::default())
-                    .unwrap()
-                    .q
-            };
+            let moved = |s: f64| assembled(&dev, q, &a, rate.as_slice(), s * h).q;
             let e = kinetic(&dev, &moved(-1.0), &moved(1.0), h);
             let predicted = 0.5 * (u.transpose() * &ma * &u)[(0, 0)];
             assert!(
@@ -385,15 +389,7 @@ fn apparent_inertia_is_the_kinetic_energy_per_handle_twist() {
         for _ in 0..4 {
             let u = DVector::from_iterator(5, (0..5).map(|_| r.next()));
             let rate = &n * &u;
-            let moved = |s: f64| {
-                let t: Vec<f64> = a
-                    .iter()
-                    .zip(rate.iter())
-                    .map(|(x, y)| x + s * h * y)
-                    .collect();
-                dev.assemble(&t, Some(q), &AssemblyOptions::default())
-                    .unwrap()
-            };
+            let moved = |s: f64| assembled(&dev, q, &a, rate.as_slice(), s * h);
             let (p, m) = (moved(1.0), moved(-1.0));
             let e = kinetic(&dev, &m.q, &p.q, h);
             let (hp, hm) = (p.handle_pose, m.handle_pose);
