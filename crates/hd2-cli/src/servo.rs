@@ -416,6 +416,14 @@ pub fn run(args: ServoArgs) -> anyhow::Result<u8> {
             "--wall-offset / --wall-stiffness / --spring-stiffness: {e}"
         ))
     })?;
+    // A squeeze is an argument value like the others: a bad one exits 2 before --out is touched
+    // (it exited 1 from the loop's own check, found by the fresh campaign).
+    if !(args.squeeze.is_finite() && args.squeeze.abs() <= 1e6) {
+        crate::bail_arg!(
+            "--squeeze must be a force in [-1e6, 1e6] N, got {}",
+            hd2_core::Num(args.squeeze)
+        );
+    }
     let cycles = (args.duration * args.rate).round().max(1.0);
     let options = ServoLoopOptions {
         rate_hz: args.rate,

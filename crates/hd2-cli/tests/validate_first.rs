@@ -136,6 +136,9 @@ fn servo_validates_before_it_touches_the_folder() {
             (&["--wall-stiffness", "-1"], "stiffness"),
             (&["--duration", "-1"], "duration"),
             (&["--scale", "-1"], "scale"),
+            // Found by the fifth session's campaign: a non-finite squeeze exited 1 from the loop.
+            (&["--squeeze", "nan"], "--squeeze"),
+            (&["--squeeze=-inf"], "--squeeze"),
         ],
     );
 }
