@@ -114,8 +114,13 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<u8> {
             a.closure_residual
         );
     }
+    let measures = Measures::at(&dev, &q);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&a)?);
+        let mut v = serde_json::to_value(&a)?;
+        if let serde_json::Value::Object(map) = &mut v {
+            measures.insert_into(map);
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(0);
     }
     let sv = &a.singular_values;
@@ -153,5 +158,88 @@ pub fn run(args: AnalyzeArgs) -> anyhow::Result<u8> {
         "compatibility c:     {}",
         fmt(a.compatibility.transpose().as_slice())
     );
+    measures.print(&dev);
     Ok(0)
+}
+
+/// The dynamics measures `analyze` adds when the device carries what they need (issue 26
+/// item 4): the apparent mass at the handle (the arms' bodies) and the force capability (every
+/// motor's effort limit). Either may be an error at this configuration (printed as a note).
+struct Measures {
+    inertia: Option<Result<hd2_core::device::ApparentInertia, String>>,
+    force: Option<Result<hd2_core::device::ForceCapability, String>>,
+}
+
+impl Measures {
+    fn at(dev: &hd2_core::device::DeviceModel, q: &[f64]) -> Self {
+        let mut data = hd2_core::device::DeviceData::new(dev);
+        let bodies = dev.arms().iter().any(|a| a.arm.has_inertia());
+        let limits = dev
+            .active_joints()
+            .iter()
+            .all(|&(k, j)| dev.arms()[k].arm.actuator_limits(j).effort.is_some());
+        Self {
+            inertia: bodies.then(|| {
+                hd2_core::device::apparent_inertia(dev, &mut data, q).map_err(|e| e.to_string())
+            }),
+            force: limits.then(|| {
+                hd2_core::device::force_capability(dev, &mut data, q, None)
+                    .map_err(|e| e.to_string())
+            }),
+        }
+    }
+
+    fn insert_into(&self, map: &mut serde_json::Map<String, serde_json::Value>) {
+        if let Some(Ok(ai)) = &self.inertia {
+            map.insert(
+                "apparent_mass_kg".into(),
+                serde_json::json!({ "min": ai.mass_min, "max": finite_or_null(ai.mass_max) }),
+            );
+        }
+        if let Some(Ok(fc)) = &self.force {
+            map.insert(
+                "force_capability_n".into(),
+                serde_json::json!({
+                    "isotropic": fc.isotropic,
+                    "isotropic_direction": fc.isotropic_direction.as_slice(),
+                    "max": fc.max,
+                    "max_direction": fc.max_direction.as_slice(),
+                    "squeeze": fc.squeeze,
+                }),
+            );
+        }
+    }
+
+    fn print(&self, dev: &hd2_core::device::DeviceModel) {
+        match &self.inertia {
+            Some(Ok(ai)) => println!(
+                "apparent mass at the handle: {} to {} kg",
+                crate::numfmt::human(ai.mass_min, 4),
+                crate::numfmt::human(ai.mass_max, 4)
+            ),
+            Some(Err(e)) => eprintln!("hd2: note: apparent inertia: {e}"),
+            None => {}
+        }
+        match &self.force {
+            Some(Ok(fc)) => {
+                let (k, j) = dev.active_joints()[fc.limiting_motor];
+                println!(
+                    "force capability: {} N in every direction (limited by {}), up to {} N",
+                    crate::numfmt::human(fc.isotropic, 4),
+                    dev.joint_label(k, j),
+                    crate::numfmt::human(fc.max, 4)
+                );
+            }
+            Some(Err(e)) => eprintln!("hd2: note: force capability: {e}"),
+            None => {}
+        }
+    }
+}
+
+fn finite_or_null(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        serde_json::json!(x)
+    } else {
+        serde_json::Value::Null
+    }
 }

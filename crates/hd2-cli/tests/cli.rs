@@ -571,3 +571,57 @@ fn export_writes_the_whole_device() {
     let o = hd2(&["export", "--format", "sdf"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// Issue 26 item 4: `hd2 analyze` adds the apparent mass and the force capability when the
+/// device file gives bodies and effort limits (the preset gives neither, so its output and
+/// golden are unchanged); the numbers are the core's (`tests/device_dynamics.rs`,
+/// `tests/force_capability.rs` check those against independent computations).
+#[test]
+fn analyze_reports_the_dynamics_measures_of_a_device_with_bodies_and_limits() {
+    let base = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/hd2.toml"
+    ))
+    .unwrap();
+    // Effort limits on every motor, and a body on every link of both arms.
+    let mut text = base.replace("active = true,  name", "active = true, effort = 0.3, name");
+    let links = "\n[[arms.links]]\nmass = 0.05\ncom = [0.01, 0.0, 0.0]\ninertia = { ixx = 1e-5, iyy = 2e-5, izz = 2e-5 }\n"
+        .repeat(6);
+    // Each [[arms]] table's links follow it: insert before the second [[arms]] and at the end.
+    let second = text
+        .match_indices("\n[[arms]]")
+        .nth(1)
+        .map(|(i, _)| i)
+        .unwrap();
+    text.insert_str(second, &links);
+    text.push_str(&links);
+    let tmp = tempfile::tempdir().unwrap();
+    let path = tmp.path().join("heavy.toml");
+    std::fs::write(&path, &text).unwrap();
+    let p = path.to_str().unwrap();
+    let o = hd2(&["analyze", "--device", p, "--active", HOME_ACTIVES]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("apparent mass at the handle:") && out.contains(" kg"),
+        "{out}"
+    );
+    assert!(
+        out.contains("force capability:") && out.contains("in every direction (limited by"),
+        "{out}"
+    );
+    let o = hd2(&["analyze", "--device", p, "--active", HOME_ACTIVES, "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    let (lo, hi) = (
+        v["apparent_mass_kg"]["min"].as_f64().unwrap(),
+        v["apparent_mass_kg"]["max"].as_f64().unwrap(),
+    );
+    assert!(0.0 < lo && lo <= hi, "{lo} {hi}");
+    let iso = v["force_capability_n"]["isotropic"].as_f64().unwrap();
+    assert!(0.0 < iso && iso <= v["force_capability_n"]["max"].as_f64().unwrap());
+    // The preset: neither key.
+    let o = hd2(&["analyze", "--active", HOME_ACTIVES, "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert!(v.get("apparent_mass_kg").is_none() && v.get("force_capability_n").is_none());
+}
