@@ -356,3 +356,43 @@ fn a_pendulum_has_its_closed_form() {
         assert!((tau - ((m * l * l + izz) * 0.5 + m * gval * l * q.cos())).abs() < 1e-14);
     }
 }
+
+/// `bias_acceleration` is `d/dt (J(q) q̇)` at constant rates: the central difference of the
+/// spatial Jacobian along `q ⊕ t q̇` (a spherical joint's constant local angular velocity
+/// included), times `q̇`, on all three arms.
+#[test]
+fn bias_acceleration_is_the_jacobian_derivative_along_the_rates() {
+    use hd2::arm::{JacobianFrame, bias_acceleration};
+    let mut r = Stream(41);
+    let h = 1e-6;
+    for arm in arms() {
+        let mut data = ArmData::new(&arm);
+        for _ in 0..5 {
+            let q = random_q(&arm, &mut r);
+            let v: Vec<f64> = (0..arm.dof()).map(|_| 2.0 * r.next()).collect();
+            let vv = DVector::from_column_slice(&v);
+            let jp = arm
+                .jacobian_at(&step(&arm, &q, &v, h), JacobianFrame::Spatial)
+                .unwrap();
+            let jm = arm
+                .jacobian_at(&step(&arm, &q, &v, -h), JacobianFrame::Spatial)
+                .unwrap();
+            let expected = (jp - jm) * &vv / (2.0 * h);
+            let got = bias_acceleration(&arm, &mut data, &q, &v).unwrap();
+            let err = (got - expected).amax();
+            assert!(
+                err <= 1e-7 * (1.0 + expected.amax()),
+                "{}: |J̇q̇ − FD| = {err:e} (|J̇q̇| = {:e})",
+                arm.name(),
+                expected.amax()
+            );
+            assert!(expected.amax() > 1e-2, "the check must see a nonzero bias");
+        }
+        // Bad rates are errors.
+        let q = random_q(&arm, &mut r);
+        assert!(bias_acceleration(&arm, &mut data, &q, &[0.0]).is_err());
+        let mut bad = vec![0.0; arm.dof()];
+        bad[0] = f64::NAN;
+        assert!(bias_acceleration(&arm, &mut data, &q, &bad).is_err());
+    }
+}

@@ -260,6 +260,43 @@ pub fn gravity_torques<'d>(
     Ok(&data.dynamics.tau)
 }
 
+/// The tip's spatial acceleration at zero joint acceleration, `J̇(q, q̇) q̇` (base frame,
+/// spatial at the base origin, `[ω̇; v̇]`): what a loop-closure constraint `J q̈ + J̇ q̇ = …` needs
+/// besides the Jacobian. It is Newton–Euler's forward pass without inertia:
+/// `Σ_i v_i ×ₘ S_i q̇_i`, `v_i` the spatial velocity of body `i` (each column turns with its
+/// body). Allocation-free; runs [`forward_kinematics`] first.
+///
+/// Identity (tested): `J̇ q̇ = d/dt (J(q) q̇)` at constant `q̇`, i.e. the central difference of
+/// the [spatial Jacobian](super::JacobianFrame::Spatial) along `q̇` (coordinate rates of a
+/// spherical joint mapped by [`ArmModel::coordinate_rates`]) times `q̇`.
+///
+/// Errors: `q` or `v` of the wrong length or not finite, `data` built for another model.
+pub fn bias_acceleration(
+    model: &ArmModel,
+    data: &mut ArmData,
+    q: &[f64],
+    v: &[f64],
+) -> Result<Vector6<f64>> {
+    check_rates(model, v, "joint rates v")?;
+    check_buffers(model, data)?;
+    forward_kinematics(model, data, q)?;
+    let b = &mut data.dynamics;
+    let (mut vel, mut acc) = (Vector6::zeros(), Vector6::zeros());
+    for (i, joint) in model.joints().iter().enumerate() {
+        let f = &data.frames[i + 1];
+        let mut vj = Vector6::zeros();
+        let k0 = b.first_column[i];
+        for k in k0..b.first_column[i + 1] {
+            b.columns[k] = joint_column(joint, f, k - k0);
+            let (c, m) = (b.column_coordinate[k], b.column_multiplier[k]);
+            vj += b.columns[k] * (m * v[c]);
+        }
+        vel += vj;
+        acc += cross_motion(&vel, &vj);
+    }
+    Ok(acc)
+}
+
 fn newton_euler(
     model: &ArmModel,
     data: &mut ArmData,

@@ -36,7 +36,7 @@ mod model;
 mod sensitivity;
 
 pub use algorithms::{JacobianFrame, compute_jacobian, forward_kinematics, jacobian};
-pub use dynamics::{STANDARD_GRAVITY, gravity_torques, mass_matrix, rnea};
+pub use dynamics::{STANDARD_GRAVITY, bias_acceleration, gravity_torques, mass_matrix, rnea};
 pub use ik::ArmIk;
 pub use model::{
     ActuatorLimits, ArmData, ArmModel, DhConvention, DhDescription, DhRow, Joint, JointKind, Mimic,

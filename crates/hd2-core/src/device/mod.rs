@@ -48,6 +48,7 @@ mod position;
 mod preset;
 mod sensitivity;
 mod servo;
+mod simulate;
 mod statics;
 mod update;
 
@@ -70,6 +71,7 @@ pub use sensitivity::{
     ToleranceSpec, is_length_parameter,
 };
 pub use servo::{Servo, ServoStep};
+pub use simulate::{Motion, SimulationOptions, Simulator, forward_dynamics};
 pub use statics::{Statics, torques, wrench};
 pub(crate) use update::update_for_rates;
 pub use update::{DeviceData, compute_system_jacobian, update};
