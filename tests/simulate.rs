@@ -37,7 +37,7 @@ fn closure(dev: &DeviceModel, q: &[f64]) -> f64 {
 fn free_rates(sim: &mut Simulator, r: &mut Stream, size: f64) -> Vec<f64> {
     let n = sim.q().len();
     let raw: Vec<f64> = (0..n).map(|_| size * r.next()).collect();
-    sim.admissible_rates(&raw).unwrap()
+    sim.closing_rates(&raw).unwrap()
 }
 
 fn options(dt: f64, gravity: Vector3<f64>, compensate: bool) -> SimulationOptions {

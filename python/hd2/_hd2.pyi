@@ -283,6 +283,24 @@ class Device:
         self, q: Sequence[npt.ArrayLike], gravity: Optional[npt.ArrayLike] = None
     ) -> tuple[_F64, float]: ...
     def mass_matrix(self, q: Sequence[npt.ArrayLike]) -> _F64: ...
+    def forward_dynamics(
+        self,
+        q: Sequence[npt.ArrayLike],
+        v: Sequence[npt.ArrayLike],
+        torques: npt.ArrayLike,
+        gravity: Optional[npt.ArrayLike] = None,
+    ) -> _F64: ...
+    def closing_rates(self, q: Sequence[npt.ArrayLike], v: Sequence[npt.ArrayLike]) -> _F64: ...
+    def simulate(
+        self,
+        q: Sequence[npt.ArrayLike],
+        v: Optional[Sequence[npt.ArrayLike]] = None,
+        torques: Optional[npt.ArrayLike] = None,
+        duration: float = 1.0,
+        dt: float = 0.001,
+        gravity: Optional[npt.ArrayLike] = None,
+        compensate_gravity: bool = False,
+    ) -> dict[str, Any]: ...
     def apparent_inertia(self, q: Sequence[npt.ArrayLike]) -> dict[str, Any]: ...
     def force_capability(
         self, q: Sequence[npt.ArrayLike], torque_limits: Optional[npt.ArrayLike] = None

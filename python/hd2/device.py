@@ -334,6 +334,42 @@ class Device:
         _warn_if_open(self, q, allow_open, "mass_matrix()")
         return m
 
+    def forward_dynamics(self, q: Sequence[npt.ArrayLike], v: Sequence[npt.ArrayLike],
+                         torques: npt.ArrayLike, gravity: Optional[npt.ArrayLike] = None) -> F64:
+        """The closed chain's joint accelerations (concatenated, arm by arm) at the closed
+        configuration ``q`` with rates ``v`` (per arm, like ``q``), under the motor torques
+        (active order) and ``gravity`` (world axes, m/s²; default ``(0, 0, -9.80665)``): each
+        arm's tree dynamics ``M q̈ + h = τ`` with the loop held (the constraint's derivative
+        ``J_c q̈ = −J̇_c q̇``), solved on the null space of the loop's constraint Jacobian, so every
+        free motion is kept (the HD²'s handle spin included). Raises ``hd2.Error`` where a free
+        motion moves no mass (give its bodies inertias)."""
+        return self._native.forward_dynamics(q, v, np.asarray(torques, dtype=float), gravity)
+
+    def closing_rates(self, q: Sequence[npt.ArrayLike], v: Sequence[npt.ArrayLike]) -> F64:
+        """The joint rates nearest ``v`` (per arm) that keep the loop closed at ``q`` (the
+        minimum-norm correction; concatenated): a valid start for :meth:`simulate`."""
+        return self._native.closing_rates(q, v)
+
+    def simulate(self, q: Sequence[npt.ArrayLike], v: Optional[Sequence[npt.ArrayLike]] = None,
+                 torques: Optional[npt.ArrayLike] = None, duration: float = 1.0, dt: float = 1e-3,
+                 gravity: Optional[npt.ArrayLike] = None,
+                 compensate_gravity: bool = False) -> dict[str, Any]:
+        """Simulates the closed chain from the closed configuration ``q`` with rates ``v``
+        (per arm; default at rest; they must keep the loop closed: see :meth:`closing_rates`)
+        for ``duration`` seconds by fixed-step RK4 (``dt``), projecting every step back onto the
+        loop (closure ≤ 1e-12). ``torques``: the motor torques (active order), one row held
+        throughout or one row per step (``(round(duration / dt), n_active)``), default zero;
+        ``compensate_gravity`` adds :meth:`gravity`'s torques, recomputed each step and held over
+        it as a servo cycle does. ``gravity`` defaults to ``(0, 0, -9.80665)``.
+
+        Returns a dict of arrays, row 0 the start: ``"t"`` (s), ``"q"`` and ``"v"`` (steps + 1,
+        n; concatenated), ``"handle"`` (steps + 1, 4, 4; arm 0's view), ``"kinetic"`` and
+        ``"potential"`` (J), ``"closure"`` (rad, m) and ``"torques"`` (steps, n_active: what was
+        applied, the compensation included). At most 10⁶ steps (``hd2 simulate`` streams longer
+        runs to a log)."""
+        tq = None if torques is None else np.asarray(torques, dtype=float)
+        return self._native.simulate(q, v, tq, duration, dt, gravity, compensate_gravity)
+
     def apparent_inertia(self, q: Sequence[npt.ArrayLike], allow_open: bool = False) -> dict[str, Any]:
         """The inertia a hand feels at the handle: ``"matrix"`` ``Λ = (D M_a⁻¹ Dᵀ)⁻¹`` on the
         controlled directions (coordinates in ``"basis"`` ``B_c``, 6 × n_controlled; ``½ t_cᵀ Λ

@@ -1,12 +1,14 @@
 """Shared checks for the tests: the PNG figures against their SVGs, read with Pillow and
 rendered independently with CairoSVG (cairo + the system's DejaVu Sans; hd2 renders with resvg
-and the DejaVu Sans the `dejavu` crate bundles)."""
+and the DejaVu Sans the `dejavu` crate bundles); and the bodies the dynamics tests give the HD²."""
 
 import io
 import re
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import cairosvg
+import hd2
 import numpy as np
 import pytest
 from PIL import Image
@@ -74,3 +76,34 @@ def png_beside_svg():
         return px
 
     return check
+
+
+# Bodies for the dynamics tests (test_dynamics.py, test_simulate.py).
+
+def random_body(rng):
+    """(mass, com, inertia) of a turned box: a physical inertia."""
+    m = 0.1 + rng.random()
+    e = 0.01 + 0.1 * rng.random(3)
+    d = m / 3 * np.array([e[1] ** 2 + e[2] ** 2, e[0] ** 2 + e[2] ** 2, e[0] ** 2 + e[1] ** 2])
+    r, _ = np.linalg.qr(rng.standard_normal((3, 3)))
+    return m, 0.1 * rng.standard_normal(3), r @ np.diag(d) @ r.T
+
+
+def hd2_with_links(rng):
+    """The HD2 device file with a physical body and a rotor on every joint of both arms (links
+    given in the DH link frames, the device file's default)."""
+    import tomllib
+
+    spec = tomllib.loads((Path(__file__).resolve().parents[2] / "examples" / "hd2.toml").read_text())
+    for arm in spec["arms"]:
+        links = []
+        for i in range(len(arm["joints"])):
+            m, c, inertia = random_body(rng)
+            links.append({
+                "mass": m, "com": list(c),
+                "inertia": {"ixx": inertia[0, 0], "iyy": inertia[1, 1], "izz": inertia[2, 2],
+                            "ixy": inertia[0, 1], "ixz": inertia[0, 2], "iyz": inertia[1, 2]},
+                "rotor_inertia": 1e-5 * (i + 1), "gear_ratio": 3.0,
+            })
+        arm["links"] = links
+    return hd2.Device.from_dict(spec)

@@ -10,15 +10,7 @@ import pinocchio as pin
 import pytest
 
 import hd2
-
-
-def random_body(rng):
-    """(mass, com, inertia) of a turned box: a physical inertia."""
-    m = 0.1 + rng.random()
-    e = 0.01 + 0.1 * rng.random(3)
-    d = m / 3 * np.array([e[1] ** 2 + e[2] ** 2, e[0] ** 2 + e[2] ** 2, e[0] ** 2 + e[1] ** 2])
-    r, _ = np.linalg.qr(rng.standard_normal((3, 3)))
-    return m, 0.1 * rng.standard_normal(3), r @ np.diag(d) @ r.T
+from conftest import hd2_with_links, random_body
 
 
 def arms():
@@ -135,27 +127,6 @@ def test_inertias_pickle_and_bad_ones_are_errors():
         arm.rnea(q, [0.0, np.inf, 0.0, 0.0], q)
     with pytest.raises(hd2.Error, match="gravity"):
         arm.gravity(q, gravity=[0.0, 0.0])
-
-
-def hd2_with_links(rng):
-    """The HD2 device file with a physical body and a rotor on every joint of both arms (links
-    given in the DH link frames, the device file's default)."""
-    import tomllib
-    from pathlib import Path
-
-    spec = tomllib.loads((Path(__file__).resolve().parents[2] / "examples" / "hd2.toml").read_text())
-    for arm in spec["arms"]:
-        links = []
-        for i in range(len(arm["joints"])):
-            m, c, inertia = random_body(rng)
-            links.append({
-                "mass": m, "com": list(c),
-                "inertia": {"ixx": inertia[0, 0], "iyy": inertia[1, 1], "izz": inertia[2, 2],
-                            "ixy": inertia[0, 1], "ixz": inertia[0, 2], "iyz": inertia[1, 2]},
-                "rotor_inertia": 1e-5 * (i + 1), "gear_ratio": 3.0,
-            })
-        arm["links"] = links
-    return hd2.Device.from_dict(spec)
 
 
 def test_the_mjcf_carries_the_inertias_mujoco_computes_the_same_dynamics():

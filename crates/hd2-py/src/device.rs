@@ -732,6 +732,165 @@ impl NativeDevice {
         Ok(Array2::from_shape_fn(m.shape(), |(i, j)| m[(i, j)]).into_pyarray(py))
     }
 
+    /// forward_dynamics(q, v, torques, gravity=None) -> (n,): the closed chain's accelerations
+    /// (concatenated) at `q` with rates `v` (per arm) under the motor torques (active order)
+    /// and gravity (default (0, 0, -9.80665)); the loop held, every free motion kept.
+    #[pyo3(signature = (q, v, torques, gravity = None))]
+    fn forward_dynamics<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        v: &Bound<'py, PyAny>,
+        torques: &Bound<'py, PyAny>,
+        gravity: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let q = self.read_q(q, "q")?;
+        let v = self.read_q(v, "v")?;
+        let na = self.model.active_joints().len();
+        let tau = read(torques, "torques", &[na])?;
+        let g = crate::arm::gravity_arg(gravity)?;
+        let mut data = DeviceData::new(&self.model);
+        let m = hd2_core::device::forward_dynamics(&self.model, &mut data, &q, &v, &tau, &g)
+            .map_err(core_err("q"))?;
+        Ok(vec1(py, &m.accelerations))
+    }
+
+    /// closing_rates(q, v) -> (n,): the rates nearest `v` (per arm) that keep the loop closed
+    /// at `q` (the minimum-norm correction; concatenated).
+    fn closing_rates<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        v: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        use hd2_core::device::{SimulationOptions, Simulator};
+        let q = self.read_q(q, "q")?;
+        let v = self.read_q(v, "v")?;
+        let zero = vec![0.0; v.len()];
+        let mut sim = Simulator::new(&self.model, &q, &zero, SimulationOptions::default())
+            .map_err(core_err("q"))?;
+        let out = sim.closing_rates(&v).map_err(core_err("v"))?;
+        Ok(vec1(py, &out))
+    }
+
+    /// simulate(q, v=None, torques=None, duration=1.0, dt=1e-3, gravity=None,
+    /// compensate_gravity=False) -> dict of arrays over the steps (row 0 the start): "t",
+    /// "q" and "v" (steps + 1, n: concatenated), "handle" (steps + 1, 4, 4), "kinetic",
+    /// "potential", "closure"; "torques" (steps, n_active: applied, compensation included).
+    /// torques: None (zero), one row (n_active,) held throughout, or one row per step.
+    #[pyo3(signature = (q, v = None, torques = None, duration = 1.0, dt = 1e-3, gravity = None, compensate_gravity = false))]
+    #[allow(clippy::too_many_arguments)]
+    fn simulate<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        v: Option<&Bound<'py, PyAny>>,
+        torques: Option<&Bound<'py, PyAny>>,
+        duration: f64,
+        dt: f64,
+        gravity: Option<&Bound<'py, PyAny>>,
+        compensate_gravity: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        use hd2_core::device::{SimulationOptions, Simulator};
+        const MAX_STEPS: f64 = 1e6;
+        let q = self.read_q(q, "q")?;
+        let n = q.len();
+        let v = match v {
+            Some(v) => self.read_q(v, "v")?,
+            None => vec![0.0; n],
+        };
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(value_error(format!(
+                "dt: {dt} s must be finite and positive"
+            )));
+        }
+        if !(duration.is_finite() && duration >= 0.0) {
+            return Err(value_error(format!(
+                "duration: {duration} s must be finite and not negative"
+            )));
+        }
+        let steps_f = (duration / dt).round();
+        if steps_f > MAX_STEPS {
+            return Err(value_error(format!(
+                "duration / dt = {steps_f:.0} steps, more than {MAX_STEPS:.0} (the returned arrays hold every step): shorten the run or use `hd2 simulate`, which streams to a log"
+            )));
+        }
+        let steps = steps_f as usize;
+        let na = self.model.active_joints().len();
+        // One row held throughout, or one row per step (told apart by the array's rank).
+        let tau = match torques {
+            None => vec![0.0; na],
+            Some(t) => {
+                let ndim = t
+                    .getattr("ndim")
+                    .and_then(|d| d.extract::<usize>())
+                    .unwrap_or(1);
+                if ndim == 2 {
+                    read(t, "torques (one row per step)", &[steps, na])?
+                } else {
+                    read(t, "torques (held)", &[na])?
+                }
+            }
+        };
+        let per_step = tau.len() != na;
+        let options = SimulationOptions {
+            dt,
+            gravity: crate::arm::gravity_arg(gravity)?,
+            compensate_gravity,
+        };
+        let model = &self.model;
+        let run = py.detach(|| -> hd2_core::Result<_> {
+            let mut sim = Simulator::new(model, &q, &v, options)?;
+            let rows = steps + 1;
+            let mut out = SimRecord {
+                t: Vec::with_capacity(rows),
+                q: Vec::with_capacity(rows * n),
+                v: Vec::with_capacity(rows * n),
+                handle: Vec::with_capacity(rows * 16),
+                kinetic: Vec::with_capacity(rows),
+                potential: Vec::with_capacity(rows),
+                closure: Vec::with_capacity(rows),
+                torques: Vec::with_capacity(steps * na),
+            };
+            out.push(&mut sim)?;
+            for s in 0..steps {
+                let row = if per_step {
+                    &tau[s * na..(s + 1) * na]
+                } else {
+                    &tau[..]
+                };
+                sim.step(row)
+                    .map_err(|e| hd2_core::Error::InvalidArgument {
+                        reason: format!("simulation step {} (t = {:.6} s): {e}", s + 1, sim.time()),
+                    })?;
+                out.torques.extend_from_slice(sim.applied_torques());
+                out.push(&mut sim)?;
+            }
+            Ok(out)
+        });
+        let r = run.map_err(core_err("simulate"))?;
+        let rows = steps + 1;
+        let d = PyDict::new(py);
+        d.set_item("t", vec1(py, &r.t))?;
+        let m2 = |x: Vec<f64>, c: usize| -> PyResult<Bound<'py, PyArray2<f64>>> {
+            let a = Array2::from_shape_vec((x.len() / c.max(1), c), x)
+                .map_err(|e| value_error(e.to_string()))?;
+            Ok(a.into_pyarray(py))
+        };
+        d.set_item("q", m2(r.q, n)?)?;
+        d.set_item("v", m2(r.v, n)?)?;
+        let h = numpy::ndarray::Array3::from_shape_vec((rows, 4, 4), r.handle)
+            .map_err(|e| value_error(e.to_string()))?;
+        d.set_item("handle", h.into_pyarray(py))?;
+        d.set_item("kinetic", vec1(py, &r.kinetic))?;
+        d.set_item("potential", vec1(py, &r.potential))?;
+        d.set_item("closure", vec1(py, &r.closure))?;
+        let tq = Array2::from_shape_vec((steps, na), r.torques)
+            .map_err(|e| value_error(e.to_string()))?;
+        d.set_item("torques", tq.into_pyarray(py))?;
+        Ok(d)
+    }
+
     /// apparent_inertia(q) -> dict: "matrix" (Λ = (D M_a⁻¹ Dᵀ)⁻¹ on the controlled directions),
     /// "basis" (B_c, 6 × n_controlled), "mobility" (6 × 6 twist acceleration per wrench [m; f]),
     /// "mass_min" and "mass_max" (kg: the translational apparent mass's extremes).
@@ -1113,4 +1272,35 @@ pub fn tolerance_bound(
         floated: None,
     };
     s.tolerance_bound(&t).map_err(core_err("tolerances"))
+}
+
+/// What `Device.simulate` collects, row by row.
+struct SimRecord {
+    t: Vec<f64>,
+    q: Vec<f64>,
+    v: Vec<f64>,
+    handle: Vec<f64>,
+    kinetic: Vec<f64>,
+    potential: Vec<f64>,
+    closure: Vec<f64>,
+    torques: Vec<f64>,
+}
+
+impl SimRecord {
+    fn push(&mut self, sim: &mut hd2_core::device::Simulator<'_>) -> hd2_core::Result<()> {
+        self.t.push(sim.time());
+        self.q.extend_from_slice(sim.q());
+        self.v.extend_from_slice(sim.v());
+        let m = sim.handle().to_matrix();
+        for i in 0..4 {
+            for j in 0..4 {
+                self.handle.push(m[(i, j)]);
+            }
+        }
+        let (k, p) = sim.energy()?;
+        self.kinetic.push(k);
+        self.potential.push(p);
+        self.closure.push(sim.closure());
+        Ok(())
+    }
 }

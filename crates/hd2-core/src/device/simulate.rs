@@ -404,7 +404,7 @@ impl<'m> Simulator<'m> {
         if jv.amax() > 1e-9 * scale {
             return Err(Error::InvalidArgument {
                 reason: format!(
-                    "the start rates open the loop: ‖J_c v0‖∞ = {:.3e}; give rates along the free motions (Simulator::admissible_rates projects them)",
+                    "the start rates open the loop: ‖J_c v0‖∞ = {:.3e}; give rates along the free motions (Simulator::closing_rates projects them)",
                     jv.amax()
                 ),
             });
@@ -417,7 +417,7 @@ impl<'m> Simulator<'m> {
     /// loop closed (`Z Zᵀ v`): what [`new`](Self::new) accepts.
     ///
     /// Errors: wrong length or non-finite values.
-    pub fn admissible_rates(&mut self, v: &[f64]) -> Result<Vec<f64>> {
+    pub fn closing_rates(&mut self, v: &[f64]) -> Result<Vec<f64>> {
         check_vector(v, self.model.joint_count(), "device joint rates")?;
         constraint(self.model, &mut self.data, &mut self.work, &self.q, None)?;
         let x = &self.work.null * (self.work.null.transpose() * DVector::from_column_slice(v));

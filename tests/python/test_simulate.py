@@ -1,0 +1,114 @@
+"""The closed chain's forward dynamics and simulator (issue 26 item 3) against MuJoCo: the
+whole-device MJCF export (the loop as `weld` equalities) simulated by MuJoCo's own RK4 follows
+hd2's trajectory over 1 s to MuJoCo's discretisation error (which halves and more when its step
+halves: its welds are stiff springs, not exact constraints), and hd2 itself converges at fourth
+order. Then the Python surface: shapes, torques held or per step, and bad input as hd2.Error."""
+
+import mujoco
+import numpy as np
+import pytest
+
+import hd2
+from conftest import hd2_with_links
+
+G = [0.0, 0.0, -9.81]
+
+
+def mujoco_run(dev, q0, v0, dt, duration=1.0, every=1e-3):
+    """MuJoCo's RK4 on the exported MJCF with stiff welds: the handle position and qpos every
+    `every` seconds."""
+    m = mujoco.MjModel.from_xml_string(dev.to_mjcf())
+    # hd2 gives the tip, base and handle frames no body; MuJoCo's lower bound is zeroed.
+    bound = m.body_mass == 1e-6
+    m.body_mass[bound] = 0.0
+    m.body_inertia[bound] = 0.0
+    m.opt.gravity[:] = G
+    m.opt.timestep = dt
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    # The stiffest welds MuJoCo allows: time constant 2 dt, impedance 0.9999.
+    m.eq_solref[:] = [2 * dt, 1.0]
+    m.eq_solimp[:] = [0.9999, 0.9999, 0.001, 0.5, 2.0]
+    d = mujoco.MjData(m)
+    d.qpos[:] = dev.mjcf_qpos(q0)
+    d.qvel[:] = v0
+    mujoco.mj_forward(m, d)
+    handle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "handle")
+    per = round(every / dt)
+    pos, qpos = [d.xpos[handle].copy()], [d.qpos.copy()]
+    for _ in range(round(duration / every)):
+        for _ in range(per):
+            mujoco.mj_step(m, d)
+        pos.append(d.xpos[handle].copy())
+        qpos.append(d.qpos.copy())
+    return np.array(pos), np.array(qpos)
+
+
+def angle_error(a, b):
+    return float(np.abs(np.angle(np.exp(1j * (a - b)))).max())
+
+
+def test_free_motion_matches_mujoco_over_one_second():
+    rng = np.random.default_rng(21)
+    dev = hd2_with_links(rng)
+    q0 = dev.home
+    v0 = dev.closing_rates(q0, [rng.standard_normal(6) for _ in range(2)])
+    runs = {dt: dev.simulate(q0, np.split(v0, 2), duration=1.0, dt=dt, gravity=G) for dt in (1e-3, 5e-4)}
+    ours = runs[5e-4]
+    hp, hq = ours["handle"][::2, :3, 3], ours["q"][::2]
+    travel = np.abs(hp - hp[0]).max()
+    assert travel > 0.1, travel  # the device really moves (and its handle spins)
+    assert ours["closure"].max() <= 1e-12
+    # hd2 converges at fourth order: its own error at dt = 5e-4 is ~ 1/15 of this.
+    own = np.abs(runs[1e-3]["handle"][:, :3, 3] - hp).max()
+    assert own < 2e-5, own
+    errors = {}
+    for dt in (5e-5, 2.5e-5):
+        pos, qpos = mujoco_run(dev, q0, v0, dt)
+        errors[dt] = (np.abs(pos - hp).max(), angle_error(qpos, hq))
+    pos_err, q_err = errors[2.5e-5]
+    assert pos_err <= 3e-6 and q_err <= 1e-4, errors
+    # What remains is MuJoCo's: halving its step shrinks it at least twofold.
+    assert pos_err < 0.5 * errors[5e-5][0], errors
+
+
+def test_simulate_returns_the_run_and_checks_its_input():
+    rng = np.random.default_rng(4)
+    dev = hd2_with_links(rng)
+    q0 = dev.home
+    r = dev.simulate(q0, duration=0.05, dt=1e-3, gravity=G)
+    n, na = sum(len(h) for h in q0), 6
+    assert r["t"].shape == (51,) and r["q"].shape == (51, n) and r["v"].shape == (51, n)
+    assert r["handle"].shape == (51, 4, 4) and r["torques"].shape == (50, na)
+    assert np.allclose(r["t"], np.arange(51) * 1e-3, atol=1e-15)
+    e = r["kinetic"] + r["potential"]
+    assert r["kinetic"][-1] > 1e-4 and np.ptp(e) <= 1e-8 * r["kinetic"][-1]
+    # Held torques and the same torques given per step are one run.
+    tau = rng.standard_normal(na) * 0.1
+    held = dev.simulate(q0, torques=tau, duration=0.02, dt=1e-3, gravity=G)
+    rows = dev.simulate(q0, torques=np.tile(tau, (20, 1)), duration=0.02, dt=1e-3, gravity=G)
+    assert np.array_equal(held["q"], rows["q"])
+    assert np.allclose(held["torques"], tau, rtol=0, atol=0)
+    # The compensation is what gravity() says at the start, and is reported as applied.
+    comp = dev.simulate(q0, duration=0.001, dt=1e-3, gravity=G, compensate_gravity=True)
+    with pytest.warns(RuntimeWarning):  # these bodies are off the spin axis: an idle torque
+        hold = dev.gravity(q0, gravity=G)
+    assert np.allclose(comp["torques"][0], hold, rtol=0, atol=1e-12)
+    # forward_dynamics agrees with the run's first step to O(dt²)… and with itself in shape.
+    a = dev.forward_dynamics(q0, [np.zeros(6), np.zeros(6)], tau, gravity=G)
+    assert a.shape == (n,)
+    step = dev.simulate(q0, torques=tau, duration=1e-4, dt=1e-4, gravity=G)
+    assert np.allclose(step["v"][1], a * 1e-4, rtol=0, atol=1e-9 * max(1.0, np.abs(a).max()))
+    bad = [
+        dict(dt=0.0), dict(dt=float("nan")), dict(duration=-1.0), dict(duration=float("inf")),
+        dict(duration=1e4, dt=1e-3), dict(torques=np.zeros(5)), dict(torques=np.zeros((3, 6))),
+        dict(torques=[np.nan] * 6), dict(gravity=[0.0, np.inf, 0.0]),
+        dict(v=[np.ones(6), np.zeros(6)]),
+    ]
+    for kw in bad:
+        with pytest.raises(hd2.Error):
+            dev.simulate(q0, **kw)
+    opened = [q0[0] + 0.1, q0[1]]
+    with pytest.raises(hd2.Error, match="not closed"):
+        dev.simulate(opened, duration=0.01)
+    with pytest.raises(hd2.Error, match="moves no mass"):
+        hd2.Device.hd2().simulate(hd2.Device.hd2().home, duration=0.01)
