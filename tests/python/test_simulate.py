@@ -2,7 +2,13 @@
 whole-device MJCF export (the loop as `weld` equalities) simulated by MuJoCo's own RK4 follows
 hd2's trajectory over 1 s to MuJoCo's discretisation error (which halves and more when its step
 halves: its welds are stiff springs, not exact constraints), and hd2 itself converges at fourth
-order. Then the Python surface: shapes, torques held or per step, and bad input as hd2.Error."""
+order. Then the Python surface (shapes, torques held or per step, bad input as hd2.Error) and
+`hd2 simulate` end to end: its log is the Python run, its compensation holds the device still."""
+
+import json
+import os
+import subprocess
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -10,6 +16,7 @@ import pytest
 
 import hd2
 from conftest import hd2_with_links
+from mcap_check import read_all
 
 G = [0.0, 0.0, -9.81]
 
@@ -112,3 +119,52 @@ def test_simulate_returns_the_run_and_checks_its_input():
         dev.simulate(opened, duration=0.01)
     with pytest.raises(hd2.Error, match="moves no mass"):
         hd2.Device.hd2().simulate(hd2.Device.hd2().home, duration=0.01)
+
+
+# `hd2 simulate` end to end (the CLI that scripts/test builds: HD2_BIN).
+
+ROOT = Path(__file__).resolve().parents[2]
+HD2 = os.environ.get("HD2_BIN") or str(ROOT / "target" / "release" / "hd2")
+BODIES = str(ROOT / "examples" / "hd2_bodies.toml")
+
+
+def cli(*args):
+    return subprocess.run([HD2, "simulate", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_cli_log_is_the_python_run_and_compensation_holds_still(tmp_path):
+    out = tmp_path / "free"
+    r = cli("--device", BODIES, "--duration", "0.2", "--out", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["steps"] == 200 and summary["max_closure"] <= 1e-12
+    steps = [d for t, _, d, _ in read_all(out / "simulate.mcap") if t == "/simulation"]
+    tf = [d for t, _, d, _ in read_all(out / "simulate.mcap") if t == "/tf"]
+    assert len(steps) == len(tf) == 201
+    dev = hd2.Device.from_toml(BODIES)
+    ours = dev.simulate(dev.home, duration=0.2, dt=1e-3, gravity=[0.0, 0.0, -9.80665])
+    energy = np.array([s["energy"] for s in steps])
+    kinetic = np.array([s["kinetic"] for s in steps])
+    assert np.abs(kinetic - ours["kinetic"]).max() <= 1e-12
+    assert np.abs(energy - (ours["kinetic"] + ours["potential"])).max() <= 1e-12
+    assert kinetic[-1] > 0.01  # it falls
+    assert abs(summary["final_drift_m"] - np.linalg.norm(ours["handle"][-1, :3, 3] - ours["handle"][0, :3, 3])) <= 1e-12
+    # With the servo's compensation the illustrative HD² (its spun bodies on the axis) holds
+    # still for 10 s.
+    held = tmp_path / "held"
+    r = cli("--device", BODIES, "--duration", "10", "--compensate-gravity", "--out", str(held), "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["max_drift_m"] <= 1e-9 and summary["steps"] == 10000, summary
+
+
+def test_cli_refuses_bad_arguments_before_writing_and_a_device_without_bodies(tmp_path):
+    for args in (["--dt", "0"], ["--dt", "nan"], ["--duration", "-1"], ["--gravity", "0,0"],
+                 ["--gravity", "0,0,inf"], ["--torques", "1,2"], ["--duration", "1e9"]):
+        out = tmp_path / "bad"
+        r = cli("--device", BODIES, *args, "--out", str(out))
+        assert r.returncode == 2, (args, r.returncode, r.stderr)
+        assert "--" in r.stderr and not out.exists(), (args, r.stderr)
+    r = cli("--out", str(tmp_path / "preset"))
+    assert r.returncode == 1 and "[[arms.links]]" in r.stderr, r.stderr
+    assert not (tmp_path / "preset").exists()

@@ -18,6 +18,7 @@ mod plot;
 mod sensitivity;
 mod servo;
 mod shell;
+mod simulate;
 mod track;
 mod workspace;
 
@@ -69,6 +70,9 @@ enum Command {
     /// Haptic servo loop at a fixed rate (default 1 kHz) against a simulated device: a virtual
     /// wall and a spring rendered as motor torques; compute per cycle, misses, jitter.
     Servo(servo::ServoArgs),
+    /// Free motion of the closed chain (RK4, the loop held) under held motor torques, gravity
+    /// and optionally the servo's gravity compensation, written as MCAP and a summary.
+    Simulate(simulate::SimulateArgs),
     /// The whole device as one model file: URDF (Pinocchio, RViz) or MJCF (MuJoCo).
     Export(export::ExportArgs),
     /// Print a shell completion script (bash, zsh, fish, elvish, powershell).
@@ -205,6 +209,7 @@ fn run(cli: Cli) -> anyhow::Result<u8> {
         Some(Command::Sensitivity(s)) => sensitivity::run(s),
         Some(Command::Design(d)) => design::run(d),
         Some(Command::Servo(s)) => servo::run(s),
+        Some(Command::Simulate(s)) => simulate::run(s),
         Some(Command::Export(e)) => export::run(&e),
         Some(Command::Completions(c)) => shell::completions(&c),
         Some(Command::Man(m)) => shell::man(&m),

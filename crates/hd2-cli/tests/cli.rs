@@ -442,6 +442,7 @@ fn completions_and_manual_pages() {
         "sensitivity",
         "design",
         "servo",
+        "simulate",
     ] {
         assert!(dir.join(format!("hd2-{sub}.1")).is_file(), "hd2-{sub}.1");
     }

@@ -144,6 +144,25 @@ fn servo_validates_before_it_touches_the_folder() {
 }
 
 #[test]
+fn simulate_validates_before_it_touches_the_folder() {
+    let bodies = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/hd2_bodies.toml");
+    check(
+        "simulate",
+        &["--device", bodies, "--duration", "0.01"],
+        &[
+            (&["--device", bodies, "--dt", "0"], "--dt"),
+            (&["--device", bodies, "--dt", "inf"], "--dt"),
+            (&["--device", bodies, "--duration", "-1"], "--duration"),
+            (&["--device", bodies, "--duration", "1e12"], "steps"),
+            (&["--device", bodies, "--gravity", "0,0,nan"], "--gravity"),
+            (&["--device", bodies, "--gravity", "1,2"], "--gravity"),
+            (&["--device", bodies, "--torques", "1,2,3"], "--torques"),
+            (&["--device", bodies, "--torques", "0,0,0,0,0,1e300"], "--torques"),
+        ],
+    );
+}
+
+#[test]
 fn design_validates_before_it_touches_the_folder() {
     check(
         "design",

@@ -591,6 +591,18 @@ impl<'m> Simulator<'m> {
         self.data.handles[0]
     }
 
+    /// Every arm's view of the handle frame (they agree to [`closure`](Self::closure)).
+    #[must_use]
+    pub fn handles(&self) -> &[Se3] {
+        &self.data.handles
+    }
+
+    /// The device data of the last projection (each arm's joint frames at [`q`](Self::q)).
+    #[must_use]
+    pub fn data(&self) -> &DeviceData {
+        &self.data
+    }
+
     /// `(kinetic, potential)` energy (J) of every body and rotor at the current state, the
     /// potential `−Σ m gᵀ c` under the options' gravity (zero at the world origin).
     ///
