@@ -7,6 +7,9 @@ mod alloc_count;
 #[global_allocator]
 static ALLOC: alloc_count::Counting = alloc_count::Counting;
 
+#[path = "../tests/common/bodies.rs"]
+mod bodies;
+
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -175,5 +178,45 @@ fn bench_sensitivity(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_device, bench_sensitivity);
+/// The closed chain's forward dynamics and one RK4 step of the simulator (issue 26 item 3) on
+/// the HD² with bodies, beside one arm's FK + aligned Jacobian (the baseline) in the same run.
+fn bench_simulate(c: &mut Criterion) {
+    use hd2::arm::{ArmData, JacobianFrame, compute_jacobian, forward_kinematics};
+    use hd2::device::{SimulationOptions, Simulator, forward_dynamics};
+    let dev = bodies::hd2_with_bodies(3, true);
+    let home = dev.home().unwrap().to_vec();
+    let arm = &dev.arms()[0].arm;
+    let mut ad = ArmData::new(arm);
+    let qa = &home[dev.arm_range(0)];
+    c.bench_function("baseline_arm_fk_aligned_jacobian", |b| {
+        b.iter(|| {
+            forward_kinematics(arm, &mut ad, black_box(qa)).unwrap();
+            black_box(compute_jacobian(arm, &mut ad, JacobianFrame::Aligned).unwrap()[0]);
+        })
+    });
+    let g = Vector3::new(0.0, 0.0, -9.81);
+    let mut data = DeviceData::new(&dev);
+    let v = vec![0.0; home.len()];
+    let tau = [0.01; 6];
+    alloc_count::report("hd2_forward_dynamics", || {
+        black_box(forward_dynamics(&dev, &mut data, &home, &v, &tau, &g).unwrap());
+    });
+    c.bench_function("hd2_forward_dynamics", |b| {
+        b.iter(|| forward_dynamics(&dev, &mut data, black_box(&home), &v, &tau, &g).unwrap())
+    });
+    let options = SimulationOptions {
+        dt: 1e-3,
+        gravity: g,
+        compensate_gravity: true,
+    };
+    let mut sim = Simulator::new(&dev, &home, &v, options).unwrap();
+    alloc_count::report("hd2_simulate_rk4_step", || {
+        sim.step(black_box(&[0.0; 6])).unwrap();
+    });
+    c.bench_function("hd2_simulate_rk4_step", |b| {
+        b.iter(|| sim.step(black_box(&[0.0; 6])).unwrap())
+    });
+}
+
+criterion_group!(benches, bench_device, bench_sensitivity, bench_simulate);
 criterion_main!(benches);

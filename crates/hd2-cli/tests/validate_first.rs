@@ -145,7 +145,10 @@ fn servo_validates_before_it_touches_the_folder() {
 
 #[test]
 fn simulate_validates_before_it_touches_the_folder() {
-    let bodies = concat!(env!("CARGO_MANIFEST_DIR"), "/../../examples/hd2_bodies.toml");
+    let bodies = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/hd2_bodies.toml"
+    );
     check(
         "simulate",
         &["--device", bodies, "--duration", "0.01"],
@@ -157,7 +160,10 @@ fn simulate_validates_before_it_touches_the_folder() {
             (&["--device", bodies, "--gravity", "0,0,nan"], "--gravity"),
             (&["--device", bodies, "--gravity", "1,2"], "--gravity"),
             (&["--device", bodies, "--torques", "1,2,3"], "--torques"),
-            (&["--device", bodies, "--torques", "0,0,0,0,0,1e300"], "--torques"),
+            (
+                &["--device", bodies, "--torques", "0,0,0,0,0,1e300"],
+                "--torques",
+            ),
         ],
     );
 }

@@ -61,6 +61,7 @@
 //! | — | `τ = M(q) q̈ + C(q, q̇) q̇ + g(q)` of one arm: RNEA, CRBA, gravity torques | [`arm::rnea`], [`arm::mass_matrix`], [`arm::gravity_torques`] | — |
 //! | — | the closed chain's admissible motions `W = [N; S N]`, gravity hold `τ = N Nᵀ (g_a + Sᵀ g_p)` and its idle torque, `M_a = Wᵀ M W` | [`device::gravity_torques`], [`device::GravityHold`], [`device::mass_matrix`], [`device::Servo::set_gravity`] | — |
 //! | — | apparent inertia `Λ = (D M_a⁻¹ Dᵀ)⁻¹` on the controlled directions, the handle mobility | [`device::apparent_inertia`], [`device::ApparentInertia`] | — |
+//! | — | `J̇ q̇` of one arm (the bias acceleration); the loop's `J_c q̈ = γ`, forward dynamics on `null(J_c)` (idle motions kept), RK4 with projection | [`arm::bias_acceleration`], [`device::forward_dynamics`], [`device::Motion`], [`device::Simulator`], [`device::SimulationOptions`] | — |
 //! | — | force polytope of the torque limits: inscribed radius (isotropic force), farthest vertex | [`device::force_capability`], [`device::ForceCapability`] | — |
 //! | `L1 … L7`, spacing (design) | design parameters, space, score, Pareto front | [`design::DesignParameter`], [`design::DesignSpace`], [`design::score`], [`design::pareto_front`] | — |
 #![deny(missing_docs)]
