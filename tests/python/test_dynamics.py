@@ -285,3 +285,60 @@ def test_force_capability_from_python():
         assert abs(min(loads) - 1.0) < 1e-3, (key, min(loads))
     with pytest.raises(hd2.Error, match="has no effort limit"):
         dev.force_capability(q)
+
+
+def test_the_handle_body_is_carried_by_the_gravity_torques_and_the_mass_matrix():
+    """A device file's `handle_body` (mass, centre and inertia in the handle frame) against the
+    handle's own potential and kinetic energy, computed from arm 0's handle poses along motions
+    that assembly produces (nothing else has mass): τ·Δθ = ΔV and ½ uᵀ M_a u = the handle's
+    kinetic energy from the differenced handle frame."""
+    import tomllib
+    import warnings
+    from pathlib import Path
+
+    spec = tomllib.loads((Path(__file__).resolve().parents[2] / "examples" / "hd2.toml").read_text())
+    m, com = 0.2, np.array([0.01, -0.02, 0.03])
+    ib = np.diag([1e-4, 2e-4, 1.5e-4])
+    spec["handle_body"] = {"mass": m, "com": list(com), "inertia": {"ixx": 1e-4, "iyy": 2e-4, "izz": 1.5e-4}}
+    # Every link massless but a light rotor on each motor (so that M_a is definite).
+    for arm in spec["arms"]:
+        arm["links"] = [{"rotor_inertia": 1e-6} if j["active"] else {} for j in arm["joints"]]
+    dev = hd2.Device.from_dict(spec)
+    g = np.array([0.0, 0.0, -9.80665])
+    q = dev.home
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the centre is off the spin axis
+        tau = dev.gravity(q, gravity=g)
+    ma = dev.mass_matrix(q)
+    n = dev.analyze(q).admissible_basis
+    motors = np.concatenate([np.asarray(x)[:3] for x in q])
+    rng = np.random.default_rng(5)
+    h = 1e-6
+
+    def handle_at(qq):
+        return dev.handle_pose(0, qq[0])
+
+    def potential(qq):
+        t = handle_at(qq)
+        return -m * g @ (t[:3, :3] @ com + t[:3, 3])
+
+    for _ in range(3):
+        u = rng.standard_normal(n.shape[1])
+        plus = dev.assemble(motors + h * (n @ u), guess=q).q
+        minus = dev.assemble(motors - h * (n @ u), guess=q).q
+        da = (np.concatenate([np.asarray(p)[:3] for p in plus]) - np.concatenate([np.asarray(p)[:3] for p in minus])) / (2 * h)
+        dv = (potential(plus) - potential(minus)) / (2 * h)
+        assert abs(tau @ da - dv) <= 1e-7 * max(1.0, abs(dv)), (tau @ da, dv)
+        assert abs(dv) > 1e-3  # the handle's weight does work
+        # The handle's twist in its own frame, from the differenced frames; its energy about the
+        # centre plus the centre's translation, plus the rotors'.
+        tm, tp = handle_at(minus), handle_at(plus)
+        rel = np.linalg.inv(tm) @ tp
+        w = np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]]) / 2 / (2 * h)
+        cdot = (tp[:3, :3] @ com + tp[:3, 3] - tm[:3, :3] @ com - tm[:3, 3]) / (2 * h)
+        ke = 0.5 * m * cdot @ cdot + 0.5 * w @ ib @ w + 0.5 * 1e-6 * da @ da
+        assert abs(0.5 * u @ ma @ u - ke) <= 1e-6 * ke, (0.5 * u @ ma @ u, ke)
+    with pytest.raises(hd2.Error, match="handle_body"):
+        hd2.Device.from_dict({**spec, "handle_body": {"mass": -1.0}})
+    with pytest.raises(hd2.Error, match="unknown field `colour`"):
+        hd2.Device.from_dict({**spec, "handle_body": {"mass": 1.0, "colour": "red"}})

@@ -36,6 +36,20 @@ struct FileSpec {
     seed: Option<Spanned<Vec<Vec<f64>>>>,
     notes: Option<Vec<String>>,
     track: Option<TrackSpec>,
+    /// The handle's own body, in the handle frame (arm 0's view): it moves with arm 0's last
+    /// joint, so it joins that joint's body.
+    handle_body: Option<Spanned<HandleBodySpec>>,
+}
+
+/// The handle's mass, centre (m, handle frame) and inertia about the centre (handle axes).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HandleBodySpec {
+    #[serde(default)]
+    mass: f64,
+    #[serde(default)]
+    com: [f64; 3],
+    inertia: Option<InertiaSpec>,
 }
 
 #[derive(Deserialize)]
@@ -402,6 +416,42 @@ fn apply_links(
         .with_inertias(inertias)
         .and_then(|m| m.with_armature(armature))
         .map_err(|e| e.to_string())
+}
+
+/// Joins the handle's body (given in the handle frame) to the body of arm 0's last joint, the
+/// one the handle is fixed to: `Ī` moved by `joint_n_from_handle = tip · tip_from_handle` and
+/// combined by the parallel-axis theorem, so every dynamics function carries the handle.
+fn add_handle_body(arms: &mut [DeviceArm], hb: &HandleBodySpec) -> Result<(), String> {
+    let Some(first) = arms.first_mut() else {
+        return Err("the device has no arm to hold the handle".into());
+    };
+    let n = first.arm.joint_count();
+    if n == 0 {
+        return Err(format!(
+            "arm '{}' has no joint to carry the handle",
+            first.arm.name()
+        ));
+    }
+    let six = hb
+        .inertia
+        .as_ref()
+        .map_or([0.0; 6], |t| [t.ixx, t.ixy, t.ixz, t.iyy, t.iyz, t.izz]);
+    let body = hd2_core::lie::Inertia::from_urdf(
+        hb.mass,
+        &Se3::from_translation(Vector3::from(hb.com)),
+        six,
+        "the handle's inertial parameters",
+    )
+    .map_err(|e| e.to_string())?;
+    let in_joint = body.transformed(&(*first.arm.tip() * first.handle));
+    let mut inertias = first.arm.inertias().to_vec();
+    inertias[n - 1] = inertias[n - 1].combined(&in_joint);
+    first.arm = first
+        .arm
+        .clone()
+        .with_inertias(inertias)
+        .map_err(|e| e.to_string())?;
+    Ok(())
 }
 
 fn pose(p: Option<&PoseSpec>) -> Result<Se3, String> {
@@ -822,6 +872,11 @@ pub fn device_from_toml_with(
             base: pose(a.base.as_ref()).map_err(|e| err(format!("key `base`: {e}")))?,
             handle: pose(a.handle.as_ref()).map_err(|e| err(format!("key `handle`: {e}")))?,
         });
+    }
+    if let Some(hb) = &spec.handle_body {
+        let at = line_of(text, hb.span().start);
+        let err = |m: String| fail(format!("line {at}: key `handle_body`: {m}"));
+        add_handle_body(&mut arms, hb.get_ref()).map_err(err)?;
     }
     let name = spec.name.clone().unwrap_or_else(|| "device".into());
     let mut device =
