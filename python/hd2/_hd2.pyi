@@ -342,6 +342,17 @@ class Device:
     def parameter_names(self) -> list[str]: ...
     def sensitivity(self, q: Sequence[npt.ArrayLike], measures: bool = True, step: float = 1e-5) -> dict[str, Any]: ...
     def resolve_tolerances(self, length: float, angle: float, overrides: Sequence[tuple[str, float]]) -> list[float]: ...
+    def dynamics_workspace(
+        self,
+        lo: npt.ArrayLike,
+        hi: npt.ArrayLike,
+        resolution: float,
+        axis: npt.ArrayLike,
+        apparent_mass: bool = True,
+        force: bool = True,
+        torque_limits: Optional[npt.ArrayLike] = None,
+        max_memory: Optional[float] = None,
+    ) -> dict[str, Any]: ...
     def tolerance_workspace(
         self,
         lo: npt.ArrayLike,

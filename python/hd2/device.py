@@ -15,7 +15,7 @@ from ._hd2 import Arm, Error
 from ._hd2 import Device as _NativeDevice
 from .results import (F64, Analysis, ArmAnalysis, AssemblyMode, ClassCounts, DependentTwist, Mobility,
                       OrientationSummary, OrientationWorkspace, PathLike, Result, Sensitivity, SingularValues,
-                      State, TiltResult, ToleranceWorkspace, WorkspaceResult, WorkspaceSummary, _plain)
+                      State, TiltResult, ToleranceWorkspace, DynamicsWorkspace, WorkspaceResult, WorkspaceSummary, _plain)
 
 __all__ = [
     "Device",
@@ -32,6 +32,7 @@ __all__ = [
     "Sensitivity",
     "WorkspaceResult",
     "ToleranceWorkspace",
+    "DynamicsWorkspace",
     "OrientationWorkspace",
     "WorkspaceSummary",
     "OrientationSummary",
@@ -438,6 +439,25 @@ class Device:
         tol = self._native.resolve_tolerances(float(length), float(angle), list((overrides or {}).items()))
         return ToleranceWorkspace(self._native.tolerance_workspace(lo, hi, resolution, dirs, np.asarray(tol),
                                                                    max_memory))
+
+    def dynamics_workspace(self, lo: npt.ArrayLike, hi: npt.ArrayLike, resolution: float,
+                           axis: Optional[npt.ArrayLike] = None,
+                           measures: Sequence[str] = ("apparent_mass", "force"),
+                           torque_limits: Optional[npt.ArrayLike] = None,
+                           max_memory: Optional[float] = None) -> DynamicsWorkspace:
+        """The handle's apparent mass (:meth:`apparent_inertia`: needs the arms' bodies) and the
+        force capability (:meth:`force_capability`: needs a torque limit per motor, default the
+        motors' effort limits) at every point of the grid ``lo``..``hi`` along the handle
+        ``axis`` (default: the home axis), at the configuration :meth:`workspace` finds there
+        (all cores, GIL released): the layout of ``hd2 workspace --measures``' dynamics table.
+        ``measures``: any of ``"apparent_mass"``, ``"force"``."""
+        known = {"apparent_mass", "force"}
+        if isinstance(measures, str) or not set(measures) <= known or not measures:
+            raise Error(f"measures: expected a non-empty list of {sorted(known)}, got {measures!r}")
+        a = self._default_axes(None if axis is None else [axis])[0]
+        tl = None if torque_limits is None else np.asarray(torque_limits, dtype=float)
+        return DynamicsWorkspace(self._native.dynamics_workspace(
+            lo, hi, resolution, a, "apparent_mass" in measures, "force" in measures, tl, max_memory))
 
     def orientation_workspace(self, point: npt.ArrayLike, axis: Optional[npt.ArrayLike] = None,
                               tilt: float = 0.5, count: int = 50) -> OrientationWorkspace:

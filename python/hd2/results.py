@@ -27,6 +27,7 @@ __all__ = [
     "Sensitivity",
     "WorkspaceResult",
     "ToleranceWorkspace",
+    "DynamicsWorkspace",
     "OrientationWorkspace",
     "WorkspaceSummary",
     "OrientationSummary",
@@ -445,6 +446,22 @@ class ToleranceWorkspace(Result):
 
     def __repr__(self) -> str:
         return f"ToleranceWorkspace(poses={len(self.table)})"
+
+
+class DynamicsWorkspace(Result):
+    """The apparent mass and force capability over a grid (``Device.dynamics_workspace``)."""
+
+    table: F64
+    """Points × 11: x, y, z, ax, ay, az, reachable, apparent_mass_min (kg), apparent_mass_max
+    (kg), isotropic_force (N), max_force (N); NaN where unreachable, not asked for, or undefined."""
+    columns: list[str]
+    """Column names of ``table``."""
+    summary: dict[str, Any]
+    """The aggregates (as ``hd2 workspace --measures``'s dynamics.json): spreads (min, median,
+    max) of each measure, the weakest point, the wall time."""
+
+    def __repr__(self) -> str:
+        return f"DynamicsWorkspace(points={len(self.table)})"
 
 
 class OrientationWorkspace(Result):

@@ -4,6 +4,7 @@ configurations, on the arm's own URDF export (with `<inertial>`) and on a hand-w
 fixed links Pinocchio merges itself; inertias survive pickling and bad inertias are hd2.Error."""
 
 import pickle
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -294,7 +295,6 @@ def test_the_handle_body_is_carried_by_the_gravity_torques_and_the_mass_matrix()
     kinetic energy from the differenced handle frame."""
     import tomllib
     import warnings
-    from pathlib import Path
 
     spec = tomllib.loads((Path(__file__).resolve().parents[2] / "examples" / "hd2.toml").read_text())
     m, com = 0.2, np.array([0.01, -0.02, 0.03])
@@ -342,3 +342,43 @@ def test_the_handle_body_is_carried_by_the_gravity_torques_and_the_mass_matrix()
         hd2.Device.from_dict({**spec, "handle_body": {"mass": -1.0}})
     with pytest.raises(hd2.Error, match="unknown field `colour`"):
         hd2.Device.from_dict({**spec, "handle_body": {"mass": 1.0, "colour": "red"}})
+
+
+def test_dynamics_workspace_rows_are_the_measures_at_the_sweeps_configurations():
+    """`dev.dynamics_workspace`: each reachable row's apparent mass and force capability are
+    `apparent_inertia` and `force_capability` at the pose's inverse kinematics (the sweep walks
+    the grid as `workspace` does, so its reachable flags are the workspace table's), and bad
+    requests are hd2.Error."""
+    dev = hd2.Device.from_toml(str(Path(__file__).resolve().parents[2] / "examples" / "hd2_bodies.toml"))
+    lo, hi, res = [0.12, -0.22, -0.1], [0.28, -0.08, 0.0], 0.04
+    limits = np.array([0.8, 1.0, 0.6, 0.8, 1.0, 0.6])
+    r = dev.dynamics_workspace(lo, hi, res, torque_limits=limits)
+    ws = dev.workspace(lo, hi, res)
+    assert r.table.shape == (len(ws.table), 11)
+    assert np.array_equal(r.table[:, 6], ws.table[:, 6])
+    reach = r.table[r.table[:, 6] == 1]
+    assert len(reach) > 10
+    axis = dev.handle_pose(0, dev.home[0])[:3, 2]  # the home handle axis, which the sweep uses
+    checked = 0
+    for row in reach[:: max(1, len(reach) // 8)]:
+        st = dev.inverse(row[:3], axis)
+        ai = dev.apparent_inertia(st.q)
+        fc = dev.force_capability(st.q, torque_limits=limits)
+        assert abs(row[7] - ai["mass_min"]) <= 1e-9 * ai["mass_min"]
+        assert abs(row[8] - ai["mass_max"]) <= 1e-9 * ai["mass_max"]
+        assert abs(row[9] - fc["isotropic"]) <= 1e-9 * fc["isotropic"]
+        assert abs(row[10] - fc["max"]) <= 1e-9 * fc["max"]
+        checked += 1
+    assert checked >= 5
+    s = r.summary
+    assert s["reachable"] == len(reach) and s["isotropic_force_n"]["min"] == np.nanmin(reach[:, 9])
+    only = dev.dynamics_workspace(lo, hi, res, measures=["apparent_mass"])
+    assert np.isnan(only.table[:, 9]).all() and np.array_equal(only.table[:, 7], r.table[:, 7], equal_nan=True)
+    with pytest.raises(hd2.Error, match="effort limit"):
+        dev.dynamics_workspace(lo, hi, res, measures=["force"])  # the file gives no efforts
+    with pytest.raises(hd2.Error, match="bodies"):
+        hd2.Device.hd2().dynamics_workspace(lo, hi, res, measures=["apparent_mass"])
+    with pytest.raises(hd2.Error, match="measures"):
+        dev.dynamics_workspace(lo, hi, res, measures=["inertia"])
+    with pytest.raises(hd2.Error):
+        dev.dynamics_workspace(lo, hi, res, torque_limits=-limits)

@@ -171,3 +171,35 @@ def test_interrupted_sweep_leaves_no_tables(tmp_path):
     assert "interrupted" in err
     left = sorted(f.name for f in tmp_path.iterdir())
     assert left == [".hd2-run"], left
+
+
+def test_dynamics_maps_are_pythons_table_with_a_cloud_and_heat_maps(tmp_path, png_beside_svg):
+    """`hd2 workspace --measures apparent-mass,force` (issue 26): dynamics.npy is Python's
+    `dev.dynamics_workspace` table on the same grid, dynamics.mcap a Foxglove point cloud of the
+    measures at the reachable points, one heat map per measure, dynamics.json the summary."""
+    import hd2
+
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    device = os.path.join(root, "examples", "hd2_bodies.toml")
+    bounds, res, limits = "0.08,-0.26,-0.14,0.32,-0.04,0.04", "0.04", "0.8,1,0.6,0.8,1,0.6"
+    r = run("workspace", "--device", device, "--bounds", bounds, "--resolution", res, "--quiet",
+            "--measures", "apparent-mass,force", "--torque-limits", limits, "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    table = np.load(tmp_path / "dynamics.npy")
+    b = [float(x) for x in bounds.split(",")]
+    dev = hd2.Device.from_toml(device)
+    ours = dev.dynamics_workspace(b[:3], b[3:], float(res), torque_limits=[float(x) for x in limits.split(",")])
+    assert np.array_equal(table, ours.table, equal_nan=True)
+    reach = table[table[:, 6] == 1]
+    assert len(reach) > 20 and np.isfinite(reach[:, 7:]).all()
+    (_, schema, cloud, _), = [m for m in read_all(tmp_path / "dynamics.mcap") if m[0] == "/workspace"]
+    assert schema == "foxglove.PointCloud"
+    assert [f.name for f in cloud.fields] == ["x", "y", "z", "apparent_mass_min", "apparent_mass_max",
+                                              "isotropic_force", "max_force"]
+    assert cloud.point_stride == 56 and len(cloud.data) == 56 * len(reach)
+    assert struct.unpack_from("<7d", cloud.data, 0) == tuple(reach[0][[0, 1, 2, 7, 8, 9, 10]])
+    for stem in ("apparent_mass_slices", "force_capability_slices"):
+        png_beside_svg(tmp_path / f"{stem}.svg")
+    summary = json.loads((tmp_path / "dynamics.json").read_text())
+    assert summary["reachable"] == len(reach)
+    assert summary["isotropic_force_n"]["min"] == reach[:, 9].min()

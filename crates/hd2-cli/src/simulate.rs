@@ -202,7 +202,7 @@ pub fn run(a: SimulateArgs) -> anyhow::Result<u8> {
         "compensate_gravity".into(),
         plan.options.compensate_gravity.to_string(),
     );
-    let mut log = TrackLog::create(&out.file("simulate.mcap")?, dev, meta, 1000)?;
+    let mut log = TrackLog::create(&out.file("simulate.mcap")?, dev, meta, 250)?;
     log.add_json_topic("/simulation", "hd2.SimulationStep", &step_schema())?;
     log.write_scene(dev, 0.0, &[])?;
     let clock = std::time::Instant::now();

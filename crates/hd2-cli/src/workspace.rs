@@ -57,6 +57,102 @@ pub struct WorkspaceArgs {
     /// Print the summary record (the `summary.json` written) on stdout instead of the table.
     #[arg(long)]
     json: bool,
+    /// Also map dynamics measures over the grid along --axis: "apparent-mass" (needs the arms'
+    /// bodies), "force" (the force capability: needs a torque limit per motor) or both,
+    /// comma-separated. Writes dynamics.csv/.npy/.json, heat-map slices and dynamics.mcap (a
+    /// Foxglove point cloud of the measures).
+    #[arg(long, value_name = "LIST")]
+    measures: Option<String>,
+    /// Motor torque limits for `--measures force`, one per motor in active order "t1,…" (N·m,
+    /// or N); default: the motors' effort limits from the device file.
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    torque_limits: Option<String>,
+}
+
+/// `--measures`: which dynamics measures.
+fn measures_arg(s: &str) -> anyhow::Result<hd2_core::workspace::DynamicsMeasures> {
+    let mut m = hd2_core::workspace::DynamicsMeasures::default();
+    for t in s.split(',').map(str::trim) {
+        match t {
+            "apparent-mass" => m.apparent_mass = true,
+            "force" => m.force = true,
+            other => {
+                crate::bail_arg!("--measures: '{other}' is not a measure (apparent-mass, force)")
+            }
+        }
+    }
+    Ok(m)
+}
+
+/// The dynamics maps of `--measures`: the table, the summary, a heat map per measure and the
+/// point cloud.
+fn write_dynamics(
+    dev: &hd2_core::device::DeviceModel,
+    plan: &hd2_core::workspace::DynamicsPlan<'_>,
+    report: &hd2_core::workspace::DynamicsReport,
+    measures: hd2_core::workspace::DynamicsMeasures,
+    out: &mut crate::outdir::OutDir,
+) -> anyhow::Result<()> {
+    let rows = &report.rows;
+    hd2_io::table::write_records(
+        &out.file("dynamics.csv")?,
+        Some(&out.file("dynamics.npy")?),
+        rows,
+    )?;
+    let grid = plan.grid();
+    if measures.apparent_mass {
+        let slices = xy_slices(grid, |i| rows[i].mass_max);
+        out.figure(
+            "apparent_mass_slices",
+            &render_heatmaps(
+                "Largest translational apparent mass at the handle (kg; grey: unreachable or undefined)",
+                "kg (log)",
+                &slices,
+            ),
+        )?;
+    }
+    if measures.force {
+        let slices = xy_slices(grid, |i| rows[i].isotropic_force);
+        out.figure(
+            "force_capability_slices",
+            &render_heatmaps(
+                "Largest force rendered in every direction (N; grey: unreachable or undefined)",
+                "N (log)",
+                &slices,
+            ),
+        )?;
+    }
+    let cloud: Vec<[f64; 7]> = rows
+        .iter()
+        .filter(|r| r.reachable)
+        .map(|r| {
+            [
+                r.point.x,
+                r.point.y,
+                r.point.z,
+                r.mass_min,
+                r.mass_max,
+                r.isotropic_force,
+                r.max_force,
+            ]
+        })
+        .collect();
+    hd2_io::mcap_log::write_point_cloud_fields(
+        &out.file("dynamics.mcap")?,
+        dev,
+        &[
+            "x",
+            "y",
+            "z",
+            "apparent_mass_min",
+            "apparent_mass_max",
+            "isotropic_force",
+            "max_force",
+        ],
+        &cloud,
+    )?;
+    crate::write_summary(&out.file("dynamics.json")?, &report.summary, false)?;
+    Ok(())
 }
 
 /// Exactly `n` comma-separated numbers (`--point`, `--axis`, `--lo`, …), `what` naming the flag.
@@ -214,9 +310,46 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
         count: if args.tilt > 0.0 { args.directions } else { 1 },
     };
     if let Some(p) = &args.point {
+        if args.measures.is_some() {
+            crate::bail_arg!("--measures maps a grid; it does not apply with --point");
+        }
         let v = parse3(p, "--point", 3)?;
         return orientation(&dev, Vector3::new(v[0], v[1], v[2]), &cone, &args);
     }
+    if args.torque_limits.is_some() && args.measures.is_none() {
+        crate::bail_arg!("--torque-limits goes with --measures force");
+    }
+    let dynamics = match &args.measures {
+        None => None,
+        Some(m) => {
+            let measures = measures_arg(m)?;
+            let limits = args
+                .torque_limits
+                .as_deref()
+                .map(|t| crate::analyze::parse_list(t, "--torque-limits"))
+                .transpose()?;
+            let plan = hd2_core::workspace::DynamicsPlan::new(
+                &dev,
+                grid,
+                &axis,
+                measures,
+                limits.as_deref(),
+            )
+            .map_err(|e| {
+                crate::plan_error(
+                    e,
+                    &[
+                        ("measures", "--measures"),
+                        ("limits", "--torque-limits"),
+                        ("axes", "--axis"),
+                    ],
+                    SIZE_HINT,
+                )
+            })?;
+            crate::check_budget(&plan.estimate(), args.max_memory, &args.out)?;
+            Some((plan, measures))
+        }
+    };
     let plan = SweepPlan::new(&dev, grid, &cone, args.threshold, args.force)
         .map_err(|e| crate::plan_error(e, &FLAGS, SIZE_HINT))?
         .with_maps();
@@ -285,6 +418,19 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
     )?;
     let s = &report.summary;
     crate::write_summary(&out.file("summary.json")?, s, args.json)?;
+    let dynamics_summary = match &dynamics {
+        None => None,
+        Some((plan, measures)) => {
+            let Some(d) = plan.run(crate::stop_flag()) else {
+                eprintln!(
+                    "hd2: interrupted during the dynamics maps; the workspace files are complete, the dynamics ones were not written"
+                );
+                return Ok(130);
+            };
+            write_dynamics(&dev, plan, &d, *measures, &mut out)?;
+            Some(d.summary)
+        }
+    };
     if !(args.quiet || args.json) {
         println!(
             "poses {} ({} points × {} axes), reachable {}",
@@ -306,6 +452,21 @@ pub fn run(args: WorkspaceArgs) -> anyhow::Result<u8> {
             s.class_counts[0], s.class_counts[1], s.class_counts[2], s.class_counts[3]
         );
         println!("{:.3} s, {:.0} poses/s", s.wall_time_s, s.poses_per_second);
+        if let Some(d) = &dynamics_summary {
+            let show = |x: Option<f64>| x.map_or("—".to_string(), |v| format!("{v:.4}"));
+            println!(
+                "apparent mass (kg): smallest {} … largest {} (median of the largest {})",
+                show(d.apparent_mass_min_kg.min),
+                show(d.apparent_mass_max_kg.max),
+                show(d.apparent_mass_max_kg.median)
+            );
+            println!(
+                "isotropic force (N): min {} median {} max {}",
+                show(d.isotropic_force_n.min),
+                show(d.isotropic_force_n.median),
+                show(d.isotropic_force_n.max)
+            );
+        }
         println!("{}", out.wrote_line());
     }
     Ok(0)

@@ -104,6 +104,26 @@ fn workspace_validates_before_it_touches_the_folder() {
             (&["--directions", "0"], "--directions must be at least 1"),
             (&["--tilt", "181"], "[0, 180] degrees, got 181"),
             (&["--axis", "0,0,0"], "axis"),
+            // Issue 26: the dynamics maps' arguments, and what the device lacks for them.
+            (&["--measures", "inertia"], "--measures: 'inertia'"),
+            (&["--measures", "apparent-mass"], "bodies"),
+            (
+                &["--torque-limits", "1,1,1,1,1,1"],
+                "--torque-limits goes with --measures",
+            ),
+            (&["--measures", "force"], "effort limit"),
+            (
+                &["--measures", "force", "--torque-limits", "1,1"],
+                "--torque-limits",
+            ),
+            (
+                &["--measures", "force", "--torque-limits", "1,1,1,1,1,-1"],
+                "positive",
+            ),
+            (
+                &["--point", "0.2,-0.15,-0.05", "--measures", "force"],
+                "--point",
+            ),
         ],
     );
 }

@@ -63,6 +63,7 @@
 //! | — | apparent inertia `Λ = (D M_a⁻¹ Dᵀ)⁻¹` on the controlled directions, the handle mobility | [`device::apparent_inertia`], [`device::ApparentInertia`] | — |
 //! | — | `J̇ q̇` of one arm (the bias acceleration); the loop's `J_c q̈ = γ`, forward dynamics on `null(J_c)` (idle motions kept), RK4 with projection | [`arm::bias_acceleration`], [`device::forward_dynamics`], [`device::Motion`], [`device::Simulator`], [`device::SimulationOptions`] | — |
 //! | — | force polytope of the torque limits: inscribed radius (isotropic force), farthest vertex | [`device::force_capability`], [`device::ForceCapability`] | — |
+//! | — | maps of the apparent mass and the force capability over a grid | [`workspace::DynamicsPlan`], [`workspace::DynamicsAt`], [`workspace::DynamicsSummary`] | — |
 //! | `L1 … L7`, spacing (design) | design parameters, space, score, Pareto front | [`design::DesignParameter`], [`design::DesignSpace`], [`design::score`], [`design::pareto_front`] | — |
 #![deny(missing_docs)]
 #![forbid(unsafe_code)]

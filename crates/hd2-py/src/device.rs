@@ -1197,6 +1197,49 @@ impl NativeDevice {
         Ok(d)
     }
 
+    /// dynamics_workspace(lo, hi, resolution, axis, apparent_mass, force, torque_limits,
+    /// max_memory) -> dict: "table" (points × 11), "columns", "summary" (as `hd2 workspace
+    /// --measures`'s dynamics.json).
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (lo, hi, resolution, axis, apparent_mass = true, force = true, torque_limits = None, max_memory = None))]
+    fn dynamics_workspace<'py>(
+        &self,
+        py: Python<'py>,
+        lo: &Bound<'py, PyAny>,
+        hi: &Bound<'py, PyAny>,
+        resolution: f64,
+        axis: &Bound<'py, PyAny>,
+        apparent_mass: bool,
+        force: bool,
+        torque_limits: Option<&Bound<'py, PyAny>>,
+        max_memory: Option<f64>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        use hd2_core::workspace::{DynamicsAt, DynamicsMeasures, DynamicsPlan, Grid};
+        let (lo, hi) = (read_vec3(lo, "lo")?, read_vec3(hi, "hi")?);
+        let grid = Grid::new(lo, hi, resolution).map_err(core_err("grid"))?;
+        let axis = read_vec3(axis, "axis")?;
+        let na = self.model.active_joints().len();
+        let limits = torque_limits
+            .map(|l| read(l, "torque_limits", &[na]))
+            .transpose()?;
+        let measures = DynamicsMeasures {
+            apparent_mass,
+            force,
+        };
+        let plan = DynamicsPlan::new(&self.model, grid, &axis, measures, limits.as_deref())
+            .map_err(core_err("dynamics sweep"))?;
+        crate::errors::budget(&plan.estimate(), max_memory)?;
+        let report =
+            crate::interrupt::run_interruptible(py, |stop| plan.run(stop))?.ok_or_else(|| {
+                pyo3::exceptions::PyKeyboardInterrupt::new_err("dynamics sweep stopped")
+            })?;
+        let d = PyDict::new(py);
+        d.set_item("table", records_table(py, &report.rows))?;
+        d.set_item("columns", DynamicsAt::names())?;
+        d.set_item("summary", pythonize::pythonize(py, &report.summary)?)?;
+        Ok(d)
+    }
+
     /// The device's name.
     #[getter]
     fn name(&self) -> &str {

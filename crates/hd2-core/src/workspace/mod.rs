@@ -3,6 +3,7 @@
 //! the length scale), the paper's three measures and the singularity class. Parallel over all
 //! cores with rayon, one device data per worker.
 
+mod dynamics;
 mod evaluator;
 mod grid;
 mod plan;
@@ -10,6 +11,7 @@ mod summary;
 mod sweeps;
 mod tolerance;
 
+pub use dynamics::*;
 pub use evaluator::*;
 pub use grid::*;
 pub use plan::*;

@@ -21,6 +21,21 @@ pub fn write_point_cloud(
     publish(path)
 }
 
+/// A point cloud of any float64 fields on `/workspace`, as [`write_point_cloud`] writes the
+/// sweep's: one `foxglove.PointCloud` (frame `world`, the fields `names` per point, the first
+/// three `x, y, z`), with the device at home on `/tf` and `/scene`; crash-safe alike. The
+/// dynamics maps (`hd2 workspace --measures`) use it.
+pub fn write_point_cloud_fields<const N: usize>(
+    path: &Path,
+    model: &DeviceModel,
+    names: &[&str; N],
+    points: &[[f64; N]],
+) -> Result<(), LogError> {
+    let p = partial_path(path).display().to_string();
+    write_fields_to(create_partial(path)?, &p, model, names, points)?;
+    publish(path)
+}
+
 /// [`write_point_cloud`] into any log stream (`label` names it in errors), without the rename;
 /// returns the completed stream.
 pub(super) fn write_point_cloud_to<W: LogStream>(
@@ -28,6 +43,17 @@ pub(super) fn write_point_cloud_to<W: LogStream>(
     label: &str,
     model: &DeviceModel,
     points: &[[f64; 6]],
+) -> Result<W, LogError> {
+    let names = ["x", "y", "z", "condition", "sigma_min", "class"];
+    write_fields_to(stream, label, model, &names, points)
+}
+
+fn write_fields_to<W: LogStream, const N: usize>(
+    stream: W,
+    label: &str,
+    model: &DeviceModel,
+    names: &[&str; N],
+    points: &[[f64; N]],
 ) -> Result<W, LogError> {
     let mut sink = Sink::new(stream, label)?;
     sink.flush()?;
@@ -46,13 +72,12 @@ pub(super) fn write_point_cloud_to<W: LogStream>(
     }
     // On disk before the long part (packing, compressing and writing the cloud).
     sink.flush()?;
-    let mut bytes = Vec::with_capacity(points.len() * 48);
+    let mut bytes = Vec::with_capacity(points.len() * 8 * N);
     for pt in points {
         for v in pt {
             bytes.extend_from_slice(&v.to_le_bytes());
         }
     }
-    let names = ["x", "y", "z", "condition", "sigma_min", "class"];
     let fields = names
         .iter()
         .zip(0u32..)
@@ -66,7 +91,7 @@ pub(super) fn write_point_cloud_to<W: LogStream>(
         timestamp: stamp(0),
         frame_id: "world".into(),
         pose: pose(&Se3::identity()),
-        point_stride: 48,
+        point_stride: 8 * N as u32,
         fields,
         data: bytes.into(),
     };

@@ -205,7 +205,7 @@ mod store;
 mod tests;
 mod track;
 
-pub use cloud::write_point_cloud;
+pub use cloud::{write_point_cloud, write_point_cloud_fields};
 pub use live::{live_joints, live_scene, live_tf};
 pub use store::{DurableFile, LogStream, Store, StreamEnd, checkpoint, partial_path};
 pub use track::TrackLog;
