@@ -56,4 +56,12 @@ def use_everything() -> float:
     pose, tau = servo.step(angles, np.zeros(6), out=(np.zeros((4, 4)), np.zeros(6)))
     total += float(T.sum() + J.sum() + Tb.sum() + Jb.sum() + pose.sum() + tau.sum())
     total += servo.iterations + servo.closure_residual + float(servo.device_jacobian.sum())
+    # The closed chain's dynamics (issue 26): a device with bodies.
+    body = hd2.Device.from_toml(pathlib.Path(__file__).resolve().parents[2] / "examples" / "hd2_bodies.toml")
+    rates = body.closing_rates(body.home, [np.zeros(6), np.zeros(6)])
+    run = body.simulate(body.home, duration=0.002, compensate_gravity=True)
+    acc = body.forward_dynamics(body.home, [np.zeros(6), np.zeros(6)], np.zeros(6))
+    maps: hd2.device.DynamicsWorkspace = body.dynamics_workspace([0.1, -0.2, -0.1], [0.2, -0.1, 0.0], 0.1,
+                                                                 measures=["apparent_mass"])
+    total += float(rates.sum() + run["kinetic"][-1] + acc.sum()) + len(maps.columns) + float(maps.table[0, 0])
     return total + len(record)

@@ -130,6 +130,23 @@ fn plan(a: &SimulateArgs) -> anyhow::Result<Plan> {
             "--duration / --dt = {steps:.0} steps, more than {MAX_STEPS:.0}: lengthen --dt or shorten --duration"
         );
     }
+    // The log takes ~0.9 kB a step (measured: 830 kB for 1 001 steps); memory is flat.
+    crate::check_budget(
+        &hd2_core::budget::Estimate {
+            memory: hd2_core::budget::Need {
+                what: "the simulation log's chunk index",
+                count: steps as u128,
+                each: 8,
+            },
+            files: hd2_core::budget::Need {
+                what: "the simulation log",
+                count: steps as u128 + 1,
+                each: 1000,
+            },
+        },
+        None,
+        &a.out,
+    )?;
     let g = crate::workspace::parse3(&a.gravity, "--gravity", 3)?;
     if g.iter().any(|x| !x.is_finite() || x.abs() > 1e6) {
         crate::bail_arg!("--gravity: each component must be finite and within ±1e6 m/s²");

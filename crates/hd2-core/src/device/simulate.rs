@@ -331,7 +331,8 @@ pub struct Simulator<'m> {
     options: SimulationOptions,
     q: Vec<f64>,
     v: Vec<f64>,
-    time: f64,
+    /// Steps taken (the time is `steps · dt`, free of summed rounding).
+    steps: u64,
     /// The motor torques applied over the last step (given + compensation; active order).
     applied: Vec<f64>,
     /// Stage scratch: coordinates, rates, their derivatives and the torques on every coordinate.
@@ -380,7 +381,7 @@ impl<'m> Simulator<'m> {
             options,
             q: q0.to_vec(),
             v: v0.to_vec(),
-            time: 0.0,
+            steps: 0,
             applied: vec![0.0; na],
             stage_q: vec![0.0; n],
             stage_v: vec![0.0; n],
@@ -502,7 +503,7 @@ impl<'m> Simulator<'m> {
                 * (self.dv[0][i] + 2.0 * self.dv[1][i] + 2.0 * self.dv[2][i] + self.dv[3][i]);
         }
         self.project()?;
-        self.time += dt;
+        self.steps += 1;
         Ok(())
     }
 
@@ -570,7 +571,7 @@ impl<'m> Simulator<'m> {
     /// The simulated time (s).
     #[must_use]
     pub fn time(&self) -> f64 {
-        self.time
+        self.steps as f64 * self.options.dt
     }
 
     /// The motor torques of the last step (given plus compensation; active order).
