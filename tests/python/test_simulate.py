@@ -78,6 +78,85 @@ def test_free_motion_matches_mujoco_over_one_second():
     assert pos_err < 0.5 * errors[5e-5][0], errors
 
 
+def gallery_with_bodies(name, seed=3):
+    """A gallery device file with a random light body on every row or chain joint."""
+    import tomllib
+
+    from conftest import random_body
+
+    spec = tomllib.loads((ROOT / "examples" / f"{name}.toml").read_text())
+    rng = np.random.default_rng(seed)
+    for arm in spec["arms"]:
+        links = []
+        for _ in arm.get("joints") or arm.get("chain"):
+            m, c, inertia = random_body(rng)
+            i = 0.3 * inertia
+            links.append({"mass": 0.3 * m, "com": list(0.3 * c),
+                          "inertia": {"ixx": i[0, 0], "iyy": i[1, 1], "izz": i[2, 2],
+                                      "ixy": i[0, 1], "ixz": i[0, 2], "iyz": i[1, 2]}})
+        arm["links"] = links
+    return hd2.Device.from_dict(spec, base_dir=ROOT / "examples"), rng
+
+
+def mujoco_model(dev, dt, impedance=0.9999):
+    m = mujoco.MjModel.from_xml_string(dev.to_mjcf())
+    bound = m.body_mass == 1e-6
+    m.body_mass[bound] = 0.0
+    m.body_inertia[bound] = 0.0
+    m.opt.gravity[:] = G
+    m.opt.timestep = dt
+    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    m.eq_solref[:] = [2 * dt, 1.0]
+    m.eq_solimp[:] = [impedance, impedance, 0.001, 0.5, 2.0]
+    return m
+
+
+@pytest.mark.parametrize("name", ["hd2", "five_bar", "delta", "gough_stewart"])
+def test_every_gallery_device_moves_as_mujoco_moves_it(name):
+    """On each gallery device (the HD², the planar five-bar, the mimic-coupled delta, the ball-
+    and universal-jointed Stewart platform), with a random body on every link: the free motion
+    under gravity over 0.5 s — the handle and every joint rate — follows MuJoCo's RK4 on the
+    MJCF export (stiff welds, dt 2.5e-5 s) to 1e-5 of its range."""
+    dev, rng = gallery_with_bodies(name)
+    q0 = dev.home
+    sizes = [len(h) for h in q0]
+    n = sum(sizes)
+    split = lambda x: np.split(np.asarray(x), np.cumsum(sizes)[:-1])  # noqa: E731
+    v0 = dev.closing_rates(q0, [0.5 * rng.standard_normal(k) for k in sizes])
+    # The state hd2 starts from: the loop closed to rounding (a home closed to 1e-10 would be
+    # pulled in by MuJoCo's Baumgarte stiffness, 1 / (2 dt)², with accelerations of 0.04).
+    start = dev.simulate(q0, split(v0), duration=0.0)
+    q0, v0 = split(start["q"][0]), start["v"][0]
+    m = mujoco_model(dev, 2.5e-5)
+    if m.nv == n:  # hd2's rates are MuJoCo's (a ball joint's: its local angular velocity)
+        to_mj = np.eye(n)
+    else:  # mimic joints are MuJoCo joints of their own: the rates map through mjcf_qpos
+        qc, e = np.concatenate(q0), 1e-7
+        to_mj = np.array([(np.asarray(dev.mjcf_qpos(split(qc + e * u))) - np.asarray(dev.mjcf_qpos(split(qc - e * u))))
+                          / (2 * e) for u in np.eye(n)]).T
+    ours = dev.simulate(q0, split(v0), duration=0.5, dt=5e-4, gravity=G)
+    hp = ours["handle"][::2, :3, 3]
+    travel = np.abs(hp - hp[0]).max()
+    assert travel > 0.01 and ours["closure"].max() <= 1e-12, travel
+    d = mujoco.MjData(m)
+    d.qpos[:] = dev.mjcf_qpos(q0)
+    d.qvel[:] = to_mj @ v0
+    mujoco.mj_forward(m, d)
+    handle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "handle")
+    pos, rates = [d.xpos[handle].copy()], [d.qvel.copy()]
+    for _ in range(500):
+        for _ in range(40):
+            mujoco.mj_step(m, d)
+        pos.append(d.xpos[handle].copy())
+        rates.append(d.qvel.copy())
+    err = np.abs(np.array(pos) - hp).max()
+    assert err <= 1e-5 * travel, (err, travel)
+    # The joint rates too (hd2's mapped to MuJoCo's joints): the accelerations agree.
+    vs = ours["v"][::2] @ to_mj.T
+    rate_err = np.abs(np.array(rates) - vs).max()
+    assert rate_err <= 1e-5 * np.abs(vs).max(), (rate_err, np.abs(vs).max())
+
+
 def test_simulate_returns_the_run_and_checks_its_input():
     rng = np.random.default_rng(4)
     dev = hd2_with_links(rng)
