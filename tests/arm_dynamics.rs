@@ -17,20 +17,9 @@ mod alloc_count;
 #[global_allocator]
 static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
-/// A deterministic pseudo-random stream in [−1, 1).
-struct Stream(u64);
-impl Stream {
-    fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-    fn vec3(&mut self, s: f64) -> Vector3<f64> {
-        Vector3::new(self.next() * s, self.next() * s, self.next() * s)
-    }
-}
+#[path = "common/bodies.rs"]
+mod bodies;
+use bodies::Stream;
 
 /// A physical inertia: principal moments from three positive "half-extents" (a box), turned.
 fn random_inertia(r: &mut Stream) -> Inertia {

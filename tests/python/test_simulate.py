@@ -21,20 +21,26 @@ from mcap_check import read_all
 G = [0.0, 0.0, -9.81]
 
 
-def mujoco_run(dev, q0, v0, dt, duration=1.0, every=1e-3):
-    """MuJoCo's RK4 on the exported MJCF with stiff welds: the handle position and qpos every
-    `every` seconds."""
+def mujoco_model(dev, dt):
+    """The whole-device MJCF in MuJoCo with gravity G, RK4 at `dt` and the stiffest welds MuJoCo
+    allows (time constant 2 dt, impedance 0.9999); hd2's massless frames (MuJoCo's lower bound
+    on mass) made massless again."""
     m = mujoco.MjModel.from_xml_string(dev.to_mjcf())
-    # hd2 gives the tip, base and handle frames no body; MuJoCo's lower bound is zeroed.
     bound = m.body_mass == 1e-6
     m.body_mass[bound] = 0.0
     m.body_inertia[bound] = 0.0
     m.opt.gravity[:] = G
     m.opt.timestep = dt
     m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    # The stiffest welds MuJoCo allows: time constant 2 dt, impedance 0.9999.
     m.eq_solref[:] = [2 * dt, 1.0]
     m.eq_solimp[:] = [0.9999, 0.9999, 0.001, 0.5, 2.0]
+    return m
+
+
+def mujoco_run(dev, q0, v0, dt, duration=1.0, every=1e-3):
+    """MuJoCo's RK4 on the exported MJCF with stiff welds: the handle position and qpos every
+    `every` seconds."""
+    m = mujoco_model(dev, dt)
     d = mujoco.MjData(m)
     d.qpos[:] = dev.mjcf_qpos(q0)
     d.qvel[:] = v0
@@ -96,19 +102,6 @@ def gallery_with_bodies(name, seed=3):
                                       "ixy": i[0, 1], "ixz": i[0, 2], "iyz": i[1, 2]}})
         arm["links"] = links
     return hd2.Device.from_dict(spec, base_dir=ROOT / "examples"), rng
-
-
-def mujoco_model(dev, dt, impedance=0.9999):
-    m = mujoco.MjModel.from_xml_string(dev.to_mjcf())
-    bound = m.body_mass == 1e-6
-    m.body_mass[bound] = 0.0
-    m.body_inertia[bound] = 0.0
-    m.opt.gravity[:] = G
-    m.opt.timestep = dt
-    m.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    m.eq_solref[:] = [2 * dt, 1.0]
-    m.eq_solimp[:] = [impedance, impedance, 0.001, 0.5, 2.0]
-    return m
 
 
 @pytest.mark.parametrize("name", ["hd2", "five_bar", "delta", "gough_stewart"])
