@@ -263,10 +263,10 @@ fn accelerations(
 /// (both concatenated; `q` closed), under the motor torques `tau` (active order, N·m or N)
 /// and `gravity` (world axes, m/s²). Allocates.
 ///
-/// Identities (tested): `J_c q̈ = γ` (the loop stays closed to second order); along every free
-/// motion `z`, `zᵀ (M q̈ + h − τ) = 0` (d'Alembert: the constraint forces do no work); at rest,
-/// the virtual work of `τ − g` on assembled motions matches `M_a` of
-/// [`mass_matrix`](super::mass_matrix).
+/// Identities (tested): `J_c q̈ = γ` (the loop stays closed to second order: the closure along
+/// `q + v t + ½ q̈ t²` is `O(t³)`); along every free motion `z`, `zᵀ (M q̈ + h − τ) = 0`
+/// (d'Alembert: the constraint forces do no work, checked on motions assembly produces); and
+/// MuJoCo's RK4 on the MJCF export follows the motion this integrates.
 ///
 /// Errors: wrong lengths or non-finite values; one arm; [`Error::Singular`] when a free motion
 /// moves no mass (the reduced mass matrix is not positive definite).
