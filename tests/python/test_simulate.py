@@ -221,6 +221,11 @@ def test_cli_log_is_the_python_run_and_compensation_holds_still(tmp_path):
     assert np.abs(energy - (ours["kinetic"] + ours["potential"])).max() <= 1e-12
     assert kinetic[-1] > 0.01  # it falls
     assert abs(summary["final_drift_m"] - np.linalg.norm(ours["handle"][-1, :3, 3] - ours["handle"][0, :3, 3])) <= 1e-12
+    # --active starts from the device assembled at those motor values (here: home's own).
+    motors = ",".join(repr(float(x)) for q in dev.home for x in np.asarray(q)[:3])
+    again = cli("--device", BODIES, "--duration", "0.2", "--active", motors, "--out", str(tmp_path / "again"), "--json")
+    assert again.returncode == 0, again.stderr
+    assert abs(json.loads(again.stdout)["final_drift_m"] - summary["final_drift_m"]) <= 1e-12
     # With the servo's compensation the illustrative HD² (its spun bodies on the axis) holds
     # still for 10 s.
     held = tmp_path / "held"

@@ -35,6 +35,10 @@ pub struct SimulateArgs {
     /// Add the gravity compensation of the servo (recomputed each step, held over it).
     #[arg(long)]
     compensate_gravity: bool,
+    /// Start from these motor values (active order, "q1,…"; rad, or m), the device assembled
+    /// from them starting at home; default: the home configuration.
+    #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
+    active: Option<String>,
     /// Motor torques held throughout, one per motor in active order, "t1,t2,…" (N·m, or N for
     /// a prismatic motor); default zero.
     #[arg(long, value_name = "LIST", allow_hyphen_values = true)]
@@ -170,11 +174,32 @@ fn plan(a: &SimulateArgs) -> anyhow::Result<Plan> {
             t
         }
     };
-    let Some(start) = device.home().map(<[f64]>::to_vec) else {
+    let Some(home) = device.home().map(<[f64]>::to_vec) else {
         anyhow::bail!(
             "device '{}' has no home configuration to start from (give one in the device file)",
             device.name()
         );
+    };
+    let start = match &a.active {
+        None => home,
+        Some(s) => {
+            let m = crate::analyze::parse_list(s, "--active")?;
+            if m.len() != na {
+                crate::bail_arg!(
+                    "--active: the device has {na} motors ({}), got {} values",
+                    device.active_names().join(", "),
+                    m.len()
+                );
+            }
+            device
+                .assemble(
+                    &m,
+                    Some(&home),
+                    &hd2_core::device::AssemblyOptions::default(),
+                )
+                .map_err(|e| anyhow::anyhow!("--active: the device does not assemble there: {e}"))?
+                .q
+        }
     };
     let options = SimulationOptions {
         dt: a.dt,
