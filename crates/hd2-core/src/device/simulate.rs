@@ -311,11 +311,12 @@ pub struct SimulationOptions {
 }
 
 impl Default for SimulationOptions {
-    /// 1 ms, no gravity, no compensation.
+    /// 1 ms, standard gravity along −z (`[0, 0, −9.80665]`, as the Python and CLI defaults and
+    /// Pinocchio's `model.gravity`), no compensation.
     fn default() -> Self {
         Self {
             dt: 1e-3,
-            gravity: Vector3::zeros(),
+            gravity: Vector3::new(0.0, 0.0, -crate::arm::STANDARD_GRAVITY),
             compensate_gravity: false,
         }
     }
